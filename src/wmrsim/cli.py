@@ -1,0 +1,226 @@
+"""The ``wmrsim`` command line: parse, call the library, write the outputs.
+
+Exit codes: 0 success, 1 outputs could not be written, 2 bad input,
+3 the simulation failed (the partial trajectory is still written).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import yaml
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from wmrsim import __version__
+from wmrsim.animation import AnimationOptions, write_gif
+from wmrsim.config import Scenario, build_run, load_scenario, with_overrides
+from wmrsim.errors import ConfigError, ConfigErrors, SimulationError, WmrsimWarning
+from wmrsim.plots import plot_path, plot_states, save_figure
+from wmrsim.scenarios import BUILTIN, DEFAULT_SCENARIO
+from wmrsim.summary import run_summary
+from wmrsim.trajectory import Trajectory, atomic_write
+
+EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_INPUT, EXIT_SIMULATION_FAILED = 0, 1, 2, 3
+
+app = typer.Typer(
+    name="wmrsim",
+    help="Dynamics of wheeled mobile robots: simulate, plot and animate scenario runs.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+errors = Console(stderr=True)
+
+
+def _fail_config(error: ConfigError) -> typer.Exit:
+    issues = error.errors if isinstance(error, ConfigErrors) else [error]
+    for issue in issues:
+        errors.print(f"[bold red]error:[/] {issue}", markup=True, highlight=False)
+    return typer.Exit(EXIT_BAD_INPUT)
+
+
+def _load(source: str, **overrides: Any) -> tuple[Scenario, Path]:
+    scenario, base = load_scenario(source)
+    return with_overrides(scenario, **overrides), base
+
+
+def _write_outputs(
+    trajectory: Trajectory, out: Path, *, animation: bool, fps: float, quiet: bool
+) -> list[str]:
+    """Write the CSV, the figures and (optionally) the GIF; return the file names."""
+    written = [trajectory.to_csv(out / "trajectory.csv").name]
+    written.append(save_figure(plot_states(trajectory), out / "states.png").name)
+    written.append(save_figure(plot_path(trajectory), out / "path.png").name)
+    if animation:
+        with Progress(
+            TextColumn("animation"), BarColumn(),
+            TextColumn("{task.completed}/{task.total} frames"), TimeRemainingColumn(),
+            console=errors, transient=True, disable=quiet,
+        ) as bar:
+            task = bar.add_task("frames", total=None)
+
+            def advance(done: int, total: int) -> None:
+                bar.update(task, completed=done, total=total)
+
+            written.append(write_gif(trajectory, out / "animation.gif",
+                                     AnimationOptions(fps=fps), progress=advance).name)
+    return written
+
+
+def _print_summary(trajectory: Trajectory, summary: dict[str, Any], wall: float) -> None:
+    table = Table(title=f"{trajectory.name}: {trajectory.message}", show_header=True)
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    final = summary["final"]
+    table.add_row("final time (s)", f"{final['t']:.6g}")
+    table.add_row("final pose x, y (m), psi (rad)", ", ".join(f"{v:.6g}" for v in final["eta"]))
+    table.add_row("final velocity u, v (m/s), r (rad/s)",
+                  ", ".join(f"{v:.6g}" for v in final["zeta"]))
+    steady = summary["steady_state"]
+    if steady is not None:
+        table.add_row("steady state u, v, r", ", ".join(f"{v:.6g}" for v in steady["zeta"]))
+        table.add_row("distance from steady state", f"{steady['distance']:.3g}")
+        if steady["radius"] is not None:
+            table.add_row("steady path radius (m)", f"{steady['radius']:.6g}")
+    energy = summary["energy"]
+    table.add_row("kinetic energy start -> end (J)",
+                  f"{energy['kinetic_start']:.6g} -> {energy['kinetic_end']:.6g}")
+    table.add_row("work in, friction work (J)",
+                  f"{energy['work_in']:.6g}, {energy['work_friction']:.6g}")
+    table.add_row("energy residual (J)", f"{energy['residual']:.3g}")
+    table.add_row("wall time (s)", f"{wall:.3g}")
+    console.print(table)
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(
+        help="Scenario file (.yaml/.json) or built-in name; see 'wmrsim scenarios'.",
+    )] = DEFAULT_SCENARIO,
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="Output folder [default: wmrsim-out/<name>/].",
+    )] = None,
+    method: Annotated[str | None, typer.Option(help="Integration method override.")] = None,
+    dt: Annotated[float | None, typer.Option(help="Integration step override, s.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Duration override, s.")] = None,
+    no_animation: Annotated[bool, typer.Option(
+        "--no-animation", help="Skip animation.gif.",
+    )] = False,
+    fps: Annotated[float, typer.Option(help="Animation frame rate, frames/s.")] = 20.0,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary or progress.")] = False,
+) -> None:
+    """Simulate a scenario; write trajectory.csv, run.json, states.png, path.png, animation.gif."""
+    started = time.perf_counter()
+    try:
+        resolved, base = _load(scenario, method=method, dt=dt, duration=duration)
+        spec = build_run(resolved, base)
+        AnimationOptions(fps=fps)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    folder = out if out is not None else Path("wmrsim-out") / resolved.name
+    failure: SimulationError | None = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", WmrsimWarning)
+        try:
+            trajectory = spec.run()
+        except SimulationError as error:
+            failure = error
+            trajectory = error.trajectory
+    simulated = time.perf_counter()
+    for note in trajectory.warnings:
+        errors.print(f"[yellow]warning:[/] {note}", highlight=False)
+    try:
+        outputs = _write_outputs(trajectory, folder, animation=failure is None and not no_animation,
+                                 fps=fps, quiet=quiet)
+        summary = run_summary(trajectory, spec.wrench)
+        record = {
+            "wmrsim_version": __version__,
+            "scenario": resolved.model_dump(mode="json"),
+            "method": trajectory.method,
+            "frame": trajectory.frame,
+            "status": trajectory.status,
+            "message": trajectory.message,
+            "warnings": list(trajectory.warnings),
+            "rows": len(trajectory),
+            "wall_time_s": {"simulation": simulated - started,
+                            "total": time.perf_counter() - started},
+            "summary": summary,
+            "outputs": [*outputs, "run.json"],
+        }
+        with atomic_write(folder / "run.json") as stream:
+            json.dump(record, stream, indent=2)
+    except OSError as error:
+        errors.print(f"[bold red]error:[/] cannot write outputs to {folder}: {error}")
+        raise typer.Exit(EXIT_WRITE_FAILED) from None
+    if failure is not None:
+        errors.print(f"[bold red]simulation failed:[/] {failure}", highlight=False)
+        errors.print(f"partial trajectory ({len(trajectory)} rows) written to {folder}")
+        raise typer.Exit(EXIT_SIMULATION_FAILED)
+    if not quiet:
+        _print_summary(trajectory, summary, time.perf_counter() - started)
+        console.print(f"outputs in {folder}/: {', '.join(record['outputs'])}", highlight=False)
+
+
+@app.command()
+def scenarios(
+    export: Annotated[str | None, typer.Option(
+        help="Print this built-in scenario as YAML, a starting point for a file.",
+    )] = None,
+) -> None:
+    """List the built-in scenarios (the lecture's reference runs)."""
+    if export is not None:
+        if export not in BUILTIN:
+            raise _fail_config(ConfigError("--export", export, f"one of {', '.join(BUILTIN)}"))
+        console.print(yaml.safe_dump(BUILTIN[export], sort_keys=False), end="", highlight=False)
+        return
+    table = Table(title="built-in scenarios")
+    for column in ("name", "wrench (N, N, N m)", "viscous b", "duration (s)", "description"):
+        table.add_column(column)
+    for name, data in BUILTIN.items():
+        table.add_row(name, str(data["input"]["wrench"]), str(data["friction"]["viscous"]),
+                      str(data["simulation"]["duration"]), data["description"])
+    console.print(table)
+    console.print(f"default: {DEFAULT_SCENARIO}", highlight=False)
+
+
+@app.command()
+def check(
+    scenario: Annotated[str, typer.Argument(help="Scenario file or built-in name.")],
+) -> None:
+    """Validate a scenario without running it."""
+    try:
+        resolved, base = _load(scenario)
+        build_run(resolved, base)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    sim = resolved.simulation
+    console.print(f"ok: {resolved.name} ({sim.method}, dt = {sim.dt} s, "
+                  f"duration = {sim.duration} s)", highlight=False)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        console.print(f"wmrsim {__version__}")
+        raise typer.Exit(EXIT_OK)
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option(
+        "--version", help="Print the version and exit.", callback=_print_version, is_eager=True,
+    )] = False,
+) -> None:
+    """Dynamics of wheeled mobile robots: simulate, plot and animate scenario runs."""
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

@@ -1,0 +1,317 @@
+"""Scenario files: the schema, loading from YAML or JSON, and turning a scenario into a run.
+
+The schema (every key optional; defaults are the lecture's)::
+
+    name: viscous-diagonal
+    description: ""                # free text
+    robot:
+      mass: 10.0                   # kg
+      inertia: 0.1                 # kg m^2, yaw inertia about the centre of mass
+      com: [0.0, 0.0]              # m, (x_bc, y_bc) in body axes
+      footprint: [0.6, 0.4]        # m, length and width (drawing only)
+    friction:
+      viscous: 0.0                 # N s/m: a number or [b_u, b_v, b_r]
+    initial:
+      pose: [0.0, 0.0, 0.0]        # x m, y m, psi rad (or "45 deg")
+      velocity: [0.0, 0.0, 0.0]    # u m/s, v m/s, r rad/s (or "10 deg/s")
+    input:
+      wrench: [0.0, 0.0, 0.0]      # constant [F_x N, F_y N, M_z N m] at B, body axes
+      # or {type: piecewise, times: [...], values: [[...], ...]}
+      # or {type: sine, offset: [..3], amplitude: [..3], omega: [..3], phase: [..3]}
+      # or {type: table, file: inputs.csv}   (columns t,Fx,Fy,Mz; path relative to the file)
+    simulation:
+      duration: 10.0               # s
+      dt: 0.1                      # s
+      method: semi-implicit-euler
+      output_dt: null              # s, a multiple of dt (null: every step)
+      frame: body                  # body | inertial
+      implicit_damping: false
+      rtol: 1.0e-8                 # adaptive methods only
+      atol: 1.0e-10
+
+Unknown keys are errors, and every error names its key path.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+)
+
+from wmrsim.errors import ConfigError, ConfigErrors
+from wmrsim.inputs import ConstantWrench, PiecewiseWrench, SineWrench, TableWrench, Wrench
+from wmrsim.integrators import check_method
+from wmrsim.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
+from wmrsim.simulate import TimeGrid, simulate
+from wmrsim.trajectory import Trajectory
+from wmrsim.validation import positive_number
+
+_ANGLE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|rad)\s*$")
+_RATE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg/s|rad/s)\s*$")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+def _number(value: Any) -> Any:
+    """Refuse booleans, which YAML would otherwise turn into 0 and 1."""
+    if isinstance(value, bool):
+        raise ValueError("expected a number, not a boolean")
+    return value
+
+
+def _with_unit(pattern: re.Pattern[str], example: str) -> Any:
+    def parse(value: Any) -> Any:
+        if isinstance(value, str):
+            match = pattern.match(value)
+            if match is None:
+                raise ValueError(f"expected a number in SI units or a string like {example!r}")
+            number, unit = float(match.group(1)), match.group(2)
+            return math.radians(number) if unit.startswith("deg") else number
+        return _number(value)
+
+    return parse
+
+
+Number = Annotated[float, BeforeValidator(_number)]
+#: An angle in rad; also accepts strings such as ``"45 deg"`` or ``"0.5 rad"``.
+Angle = Annotated[float, BeforeValidator(_with_unit(_ANGLE, "45 deg"))]
+#: An angular rate in rad/s; also accepts ``"10 deg/s"`` or ``"0.2 rad/s"``.
+AngularRate = Annotated[float, BeforeValidator(_with_unit(_RATE, "10 deg/s"))]
+Vec2 = Annotated[list[Number], Field(min_length=2, max_length=2)]
+Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
+Pose = tuple[Number, Number, Angle]
+Velocity = tuple[Number, Number, AngularRate]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RobotSection(_Section):
+    mass: Number = LECTURE_MASS
+    inertia: Number = LECTURE_INERTIA
+    com: Vec2 = [0.0, 0.0]
+    footprint: Vec2 = list(LECTURE_FOOTPRINT)
+
+
+class FrictionSection(_Section):
+    viscous: Number | Vec3 = 0.0
+
+
+class InitialSection(_Section):
+    pose: Pose = (0.0, 0.0, 0.0)
+    velocity: Velocity = (0.0, 0.0, 0.0)
+
+
+class PiecewiseInput(_Section):
+    type: Literal["piecewise"]
+    times: list[Number]
+    values: list[Vec3]
+
+
+class SineInput(_Section):
+    type: Literal["sine"]
+    offset: Vec3 = [0.0, 0.0, 0.0]
+    amplitude: Vec3 = [0.0, 0.0, 0.0]
+    omega: tuple[AngularRate, AngularRate, AngularRate] = (0.0, 0.0, 0.0)
+    phase: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
+
+
+class TableInput(_Section):
+    type: Literal["table"]
+    file: str
+
+
+def _wrench_kind(value: Any) -> str | None:
+    if isinstance(value, dict):
+        return value.get("type")
+    return "constant"
+
+
+WrenchSpec = Annotated[
+    Annotated[Vec3, Tag("constant")]
+    | Annotated[PiecewiseInput, Tag("piecewise")]
+    | Annotated[SineInput, Tag("sine")]
+    | Annotated[TableInput, Tag("table")],
+    Discriminator(
+        _wrench_kind,
+        custom_error_type="wrench_kind",
+        custom_error_message="expected [F_x, F_y, M_z] or a mapping with "
+        "type: piecewise, sine or table",
+    ),
+]
+_TAGS = {"constant", "piecewise", "sine", "table"}
+
+
+class InputSection(_Section):
+    wrench: WrenchSpec = [0.0, 0.0, 0.0]
+
+
+class SimulationSection(_Section):
+    duration: Number = 10.0
+    dt: Number = 0.1
+    method: str = "semi-implicit-euler"
+    output_dt: Number | None = None
+    frame: Literal["body", "inertial"] = "body"
+    implicit_damping: bool = False
+    rtol: Number = 1e-8
+    atol: Number = 1e-10
+
+
+class Scenario(_Section):
+    """A validated scenario file; see the module docstring for the schema."""
+
+    name: str = "scenario"
+    description: str = ""
+    robot: RobotSection = RobotSection()
+    friction: FrictionSection = FrictionSection()
+    initial: InitialSection = InitialSection()
+    input: InputSection = InputSection()
+    simulation: SimulationSection = SimulationSection()
+
+
+def _key_path(location: tuple[Any, ...]) -> str:
+    parts: list[str] = []
+    for item in location:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        elif item not in _TAGS:
+            parts.append(("." if parts else "") + str(item))
+    return "".join(parts) or "scenario"
+
+
+def _config_errors(error: ValidationError) -> ConfigErrors:
+    issues = []
+    for item in error.errors():
+        message = item["msg"].removeprefix("Value error, ")
+        issues.append(ConfigError(_key_path(item["loc"]), item.get("input"), message))
+    return ConfigErrors(issues)
+
+
+def parse_scenario(data: Any, *, source: str = "scenario") -> Scenario:
+    """Validate a mapping (as read from YAML or JSON) against the schema.
+
+    Raises
+    ------
+    ConfigErrors
+        Listing every problem with its key path, the value and what is expected.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(source, type(data).__name__, "a mapping of scenario keys")
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as error:
+        raise _config_errors(error) from None
+    if not _NAME.match(scenario.name):
+        raise ConfigError("name", scenario.name, "letters, digits, '.', '_' or '-' (a folder name)")
+    return scenario
+
+
+def read_scenario_file(path: str | Path) -> tuple[Scenario, Path]:
+    """Read and validate a YAML or JSON scenario file; return it and its folder."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(
+            "scenario", str(path), "an existing .yaml/.yml/.json file or a built-in name"
+        )
+    text = path.read_text()
+    try:
+        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    except (yaml.YAMLError, json.JSONDecodeError) as error:
+        raise ConfigError("scenario", str(path), f"valid YAML or JSON ({error})") from None
+    return parse_scenario(data, source=str(path)), path.parent.resolve()
+
+
+def load_scenario(source: str | Path) -> tuple[Scenario, Path]:
+    """A scenario by built-in name or file path, with the folder its relative paths use."""
+    from wmrsim.scenarios import BUILTIN
+
+    if isinstance(source, str) and source in BUILTIN:
+        return parse_scenario(BUILTIN[source]), Path.cwd()
+    return read_scenario_file(source)
+
+
+def with_overrides(scenario: Scenario, **simulation: Any) -> Scenario:
+    """Return ``scenario`` with ``simulation`` keys replaced (``None`` values are ignored)."""
+    changes = {key: value for key, value in simulation.items() if value is not None}
+    data = scenario.model_dump()
+    data["simulation"].update(changes)
+    return parse_scenario(data)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What :func:`wmrsim.simulate` needs, built from a scenario."""
+
+    robot: Robot
+    eta0: np.ndarray
+    zeta0: np.ndarray
+    wrench: Wrench
+    options: dict[str, Any]
+
+    def run(self) -> Trajectory:
+        """Simulate; raises :class:`~wmrsim.errors.SimulationError` on divergence."""
+        return simulate(self.robot, self.eta0, self.zeta0, self.wrench, **self.options)
+
+
+def _wrench(spec: Any, base: Path) -> Wrench:
+    if isinstance(spec, PiecewiseInput):
+        return PiecewiseWrench(spec.times, spec.values)
+    if isinstance(spec, SineInput):
+        return SineWrench(spec.offset, spec.amplitude, spec.omega, spec.phase)
+    if isinstance(spec, TableInput):
+        path = Path(spec.file)
+        return TableWrench.from_csv(path if path.is_absolute() else base / path)
+    return ConstantWrench(spec)
+
+
+def build_run(scenario: Scenario, base: Path | None = None) -> RunSpec:
+    """Check the scenario's values and build the run (robot, state, input, options).
+
+    Raises
+    ------
+    ConfigError
+        Naming the scenario key path, e.g. ``robot.mass`` or ``simulation.output_dt``.
+    """
+    base = Path.cwd() if base is None else base
+    section = scenario.robot
+    try:
+        robot = Robot(section.mass, section.inertia, tuple(section.com), tuple(section.footprint),
+                      scenario.friction.viscous)
+    except ConfigError as error:
+        raise error.under("friction" if error.path == "viscous" else "robot") from None
+    try:
+        wrench = _wrench(scenario.input.wrench, base)
+    except ConfigError as error:
+        raise error.under("input.wrench") from None
+    sim = scenario.simulation
+    try:
+        check_method(sim.method, sim.implicit_damping)
+        TimeGrid.build(sim.duration, sim.dt, sim.output_dt)
+        positive_number("rtol", sim.rtol, "relative tolerance")
+        positive_number("atol", sim.atol, "absolute tolerance")
+    except ConfigError as error:
+        raise error.under("simulation") from None
+    options = {
+        "duration": sim.duration, "dt": sim.dt, "method": sim.method, "output_dt": sim.output_dt,
+        "frame": sim.frame, "implicit_damping": sim.implicit_damping, "rtol": sim.rtol,
+        "atol": sim.atol, "name": scenario.name,
+    }
+    if sim.implicit_damping and sim.frame != "body":
+        raise ConfigError("simulation.implicit_damping", True, "false with frame: inertial")
+    return RunSpec(robot, np.array(scenario.initial.pose), np.array(scenario.initial.velocity),
+                   wrench, options)

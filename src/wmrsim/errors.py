@@ -1,0 +1,86 @@
+"""Errors and warnings raised by wmrsim.
+
+Every error is a :class:`ValueError` subclass whose message names the field
+(or key path), the value received and what would be accepted instead, so a
+user can fix the input without reading a traceback.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from wmrsim.trajectory import Trajectory
+
+
+class WmrsimWarning(UserWarning):
+    """A run that completed but whose numbers deserve a second look."""
+
+
+class ConfigError(ValueError):
+    """Invalid input: a parameter, a scenario key or an option.
+
+    Parameters
+    ----------
+    path : str
+        The field or key path at fault, e.g. ``"robot.mass"`` or ``"dt"``.
+    value : object
+        The value that was received.
+    expected : str
+        What would be accepted, phrased as a fix ("a positive number of kg").
+    """
+
+    def __init__(self, path: str, value: Any, expected: str) -> None:
+        self.path = path
+        self.value = value
+        self.expected = expected
+        super().__init__(f"{path}: got {value!r}; expected {expected}")
+
+    def under(self, prefix: str) -> ConfigError:
+        """Return the same error with its path placed under ``prefix``."""
+        path = f"{prefix}.{self.path}" if self.path else prefix
+        return ConfigError(path, self.value, self.expected)
+
+
+class ConfigErrors(ConfigError):
+    """Several configuration errors found in one pass over a scenario."""
+
+    def __init__(self, errors: list[ConfigError]) -> None:
+        self.errors = list(errors)
+        first = self.errors[0]
+        ValueError.__init__(self, "\n".join(str(e) for e in self.errors))
+        self.path, self.value, self.expected = first.path, first.value, first.expected
+
+    def under(self, prefix: str) -> ConfigErrors:
+        return ConfigErrors([e.under(prefix) for e in self.errors])
+
+
+class SimulationError(ValueError):
+    """A run that could not be completed (diverged or the solver failed).
+
+    Attributes
+    ----------
+    time : float
+        Simulation time (s) at which the run went bad.
+    step : int
+        Index of the integration step that went bad.
+    component : str or None
+        State component that became non-finite or huge, e.g. ``"zeta[2] (r)"``.
+    trajectory : Trajectory or None
+        The run up to the last good step.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        time: float,
+        step: int,
+        component: str | None = None,
+        trajectory: Trajectory | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.time = time
+        self.step = step
+        self.component = component
+        self.trajectory = trajectory

@@ -1,0 +1,123 @@
+"""Static figures of a :class:`~wmrsim.trajectory.Trajectory`, as the lecture shows them.
+
+The figures are built on :class:`matplotlib.figure.Figure` directly (no
+pyplot state, no display needed) and written through
+:func:`~wmrsim.trajectory.atomic_write`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from wmrsim.trajectory import Trajectory, atomic_write
+
+#: Matplotlib colours used for x/u, y/v and psi/r throughout.
+COMPONENT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+BODY_COLOUR = "#f2c94c"  # the lecture's yellow robot
+EDGE_COLOUR = "#8a6d00"
+
+
+def footprint_corners(footprint: tuple[float, float], eta: np.ndarray) -> np.ndarray:
+    """Corners of the body rectangle in the inertial frame, closed (m).
+
+    The rectangle of ``length x width`` is centred on B, as in the lecture's
+    animation (``mr_co = [-l/2, l/2, l/2, -l/2, -l/2; -w/2, -w/2, w/2, w/2, -w/2]``).
+
+    Parameters
+    ----------
+    footprint : (float, float)
+        Length and width, m.
+    eta : array (3,) or (N, 3)
+        Poses ``[x, y, psi]``.
+
+    Returns
+    -------
+    ndarray, shape (5, 2) or (N, 5, 2)
+    """
+    length, width = footprint
+    local = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * [length / 2, width / 2]
+    eta = np.asarray(eta, dtype=float)
+    c, s = np.cos(eta[..., 2]), np.sin(eta[..., 2])
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (..., 2, 2)
+    return np.einsum("...ij,kj->...ki", rot, local) + eta[..., None, :2]
+
+
+def drawing_scale(footprint: tuple[float, float], eta: np.ndarray, share: float = 0.06) -> float:
+    """Magnification that keeps the robot visible on a long path.
+
+    Returns 1 when the footprint is at least ``share`` of the path's span,
+    else the smallest of 2, 5, 10, 20, 50 ... that makes it so. The lecture
+    does the same ("scaled up according to the vehicle overall coordinate").
+    """
+    eta = np.asarray(eta, dtype=float)
+    span = float(max(np.ptp(eta[:, 0]), np.ptp(eta[:, 1])))
+    needed = share * span / max(footprint)
+    if needed <= 1.0:
+        return 1.0
+    decade = 10.0 ** np.floor(np.log10(needed))
+    return float(next(k * decade for k in (1, 2, 5, 10) if k * decade >= needed))
+
+
+def scale_note(scale: float) -> str:
+    """Legend text for a magnified robot drawing."""
+    return "" if scale == 1.0 else f" (robot drawn x{scale:g})"
+
+
+def plot_states(trajectory: Trajectory) -> Figure:
+    """Pose ``eta`` and body velocity ``zeta`` against time, one panel per component."""
+    figure = Figure(figsize=(10, 6), layout="constrained")
+    axes = figure.subplots(2, 3, sharex=True)
+    labels = (
+        ("x (m)", "y (m)", "psi (rad)"),
+        ("u (m/s)", "v (m/s)", "r (rad/s)"),
+    )
+    rows = zip((trajectory.eta, trajectory.zeta), labels, strict=True)
+    for row, (data, names) in enumerate(rows):
+        for j, (ax, label) in enumerate(zip(axes[row], names, strict=True)):
+            ax.plot(trajectory.t, data[:, j], color=COMPONENT_COLOURS[j])
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    title = trajectory.name or "run"
+    figure.suptitle(f"{title}: pose and body velocity ({trajectory.method})")
+    return figure
+
+
+def plot_path(trajectory: Trajectory, snapshots: int = 8) -> Figure:
+    """The x-y path of B with footprint outlines and heading arrows at ``snapshots`` times."""
+    figure = Figure(figsize=(7, 6), layout="constrained")
+    ax = figure.subplots()
+    eta = trajectory.eta
+    ax.plot(eta[:, 0], eta[:, 1], color="tab:blue", lw=1.5, label="path of B")
+    picks = np.unique(np.linspace(0, len(trajectory) - 1, max(snapshots, 2)).round().astype(int))
+    scale = drawing_scale(trajectory.robot.footprint, eta)
+    footprint = tuple(scale * np.asarray(trajectory.robot.footprint))
+    corners = footprint_corners(footprint, eta[picks])
+    for k, outline in enumerate(corners):
+        ax.fill(outline[:, 0], outline[:, 1], facecolor=BODY_COLOUR, edgecolor=EDGE_COLOUR,
+                alpha=0.5, lw=1.0, label=f"footprint{scale_note(scale)}" if k == 0 else None)
+    arrow = 0.5 * footprint[0]
+    ax.quiver(eta[picks, 0], eta[picks, 1], arrow * np.cos(eta[picks, 2]),
+              arrow * np.sin(eta[picks, 2]), angles="xy", scale_units="xy", scale=1.0,
+              color="tab:red", width=0.004, label="heading (body x)")
+    ax.plot(*eta[0, :2], "o", color="tab:green", label="start")
+    ax.plot(*eta[-1, :2], "s", color="black", label="end")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(f"{trajectory.name or 'run'}: path, t = 0 ... {trajectory.t[-1]:.4g} s")
+    return figure
+
+
+def save_figure(figure: Figure, path: str | Path, dpi: int = 100) -> Path:
+    """Save ``figure`` (format from the suffix: png, svg, pdf) without clobbering on failure."""
+    path = Path(path)
+    with atomic_write(path, "wb") as stream:
+        figure.savefig(stream, format=path.suffix.lstrip(".") or "png", dpi=dpi)
+    return path

@@ -1,0 +1,227 @@
+"""The result of a run: a :class:`Trajectory` of stored steps, with saving and loading."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import scipy.integrate
+
+from wmrsim.dynamics import friction_wrench, inertial_wrench, kinetic_energy, power
+from wmrsim.errors import ConfigError
+from wmrsim.kinematics import body_to_inertial
+from wmrsim.robot import Robot
+
+#: Header of ``trajectory.csv``: SI units, one row per stored step.
+CSV_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "u_dot", "v_dot", "r_dot", "Fx", "Fy", "Mz")
+#: Units of the CSV columns, in the same order.
+CSV_UNITS = (
+    "s", "m", "m", "rad", "m/s", "m/s", "rad/s", "m/s^2", "m/s^2", "rad/s^2", "N", "N", "N m"
+)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
+    """Write ``path`` through a temporary file that replaces it only on success.
+
+    A failure while writing leaves any earlier file at ``path`` untouched.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.chmod(temporary, 0o666 & ~_umask())
+    try:
+        with os.fdopen(handle, mode) as stream:
+            yield stream
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Stored steps of a simulation, all in SI units.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Times, s.
+    eta : ndarray (N, 3)
+        Pose ``[x, y, psi]`` of B in the inertial frame (m, m, rad).
+    zeta : ndarray (N, 3)
+        Body velocity ``[u, v, r]`` (m/s, m/s, rad/s).
+    zeta_dot : ndarray (N, 3)
+        Body acceleration from the model at each stored state (m/s^2, m/s^2, rad/s^2).
+    tau : ndarray (N, 3)
+        Applied wrench ``[F_x, F_y, M_z]`` at B in body axes (N, N, N m).
+    robot : Robot
+        The simulated robot (for energies and drawing).
+    method, frame : str
+        Integration method and the frame of the integrated equations.
+    status : str
+        ``"success"`` or ``"failed"`` (a partial trajectory kept by a
+        :class:`~wmrsim.errors.SimulationError`).
+    message : str
+        What happened, in words.
+    warnings : tuple of str
+        Warnings raised during the run.
+    """
+
+    t: np.ndarray
+    eta: np.ndarray
+    zeta: np.ndarray
+    zeta_dot: np.ndarray
+    tau: np.ndarray
+    robot: Robot = field(default_factory=Robot)
+    method: str = ""
+    frame: str = "body"
+    status: str = "success"
+    message: str = ""
+    warnings: tuple[str, ...] = ()
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
+        for key in ("eta", "zeta", "zeta_dot", "tau"):
+            if np.shape(getattr(self, key)) != (n, 3):
+                raise ConfigError(key, f"shape {np.shape(getattr(self, key))}", f"shape ({n}, 3)")
+        for key in ("t", "eta", "zeta", "zeta_dot", "tau"):
+            array = np.array(getattr(self, key), dtype=float)
+            array.setflags(write=False)
+            object.__setattr__(self, key, array)
+
+    def __len__(self) -> int:
+        return self.t.shape[0]
+
+    @property
+    def success(self) -> bool:
+        """True when the run reached its end time."""
+        return self.status == "success"
+
+    @property
+    def eta_dot(self) -> np.ndarray:
+        """Inertial velocity ``J(psi) zeta`` (m/s, m/s, rad/s)."""
+        return body_to_inertial(self.eta[:, 2], self.zeta)
+
+    @property
+    def tau_eta(self) -> np.ndarray:
+        """Applied wrench in inertial axes ``J(psi) tau`` (N, N, N m)."""
+        return inertial_wrench(self.eta[:, 2], self.tau)
+
+    @property
+    def kinetic_energy(self) -> np.ndarray:
+        """Kinetic energy ``1/2 zeta^T D zeta`` (J)."""
+        return kinetic_energy(self.robot, self.zeta)
+
+    @property
+    def input_power(self) -> np.ndarray:
+        """Power of the applied wrench ``tau . zeta`` (W)."""
+        return power(self.tau, self.zeta)
+
+    @property
+    def friction_power(self) -> np.ndarray:
+        """Power of the friction wrench ``-zeta^T B zeta`` (W, <= 0)."""
+        return power(friction_wrench(self.robot, self.zeta), self.zeta)
+
+    def cumulative_work(self, power_samples: np.ndarray) -> np.ndarray:
+        """Trapezoidal running integral of a power signal over :attr:`t` (J)."""
+        return scipy.integrate.cumulative_trapezoid(power_samples, self.t, initial=0.0)
+
+    @property
+    def energy_residual(self) -> np.ndarray:
+        """``T(t) - T(0) - W_in(t) - W_friction(t)`` (J): zero for exact dynamics.
+
+        The works are trapezoidal integrals over the stored samples, so the
+        residual also carries the quadrature error of the output spacing.
+        """
+        work = self.cumulative_work(self.input_power + self.friction_power)
+        return self.kinetic_energy - self.kinetic_energy[0] - work
+
+    def table(self) -> np.ndarray:
+        """The CSV table: columns :data:`CSV_COLUMNS`, one row per stored step."""
+        return np.column_stack([self.t, self.eta, self.zeta, self.zeta_dot, self.tau])
+
+    def to_dataframe(self) -> Any:
+        """Return a :class:`pandas.DataFrame` with the :data:`CSV_COLUMNS` columns.
+
+        Needs pandas (``pip install wmrsim[pandas]``).
+        """
+        try:
+            import pandas as pd
+        except ImportError:  # pragma: no cover - depends on the environment
+            raise ImportError(
+                "Trajectory.to_dataframe needs pandas: pip install 'wmrsim[pandas]'"
+            ) from None
+        return pd.DataFrame(self.table(), columns=list(CSV_COLUMNS))
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the CSV table with the header ``t,x,y,psi,...`` (SI units)."""
+        path = Path(path)
+        with atomic_write(path) as stream:
+            np.savetxt(stream, self.table(), delimiter=",", header=",".join(CSV_COLUMNS),
+                       comments="", fmt="%.17g")
+        return path
+
+    def metadata(self) -> dict[str, Any]:
+        """JSON-ready description of the run (robot, method, status, warnings)."""
+        return {
+            "name": self.name,
+            "robot": asdict(self.robot),
+            "method": self.method,
+            "frame": self.frame,
+            "status": self.status,
+            "message": self.message,
+            "warnings": list(self.warnings),
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Save losslessly to a NumPy ``.npz`` file (arrays plus JSON metadata)."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            raise ConfigError("path", str(path), "a file name ending in .npz")
+        with atomic_write(path, "wb") as stream:
+            np.savez(stream, t=self.t, eta=self.eta, zeta=self.zeta, zeta_dot=self.zeta_dot,
+                     tau=self.tau, metadata=np.array(json.dumps(self.metadata())))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        """Load a trajectory written by :meth:`save` (``.npz``) or :meth:`to_csv` (``.csv``).
+
+        A CSV file carries no metadata: the robot is the lecture's default.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError("path", str(path), "an existing .npz or .csv trajectory file")
+        if path.suffix == ".csv":
+            return cls._from_csv(path)
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["metadata"]))
+            arrays = {key: data[key] for key in ("t", "eta", "zeta", "zeta_dot", "tau")}
+        robot = Robot(**{key: value for key, value in meta.pop("robot").items()})
+        meta["warnings"] = tuple(meta.get("warnings", ()))
+        return cls(**arrays, robot=robot, **meta)
+
+    @classmethod
+    def _from_csv(cls, path: Path) -> Trajectory:
+        with path.open() as stream:
+            header = stream.readline().strip()
+        if tuple(header.split(",")) != CSV_COLUMNS:
+            raise ConfigError("path", f"{path} with header {header!r}", ",".join(CSV_COLUMNS))
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        return cls(table[:, 0], table[:, 1:4], table[:, 4:7], table[:, 7:10], table[:, 10:13],
+                   name=path.stem)
