@@ -49,6 +49,8 @@ class Wrench:
 
     #: True when the wrench is identically zero (no input at all).
     is_zero: bool = False
+    #: Times (s) at which the wrench jumps; integration steps are aligned to them.
+    breakpoints: tuple[float, ...] = ()
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -92,6 +94,10 @@ class PiecewiseWrench(Wrench):
     @property
     def is_zero(self) -> bool:  # type: ignore[override]
         return not np.any(self.values)
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:  # type: ignore[override]
+        return tuple(self.times.tolist())
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         k = int(np.searchsorted(self.times, t, side="right")) - 1

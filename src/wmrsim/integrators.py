@@ -121,7 +121,13 @@ class SemiImplicitEuler:
 
 @dataclass(frozen=True)
 class RK4:
-    """Classic fourth-order Runge-Kutta with a fixed step; order 4."""
+    """Classic fourth-order Runge-Kutta with a fixed step; order 4.
+
+    The last stage is evaluated at the left limit of the step end
+    (``nextafter(t + dt, t)``, one rounding unit earlier), so an input that
+    switches exactly at a step boundary is integrated as the constant it is
+    on the step; for smooth inputs the difference is below round-off.
+    """
 
     name: str = "rk4"
     order: int = 4
@@ -135,7 +141,7 @@ class RK4:
             k1 = rhs(t, x)
             k2 = rhs(t + half, x + half * k1)
             k3 = rhs(t + half, x + half * k2)
-            k4 = rhs(t + dt, x + dt * k3)
+            k4 = rhs(np.nextafter(t + dt, t), x + dt * k3)
             return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
         return step

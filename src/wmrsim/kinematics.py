@@ -30,6 +30,8 @@ def rotation(psi: ArrayLike) -> np.ndarray:
     """
     psi = np.asarray(psi, dtype=float)
     c, s = np.cos(psi), np.sin(psi)
+    if psi.ndim == 0:  # the common case inside integrators, ~10x faster than stacking
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     zero, one = np.zeros_like(psi), np.ones_like(psi)
     return np.stack(
         [np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1), np.stack([zero, zero, one], -1)],

@@ -94,15 +94,19 @@ class TimeGrid:
     duration: float
     dt: float
     stride: int
+    breakpoints: tuple[float, ...] = ()
 
     @classmethod
-    def build(cls, duration: float, dt: float, output_dt: float | None) -> TimeGrid:
+    def build(
+        cls, duration: float, dt: float, output_dt: float | None,
+        breakpoints: tuple[float, ...] = (),
+    ) -> TimeGrid:
         dt = positive_number("dt", dt, "s")
         duration = positive_number("duration", duration, "s")
         if duration < dt * (1 - 1e-12):
             raise ConfigError("duration", duration, f"a duration of at least dt = {dt} s")
         if output_dt is None:
-            return cls(duration, dt, 1)
+            return cls(duration, dt, 1, breakpoints)
         output_dt = positive_number("output_dt", output_dt, "s")
         ratio = output_dt / dt
         stride = round(ratio)
@@ -110,7 +114,7 @@ class TimeGrid:
             raise ConfigError(
                 "output_dt", output_dt, f"a whole multiple of dt = {dt} s (e.g. {dt}, {2 * dt})"
             )
-        return cls(duration, dt, stride)
+        return cls(duration, dt, stride, breakpoints)
 
     @property
     def n_steps(self) -> int:
@@ -118,8 +122,16 @@ class TimeGrid:
         return whole + (1 if self.duration - whole * self.dt > 1e-9 * self.dt else 0)
 
     def time(self, step: int) -> float:
-        """Time of step ``step`` (s), computed without accumulating round-off."""
-        return min(step * self.dt, self.duration)
+        """Time of step ``step`` (s), computed without accumulating round-off.
+
+        A step time within 1e-9 dt of an input breakpoint is that breakpoint
+        exactly, so a switch meant to fall on a step boundary does.
+        """
+        t = min(step * self.dt, self.duration)
+        for b in self.breakpoints:
+            if abs(t - b) <= 1e-9 * self.dt:
+                return b
+        return t
 
     def stored(self, step: int) -> bool:
         return step % self.stride == 0 or step == self.n_steps
@@ -339,12 +351,12 @@ def simulate(
     method = check_method(method, implicit_damping)
     if implicit_damping and frame != "body":
         raise ConfigError("implicit_damping", True, "False with frame 'inertial' (use 'body')")
-    grid = TimeGrid.build(duration, dt, output_dt)
+    wrench = as_wrench(wrench)
+    grid = TimeGrid.build(duration, dt, output_dt, wrench.breakpoints)
     rtol = positive_number("rtol", rtol, "relative tolerance")
     atol = positive_number("atol", atol, "absolute tolerance")
     eta0 = finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]")
     zeta0 = finite_vector("zeta0", zeta0, 3, "[u m/s, v m/s, r rad/s]")
-    wrench = as_wrench(wrench)
 
     if frame == "body":
         problem, x0 = body_frame_problem(robot, wrench), np.concatenate([eta0, zeta0])
@@ -353,6 +365,8 @@ def simulate(
         x0 = np.concatenate([eta0, body_to_inertial(eta0[2], zeta0)])
 
     notes = _stability_warnings(robot, method, grid.dt, implicit_damping)
+    for note in notes:
+        warnings.warn(note, WmrsimWarning, stacklevel=2)
     times, states, failure, message = _integrate(
         problem, method, x0, grid, implicit_damping, rtol, atol
     )
@@ -364,10 +378,10 @@ def simulate(
         raise SimulationError(text, time=failure.time, step=failure.step,
                               component=_COMPONENTS[frame][failure.index], trajectory=partial)
     trajectory = _trajectory(robot, wrench, frame, times, states, message=message, **meta)
-    notes += _energy_warnings(robot, wrench, trajectory)
-    for note in notes:
+    energy_notes = _energy_warnings(robot, wrench, trajectory)
+    for note in energy_notes:
         warnings.warn(note, WmrsimWarning, stacklevel=2)
-    return _with_warnings(trajectory, notes)
+    return _with_warnings(trajectory, notes + energy_notes)
 
 
 def _with_warnings(trajectory: Trajectory, notes: list[str]) -> Trajectory:

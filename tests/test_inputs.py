@@ -1,0 +1,112 @@
+"""Input wrenches: schedule semantics, stage-time evaluation, tables and callables."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import LECTURE_ROBOT
+
+from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench, simulate
+from wmrsim.inputs import as_wrench
+
+STATE = (np.zeros(3), np.zeros(3))
+
+
+def test_piecewise_holds_each_value_on_its_half_open_interval_and_is_zero_before():
+    wrench = PiecewiseWrench(times=[1.0, 3.0], values=[[1, 0, 0], [0, 0, 0.5]])
+    assert np.all(wrench(0.999, *STATE) == 0)
+    np.testing.assert_array_equal(wrench(1.0, *STATE), [1, 0, 0])
+    np.testing.assert_array_equal(wrench(2.999, *STATE), [1, 0, 0])
+    np.testing.assert_array_equal(wrench(3.0, *STATE), [0, 0, 0.5])
+    np.testing.assert_array_equal(wrench(1e6, *STATE), [0, 0, 0.5])
+
+
+@pytest.mark.parametrize(("switch", "dt"), [(2.0, 0.01), (0.3, 0.1), (0.7, 0.1)])
+@pytest.mark.parametrize("method", ["rk4", "euler", "semi-implicit-euler"])
+def test_piecewise_push_gives_the_impulse_momentum_result(switch, dt, method):
+    """F_x = 2 N on [0, T) then 0: u = 2 T / 10 m/s afterwards (no friction), exactly.
+
+    0.3 and 0.7 are not multiples of 0.1 in binary: the step grid must still
+    switch on the boundary, and rk4's last stage must see the value of its step.
+    """
+    wrench = PiecewiseWrench(times=[0.0, switch], values=[[2, 0, 0], [0, 0, 0]])
+    run = simulate(LECTURE_ROBOT, wrench=wrench, duration=3.0, dt=dt, method=method)
+    after = run.t >= switch
+    np.testing.assert_allclose(run.zeta[after, 0], 0.2 * switch, rtol=1e-12)
+    np.testing.assert_array_equal(run.tau[after, 0], 0.0)
+    if method == "rk4":  # the position is a quadratic then a line: rk4 is exact
+        x_end = 0.5 * 0.2 * switch**2 + 0.2 * switch * (3.0 - switch)
+        np.testing.assert_allclose(run.eta[-1, 0], x_end, rtol=1e-12)
+
+
+def test_sine_is_evaluated_at_the_stage_times():
+    """u(t) = (A/omega)(1 - cos(omega t)) for F_x = A sin(omega t): rk4 error is O(dt^4)."""
+    wrench = SineWrench(offset=[0, 0, 0], amplitude=[10.0, 0, 0], omega=[2.0, 1, 1],
+                        phase=[0, 0, 0])
+    run = simulate(LECTURE_ROBOT, wrench=wrench, duration=5.0, dt=0.05, method="rk4")
+    np.testing.assert_allclose(run.zeta[:, 0], (1.0 / 2.0) * (1 - np.cos(2.0 * run.t)), atol=1e-7)
+    np.testing.assert_allclose(run.tau[:, 0], 10.0 * np.sin(2.0 * run.t), atol=1e-12)
+
+
+def test_table_interpolates_linearly_and_reads_csv(tmp_path):
+    path = tmp_path / "inputs.csv"
+    path.write_text("t,Fx,Fy,Mz\n0,0,0,0\n2,4,0,0\n4,4,-2,1\n")
+    table = TableWrench.from_csv(path)
+    np.testing.assert_allclose(table(3.0, *STATE), [4, -1, 0.5])
+    np.testing.assert_allclose(table(10.0, *STATE), [4, -2, 1])
+    # a ramp F_x = 2 t on a 10 kg body: u = t^2 / 10 (rk4 integrates the ramp exactly)
+    run = simulate(LECTURE_ROBOT, wrench=table, duration=2.0, dt=0.1, method="rk4")
+    np.testing.assert_allclose(run.zeta[:, 0], run.t**2 / 10.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("time,Fx,Fy,Mz\n0,0,0,0\n1,0,0,0\n", "header"),
+        ("t,Fx,Fy,Mz\n0,0,0,0\n1,x,0,0\n", "data row 2"),
+        ("t,Fx,Fy,Mz\n0,0,0,0\n1,0,0\n", "data row 2"),
+        ("t,Fx,Fy,Mz\n1,0,0,0\n0,0,0,0\n", "strictly increasing"),
+        ("t,Fx,Fy,Mz\n", "strictly increasing"),
+    ],
+)
+def test_bad_tables_are_reported_with_file_row_and_fix(tmp_path, text, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        TableWrench.from_csv(path)
+
+
+def test_missing_table_file_is_named():
+    with pytest.raises(ConfigError, match="nowhere.csv"):
+        TableWrench.from_csv("nowhere.csv")
+
+
+def test_callable_inputs_receive_the_state_and_are_checked():
+    seen = []
+
+    def law(t, eta, zeta):
+        seen.append(t)
+        return [-2.0 * zeta[0], 0.0, 0.0]
+
+    run = simulate(LECTURE_ROBOT, zeta0=[1.0, 0, 0], wrench=law, duration=1.0, dt=0.01,
+                   method="rk4")
+    np.testing.assert_allclose(run.zeta[:, 0], np.exp(-0.2 * run.t), rtol=1e-9)
+    assert 0.005 in seen  # the rk4 mid-stage
+    with pytest.raises(ConfigError, match="returning 3 numbers"):
+        simulate(LECTURE_ROBOT, wrench=lambda t, eta, zeta: [1.0, 2.0])
+
+
+@pytest.mark.parametrize(
+    ("factory", "match"),
+    [
+        (lambda: PiecewiseWrench(times=[0, 1], values=[[1, 0, 0]]), "values"),
+        (lambda: PiecewiseWrench(times=[1, 0], values=[[1, 0, 0], [0, 0, 0]]), "times"),
+        (lambda: SineWrench(offset=[0, 0], amplitude=[0, 0, 0], omega=[0, 0, 0],
+                            phase=[0, 0, 0]), "offset"),
+        (lambda: as_wrench([1.0, np.nan, 0.0]), "wrench"),
+        (lambda: as_wrench("push"), "wrench"),
+    ],
+)
+def test_bad_inputs_name_the_field(factory, match):
+    with pytest.raises(ConfigError, match=match):
+        factory()
