@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import OFFSET_ROBOT, robots, vectors
 from hypothesis import given, settings
 
+from conftest import OFFSET_ROBOT, robots, vectors
 from wmrsim import (
     Robot,
     body_wrench,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import LECTURE_ROBOT
 
+from conftest import LECTURE_ROBOT
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench, simulate
 from wmrsim.inputs import as_wrench
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import LECTURE_ROBOT, OFFSET_ROBOT, reference_loop
 
+from conftest import LECTURE_ROBOT, OFFSET_ROBOT, reference_loop
 from wmrsim import ConfigError, Robot, SimulationError, SineWrench, WmrsimWarning, simulate
 from wmrsim.dynamics import coriolis_vector, mass_matrix
 from wmrsim.integrators import FIXED_STEP, METHODS

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import vectors
 from hypothesis import given
 
+from conftest import vectors
 from wmrsim import (
     ConfigError,
     body_to_inertial,
@@ -76,7 +76,8 @@ def test_inverse_differential_kinematics_recovers_the_body_velocity_of_a_circle(
     t = np.linspace(0.0, 20.0, 2001)
     u, r = 1.5, -0.25
     psi = 0.5 + r * t
-    eta = np.column_stack([(u / r) * np.sin(psi), -(u / r) * np.cos(psi), np.angle(np.exp(1j * psi))])
+    wrapped = np.angle(np.exp(1j * psi))  # the heading as a sensor reports it, in (-pi, pi]
+    eta = np.column_stack([(u / r) * np.sin(psi), -(u / r) * np.cos(psi), wrapped])
     zeta = body_velocity_from_path(t, eta)
     np.testing.assert_allclose(zeta, np.tile([u, 0.0, r], (t.size, 1)), atol=2e-4)
 

@@ -86,6 +86,23 @@ def _with_unit(pattern: re.Pattern[str], example: str) -> Any:
     return parse
 
 
+def _length(count: int, what: str) -> Any:
+    """Check a sequence's length before its items, so the message names the whole vector."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, list | tuple) and len(value) != count:
+            raise ValueError(f"expected {count} values {what}, not {len(value)}")
+        return value
+
+    return check
+
+
+def _viscous(value: Any) -> Any:
+    if isinstance(value, list | tuple):
+        return _length(3, "[b_u, b_v, b_r] (N s/m, N s/m, N m s/rad)")(value)
+    return _number(value)
+
+
 Number = Annotated[float, BeforeValidator(_number)]
 #: An angle in rad; also accepts strings such as ``"45 deg"`` or ``"0.5 rad"``.
 Angle = Annotated[float, BeforeValidator(_with_unit(_ANGLE, "45 deg"))]
@@ -93,8 +110,11 @@ Angle = Annotated[float, BeforeValidator(_with_unit(_ANGLE, "45 deg"))]
 AngularRate = Annotated[float, BeforeValidator(_with_unit(_RATE, "10 deg/s"))]
 Vec2 = Annotated[list[Number], Field(min_length=2, max_length=2)]
 Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
-Pose = tuple[Number, Number, Angle]
-Velocity = tuple[Number, Number, AngularRate]
+Pose = Annotated[tuple[Number, Number, Angle], BeforeValidator(_length(3, "[x m, y m, psi rad]"))]
+Velocity = Annotated[
+    tuple[Number, Number, AngularRate], BeforeValidator(_length(3, "[u m/s, v m/s, r rad/s]"))
+]
+Viscous = Annotated[float | list[float], BeforeValidator(_viscous)]
 
 
 class _Section(BaseModel):
@@ -109,7 +129,7 @@ class RobotSection(_Section):
 
 
 class FrictionSection(_Section):
-    viscous: Number | Vec3 = 0.0
+    viscous: Viscous = 0.0
 
 
 class InitialSection(_Section):
@@ -137,8 +157,11 @@ class TableInput(_Section):
 
 
 def _wrench_kind(value: Any) -> str | None:
+    """Tag of a wrench spec: raw mappings when validating, models when serialising."""
     if isinstance(value, dict):
         return value.get("type")
+    if isinstance(value, BaseModel):
+        return getattr(value, "type", None)
     return "constant"
 
 

@@ -1,0 +1,144 @@
+"""The command line end to end, in temporary folders."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+from typer.testing import CliRunner
+
+from wmrsim.cli import app
+from wmrsim.scenarios import BUILTIN
+from wmrsim.trajectory import CSV_COLUMNS
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, list(args), catch_exceptions=False)
+
+
+def test_run_without_arguments_writes_every_output_of_the_default_scenario(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = invoke("run")
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "wmrsim-out" / "viscous-diagonal"
+    names = {p.name for p in out.iterdir()}
+    assert names == {"trajectory.csv", "run.json", "states.png", "path.png", "animation.gif"}
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0] == ",".join(CSV_COLUMNS) == "t,x,y,psi,u,v,r,u_dot,v_dot,r_dot,Fx,Fy,Mz"
+    assert len(lines) == 1 + 1001  # 100 s at output_dt = 0.1 s, both ends included
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[-1, 4:6], [2.0, 1.0], atol=2 * np.exp(-5) * 1.05)
+    with Image.open(out / "states.png") as image:
+        assert image.size == (1000, 600)
+    with Image.open(out / "path.png") as image:
+        assert image.size == (700, 600)
+    with Image.open(out / "animation.gif") as gif:
+        assert gif.size == (640, 480) and gif.n_frames == 200
+        gif.seek(100)
+        frame = np.asarray(gif.convert("RGB"), dtype=float)
+        assert frame.std() > 10  # not blank
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "success" and record["method"] == "semi-implicit-euler"
+    assert record["scenario"]["friction"]["viscous"] == 0.5
+    assert set(record["outputs"]) == names and record["rows"] == 1001
+    assert record["summary"]["steady_state"]["zeta"] == pytest.approx([2.0, 1.0, 0.0])
+    assert record["wall_time_s"]["total"] > 0
+    assert "steady state" in result.stdout
+
+
+def test_run_a_file_with_overrides_and_a_chosen_folder(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump({**BUILTIN["circle"], "name": "mine"}))
+    out = tmp_path / "results"
+    result = invoke("run", str(path), "--out", str(out), "--method", "rk4", "--dt", "0.05",
+                    "--duration", "20", "--no-animation", "--quiet")
+    assert result.exit_code == 0, result.output
+    assert not (out / "animation.gif").exists()
+    record = json.loads((out / "run.json").read_text())
+    assert record["scenario"]["simulation"]["method"] == "rk4"
+    assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 201
+    assert result.stdout == ""
+
+
+@pytest.mark.parametrize(
+    ("content", "words"),
+    [
+        ("robot:\n  mass: -1\n", "robot.mass: got -1"),
+        ("robot:\n  mass: heavy\n", "robot.mass"),
+        ("simulation:\n  dt: 0.1\n  output_dt: 0.25\n", "simulation.output_dt"),
+        ("simulation:\n  duration: 0.01\n", "simulation.duration"),
+        ("input:\n  wrench: {type: table, file: gone.csv}\n", "input.wrench.file"),
+        ("extra: 1\n", "extra"),
+    ],
+)
+def test_bad_input_exits_2_with_the_key_path_and_no_traceback(tmp_path, content, words):
+    path = tmp_path / "bad.yaml"
+    path.write_text(content)
+    result = invoke("run", str(path), "--out", str(tmp_path / "out"))
+    assert result.exit_code == 2
+    assert words in result.stderr and "Traceback" not in result.output + result.stderr
+    assert not (tmp_path / "out").exists()
+    assert invoke("check", str(path)).exit_code == 2
+
+
+def test_unknown_scenario_and_bad_options_exit_2(tmp_path):
+    assert invoke("run", "no-such-scenario").exit_code == 2
+    assert invoke("run", "push", "--dt", "-1", "--out", str(tmp_path)).exit_code == 2
+    assert invoke("run", "push", "--method", "rk5", "--out", str(tmp_path)).exit_code == 2
+    assert invoke("run", "push", "--fps", "0", "--out", str(tmp_path)).exit_code == 2
+
+
+def test_a_run_that_blows_up_exits_3_and_keeps_the_partial_trajectory(tmp_path):
+    path = tmp_path / "spin.yaml"
+    path.write_text(yaml.safe_dump({
+        "name": "spin",
+        "initial": {"velocity": [1.0, 0.0, 10.0]},
+        "simulation": {"duration": 100.0, "dt": 1.0, "method": "euler"},
+    }))
+    out = tmp_path / "out"
+    result = invoke("run", str(path), "--out", str(out))
+    assert result.exit_code == 3
+    assert "diverged" in result.stderr and "Traceback" not in result.stderr
+    rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert 5 < rows.shape[0] < 100 and np.all(np.isfinite(rows))
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "failed" and "diverged" in record["message"]
+    assert not (out / "animation.gif").exists()
+
+
+def test_scenarios_lists_and_exports_the_built_ins():
+    result = invoke("scenarios")
+    assert result.exit_code == 0
+    for name in BUILTIN:
+        assert name[:12] in result.stdout
+    exported = invoke("scenarios", "--export", "circle")
+    assert yaml.safe_load(exported.stdout) == BUILTIN["circle"]
+    assert invoke("scenarios", "--export", "nope").exit_code == 2
+
+
+def test_check_accepts_a_good_file(tmp_path):
+    path = tmp_path / "good.yaml"
+    path.write_text("name: good\ninitial:\n  pose: [0, 0, 45 deg]\n")
+    result = invoke("check", str(path))
+    assert result.exit_code == 0 and "ok: good" in result.stdout
+
+
+def test_the_installed_console_script_reports_errors_without_a_traceback(tmp_path):
+    script = shutil.which("wmrsim") or str(
+        __import__("pathlib").Path(sys.executable).with_name("wmrsim"))
+    version = subprocess.run([script, "--version"], capture_output=True, text=True, check=False)
+    assert version.returncode == 0 and version.stdout.startswith("wmrsim ")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("robot: {inertia: 0}\n")
+    failed = subprocess.run([script, "run", str(bad)], capture_output=True, text=True,
+                            cwd=tmp_path, check=False)
+    assert failed.returncode == 2
+    assert "robot.inertia" in failed.stderr and "Traceback" not in failed.stderr

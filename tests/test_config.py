@@ -1,0 +1,170 @@
+"""Scenario files: the documented schema, defaults, units, and errors that name the key."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench
+from wmrsim.config import (
+    build_run,
+    load_scenario,
+    parse_scenario,
+    read_scenario_file,
+    with_overrides,
+)
+from wmrsim.robot import Robot
+
+ISSUE_EXAMPLE = """\
+name: viscous-diagonal
+robot:
+  mass: 10.0                  # kg
+  inertia: 0.1                # kg m^2, yaw inertia about the centre of mass
+  com: [0.0, 0.0]             # m, (x_bc, y_bc) in body axes
+  footprint: [0.6, 0.4]       # m, length and width (drawing only)
+friction:
+  viscous: 0.5                # N s/m: a number or [b_u, b_v, b_r]
+initial:
+  pose: [0.0, 0.0, 0.7853981633974483]   # x m, y m, psi rad
+  velocity: [0.0, 0.0, 0.0]              # u m/s, v m/s, r rad/s
+input:
+  wrench: [1.0, 0.5, 0.0]     # constant [F_x N, F_y N, M_z N m] at B, body axes
+simulation:
+  duration: 100.0             # s
+  dt: 0.1                     # s, integration step (adaptive methods: first step)
+  method: semi-implicit-euler
+  output_dt: 0.1              # s, spacing of stored rows (a multiple of dt)
+  frame: body                 # body | inertial
+"""
+
+
+def build(data, base=None):
+    return build_run(parse_scenario(data), base)
+
+
+def test_the_documented_example_reproduces_the_built_in_run(tmp_path):
+    path = tmp_path / "scenario.yaml"
+    path.write_text(ISSUE_EXAMPLE)
+    from_file = build_run(*read_scenario_file(path)).run()
+    built_in = build_run(*load_scenario("viscous-diagonal")).run()
+    np.testing.assert_array_equal(from_file.eta, built_in.eta)
+    np.testing.assert_array_equal(from_file.zeta, built_in.zeta)
+
+
+def test_json_is_accepted(tmp_path):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"name": "j", "input": {"wrench": [1, 0, 0]}}))
+    scenario, _ = read_scenario_file(path)
+    assert scenario.input.wrench == [1.0, 0.0, 0.0]
+
+
+def test_omitted_keys_take_the_lecture_defaults():
+    spec = build({})
+    assert spec.robot == Robot(mass=10.0, inertia=0.1, com=(0, 0), footprint=(0.6, 0.4))
+    assert spec.options["method"] == "semi-implicit-euler"
+    assert spec.options["dt"] == 0.1 and spec.options["duration"] == 10.0
+    np.testing.assert_array_equal(spec.eta0, 0.0)
+
+
+def test_angles_may_be_written_in_degrees():
+    spec = build({"initial": {"pose": [0, 0, "45 deg"], "velocity": [0, 0, "90 deg/s"]},
+                  "input": {"wrench": {"type": "sine", "omega": ["180 deg/s", 1, 1],
+                                       "phase": ["30 deg", "0.5 rad", 0]}}})
+    assert spec.eta0[2] == pytest.approx(math.pi / 4)
+    assert spec.zeta0[2] == pytest.approx(math.pi / 2)
+    np.testing.assert_allclose(spec.wrench.omega, [math.pi, 1, 1])
+    np.testing.assert_allclose(spec.wrench.phase, [math.pi / 6, 0.5, 0])
+
+
+def test_every_input_kind_is_built(tmp_path):
+    (tmp_path / "in.csv").write_text("t,Fx,Fy,Mz\n0,1,0,0\n5,0,0,1\n")
+    piecewise = build({"input": {"wrench": {"type": "piecewise", "times": [0, 10],
+                                            "values": [[1, 0, 0], [0, 0, 0.5]]}}})
+    sine = build({"input": {"wrench": {"type": "sine", "offset": [1, 0, 0],
+                                       "amplitude": [0, 1, 0], "omega": [0, 2, 0],
+                                       "phase": [0, 0, 0]}}})
+    table = build({"input": {"wrench": {"type": "table", "file": "in.csv"}}}, base=tmp_path)
+    assert isinstance(piecewise.wrench, PiecewiseWrench)
+    assert isinstance(sine.wrench, SineWrench)
+    assert isinstance(table.wrench, TableWrench)
+    np.testing.assert_allclose(table.wrench(2.5, None, None), [0.5, 0, 0.5])
+
+
+def test_anisotropic_friction_and_overrides():
+    spec = build({"friction": {"viscous": [0.1, 2.0, 0.3]}})
+    assert spec.robot.viscous == (0.1, 2.0, 0.3)
+    changed = with_overrides(parse_scenario({}), method="rk4", dt=0.01, duration=None)
+    assert changed.simulation.method == "rk4" and changed.simulation.dt == 0.01
+    assert changed.simulation.duration == 10.0
+
+
+@pytest.mark.parametrize(
+    ("data", "path", "words"),
+    [
+        ({"robot": {"mass": -1.0}}, "robot.mass", "positive"),
+        ({"robot": {"mass": 0}}, "robot.mass", "positive"),
+        ({"robot": {"mass": float("nan")}}, "robot.mass", "positive"),
+        ({"robot": {"mass": float("inf")}}, "robot.mass", "positive"),
+        ({"robot": {"mass": "heavy"}}, "robot.mass", "valid number"),
+        ({"robot": {"mass": True}}, "robot.mass", "not a boolean"),
+        ({"robot": {"inertia": 0.0}}, "robot.inertia", "kg m^2"),
+        ({"robot": {"inertia": -0.1}}, "robot.inertia", "positive"),
+        ({"robot": {"com": [0.1]}}, "robot.com", "at least 2"),
+        ({"robot": {"footprint": [0.6, 0.0]}}, "robot.footprint", "positive"),
+        ({"robot": {"colour": "red"}}, "robot.colour", "Extra inputs"),
+        ({"robots": {}}, "robots", "Extra inputs"),
+        ({"friction": {"viscous": -0.5}}, "friction.viscous", ">= 0"),
+        ({"friction": {"viscous": [1, 2]}}, "friction.viscous", "3"),
+        ({"initial": {"pose": [0, 0]}}, "initial.pose", "3 values"),
+        ({"initial": {"pose": [0, 0, "45 grad"]}}, "initial.pose[2]", "45 deg"),
+        ({"initial": {"velocity": [0, 0, 0, 0]}}, "initial.velocity", "3 values"),
+        ({"input": {"wrench": [1, 2]}}, "input.wrench", "at least 3"),
+        ({"input": {"wrench": [1, "x", 0]}}, "input.wrench[1]", "valid number"),
+        ({"input": {"wrench": {"type": "ramp"}}}, "input.wrench", "piecewise, sine or table"),
+        ({"input": {"wrench": {"type": "piecewise", "times": [0, 0],
+                               "values": [[1, 0, 0], [0, 0, 0]]}}},
+         "input.wrench.times", "strictly increasing"),
+        ({"input": {"wrench": {"type": "piecewise", "times": [0, 1], "values": [[1, 0, 0]]}}},
+         "input.wrench.values", "2 rows"),
+        ({"input": {"wrench": {"type": "table", "file": "missing.csv"}}},
+         "input.wrench.file", "missing.csv"),
+        ({"simulation": {"dt": 0.0}}, "simulation.dt", "positive"),
+        ({"simulation": {"dt": -0.1}}, "simulation.dt", "positive"),
+        ({"simulation": {"output_dt": 0.15}}, "simulation.output_dt", "multiple of dt"),
+        ({"simulation": {"duration": 0.05}}, "simulation.duration", "at least dt"),
+        ({"simulation": {"method": "rk5"}}, "simulation.method", "one of"),
+        ({"simulation": {"frame": "world"}}, "simulation.frame", "'body' or 'inertial'"),
+        ({"simulation": {"method": "rk4", "implicit_damping": True}},
+         "simulation.implicit_damping", "semi-implicit-euler"),
+        ({"name": "../escape"}, "name", "folder name"),
+    ],
+)
+def test_bad_values_are_errors_that_name_the_key_the_value_and_the_fix(data, path, words):
+    with pytest.raises(ConfigError) as caught:
+        build(data)
+    message = str(caught.value)
+    assert message.startswith(f"{path}: got "), message
+    assert words in message, message
+
+
+def test_all_structural_errors_are_reported_at_once():
+    with pytest.raises(ConfigError) as caught:
+        parse_scenario({"robot": {"mass": "x", "inertia": "y"}, "extra": 1})
+    paths = [error.path for error in caught.value.errors]
+    assert paths == ["robot.mass", "robot.inertia", "extra"]
+
+
+def test_unreadable_files_are_named(tmp_path):
+    with pytest.raises(ConfigError, match="no-such.yaml"):
+        read_scenario_file(tmp_path / "no-such.yaml")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("robot: [unclosed\n")
+    with pytest.raises(ConfigError, match="valid YAML"):
+        read_scenario_file(broken)
+    listed = tmp_path / "list.yaml"
+    listed.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="mapping"):
+        read_scenario_file(listed)
