@@ -10,8 +10,8 @@ Quick start
 >>> import wmrsim
 >>> robot = wmrsim.Robot(mass=10.0, inertia=0.1, viscous=0.5)
 >>> run = wmrsim.simulate(robot, wrench=[1.0, 0.5, 0.0], duration=100.0, dt=0.1)
->>> round(float(run.zeta[-1, 0]), 2)
-2.0
+>>> run.zeta[-1].round(3).tolist()   # u -> 2 m/s, v -> 1 m/s after five time constants
+[1.987, 0.993, 0.0]
 """
 
 from importlib.metadata import PackageNotFoundError, version

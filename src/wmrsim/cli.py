@@ -22,6 +22,7 @@ from wmrsim import __version__
 from wmrsim.animation import AnimationOptions, write_gif
 from wmrsim.config import Scenario, build_run, load_scenario, with_overrides
 from wmrsim.errors import ConfigError, ConfigErrors, SimulationError, WmrsimWarning
+from wmrsim.integrators import METHODS
 from wmrsim.plots import plot_path, plot_states, save_figure
 from wmrsim.scenarios import BUILTIN, DEFAULT_SCENARIO
 from wmrsim.summary import run_summary
@@ -106,9 +107,11 @@ def run(
         help="Scenario file (.yaml/.json) or built-in name; see 'wmrsim scenarios'.",
     )] = DEFAULT_SCENARIO,
     out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Output folder [default: wmrsim-out/<name>/].",
+        "--out", "-o", help="Output folder (default: wmrsim-out/NAME/, NAME from the scenario).",
     )] = None,
-    method: Annotated[str | None, typer.Option(help="Integration method override.")] = None,
+    method: Annotated[str | None, typer.Option(
+        help=f"Integration method override: {', '.join(METHODS)}.",
+    )] = None,
     dt: Annotated[float | None, typer.Option(help="Integration step override, s.")] = None,
     duration: Annotated[float | None, typer.Option(help="Duration override, s.")] = None,
     no_animation: Annotated[bool, typer.Option(

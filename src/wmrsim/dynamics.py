@@ -25,7 +25,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.optimize
 from numpy.typing import ArrayLike
 
 from wmrsim.kinematics import body_to_inertial, inertial_to_body, rotation, transport_rate
@@ -191,6 +190,8 @@ def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -
     ``B^-1 tau``). Returns ``None`` when the robot has a friction-free
     component (no balance exists in general) or the solver does not converge.
     """
+    import scipy.optimize  # imported here: it is slow to import and only this needs it
+
     viscous = np.asarray(robot.viscous)
     tau = np.asarray(tau, dtype=float)
     if np.any(viscous <= 0):

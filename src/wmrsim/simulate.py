@@ -17,7 +17,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.integrate
 from numpy.typing import ArrayLike
 
 from wmrsim.dynamics import (
@@ -187,6 +186,7 @@ def _integrate_adaptive(
     problem: OdeProblem, method: str, x0: np.ndarray, grid: TimeGrid, rtol: float, atol: float
 ) -> tuple[np.ndarray, np.ndarray, _Divergence | None, str]:
     """Integrate with :func:`scipy.integrate.solve_ivp`, reporting on the output grid."""
+    import scipy.integrate  # imported here: slow to import, and fixed-step runs never need it
 
     def blow_up(t: float, x: np.ndarray) -> float:
         return DIVERGENCE_LIMIT - float(np.max(np.abs(x)))

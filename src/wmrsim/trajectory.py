@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-import scipy.integrate
 
 from wmrsim.dynamics import friction_wrench, inertial_wrench, kinetic_energy, power
 from wmrsim.errors import ConfigError
@@ -139,7 +138,8 @@ class Trajectory:
 
     def cumulative_work(self, power_samples: np.ndarray) -> np.ndarray:
         """Trapezoidal running integral of a power signal over :attr:`t` (J)."""
-        return scipy.integrate.cumulative_trapezoid(power_samples, self.t, initial=0.0)
+        steps = 0.5 * (power_samples[1:] + power_samples[:-1]) * np.diff(self.t)
+        return np.concatenate([[0.0], np.cumsum(steps)])
 
     @property
     def energy_residual(self) -> np.ndarray:
