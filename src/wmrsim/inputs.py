@@ -12,7 +12,7 @@ import csv
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -75,18 +75,16 @@ class ConstantWrench(Wrench):
 
 
 @dataclass(frozen=True, eq=False)
-class PiecewiseWrench(Wrench):
-    """Piecewise-constant schedule.
-
-    Value ``k`` holds on ``[times[k], times[k+1])``, the last value until the
-    end of the run, and the wrench is zero before ``times[0]``.
-    """
+class _TimedRows(Wrench):
+    """Wrench rows ``values[k]`` (N, N, N m) at strictly increasing ``times[k]`` (s)."""
 
     times: np.ndarray
     values: np.ndarray
+    #: Fewest rows the subclass accepts.
+    minimum_rows: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
-        times = strictly_increasing_times("times", self.times, minimum=1)
+        times = strictly_increasing_times("times", self.times, minimum=self.minimum_rows)
         values = _wrench_rows("values", self.values, times.size)
         object.__setattr__(self, "times", _readonly(times))
         object.__setattr__(self, "values", _readonly(values))
@@ -94,6 +92,15 @@ class PiecewiseWrench(Wrench):
     @property
     def is_zero(self) -> bool:  # type: ignore[override]
         return not np.any(self.values)
+
+
+@dataclass(frozen=True, eq=False)
+class PiecewiseWrench(_TimedRows):
+    """Piecewise-constant schedule.
+
+    Value ``k`` holds on ``[times[k], times[k+1])``, the last value until the
+    end of the run, and the wrench is zero before ``times[0]``.
+    """
 
     @property
     def breakpoints(self) -> tuple[float, ...]:  # type: ignore[override]
@@ -136,24 +143,13 @@ class SineWrench(Wrench):
 
 
 @dataclass(frozen=True, eq=False)
-class TableWrench(Wrench):
+class TableWrench(_TimedRows):
     """Wrench interpolated linearly in time from a table.
 
     Outside the table's time range the first or last row is held.
     """
 
-    times: np.ndarray
-    values: np.ndarray
-
-    def __post_init__(self) -> None:
-        times = strictly_increasing_times("t", self.times, minimum=2)
-        values = _wrench_rows("values", self.values, times.size)
-        object.__setattr__(self, "times", _readonly(times))
-        object.__setattr__(self, "values", _readonly(values))
-
-    @property
-    def is_zero(self) -> bool:  # type: ignore[override]
-        return not np.any(self.values)
+    minimum_rows: ClassVar[int] = 2
 
     @classmethod
     def from_csv(cls, path: str | Path) -> TableWrench:
@@ -189,7 +185,8 @@ class TableWrench(Wrench):
         try:
             return cls(data[:, 0], data[:, 1:])
         except ConfigError as error:
-            raise ConfigError("file", f"{path} column {error.path!r}", error.expected) from None
+            columns = "column t" if error.path == "times" else "columns Fx,Fy,Mz"
+            raise ConfigError("file", f"{path}, {columns}", error.expected) from None
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         return np.array([np.interp(t, self.times, self.values[:, j]) for j in range(3)])
