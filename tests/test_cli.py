@@ -13,6 +13,7 @@ import yaml
 from PIL import Image
 from typer.testing import CliRunner
 
+from conftest import BAD_SCENARIOS
 from wmrsim.cli import app
 from wmrsim.scenarios import BUILTIN
 from wmrsim.trajectory import CSV_COLUMNS
@@ -68,23 +69,14 @@ def test_run_a_file_with_overrides_and_a_chosen_folder(tmp_path):
     assert result.stdout == ""
 
 
-@pytest.mark.parametrize(
-    ("content", "words"),
-    [
-        ("robot:\n  mass: -1\n", "robot.mass: got -1"),
-        ("robot:\n  mass: heavy\n", "robot.mass"),
-        ("simulation:\n  dt: 0.1\n  output_dt: 0.25\n", "simulation.output_dt"),
-        ("simulation:\n  duration: 0.01\n", "simulation.duration"),
-        ("input:\n  wrench: {type: table, file: gone.csv}\n", "input.wrench.file"),
-        ("extra: 1\n", "extra"),
-    ],
-)
-def test_bad_input_exits_2_with_the_key_path_and_no_traceback(tmp_path, content, words):
+@pytest.mark.parametrize(("data", "key", "words"), BAD_SCENARIOS)
+def test_bad_input_exits_2_with_the_key_path_and_no_traceback(tmp_path, data, key, words):
     path = tmp_path / "bad.yaml"
-    path.write_text(content)
+    path.write_text(yaml.safe_dump(data))
     result = invoke("run", str(path), "--out", str(tmp_path / "out"))
     assert result.exit_code == 2
-    assert words in result.stderr and "Traceback" not in result.output + result.stderr
+    assert f"{key}: got " in result.stderr and words in result.stderr
+    assert "Traceback" not in result.output + result.stderr
     assert not (tmp_path / "out").exists()
     assert invoke("check", str(path)).exit_code == 2
 
@@ -142,3 +134,12 @@ def test_the_installed_console_script_reports_errors_without_a_traceback(tmp_pat
                             cwd=tmp_path, check=False)
     assert failed.returncode == 2
     assert "robot.inertia" in failed.stderr and "Traceback" not in failed.stderr
+
+
+def test_an_unwritable_output_folder_exits_1_and_says_where(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    result = invoke("run", "push", "--out", str(blocker / "out"), "--no-animation")
+    assert result.exit_code == 1
+    assert "cannot write outputs" in result.stderr and "a-file" in result.stderr
+    assert blocker.read_text() == "not a folder"

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import BAD_SCENARIOS
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench
 from wmrsim.config import (
     build_run,
@@ -101,47 +102,7 @@ def test_anisotropic_friction_and_overrides():
     assert changed.simulation.duration == 10.0
 
 
-@pytest.mark.parametrize(
-    ("data", "path", "words"),
-    [
-        ({"robot": {"mass": -1.0}}, "robot.mass", "positive"),
-        ({"robot": {"mass": 0}}, "robot.mass", "positive"),
-        ({"robot": {"mass": float("nan")}}, "robot.mass", "positive"),
-        ({"robot": {"mass": float("inf")}}, "robot.mass", "positive"),
-        ({"robot": {"mass": "heavy"}}, "robot.mass", "valid number"),
-        ({"robot": {"mass": True}}, "robot.mass", "not a boolean"),
-        ({"robot": {"inertia": 0.0}}, "robot.inertia", "kg m^2"),
-        ({"robot": {"inertia": -0.1}}, "robot.inertia", "positive"),
-        ({"robot": {"com": [0.1]}}, "robot.com", "at least 2"),
-        ({"robot": {"footprint": [0.6, 0.0]}}, "robot.footprint", "positive"),
-        ({"robot": {"colour": "red"}}, "robot.colour", "Extra inputs"),
-        ({"robots": {}}, "robots", "Extra inputs"),
-        ({"friction": {"viscous": -0.5}}, "friction.viscous", ">= 0"),
-        ({"friction": {"viscous": [1, 2]}}, "friction.viscous", "3"),
-        ({"initial": {"pose": [0, 0]}}, "initial.pose", "3 values"),
-        ({"initial": {"pose": [0, 0, "45 grad"]}}, "initial.pose[2]", "45 deg"),
-        ({"initial": {"velocity": [0, 0, 0, 0]}}, "initial.velocity", "3 values"),
-        ({"input": {"wrench": [1, 2]}}, "input.wrench", "at least 3"),
-        ({"input": {"wrench": [1, "x", 0]}}, "input.wrench[1]", "valid number"),
-        ({"input": {"wrench": {"type": "ramp"}}}, "input.wrench", "piecewise, sine or table"),
-        ({"input": {"wrench": {"type": "piecewise", "times": [0, 0],
-                               "values": [[1, 0, 0], [0, 0, 0]]}}},
-         "input.wrench.times", "strictly increasing"),
-        ({"input": {"wrench": {"type": "piecewise", "times": [0, 1], "values": [[1, 0, 0]]}}},
-         "input.wrench.values", "2 rows"),
-        ({"input": {"wrench": {"type": "table", "file": "missing.csv"}}},
-         "input.wrench.file", "missing.csv"),
-        ({"simulation": {"dt": 0.0}}, "simulation.dt", "positive"),
-        ({"simulation": {"dt": -0.1}}, "simulation.dt", "positive"),
-        ({"simulation": {"output_dt": 0.15}}, "simulation.output_dt", "multiple of dt"),
-        ({"simulation": {"duration": 0.05}}, "simulation.duration", "at least dt"),
-        ({"simulation": {"method": "rk5"}}, "simulation.method", "one of"),
-        ({"simulation": {"frame": "world"}}, "simulation.frame", "'body' or 'inertial'"),
-        ({"simulation": {"method": "rk4", "implicit_damping": True}},
-         "simulation.implicit_damping", "semi-implicit-euler"),
-        ({"name": "../escape"}, "name", "folder name"),
-    ],
-)
+@pytest.mark.parametrize(("data", "path", "words"), BAD_SCENARIOS)
 def test_bad_values_are_errors_that_name_the_key_the_value_and_the_fix(data, path, words):
     with pytest.raises(ConfigError) as caught:
         build(data)

@@ -89,7 +89,8 @@ def test_adaptive_methods_stop_at_a_blow_up_too():
         simulate(LECTURE_ROBOT, zeta0=[1, 0, 0], wrench=unstable, duration=10.0, dt=0.01,
                  method="dop853", output_dt=0.01)
     error = caught.value
-    assert error.time == pytest.approx(np.log(1e10) / 10.0, abs=0.05)
+    assert error.time == pytest.approx(np.log(1e10) / 10.0, rel=1e-3)
+    assert error.component == "zeta[0] (u)"
     assert error.trajectory.t[-1] <= error.time and np.all(np.abs(error.trajectory.zeta) < 1e10)
 
 

@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import typer
 import yaml
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -44,7 +45,7 @@ errors = Console(stderr=True)
 def _fail_config(error: ConfigError) -> typer.Exit:
     issues = error.errors if isinstance(error, ConfigErrors) else [error]
     for issue in issues:
-        errors.print(f"[bold red]error:[/] {issue}", markup=True, highlight=False)
+        errors.print(f"[bold red]error:[/] {escape(str(issue))}", highlight=False, soft_wrap=True)
     return typer.Exit(EXIT_BAD_INPUT)
 
 
@@ -139,7 +140,7 @@ def run(
             trajectory = error.trajectory
     simulated = time.perf_counter()
     for note in trajectory.warnings:
-        errors.print(f"[yellow]warning:[/] {note}", highlight=False)
+        errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     try:
         outputs = _write_outputs(trajectory, folder, animation=failure is None and not no_animation,
                                  fps=fps, quiet=quiet)
@@ -161,10 +162,12 @@ def run(
         with atomic_write(folder / "run.json") as stream:
             json.dump(record, stream, indent=2)
     except OSError as error:
-        errors.print(f"[bold red]error:[/] cannot write outputs to {folder}: {error}")
+        errors.print(f"[bold red]error:[/] cannot write outputs to {escape(str(folder))}: "
+                     f"{escape(str(error))}", soft_wrap=True)
         raise typer.Exit(EXIT_WRITE_FAILED) from None
     if failure is not None:
-        errors.print(f"[bold red]simulation failed:[/] {failure}", highlight=False)
+        errors.print(f"[bold red]simulation failed:[/] {escape(str(failure))}", highlight=False,
+                     soft_wrap=True)
         errors.print(f"partial trajectory ({len(trajectory)} rows) written to {folder}")
         raise typer.Exit(EXIT_SIMULATION_FAILED)
     if not quiet:

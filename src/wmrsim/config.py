@@ -217,12 +217,26 @@ def _key_path(location: tuple[Any, ...]) -> str:
     return "".join(parts) or "scenario"
 
 
+def _expected(item: dict[str, Any]) -> str:
+    """Rephrase one pydantic error as what would be accepted."""
+    kind, context = item["type"], item.get("ctx", {})
+    if kind == "extra_forbidden":
+        return "no such key here (check its spelling; docs/scenario-files.md lists every key)"
+    if kind in ("too_short", "too_long"):
+        count = context.get("min_length") if kind == "too_short" else context.get("max_length")
+        return f"{count} values, not {context.get('actual_length')}"
+    if kind == "missing":
+        return "this key, which is required here"
+    message = item["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
+    message = message.removeprefix("expected ")
+    return message[:1].lower() + message[1:]
+
+
 def _config_errors(error: ValidationError) -> ConfigErrors:
-    issues = []
-    for item in error.errors():
-        message = item["msg"].removeprefix("Value error, ")
-        issues.append(ConfigError(_key_path(item["loc"]), item.get("input"), message))
-    return ConfigErrors(issues)
+    return ConfigErrors(
+        [ConfigError(_key_path(item["loc"]), item.get("input"), _expected(item))
+         for item in error.errors()]
+    )
 
 
 def parse_scenario(data: Any, *, source: str = "scenario") -> Scenario:

@@ -141,8 +141,13 @@ class TimeGrid:
 
 
 class _Divergence(Exception):
-    def __init__(self, step: int, time: float, index: int, value: float) -> None:
+    """Where a run went bad: the step (adaptive: stored row), time, component and value."""
+
+    def __init__(
+        self, step: int, time: float, index: int, value: float, reason: str | None = None
+    ) -> None:
         self.step, self.time, self.index, self.value = step, time, index, value
+        self.reason = reason
 
 
 def _first_bad(x: np.ndarray) -> int | None:
@@ -199,16 +204,18 @@ def _integrate_adaptive(
             rtol=rtol, atol=atol, first_step=min(grid.dt, grid.duration), events=blow_up,
         )
     states = solution.y.T
+    message = f"{method}: {solution.message} ({solution.nfev} right-hand-side evaluations)"
+    if solution.status == 0 and np.all(np.abs(states) <= DIVERGENCE_LIMIT):
+        return times, states, None, message
     good = np.all(np.abs(states) <= DIVERGENCE_LIMIT, axis=1)
     keep = int(np.argmin(good)) if not good.all() else states.shape[0]
-    message = f"{method}: {solution.message} ({solution.nfev} right-hand-side evaluations)"
-    if solution.status == 0 and keep == times.size:
-        return times, states, None, message
-    failure_time = float(solution.t[-1]) if solution.t.size else 0.0
-    last = states[keep] if keep < states.shape[0] else np.full(x0.size, np.inf)
-    index = _first_bad(last)
-    failure = _Divergence(keep, failure_time, 0 if index is None else index,
-                          float("nan") if index is None else float(last[index]))
+    if solution.status == 1:  # the blow-up event fired: report the state where it did
+        at, state = float(solution.t_events[0][-1]), solution.y_events[0][-1]
+        index = int(np.argmax(np.abs(state)))
+        failure = _Divergence(keep, at, index, float(state[index]))
+    else:
+        at = float(solution.t[keep - 1]) if keep else 0.0
+        failure = _Divergence(keep, at, 0, float("nan"), reason=solution.message)
     return solution.t[:keep], states[:keep], failure, message
 
 
@@ -224,6 +231,11 @@ def _integrate(
 
 def _divergence_message(failure: _Divergence, frame: str) -> str:
     component = _COMPONENTS[frame][failure.index]
+    if failure.reason is not None:
+        return (
+            f"the adaptive solver stopped after t = {failure.time:.6g} s: {failure.reason}; "
+            "loosen rtol/atol, or try 'radau' or 'bdf' for a stiff problem"
+        )
     return (
         f"simulation diverged at t = {failure.time:.6g} s (step {failure.step}): {component} "
         f"became {failure.value:.6g} (limit |x| <= {DIVERGENCE_LIMIT:g}); "
