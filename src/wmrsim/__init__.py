@@ -16,6 +16,7 @@ Quick start
 
 from importlib.metadata import PackageNotFoundError, version
 
+from wmrsim.config import simulate_scenario
 from wmrsim.dynamics import (
     body_wrench,
     coriolis_vector,
@@ -90,5 +91,6 @@ __all__ = [
     "rotation_rate",
     "simulate",
     "simulate_kinematics",
+    "simulate_scenario",
     "steady_state",
 ]

@@ -352,3 +352,27 @@ def build_run(scenario: Scenario, base: Path | None = None) -> RunSpec:
         raise ConfigError("simulation.implicit_damping", True, "false with frame: inertial")
     return RunSpec(robot, np.array(scenario.initial.pose), np.array(scenario.initial.velocity),
                    wrench, options)
+
+
+def simulate_scenario(source: str | Path | dict[str, Any], **simulation: Any) -> Trajectory:
+    """Run a scenario given by built-in name, file path or mapping.
+
+    Parameters
+    ----------
+    source : str, path or dict
+        A built-in name (see :data:`wmrsim.scenarios.BUILTIN`), a YAML/JSON
+        file, or a mapping in the scenario schema.
+    **simulation
+        Overrides of ``simulation`` keys, e.g. ``method="rk4", dt=0.01``.
+
+    Examples
+    --------
+    >>> run = simulate_scenario("circle", method="rk4")
+    >>> round(float(run.zeta[-1, 2]), 6)
+    0.2
+    """
+    if isinstance(source, dict):
+        scenario, base = parse_scenario(source), Path.cwd()
+    else:
+        scenario, base = load_scenario(source)
+    return build_run(with_overrides(scenario, **simulation), base).run()
