@@ -27,6 +27,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike
 
+from wmrsim import equations
 from wmrsim.kinematics import body_to_inertial, inertial_to_body, rotation, transport_rate
 from wmrsim.robot import Robot
 
@@ -58,16 +59,31 @@ def inverse_mass_matrix(robot: Robot) -> np.ndarray:
     return d_inv
 
 
+@lru_cache(maxsize=256)
+def parameter_vector(robot: Robot) -> np.ndarray:
+    """``p = [m, x_bc, y_bc, b_u, b_v, b_r, D^-1 (row-major)]``, read-only.
+
+    The layout :mod:`wmrsim.equations` and the compiled kernels expect.
+    """
+    p = np.concatenate([[robot.mass, robot.x_bc, robot.y_bc], robot.viscous,
+                        inverse_mass_matrix(robot).ravel()])
+    p.setflags(write=False)
+    return p
+
+
+def _components(vectors: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    vectors = np.asarray(vectors, dtype=float)
+    return vectors[..., 0], vectors[..., 1], vectors[..., 2]
+
+
 def coriolis_vector(robot: Robot, zeta: ArrayLike) -> np.ndarray:
     """Coriolis and centripetal vector ``n(zeta)`` (N, N, N m).
 
     ``n = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]``;
     it does no work: ``zeta . n(zeta) = 0``.
     """
-    zeta = np.asarray(zeta, dtype=float)
-    u, v, r = zeta[..., 0], zeta[..., 1], zeta[..., 2]
-    m, x, y = robot.mass, robot.x_bc, robot.y_bc
-    return np.stack([-m * r * (v + x * r), m * r * (u - y * r), m * r * (x * u + y * v)], -1)
+    return np.stack(equations.coriolis(robot.mass, robot.x_bc, robot.y_bc, *_components(zeta)),
+                    -1)
 
 
 def friction_wrench(robot: Robot, zeta: ArrayLike) -> np.ndarray:
@@ -91,8 +107,10 @@ def forward_dynamics(robot: Robot, zeta: ArrayLike, tau: ArrayLike) -> np.ndarra
     ndarray
         ``[u_dot, v_dot, r_dot]`` (m/s^2, m/s^2, rad/s^2).
     """
-    rhs = np.asarray(tau, dtype=float) - coriolis_vector(robot, zeta) + friction_wrench(robot, zeta)
-    return rhs @ inverse_mass_matrix(robot).T
+    u, v, r = _components(zeta)
+    f_x, f_y, m_z = _components(tau)
+    p = parameter_vector(robot)
+    return np.stack(equations.body_acceleration(p, u, v, r, f_x, f_y, m_z), -1)
 
 
 def inverse_dynamics(robot: Robot, zeta: ArrayLike, zeta_dot: ArrayLike) -> np.ndarray:

@@ -9,12 +9,15 @@ callable) into one.
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
@@ -24,6 +27,48 @@ WrenchFunction = Callable[[float, np.ndarray, np.ndarray], ArrayLike]
 
 #: Column names of a wrench table file.
 TABLE_COLUMNS = ("t", "Fx", "Fy", "Mz")
+
+#: Kinds of input a compiled kernel evaluates with :func:`wrench_at`.
+CONSTANT, PIECEWISE, SINE, TABLE = 0, 1, 2, 3
+#: ``(kind, times, values)``: the data :func:`wrench_at` reads.
+KernelForm = tuple[int, np.ndarray, np.ndarray]
+_NO_TIMES = np.zeros(1)
+_NO_TIMES.setflags(write=False)
+
+
+@register_jitable
+def wrench_at(kind, times, values, t):
+    """``(F_x, F_y, M_z)`` of a built-in input at time ``t`` (s).
+
+    One definition of each input's meaning, used by the Python classes below
+    and compiled into the kernels of :mod:`wmrsim.kernels`:
+
+    - ``CONSTANT``: ``values[0]``.
+    - ``PIECEWISE``: ``values[k]`` on ``[times[k], times[k+1])``, the last
+      value to the end, zero before ``times[0]``.
+    - ``SINE``: rows offset, amplitude, omega, phase;
+      ``offset_j + amplitude_j sin(omega_j t + phase_j)``.
+    - ``TABLE``: linear interpolation of the rows over ``times``, holding the
+      first and last row outside them.
+    """
+    if kind == CONSTANT:
+        return values[0, 0], values[0, 1], values[0, 2]
+    if kind == PIECEWISE:
+        k = np.searchsorted(times, t, side="right") - 1
+        if k < 0:
+            return 0.0, 0.0, 0.0
+        return values[k, 0], values[k, 1], values[k, 2]
+    if kind == SINE:
+        return (
+            values[0, 0] + values[1, 0] * math.sin(values[2, 0] * t + values[3, 0]),
+            values[0, 1] + values[1, 1] * math.sin(values[2, 1] * t + values[3, 1]),
+            values[0, 2] + values[1, 2] * math.sin(values[2, 2] * t + values[3, 2]),
+        )
+    return (
+        np.interp(t, times, values[:, 0]),
+        np.interp(t, times, values[:, 1]),
+        np.interp(t, times, values[:, 2]),
+    )
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
@@ -52,8 +97,15 @@ class Wrench:
     #: Times (s) at which the wrench jumps; integration steps are aligned to them.
     breakpoints: tuple[float, ...] = ()
 
+    def kernel_form(self) -> KernelForm | None:
+        """The ``(kind, times, values)`` of :func:`wrench_at`, or None if not built in."""
+        return None
+
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        form = self.kernel_form()
+        if form is None:
+            raise NotImplementedError
+        return np.array(wrench_at(form[0], form[1], form[2], t))
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,8 +122,11 @@ class ConstantWrench(Wrench):
     def is_zero(self) -> bool:  # type: ignore[override]
         return not np.any(self.value)
 
+    def kernel_form(self) -> KernelForm:
+        return CONSTANT, _NO_TIMES, self.value[None, :]
+
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        return self.value
+        return self.value  # wrench_at(CONSTANT, ...) without the per-call cost
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,9 +161,8 @@ class PiecewiseWrench(_TimedRows):
     def breakpoints(self) -> tuple[float, ...]:  # type: ignore[override]
         return tuple(self.times.tolist())
 
-    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
-        return self.values[k] if k >= 0 else np.zeros(3)
+    def kernel_form(self) -> KernelForm:
+        return PIECEWISE, self.times, self.values
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,8 +192,12 @@ class SineWrench(Wrench):
     def is_zero(self) -> bool:  # type: ignore[override]
         return not np.any(self.offset) and not np.any(self.amplitude)
 
-    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        return self.offset + self.amplitude * np.sin(self.omega * t + self.phase)
+    def kernel_form(self) -> KernelForm:
+        return SINE, _NO_TIMES, self._rows
+
+    @cached_property
+    def _rows(self) -> np.ndarray:
+        return _readonly(np.stack([self.offset, self.amplitude, self.omega, self.phase]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,8 +246,8 @@ class TableWrench(_TimedRows):
             columns = "column t" if error.path == "times" else "columns Fx,Fy,Mz"
             raise ConfigError("file", f"{path}, {columns}", error.expected) from None
 
-    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        return np.array([np.interp(t, self.times, self.values[:, j]) for j in range(3)])
+    def kernel_form(self) -> KernelForm:
+        return TABLE, self.times, self.values
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
+from wmrsim import equations, kernels
 from wmrsim.dynamics import (
     damping_rate,
     forward_dynamics,
@@ -26,10 +27,12 @@ from wmrsim.dynamics import (
     inertial_wrench,
     inverse_mass_matrix,
     kinetic_energy,
+    parameter_vector,
 )
 from wmrsim.errors import ConfigError, SimulationError, WmrsimWarning
 from wmrsim.inputs import Wrench, WrenchFunction, as_wrench
 from wmrsim.integrators import ADAPTIVE, FIXED_STEP, OdeProblem, check_method
+from wmrsim.kernels import SCHEME_CODES
 from wmrsim.kinematics import body_to_inertial, inertial_to_body
 from wmrsim.robot import Robot
 from wmrsim.trajectory import Trajectory
@@ -40,6 +43,8 @@ DIVERGENCE_LIMIT = 1e10
 #: Relative growth of kinetic energy, with no input and no friction, that is warned about.
 ENERGY_GROWTH_WARNING = 0.01
 FRAMES = ("body", "inertial")
+#: ``auto`` uses the compiled kernels wherever they apply; ``python`` forces the reference path.
+ENGINES = ("auto", "compiled", "python")
 
 _COMPONENTS = {
     "body": ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "zeta[0] (u)", "zeta[1] (v)",
@@ -57,13 +62,16 @@ def body_frame_problem(robot: Robot, wrench: Wrench) -> OdeProblem:
     implicit Euler variants.
     """
 
+    p = parameter_vector(robot)
+
     def position_rate(x: np.ndarray) -> np.ndarray:
         return body_to_inertial(x[2], x[3:])
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
-        eta, zeta = x[:3], x[3:]
-        zeta_dot = forward_dynamics(robot, zeta, wrench(t, eta, zeta))
-        return np.concatenate([body_to_inertial(eta[2], zeta), zeta_dot])
+        tau = wrench(t, x[:3], x[3:])
+        _, _, psi, u, v, r = x.tolist()
+        return np.array(equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
+                                             float(tau[0]), float(tau[1]), float(tau[2])))
 
     stiff = np.zeros((6, 6))
     stiff[3:, 3:] = -inverse_mass_matrix(robot) @ robot.damping_matrix
@@ -120,24 +128,29 @@ class TimeGrid:
         whole = math.floor(self.duration / self.dt + 1e-9)
         return whole + (1 if self.duration - whole * self.dt > 1e-9 * self.dt else 0)
 
-    def time(self, step: int) -> float:
-        """Time of step ``step`` (s), computed without accumulating round-off.
+    def step_times(self) -> np.ndarray:
+        """Times of steps ``0 .. n_steps`` (s), each computed as ``i dt`` (no accumulation).
 
         A step time within 1e-9 dt of an input breakpoint is that breakpoint
-        exactly, so a switch meant to fall on a step boundary does.
+        exactly, so a switch meant to fall on a step boundary does; the last
+        time is ``duration``.
         """
-        t = min(step * self.dt, self.duration)
+        times = np.minimum(np.arange(self.n_steps + 1) * self.dt, self.duration)
+        times[-1] = self.duration
         for b in self.breakpoints:
-            if abs(t - b) <= 1e-9 * self.dt:
-                return b
-        return t
+            times[np.abs(times - b) <= 1e-9 * self.dt] = b
+        return times
 
     def stored(self, step: int) -> bool:
         return step % self.stride == 0 or step == self.n_steps
 
+    def stored_steps(self) -> np.ndarray:
+        """Indices of the stored steps: every ``stride``-th and the last."""
+        steps = np.arange(0, self.n_steps + 1, self.stride)
+        return steps if steps[-1] == self.n_steps else np.append(steps, self.n_steps)
+
     def output_times(self) -> np.ndarray:
-        steps = [i for i in range(self.n_steps + 1) if self.stored(i)]
-        return np.array([self.time(i) for i in steps])
+        return self.step_times()[self.stored_steps()]
 
 
 class _Divergence(Exception):
@@ -162,14 +175,15 @@ def _integrate_fixed(
     """Step a fixed-step scheme over ``grid``; return stored times, states and any blow-up."""
     scheme = FIXED_STEP[method]
     steppers: dict[float, Callable[[float, np.ndarray], np.ndarray]] = {}
-    times = grid.output_times()
+    step_times = grid.step_times()
+    times = step_times[grid.stored_steps()]
     states = np.empty((times.size, x0.size))
     states[0] = x0
     row, x = 1, x0
     with np.errstate(over="ignore", invalid="ignore"):
         for i in range(grid.n_steps):
-            t = grid.time(i)
-            h = grid.time(i + 1) - t
+            t = float(step_times[i])
+            h = float(step_times[i + 1]) - t
             step = steppers.get(h)
             if step is None:
                 step = steppers[h] = scheme.stepper(problem, h, implicit)
@@ -227,6 +241,46 @@ def _integrate(
         times, states, failure = _integrate_fixed(problem, method, x0, grid, implicit)
         return times, states, failure, f"{method}: {grid.n_steps} steps of dt = {grid.dt} s"
     return _integrate_adaptive(problem, method, x0, grid, rtol, atol)
+
+
+def _use_compiled(engine: str, method: str, frame: str, wrench: Wrench) -> bool:
+    """Whether the compiled kernels run this simulation (see :data:`ENGINES`)."""
+    if engine not in ENGINES:
+        raise ConfigError("engine", engine, "'auto', 'compiled' or 'python'")
+    eligible = method in SCHEME_CODES and frame == "body" and wrench.kernel_form() is not None
+    if engine == "compiled" and not eligible:
+        raise ConfigError(
+            "engine", engine,
+            "'auto' or 'python' here: the compiled path covers the fixed-step methods in the "
+            "body frame with a built-in input (constant, piecewise, sine or table)",
+        )
+    return eligible and engine != "python"
+
+
+def _integrate_compiled(
+    robot: Robot, wrench: Wrench, method: str, x0: np.ndarray, grid: TimeGrid, implicit: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, _Divergence | None]:
+    """Run :func:`wmrsim.kernels.integrate_body`; return times, states, wrenches, accelerations."""
+    step_times = grid.step_times()
+    stored = grid.stored_steps()
+    states = np.empty((stored.size, 6))
+    taus, accels = np.empty((stored.size, 3)), np.empty((stored.size, 3))
+    stiff = -inverse_mass_matrix(robot) @ robot.damping_matrix
+    last = float(step_times[-1] - step_times[-2])
+    solve, solve_last = kernels.implicit_solve(stiff, grid.dt), kernels.implicit_solve(stiff, last)
+    kind, in_times, in_values = wrench.kernel_form()
+    rows, bad_step, bad_index, bad_value = kernels.integrate_body(
+        kernels.SCHEME_CODES[method], implicit, parameter_vector(robot), solve, solve_last, stiff,
+        kind, np.ascontiguousarray(in_times), np.ascontiguousarray(in_values), x0, step_times,
+        grid.stride, states, taus, accels,
+    )
+    failure = None
+    if bad_step >= 0:
+        failure = _Divergence(bad_step, float(step_times[bad_step]), bad_index, bad_value)
+    times = step_times[stored[:rows]]
+    if failure is not None:  # the last row holds the last good state, stored or not
+        times = np.append(step_times[stored[: rows - 1]], step_times[bad_step - 1])
+    return times, states[:rows], taus[:rows], accels[:rows], failure
 
 
 def _divergence_message(failure: _Divergence, frame: str) -> str:
@@ -304,6 +358,7 @@ def simulate(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     name: str = "",
+    engine: str = "auto",
 ) -> Trajectory:
     """Forward dynamics of ``robot`` under ``wrench`` from the state ``(eta0, zeta0)``.
 
@@ -338,6 +393,12 @@ def simulate(
         Tolerances of the adaptive methods.
     name : str
         Label stored in the trajectory.
+    engine : {"auto", "compiled", "python"}
+        ``auto`` runs the fixed-step methods in the body frame with a built-in
+        input on compiled kernels (:mod:`wmrsim.kernels`) and everything else
+        (callables, adaptive methods, the inertial frame) on the reference
+        path; ``python`` forces the reference path, ``compiled`` insists on
+        the kernels.
 
     Returns
     -------
@@ -376,20 +437,32 @@ def simulate(
         problem = inertial_frame_problem(robot, wrench)
         x0 = np.concatenate([eta0, body_to_inertial(eta0[2], zeta0)])
 
+    compiled = _use_compiled(engine, method, frame, wrench)
     notes = _stability_warnings(robot, method, grid.dt, implicit_damping)
     for note in notes:
         warnings.warn(note, WmrsimWarning, stacklevel=2)
-    times, states, failure, message = _integrate(
-        problem, method, x0, grid, implicit_damping, rtol, atol
-    )
+    if compiled:
+        times, states, taus, accels, failure = _integrate_compiled(
+            robot, wrench, method, x0, grid, implicit_damping)
+        message = f"{method} (compiled): {grid.n_steps} steps of dt = {grid.dt} s"
+
+        def build(**meta: object) -> Trajectory:
+            return Trajectory(times, states[:, :3], states[:, 3:], accels, taus, robot=robot,
+                              frame=frame, **meta)
+    else:
+        times, states, failure, message = _integrate(
+            problem, method, x0, grid, implicit_damping, rtol, atol
+        )
+
+        def build(**meta: object) -> Trajectory:
+            return _trajectory(robot, wrench, frame, times, states, **meta)
     meta = {"method": method, "name": name}
     if failure is not None:
         text = _divergence_message(failure, frame)
-        partial = _trajectory(robot, wrench, frame, times, states, status="failed",
-                              message=text, warnings=tuple(notes), **meta)
+        partial = build(status="failed", message=text, warnings=tuple(notes), **meta)
         raise SimulationError(text, time=failure.time, step=failure.step,
                               component=_COMPONENTS[frame][failure.index], trajectory=partial)
-    trajectory = _trajectory(robot, wrench, frame, times, states, message=message, **meta)
+    trajectory = build(message=message, **meta)
     energy_notes = _energy_warnings(robot, wrench, trajectory)
     for note in energy_notes:
         warnings.warn(note, WmrsimWarning, stacklevel=2)

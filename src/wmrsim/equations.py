@@ -1,0 +1,87 @@
+"""The equations of motion written once, for NumPy and for compiled kernels alike.
+
+Every function here is plain arithmetic on scalars or on NumPy arrays of any
+shape (elementwise), and is marked :func:`numba.extending.register_jitable`:
+called from Python it runs as ordinary Python/NumPy; called from a numba
+kernel it is compiled into it. :mod:`wmrsim.dynamics` (the NumPy API) and
+:mod:`wmrsim.kernels` (the compiled fast paths) both call these functions, so
+the physics cannot drift between the two.
+
+The parameter vector ``p`` (see :func:`wmrsim.dynamics.parameter_vector`) is::
+
+    p = [m, x_bc, y_bc, b_u, b_v, b_r, Dinv_00, Dinv_01, ..., Dinv_22]
+
+in kg, m, m, N s/m, N s/m, N m s/rad and the row-major entries of ``D^-1``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba.extending import register_jitable
+
+#: Length of the parameter vector ``p``.
+N_PARAMETERS = 15
+#: Half-angle increments up to this size (rad) use the polynomial in
+#: :func:`rotate_by`; larger ones call the library sine and cosine.
+POLYNOMIAL_ANGLE = 0.5
+
+
+@register_jitable
+def coriolis(m, x_bc, y_bc, u, v, r):
+    """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
+    return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))
+
+
+@register_jitable
+def body_acceleration(p, u, v, r, f_x, f_y, m_z):
+    """``zeta_dot = D^-1 (tau - n(zeta) - B zeta)`` (m/s^2, m/s^2, rad/s^2)."""
+    n_u, n_v, n_r = coriolis(p[0], p[1], p[2], u, v, r)
+    g_u = f_x - n_u - p[3] * u
+    g_v = f_y - n_v - p[4] * v
+    g_r = m_z - n_r - p[5] * r
+    return (
+        p[6] * g_u + p[7] * g_v + p[8] * g_r,
+        p[9] * g_u + p[10] * g_v + p[11] * g_r,
+        p[12] * g_u + p[13] * g_v + p[14] * g_r,
+    )
+
+
+@register_jitable
+def body_rates(p, c, s, u, v, r, f_x, f_y, m_z):
+    """Time derivative of ``[x, y, psi, u, v, r]``: ``[J(psi) zeta, zeta_dot]``.
+
+    ``c, s`` are ``cos psi, sin psi``, passed in so a kernel can carry them
+    instead of calling the trigonometric functions at every stage.
+    """
+    u_dot, v_dot, r_dot = body_acceleration(p, u, v, r, f_x, f_y, m_z)
+    return (c * u - s * v, s * u + c * v, r, u_dot, v_dot, r_dot)
+
+
+@register_jitable
+def rotate_by(c, s, angle):
+    """``(cos(psi + angle), sin(psi + angle))`` from ``c = cos psi``, ``s = sin psi``.
+
+    For ``|angle| <= 0.5`` rad the sine and cosine of the increment come from
+    their Taylor series to degree 13 and 14 (truncation below 1e-17), which is
+    pure arithmetic; larger increments use :func:`math.sin` and :func:`math.cos`.
+    """
+    if abs(angle) > POLYNOMIAL_ANGLE:
+        sin_a, cos_a = math.sin(angle), math.cos(angle)
+    else:
+        a2 = angle * angle
+        sin_a = angle * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (
+            1.0 - a2 / 72.0 * (1.0 - a2 / 110.0 * (1.0 - a2 / 156.0))))))
+        cos_a = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0 * (
+            1.0 - a2 / 90.0 * (1.0 - a2 / 132.0 * (1.0 - a2 / 182.0))))))
+    return c * cos_a - s * sin_a, s * cos_a + c * sin_a
+
+
+@register_jitable
+def matrix_vector(a, x0, x1, x2):
+    """``a @ [x0, x1, x2]`` for a 3 x 3 array ``a``, as a tuple."""
+    return (
+        a[0, 0] * x0 + a[0, 1] * x1 + a[0, 2] * x2,
+        a[1, 0] * x0 + a[1, 1] * x1 + a[1, 2] * x2,
+        a[2, 0] * x0 + a[2, 1] * x1 + a[2, 2] * x2,
+    )
