@@ -16,6 +16,7 @@ Quick start
 
 from importlib.metadata import PackageNotFoundError, version
 
+from wmrsim.batch import BatchResult, RobotBatch, simulate_batch
 from wmrsim.config import simulate_scenario
 from wmrsim.dynamics import (
     body_wrench,
@@ -60,6 +61,8 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "METHODS",
+    "BatchResult",
+    "RobotBatch",
     "ConfigError",
     "ConstantWrench",
     "PiecewiseWrench",
@@ -90,6 +93,7 @@ __all__ = [
     "rotation",
     "rotation_rate",
     "simulate",
+    "simulate_batch",
     "simulate_kinematics",
     "simulate_scenario",
     "steady_state",

@@ -39,14 +39,7 @@ def mass_matrix(robot: Robot) -> np.ndarray:
     ``det D = m^2 I_cz``. Units: kg in the translational block, kg m in the
     coupling terms, kg m^2 in the yaw entry. The array is read-only.
     """
-    m, x, y = robot.mass, robot.x_bc, robot.y_bc
-    d = np.array(
-        [
-            [m, 0.0, -m * y],
-            [0.0, m, m * x],
-            [-m * y, m * x, robot.inertia + m * (x * x + y * y)],
-        ]
-    )
+    d = np.array(equations.mass_matrix_rows(robot.mass, robot.inertia, robot.x_bc, robot.y_bc))
     d.setflags(write=False)
     return d
 

@@ -28,6 +28,20 @@ POLYNOMIAL_ANGLE = 0.5
 
 
 @register_jitable
+def mass_matrix_rows(m, i_cz, x_bc, y_bc):
+    """Rows of the mass matrix ``D`` (kg, kg m, kg m^2).
+
+    ``[[m, 0, -m y_bc], [0, m, m x_bc], [-m y_bc, m x_bc, I_cz + m (x_bc^2 + y_bc^2)]]``
+    """
+    zero = 0.0 * m
+    return (
+        (m, zero, -m * y_bc),
+        (zero, m, m * x_bc),
+        (-m * y_bc, m * x_bc, i_cz + m * (x_bc * x_bc + y_bc * y_bc)),
+    )
+
+
+@register_jitable
 def coriolis(m, x_bc, y_bc, u, v, r):
     """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
     return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from wmrsim.equations import body_acceleration, body_rates, matrix_vector, rotate_by
 from wmrsim.inputs import wrench_at
@@ -144,6 +144,72 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
                    x, y, psi, u, v, r)
             row += 1
     return row, -1, -1, 0.0
+
+
+@njit(cache=True, parallel=True)
+def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
+                    in_counts, in_values, x0, times, stride, save_every, channels, states,
+                    final, low, high, bad_steps, bad_indices):
+    """Integrate N robots in parallel over the shared step times ``times`` (s).
+
+    Robot ``i`` has its parameter row ``params[i]`` (the layout of
+    :mod:`wmrsim.equations`), implicit-damping matrices ``solve[i]``,
+    ``solve_last[i]``, ``stiff[i]``, and its own input: ``kinds[i]`` with the
+    first ``in_counts[i]`` rows of ``in_times[i]`` and ``in_values[i]``.
+    With ``save_every`` the state is written to ``states[i, row]`` every
+    ``stride``-th step and at the end; always, ``final[i]`` gets the last good
+    state and ``low[i, k]`` / ``high[i, k]`` the running minimum and maximum
+    of state component ``channels[k]`` over every step. A robot that blows up
+    stops there: ``bad_steps[i]`` is the step (else -1) and ``bad_indices[i]``
+    the component; its later rows are NaN.
+    """
+    n_robots = x0.shape[0]
+    n = times.shape[0] - 1
+    n_channels = channels.shape[0]
+    for i in prange(n_robots):
+        p = params[i]
+        kind = kinds[i]
+        count = in_counts[i]
+        tt = in_times[i, :count]
+        vv = in_values[i, :count]
+        x, y, psi, u, v, r = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5]
+        for k in range(n_channels):
+            value = (x, y, psi, u, v, r)[channels[k]]
+            low[i, k] = value
+            high[i, k] = value
+        row = 0
+        if save_every:
+            for j in range(6):
+                states[i, 0, j] = (x, y, psi, u, v, r)[j]
+            row = 1
+        bad_steps[i] = -1
+        bad_indices[i] = -1
+        for step in range(n):
+            t = times[step]
+            h = times[step + 1] - t
+            m = solve_last[i] if step == n - 1 else solve[i]
+            nx, ny, npsi, nu, nv, nr = _step(scheme, implicit, p, m, stiff[i], kind, tt, vv,
+                                             t, h, x, y, psi, u, v, r)
+            bad = _first_bad(nx, ny, npsi, nu, nv, nr)
+            if bad >= 0:
+                bad_steps[i] = step + 1
+                bad_indices[i] = bad
+                break
+            x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
+            for k in range(n_channels):
+                value = (x, y, psi, u, v, r)[channels[k]]
+                low[i, k] = min(low[i, k], value)
+                high[i, k] = max(high[i, k], value)
+            if save_every and ((step + 1) % stride == 0 or step + 1 == n):
+                for j in range(6):
+                    states[i, row, j] = (x, y, psi, u, v, r)[j]
+                row += 1
+        final[i, 0], final[i, 1], final[i, 2] = x, y, psi
+        final[i, 3], final[i, 4], final[i, 5] = u, v, r
+        if save_every:
+            for later in range(row, states.shape[1]):
+                for j in range(6):
+                    states[i, later, j] = np.nan
 
 
 def _drop_stale_cache() -> None:

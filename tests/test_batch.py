@@ -1,0 +1,138 @@
+"""Batch simulation: robot i of a batch is simulate() of robot i, to 1e-12."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from conftest import OFFSET_ROBOT
+from test_kernels import INPUTS, assert_same
+from wmrsim import ConfigError, Robot, SineWrench, simulate
+from wmrsim.batch import RobotBatch, simulate_batch
+
+ROBOTS = [
+    OFFSET_ROBOT,
+    Robot(mass=5.0, inertia=0.05, com=(-0.1, 0.12), viscous=(0.1, 0.2, 0.05)),
+    Robot(mass=20.0, inertia=1.5, com=(0.0, 0.0), viscous=0.0),
+    Robot(mass=8.0, inertia=0.2, com=(0.3, -0.2), viscous=(2.0, 0.5, 1.0)),
+]
+ETA0 = np.array([[0, 0, 0], [1, -1, 0.5], [-2, 3, -2.0], [0.1, 0.2, 3.0]])
+ZETA0 = np.array([[0, 0, 0], [0.3, -0.1, 0.8], [1.0, 0.0, -0.4], [-0.2, 0.4, 2.0]])
+
+
+def reference(i, wrench, method, **options):
+    return simulate(ROBOTS[i], ETA0[i], ZETA0[i], wrench, engine="python", method=method,
+                    **options)
+
+
+@pytest.mark.parametrize("method", ["semi-implicit-euler", "euler", "rk4"])
+def test_each_robot_of_a_mixed_batch_equals_its_single_run(method):
+    wrenches = [INPUTS[kind] for kind in ("constant", "piecewise", "sine", "table")]
+    result = simulate_batch(ROBOTS, ETA0, ZETA0, wrenches, duration=3.0, dt=0.01,
+                            method=method, output_dt=0.05)
+    for i in range(len(ROBOTS)):
+        assert_same(result.trajectory(i), reference(i, wrenches[i], method, duration=3.0,
+                                                    dt=0.01, output_dt=0.05))
+
+
+def test_shared_schedule_per_robot_constants_and_a_single_robot():
+    shared = simulate_batch(ROBOTS, ETA0, ZETA0, INPUTS["piecewise"], duration=3.0, dt=0.01,
+                            method="rk4")
+    constants = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float)
+    per_robot = simulate_batch(ROBOTS, ETA0, ZETA0, constants, duration=3.0, dt=0.01,
+                               method="rk4")
+    single = simulate_batch(ROBOTS[3], ETA0[3], ZETA0[3], [0.5, -0.5, 0.2], duration=3.0,
+                            dt=0.01, method="rk4", implicit_damping=False)
+    for i in range(4):
+        assert_same(shared.trajectory(i), reference(i, INPUTS["piecewise"], "rk4",
+                                                    duration=3.0, dt=0.01))
+        assert_same(per_robot.trajectory(i), reference(i, constants[i], "rk4", duration=3.0,
+                                                       dt=0.01))
+    assert single.states.shape == (1, 301, 6)
+    assert_same(single.trajectory(0), reference(3, [0.5, -0.5, 0.2], "rk4", duration=3.0,
+                                                dt=0.01))
+
+
+def test_implicit_damping_in_a_batch_with_a_short_last_step():
+    result = simulate_batch(ROBOTS, ETA0, ZETA0, INPUTS["sine"], duration=2.05, dt=0.1,
+                            method="semi-implicit-euler", implicit_damping=True)
+    for i in range(4):
+        assert_same(result.trajectory(i), reference(i, INPUTS["sine"], "semi-implicit-euler",
+                                                    duration=2.05, dt=0.1,
+                                                    implicit_damping=True))
+
+
+def test_final_only_and_running_reductions_agree_with_the_stored_states():
+    every = simulate_batch(ROBOTS, ETA0, ZETA0, INPUTS["sine"], duration=4.0, dt=0.01,
+                           method="rk4", reduce=["x", "u", "r"])
+    final = simulate_batch(ROBOTS, ETA0, ZETA0, INPUTS["sine"], duration=4.0, dt=0.01,
+                           method="rk4", save="final", reduce=["x", "u", "r"])
+    assert final.states is None and final.t.tolist() == [4.0]
+    np.testing.assert_array_equal(final.final, every.states[:, -1])
+    for name, column in (("x", 0), ("u", 3), ("r", 5)):
+        np.testing.assert_array_equal(final.reductions[name]["min"],
+                                      every.states[:, :, column].min(axis=1))
+        np.testing.assert_array_equal(final.reductions[name]["max"],
+                                      every.states[:, :, column].max(axis=1))
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    n = 64
+    rng = np.random.default_rng(3)
+    batch = RobotBatch.from_arrays(n, mass=rng.uniform(1, 20, n), inertia=rng.uniform(0.05, 1, n),
+                                   com=rng.uniform(-0.2, 0.2, (n, 2)),
+                                   viscous=rng.uniform(0, 1, (n, 3)))
+    wrench = SineWrench(offset=[1, 0.2, 0.1], amplitude=[0.3, 0.3, 0.1], omega=[1, 2, 3],
+                        phase=[0, 0, 0])
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = simulate_batch(batch, wrench=wrench, duration=2.0, dt=0.01, method="rk4")
+    finally:
+        numba.set_num_threads(before)
+    many = simulate_batch(batch, wrench=wrench, duration=2.0, dt=0.01, method="rk4")
+    np.testing.assert_array_equal(one.states, many.states)
+    again = simulate_batch(batch, wrench=wrench, duration=2.0, dt=0.01, method="rk4")
+    np.testing.assert_array_equal(again.states, many.states)
+
+
+def test_a_robot_that_blows_up_stops_alone():
+    robots = [Robot(mass=10.0, inertia=0.1), Robot(mass=10.0, inertia=0.1, viscous=0.5)]
+    result = simulate_batch(robots, zeta0=[[1.0, 0.0, 10.0], [1.0, 0.0, 0.0]], duration=100.0,
+                            dt=1.0, method="euler")
+    assert result.failed.tolist() == [True, False]
+    assert np.isnan(result.states[0, -1]).all() and np.isfinite(result.states[1]).all()
+    step = int(result.failed_step[0])
+    assert np.isfinite(result.states[0, step - 1]).all() and np.isnan(result.states[0, step]).all()
+    assert np.all(np.abs(result.final[0]) <= 1e10)
+    assert result.trajectory(0).status == "failed"
+
+
+def test_output_that_would_not_fit_is_refused_with_the_figure_and_the_fix():
+    with pytest.raises(ConfigError) as caught:
+        simulate_batch(Robot(), n=100_000, duration=100.0, dt=0.001, max_memory=1e9)
+    message = str(caught.value)
+    assert "GiB" in message and "save='final'" in message and "100000 robots" in message
+    fine = simulate_batch(Robot(), n=100_000, duration=0.01, dt=0.001, save="final",
+                          max_memory=1e9)
+    assert fine.final.shape == (100_000, 6)
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: simulate_batch(ROBOTS, method="dop853"), "fixed-step"),
+        (lambda: simulate_batch(ROBOTS, save="some"), "save"),
+        (lambda: simulate_batch(ROBOTS, reduce=["speed"]), "reduce"),
+        (lambda: simulate_batch(ROBOTS, eta0=np.zeros((3, 3))), "eta0"),
+        (lambda: simulate_batch(ROBOTS, wrench=np.zeros((5, 3))), "wrench"),
+        (lambda: simulate_batch(ROBOTS, wrench=lambda t, e, z: [0, 0, 0]), "built-in"),
+        (lambda: simulate_batch(ROBOTS, wrench=[INPUTS["sine"]] * 3), "one input per robot"),
+        (lambda: RobotBatch.from_arrays(3, mass=[1.0, -1.0, 2.0]), r"mass\[1\]"),
+        (lambda: RobotBatch.from_arrays(0), "robots"),
+    ],
+)
+def test_bad_batch_input_names_the_field(call, match):
+    with pytest.raises(ConfigError, match=match):
+        call()
