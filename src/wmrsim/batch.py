@@ -132,39 +132,53 @@ class RobotBatch:
         return params, -d_inv * self.viscous[:, None, :]
 
 
-def _pack_inputs(wrench: Any, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                               tuple[float, ...]]:
-    """Kinds (N,), times (N, K), counts (N,), values (N, K, 3) and the shared breakpoints."""
+@dataclass(frozen=True)
+class _Inputs:
+    """Per-robot inputs for the scalar kernel, and the shared form the vector kernel takes."""
+
+    kinds: np.ndarray  # (N,)
+    times: np.ndarray  # (N, K)
+    counts: np.ndarray  # (N,)
+    values: np.ndarray  # (N, K, 3)
+    breakpoints: tuple[float, ...]
+    shared: tuple[int, np.ndarray, np.ndarray] | None  # one input for every robot ...
+    base: np.ndarray | None  # ... plus a per-robot constant (3, N)
+
+
+def _pack_inputs(wrench: Any, n: int) -> _Inputs:
     listed = isinstance(wrench, Sequence) and len(wrench) > 0 and isinstance(wrench[0], Wrench)
     array = None if listed or isinstance(wrench, Wrench) or callable(wrench) else np.asarray(
         wrench if wrench is not None else np.zeros(3), dtype=float)
     if array is not None and array.ndim == 2:
         values = _per_robot("wrench", array, n, 3, "[F_x N, F_y N, M_z N m] per robot")
-        return (np.full(n, CONSTANT), np.zeros((n, 1)), np.ones(n, dtype=np.int64),
-                values[:, None, :], ())
+        nothing = (CONSTANT, np.zeros(1), np.zeros((1, 3)))
+        return _Inputs(np.full(n, CONSTANT), np.zeros((n, 1)), np.ones(n, dtype=np.int64),
+                       values[:, None, :], (), nothing, np.ascontiguousarray(values.T))
     if listed:
         wrenches = list(wrench)
         if len(wrenches) != n:
             raise ConfigError("wrench", f"{len(wrenches)} inputs", f"one input per robot ({n})")
     else:
         wrenches = [as_wrench(wrench)] * n
-    forms = [w.kernel_form() for w in wrenches]
-    if any(form is None for form in forms):
+    distinct = {id(w): w for w in wrenches}
+    forms = {key: w.kernel_form() for key, w in distinct.items()}
+    if any(form is None for form in forms.values()):
         raise ConfigError("wrench", "a callable", "a built-in input (constant, piecewise, sine, "
                           "table) or per-robot constants: batches run compiled")
-    width = max(max(form[1].shape[0], form[2].shape[0]) for form in forms)
-    kinds = np.array([form[0] for form in forms], dtype=np.int64)
-    counts = np.array([form[2].shape[0] for form in forms], dtype=np.int64)
+    width = max(max(form[1].shape[0], form[2].shape[0]) for form in forms.values())
+    kinds = np.empty(n, dtype=np.int64)
+    counts = np.empty(n, dtype=np.int64)
     times = np.zeros((n, width))
     values = np.zeros((n, width, 3))
-    unique = {id(w): form for w, form in zip(wrenches, forms, strict=True)}
     for i, w in enumerate(wrenches):
-        kind, t, v = unique[id(w)]
+        kind, t, v = forms[id(w)]
+        kinds[i], counts[i] = kind, v.shape[0]
         times[i, : t.shape[0]] = t
         values[i, : v.shape[0]] = v
-    breakpoints = tuple(sorted({b for w in {id(w): w for w in wrenches}.values()
-                                for b in w.breakpoints}))
-    return kinds, times, counts, values, breakpoints
+    breakpoints = tuple(sorted({b for w in distinct.values() for b in w.breakpoints}))
+    shared = next(iter(forms.values())) if len(distinct) == 1 else None
+    base = np.zeros((3, n)) if shared is not None else None
+    return _Inputs(kinds, times, counts, values, breakpoints, shared, base)
 
 
 def available_memory() -> int:
@@ -312,8 +326,9 @@ def simulate_batch(
         channels.append(CHANNELS.index(name))
     x0 = np.column_stack([_per_robot("eta0", eta0, count, 3, "[x m, y m, psi rad]"),
                           _per_robot("zeta0", zeta0, count, 3, "[u m/s, v m/s, r rad/s]")])
-    kinds, in_times, in_counts, in_values = (packed := _pack_inputs(wrench, count))[:4]
-    grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None, packed[4])
+    inputs = _pack_inputs(wrench, count)
+    grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
+                          inputs.breakpoints)
     step_times = grid.step_times()
     stored = grid.stored_steps()
     rows = stored.size if save == "every" else 0
@@ -326,26 +341,44 @@ def simulate_batch(
             f"{needed / 2**30:.3g} GiB, over the limit of {limit / 2**30:.3g} GiB; use "
             "save='final' with reduce=[...], a larger output_dt, fewer robots, or max_memory",
         )
-    params, stiff = batch.parameter_rows()
-    last = float(step_times[-1] - step_times[-2])
-    eye = np.eye(3)
-    solve = np.linalg.inv(eye - grid.dt * stiff)
-    solve_last = np.linalg.inv(eye - last * stiff)
     states = np.empty((count, max(rows, 1), 6))
     final = np.empty((count, 6))
     low = np.empty((count, len(channels)))
     high = np.empty((count, len(channels)))
-    bad_steps = np.empty(count, dtype=np.int64)
-    bad_indices = np.empty(count, dtype=np.int64)
-    kernels.integrate_batch(
-        SCHEME_CODES[method], implicit_damping, params, solve, solve_last, stiff, kinds,
-        in_times, in_counts, in_values, x0, step_times, grid.stride, save == "every",
-        np.array(channels, dtype=np.int64), states, final, low, high, bad_steps, bad_indices,
-    )
+    bad_steps = np.full(count, -1, dtype=np.int64)
+    bad_indices = np.full(count, -1, dtype=np.int64)
+    channel_codes = np.array(channels, dtype=np.int64)
+    params, stiff = batch.parameter_rows()
+    redo = np.ones(count, dtype=bool)
+    if inputs.shared is not None and not implicit_damping:
+        kind, shared_times, shared_values = inputs.shared
+        ok = np.empty(count, dtype=np.bool_)
+        kernels.integrate_batch_vector(
+            SCHEME_CODES[method], np.ascontiguousarray(params.T), inputs.base, kind,
+            np.ascontiguousarray(shared_times), np.ascontiguousarray(shared_values),
+            np.ascontiguousarray(x0.T), step_times, grid.stride, save == "every", channel_codes,
+            states, final, low, high, ok,
+        )
+        redo = ~ok
+    if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
+        index = np.flatnonzero(redo)
+        last = float(step_times[-1] - step_times[-2])
+        eye = np.eye(3)
+        sub = (states[index], final[index], low[index], high[index], bad_steps[index],
+               bad_indices[index])
+        kernels.integrate_batch(
+            SCHEME_CODES[method], implicit_damping, params[index],
+            np.linalg.inv(eye - grid.dt * stiff[index]), np.linalg.inv(eye - last * stiff[index]),
+            stiff[index], inputs.kinds[index], inputs.times[index], inputs.counts[index],
+            inputs.values[index], x0[index], step_times, grid.stride, save == "every",
+            channel_codes, *sub,
+        )
+        states[index], final[index], low[index], high[index] = sub[:4]
+        bad_steps[index], bad_indices[index] = sub[4:]
     reductions = {name: {"min": low[:, k], "max": high[:, k]} for k, name in enumerate(reduce)}
     return BatchResult(
         t=step_times[stored] if save == "every" else step_times[-1:],
         states=states if save == "every" else None, final=final, reductions=reductions,
         failed_step=bad_steps, failed_component=bad_indices, robots=batch, method=method,
-        wrenches=(kinds, in_times, in_counts, in_values),
+        wrenches=(inputs.kinds, inputs.times, inputs.counts, inputs.values),
     )

@@ -91,6 +91,34 @@ def rotate_by(c, s, angle):
     return c * cos_a - s * sin_a, s * cos_a + c * sin_a
 
 
+#: Largest increment (rad) :func:`rotate_by_polynomial` handles: eight times the polynomial's range.
+POLYNOMIAL_RANGE = 8 * POLYNOMIAL_ANGLE
+
+
+@register_jitable
+def rotate_by_polynomial(c, s, angle):
+    """Branch-free :func:`rotate_by` for ``|angle| <= 4`` rad, for vectorised kernels.
+
+    The increment's sine and cosine come from the same Taylor series at
+    ``angle / 8``, doubled three times (``sin 2a = 2 sin a cos a``,
+    ``cos 2a = 1 - 2 sin^2 a``); the result is then renormalised so that
+    ``c^2 + s^2 = 1`` does not drift over many steps. Pure arithmetic: no
+    library calls, so a loop over robots compiles to SIMD instructions.
+    """
+    a = 0.125 * angle
+    a2 = a * a
+    sin_a = a * (1.0 - a2 * (1.0 / 6.0) * (1.0 - a2 * (1.0 / 20.0) * (1.0 - a2 * (1.0 / 42.0) * (
+        1.0 - a2 * (1.0 / 72.0) * (1.0 - a2 * (1.0 / 110.0) * (1.0 - a2 * (1.0 / 156.0)))))))
+    cos_a = 1.0 - a2 * 0.5 * (1.0 - a2 * (1.0 / 12.0) * (1.0 - a2 * (1.0 / 30.0) * (
+        1.0 - a2 * (1.0 / 56.0) * (1.0 - a2 * (1.0 / 90.0) * (1.0 - a2 * (1.0 / 132.0))))))
+    for _ in range(3):
+        sin_a, cos_a = 2.0 * sin_a * cos_a, 1.0 - 2.0 * sin_a * sin_a
+    c_new = c * cos_a - s * sin_a
+    s_new = s * cos_a + c * sin_a
+    scale = 1.5 - 0.5 * (c_new * c_new + s_new * s_new)
+    return c_new * scale, s_new * scale
+
+
 @register_jitable
 def matrix_vector(a, x0, x1, x2):
     """``a @ [x0, x1, x2]`` for a 3 x 3 array ``a``, as a tuple."""

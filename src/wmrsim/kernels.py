@@ -22,7 +22,14 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from wmrsim.equations import body_acceleration, body_rates, matrix_vector, rotate_by
+from wmrsim.equations import (
+    POLYNOMIAL_RANGE,
+    body_acceleration,
+    body_rates,
+    matrix_vector,
+    rotate_by,
+    rotate_by_polynomial,
+)
 from wmrsim.inputs import wrench_at
 
 SEMI_IMPLICIT_EULER, EULER, RK4 = 0, 1, 2
@@ -211,6 +218,174 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
                 for j in range(6):
                     states[i, later, j] = np.nan
 
+
+
+#: Robots per block of the vectorised batch kernel: a block's state fits in the L1/L2 cache.
+BLOCK = 128
+#: Steps between resynchronising the carried cos psi, sin psi with the library functions.
+RESYNC = 64
+#: Rows of a block: state (0-5), cos psi (6), sin psi (7), ok (8), parameters (9-23), base (24-26).
+_ROWS = 27
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _vector_step(scheme, p, c, s, x, y, psi, u, v, r, f1, f2, f4, h):
+    """One step with ``cos psi, sin psi`` carried in ``c, s``; returns the state, c, s, ok.
+
+    The same stages as :func:`_step` (without implicit damping), with every
+    heading rotation done by :func:`rotate_by_polynomial`, so the loop over
+    robots has no library calls and compiles to SIMD code. ``ok`` is False
+    when a value is not finite or the sum of magnitudes passes the limit, or
+    a heading increment passes the polynomial's range; such robots are rerun
+    by the scalar kernel, which applies the exact rules.
+    """
+    k1 = body_rates(p, c, s, u, v, r, f1[0], f1[1], f1[2])
+    if scheme == RK4:
+        half = 0.5 * h
+        a1 = half * k1[2]
+        c2, s2 = rotate_by_polynomial(c, s, a1)
+        k2 = body_rates(p, c2, s2, u + half * k1[3], v + half * k1[4], r + half * k1[5],
+                        f2[0], f2[1], f2[2])
+        a2 = half * k2[2]
+        c3, s3 = rotate_by_polynomial(c, s, a2)
+        k3 = body_rates(p, c3, s3, u + half * k2[3], v + half * k2[4], r + half * k2[5],
+                        f2[0], f2[1], f2[2])
+        a3 = h * k3[2]
+        c4, s4 = rotate_by_polynomial(c, s, a3)
+        k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5],
+                        f4[0], f4[1], f4[2])
+        w = h / 6.0
+        turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        nx = x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        ny = y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        nu = u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+        nv = v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+        nr = r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+        widest = abs(a1) + abs(a2) + abs(a3) + abs(turn)
+    else:
+        nu, nv, nr = u + h * k1[3], v + h * k1[4], r + h * k1[5]
+        if scheme == EULER:
+            nx, ny, turn = x + h * k1[0], y + h * k1[1], h * k1[2]
+        else:
+            nx, ny, turn = x + h * (c * nu - s * nv), y + h * (s * nu + c * nv), h * nr
+        widest = abs(turn)
+    npsi = psi + turn
+    nc, ns = rotate_by_polynomial(c, s, turn)
+    total = abs(nx) + abs(ny) + abs(npsi) + abs(nu) + abs(nv) + abs(nr)
+    ok = (total <= LIMIT) & (widest <= POLYNOMIAL_RANGE)
+    return nx, ny, npsi, nu, nv, nr, nc, ns, ok
+
+
+def _block_stepper(scheme):
+    """Compile the SIMD loop that advances a whole block by one step of ``scheme``.
+
+    All of a block lives in one 1-D array at offsets ``k * BLOCK + j``, which
+    lets the compiler prove the rows disjoint and vectorise across robots;
+    ``scheme`` is a constant of each compiled copy, so the loop has no branch.
+    """
+
+    @njit(cache=True, fastmath={"contract"})
+    def advance(blk, g1, g2, g4, h):
+        b = BLOCK
+        for j in range(b):
+            p = (blk[9 * b + j], blk[10 * b + j], blk[11 * b + j], blk[12 * b + j],
+                 blk[13 * b + j], blk[14 * b + j], blk[15 * b + j], blk[16 * b + j],
+                 blk[17 * b + j], blk[18 * b + j], blk[19 * b + j], blk[20 * b + j],
+                 blk[21 * b + j], blk[22 * b + j], blk[23 * b + j])
+            b0, b1, b2 = blk[24 * b + j], blk[25 * b + j], blk[26 * b + j]
+            out = _vector_step(scheme, p, blk[6 * b + j], blk[7 * b + j], blk[j], blk[b + j],
+                               blk[2 * b + j], blk[3 * b + j], blk[4 * b + j], blk[5 * b + j],
+                               (b0 + g1[0], b1 + g1[1], b2 + g1[2]),
+                               (b0 + g2[0], b1 + g2[1], b2 + g2[2]),
+                               (b0 + g4[0], b1 + g4[1], b2 + g4[2]), h)
+            blk[j] = out[0]
+            blk[b + j] = out[1]
+            blk[2 * b + j] = out[2]
+            blk[3 * b + j] = out[3]
+            blk[4 * b + j] = out[4]
+            blk[5 * b + j] = out[5]
+            blk[6 * b + j] = out[6]
+            blk[7 * b + j] = out[7]
+            blk[8 * b + j] = blk[8 * b + j] * out[8]
+
+    return advance
+
+
+_advance_rk4 = _block_stepper(RK4)
+_advance_euler = _block_stepper(EULER)
+_advance_semi_implicit = _block_stepper(SEMI_IMPLICIT_EULER)
+
+
+@njit(cache=True, parallel=True)
+def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, times, stride,
+                           save_every, channels, states, final, low, high, ok):
+    """Vectorised batch for a shared input: blocks of robots in parallel, SIMD within a block.
+
+    Structure of arrays: ``params`` (15, N), ``base`` (3, N) a per-robot
+    constant wrench added to the shared input ``(kind, in_times, in_values)``
+    (N, N, N m), ``x0`` (6, N). Outputs as :func:`integrate_batch`, plus
+    ``ok[i]`` False for a robot the scalar kernel must redo.
+    """
+    n_robots = x0.shape[1]
+    n = times.shape[0] - 1
+    n_channels = channels.shape[0]
+    n_blocks = (n_robots + BLOCK - 1) // BLOCK
+    b = BLOCK
+    for block in prange(n_blocks):
+        lo = block * b
+        m = min(b, n_robots - lo)
+        blk = np.empty(_ROWS * b)
+        for j in range(b):
+            i = lo + min(j, m - 1)  # a partial block repeats its last robot
+            for k in range(6):
+                blk[k * b + j] = x0[k, i]
+            blk[6 * b + j] = math.cos(x0[2, i])
+            blk[7 * b + j] = math.sin(x0[2, i])
+            blk[8 * b + j] = 1.0
+            for k in range(15):
+                blk[(9 + k) * b + j] = params[k, i]
+            for k in range(3):
+                blk[(24 + k) * b + j] = base[k, i]
+        for j in range(m):
+            for k in range(n_channels):
+                low[lo + j, k] = blk[channels[k] * b + j]
+                high[lo + j, k] = blk[channels[k] * b + j]
+        row = 0
+        if save_every:
+            for j in range(m):
+                for k in range(6):
+                    states[lo + j, 0, k] = blk[k * b + j]
+            row = 1
+        for step in range(n):
+            t = times[step]
+            h = times[step + 1] - t
+            g1 = wrench_at(kind, in_times, in_values, t)
+            g2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
+            g4 = wrench_at(kind, in_times, in_values, np.nextafter(t + h, t))
+            if scheme == RK4:
+                _advance_rk4(blk, g1, g2, g4, h)
+            elif scheme == EULER:
+                _advance_euler(blk, g1, g2, g4, h)
+            else:
+                _advance_semi_implicit(blk, g1, g2, g4, h)
+            if (step + 1) % RESYNC == 0:
+                for j in range(b):
+                    blk[6 * b + j] = math.cos(blk[2 * b + j])
+                    blk[7 * b + j] = math.sin(blk[2 * b + j])
+            for k in range(n_channels):
+                offset = channels[k] * b
+                for j in range(m):
+                    low[lo + j, k] = min(low[lo + j, k], blk[offset + j])
+                    high[lo + j, k] = max(high[lo + j, k], blk[offset + j])
+            if save_every and ((step + 1) % stride == 0 or step + 1 == n):
+                for j in range(m):
+                    for k in range(6):
+                        states[lo + j, row, k] = blk[k * b + j]
+                row += 1
+        for j in range(m):
+            ok[lo + j] = blk[8 * b + j] == 1.0
+            for k in range(6):
+                final[lo + j, k] = blk[k * b + j]
 
 def _drop_stale_cache() -> None:
     """Discard numba's on-disk cache of these kernels when the physics they inline changed.
