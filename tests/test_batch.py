@@ -136,3 +136,20 @@ def test_output_that_would_not_fit_is_refused_with_the_figure_and_the_fix():
 def test_bad_batch_input_names_the_field(call, match):
     with pytest.raises(ConfigError, match=match):
         call()
+
+
+def test_blocks_partial_blocks_and_fast_spinners_match_single_runs():
+    """300 robots: two full SIMD blocks and a partial one; robot 7 turns 2 rad a step."""
+    n = 300
+    rng = np.random.default_rng(11)
+    batch = RobotBatch.from_arrays(n, mass=rng.uniform(1, 20, n), inertia=rng.uniform(0.05, 1, n),
+                                   com=rng.uniform(-0.2, 0.2, (n, 2)),
+                                   viscous=rng.uniform(0, 1, (n, 3)))
+    zeta0 = rng.uniform(-1, 1, (n, 3))
+    zeta0[7, 2] = 20.0  # r dt = 2 rad: stable for rk4, past the polynomial: the scalar redo
+    result = simulate_batch(batch, rng.uniform(-5, 5, (n, 3)), zeta0, INPUTS["table"],
+                            duration=3.0, dt=0.1, method="rk4")
+    for i in (0, 7, 127, 128, 255, 256, 299):
+        single = simulate(batch.robot(i), result.states[i, 0, :3], zeta0[i], INPUTS["table"],
+                          duration=3.0, dt=0.1, method="rk4", engine="python")
+        assert_same(result.trajectory(i), single)
