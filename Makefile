@@ -22,7 +22,9 @@ lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests benchmarks
 
 bench: $(BIN)/.installed
+	$(BIN)/python -m pip install --quiet -e ".[dev,bench]"
 	$(BIN)/python benchmarks/bench_core.py
+	$(BIN)/python benchmarks/bench_performance.py
 
 clean:
 	rm -rf $(VENV) wmrsim-out .pytest_cache

@@ -30,12 +30,14 @@ from wmrsim.equations import (
     rotate_by,
     rotate_by_polynomial,
 )
-from wmrsim.inputs import wrench_at
+from wmrsim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, wrench_at
 
 SEMI_IMPLICIT_EULER, EULER, RK4 = 0, 1, 2
 #: Scheme codes of the kernels, by method name.
 SCHEME_CODES = {"semi-implicit-euler": SEMI_IMPLICIT_EULER, "euler": EULER, "rk4": RK4}
 LIMIT = 1e10
+#: Steps between resynchronising the carried cos psi, sin psi with the library functions.
+RESYNC = 64
 
 
 def implicit_solve(stiff_velocity: np.ndarray, h: float) -> np.ndarray:
@@ -45,10 +47,13 @@ def implicit_solve(stiff_velocity: np.ndarray, h: float) -> np.ndarray:
 
 @njit(cache=True, inline="always")
 def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
-          x, y, psi, u, v, r):
-    """One step of ``scheme`` from ``(t, state)``; returns the new state as a tuple."""
-    c = math.cos(psi)
-    s = math.sin(psi)
+          x, y, psi, u, v, r, c, s):
+    """One step of ``scheme`` from ``(t, state)`` with ``c, s = cos psi, sin psi``.
+
+    Returns one tuple: the new state (6), the new ``c, s`` (rotated by the
+    step's turn), and the wrench and ``zeta_dot`` at the *start* state (3 + 3),
+    which a caller storing that state reuses instead of evaluating them again.
+    """
     f_x, f_y, m_z = wrench_at(kind, in_times, in_values, t)
     k1 = body_rates(p, c, s, u, v, r, f_x, f_y, m_z)
     if scheme == RK4:
@@ -61,18 +66,23 @@ def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
         c3, s3 = rotate_by(c, s, half * k2[2])
         k3 = body_rates(p, c3, s3, u + half * k2[3], v + half * k2[4], r + half * k2[5],
                         g_x, g_y, g_z)
-        # the last stage takes the input's left limit at the step end (see integrators.RK4)
-        e_x, e_y, e_z = wrench_at(kind, in_times, in_values, np.nextafter(t + h, t))
+        # the last stage takes the input's left limit at the step end (see integrators.RK4);
+        # only a piecewise input jumps, so only it needs the extra library call
+        t_end = np.nextafter(t + h, t) if kind == PIECEWISE else t + h
+        e_x, e_y, e_z = wrench_at(kind, in_times, in_values, t_end)
         c4, s4 = rotate_by(c, s, h * k3[2])
         k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5], e_x, e_y, e_z)
         w = h / 6.0
+        turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        nc, ns = rotate_by(c, s, turn)
         return (
             x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
             y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-            psi + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            psi + turn,
             u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
             v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
             r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            nc, ns, f_x, f_y, m_z, k1[3], k1[4], k1[5],
         )
     if implicit:
         a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
@@ -81,14 +91,20 @@ def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
     else:
         u1, v1, r1 = u + h * k1[3], v + h * k1[4], r + h * k1[5]
     if scheme == EULER:
-        return x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1
+        nc, ns = rotate_by(c, s, h * k1[2])
+        return (x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1, nc, ns,
+                f_x, f_y, m_z, k1[3], k1[4], k1[5])
     # semi-implicit Euler: the pose moves with the updated velocity, J(psi_i) zeta_{i+1}
-    return x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1
+    nc, ns = rotate_by(c, s, h * r1)
+    return (x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1, nc, ns,
+            f_x, f_y, m_z, k1[3], k1[4], k1[5])
 
 
 @njit(cache=True, inline="always")
 def _first_bad(x, y, psi, u, v, r):
     """Index of the first component beyond the limit or not finite, else -1."""
+    if abs(x) + abs(y) + abs(psi) + abs(u) + abs(v) + abs(r) <= LIMIT:  # the common case
+        return -1
     values = (x, y, psi, u, v, r)
     for j in range(6):
         if not abs(values[j]) <= LIMIT:
@@ -97,13 +113,19 @@ def _first_bad(x, y, psi, u, v, r):
 
 
 @njit(cache=True, inline="always")
-def _store(states, taus, accels, row, p, kind, in_times, in_values, t, x, y, psi, u, v, r):
+def _keep(states, row, x, y, psi, u, v, r):
     states[row, 0] = x
     states[row, 1] = y
     states[row, 2] = psi
     states[row, 3] = u
     states[row, 4] = v
     states[row, 5] = r
+
+
+@njit(cache=True, inline="always")
+def _store(states, taus, accels, row, p, kind, in_times, in_values, t, x, y, psi, u, v, r):
+    """Keep a state with the wrench and ``zeta_dot`` evaluated at it."""
+    _keep(states, row, x, y, psi, u, v, r)
     f_x, f_y, m_z = wrench_at(kind, in_times, in_values, t)
     taus[row, 0] = f_x
     taus[row, 1] = f_y
@@ -114,7 +136,67 @@ def _store(states, taus, accels, row, p, kind, in_times, in_values, t, x, y, psi
     accels[row, 2] = a[2]
 
 
-@njit(cache=True)
+def _body_integrator(kind):
+    """Compile :func:`integrate_body` for one input ``kind`` (a constant of the copy).
+
+    Knowing the kind at compile time lets the input evaluation inline into
+    the step, which about doubles the speed of the loop.
+    """
+
+    @njit(cache=True)
+    def integrate(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values, x0,
+                  times, stride, states, taus, accels):
+        """The loop of :func:`integrate_body` for this input kind."""
+        n = times.shape[0] - 1
+        x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
+        c, s = math.cos(psi), math.sin(psi)
+        _keep(states, 0, x, y, psi, u, v, r)
+        pending = 0  # stored row whose wrench and acceleration the next step provides
+        row = 1
+        countdown = stride  # steps to the next stored row (a counter: no division per step)
+        for i in range(n):
+            t = times[i]
+            h = times[i + 1] - t
+            if implicit and i == n - 1:
+                out = _step(scheme, implicit, p, solve_last, stiff, kind, in_times, in_values,
+                            t, h, x, y, psi, u, v, r, c, s)
+            else:
+                out = _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
+                            x, y, psi, u, v, r, c, s)
+            nx, ny, npsi, nu, nv, nr, c, s = out[:8]
+            if pending >= 0:
+                taus[pending, 0], taus[pending, 1], taus[pending, 2] = out[8], out[9], out[10]
+                accels[pending, 0], accels[pending, 1] = out[11], out[12]
+                accels[pending, 2] = out[13]
+                pending = -1
+            if (i + 1) % RESYNC == 0:
+                c, s = math.cos(npsi), math.sin(npsi)
+            bad = _first_bad(nx, ny, npsi, nu, nv, nr)
+            if bad >= 0:
+                if i % stride != 0:
+                    _store(states, taus, accels, row, p, kind, in_times, in_values, t,
+                           x, y, psi, u, v, r)
+                    row += 1
+                return row, i + 1, bad, (nx, ny, npsi, nu, nv, nr)[bad]
+            x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
+            countdown -= 1
+            if countdown == 0 or i + 1 == n:
+                countdown = stride
+                _keep(states, row, x, y, psi, u, v, r)
+                pending = row
+                row += 1
+        if pending >= 0:  # the final state: no next step to provide them
+            _store(states, taus, accels, pending, p, kind, in_times, in_values, times[n],
+                   x, y, psi, u, v, r)
+        return row, -1, -1, 0.0
+
+    return integrate
+
+
+#: :func:`integrate_body` compiled for each input kind (see :mod:`wmrsim.inputs`).
+_BODY_INTEGRATORS = {kind: _body_integrator(kind) for kind in (CONSTANT, PIECEWISE, SINE, TABLE)}
+
+
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
                    times, stride, states, taus, accels):
     """Integrate one robot over the step times ``times`` (s), storing every ``stride``-th step.
@@ -126,31 +208,10 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
     bad (the last good state is stored too), else ``bad_step = -1``.
     ``solve`` is ``(I - dt A)^-1`` for the regular step and ``solve_last``
     the same for the last step, which is shorter when the duration is not a
-    multiple of dt.
+    multiple of dt. Dispatches to the copy compiled for the input ``kind``.
     """
-    n = times.shape[0] - 1
-    x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
-    _store(states, taus, accels, 0, p, kind, in_times, in_values, times[0], x, y, psi, u, v, r)
-    row = 1
-    for i in range(n):
-        t = times[i]
-        h = times[i + 1] - t
-        m = solve_last if i == n - 1 else solve
-        nx, ny, npsi, nu, nv, nr = _step(scheme, implicit, p, m, stiff, kind, in_times,
-                                         in_values, t, h, x, y, psi, u, v, r)
-        bad = _first_bad(nx, ny, npsi, nu, nv, nr)
-        if bad >= 0:
-            if i % stride != 0:
-                _store(states, taus, accels, row, p, kind, in_times, in_values, t,
-                       x, y, psi, u, v, r)
-                row += 1
-            return row, i + 1, bad, (nx, ny, npsi, nu, nv, nr)[bad]
-        x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
-        if (i + 1) % stride == 0 or i + 1 == n:
-            _store(states, taus, accels, row, p, kind, in_times, in_values, times[i + 1],
-                   x, y, psi, u, v, r)
-            row += 1
-    return row, -1, -1, 0.0
+    return _BODY_INTEGRATORS[kind](scheme, implicit, p, solve, solve_last, stiff, in_times,
+                                   in_values, x0, times, stride, states, taus, accels)
 
 
 @njit(cache=True, parallel=True)
@@ -180,6 +241,7 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
         tt = in_times[i, :count]
         vv = in_values[i, :count]
         x, y, psi, u, v, r = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5]
+        c, s = math.cos(psi), math.sin(psi)
         for k in range(n_channels):
             value = (x, y, psi, u, v, r)[channels[k]]
             low[i, k] = value
@@ -195,8 +257,10 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
             t = times[step]
             h = times[step + 1] - t
             m = solve_last[i] if step == n - 1 else solve[i]
-            nx, ny, npsi, nu, nv, nr = _step(scheme, implicit, p, m, stiff[i], kind, tt, vv,
-                                             t, h, x, y, psi, u, v, r)
+            nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p, m, stiff[i], kind, tt,
+                                                   vv, t, h, x, y, psi, u, v, r, c, s)[:8]
+            if (step + 1) % RESYNC == 0:
+                c, s = math.cos(npsi), math.sin(npsi)
             bad = _first_bad(nx, ny, npsi, nu, nv, nr)
             if bad >= 0:
                 bad_steps[i] = step + 1
@@ -222,8 +286,6 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
 
 #: Robots per block of the vectorised batch kernel: a block's state fits in the L1/L2 cache.
 BLOCK = 128
-#: Steps between resynchronising the carried cos psi, sin psi with the library functions.
-RESYNC = 64
 #: Rows of a block: state (0-5), cos psi (6), sin psi (7), ok (8), parameters (9-23), base (24-26).
 _ROWS = 27
 

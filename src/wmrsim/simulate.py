@@ -274,6 +274,8 @@ def _integrate_compiled(
         kind, np.ascontiguousarray(in_times), np.ascontiguousarray(in_values), x0, step_times,
         grid.stride, states, taus, accels,
     )
+    for array in (states, taus, accels):
+        array.setflags(write=False)  # handed to the Trajectory without a copy
     failure = None
     if bad_step >= 0:
         failure = _Divergence(bad_step, float(step_times[bad_step]), bad_index, bad_value)

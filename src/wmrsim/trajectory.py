@@ -99,8 +99,11 @@ class Trajectory:
             if np.shape(getattr(self, key)) != (n, 3):
                 raise ConfigError(key, f"shape {np.shape(getattr(self, key))}", f"shape ({n}, 3)")
         for key in ("t", "eta", "zeta", "zeta_dot", "tau"):
-            array = np.array(getattr(self, key), dtype=float)
-            array.setflags(write=False)
+            array = getattr(self, key)
+            if not (isinstance(array, np.ndarray) and array.dtype == float
+                    and not array.flags.writeable):
+                array = np.array(array, dtype=float)  # a private, read-only copy
+                array.setflags(write=False)
             object.__setattr__(self, key, array)
 
     def __len__(self) -> int:

@@ -1,0 +1,251 @@
+"""Performance benchmark: wmrsim's compiled paths against a naive loop and MuJoCo, same model.
+
+Run with ``make bench`` (installs the optional ``bench`` extra, i.e. mujoco).
+Prints a table and writes ``benchmarks/results/performance.json``. Every
+figure is the median of several repeats; timings depend on the machine, so
+they are reported here and in the README, never asserted by tests.
+
+The MuJoCo model is the same planar body: joints slide-x, slide-y, hinge-z in
+that order, the inertia about the centre of mass at (x_bc, y_bc), the wrench
+applied at B through three site actuators (force along body x and y, moment
+about z), viscous damping on the joints (isotropic, hence the same as
+``-b zeta`` at B), no gravity, no contacts, RK4. Its final state is compared
+with wmrsim's as a cross-check.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+import wmrsim
+from wmrsim.batch import RobotBatch, simulate_batch
+
+RESULTS = Path(__file__).with_name("results")
+REPEATS = 5
+ROBOT = wmrsim.Robot(mass=10.0, inertia=0.1, com=(0.05, -0.03), viscous=0.5)
+WRENCH = np.array([1.0, 0.5, 0.1])
+ZETA0 = np.array([0.2, -0.1, 0.3])
+
+
+def median_seconds(function, repeats: int = REPEATS) -> float:
+    function()  # warm-up (compilation, caches)
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def naive_lecture_loop(steps: int, dt: float) -> np.ndarray:
+    """The lecture's MATLAB recipe as a NumPy loop: D, n, J and inv(D) every step."""
+    m, iz, b = ROBOT.mass, ROBOT.inertia, ROBOT.viscous[0]
+    xbc, ybc = ROBOT.com
+    eta, zeta = np.zeros(3), ZETA0.copy()
+    for _ in range(steps):
+        u, v, r = zeta
+        d = np.array([[m, 0, -ybc * m], [0, m, xbc * m],
+                      [-ybc * m, xbc * m, iz + m * (xbc**2 + ybc**2)]])
+        n_v = np.array([-m * r * (v + xbc * r), m * r * (u - ybc * r), m * r * (xbc * u + ybc * v)])
+        psi = eta[2]
+        j = np.array([[np.cos(psi), -np.sin(psi), 0], [np.sin(psi), np.cos(psi), 0], [0, 0, 1]])
+        zeta_dot = np.linalg.inv(d) @ (WRENCH - n_v - b * zeta)
+        zeta = zeta + dt * zeta_dot
+        eta = eta + dt * (j @ zeta)
+    return np.concatenate([eta, zeta])
+
+
+def mujoco_model(dt: float):
+    import mujoco
+
+    xbc, ybc = ROBOT.com
+    b = ROBOT.viscous[0]
+    xml = f"""
+<mujoco>
+  <option timestep="{dt}" integrator="RK4" gravity="0 0 0"/>
+  <worldbody>
+    <body name="robot">
+      <joint name="x" type="slide" axis="1 0 0" damping="{b}"/>
+      <joint name="y" type="slide" axis="0 1 0" damping="{b}"/>
+      <joint name="psi" type="hinge" axis="0 0 1" damping="{b}"/>
+      <inertial pos="{xbc} {ybc} 0" mass="{ROBOT.mass}" diaginertia="1 1 {ROBOT.inertia}"/>
+      <site name="B" pos="0 0 0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor site="B" gear="1 0 0 0 0 0"/>
+    <motor site="B" gear="0 1 0 0 0 0"/>
+    <motor site="B" gear="0 0 0 0 0 1"/>
+  </actuator>
+</mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return model
+
+
+def mujoco_initial(model):
+    """qvel for body velocity ZETA0 at psi = 0: (x_dot, y_dot, psi_dot) = (u, v, r)."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    data.qvel[:] = ZETA0
+    data.ctrl[:] = WRENCH
+    return data
+
+
+def bench_mujoco(dt: float, steps: int, batch_sizes: list[int]) -> dict:
+    try:
+        import mujoco
+        from mujoco import rollout
+    except ImportError:
+        return {"available": False}
+    model = mujoco_model(dt)
+
+    def loop() -> np.ndarray:
+        data = mujoco_initial(model)
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+        return np.concatenate([data.qpos, data.qvel])
+
+    single = steps / median_seconds(loop)
+    final = loop()
+    batches = {}
+    for n in batch_sizes:
+        data = mujoco_initial(model)
+        size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        state0 = np.empty(size)
+        mujoco.mj_getState(model, data, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        initial = np.tile(state0, (n, 1))
+        control = np.tile(WRENCH, (n, 1, 1))
+        nstep = max(10, 2_000_000 // n)
+        datas = [mujoco.MjData(model) for _ in range(os.cpu_count() or 1)]
+        seconds = median_seconds(lambda: rollout.rollout(model, datas, initial, control,
+                                                         nstep=nstep), repeats=3)
+        batches[str(n)] = n * nstep / seconds
+    return {"available": True, "version": mujoco.__version__, "steps_per_s_rk4": single,
+            "rollout_robot_steps_per_s_rk4": batches, "final_state": final.tolist()}
+
+
+def bench_single(dt: float, steps: int) -> dict:
+    rates = {}
+    for method in ("rk4", "semi-implicit-euler", "euler"):
+        seconds = median_seconds(lambda m=method: wmrsim.simulate(
+            ROBOT, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt, method=m))
+        rates[method] = steps / seconds
+    run = wmrsim.simulate(ROBOT, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
+                          method="rk4")
+    return {"steps_per_s": rates, "final_state": np.concatenate([run.eta[-1],
+                                                                 run.zeta[-1]]).tolist()}
+
+
+def bench_batch(dt: float, sizes: list[int]) -> dict:
+    rng = np.random.default_rng(0)
+    results: dict[str, dict[str, float]] = {}
+    for n in sizes:
+        batch = RobotBatch.from_arrays(n, mass=rng.uniform(5, 15, n),
+                                       inertia=rng.uniform(0.05, 0.5, n),
+                                       com=rng.uniform(-0.1, 0.1, (n, 2)),
+                                       viscous=rng.uniform(0.1, 1.0, (n, 3)))
+        steps = max(100, 20_000_000 // n)
+        for method in ("rk4", "semi-implicit-euler"):
+            seconds = median_seconds(lambda m=method: simulate_batch(
+                batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt, method=m,
+                save="final"), repeats=3)
+            results.setdefault(method, {})[f"{n} final"] = n * steps / seconds
+        if n == 10_000:
+            seconds = median_seconds(lambda: simulate_batch(
+                batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt, method="rk4",
+                output_dt=10 * dt), repeats=3)
+            results["rk4"][f"{n} every 10th"] = n * steps / seconds
+    return results
+
+
+def bench_cli() -> dict:
+    """Wall time of `wmrsim run` (default scenario): cold (no compiled cache) and warm."""
+    script = shutil.which("wmrsim") or str(Path(sys.executable).with_name("wmrsim"))
+    cache = Path(wmrsim.__file__).with_name("__pycache__")
+    with tempfile.TemporaryDirectory() as folder:
+        def run(*extra: str) -> float:
+            start = time.perf_counter()
+            subprocess.run([script, "run", "--quiet", "--out", folder, *extra], check=True)
+            return time.perf_counter() - start
+
+        for stale in cache.glob("kernels.*.nb[ic]"):
+            stale.unlink()
+        cold = run("--no-animation")
+        warm = statistics.median(run("--no-animation") for _ in range(REPEATS))
+        full = statistics.median(run() for _ in range(3))
+    return {"cold_no_animation_s": cold, "warm_no_animation_s": warm, "warm_with_animation_s": full}
+
+
+def main() -> None:
+    dt = 0.001
+    steps = 1_000_000
+    naive_steps = 20_000
+    results = {
+        "machine": {"python": platform.python_version(), "platform": platform.platform(),
+                    "cpu_count": os.cpu_count(), "numba_threads": numba.get_num_threads(),
+                    "numpy": np.__version__, "numba": numba.__version__,
+                    "wmrsim": wmrsim.__version__},
+        "model": {"robot": str(ROBOT), "wrench": WRENCH.tolist(), "dt": dt},
+        "naive_python_lecture_loop_steps_per_s": naive_steps / median_seconds(
+            lambda: naive_lecture_loop(naive_steps, dt), repeats=3),
+        "single": bench_single(dt, steps),
+        "batch_robot_steps_per_s": bench_batch(dt, [1_000, 10_000, 100_000]),
+        "mujoco": bench_mujoco(dt, 200_000, [1_000, 10_000]),
+        "cli": bench_cli(),
+    }
+    single = results["single"]["steps_per_s"]
+    mj = results["mujoco"]
+    ratios = {"rk4_vs_naive": single["rk4"] / results["naive_python_lecture_loop_steps_per_s"]}
+    if mj["available"]:
+        ratios["rk4_single_vs_mj_step"] = single["rk4"] / mj["steps_per_s_rk4"]
+        for n, rate in mj["rollout_robot_steps_per_s_rk4"].items():
+            ratios[f"rk4_batch_{n}_vs_rollout"] = (
+                results["batch_robot_steps_per_s"]["rk4"][f"{n} final"] / rate)
+        steps_mj = 200_000
+        run = wmrsim.simulate(ROBOT, zeta0=ZETA0, wrench=WRENCH, duration=steps_mj * dt, dt=dt,
+                              method="rk4")
+        ours = np.concatenate([run.eta[-1], run.eta_dot[-1]])  # MuJoCo's qvel is inertial
+        ratios["max_state_difference_vs_mujoco_after_200s"] = float(
+            np.abs(ours - np.array(mj["final_state"])).max())
+    results["ratios"] = ratios
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "performance.json").write_text(json.dumps(results, indent=2))
+    print(f"{'measure':<58} value")
+    print(f"{'naive Python lecture loop, steps/s':<58} "
+          f"{results['naive_python_lecture_loop_steps_per_s']:.3g}")
+    for method, rate in single.items():
+        print(f"{'simulate(), ' + method + ', every step stored, steps/s':<58} {rate:.3g}")
+    for method, table in results["batch_robot_steps_per_s"].items():
+        for key, rate in table.items():
+            print(f"{'simulate_batch, ' + method + ', N = ' + key + ', robot-steps/s':<58} "
+                  f"{rate:.3g}")
+    if mj["available"]:
+        print(f"{'MuJoCo ' + mj['version'] + ' mj_step loop, RK4, steps/s':<58} "
+              f"{mj['steps_per_s_rk4']:.3g}")
+        for n, rate in mj["rollout_robot_steps_per_s_rk4"].items():
+            print(f"{'MuJoCo rollout, RK4, N = ' + n + ', robot-steps/s':<58} {rate:.3g}")
+    else:
+        print("MuJoCo: not installed (pip install 'wmrsim[bench]')")
+    for key, value in ratios.items():
+        print(f"{'ratio ' + key:<58} {value:.3g}")
+    for key, value in results["cli"].items():
+        print(f"{'wmrsim run (default scenario), ' + key:<58} {value:.3g}")
+    print(f"written to {RESULTS / 'performance.json'}")
+
+
+if __name__ == "__main__":
+    main()
