@@ -157,3 +157,24 @@ def test_steady_state_of_the_lecture_circle_solves_the_two_by_two_system():
     u, v = np.linalg.solve([[b, -m * r], [m * r, b]], [fx, fy])
     np.testing.assert_allclose(steady_state(robot, [fx, fy, mz]), [u, v, r], rtol=1e-10)
     assert steady_state(Robot(), [1.0, 0.0, 0.0]) is None
+
+
+@settings(max_examples=100, deadline=None)
+@given(robots, vectors)
+def test_coriolis_jacobian_matches_central_differences(robot, zeta):
+    from wmrsim.dynamics import coriolis_jacobian
+
+    h = 1e-6
+    numeric = np.column_stack([
+        (coriolis_vector(robot, zeta + h * e) - coriolis_vector(robot, zeta - h * e)) / (2 * h)
+        for e in np.eye(3)
+    ])
+    np.testing.assert_allclose(coriolis_jacobian(robot, zeta), numeric,
+                               atol=1e-6 * robot.mass * (1 + np.abs(zeta).max()))
+
+
+def test_steady_state_with_offsets_is_a_fixed_point_of_the_dynamics():
+    robot = Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.9, 0.15))
+    tau = np.array([1.0, 0.3, 0.05])
+    zeta = steady_state(robot, tau)
+    np.testing.assert_allclose(forward_dynamics(robot, zeta, tau), 0.0, atol=1e-12)

@@ -194,23 +194,49 @@ def damping_rate(robot: Robot) -> float:
     return float(np.max(eigenvalues.real))
 
 
+def coriolis_jacobian(robot: Robot, zeta: ArrayLike) -> np.ndarray:
+    """``d n / d zeta`` at one state (3, 3): the Coriolis vector's derivative.
+
+    Rows ``n_u, n_v, n_r``; columns ``u, v, r``::
+
+        [[0,          -m r,        -m (v + 2 x_bc r)],
+         [m r,         0,           m (u - 2 y_bc r)],
+         [m r x_bc,    m r y_bc,    m (x_bc u + y_bc v)]]
+    """
+    u, v, r = np.asarray(zeta, dtype=float)
+    m, x, y = robot.mass, robot.x_bc, robot.y_bc
+    return np.array([
+        [0.0, -m * r, -m * (v + 2.0 * x * r)],
+        [m * r, 0.0, m * (u - 2.0 * y * r)],
+        [m * r * x, m * r * y, m * (x * u + y * v)],
+    ])
+
+
 def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -> np.ndarray | None:
     """Body velocity at which a constant wrench is balanced: ``tau = n(zeta) + B zeta``.
 
-    Solved with :func:`scipy.optimize.root` from ``guess`` (default
-    ``B^-1 tau``). Returns ``None`` when the robot has a friction-free
-    component (no balance exists in general) or the solver does not converge.
+    Newton's method with the exact Jacobian ``dn/dzeta + B``
+    (:func:`coriolis_jacobian`) from ``guess`` (default ``B^-1 tau``); a
+    3 x 3 system converges in a few iterations, and this avoids importing
+    :mod:`scipy.optimize` (half a second) for every command-line run.
+    Returns ``None`` when the robot has a friction-free component (no balance
+    exists in general) or the iteration does not converge.
     """
-    import scipy.optimize  # imported here: it is slow to import and only this needs it
-
     viscous = np.asarray(robot.viscous)
     tau = np.asarray(tau, dtype=float)
     if np.any(viscous <= 0):
         return None
-    start = tau / viscous if guess is None else np.asarray(guess, dtype=float)
-    solution = scipy.optimize.root(
-        lambda zeta: coriolis_vector(robot, zeta) - friction_wrench(robot, zeta) - tau,
-        start,
-        tol=1e-13,
-    )
-    return solution.x if solution.success else None
+    zeta = tau / viscous if guess is None else np.array(guess, dtype=float)
+    scale = 1.0 + float(np.abs(tau).max())
+    for _ in range(50):
+        residual = coriolis_vector(robot, zeta) - friction_wrench(robot, zeta) - tau
+        if np.abs(residual).max() <= 1e-13 * scale:
+            return zeta
+        jacobian = coriolis_jacobian(robot, zeta) + robot.damping_matrix
+        try:
+            zeta = zeta - np.linalg.solve(jacobian, residual)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(zeta)):
+            return None
+    return None

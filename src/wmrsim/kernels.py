@@ -197,6 +197,11 @@ def _body_integrator(kind):
 _BODY_INTEGRATORS = {kind: _body_integrator(kind) for kind in (CONSTANT, PIECEWISE, SINE, TABLE)}
 
 
+def is_loaded(kind: int) -> bool:
+    """Whether the single-robot kernel for input ``kind`` is compiled in this process."""
+    return bool(_BODY_INTEGRATORS[kind].signatures)
+
+
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
                    times, stride, states, taus, accels):
     """Integrate one robot over the step times ``times`` (s), storing every ``stride``-th step.

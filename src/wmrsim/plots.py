@@ -68,7 +68,10 @@ def scale_note(scale: float) -> str:
 
 def plot_states(trajectory: Trajectory) -> Figure:
     """Pose ``eta`` and body velocity ``zeta`` against time, one panel per component."""
-    figure = Figure(figsize=(10, 6), layout="constrained")
+    # fixed margins: a constrained layout costs more than the rest of the figure
+    figure = Figure(figsize=(10, 6))
+    figure.subplots_adjust(left=0.07, right=0.985, bottom=0.09, top=0.92, wspace=0.32,
+                           hspace=0.12)
     axes = figure.subplots(2, 3, sharex=True)
     labels = (
         ("x (m)", "y (m)", "psi (rad)"),

@@ -43,8 +43,11 @@ DIVERGENCE_LIMIT = 1e10
 #: Relative growth of kinetic energy, with no input and no friction, that is warned about.
 ENERGY_GROWTH_WARNING = 0.01
 FRAMES = ("body", "inertial")
-#: ``auto`` uses the compiled kernels wherever they apply; ``python`` forces the reference path.
+#: ``auto`` uses the compiled kernels where they apply and pay; ``python`` forces the reference.
 ENGINES = ("auto", "compiled", "python")
+#: Below this many steps ``auto`` runs the reference path unless the kernel is already loaded:
+#: loading compiled code from numba's cache (~0.5 s) costs more than such a run in Python.
+COMPILED_MIN_STEPS = 20_000
 
 _COMPONENTS = {
     "body": ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "zeta[0] (u)", "zeta[1] (v)",
@@ -243,7 +246,7 @@ def _integrate(
     return _integrate_adaptive(problem, method, x0, grid, rtol, atol)
 
 
-def _use_compiled(engine: str, method: str, frame: str, wrench: Wrench) -> bool:
+def _use_compiled(engine: str, method: str, frame: str, wrench: Wrench, n_steps: int) -> bool:
     """Whether the compiled kernels run this simulation (see :data:`ENGINES`)."""
     if engine not in ENGINES:
         raise ConfigError("engine", engine, "'auto', 'compiled' or 'python'")
@@ -254,7 +257,10 @@ def _use_compiled(engine: str, method: str, frame: str, wrench: Wrench) -> bool:
             "'auto' or 'python' here: the compiled path covers the fixed-step methods in the "
             "body frame with a built-in input (constant, piecewise, sine or table)",
         )
-    return eligible and engine != "python"
+    if engine == "python" or not eligible:
+        return False
+    return (engine == "compiled" or n_steps >= COMPILED_MIN_STEPS
+            or kernels.is_loaded(wrench.kernel_form()[0]))
 
 
 def _integrate_compiled(
@@ -397,10 +403,11 @@ def simulate(
         Label stored in the trajectory.
     engine : {"auto", "compiled", "python"}
         ``auto`` runs the fixed-step methods in the body frame with a built-in
-        input on compiled kernels (:mod:`wmrsim.kernels`) and everything else
-        (callables, adaptive methods, the inertial frame) on the reference
-        path; ``python`` forces the reference path, ``compiled`` insists on
-        the kernels.
+        input on compiled kernels (:mod:`wmrsim.kernels`) when the run has at
+        least :data:`COMPILED_MIN_STEPS` steps or the kernel is already loaded
+        in this process, and everything else (short runs, callables, adaptive
+        methods, the inertial frame) on the reference path; the two agree to
+        1e-12. ``python`` forces the reference path, ``compiled`` the kernels.
 
     Returns
     -------
@@ -439,7 +446,7 @@ def simulate(
         problem = inertial_frame_problem(robot, wrench)
         x0 = np.concatenate([eta0, body_to_inertial(eta0[2], zeta0)])
 
-    compiled = _use_compiled(engine, method, frame, wrench)
+    compiled = _use_compiled(engine, method, frame, wrench, grid.n_steps)
     notes = _stability_warnings(robot, method, grid.dt, implicit_damping)
     for note in notes:
         warnings.warn(note, WmrsimWarning, stacklevel=2)
