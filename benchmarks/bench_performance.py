@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import numba
@@ -131,8 +132,8 @@ def bench_mujoco(dt: float, steps: int, batch_sizes: list[int]) -> dict:
         control = np.tile(WRENCH, (n, 1, 1))
         nstep = max(10, 2_000_000 // n)
         datas = [mujoco.MjData(model) for _ in range(os.cpu_count() or 1)]
-        seconds = median_seconds(lambda: rollout.rollout(model, datas, initial, control,
-                                                         nstep=nstep), repeats=3)
+        seconds = median_seconds(partial(rollout.rollout, model, datas, initial, control,
+                                         nstep=nstep), repeats=3)
         batches[str(n)] = n * nstep / seconds
     return {"available": True, "version": mujoco.__version__, "steps_per_s_rk4": single,
             "rollout_robot_steps_per_s_rk4": batches, "final_state": final.tolist()}
@@ -160,14 +161,14 @@ def bench_batch(dt: float, sizes: list[int]) -> dict:
                                        viscous=rng.uniform(0.1, 1.0, (n, 3)))
         steps = max(100, 20_000_000 // n)
         for method in ("rk4", "semi-implicit-euler"):
-            seconds = median_seconds(lambda m=method: simulate_batch(
-                batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt, method=m,
-                save="final"), repeats=3)
+            seconds = median_seconds(partial(
+                simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
+                method=method, save="final"), repeats=3)
             results.setdefault(method, {})[f"{n} final"] = n * steps / seconds
         if n == 10_000:
-            seconds = median_seconds(lambda: simulate_batch(
-                batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt, method="rk4",
-                output_dt=10 * dt), repeats=3)
+            seconds = median_seconds(partial(
+                simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
+                method="rk4", output_dt=10 * dt), repeats=3)
             results["rk4"][f"{n} every 10th"] = n * steps / seconds
     return results
 
