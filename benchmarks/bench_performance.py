@@ -5,12 +5,11 @@ Prints a table and writes ``benchmarks/results/performance.json``. Every
 figure is the median of several repeats; timings depend on the machine, so
 they are reported here and in the README, never asserted by tests.
 
-The MuJoCo model is the same planar body: joints slide-x, slide-y, hinge-z in
-that order, the inertia about the centre of mass at (x_bc, y_bc), the wrench
-applied at B through three site actuators (force along body x and y, moment
-about z), viscous damping on the joints (isotropic, hence the same as
-``-b zeta`` at B), no gravity, no contacts, RK4. Its final state is compared
-with wmrsim's as a cross-check.
+The MuJoCo model is the same planar body, written by :func:`wmrsim.export.to_mjcf`:
+joints slide-x, slide-y, hinge-z in that order, the inertia about the centre of
+mass at (x_bc, y_bc), the wrench applied at B through three site actuators,
+viscous joint damping (isotropic, hence the same as ``-b zeta`` at B), no
+gravity, no contacts, RK4. Its final state is compared with wmrsim's.
 """
 
 from __future__ import annotations
@@ -32,6 +31,7 @@ import numpy as np
 
 import wmrsim
 from wmrsim.batch import RobotBatch, simulate_batch
+from wmrsim.export import to_mjcf
 
 RESULTS = Path(__file__).with_name("results")
 REPEATS = 5
@@ -71,29 +71,7 @@ def naive_lecture_loop(steps: int, dt: float) -> np.ndarray:
 def mujoco_model(dt: float):
     import mujoco
 
-    xbc, ybc = ROBOT.com
-    b = ROBOT.viscous[0]
-    xml = f"""
-<mujoco>
-  <option timestep="{dt}" integrator="RK4" gravity="0 0 0"/>
-  <worldbody>
-    <body name="robot">
-      <joint name="x" type="slide" axis="1 0 0" damping="{b}"/>
-      <joint name="y" type="slide" axis="0 1 0" damping="{b}"/>
-      <joint name="psi" type="hinge" axis="0 0 1" damping="{b}"/>
-      <inertial pos="{xbc} {ybc} 0" mass="{ROBOT.mass}" diaginertia="1 1 {ROBOT.inertia}"/>
-      <site name="B" pos="0 0 0"/>
-    </body>
-  </worldbody>
-  <actuator>
-    <motor site="B" gear="1 0 0 0 0 0"/>
-    <motor site="B" gear="0 1 0 0 0 0"/>
-    <motor site="B" gear="0 0 0 0 0 1"/>
-  </actuator>
-</mujoco>"""
-    model = mujoco.MjModel.from_xml_string(xml)
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    return model
+    return mujoco.MjModel.from_xml_string(to_mjcf(ROBOT, dt))
 
 
 def mujoco_initial(model):
@@ -159,7 +137,7 @@ def bench_batch(dt: float, sizes: list[int]) -> dict:
                                        inertia=rng.uniform(0.05, 0.5, n),
                                        com=rng.uniform(-0.1, 0.1, (n, 2)),
                                        viscous=rng.uniform(0.1, 1.0, (n, 3)))
-        steps = max(100, 20_000_000 // n)
+        steps = max(1_000, 20_000_000 // n)
         for method in ("rk4", "semi-implicit-euler"):
             seconds = median_seconds(partial(
                 simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,

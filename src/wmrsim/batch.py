@@ -165,6 +165,12 @@ def _pack_inputs(wrench: Any, n: int) -> _Inputs:
     if any(form is None for form in forms.values()):
         raise ConfigError("wrench", "a callable", "a built-in input (constant, piecewise, sine, "
                           "table) or per-robot constants: batches run compiled")
+    if len(distinct) == 1:  # one input for all: views, not N copies
+        kind, t, v = next(iter(forms.values()))
+        return _Inputs(np.full(n, kind, dtype=np.int64), np.broadcast_to(t, (n, *t.shape)),
+                       np.full(n, v.shape[0], dtype=np.int64), np.broadcast_to(v, (n, *v.shape)),
+                       tuple(next(iter(distinct.values())).breakpoints), (kind, t, v),
+                       np.zeros((3, n)))
     width = max(max(form[1].shape[0], form[2].shape[0]) for form in forms.values())
     kinds = np.empty(n, dtype=np.int64)
     counts = np.empty(n, dtype=np.int64)
@@ -176,9 +182,7 @@ def _pack_inputs(wrench: Any, n: int) -> _Inputs:
         times[i, : t.shape[0]] = t
         values[i, : v.shape[0]] = v
     breakpoints = tuple(sorted({b for w in distinct.values() for b in w.breakpoints}))
-    shared = next(iter(forms.values())) if len(distinct) == 1 else None
-    base = np.zeros((3, n)) if shared is not None else None
-    return _Inputs(kinds, times, counts, values, breakpoints, shared, base)
+    return _Inputs(kinds, times, counts, values, breakpoints, None, None)
 
 
 def available_memory() -> int:
