@@ -22,3 +22,6 @@ def test_readme_python_example_runs_and_matches_its_comments():
     run = namespace["run"]
     np.testing.assert_allclose(run.zeta[-1], [0.355, -0.408, 0.2], atol=1e-3)
     assert list(run.to_dataframe().columns)[:4] == ["t", "x", "y", "psi"]
+    study = namespace["study"]
+    np.testing.assert_allclose(study.final_zeta[:, 2], 0.2, atol=1e-6)
+    assert not study.failed.any()
