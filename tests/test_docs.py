@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+import wmrsim
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
@@ -22,6 +24,11 @@ def test_readme_python_example_runs_and_matches_its_comments():
     run = namespace["run"]
     np.testing.assert_allclose(run.zeta[-1], [0.355, -0.408, 0.2], atol=1e-3)
     assert list(run.to_dataframe().columns)[:4] == ["t", "x", "y", "psi"]
-    study = namespace["study"]
-    np.testing.assert_allclose(study.final_zeta[:, 2], 0.2, atol=1e-6)
-    assert not study.failed.any()
+    study, fleet = namespace["study"], namespace["fleet"]
+    assert not study.failed.any() and np.ptp(study.final_zeta[:, 2]) > 0.01
+    for i in (0, 9999):
+        single = wmrsim.simulate(fleet.robot(i), wrench=[1.0, 0.5, 0.1], duration=100.0, dt=0.01,
+                                 method="rk4")
+        np.testing.assert_allclose(study.final_zeta[i], single.zeta[-1], rtol=1e-12)
+        np.testing.assert_allclose(study.reductions["r"]["max"][i], single.zeta[:, 2].max(),
+                                   rtol=1e-12)
