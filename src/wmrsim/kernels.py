@@ -45,7 +45,7 @@ def implicit_solve(stiff_velocity: np.ndarray, h: float) -> np.ndarray:
     return np.linalg.inv(np.eye(3) - h * stiff_velocity)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath={"contract"})
 def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
           x, y, psi, u, v, r, c, s):
     """One step of ``scheme`` from ``(t, state)`` with ``c, s = cos psi, sin psi``.
@@ -143,7 +143,7 @@ def _body_integrator(kind):
     the step, which about doubles the speed of the loop.
     """
 
-    @njit(cache=True)
+    @njit(cache=True, fastmath={"contract"})
     def integrate(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values, x0,
                   times, stride, states, taus, accels):
         """The loop of :func:`integrate_body` for this input kind."""
