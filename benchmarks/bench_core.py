@@ -61,12 +61,13 @@ def convergence_orders() -> dict[str, list[float]]:
 
 
 def throughput() -> dict[str, float]:
-    """Steps per second of each fixed-step scheme (general Python path), 10 000 steps."""
+    """Steps per second of each fixed-step scheme on the reference (Python) path, 10 000 steps."""
     robot = wmrsim.Robot(mass=10.0, inertia=0.1, com=(0.05, -0.03), viscous=0.5)
     rates = {}
     for method in FIXED_STEP:
         seconds = median_time(lambda m=method: wmrsim.simulate(
-            robot, wrench=[1.0, 0.5, 0.1], duration=100.0, dt=0.01, method=m), repeats=3)
+            robot, wrench=[1.0, 0.5, 0.1], duration=100.0, dt=0.01, method=m, engine="python"),
+            repeats=3)
         rates[method] = 10_000 / seconds
     return rates
 
@@ -108,7 +109,7 @@ def main() -> None:
     (RESULTS / "core.json").write_text(json.dumps(results, indent=2))
     print(f"{'quantity':<46} value")
     for method, rate in results["steps_per_second"].items():
-        print(f"{'steps/s, ' + method:<46} {rate:,.0f}")
+        print(f"{'reference path steps/s, ' + method:<46} {rate:,.0f}")
     for key, value in results["default_run"].items():
         print(f"{'default run, ' + key:<46} {value:.3g}")
     for method, orders in results["convergence_orders"].items():
