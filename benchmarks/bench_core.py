@@ -9,11 +9,9 @@ from __future__ import annotations
 
 import json
 import platform
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,18 +21,10 @@ from wmrsim.animation import AnimationOptions, write_gif
 from wmrsim.config import build_run, load_scenario
 from wmrsim.integrators import FIXED_STEP
 
-REPEATS = 5
+sys.path.insert(0, str(Path(__file__).parent))
+from timing import median_seconds  # noqa: E402
+
 RESULTS = Path(__file__).with_name("results")
-
-
-def median_time(function, repeats: int = REPEATS) -> float:
-    """Median wall time of ``function()`` over ``repeats`` calls, s."""
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
 
 
 def rich_problem(method: str, dt: float, **options):
@@ -65,7 +55,7 @@ def throughput() -> dict[str, float]:
     robot = wmrsim.Robot(mass=10.0, inertia=0.1, com=(0.05, -0.03), viscous=0.5)
     rates = {}
     for method in FIXED_STEP:
-        seconds = median_time(lambda m=method: wmrsim.simulate(
+        seconds = median_seconds(lambda m=method: wmrsim.simulate(
             robot, wrench=[1.0, 0.5, 0.1], duration=100.0, dt=0.01, method=m, engine="python"),
             repeats=3)
         rates[method] = 10_000 / seconds
@@ -76,15 +66,15 @@ def default_run() -> dict[str, float]:
     """The default scenario: simulation alone, the GIF alone, and the whole CLI command."""
     scenario, base = load_scenario("viscous-diagonal")
     spec = build_run(scenario, base)
-    simulation = median_time(spec.run)
+    simulation = median_seconds(spec.run)
     trajectory = spec.run()
     with tempfile.TemporaryDirectory() as folder:
         options = AnimationOptions()
         frames = len(options.frame_times(float(trajectory.t[-1])))
-        gif = median_time(lambda: write_gif(trajectory, Path(folder) / "a.gif", options), 3)
+        gif = median_seconds(lambda: write_gif(trajectory, Path(folder) / "a.gif", options), 3)
         command = [sys.executable, "-m", "wmrsim", "run", "--quiet", "--out", folder]
-        cli_full = median_time(lambda: subprocess.run(command, check=True), 3)
-        cli_static = median_time(lambda: subprocess.run([*command, "--no-animation"],
+        cli_full = median_seconds(lambda: subprocess.run(command, check=True), 3)
+        cli_static = median_seconds(lambda: subprocess.run([*command, "--no-animation"],
                                                         check=True), 3)
     return {
         "simulation_s": simulation,

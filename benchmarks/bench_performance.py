@@ -33,21 +33,14 @@ import wmrsim
 from wmrsim.batch import RobotBatch, simulate_batch
 from wmrsim.export import to_mjcf
 
+sys.path.insert(0, str(Path(__file__).parent))
+from timing import median_seconds  # noqa: E402
+
 RESULTS = Path(__file__).with_name("results")
 REPEATS = 5
 ROBOT = wmrsim.Robot(mass=10.0, inertia=0.1, com=(0.05, -0.03), viscous=0.5)
 WRENCH = np.array([1.0, 0.5, 0.1])
 ZETA0 = np.array([0.2, -0.1, 0.3])
-
-
-def median_seconds(function, repeats: int = REPEATS) -> float:
-    function()  # warm-up (compilation, caches)
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
 
 
 def naive_lecture_loop(steps: int, dt: float) -> np.ndarray:
