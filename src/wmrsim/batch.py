@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim import equations, kernels
+from wmrsim import equations
 from wmrsim.errors import ConfigError
 from wmrsim.inputs import CONSTANT, Wrench, as_wrench
-from wmrsim.integrators import check_method
+from wmrsim.integrators import SCHEME_CODES, check_method
 from wmrsim.robot import LECTURE_FOOTPRINT, Robot
-from wmrsim.simulate import SCHEME_CODES, TimeGrid
+from wmrsim.simulate import TimeGrid
 from wmrsim.trajectory import Trajectory
 
 #: State components by name, in the order of the kernels' state ``[x, y, psi, u, v, r]``.
@@ -311,6 +311,8 @@ def simulate_batch(
         For bad options, and when the stored states would not fit in memory
         (the message gives the figure and the option that fixes it).
     """
+    from wmrsim import kernels  # imports numba
+
     check_method(method, implicit_damping)
     if method not in SCHEME_CODES:
         raise ConfigError("method", method, f"a fixed-step method for batches: "

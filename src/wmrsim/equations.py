@@ -1,9 +1,10 @@
 """The equations of motion written once, for NumPy and for compiled kernels alike.
 
 Every function here is plain arithmetic on scalars or on NumPy arrays of any
-shape (elementwise), and is marked :func:`numba.extending.register_jitable`:
-called from Python it runs as ordinary Python/NumPy; called from a numba
-kernel it is compiled into it. :mod:`wmrsim.dynamics` (the NumPy API) and
+shape (elementwise), and is marked :func:`wmrsim._jit.jitable` (registered
+with numba's ``register_jitable`` when the kernels load): called from Python
+it runs as ordinary Python/NumPy; called from a numba kernel it is compiled
+into it. :mod:`wmrsim.dynamics` (the NumPy API) and
 :mod:`wmrsim.kernels` (the compiled fast paths) both call these functions, so
 the physics cannot drift between the two.
 
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from numba.extending import register_jitable
+from wmrsim._jit import jitable
 
 #: Length of the parameter vector ``p``.
 N_PARAMETERS = 15
@@ -27,7 +28,7 @@ N_PARAMETERS = 15
 POLYNOMIAL_ANGLE = 0.5
 
 
-@register_jitable
+@jitable
 def mass_matrix_rows(m, i_cz, x_bc, y_bc):
     """Rows of the mass matrix ``D`` (kg, kg m, kg m^2).
 
@@ -41,13 +42,13 @@ def mass_matrix_rows(m, i_cz, x_bc, y_bc):
     )
 
 
-@register_jitable
+@jitable
 def coriolis(m, x_bc, y_bc, u, v, r):
     """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
     return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))
 
 
-@register_jitable
+@jitable
 def body_acceleration(p, u, v, r, f_x, f_y, m_z):
     """``zeta_dot = D^-1 (tau - n(zeta) - B zeta)`` (m/s^2, m/s^2, rad/s^2)."""
     n_u, n_v, n_r = coriolis(p[0], p[1], p[2], u, v, r)
@@ -61,7 +62,7 @@ def body_acceleration(p, u, v, r, f_x, f_y, m_z):
     )
 
 
-@register_jitable
+@jitable
 def body_rates(p, c, s, u, v, r, f_x, f_y, m_z):
     """Time derivative of ``[x, y, psi, u, v, r]``: ``[J(psi) zeta, zeta_dot]``.
 
@@ -72,7 +73,7 @@ def body_rates(p, c, s, u, v, r, f_x, f_y, m_z):
     return (c * u - s * v, s * u + c * v, r, u_dot, v_dot, r_dot)
 
 
-@register_jitable
+@jitable
 def rotate_by(c, s, angle):
     """``(cos(psi + angle), sin(psi + angle))`` from ``c = cos psi``, ``s = sin psi``.
 
@@ -95,7 +96,7 @@ def rotate_by(c, s, angle):
 POLYNOMIAL_RANGE = 8 * POLYNOMIAL_ANGLE
 
 
-@register_jitable
+@jitable
 def rotate_by_polynomial(c, s, angle):
     """Branch-free :func:`rotate_by` for ``|angle| <= 4`` rad, for vectorised kernels.
 
@@ -119,7 +120,7 @@ def rotate_by_polynomial(c, s, angle):
     return c_new * scale, s_new * scale
 
 
-@register_jitable
+@jitable
 def matrix_vector(a, x0, x1, x2):
     """``a @ [x0, x1, x2]`` for a 3 x 3 array ``a``, as a tuple."""
     return (

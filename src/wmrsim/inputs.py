@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from numba.extending import register_jitable
 from numpy.typing import ArrayLike
 
+from wmrsim._jit import jitable
 from wmrsim.errors import ConfigError
 from wmrsim.validation import finite_vector, strictly_increasing_times
 
@@ -36,7 +36,7 @@ _NO_TIMES = np.zeros(1)
 _NO_TIMES.setflags(write=False)
 
 
-@register_jitable
+@jitable
 def wrench_at(kind, times, values, t):
     """``(F_x, F_y, M_z)`` of a built-in input at time ``t`` (s).
 

@@ -164,6 +164,11 @@ ADAPTIVE: dict[str, str] = {
     "lsoda": "LSODA",
 }
 
+#: Codes of the fixed-step schemes in the compiled kernels (:mod:`wmrsim.kernels`).
+SEMI_IMPLICIT_EULER, EULER, RK4_CODE = 0, 1, 2
+SCHEME_CODES: dict[str, int] = {"semi-implicit-euler": SEMI_IMPLICIT_EULER, "euler": EULER,
+                                "rk4": RK4_CODE}
+
 #: Every method name accepted by :func:`wmrsim.simulate`.
 METHODS: tuple[str, ...] = (*FIXED_STEP, *ADAPTIVE)
 

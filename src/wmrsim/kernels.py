@@ -21,7 +21,9 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 
+from wmrsim._jit import JITABLE
 from wmrsim.equations import (
     POLYNOMIAL_RANGE,
     body_acceleration,
@@ -31,10 +33,11 @@ from wmrsim.equations import (
     rotate_by_polynomial,
 )
 from wmrsim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, wrench_at
+from wmrsim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER  # noqa: F401
+from wmrsim.integrators import RK4_CODE as RK4
 
-SEMI_IMPLICIT_EULER, EULER, RK4 = 0, 1, 2
-#: Scheme codes of the kernels, by method name.
-SCHEME_CODES = {"semi-implicit-euler": SEMI_IMPLICIT_EULER, "euler": EULER, "rk4": RK4}
+for _function in JITABLE:  # the equations and inputs become callable from kernels
+    register_jitable(_function)
 LIMIT = 1e10
 #: Steps between resynchronising the carried cos psi, sin psi with the library functions.
 RESYNC = 64
@@ -465,10 +468,10 @@ def _drop_stale_cache() -> None:
     import hashlib
     from pathlib import Path
 
-    from wmrsim import equations, inputs
+    from wmrsim import equations, inputs, integrators
 
     digest = hashlib.sha256()
-    for module in (equations, inputs):
+    for module in (equations, inputs, integrators):
         digest.update(Path(module.__file__).read_bytes())
     digest.update(Path(__file__).read_bytes())
     try:

@@ -12,6 +12,7 @@ with the state ``[eta, eta_dot]``. Both describe the same motion.
 from __future__ import annotations
 
 import math
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -19,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim import equations, kernels
+from wmrsim import equations
 from wmrsim.dynamics import (
     damping_rate,
     forward_dynamics,
@@ -31,8 +32,7 @@ from wmrsim.dynamics import (
 )
 from wmrsim.errors import ConfigError, SimulationError, WmrsimWarning
 from wmrsim.inputs import Wrench, WrenchFunction, as_wrench
-from wmrsim.integrators import ADAPTIVE, FIXED_STEP, OdeProblem, check_method
-from wmrsim.kernels import SCHEME_CODES
+from wmrsim.integrators import ADAPTIVE, FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
 from wmrsim.kinematics import body_to_inertial, inertial_to_body
 from wmrsim.robot import Robot
 from wmrsim.trajectory import Trajectory
@@ -259,14 +259,18 @@ def _use_compiled(engine: str, method: str, frame: str, wrench: Wrench, n_steps:
         )
     if engine == "python" or not eligible:
         return False
-    return (engine == "compiled" or n_steps >= COMPILED_MIN_STEPS
-            or kernels.is_loaded(wrench.kernel_form()[0]))
+    if engine == "compiled" or n_steps >= COMPILED_MIN_STEPS:
+        return True
+    kernels = sys.modules.get("wmrsim.kernels")  # loaded earlier in this process?
+    return kernels is not None and kernels.is_loaded(wrench.kernel_form()[0])
 
 
 def _integrate_compiled(
     robot: Robot, wrench: Wrench, method: str, x0: np.ndarray, grid: TimeGrid, implicit: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, _Divergence | None]:
     """Run :func:`wmrsim.kernels.integrate_body`; return times, states, wrenches, accelerations."""
+    from wmrsim import kernels  # imports numba: only runs that use the kernels pay for it
+
     step_times = grid.step_times()
     stored = grid.stored_steps()
     states = np.empty((stored.size, 6))
