@@ -81,8 +81,8 @@ def test_splines_pass_through_their_waypoints_at_their_times():
 
 def test_tangent_heading_follows_the_velocity_across_the_seam():
     eta, eta_dot, _ = REFERENCES["circle"].sample(np.linspace(0, 30, 3001))
-    np.testing.assert_allclose(np.cos(eta[:, 2]) * eta_dot[:, 1] - np.sin(eta[:, 2]) * eta_dot[:, 0],
-                               0.0, atol=1e-12)  # no sideways velocity in body axes
+    sideways = np.cos(eta[:, 2]) * eta_dot[:, 1] - np.sin(eta[:, 2]) * eta_dot[:, 0]
+    np.testing.assert_allclose(sideways, 0.0, atol=1e-12)  # no velocity along body y
     assert np.all(np.abs(np.diff(eta[:, 2])) < 0.1)  # unwrapped: no 2 pi jumps
 
 

@@ -182,7 +182,7 @@ def gain_matrix(name: str, gain: ArrayLike) -> np.ndarray:
 
 def tracking_error(reference: Reference, t: float, eta: np.ndarray, zeta: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``e = eta_d - eta`` (heading wrapped to the shortest angle), ``e_dot``, and ``eta_ddot_d``."""
+    """``e = eta_d - eta`` (heading wrapped to the shortest angle), ``e_dot`` and ``eta_ddot_d``."""
     eta_d, eta_dot_d, eta_ddot_d = reference(t)
     error = eta_d - np.asarray(eta, dtype=float)
     error[2] = wrap_angle(error[2])
