@@ -143,3 +143,42 @@ def test_an_unwritable_output_folder_exits_1_and_says_where(tmp_path):
     assert result.exit_code == 1
     assert "cannot write outputs" in result.stderr and "a-file" in result.stderr
     assert blocker.read_text() == "not a folder"
+
+
+EXAMPLE = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / \
+    "figure-eight-tracking.yaml"
+
+
+def test_a_tracking_run_writes_errors_that_match_the_reference(tmp_path):
+    out = tmp_path / "eight"
+    result = invoke("run", str(EXAMPLE), "--out", str(out), "--no-animation", "--quiet",
+                    "--duration", "9")
+    assert result.exit_code == 0, result.output
+    table = np.loadtxt(out / "tracking.csv", delimiter=",", skiprows=1)
+    assert (out / "tracking.csv").read_text().splitlines()[0] == "t,x_d,y_d,psi_d,e_x,e_y,e_psi"
+    states = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[:, 1:3] - states[:, 1:3], table[:, 4:6], atol=1e-12)
+    # the figure-eight of the example: x_d = 3 sin(0.35 t), y_d = 1.5 sin(0.7 t)
+    np.testing.assert_allclose(table[:, 1], 3.0 * np.sin(0.35 * table[:, 0]), atol=1e-12)
+    np.testing.assert_allclose(table[:, 2], 1.5 * np.sin(0.7 * table[:, 0]), atol=1e-12)
+    record = json.loads((out / "run.json").read_text())
+    assert max(record["summary"]["tracking"]["max"]) < 0.05  # 20 % model mismatch
+    assert {"tracking.csv", "tracking.png"} <= set(record["outputs"])
+
+
+def test_inverse_writes_the_required_wrench(tmp_path):
+    out = tmp_path / "inverse"
+    result = invoke("inverse", str(EXAMPLE), "--out", str(out))
+    assert result.exit_code == 0, result.output
+    table = np.loadtxt(out / "required_wrench.csv", delimiter=",", skiprows=1)
+    assert table.shape == (721, 11)  # 36 s every 0.05 s
+    record = json.loads((out / "inverse.json").read_text())
+    np.testing.assert_allclose(record["peak"]["body"], np.abs(table[:, 4:7]).max(axis=0))
+    # no sideslip on the tangent heading, y_bc = 0: F_y = m (u r + x_bc r_dot) > 0 somewhere
+    assert record["peak"]["body"][1] > 1.0
+    with Image.open(out / "required_wrench.png") as image:
+        assert image.size == (1000, 600)
+    missing = tmp_path / "plain.yaml"
+    missing.write_text("name: plain\n")
+    failed = invoke("inverse", str(missing))
+    assert failed.exit_code == 2 and "reference" in failed.stderr

@@ -129,3 +129,46 @@ def test_unreadable_files_are_named(tmp_path):
     listed.write_text("- 1\n- 2\n")
     with pytest.raises(ConfigError, match="mapping"):
         read_scenario_file(listed)
+
+
+def test_a_tracking_scenario_starts_on_its_reference_and_builds_the_controller():
+    spec = build({"reference": {"type": "circle", "radius": 2.0, "rate": "20 deg/s",
+                                "phase": "90 deg"},
+                  "controller": {"type": "body-pd", "kp": [40, 40, 10], "kd": [20, 20, 5],
+                                 "limits": 10.0}})
+    np.testing.assert_allclose(spec.eta0, [0.0, 2.0, math.pi], atol=1e-12)
+    np.testing.assert_allclose(spec.zeta0, [2.0 * math.radians(20), 0.0, math.radians(20)],
+                               atol=1e-12)
+    assert callable(spec.wrench) and spec.reference is not None
+    given = build({"reference": {"type": "circle"}, "initial": {"pose": [1, 1, 0]}})
+    np.testing.assert_array_equal(given.eta0, [1, 1, 0])
+
+
+@pytest.mark.parametrize(
+    ("data", "path", "words"),
+    [
+        ({"reference": {"type": "spiral"}}, "reference", "tag"),
+        ({"reference": {"type": "circle", "radius": -1}}, "reference.radius", "positive"),
+        ({"reference": {"type": "waypoints", "points": [[0, 0]], "speed": 1}},
+         "reference.points", "K >= 2"),
+        ({"reference": {"type": "waypoints", "points": [[0, 0], [1, 0]], "times": [1, 0]}},
+         "reference.times", "strictly increasing"),
+        ({"reference": {"type": "line", "speed": -2}}, "reference.speed", "positive"),
+        ({"controller": {"type": "computed-torque"}}, "reference", "reference block"),
+        ({"reference": {"type": "circle"}, "controller": {"type": "computed-torque", "kp": 0}},
+         "controller.kp", "positive definite"),
+        ({"reference": {"type": "circle"}, "controller": {"type": "computed-torque"},
+          "input": {"wrench": [1, 0, 0]}}, "input.wrench", "no input wrench"),
+        ({"reference": {"type": "circle"},
+          "controller": {"type": "body-pd", "model": {"mass": -3}}},
+         "controller.model.mass", "positive"),
+        ({"reference": {"type": "circle"}, "controller": {"type": "pid"}}, "controller.type",
+         "computed-torque"),
+    ],
+)
+def test_bad_reference_and_controller_blocks_name_the_key(data, path, words):
+    with pytest.raises(ConfigError) as caught:
+        build(data)
+    message = str(caught.value)
+    assert message.startswith(f"{path}: got "), message
+    assert words in message, message

@@ -12,6 +12,7 @@ import warnings
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 import yaml
 from rich.console import Console
@@ -22,12 +23,26 @@ from rich.table import Table
 from wmrsim import __version__
 from wmrsim.animation import AnimationOptions, write_gif
 from wmrsim.config import Scenario, build_run, load_scenario, with_overrides
+from wmrsim.control import required_wrench
 from wmrsim.errors import ConfigError, ConfigErrors, SimulationError, WmrsimWarning
+from wmrsim.inputs import Wrench
 from wmrsim.integrators import METHODS
-from wmrsim.plots import plot_path, plot_states, save_figure
+from wmrsim.plots import (
+    plot_path,
+    plot_required_wrench,
+    plot_states,
+    plot_tracking,
+    save_figure,
+)
+from wmrsim.references import Reference
 from wmrsim.scenarios import BUILTIN, DEFAULT_SCENARIO
+from wmrsim.simulate import TimeGrid
 from wmrsim.summary import run_summary
+from wmrsim.tracking import error_summary, tracking_errors
 from wmrsim.trajectory import Trajectory, atomic_write
+
+#: Header of ``tracking.csv``: time, desired pose, errors ``eta_d - eta`` (SI units).
+TRACKING_COLUMNS = ("t", "x_d", "y_d", "psi_d", "e_x", "e_y", "e_psi")
 
 EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_INPUT, EXIT_SIMULATION_FAILED = 0, 1, 2, 3
 
@@ -54,13 +69,27 @@ def _load(source: str, **overrides: Any) -> tuple[Scenario, Path]:
     return with_overrides(scenario, **overrides), base
 
 
+def _write_tracking(trajectory: Trajectory, reference: Reference, out: Path) -> list[str]:
+    """``tracking.csv`` (t, the desired pose, the errors) and ``tracking.png``."""
+    eta_d, _, _ = reference.sample(trajectory.t)
+    errors = tracking_errors(trajectory, reference)
+    with atomic_write(out / "tracking.csv") as stream:
+        np.savetxt(stream, np.column_stack([trajectory.t, eta_d, errors]), delimiter=",",
+                   header=",".join(TRACKING_COLUMNS), comments="", fmt="%.17g")
+    figure = plot_tracking(trajectory, eta_d, errors)
+    return ["tracking.csv", save_figure(figure, out / "tracking.png").name]
+
+
 def _write_outputs(
-    trajectory: Trajectory, out: Path, *, animation: bool, fps: float, quiet: bool
+    trajectory: Trajectory, out: Path, *, animation: bool, fps: float, quiet: bool,
+    reference: Reference | None = None,
 ) -> list[str]:
     """Write the CSV, the figures and (optionally) the GIF; return the file names."""
     written = [trajectory.to_csv(out / "trajectory.csv").name]
     written.append(save_figure(plot_states(trajectory), out / "states.png").name)
     written.append(save_figure(plot_path(trajectory), out / "path.png").name)
+    if reference is not None:
+        written += _write_tracking(trajectory, reference, out)
     if animation:
         with Progress(
             TextColumn("animation"), BarColumn(),
@@ -98,6 +127,10 @@ def _print_summary(trajectory: Trajectory, summary: dict[str, Any], wall: float)
     table.add_row("work in, friction work (J)",
                   f"{energy['work_in']:.6g}, {energy['work_friction']:.6g}")
     table.add_row("energy residual (J)", f"{energy['residual']:.3g}")
+    if "tracking" in summary:
+        for key in ("max", "rms"):
+            values = ", ".join(f"{v:.3g}" for v in summary["tracking"][key])
+            table.add_row(f"tracking error {key}: x, y (m), psi (rad)", values)
     table.add_row("wall time (s)", f"{wall:.3g}")
     console.print(table)
 
@@ -143,8 +176,10 @@ def run(
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     try:
         outputs = _write_outputs(trajectory, folder, animation=failure is None and not no_animation,
-                                 fps=fps, quiet=quiet)
-        summary = run_summary(trajectory, spec.wrench)
+                                 fps=fps, quiet=quiet, reference=spec.reference)
+        summary = run_summary(trajectory, spec.wrench if isinstance(spec.wrench, Wrench) else None)
+        if spec.reference is not None:
+            summary["tracking"] = error_summary(tracking_errors(trajectory, spec.reference))
         record = {
             "wmrsim_version": __version__,
             "scenario": resolved.model_dump(mode="json"),
@@ -172,6 +207,59 @@ def run(
         raise typer.Exit(EXIT_SIMULATION_FAILED)
     if not quiet:
         _print_summary(trajectory, summary, time.perf_counter() - started)
+        console.print(f"outputs in {folder}/: {', '.join(record['outputs'])}", highlight=False)
+
+
+@app.command()
+def inverse(
+    scenario: Annotated[str, typer.Argument(help="Scenario file with a reference block.")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="Output folder (default: wmrsim-out/NAME-inverse/).",
+    )] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+) -> None:
+    """Inverse dynamics: the wrench that makes the robot follow the scenario's reference.
+
+    Writes required_wrench.csv (t, desired pose, body and inertial wrench, power),
+    required_wrench.png and inverse.json (peak and RMS of each component).
+    """
+    try:
+        resolved, base = _load(scenario)
+        spec = build_run(resolved, base)
+        if spec.reference is None:
+            raise ConfigError("reference", None, "a reference block (see docs/tracking.md)")
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    sim = resolved.simulation
+    grid = TimeGrid.build(sim.duration, sim.dt, sim.output_dt)
+    need = required_wrench(spec.robot, spec.reference, grid.output_times())
+    folder = out if out is not None else Path("wmrsim-out") / f"{resolved.name}-inverse"
+    record = {
+        "wmrsim_version": __version__,
+        "scenario": resolved.model_dump(mode="json"),
+        "peak": {"body": need.peak.tolist(), "inertial": np.abs(need.tau_eta).max(axis=0).tolist()},
+        "rms": {"body": need.rms.tolist(),
+                "inertial": np.sqrt(np.mean(need.tau_eta**2, axis=0)).tolist()},
+        "peak_power_W": float(np.abs(need.power).max()),
+        "outputs": ["required_wrench.csv", "required_wrench.png", "inverse.json"],
+    }
+    try:
+        need.to_csv(folder / "required_wrench.csv")
+        save_figure(plot_required_wrench(need.t, need.tau, need.tau_eta, resolved.name),
+                    folder / "required_wrench.png")
+        with atomic_write(folder / "inverse.json") as stream:
+            json.dump(record, stream, indent=2)
+    except OSError as error:
+        errors.print(f"[bold red]error:[/] cannot write outputs to {escape(str(folder))}: "
+                     f"{escape(str(error))}", soft_wrap=True)
+        raise typer.Exit(EXIT_WRITE_FAILED) from None
+    if not quiet:
+        table = Table(title=f"{resolved.name}: required wrench at B")
+        for column in ("component", "peak", "RMS"):
+            table.add_column(column)
+        for j, label in enumerate(("F_x (N)", "F_y (N)", "M_z (N m)")):
+            table.add_row(label, f"{need.peak[j]:.4g}", f"{need.rms[j]:.4g}")
+        console.print(table)
         console.print(f"outputs in {folder}/: {', '.join(record['outputs'])}", highlight=False)
 
 

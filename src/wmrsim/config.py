@@ -35,8 +35,8 @@ Unknown keys are errors, and every error names its key path.
 from __future__ import annotations
 
 import json
-import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -45,10 +45,8 @@ import numpy as np
 import yaml
 from pydantic import (
     BaseModel,
-    BeforeValidator,
     ConfigDict,
     Discriminator,
-    Field,
     Tag,
     ValidationError,
 )
@@ -56,65 +54,21 @@ from pydantic import (
 from wmrsim.errors import ConfigError, ConfigErrors
 from wmrsim.inputs import ConstantWrench, PiecewiseWrench, SineWrench, TableWrench, Wrench
 from wmrsim.integrators import check_method
+from wmrsim.references import Reference
 from wmrsim.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
+from wmrsim.schema_types import Angle, AngularRate, Number, Pose, Vec2, Vec3, Velocity, Viscous
 from wmrsim.simulate import TimeGrid, simulate
+from wmrsim.tracking import (
+    ControllerSpec,
+    ReferenceSpec,
+    build_controller,
+    build_reference,
+    initial_state,
+)
 from wmrsim.trajectory import Trajectory
 from wmrsim.validation import positive_number
 
-_ANGLE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|rad)\s*$")
-_RATE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg/s|rad/s)\s*$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
-
-
-def _number(value: Any) -> Any:
-    """Refuse booleans, which YAML would otherwise turn into 0 and 1."""
-    if isinstance(value, bool):
-        raise ValueError("expected a number, not a boolean")
-    return value
-
-
-def _with_unit(pattern: re.Pattern[str], example: str) -> Any:
-    def parse(value: Any) -> Any:
-        if isinstance(value, str):
-            match = pattern.match(value)
-            if match is None:
-                raise ValueError(f"expected a number in SI units or a string like {example!r}")
-            number, unit = float(match.group(1)), match.group(2)
-            return math.radians(number) if unit.startswith("deg") else number
-        return _number(value)
-
-    return parse
-
-
-def _length(count: int, what: str) -> Any:
-    """Check a sequence's length before its items, so the message names the whole vector."""
-
-    def check(value: Any) -> Any:
-        if isinstance(value, list | tuple) and len(value) != count:
-            raise ValueError(f"expected {count} values {what}, not {len(value)}")
-        return value
-
-    return check
-
-
-def _viscous(value: Any) -> Any:
-    if isinstance(value, list | tuple):
-        return _length(3, "[b_u, b_v, b_r] (N s/m, N s/m, N m s/rad)")(value)
-    return _number(value)
-
-
-Number = Annotated[float, BeforeValidator(_number)]
-#: An angle in rad; also accepts strings such as ``"45 deg"`` or ``"0.5 rad"``.
-Angle = Annotated[float, BeforeValidator(_with_unit(_ANGLE, "45 deg"))]
-#: An angular rate in rad/s; also accepts ``"10 deg/s"`` or ``"0.2 rad/s"``.
-AngularRate = Annotated[float, BeforeValidator(_with_unit(_RATE, "10 deg/s"))]
-Vec2 = Annotated[list[Number], Field(min_length=2, max_length=2)]
-Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
-Pose = Annotated[tuple[Number, Number, Angle], BeforeValidator(_length(3, "[x m, y m, psi rad]"))]
-Velocity = Annotated[
-    tuple[Number, Number, AngularRate], BeforeValidator(_length(3, "[u m/s, v m/s, r rad/s]"))
-]
-Viscous = Annotated[float | list[float], BeforeValidator(_viscous)]
 
 
 class _Section(BaseModel):
@@ -177,7 +131,8 @@ WrenchSpec = Annotated[
         "type: piecewise, sine or table",
     ),
 ]
-_TAGS = {"constant", "piecewise", "sine", "table"}
+_TAGS = {"constant", "piecewise", "sine", "table", "line", "circle", "figure-eight", "quintic",
+         "waypoints"}
 
 
 class InputSection(_Section):
@@ -205,6 +160,8 @@ class Scenario(_Section):
     initial: InitialSection = InitialSection()
     input: InputSection = InputSection()
     simulation: SimulationSection = SimulationSection()
+    reference: ReferenceSpec | None = None
+    controller: ControllerSpec | None = None
 
 
 def _key_path(location: tuple[Any, ...]) -> str:
@@ -285,8 +242,8 @@ def load_scenario(source: str | Path) -> tuple[Scenario, Path]:
 def with_overrides(scenario: Scenario, **simulation: Any) -> Scenario:
     """Return ``scenario`` with ``simulation`` keys replaced (``None`` values are ignored)."""
     changes = {key: value for key, value in simulation.items() if value is not None}
-    data = scenario.model_dump()
-    data["simulation"].update(changes)
+    data = scenario.model_dump(exclude_unset=True)  # keys left out stay left out
+    data.setdefault("simulation", {}).update(changes)
     return parse_scenario(data)
 
 
@@ -297,8 +254,9 @@ class RunSpec:
     robot: Robot
     eta0: np.ndarray
     zeta0: np.ndarray
-    wrench: Wrench
+    wrench: Wrench | Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     options: dict[str, Any]
+    reference: Reference | None = None
 
     def run(self) -> Trajectory:
         """Simulate; raises :class:`~wmrsim.errors.SimulationError` on divergence."""
@@ -350,8 +308,17 @@ def build_run(scenario: Scenario, base: Path | None = None) -> RunSpec:
     }
     if sim.implicit_damping and sim.frame != "body":
         raise ConfigError("simulation.implicit_damping", True, "false with frame: inertial")
-    return RunSpec(robot, np.array(scenario.initial.pose), np.array(scenario.initial.velocity),
-                   wrench, options)
+    eta0, zeta0 = np.array(scenario.initial.pose), np.array(scenario.initial.velocity)
+    reference = None if scenario.reference is None else build_reference(scenario.reference)
+    if reference is not None and "initial" not in scenario.model_fields_set:
+        eta0, zeta0 = initial_state(reference)  # a tracking run starts on its reference
+    law: Any = wrench
+    if scenario.controller is not None:
+        if not wrench.is_zero:
+            raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
+                              "no input wrench when a controller drives the robot")
+        law = build_controller(scenario.controller, robot, reference)
+    return RunSpec(robot, eta0, zeta0, law, options, reference)
 
 
 def simulate_scenario(source: str | Path | dict[str, Any], **simulation: Any) -> Trajectory:

@@ -124,3 +124,55 @@ def save_figure(figure: Figure, path: str | Path, dpi: int = 100) -> Path:
     with atomic_write(path, "wb") as stream:
         figure.savefig(stream, format=path.suffix.lstrip(".") or "png", dpi=dpi)
     return path
+
+
+def plot_tracking(trajectory: Trajectory, eta_d: np.ndarray, errors: np.ndarray) -> Figure:
+    """Desired against actual path, and the tracking errors against time.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    eta_d : ndarray (N, 3)
+        The desired pose at ``trajectory.t``.
+    errors : ndarray (N, 3)
+        ``eta_d - eta`` with the heading wrapped (m, m, rad).
+    """
+    figure = Figure(figsize=(11, 5))
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.11, top=0.9, wspace=0.3)
+    path_ax, error_ax = figure.subplots(1, 2)
+    path_ax.plot(eta_d[:, 0], eta_d[:, 1], "--", color="0.4", lw=1.5, label="desired")
+    path_ax.plot(trajectory.eta[:, 0], trajectory.eta[:, 1], color="tab:blue", lw=1.5,
+                 label="actual")
+    path_ax.plot(*trajectory.eta[0, :2], "o", color="tab:green", label="start")
+    path_ax.set_aspect("equal", adjustable="datalim")
+    path_ax.set_xlabel("x (m)")
+    path_ax.set_ylabel("y (m)")
+    path_ax.grid(True, alpha=0.3)
+    path_ax.legend(loc="best", fontsize="small")
+    path_ax.set_title("path of B")
+    for j, label in enumerate(("e_x (m)", "e_y (m)", "e_psi (rad)")):
+        error_ax.plot(trajectory.t, errors[:, j], color=COMPONENT_COLOURS[j], label=label)
+    error_ax.set_xlabel("t (s)")
+    error_ax.set_ylabel("tracking error eta_d - eta")
+    error_ax.grid(True, alpha=0.3)
+    error_ax.legend(loc="best", fontsize="small")
+    error_ax.set_title("tracking errors")
+    figure.suptitle(f"{trajectory.name or 'run'}: tracking")
+    return figure
+
+
+def plot_required_wrench(t: np.ndarray, tau: np.ndarray, tau_eta: np.ndarray,
+                         name: str = "") -> Figure:
+    """The required wrench against time, body axes (top) and inertial axes (bottom)."""
+    figure = Figure(figsize=(10, 6))
+    figure.subplots_adjust(left=0.08, right=0.98, bottom=0.09, top=0.92, hspace=0.15)
+    body_ax, inertial_ax = figure.subplots(2, 1, sharex=True)
+    for ax, data, frame in ((body_ax, tau, "body"), (inertial_ax, tau_eta, "inertial")):
+        for j, label in enumerate(("F_x (N)", "F_y (N)", "M_z (N m)")):
+            ax.plot(t, data[:, j], color=COMPONENT_COLOURS[j], label=label)
+        ax.set_ylabel(f"{frame} axes")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    inertial_ax.set_xlabel("t (s)")
+    figure.suptitle(f"{name or 'reference'}: required wrench at B")
+    return figure
