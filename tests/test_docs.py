@@ -32,3 +32,22 @@ def test_readme_python_example_runs_and_matches_its_comments():
         np.testing.assert_allclose(study.final_zeta[i], single.zeta[-1], rtol=1e-12)
         np.testing.assert_allclose(study.reductions["r"]["max"][i], single.zeta[:, 2].max(),
                                    rtol=1e-12)
+
+
+def test_readme_figure_eight_numbers_are_what_the_example_gives():
+    from wmrsim.config import build_run, read_scenario_file
+    from wmrsim.control import required_wrench
+    from wmrsim.simulate import TimeGrid
+    from wmrsim.tracking import tracking_errors
+
+    example = README.parent / "examples" / "figure-eight-tracking.yaml"
+    scenario, base = read_scenario_file(example)
+    spec = build_run(scenario, base)
+    errors = np.abs(tracking_errors(spec.run(), spec.reference)).max(axis=0)
+    np.testing.assert_allclose(errors, [0.016, 0.030, 0.035], atol=0.001)
+    sim = scenario.simulation
+    times = TimeGrid.build(sim.duration, sim.dt, sim.output_dt).output_times()
+    peak = required_wrench(spec.robot, spec.reference, times).peak
+    np.testing.assert_allclose(peak, [6.0, 9.6, 1.2], atol=0.05)
+    text = README.read_text()
+    assert "1.6 cm in x, 3.0 cm in y and 0.035 rad" in text and "6.0 N, 9.6 N and 1.2 N m" in text
