@@ -39,7 +39,7 @@ from wmrsim.scenarios import BUILTIN, DEFAULT_SCENARIO
 from wmrsim.simulate import TimeGrid
 from wmrsim.summary import run_summary
 from wmrsim.tracking import error_summary, tracking_errors
-from wmrsim.trajectory import Trajectory, atomic_write
+from wmrsim.trajectory import Trajectory, atomic_write, write_table
 
 #: Header of ``tracking.csv``: time, desired pose, errors ``eta_d - eta`` (SI units).
 TRACKING_COLUMNS = ("t", "x_d", "y_d", "psi_d", "e_x", "e_y", "e_psi")
@@ -64,6 +64,12 @@ def _fail_config(error: ConfigError) -> typer.Exit:
     return typer.Exit(EXIT_BAD_INPUT)
 
 
+def _fail_write(folder: Path, error: OSError) -> typer.Exit:
+    errors.print(f"[bold red]error:[/] cannot write outputs to {escape(str(folder))}: "
+                 f"{escape(str(error))}", soft_wrap=True)
+    return typer.Exit(EXIT_WRITE_FAILED)
+
+
 def _load(source: str, **overrides: Any) -> tuple[Scenario, Path]:
     scenario, base = load_scenario(source)
     return with_overrides(scenario, **overrides), base
@@ -73,9 +79,8 @@ def _write_tracking(trajectory: Trajectory, reference: Reference, out: Path) -> 
     """``tracking.csv`` (t, the desired pose, the errors) and ``tracking.png``."""
     eta_d, _, _ = reference.sample(trajectory.t)
     errors = tracking_errors(trajectory, reference)
-    with atomic_write(out / "tracking.csv") as stream:
-        np.savetxt(stream, np.column_stack([trajectory.t, eta_d, errors]), delimiter=",",
-                   header=",".join(TRACKING_COLUMNS), comments="", fmt="%.17g")
+    write_table(out / "tracking.csv", np.column_stack([trajectory.t, eta_d, errors]),
+                TRACKING_COLUMNS)
     figure = plot_tracking(trajectory, eta_d, errors)
     return ["tracking.csv", save_figure(figure, out / "tracking.png").name]
 
@@ -197,9 +202,7 @@ def run(
         with atomic_write(folder / "run.json") as stream:
             json.dump(record, stream, indent=2)
     except OSError as error:
-        errors.print(f"[bold red]error:[/] cannot write outputs to {escape(str(folder))}: "
-                     f"{escape(str(error))}", soft_wrap=True)
-        raise typer.Exit(EXIT_WRITE_FAILED) from None
+        raise _fail_write(folder, error) from None
     if failure is not None:
         errors.print(f"[bold red]simulation failed:[/] {escape(str(failure))}", highlight=False,
                      soft_wrap=True)
@@ -250,9 +253,7 @@ def inverse(
         with atomic_write(folder / "inverse.json") as stream:
             json.dump(record, stream, indent=2)
     except OSError as error:
-        errors.print(f"[bold red]error:[/] cannot write outputs to {escape(str(folder))}: "
-                     f"{escape(str(error))}", soft_wrap=True)
-        raise typer.Exit(EXIT_WRITE_FAILED) from None
+        raise _fail_write(folder, error) from None
     if not quiet:
         table = Table(title=f"{resolved.name}: required wrench at B")
         for column in ("component", "peak", "RMS"):

@@ -26,7 +26,7 @@ from wmrsim.inputs import Wrench
 from wmrsim.kinematics import body_to_inertial, inertial_to_body, wrap_angle
 from wmrsim.references import Reference
 from wmrsim.robot import Robot
-from wmrsim.trajectory import atomic_write
+from wmrsim.trajectory import write_table
 from wmrsim.validation import finite_vector, strictly_increasing_times
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
@@ -80,11 +80,7 @@ class RequiredWrench:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write :meth:`table` with a header line (SI units)."""
-        path = Path(path)
-        with atomic_write(path) as stream:
-            np.savetxt(stream, self.table(), delimiter=",", header=",".join(REQUIRED_COLUMNS),
-                       comments="", fmt="%.17g")
-        return path
+        return write_table(path, self.table(), REQUIRED_COLUMNS)
 
 
 def _required(robot: Robot, t: np.ndarray, eta: np.ndarray, eta_dot: np.ndarray,

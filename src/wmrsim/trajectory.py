@@ -51,6 +51,15 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
         raise
 
 
+def write_table(path: str | Path, table: np.ndarray, columns: tuple[str, ...]) -> Path:
+    """Write ``table`` as CSV with a header of ``columns``, full precision, atomically."""
+    path = Path(path)
+    with atomic_write(path) as stream:
+        np.savetxt(stream, table, delimiter=",", header=",".join(columns), comments="",
+                   fmt="%.17g")
+    return path
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """Stored steps of a simulation, all in SI units.
@@ -173,11 +182,7 @@ class Trajectory:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the CSV table with the header ``t,x,y,psi,...`` (SI units)."""
-        path = Path(path)
-        with atomic_write(path) as stream:
-            np.savetxt(stream, self.table(), delimiter=",", header=",".join(CSV_COLUMNS),
-                       comments="", fmt="%.17g")
-        return path
+        return write_table(path, self.table(), CSV_COLUMNS)
 
     def metadata(self) -> dict[str, Any]:
         """JSON-ready description of the run (robot, method, status, warnings)."""
