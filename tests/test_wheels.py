@@ -27,7 +27,7 @@ LAYOUTS = {name: preset(name) for name in PRESETS}
 
 
 def test_mecanum_spin_matrix_is_the_spec_matrix():
-    l, w, r = 0.3, 0.2, 0.05
+    l, w, r = 0.3, 0.2, 0.05  # noqa: E741 - the half wheelbase of SPEC
     layout = mecanum_4(half_wheelbase=l, half_track=w, wheel_radius=r)
     expected = np.array([[1, -1, -(l + w)], [1, 1, l + w], [1, -1, l + w], [1, 1, -(l + w)]]) / r
     np.testing.assert_allclose(layout.spin_matrix, expected, atol=1e-12)
