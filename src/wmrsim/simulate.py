@@ -55,6 +55,7 @@ _COMPONENTS = {
     "inertial": ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "eta_dot[0] (x_dot)",
                  "eta_dot[1] (y_dot)", "eta_dot[2] (psi_dot)"),
     "kinematic": ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)"),
+    "reduced": ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "zeta[0] (u)", "zeta[2] (r)"),
 }
 
 

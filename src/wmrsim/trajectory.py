@@ -87,6 +87,10 @@ class Trajectory:
         What happened, in words.
     warnings : tuple of str
         Warnings raised during the run.
+    extra : dict of str to ndarray (N,)
+        Further signals of the run, e.g. wheel speeds or the lateral ground
+        force of a no-slip model; written as extra CSV columns after the
+        standard ones.
     """
 
     t: np.ndarray
@@ -101,12 +105,22 @@ class Trajectory:
     message: str = ""
     warnings: tuple[str, ...] = ()
     name: str = ""
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
         for key in ("eta", "zeta", "zeta_dot", "tau"):
             if np.shape(getattr(self, key)) != (n, 3):
                 raise ConfigError(key, f"shape {np.shape(getattr(self, key))}", f"shape ({n}, 3)")
+        extra = {}
+        for key, values in dict(self.extra).items():
+            column = np.array(values, dtype=float)
+            if column.shape != (n,) or key in CSV_COLUMNS or "," in key:
+                raise ConfigError(f"extra[{key!r}]", f"shape {column.shape}",
+                                  f"shape ({n},) and a name not among the standard columns")
+            column.setflags(write=False)
+            extra[key] = column
+        object.__setattr__(self, "extra", extra)
         for key in ("t", "eta", "zeta", "zeta_dot", "tau"):
             array = getattr(self, key)
             if not (isinstance(array, np.ndarray) and array.dtype == float
@@ -163,9 +177,15 @@ class Trajectory:
         work = self.cumulative_work(self.input_power + self.friction_power)
         return self.kinetic_energy - self.kinetic_energy[0] - work
 
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Names of the :meth:`table` columns: :data:`CSV_COLUMNS`, then the extras."""
+        return (*CSV_COLUMNS, *self.extra)
+
     def table(self) -> np.ndarray:
-        """The CSV table: columns :data:`CSV_COLUMNS`, one row per stored step."""
-        return np.column_stack([self.t, self.eta, self.zeta, self.zeta_dot, self.tau])
+        """The CSV table: :attr:`columns`, one row per stored step."""
+        return np.column_stack([self.t, self.eta, self.zeta, self.zeta_dot, self.tau,
+                                *self.extra.values()])
 
     def to_dataframe(self) -> Any:
         """Return a :class:`pandas.DataFrame` with the :data:`CSV_COLUMNS` columns.
@@ -178,11 +198,11 @@ class Trajectory:
             raise ImportError(
                 "Trajectory.to_dataframe needs pandas: pip install 'wmrsim[pandas]'"
             ) from None
-        return pd.DataFrame(self.table(), columns=list(CSV_COLUMNS))
+        return pd.DataFrame(self.table(), columns=list(self.columns))
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the CSV table with the header ``t,x,y,psi,...`` (SI units)."""
-        return write_table(path, self.table(), CSV_COLUMNS)
+        """Write the CSV table with the header ``t,x,y,psi,...`` and any extras (SI units)."""
+        return write_table(path, self.table(), self.columns)
 
     def metadata(self) -> dict[str, Any]:
         """JSON-ready description of the run (robot, method, status, warnings)."""
@@ -203,7 +223,8 @@ class Trajectory:
             raise ConfigError("path", str(path), "a file name ending in .npz")
         with atomic_write(path, "wb") as stream:
             np.savez(stream, t=self.t, eta=self.eta, zeta=self.zeta, zeta_dot=self.zeta_dot,
-                     tau=self.tau, metadata=np.array(json.dumps(self.metadata())))
+                     tau=self.tau, metadata=np.array(json.dumps(self.metadata())),
+                     **{f"extra:{key}": value for key, value in self.extra.items()})
         return path
 
     @classmethod
@@ -220,16 +241,21 @@ class Trajectory:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["metadata"]))
             arrays = {key: data[key] for key in ("t", "eta", "zeta", "zeta_dot", "tau")}
+            extra = {key.removeprefix("extra:"): data[key] for key in data.files
+                     if key.startswith("extra:")}
         robot = Robot(**{key: value for key, value in meta.pop("robot").items()})
         meta["warnings"] = tuple(meta.get("warnings", ()))
-        return cls(**arrays, robot=robot, **meta)
+        return cls(**arrays, robot=robot, extra=extra, **meta)
 
     @classmethod
     def _from_csv(cls, path: Path) -> Trajectory:
         with path.open() as stream:
             header = stream.readline().strip()
-        if tuple(header.split(",")) != CSV_COLUMNS:
+        names = tuple(header.split(","))
+        if names[: len(CSV_COLUMNS)] != CSV_COLUMNS:
             raise ConfigError("path", f"{path} with header {header!r}", ",".join(CSV_COLUMNS))
         table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        extra = {name: table[:, len(CSV_COLUMNS) + k]
+                 for k, name in enumerate(names[len(CSV_COLUMNS):])}
         return cls(table[:, 0], table[:, 1:4], table[:, 4:7], table[:, 7:10], table[:, 10:13],
-                   name=path.stem)
+                   name=path.stem, extra=extra)

@@ -1,0 +1,106 @@
+"""Differential drive without lateral slip: closed forms, both models agree, slip detection."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wmrsim import ConfigError, Robot, SimulationError, WmrsimWarning
+from wmrsim.differential import simulate_differential
+from wmrsim.wheels import differential, mecanum_4
+
+B, R_W = 0.2, 0.1
+LAYOUT = differential(half_track=B, wheel_radius=R_W)
+
+
+def test_equal_torques_drive_straight_at_the_closed_form_speed():
+    """F_x = 2 tau / r_w, u(t) = (F_x / b)(1 - exp(-b t / m)), no turn."""
+    robot = Robot(mass=10.0, inertia=0.2, viscous=(0.5, 0.5, 0.3))
+    run = simulate_differential(robot, LAYOUT, [0.2, 0.2], eta0=[1, 2, 0.4], duration=20.0,
+                                dt=0.01)
+    force = 2 * 0.2 / R_W
+    u = force / 0.5 * (1 - np.exp(-0.5 * run.t / 10.0))
+    np.testing.assert_allclose(run.zeta[:, 0], u, atol=1e-9)
+    np.testing.assert_allclose(run.eta[:, 2], 0.4, atol=1e-15)
+    np.testing.assert_allclose(run.extra["F_lat"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(run.extra["phidot_L"], run.extra["phidot_R"])
+
+
+def test_opposite_torques_spin_in_place():
+    robot = Robot(mass=10.0, inertia=0.2, viscous=(0.5, 0.5, 0.3))
+    run = simulate_differential(robot, LAYOUT, [-0.1, 0.1], duration=30.0, dt=0.01)
+    np.testing.assert_allclose(run.eta[:, :2], 0.0, atol=1e-15)
+    m_z = B * (0.1 - (-0.1)) / R_W
+    np.testing.assert_allclose(run.zeta[-1, 2], m_z / 0.3, rtol=1e-6)  # r -> M_z / b_r
+    np.testing.assert_allclose(run.extra["phidot_R"], -run.extra["phidot_L"])
+
+
+def test_unequal_torques_settle_on_the_steady_circle_of_the_reduced_equations():
+    """x_bc = 0: u = F_x / b_u, r = M_z / b_r; the path is a circle of radius u / r."""
+    robot = Robot(mass=10.0, inertia=0.2, viscous=(0.5, 0.5, 0.3))
+    tau_l, tau_r = 0.15, 0.25
+    run = simulate_differential(robot, LAYOUT, [tau_l, tau_r], duration=320.0, dt=0.05)
+    f_x, m_z = (tau_l + tau_r) / R_W, B * (tau_r - tau_l) / R_W
+    np.testing.assert_allclose(run.zeta[-1], [f_x / 0.5, 0.0, m_z / 0.3], rtol=1e-6)
+    late = run.t > 250
+    radius = (f_x / 0.5) / (m_z / 0.3)
+    heading = run.eta[late, 2]
+    centre = run.eta[late, :2] + radius * np.column_stack([-np.sin(heading), np.cos(heading)])
+    assert np.ptp(centre, axis=0).max() < 1e-4 * radius
+
+
+@pytest.mark.parametrize("com", [(0.12, 0.0), (-0.08, 0.0), (0.1, 0.06)])
+def test_reduced_and_multiplier_forms_agree_and_the_lateral_force_is_the_formula(com):
+    robot = Robot(mass=12.0, inertia=0.3, com=com, viscous=(0.4, 0.9, 0.2))
+
+    def torques(t, eta, zeta):
+        return [0.3 + 0.2 * np.sin(t), 0.5 - 0.1 * np.cos(2 * t)]
+
+    reduced = simulate_differential(robot, LAYOUT, torques, velocity0=[0.5, 0.3], duration=8.0,
+                                    dt=0.005)
+    multiplier = simulate_differential(robot, LAYOUT, torques, velocity0=[0.5, 0.3],
+                                       duration=8.0, dt=0.005, form="multiplier")
+    np.testing.assert_allclose(reduced.eta, multiplier.eta, atol=1e-8)
+    np.testing.assert_allclose(reduced.zeta, multiplier.zeta, atol=1e-8)
+    assert multiplier.extra["drift"].max() < 1e-12
+    u, r, r_dot = reduced.zeta[:, 0], reduced.zeta[:, 2], reduced.zeta_dot[:, 2]
+    x_bc, y_bc = com
+    expected = 12.0 * (u * r + x_bc * r_dot - y_bc * r**2)
+    np.testing.assert_allclose(reduced.extra["F_lat"], expected, atol=1e-10)
+    np.testing.assert_allclose(multiplier.extra["F_lat"], expected, atol=1e-8)
+
+
+def test_a_tight_fast_turn_breaks_the_no_slip_assumption():
+    robot = Robot(mass=10.0, inertia=0.2, viscous=(0.2, 0.2, 0.05))
+    with pytest.warns(WmrsimWarning, match="no-slip assumption broken"):
+        simulate_differential(robot, LAYOUT, [0.2, 1.0], velocity0=[2.0, 0.0], duration=10.0,
+                              dt=0.01, mu=0.05)
+    with pytest.raises(SimulationError, match="exceeds mu m g") as caught:
+        simulate_differential(robot, LAYOUT, [0.2, 1.0], velocity0=[2.0, 0.0], duration=10.0,
+                              dt=0.01, mu=0.05, stop_on_slip=True)
+    assert caught.value.component == "F_lat"
+    calm = simulate_differential(robot, LAYOUT, [0.2, 0.2], duration=5.0, dt=0.01, mu=0.8)
+    assert np.abs(calm.extra["F_lat"]).max() < 0.8 * 10.0 * 9.81
+
+
+def test_outputs_carry_the_wheel_signals(tmp_path):
+    robot = Robot(mass=10.0, inertia=0.2, viscous=0.3)
+    run = simulate_differential(robot, LAYOUT, [0.1, 0.3], duration=2.0, dt=0.01)
+    header = run.to_csv(tmp_path / "t.csv").read_text().splitlines()[0]
+    assert header.endswith("Mz,F_lat,phidot_L,phidot_R,tau_L,tau_R")
+    np.testing.assert_allclose(run.extra["phidot_L"], (run.zeta[:, 0] - B * run.zeta[:, 2]) / R_W)
+    np.testing.assert_allclose(run.tau[:, 0], (0.1 + 0.3) / R_W)
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: simulate_differential(Robot(), mecanum_4(), [1, 1]), "differential drive"),
+        (lambda: simulate_differential(Robot(), LAYOUT, [1, 1, 1]), "torques"),
+        (lambda: simulate_differential(Robot(), LAYOUT, [1, 1], form="magic"), "form"),
+        (lambda: simulate_differential(Robot(), LAYOUT, [1, 1], mu=-0.5), "mu"),
+    ],
+)
+def test_bad_differential_input(call, match):
+    with pytest.raises(ConfigError, match=match):
+        call()
