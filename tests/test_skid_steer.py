@@ -1,0 +1,90 @@
+"""Skid-steer as a friction model: straight runs, skidding turns, loads, energy balance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wmrsim import ConfigError, Robot, simulate
+from wmrsim.skid_steer import (
+    SkidFriction,
+    centre_of_rotation,
+    skid_steer_input,
+    wheel_loads,
+)
+from wmrsim.wheels import differential, skid_steer_4
+
+L, W, R_W = 0.3, 0.25, 0.1
+LAYOUT = skid_steer_4(half_wheelbase=L, half_track=W, wheel_radius=R_W)
+ROBOT = Robot(mass=20.0, inertia=0.8, com=(0.05, 0.0))
+FRICTION = SkidFriction(mu=0.6, rolling=0.02, smoothing=0.01)
+
+
+def run_with(torques, duration=6.0, robot=ROBOT, zeta0=(0.0, 0.0, 0.0), friction=FRICTION):
+    wrench = skid_steer_input(robot, LAYOUT, torques, friction)
+    return simulate(robot, zeta0=zeta0, wrench=wrench, duration=duration, dt=0.002,
+                    method="rk4"), wrench
+
+
+def test_loads_carry_the_weight_and_balance_the_centre_of_mass():
+    robot = Robot(mass=20.0, inertia=0.8, com=(0.05, -0.04))
+    loads = wheel_loads(robot, LAYOUT)
+    positions = np.array([w.position for w in LAYOUT.wheels])
+    np.testing.assert_allclose(loads.sum(), 20.0 * 9.81)
+    np.testing.assert_allclose(loads @ positions, 20.0 * 9.81 * np.array([0.05, -0.04]))
+    assert loads[0] > loads[3]  # front-left carries more than rear-left: C is ahead of B
+
+
+def test_equal_sides_drive_straight_and_settle_where_traction_meets_rolling_resistance():
+    run, _ = run_with([0.05, 0.05, 0.05, 0.05])
+    np.testing.assert_allclose(run.eta[:, 1:], 0.0, atol=1e-12)
+    np.testing.assert_allclose(run.zeta[:, 1:], 0.0, atol=1e-12)
+    # steady: 4 tau / r_w = c_rr m g tanh(u / eps) (no viscous friction)
+    expected = 0.01 * np.arctanh(4 * 0.05 / R_W / (0.02 * 20.0 * 9.81))
+    assert np.all(np.diff(run.zeta[:, 0]) >= -1e-12)
+    np.testing.assert_allclose(run.zeta[-1, 0], expected, rtol=1e-6)
+    run_long, _ = run_with([0.05, 0.05, 0.05, 0.05], duration=1.0,
+                           zeta0=(expected, 0.0, 0.0))
+    np.testing.assert_allclose(run_long.zeta[:, 0], expected, rtol=1e-9)
+
+
+def test_turning_skids_and_the_centre_of_rotation_emerges_inside_the_wheelbase():
+    robot = Robot(mass=20.0, inertia=0.8, com=(0.05, 0.0), viscous=(8.0, 8.0, 2.0))
+    run, _ = run_with([-1.0, 3.0, 3.0, -1.0], duration=10.0, robot=robot, zeta0=(0.5, 0.0, 0.0),
+                      friction=SkidFriction(mu=0.3))
+    late = run.t > 7.0
+    lateral_speed = run.zeta[late, 1] + run.zeta[late, 2] * np.array([[L], [-L]])  # front, rear
+    assert np.all(np.abs(lateral_speed) > 1e-3)  # the wheels slide sideways: skidding
+    icr = centre_of_rotation(run.zeta[late])
+    assert np.all(run.zeta[late, 2] > 0)  # right side faster: turning left
+    assert np.all(np.abs(icr[:, 0]) < L)  # x of the centre of rotation between the axles
+    assert np.all(icr[:, 1] > 0)  # and to the left of B: a left turn
+    assert np.ptp(icr[-50:], axis=0).max() < 1e-3  # it settles: a steady skidding circle
+
+
+def test_energy_dissipated_equals_the_friction_work():
+    run, wrench = run_with([0.5, 3.0, 3.0, 0.5], duration=6.0, zeta0=(0.5, 0.0, 0.2))
+    powers = np.array([wrench.powers(t, e, z) for t, e, z in zip(run.t, run.eta, run.zeta,
+                                                                 strict=True)])
+    traction_work = run.cumulative_work(powers[:, 0])
+    friction_work = run.cumulative_work(powers[:, 1])
+    energy = run.kinetic_energy
+    assert friction_work[-1] < -1.0  # the tyres dissipate
+    np.testing.assert_allclose(energy - energy[0], traction_work + friction_work,
+                               atol=1e-4 * np.abs(traction_work).max())
+    np.testing.assert_allclose(powers.sum(axis=1), run.input_power, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: skid_steer_input(ROBOT, differential(), [1, 1]), "skid-steer layout"),
+        (lambda: skid_steer_input(ROBOT, LAYOUT, [1, 1]), "four wheel torques"),
+        (lambda: skid_steer_input(Robot(com=(0.5, 0.0)), LAYOUT, [1, 1, 1, 1]), "lift off"),
+        (lambda: SkidFriction(mu=0.0), "mu"),
+        (lambda: SkidFriction(rolling=1.5), "rolling"),
+    ],
+)
+def test_bad_skid_steer_input(call, match):
+    with pytest.raises(ConfigError, match=match):
+        call()
