@@ -90,6 +90,9 @@ def test_mecanum_torque_patterns_give_pure_motions(pattern, motion):
     moved = np.delete(run.zeta[-1], nonzero)
     np.testing.assert_allclose(moved, 0.0, atol=1e-12)
     assert run.zeta[-1, nonzero[0]] > 0
+    spins = np.column_stack([run.extra[f"phidot_{i}"] for i in range(1, 5)])
+    np.testing.assert_allclose(layout.odometry(spins), run.zeta, atol=1e-12)  # odometry
+    np.testing.assert_allclose(run.extra["tau_w_1"], 0.1 * pattern[0])
 
 
 def test_omni_3_patterns_and_odometry():

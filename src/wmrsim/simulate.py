@@ -477,6 +477,9 @@ def simulate(
         raise SimulationError(text, time=failure.time, step=failure.step,
                               component=_COMPONENTS[frame][failure.index], trajectory=partial)
     trajectory = build(message=message, **meta)
+    if hasattr(wrench, "signals"):  # inputs with signals of their own, e.g. wheel speeds
+        trajectory = replace(trajectory, extra=wrench.signals(trajectory.t, trajectory.eta,
+                                                              trajectory.zeta))
     energy_notes = _energy_warnings(robot, wrench, trajectory)
     for note in energy_notes:
         warnings.warn(note, WmrsimWarning, stacklevel=2)

@@ -317,6 +317,15 @@ class WheelDrive(Wrench):
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         return self._h_t @ self.wheel_torques(t, eta, zeta)
 
+    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray) -> dict[str, np.ndarray]:
+        """Wheel spin rates ``phidot_i`` (rad/s) and torques ``tau_w_i`` (N m) at stored states."""
+        spins = self.layout.spin_rates(zeta)
+        torques = np.array([self.wheel_torques(ti, e, z) for ti, e, z in
+                            zip(t, eta, zeta, strict=True)]).reshape(len(t), len(self.layout))
+        out = {f"phidot_{i + 1}": spins[:, i] for i in range(len(self.layout))}
+        out.update({f"tau_w_{i + 1}": torques[:, i] for i in range(len(self.layout))})
+        return out
+
 
 def layout_from(wheels: Sequence[dict]) -> WheelLayout:
     """A layout from a list of wheel mappings (the scenario form)."""
