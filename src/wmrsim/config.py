@@ -51,13 +51,23 @@ from pydantic import (
     ValidationError,
 )
 
+from wmrsim.differential import check_layout as check_differential
+from wmrsim.differential import simulate_differential
 from wmrsim.errors import ConfigError, ConfigErrors
-from wmrsim.inputs import ConstantWrench, PiecewiseWrench, SineWrench, TableWrench, Wrench
+from wmrsim.inputs import (
+    ConstantWrench,
+    PiecewiseWrench,
+    SineWrench,
+    TableWrench,
+    Wrench,
+    schedule_from,
+)
 from wmrsim.integrators import check_method
 from wmrsim.references import Reference
 from wmrsim.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
 from wmrsim.schema_types import Angle, AngularRate, Number, Pose, Vec2, Vec3, Velocity, Viscous
 from wmrsim.simulate import TimeGrid, simulate
+from wmrsim.skid_steer import SkidFriction, skid_steer_input
 from wmrsim.tracking import (
     ControllerSpec,
     ReferenceSpec,
@@ -67,6 +77,7 @@ from wmrsim.tracking import (
 )
 from wmrsim.trajectory import Trajectory
 from wmrsim.validation import positive_number
+from wmrsim.wheels import WheelDrive, WheelLayout, layout_from, preset
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
@@ -135,8 +146,63 @@ _TAGS = {"constant", "piecewise", "sine", "table", "line", "circle", "figure-eig
          "waypoints"}
 
 
+class WheelPiecewise(_Section):
+    type: Literal["piecewise"]
+    times: list[Number]
+    values: list[list[Number]]
+
+
+class WheelSine(_Section):
+    type: Literal["sine"]
+    offset: list[Number]
+    amplitude: list[Number]
+    omega: list[AngularRate]
+    phase: list[Angle]
+
+
+WheelTorqueSpec = Annotated[
+    Annotated[list[Number], Tag("constant")]
+    | Annotated[WheelPiecewise, Tag("piecewise")]
+    | Annotated[WheelSine, Tag("sine")]
+    | Annotated[TableInput, Tag("table")],
+    Discriminator(
+        _wrench_kind,
+        custom_error_type="wheel_torque_kind",
+        custom_error_message="expected one torque per wheel (N m) or a mapping with "
+        "type: piecewise, sine or table",
+    ),
+]
+
+
 class InputSection(_Section):
     wrench: WrenchSpec = [0.0, 0.0, 0.0]
+    wheel_torques: WheelTorqueSpec | None = None
+
+
+class WheelSpec(_Section):
+    position: Vec2
+    beta: Angle = 0.0
+    gamma: Angle = 0.0
+    radius: Number = 0.1
+    kind: Literal["standard", "omni", "mecanum"] = "standard"
+    torque_limit: Number | None = None
+
+
+class WheelsSection(_Section):
+    """A wheel layout: a preset with its dimensions (m), or custom wheels."""
+
+    layout: Literal["differential", "skid-steer-4", "omni-3", "mecanum-4", "custom"]
+    half_track: Number | None = None
+    half_wheelbase: Number | None = None
+    radius: Number | None = None
+    wheel_radius: Number | None = None
+    torque_limit: Number | None = None
+    wheels: list[WheelSpec] | None = None
+    model: Literal["reduced", "multiplier"] = "reduced"
+    mu: Number | None = None
+    rolling: Number = 0.02
+    smoothing: Number = 0.01
+    stop_on_slip: bool = False
 
 
 class SimulationSection(_Section):
@@ -162,6 +228,7 @@ class Scenario(_Section):
     simulation: SimulationSection = SimulationSection()
     reference: ReferenceSpec | None = None
     controller: ControllerSpec | None = None
+    wheels: WheelsSection | None = None
 
 
 def _key_path(location: tuple[Any, ...]) -> str:
@@ -257,9 +324,12 @@ class RunSpec:
     wrench: Wrench | Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     options: dict[str, Any]
     reference: Reference | None = None
+    runner: Callable[[], Trajectory] | None = None  # a model other than the plain 3-DOF body
 
     def run(self) -> Trajectory:
         """Simulate; raises :class:`~wmrsim.errors.SimulationError` on divergence."""
+        if self.runner is not None:
+            return self.runner()
         return simulate(self.robot, self.eta0, self.zeta0, self.wrench, **self.options)
 
 
@@ -318,7 +388,83 @@ def build_run(scenario: Scenario, base: Path | None = None) -> RunSpec:
             raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
                               "no input wrench when a controller drives the robot")
         law = build_controller(scenario.controller, robot, reference)
+    if scenario.wheels is not None:
+        return _wheeled_run(scenario, base, robot, eta0, zeta0, wrench, law, options, reference)
+    if scenario.input.wheel_torques is not None:
+        raise ConfigError("input.wheel_torques", "torques", "a wheels block for them to drive")
     return RunSpec(robot, eta0, zeta0, law, options, reference)
+
+
+def _layout(section: WheelsSection) -> WheelLayout:
+    if section.layout == "custom":
+        if not section.wheels:
+            raise ConfigError("wheels.wheels", None, "a list of wheels for layout: custom")
+        try:
+            return layout_from([wheel.model_dump() for wheel in section.wheels])
+        except ConfigError as error:
+            raise error.under("wheels") from None
+    names = {"differential": ("half_track", "wheel_radius", "torque_limit"),
+             "skid-steer-4": ("half_wheelbase", "half_track", "wheel_radius", "torque_limit"),
+             "mecanum-4": ("half_wheelbase", "half_track", "wheel_radius", "torque_limit"),
+             "omni-3": ("radius", "wheel_radius", "torque_limit")}[section.layout]
+    given = {key: getattr(section, key) for key in names if getattr(section, key) is not None}
+    extra = [key for key in ("half_track", "half_wheelbase", "radius")
+             if key not in names and getattr(section, key) is not None]
+    if extra:
+        raise ConfigError(f"wheels.{extra[0]}", getattr(section, extra[0]),
+                          f"only {', '.join(names)} for layout {section.layout}")
+    try:
+        return preset(section.layout, **given)
+    except ConfigError as error:
+        raise error.under("wheels") from None
+
+
+def _wheeled_run(scenario: Scenario, base: Path, robot: Robot, eta0: np.ndarray,
+                 zeta0: np.ndarray, wrench: Wrench, law: Any, options: dict[str, Any],
+                 reference: Reference | None) -> RunSpec:
+    """A run driven by wheel torques (or a controller allocated to the wheels)."""
+    section = scenario.wheels
+    layout = _layout(section)
+    if not wrench.is_zero:
+        raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
+                          "input.wheel_torques instead: a wheels block drives the robot")
+    spec = scenario.input.wheel_torques
+    try:
+        torques = (schedule_from(spec, len(layout), base, "N m, one per wheel")
+                   if spec is not None else np.zeros(len(layout)))
+    except ConfigError as error:
+        raise error.under("input.wheel_torques") from None
+    if scenario.controller is not None:
+        if not layout.holonomic:
+            raise ConfigError("controller", scenario.controller.type,
+                              "an omni or mecanum wheels layout, whose wheels can deliver any "
+                              "wrench the controller asks (through allocation)")
+        controller = law
+        torques = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
+    if layout.holonomic:
+        return RunSpec(robot, eta0, zeta0, WheelDrive(layout, torques), options, reference)
+    fixed = {key: options[key] for key in ("duration", "dt", "method", "output_dt", "name")}
+    if section.layout == "skid-steer-4":
+        friction = SkidFriction(section.mu or 0.6, section.rolling, section.smoothing)
+        try:
+            drive = skid_steer_input(robot, layout, torques, friction)
+        except ConfigError as error:
+            raise error.under("wheels") from None
+        return RunSpec(robot, eta0, zeta0, drive, options, reference)
+    if zeta0[1] != 0.0:
+        raise ConfigError("initial.velocity[1]", float(zeta0[1]),
+                          "0: the wheels of a differential drive do not slide sideways")
+    try:
+        check_differential(layout)
+    except ConfigError as error:
+        raise error.under("wheels") from None
+
+    def run_differential() -> Trajectory:
+        return simulate_differential(robot, layout, torques, eta0, (zeta0[0], zeta0[2]),
+                                     form=section.model, mu=section.mu,
+                                     stop_on_slip=section.stop_on_slip, **fixed)
+
+    return RunSpec(robot, eta0, zeta0, wrench, options, reference, run_differential)
 
 
 def simulate_scenario(source: str | Path | dict[str, Any], **simulation: Any) -> Trajectory:

@@ -189,7 +189,9 @@ def simulate_differential(
                               step=failure.step, component=_COMPONENTS[frame][failure.index],
                               trajectory=replace(trajectory, status="failed"))
     if mu is not None:
-        _check_slip(trajectory, robot, mu, stop_on_slip)
+        note = _check_slip(trajectory, robot, mu, stop_on_slip)
+        if note is not None:
+            trajectory = replace(trajectory, warnings=(*trajectory.warnings, note))
     return trajectory
 
 
@@ -219,11 +221,12 @@ def _assemble(robot: Robot, layout: WheelLayout, wheel_torques: Callable, form: 
     return Trajectory(times, eta, zeta, zeta_dot, tau, robot=robot, extra=extra, **meta)
 
 
-def _check_slip(trajectory: Trajectory, robot: Robot, mu: float, stop: bool) -> None:
+def _check_slip(trajectory: Trajectory, robot: Robot, mu: float, stop: bool) -> str | None:
+    """Warn (and return the text) or raise when ``|F_lat| > mu m g``; None when it holds."""
     grip = mu * robot.mass * GRAVITY
     over = np.flatnonzero(np.abs(trajectory.extra["F_lat"]) > grip)
     if over.size == 0:
-        return
+        return None
     first = over[0]
     text = (f"no-slip assumption broken at t = {trajectory.t[first]:.4g} s: the lateral force "
             f"{trajectory.extra['F_lat'][first]:.4g} N exceeds mu m g = {grip:.4g} N; the wheels "
@@ -232,3 +235,4 @@ def _check_slip(trajectory: Trajectory, robot: Robot, mu: float, stop: bool) -> 
         raise SimulationError(text, time=float(trajectory.t[first]), step=int(first),
                               component="F_lat", trajectory=trajectory)
     warnings.warn(text, WmrsimWarning, stacklevel=3)
+    return text

@@ -276,3 +276,79 @@ def as_wrench(value: Wrench | WrenchFunction | ArrayLike | None) -> Wrench:
     if callable(value):
         return CallableWrench(value)
     return ConstantWrench(value)
+
+
+def values_at(kind: int, times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
+    """:func:`wrench_at` for any number of channels (e.g. one torque per wheel), as an array.
+
+    The same four meanings (``CONSTANT``, ``PIECEWISE``, ``SINE``, ``TABLE``)
+    on ``values`` of shape ``(rows, channels)``; the tests hold the two equal.
+    """
+    if kind == CONSTANT:
+        return values[0]
+    if kind == PIECEWISE:
+        k = int(np.searchsorted(times, t, side="right")) - 1
+        return values[k] if k >= 0 else np.zeros(values.shape[1])
+    if kind == SINE:
+        return values[0] + values[1] * np.sin(values[2] * t + values[3])
+    return np.array([np.interp(t, times, values[:, j]) for j in range(values.shape[1])])
+
+
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """A schedule of ``width`` channels (wheel torques, N m): ``(t, eta, zeta) -> (width,)``.
+
+    ``kind`` and the ``values`` rows as in :func:`values_at`; built by
+    :func:`schedule_from` from the scenario forms.
+    """
+
+    kind: int
+    times: np.ndarray
+    values: np.ndarray
+
+    @property
+    def width(self) -> int:
+        return int(self.values.shape[1])
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(self.times.tolist()) if self.kind == PIECEWISE else ()
+
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        return values_at(self.kind, self.times, self.values, t)
+
+
+def schedule_from(spec: Any, width: int, base: Path, what: str) -> Schedule:
+    """A :class:`Schedule` from a constant list or a piecewise/sine/table mapping.
+
+    ``spec`` is a list of ``width`` numbers, or an object with ``type`` and the
+    keys of the wrench inputs (``times``/``values``; ``offset``, ``amplitude``,
+    ``omega``, ``phase``; ``file`` with columns ``t`` and one per channel).
+    """
+    kind = getattr(spec, "type", "constant")
+    unit = f"{width} values ({what})"
+    if kind == "constant":
+        return Schedule(CONSTANT, _NO_TIMES, _readonly(finite_vector("", spec, width, unit)[None]))
+    if kind == "piecewise":
+        times = strictly_increasing_times("times", spec.times, minimum=1)
+        rows = np.asarray(spec.values, dtype=float)
+        if rows.shape != (times.size, width) or not np.all(np.isfinite(rows)):
+            raise ConfigError("values", spec.values, f"{times.size} rows of {unit}")
+        return Schedule(PIECEWISE, _readonly(times), _readonly(rows))
+    if kind == "sine":
+        rows = [finite_vector(name, getattr(spec, name), width, unit)
+                for name in ("offset", "amplitude", "omega", "phase")]
+        return Schedule(SINE, _NO_TIMES, _readonly(np.stack(rows)))
+    path = Path(spec.file)
+    path = path if path.is_absolute() else base / path
+    if not path.is_file():
+        raise ConfigError("file", str(path), f"an existing CSV file with columns t and {unit}")
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as error:
+        raise ConfigError("file", str(path), f"numbers only below the header ({error})") from None
+    if table.shape[1] != width + 1:
+        raise ConfigError("file", f"{path} with {table.shape[1]} columns",
+                          f"{width + 1} columns: t and {unit}")
+    times = strictly_increasing_times("t", table[:, 0], minimum=2)
+    return Schedule(TABLE, _readonly(times), _readonly(table[:, 1:]))

@@ -1,0 +1,127 @@
+"""Scenario files with a wheels block and wheel-torque inputs, end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from test_cli import invoke
+from wmrsim import ConfigError
+from wmrsim.config import build_run, parse_scenario
+from wmrsim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, values_at, wrench_at
+
+
+@pytest.mark.parametrize("kind", [CONSTANT, PIECEWISE, SINE, TABLE])
+def test_values_at_is_wrench_at_for_three_channels(kind):
+    rng = np.random.default_rng(kind)
+    times = np.sort(rng.uniform(0, 10, 6))
+    values = rng.normal(size=(6, 3))
+    for t in np.linspace(-1, 11, 37):
+        np.testing.assert_allclose(values_at(kind, times, values, t),
+                                   wrench_at(kind, times, values, t), rtol=1e-15)
+
+
+def build(data, base=None):
+    return build_run(parse_scenario(data), base)
+
+
+def test_mecanum_with_a_piecewise_torque_pattern_moves_sideways_then_stops(tmp_path):
+    data = {"name": "mecanum-sideways", "robot": {"mass": 8.0, "inertia": 0.3},
+            "friction": {"viscous": 0.5},
+            "wheels": {"layout": "mecanum-4", "wheel_radius": 0.05},
+            "input": {"wheel_torques": {"type": "piecewise", "times": [0, 4],
+                                        "values": [[-0.1, 0.1, -0.1, 0.1], [0, 0, 0, 0]]}},
+            "simulation": {"duration": 8.0, "dt": 0.01, "method": "rk4"}}
+    path = tmp_path / "mecanum.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--quiet")
+    assert result.exit_code == 0, result.output
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[13:] == ["phidot_1", "phidot_2", "phidot_3", "phidot_4", "tau_w_1", "tau_w_2",
+                           "tau_w_3", "tau_w_4"]
+    np.testing.assert_allclose(table[:, [1, 3]], 0.0, atol=1e-12)  # no x, no turn
+    assert table[-1, 2] > 0.1  # moved left
+    # F_y = 4 * 0.1 / 0.05 = 8 N on 8 kg with b = 0.5: v(4) = 16 (1 - exp(-0.25))
+    v4 = table[np.argmin(np.abs(table[:, 0] - 4.0)), 5]
+    np.testing.assert_allclose(v4, 16 * (1 - np.exp(-0.5 * 4 / 8)), rtol=1e-6)
+
+
+def test_a_differential_drive_scenario_runs_the_no_slip_model(tmp_path):
+    data = {"name": "diff", "robot": {"mass": 10.0, "inertia": 0.2, "com": [0.1, 0.0]},
+            "friction": {"viscous": [0.5, 0.5, 0.3]},
+            "wheels": {"layout": "differential", "half_track": 0.2, "wheel_radius": 0.1,
+                       "mu": 0.5, "model": "multiplier"},
+            "input": {"wheel_torques": {"type": "sine", "offset": [0.2, 0.3],
+                                        "amplitude": [0.05, 0.0], "omega": [1.0, 0.0],
+                                        "phase": [0.0, 0.0]}},
+            "simulation": {"duration": 5.0, "dt": 0.01, "method": "rk4"}}
+    spec = build(data)
+    run = spec.run()
+    assert "multiplier" in run.message and run.extra["drift"].max() < 1e-12
+    np.testing.assert_allclose(run.zeta[:, 1], 0.0, atol=1e-12)
+    assert {"F_lat", "phidot_L", "phidot_R"} <= set(run.extra)
+
+
+def test_skid_steer_and_omni_table_scenarios(tmp_path):
+    skid = build({"wheels": {"layout": "skid-steer-4", "mu": 0.4},
+                  "robot": {"mass": 20.0, "inertia": 0.8}, "friction": {"viscous": 2.0},
+                  "input": {"wheel_torques": [0.2, 0.2, 0.2, 0.2]},
+                  "simulation": {"duration": 2.0, "dt": 0.01, "method": "rk4"}}).run()
+    assert skid.zeta[-1, 0] > 0 and abs(skid.zeta[-1, 2]) < 1e-12
+    (tmp_path / "omni.csv").write_text("t,w1,w2,w3\n0,0,0,0\n2,0.1,0.1,0.1\n")
+    omni = build({"wheels": {"layout": "omni-3"}, "robot": {"mass": 5.0, "inertia": 0.1},
+                  "input": {"wheel_torques": {"type": "table", "file": "omni.csv"}},
+                  "simulation": {"duration": 2.0, "dt": 0.01, "method": "rk4"}},
+                 base=tmp_path).run()
+    np.testing.assert_allclose(omni.zeta[:, :2], 0.0, atol=1e-12)  # equal torques: pure yaw
+    assert omni.zeta[-1, 2] > 0
+
+
+def test_a_controller_on_mecanum_wheels_tracks_through_allocation(tmp_path):
+    data = {"name": "mecanum-circle", "robot": {"mass": 8.0, "inertia": 0.3},
+            "wheels": {"layout": "mecanum-4", "torque_limit": 5.0},
+            "reference": {"type": "circle", "radius": 1.5, "rate": 0.4, "heading": "hold"},
+            "controller": {"type": "computed-torque", "kp": 4.0, "kd": 4.0},
+            "simulation": {"duration": 10.0, "dt": 0.01, "method": "rk4"}}
+    path = tmp_path / "track.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--quiet")
+    assert result.exit_code == 0, result.output
+    record = json.loads((out / "run.json").read_text())
+    assert max(record["summary"]["tracking"]["max"]) < 1e-6  # exact model, within the limits
+
+
+@pytest.mark.parametrize(
+    ("data", "path", "words"),
+    [
+        ({"input": {"wheel_torques": [1, 1]}}, "input.wheel_torques", "wheels block"),
+        ({"wheels": {"layout": "mecanum-4"}, "input": {"wheel_torques": [1, 1]}},
+         "input.wheel_torques", "4 values"),
+        ({"wheels": {"layout": "differential"}, "input": {"wrench": [1, 0, 0]}},
+         "input.wrench", "wheel_torques instead"),
+        ({"wheels": {"layout": "omni-3", "half_track": 0.3}}, "wheels.half_track", "only radius"),
+        ({"wheels": {"layout": "tricycle"}}, "wheels.layout", "differential"),
+        ({"wheels": {"layout": "custom"}}, "wheels.wheels", "a list of wheels"),
+        ({"wheels": {"layout": "custom", "wheels": [{"position": [0, 0], "kind": "mecanum",
+                                                     "gamma": "90 deg"}, {"position": [1, 0]}]}},
+         "wheels.wheels[0].gamma", "90 deg"),
+        ({"wheels": {"layout": "differential", "half_track": -0.2}}, "wheels.half_track",
+         "positive"),
+        ({"wheels": {"layout": "differential"}, "initial": {"velocity": [1, 0.5, 0]}},
+         "initial.velocity[1]", "do not slide"),
+        ({"wheels": {"layout": "skid-steer-4"}, "reference": {"type": "circle"},
+          "controller": {"type": "computed-torque"}}, "controller", "omni or mecanum"),
+    ],
+)
+def test_bad_wheel_blocks_name_the_key(data, path, words):
+    with pytest.raises(ConfigError) as caught:
+        build(data)
+    message = str(caught.value)
+    assert message.startswith(f"{path}: got "), message
+    assert words in message, message
