@@ -125,3 +125,28 @@ def test_bad_wheel_blocks_name_the_key(data, path, words):
     message = str(caught.value)
     assert message.startswith(f"{path}: got "), message
     assert words in message, message
+
+
+EXAMPLES = sorted((__import__("pathlib").Path(__file__).resolve().parents[1] / "examples")
+                  .glob("*.yaml"))
+
+
+@pytest.mark.parametrize("example", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_every_example_scenario_validates_and_runs(example):
+    from wmrsim.config import read_scenario_file, with_overrides
+
+    scenario, base = read_scenario_file(example)
+    run = build_run(with_overrides(scenario, duration=2.0), base).run()
+    assert run.success and run.t[-1] == 2.0 and np.all(np.isfinite(run.eta))
+
+
+def test_the_mecanum_square_closes_and_never_turns():
+    from wmrsim.config import read_scenario_file
+
+    example = next(p for p in EXAMPLES if p.stem == "mecanum-square")
+    run = build_run(*read_scenario_file(example)).run()
+    np.testing.assert_allclose(run.eta[:, 2], 0.0, atol=1e-12)
+    # each push moves it F T / b in the end; at t = 12 the last push's tail,
+    # (F / b) (m / b) exp(-4 s / 0.5 s) = 0.5 * 0.5 * 3.4e-4 m, is still to come
+    np.testing.assert_allclose(run.eta[-1, :2], [0.0, 0.0], atol=0.5 * 0.5 * np.exp(-8) * 1.1)
+    assert np.ptp(run.eta[:, 0]) > 0.9 and np.ptp(run.eta[:, 1]) > 0.9

@@ -18,7 +18,14 @@ from matplotlib.patches import Polygon
 from PIL import Image
 
 from wmrsim.errors import ConfigError
-from wmrsim.plots import BODY_COLOUR, EDGE_COLOUR, drawing_scale, footprint_corners, scale_note
+from wmrsim.plots import (
+    BODY_COLOUR,
+    EDGE_COLOUR,
+    drawing_scale,
+    footprint_corners,
+    scale_note,
+    wheel_outlines,
+)
 from wmrsim.trajectory import Trajectory, atomic_write
 from wmrsim.validation import positive_number
 
@@ -81,7 +88,8 @@ def frame_indices(times: np.ndarray, frame_times: np.ndarray) -> np.ndarray:
 class _Scene:
     """The figure and its moving artists, drawn with blitting."""
 
-    def __init__(self, trajectory: Trajectory, size: tuple[int, int]) -> None:
+    def __init__(self, trajectory: Trajectory, size: tuple[int, int],
+                 wheels: np.ndarray | None = None) -> None:
         dpi = 100
         self.figure = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.figure)
@@ -108,11 +116,19 @@ class _Scene:
         self.body = Polygon(np.zeros((5, 2)), closed=True, facecolor=BODY_COLOUR,
                             edgecolor=EDGE_COLOUR, lw=1.5, zorder=3, animated=True)
         ax.add_patch(self.body)
+        self.wheels = None if wheels is None else np.asarray(wheels, dtype=float)
+        self.wheel_patches = []
+        for _ in range(0 if self.wheels is None else len(self.wheels)):
+            patch = Polygon(np.zeros((5, 2)), closed=True, facecolor="0.2", edgecolor="0.1",
+                            lw=0.8, zorder=3.5, animated=True)
+            ax.add_patch(patch)
+            self.wheel_patches.append(patch)
         self.x_axis = ax.plot([], [], color="tab:red", lw=2, zorder=4, animated=True)[0]
         self.y_axis = ax.plot([], [], color="tab:green", lw=2, zorder=4, animated=True)[0]
         self.com = ax.plot([], [], "o", color="black", ms=5, zorder=5, animated=True)[0]
         self.clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", animated=True)
-        self.moving = (self.trail, self.body, self.x_axis, self.y_axis, self.com, self.clock)
+        self.moving = (self.trail, self.body, *self.wheel_patches, self.x_axis, self.y_axis,
+                       self.com, self.clock)
         self.canvas.draw()
         self.background = self.canvas.copy_from_bbox(self.figure.bbox)
 
@@ -123,6 +139,10 @@ class _Scene:
         x_bc, y_bc = self.scale * np.asarray(self.robot.com)
         self.trail.set_data(trajectory.eta[: index + 1, 0], trajectory.eta[: index + 1, 1])
         self.body.set_xy(footprint_corners(self.footprint, trajectory.eta[index]))
+        if self.wheels is not None:
+            outlines = wheel_outlines(self.wheels, trajectory.eta[index], self.scale)
+            for patch, outline in zip(self.wheel_patches, outlines, strict=True):
+                patch.set_xy(outline)
         self.x_axis.set_data([x, x + axis * c], [y, y + axis * s])
         self.y_axis.set_data([x, x - axis * s], [y, y + axis * c])
         self.com.set_data([x + c * x_bc - s * y_bc], [y + s * x_bc + c * y_bc])
@@ -139,6 +159,7 @@ def write_gif(
     path: str | Path,
     options: AnimationOptions | None = None,
     progress: Progress | None = None,
+    wheels: np.ndarray | None = None,
 ) -> Path:
     """Write an animated GIF of ``trajectory``.
 
@@ -151,13 +172,15 @@ def write_gif(
         Frame rate, frame budget, real-time factor and size.
     progress : callable, optional
         Called as ``progress(done, total)`` after each frame.
+    wheels : ndarray (n, 4), optional
+        ``[x, y, beta, radius]`` of each wheel, drawn turning with the body.
     """
     options = options or AnimationOptions()
     if len(trajectory) < 1:
         raise ConfigError("trajectory", "an empty trajectory", "at least one stored step")
     duration = float(trajectory.t[-1] - trajectory.t[0])
     indices = frame_indices(trajectory.t, trajectory.t[0] + options.frame_times(duration))
-    scene = _Scene(trajectory, options.size)
+    scene = _Scene(trajectory, options.size, wheels)
     # One palette for the whole GIF, from the first and last frames (which show
     # every colour the run uses): mapping to a fixed palette is ~30x faster
     # than quantising each frame and keeps colours steady between frames.

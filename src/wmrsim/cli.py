@@ -87,12 +87,12 @@ def _write_tracking(trajectory: Trajectory, reference: Reference, out: Path) -> 
 
 def _write_outputs(
     trajectory: Trajectory, out: Path, *, animation: bool, fps: float, quiet: bool,
-    reference: Reference | None = None,
+    reference: Reference | None = None, wheels: np.ndarray | None = None,
 ) -> list[str]:
     """Write the CSV, the figures and (optionally) the GIF; return the file names."""
     written = [trajectory.to_csv(out / "trajectory.csv").name]
     written.append(save_figure(plot_states(trajectory), out / "states.png").name)
-    written.append(save_figure(plot_path(trajectory), out / "path.png").name)
+    written.append(save_figure(plot_path(trajectory, wheels=wheels), out / "path.png").name)
     if reference is not None:
         written += _write_tracking(trajectory, reference, out)
     if animation:
@@ -107,7 +107,8 @@ def _write_outputs(
                 bar.update(task, completed=done, total=total)
 
             written.append(write_gif(trajectory, out / "animation.gif",
-                                     AnimationOptions(fps=fps), progress=advance).name)
+                                     AnimationOptions(fps=fps), progress=advance,
+                                     wheels=wheels).name)
     return written
 
 
@@ -181,7 +182,8 @@ def run(
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     try:
         outputs = _write_outputs(trajectory, folder, animation=failure is None and not no_animation,
-                                 fps=fps, quiet=quiet, reference=spec.reference)
+                                 fps=fps, quiet=quiet, reference=spec.reference,
+                                 wheels=None if spec.layout is None else spec.layout.geometry())
         summary = run_summary(trajectory, spec.wrench if isinstance(spec.wrench, Wrench) else None)
         if spec.reference is not None:
             summary["tracking"] = error_summary(tracking_errors(trajectory, spec.reference))

@@ -325,6 +325,7 @@ class RunSpec:
     options: dict[str, Any]
     reference: Reference | None = None
     runner: Callable[[], Trajectory] | None = None  # a model other than the plain 3-DOF body
+    layout: WheelLayout | None = None
 
     def run(self) -> Trajectory:
         """Simulate; raises :class:`~wmrsim.errors.SimulationError` on divergence."""
@@ -442,7 +443,8 @@ def _wheeled_run(scenario: Scenario, base: Path, robot: Robot, eta0: np.ndarray,
         controller = law
         torques = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
     if layout.holonomic:
-        return RunSpec(robot, eta0, zeta0, WheelDrive(layout, torques), options, reference)
+        return RunSpec(robot, eta0, zeta0, WheelDrive(layout, torques), options, reference,
+                       layout=layout)
     fixed = {key: options[key] for key in ("duration", "dt", "method", "output_dt", "name")}
     if section.layout == "skid-steer-4":
         friction = SkidFriction(section.mu or 0.6, section.rolling, section.smoothing)
@@ -450,7 +452,7 @@ def _wheeled_run(scenario: Scenario, base: Path, robot: Robot, eta0: np.ndarray,
             drive = skid_steer_input(robot, layout, torques, friction)
         except ConfigError as error:
             raise error.under("wheels") from None
-        return RunSpec(robot, eta0, zeta0, drive, options, reference)
+        return RunSpec(robot, eta0, zeta0, drive, options, reference, layout=layout)
     if zeta0[1] != 0.0:
         raise ConfigError("initial.velocity[1]", float(zeta0[1]),
                           "0: the wheels of a differential drive do not slide sideways")
@@ -464,7 +466,7 @@ def _wheeled_run(scenario: Scenario, base: Path, robot: Robot, eta0: np.ndarray,
                                      form=section.model, mu=section.mu,
                                      stop_on_slip=section.stop_on_slip, **fixed)
 
-    return RunSpec(robot, eta0, zeta0, wrench, options, reference, run_differential)
+    return RunSpec(robot, eta0, zeta0, wrench, options, reference, run_differential, layout)
 
 
 def simulate_scenario(source: str | Path | dict[str, Any], **simulation: Any) -> Trajectory:

@@ -45,6 +45,28 @@ def footprint_corners(footprint: tuple[float, float], eta: np.ndarray) -> np.nda
     return np.einsum("...ij,kj->...ki", rot, local) + eta[..., None, :2]
 
 
+def wheel_outlines(wheels: np.ndarray, eta: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """Closed outlines (n, 5, 2) of the wheels at pose ``eta``, in the inertial frame (m).
+
+    Each wheel of ``wheels`` (rows ``[x, y, beta, radius]`` in body axes) is a
+    rectangle ``2 r`` long along its drive direction and ``0.8 r`` wide;
+    ``scale`` magnifies the drawing about B as :func:`drawing_scale` does.
+    """
+    wheels = np.asarray(wheels, dtype=float)
+    outlines = []
+    for x, y, beta, radius in wheels:
+        local = footprint_corners((2 * radius * scale, 0.8 * radius * scale),
+                                  np.array([scale * x, scale * y, beta]))
+        outlines.append(_place(local, np.asarray(eta, dtype=float)))
+    return np.array(outlines).reshape(len(wheels), 5, 2)
+
+
+def _place(points: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    """Body-axes points (k, 2) to the inertial frame at pose ``eta``."""
+    c, s = np.cos(eta[2]), np.sin(eta[2])
+    return points @ np.array([[c, s], [-s, c]]) + eta[:2]
+
+
 def drawing_scale(footprint: tuple[float, float], eta: np.ndarray, share: float = 0.06) -> float:
     """Magnification that keeps the robot visible on a long path.
 
@@ -90,8 +112,13 @@ def plot_states(trajectory: Trajectory) -> Figure:
     return figure
 
 
-def plot_path(trajectory: Trajectory, snapshots: int = 8) -> Figure:
-    """The x-y path of B with footprint outlines and heading arrows at ``snapshots`` times."""
+def plot_path(trajectory: Trajectory, snapshots: int = 8,
+              wheels: np.ndarray | None = None) -> Figure:
+    """The x-y path of B with footprint outlines and heading arrows at ``snapshots`` times.
+
+    ``wheels`` (rows ``[x, y, beta, radius]``, see :meth:`WheelLayout.geometry`)
+    draws the wheels on each footprint.
+    """
     figure = Figure(figsize=(7, 6), layout="constrained")
     ax = figure.subplots()
     eta = trajectory.eta
@@ -103,6 +130,9 @@ def plot_path(trajectory: Trajectory, snapshots: int = 8) -> Figure:
     for k, outline in enumerate(corners):
         ax.fill(outline[:, 0], outline[:, 1], facecolor=BODY_COLOUR, edgecolor=EDGE_COLOUR,
                 alpha=0.5, lw=1.0, label=f"footprint{scale_note(scale)}" if k == 0 else None)
+        if wheels is not None:
+            for wheel in wheel_outlines(wheels, eta[picks[k]], scale):
+                ax.fill(wheel[:, 0], wheel[:, 1], facecolor="0.2", edgecolor="0.1", lw=0.5)
     arrow = 0.5 * footprint[0]
     ax.quiver(eta[picks, 0], eta[picks, 1], arrow * np.cos(eta[picks, 2]),
               arrow * np.sin(eta[picks, 2]), angles="xy", scale_units="xy", scale=1.0,

@@ -166,6 +166,10 @@ class WheelLayout:
         """True when no wheel resists sliding and ``H`` has rank 3 (omni, mecanum)."""
         return self.rank == 3 and all(w.kind != "standard" for w in self.wheels)
 
+    def geometry(self) -> np.ndarray:
+        """``[x, y, beta, radius]`` of every wheel (n, 4), for drawing (m, m, rad, m)."""
+        return np.array([[*w.position, w.beta, w.radius] for w in self.wheels])
+
     @property
     def torque_limits(self) -> np.ndarray:
         return np.array([np.inf if w.torque_limit is None else w.torque_limit
