@@ -150,3 +150,25 @@ def test_the_mecanum_square_closes_and_never_turns():
     # (F / b) (m / b) exp(-4 s / 0.5 s) = 0.5 * 0.5 * 3.4e-4 m, is still to come
     np.testing.assert_allclose(run.eta[-1, :2], [0.0, 0.0], atol=0.5 * 0.5 * np.exp(-8) * 1.1)
     assert np.ptp(run.eta[:, 0]) > 0.9 and np.ptp(run.eta[:, 1]) > 0.9
+
+
+def test_inverse_allocates_the_required_wrench_to_the_wheels(tmp_path):
+    data = {"name": "mecanum-inverse", "robot": {"mass": 8.0, "inertia": 0.3},
+            "friction": {"viscous": 0.5},
+            "wheels": {"layout": "mecanum-4", "wheel_radius": 0.05},
+            "reference": {"type": "circle", "radius": 1.0, "rate": 0.5, "heading": "hold"},
+            "simulation": {"duration": 4.0, "dt": 0.01, "output_dt": 0.1}}
+    path = tmp_path / "inverse.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    result = invoke("inverse", str(path), "--out", str(out), "--quiet")
+    assert result.exit_code == 0, result.output
+    wheels = np.loadtxt(out / "wheel_torques.csv", delimiter=",", skiprows=1)
+    need = np.loadtxt(out / "required_wrench.csv", delimiter=",", skiprows=1)
+    from wmrsim.wheels import mecanum_4
+
+    layout = mecanum_4(wheel_radius=0.05)
+    np.testing.assert_allclose(layout.wrench(wheels[:, 1:5]), need[:, 4:7], atol=1e-10)
+    np.testing.assert_allclose(wheels[:, 5:8], 0.0, atol=1e-10)  # holonomic: no shortfall
+    record = json.loads((out / "inverse.json").read_text())
+    assert record["wheels"]["layout"] == "mecanum-4" and "wheel_torques.csv" in record["outputs"]

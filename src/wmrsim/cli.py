@@ -40,6 +40,7 @@ from wmrsim.simulate import TimeGrid
 from wmrsim.summary import run_summary
 from wmrsim.tracking import error_summary, tracking_errors
 from wmrsim.trajectory import Trajectory, atomic_write, write_table
+from wmrsim.wheels import WheelLayout
 
 #: Header of ``tracking.csv``: time, desired pose, errors ``eta_d - eta`` (SI units).
 TRACKING_COLUMNS = ("t", "x_d", "y_d", "psi_d", "e_x", "e_y", "e_psi")
@@ -215,6 +216,26 @@ def run(
         console.print(f"outputs in {folder}/: {', '.join(record['outputs'])}", highlight=False)
 
 
+def _wheel_allocation(layout: WheelLayout, need: Any, folder: Path) -> dict[str, Any]:
+    """Allocate the required wrench to the wheels; write ``wheel_torques.csv``; summarise.
+
+    For wheels that cannot slide sideways the part of the wrench they cannot
+    push (the lateral force of a differential drive) is the shortfall, which
+    the ground supplies as long as the tyres grip.
+    """
+    allocations = [layout.allocate(tau) for tau in need.tau]
+    torques = np.array([a.torques for a in allocations])
+    shortfall = np.array([a.shortfall for a in allocations])
+    saturated = np.array([a.saturated for a in allocations], dtype=float)
+    names = [f"tau_w_{i + 1}" for i in range(len(layout))]
+    write_table(folder / "wheel_torques.csv",
+                np.column_stack([need.t, torques, shortfall, saturated]),
+                ("t", *names, "short_Fx", "short_Fy", "short_Mz", "saturated"))
+    return {"layout": layout.name, "peak_torque_Nm": np.abs(torques).max(axis=0).tolist(),
+            "peak_shortfall": np.abs(shortfall).max(axis=0).tolist(),
+            "saturated_fraction": float(saturated.mean())}
+
+
 @app.command()
 def inverse(
     scenario: Annotated[str, typer.Argument(help="Scenario file with a reference block.")],
@@ -248,6 +269,9 @@ def inverse(
         "peak_power_W": float(np.abs(need.power).max()),
         "outputs": ["required_wrench.csv", "required_wrench.png", "inverse.json"],
     }
+    if spec.layout is not None:
+        record["wheels"] = _wheel_allocation(spec.layout, need, folder)
+        record["outputs"].insert(2, "wheel_torques.csv")
     try:
         need.to_csv(folder / "required_wrench.csv")
         save_figure(plot_required_wrench(need.t, need.tau, need.tau_eta, resolved.name),
