@@ -96,7 +96,7 @@ def test_outputs_carry_the_wheel_signals(tmp_path):
     ("call", "match"),
     [
         (lambda: simulate_differential(Robot(), mecanum_4(), [1, 1]), "differential drive"),
-        (lambda: simulate_differential(Robot(), LAYOUT, [1, 1, 1]), "torques"),
+        (lambda: simulate_differential(Robot(), LAYOUT, [1, 1, 1]), "wheel_torques"),
         (lambda: simulate_differential(Robot(), LAYOUT, [1, 1], form="magic"), "form"),
         (lambda: simulate_differential(Robot(), LAYOUT, [1, 1], mu=-0.5), "mu"),
     ],

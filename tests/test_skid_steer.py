@@ -60,6 +60,9 @@ def test_turning_skids_and_the_centre_of_rotation_emerges_inside_the_wheelbase()
     assert np.all(np.abs(icr[:, 0]) < L)  # x of the centre of rotation between the axles
     assert np.all(icr[:, 1] > 0)  # and to the left of B: a left turn
     assert np.ptp(icr[-50:], axis=0).max() < 1e-3  # it settles: a steady skidding circle
+    lateral = sum(run.extra[f"F_lat_{i}"] for i in range(1, 5))
+    np.testing.assert_allclose(lateral, run.tau[:, 1], atol=1e-9)  # the wheels' F_y
+    np.testing.assert_allclose(run.extra["tau_w_2"], 3.0)
 
 
 def test_energy_dissipated_equals_the_friction_work():
@@ -79,7 +82,7 @@ def test_energy_dissipated_equals_the_friction_work():
     ("call", "match"),
     [
         (lambda: skid_steer_input(ROBOT, differential(), [1, 1]), "skid-steer layout"),
-        (lambda: skid_steer_input(ROBOT, LAYOUT, [1, 1]), "four wheel torques"),
+        (lambda: skid_steer_input(ROBOT, LAYOUT, [1, 1]), "wheel_torques"),
         (lambda: skid_steer_input(Robot(com=(0.5, 0.0)), LAYOUT, [1, 1, 1, 1]), "lift off"),
         (lambda: SkidFriction(mu=0.0), "mu"),
         (lambda: SkidFriction(rolling=1.5), "rolling"),

@@ -38,7 +38,7 @@ from wmrsim.robot import Robot
 from wmrsim.simulate import _COMPONENTS, TimeGrid, _divergence_message, _integrate
 from wmrsim.trajectory import Trajectory
 from wmrsim.validation import finite_vector, positive_number
-from wmrsim.wheels import WheelLayout
+from wmrsim.wheels import WheelLayout, torque_law
 
 GRAVITY = 9.81  # m/s^2
 FORMS = ("reduced", "multiplier")
@@ -148,20 +148,7 @@ def simulate_differential(
     if mu is not None:
         mu = positive_number("mu", mu, "a friction coefficient")
     h_t = layout.spin_matrix.T
-    limits = layout.torque_limits
-    if callable(torques):
-        law = torques
-    else:
-        constant = finite_vector("torques", torques, 2, "[tau_L, tau_R] in N m")
-
-        def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-            return constant
-
-    def wheel_torques(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        value = np.asarray(law(t, eta, zeta), dtype=float)
-        if value.shape != (2,):
-            raise ConfigError("torques", f"shape {value.shape}", "[tau_L, tau_R] in N m")
-        return np.clip(value, -limits, limits)
+    wheel_torques = torque_law(layout, torques)
 
     if form == "reduced":
         def rhs(t: float, x: np.ndarray) -> np.ndarray:

@@ -28,9 +28,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
+from wmrsim.inputs import Wrench
 from wmrsim.robot import Robot
-from wmrsim.validation import finite_vector, positive_number
-from wmrsim.wheels import WheelLayout
+from wmrsim.validation import positive_number
+from wmrsim.wheels import WheelLayout, torque_law, wheel_signals
 
 GRAVITY = 9.81  # m/s^2
 
@@ -108,51 +109,56 @@ def wheel_wrench(layout: WheelLayout, longitudinal: np.ndarray, lateral: np.ndar
                      float(positions[:, 0] @ lateral - positions[:, 1] @ longitudinal)])
 
 
-def skid_steer_input(robot: Robot, layout: WheelLayout, torques: ArrayLike | Callable,
-                     friction: SkidFriction | None = None) -> Callable:
-    """The wheels' wrench as an input ``tau(t, eta, zeta)`` for :func:`wmrsim.simulate`.
+class SkidSteerDrive(Wrench):
+    """The wheels' contact forces as the input ``tau(t, eta, zeta)`` of :func:`wmrsim.simulate`.
 
     ``torques`` are ``[tau_FL, tau_FR, tau_RR, tau_RL]`` (N m), constant or a
-    callable ``(t, eta, zeta)``. The returned callable carries ``powers(t,
-    eta, zeta)`` giving the traction power and the tyre friction power (W).
+    callable ``(t, eta, zeta)``, clipped to the wheels' limits.
     """
-    check_layout(layout)
-    wheel_loads(robot, layout)  # check the loads once
-    friction = friction or SkidFriction()
-    if callable(torques):
-        law = torques
-    else:
-        constant = finite_vector("torques", torques, 4, "four wheel torques, N m")
 
-        def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-            return constant
+    def __init__(self, robot: Robot, layout: WheelLayout, torques: ArrayLike | Callable,
+                 friction: SkidFriction | None = None) -> None:
+        check_layout(layout)
+        wheel_loads(robot, layout)  # refuses a centre of mass that lifts a wheel
+        self.robot, self.layout = robot, layout
+        self.friction = friction or SkidFriction()
+        self.wheel_torques = torque_law(layout, torques)
+        self._positions = np.array([w.position for w in layout.wheels])
 
-    limits = layout.torque_limits
+    def _forces(self, t: float, eta: np.ndarray, zeta: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        torques = self.wheel_torques(t, eta, zeta)
+        longitudinal, lateral = contact_forces(self.robot, self.layout, self.friction, zeta,
+                                               torques)
+        return torques, longitudinal, lateral
 
-    def applied(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        value = np.asarray(law(t, eta, zeta), dtype=float)
-        if value.shape != (4,):
-            raise ConfigError("torques", f"shape {value.shape}", "four wheel torques, N m")
-        return np.clip(value, -limits, limits)
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        _, longitudinal, lateral = self._forces(t, eta, zeta)
+        return wheel_wrench(self.layout, longitudinal, lateral)
 
-    def wrench(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        longitudinal, lateral = contact_forces(robot, layout, friction, zeta,
-                                               applied(t, eta, zeta))
-        return wheel_wrench(layout, longitudinal, lateral)
-
-    def powers(t: float, eta: np.ndarray, zeta: np.ndarray) -> tuple[float, float]:
+    def powers(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> tuple[float, float]:
         """Traction power and tyre friction power (W) at one state."""
-        positions = np.array([w.position for w in layout.wheels])
         u, v, r = zeta
-        v_long, v_lat = u - r * positions[:, 1], v + r * positions[:, 0]
-        traction = applied(t, eta, zeta) / layout.radii
-        longitudinal, lateral = contact_forces(robot, layout, friction, zeta,
-                                               applied(t, eta, zeta))
+        v_long = u - r * self._positions[:, 1]
+        v_lat = v + r * self._positions[:, 0]
+        torques, longitudinal, lateral = self._forces(t, eta, zeta)
+        traction = torques / self.layout.radii
         return (float(traction @ v_long),
                 float((longitudinal - traction) @ v_long + lateral @ v_lat))
 
-    wrench.powers = powers  # type: ignore[attr-defined]
-    return wrench
+    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray) -> dict[str, np.ndarray]:
+        """Spin rates and torques of the wheels, and each wheel's lateral force ``F_lat_i`` (N)."""
+        out = wheel_signals(self.layout, self.wheel_torques, t, eta, zeta)
+        lateral = np.array([self._forces(ti, e, z)[2] for ti, e, z in
+                            zip(t, eta, zeta, strict=True)]).reshape(len(t), 4)
+        out.update({f"F_lat_{i + 1}": lateral[:, i] for i in range(4)})
+        return out
+
+
+def skid_steer_input(robot: Robot, layout: WheelLayout, torques: ArrayLike | Callable,
+                     friction: SkidFriction | None = None) -> SkidSteerDrive:
+    """Shorthand for :class:`SkidSteerDrive`."""
+    return SkidSteerDrive(robot, layout, torques, friction)
 
 
 def centre_of_rotation(zeta: ArrayLike) -> np.ndarray:

@@ -280,6 +280,47 @@ def preset(name: str, **dimensions: float) -> WheelLayout:
             from None
 
 
+TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+def torque_law(layout: WheelLayout,
+               torques: ArrayLike | Callable[[float, np.ndarray, np.ndarray], ArrayLike]
+               ) -> TorqueLaw:
+    """Wheel torques as a checked law ``(t, eta, zeta) -> (n,)`` clipped to each wheel's limit.
+
+    ``torques`` is a constant (one per wheel, N m) or a callable; a result of
+    the wrong length is an error naming ``wheel_torques``.
+    """
+    n, limits = len(layout), layout.torque_limits
+    if callable(torques):
+        source = torques
+    else:
+        constant = finite_vector("wheel_torques", torques, n, "wheel torques, N m")
+
+        def source(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+            return constant
+
+    def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        value = np.asarray(source(t, eta, zeta), dtype=float)
+        if value.shape != (n,):
+            raise ConfigError("wheel_torques", f"shape {value.shape}",
+                              f"{n} torques, one per wheel (N m)")
+        return np.clip(value, -limits, limits)
+
+    return law
+
+
+def wheel_signals(layout: WheelLayout, law: TorqueLaw, t: np.ndarray, eta: np.ndarray,
+                  zeta: np.ndarray) -> dict[str, np.ndarray]:
+    """Spin rates ``phidot_i`` (rad/s) and torques ``tau_w_i`` (N m) at stored states."""
+    spins = layout.spin_rates(zeta)
+    torques = np.array([law(ti, e, z) for ti, e, z in zip(t, eta, zeta, strict=True)])
+    torques = torques.reshape(len(t), len(layout))
+    out = {f"phidot_{i + 1}": spins[:, i] for i in range(len(layout))}
+    out.update({f"tau_w_{i + 1}": torques[:, i] for i in range(len(layout))})
+    return out
+
+
 class WheelDrive(Wrench):
     """Wheel torques as the input of the 3-DOF model: ``tau = H^T tau_w(t, eta, zeta)``.
 
@@ -303,32 +344,14 @@ class WheelDrive(Wrench):
                               "or friction model, not a plain wrench")
         self.layout = layout
         self._h_t = layout.spin_matrix.T
-        self._limits = layout.torque_limits
-        if callable(torques):
-            self._torques = torques
-        else:
-            constant = finite_vector("wheel_torques", torques, len(layout), "wheel torques, N m")
-            self._torques = lambda t, eta, zeta: constant
-
-    def wheel_torques(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        """The applied (clipped) wheel torques, N m."""
-        torques = np.asarray(self._torques(t, eta, zeta), dtype=float)
-        if torques.shape != (len(self.layout),):
-            raise ConfigError("wheel_torques", f"shape {torques.shape}",
-                              f"{len(self.layout)} torques, one per wheel (N m)")
-        return np.clip(torques, -self._limits, self._limits)
+        self.wheel_torques = torque_law(layout, torques)
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         return self._h_t @ self.wheel_torques(t, eta, zeta)
 
     def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray) -> dict[str, np.ndarray]:
-        """Wheel spin rates ``phidot_i`` (rad/s) and torques ``tau_w_i`` (N m) at stored states."""
-        spins = self.layout.spin_rates(zeta)
-        torques = np.array([self.wheel_torques(ti, e, z) for ti, e, z in
-                            zip(t, eta, zeta, strict=True)]).reshape(len(t), len(self.layout))
-        out = {f"phidot_{i + 1}": spins[:, i] for i in range(len(self.layout))}
-        out.update({f"tau_w_{i + 1}": torques[:, i] for i in range(len(self.layout))})
-        return out
+        """Wheel spin rates and torques at the stored states (:func:`wheel_signals`)."""
+        return wheel_signals(self.layout, self.wheel_torques, t, eta, zeta)
 
 
 def layout_from(wheels: Sequence[dict]) -> WheelLayout:
