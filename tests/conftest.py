@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from hypothesis import strategies as st
 
-from wmrsim import Robot
+from wmrsim import ConfigError, Robot
+from wmrsim.config import build_run, parse_scenario
 
 #: A robot with every term of the model switched on.
 OFFSET_ROBOT = Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.9, 0.15))
@@ -93,3 +94,12 @@ BAD_SCENARIOS = [
          "simulation.implicit_damping", "semi-implicit-euler"),
         ({"name": "../escape"}, "name", "folder name"),
 ]
+
+
+def assert_config_error(data: dict, path: str, words: str) -> None:
+    """Building ``data`` fails with a message that starts with the key path and names the fix."""
+    with pytest.raises(ConfigError) as caught:
+        build_run(parse_scenario(data))
+    message = str(caught.value)
+    assert message.startswith(f"{path}: got "), message
+    assert words in message, message

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import BAD_SCENARIOS
+from conftest import BAD_SCENARIOS, assert_config_error
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench
 from wmrsim.config import (
     build_run,
@@ -104,11 +104,7 @@ def test_anisotropic_friction_and_overrides():
 
 @pytest.mark.parametrize(("data", "path", "words"), BAD_SCENARIOS)
 def test_bad_values_are_errors_that_name_the_key_the_value_and_the_fix(data, path, words):
-    with pytest.raises(ConfigError) as caught:
-        build(data)
-    message = str(caught.value)
-    assert message.startswith(f"{path}: got "), message
-    assert words in message, message
+    assert_config_error(data, path, words)
 
 
 def test_all_structural_errors_are_reported_at_once():
@@ -167,8 +163,4 @@ def test_a_tracking_scenario_starts_on_its_reference_and_builds_the_controller()
     ],
 )
 def test_bad_reference_and_controller_blocks_name_the_key(data, path, words):
-    with pytest.raises(ConfigError) as caught:
-        build(data)
-    message = str(caught.value)
-    assert message.startswith(f"{path}: got "), message
-    assert words in message, message
+    assert_config_error(data, path, words)

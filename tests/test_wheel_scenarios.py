@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
+from conftest import assert_config_error
 from test_cli import invoke
-from wmrsim import ConfigError
 from wmrsim.config import build_run, parse_scenario
 from wmrsim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, values_at, wrench_at
 
@@ -120,11 +120,7 @@ def test_a_controller_on_mecanum_wheels_tracks_through_allocation(tmp_path):
     ],
 )
 def test_bad_wheel_blocks_name_the_key(data, path, words):
-    with pytest.raises(ConfigError) as caught:
-        build(data)
-    message = str(caught.value)
-    assert message.startswith(f"{path}: got "), message
-    assert words in message, message
+    assert_config_error(data, path, words)
 
 
 EXAMPLES = sorted((__import__("pathlib").Path(__file__).resolve().parents[1] / "examples")

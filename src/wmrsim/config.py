@@ -130,18 +130,19 @@ def _wrench_kind(value: Any) -> str | None:
     return "constant"
 
 
-WrenchSpec = Annotated[
-    Annotated[Vec3, Tag("constant")]
-    | Annotated[PiecewiseInput, Tag("piecewise")]
-    | Annotated[SineInput, Tag("sine")]
-    | Annotated[TableInput, Tag("table")],
-    Discriminator(
-        _wrench_kind,
-        custom_error_type="wrench_kind",
-        custom_error_message="expected [F_x, F_y, M_z] or a mapping with "
-        "type: piecewise, sine or table",
-    ),
-]
+def _scheduled(constant: Any, piecewise: type, sine: type, kind: str, message: str) -> Any:
+    """The union of a constant form and the piecewise/sine/table mappings, tagged by ``type``."""
+    return Annotated[
+        Annotated[constant, Tag("constant")]
+        | Annotated[piecewise, Tag("piecewise")]
+        | Annotated[sine, Tag("sine")]
+        | Annotated[TableInput, Tag("table")],
+        Discriminator(_wrench_kind, custom_error_type=kind, custom_error_message=message),
+    ]
+
+
+WrenchSpec = _scheduled(Vec3, PiecewiseInput, SineInput, "wrench_kind",
+                        "expected [F_x, F_y, M_z] or a mapping with type: piecewise, sine or table")
 _TAGS = {"constant", "piecewise", "sine", "table", "line", "circle", "figure-eight", "quintic",
          "waypoints"}
 
@@ -160,18 +161,9 @@ class WheelSine(_Section):
     phase: list[Angle]
 
 
-WheelTorqueSpec = Annotated[
-    Annotated[list[Number], Tag("constant")]
-    | Annotated[WheelPiecewise, Tag("piecewise")]
-    | Annotated[WheelSine, Tag("sine")]
-    | Annotated[TableInput, Tag("table")],
-    Discriminator(
-        _wrench_kind,
-        custom_error_type="wheel_torque_kind",
-        custom_error_message="expected one torque per wheel (N m) or a mapping with "
-        "type: piecewise, sine or table",
-    ),
-]
+WheelTorqueSpec = _scheduled(list[Number], WheelPiecewise, WheelSine, "wheel_torque_kind",
+                             "expected one torque per wheel (N m) or a mapping with "
+                             "type: piecewise, sine or table")
 
 
 class InputSection(_Section):
