@@ -8,10 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import settings
 from hypothesis import strategies as st
 
 from wmrsim import ConfigError, Robot
 from wmrsim.config import build_run, parse_scenario
+
+# No per-example deadline: a shared 2-core CI machine must not turn a slow first call
+# (imports, caches) into a failure; the examples themselves are what is checked.
+settings.register_profile("wmrsim", deadline=None)
+settings.load_profile("wmrsim")
 
 #: A robot with every term of the model switched on.
 OFFSET_ROBOT = Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.9, 0.15))
