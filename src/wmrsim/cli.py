@@ -22,12 +22,14 @@ from rich.table import Table
 
 from wmrsim import __version__
 from wmrsim.animation import AnimationOptions, write_gif
+from wmrsim.compare import compare, load_run
 from wmrsim.config import Scenario, build_run, load_scenario, with_overrides
 from wmrsim.control import required_wrench
 from wmrsim.errors import ConfigError, ConfigErrors, SimulationError, WmrsimWarning
 from wmrsim.inputs import Wrench
 from wmrsim.integrators import METHODS
 from wmrsim.plots import (
+    plot_comparison,
     plot_path,
     plot_required_wrench,
     plot_states,
@@ -288,6 +290,41 @@ def inverse(
             table.add_row(label, f"{need.peak[j]:.4g}", f"{need.rms[j]:.4g}")
         console.print(table)
         console.print(f"outputs in {folder}/: {', '.join(record['outputs'])}", highlight=False)
+
+
+@app.command("compare")
+def compare_runs(
+    runs: Annotated[list[str], typer.Argument(
+        help="Run folders (with trajectory.csv) or trajectory files; the first is the reference.",
+    )],
+    out: Annotated[Path, typer.Option(
+        "--out", "-o", help="Folder for compare.png and compare.json.",
+    )] = Path("wmrsim-out/compare"),
+) -> None:
+    """Overlay several runs and print their largest differences from the first."""
+    try:
+        loaded = [load_run(run) for run in runs]
+        result = compare(loaded)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    table = Table(title=f"largest differences from {result.names[0]} "
+                        f"over t = {result.t[0]:.4g} ... {result.t[-1]:.4g} s")
+    table.add_column("channel")
+    for name in result.names[1:]:
+        table.add_column(name, justify="right")
+    for j, channel in enumerate(result.channels):
+        table.add_row(channel, *(f"{row[j]:.4g}" for row in result.max_difference))
+    console.print(table)
+    record = {"reference": result.names[0], "runs": list(result.names[1:]),
+              "channels": list(result.channels),
+              "max_difference": result.max_difference.tolist(),
+              "t": [float(result.t[0]), float(result.t[-1])]}
+    try:
+        save_figure(plot_comparison(loaded), out / "compare.png")
+        with atomic_write(out / "compare.json") as stream:
+            json.dump(record, stream, indent=2)
+    except OSError as error:
+        raise _fail_write(out, error) from None
 
 
 @app.command()

@@ -206,3 +206,30 @@ def plot_required_wrench(t: np.ndarray, tau: np.ndarray, tau_eta: np.ndarray,
     inertial_ax.set_xlabel("t (s)")
     figure.suptitle(f"{name or 'reference'}: required wrench at B")
     return figure
+
+
+def plot_comparison(runs: list[Trajectory]) -> Figure:
+    """Overlay of several runs: the paths, and eta and zeta against time."""
+    figure = Figure(figsize=(12, 7))
+    figure.subplots_adjust(left=0.06, right=0.98, bottom=0.08, top=0.93, wspace=0.35,
+                           hspace=0.3)
+    grid = figure.add_gridspec(2, 4)
+    path_ax = figure.add_subplot(grid[:, :2])
+    axes = [figure.add_subplot(grid[i, 2 + j]) for i in range(2) for j in range(2)]
+    for k, run in enumerate(runs):
+        style = {"lw": 1.5, "ls": ("-", "--", ":", "-.")[k % 4], "label": run.name or f"run {k}"}
+        path_ax.plot(run.eta[:, 0], run.eta[:, 1], **style)
+        for ax, data in zip(axes, (run.eta[:, 2], run.zeta[:, 0], run.zeta[:, 1],
+                                   run.zeta[:, 2]), strict=True):
+            ax.plot(run.t, data, **style)
+    path_ax.set_aspect("equal", adjustable="datalim")
+    path_ax.set_xlabel("x (m)")
+    path_ax.set_ylabel("y (m)")
+    path_ax.grid(True, alpha=0.3)
+    path_ax.legend(loc="best", fontsize="small")
+    for ax, label in zip(axes, ("psi (rad)", "u (m/s)", "v (m/s)", "r (rad/s)"), strict=True):
+        ax.set_ylabel(label)
+        ax.set_xlabel("t (s)")
+        ax.grid(True, alpha=0.3)
+    figure.suptitle("comparison of runs")
+    return figure
