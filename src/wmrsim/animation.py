@@ -7,14 +7,14 @@ written with Pillow, so no ffmpeg is needed.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
+from matplotlib.patches import FancyArrowPatch, Polygon
 from PIL import Image
 
 from wmrsim.errors import ConfigError
@@ -89,7 +89,7 @@ class _Scene:
     """The figure and its moving artists, drawn with blitting."""
 
     def __init__(self, trajectory: Trajectory, size: tuple[int, int],
-                 wheels: np.ndarray | None = None) -> None:
+                 wheels: np.ndarray | None = None, desired: np.ndarray | None = None) -> None:
         dpi = 100
         self.figure = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.figure)
@@ -112,6 +112,30 @@ class _Scene:
         ax.grid(True, alpha=0.3)
         ax.set_title(f"{trajectory.name or 'run'}{scale_note(self.scale)}", fontsize="medium")
         ax.plot(eta[:, 0], eta[:, 1], color="0.85", lw=1.0, zorder=1)
+        if desired is not None:
+            ax.plot(desired[:, 0], desired[:, 1], "--", color="0.45", lw=1.2, zorder=1.5,
+                    label="desired")
+        # arrows are scaled to the run's largest force and speed
+        force = np.hypot(trajectory.tau[:, 0], trajectory.tau[:, 1])
+        speed = np.hypot(trajectory.eta_dot[:, 0], trajectory.eta_dot[:, 1])
+        longest = max(0.12 * 2 * half, 0.9 * self.footprint[0])  # visible at any zoom
+        self.arc_radius = 0.5 * longest
+        self.force_scale = longest / max(float(force.max()), 1e-12)
+        self.speed_scale = longest / max(float(speed.max()), 1e-12)
+        self.moment_scale = np.pi / max(float(np.abs(trajectory.tau[:, 2]).max()), 1e-12)
+        self.force = FancyArrowPatch((0, 0), (0, 0), arrowstyle="-|>", mutation_scale=12,
+                                     color="tab:red", lw=1.8, zorder=6, animated=True)
+        self.velocity = FancyArrowPatch((0, 0), (0, 0), arrowstyle="-|>", mutation_scale=12,
+                                        color="tab:blue", lw=1.8, zorder=6, animated=True)
+        ax.add_patch(self.force)
+        ax.add_patch(self.velocity)
+        self.moment = ax.plot([], [], color="tab:purple", lw=2.0, zorder=6, animated=True)[0]
+        ax.text(0.98, 0.96, "force F at B", color="tab:red", transform=ax.transAxes, ha="right",
+                va="top", fontsize="small")
+        ax.text(0.98, 0.91, "velocity of B", color="tab:blue", transform=ax.transAxes,
+                ha="right", va="top", fontsize="small")
+        ax.text(0.98, 0.86, "moment M_z", color="tab:purple", transform=ax.transAxes,
+                ha="right", va="top", fontsize="small")
         self.trail = ax.plot([], [], color="tab:blue", lw=1.5, zorder=2, animated=True)[0]
         self.body = Polygon(np.zeros((5, 2)), closed=True, facecolor=BODY_COLOUR,
                             edgecolor=EDGE_COLOUR, lw=1.5, zorder=3, animated=True)
@@ -128,7 +152,7 @@ class _Scene:
         self.com = ax.plot([], [], "o", color="black", ms=5, zorder=5, animated=True)[0]
         self.clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", animated=True)
         self.moving = (self.trail, self.body, *self.wheel_patches, self.x_axis, self.y_axis,
-                       self.com, self.clock)
+                       self.com, self.force, self.velocity, self.moment, self.clock)
         self.canvas.draw()
         self.background = self.canvas.copy_from_bbox(self.figure.bbox)
 
@@ -147,11 +171,103 @@ class _Scene:
         self.y_axis.set_data([x, x - axis * s], [y, y + axis * c])
         self.com.set_data([x + c * x_bc - s * y_bc], [y + s * x_bc + c * y_bc])
         self.clock.set_text(f"t = {trajectory.t[index]:7.2f} s")
+        f_x, f_y, m_z = trajectory.tau[index]
+        self.force.set_positions((x, y), (x + self.force_scale * (c * f_x - s * f_y),
+                                          y + self.force_scale * (s * f_x + c * f_y)))
+        vx, vy = trajectory.eta_dot[index, :2]
+        self.velocity.set_positions((x, y), (x + self.speed_scale * vx, y + self.speed_scale * vy))
+        span = np.linspace(0.0, self.moment_scale * m_z, 24) + psi
+        self.moment.set_data(x + self.arc_radius * np.cos(span), y + self.arc_radius * np.sin(span))
         self.canvas.restore_region(self.background)
         for artist in self.moving:
             self.ax.draw_artist(artist)
         self.canvas.blit(self.figure.bbox)
         return np.asarray(self.canvas.buffer_rgba())[..., :3]
+
+
+def _frames(trajectory: Trajectory, options: AnimationOptions, progress: Progress | None,
+            wheels: np.ndarray | None, desired: np.ndarray | None) -> Iterator[np.ndarray]:
+    """Rendered RGB frames, one at a time (the writers consume them as they come)."""
+    duration = float(trajectory.t[-1] - trajectory.t[0])
+    indices = frame_indices(trajectory.t, trajectory.t[0] + options.frame_times(duration))
+    scene = _Scene(trajectory, options.size, wheels, desired)
+    for done, index in enumerate(indices, start=1):
+        yield scene.render(trajectory, int(index))
+        if progress is not None:
+            progress(done, len(indices))
+
+
+def write_animation(
+    trajectory: Trajectory,
+    path: str | Path,
+    options: AnimationOptions | None = None,
+    progress: Progress | None = None,
+    wheels: np.ndarray | None = None,
+    desired: np.ndarray | None = None,
+) -> Path:
+    """Write an animation of ``trajectory``: GIF (Pillow) or MP4 (imageio-ffmpeg), by suffix.
+
+    The frames show the footprint with its body axes, the centre of mass, the
+    wheels (``wheels``: rows ``[x, y, beta, radius]``), the trail, the desired
+    path (``desired``: (N, 2+) positions), arrows for the force at B and the
+    velocity of B, an arc for M_z, and the time. An MP4 is streamed to the
+    encoder frame by frame, so memory stays flat for any length of run; a GIF
+    keeps its palette frames until Pillow writes the file.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    path : path
+        ``.gif`` or ``.mp4``; replaced only when the whole file is written.
+    options : AnimationOptions, optional
+        Frame rate, frame budget, real-time factor and size.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each frame.
+    """
+    options = options or AnimationOptions()
+    path = Path(path)
+    if len(trajectory) < 1:
+        raise ConfigError("trajectory", "an empty trajectory", "at least one stored step")
+    if path.suffix not in (".gif", ".mp4"):
+        raise ConfigError("path", str(path), "a file name ending in .gif or .mp4")
+    frames = _frames(trajectory, options, progress, wheels, desired)
+    if path.suffix == ".mp4":
+        return _write_mp4(frames, path, options)
+    return _write_gif(frames, path, options)
+
+
+def _write_mp4(frames: Iterator[np.ndarray], path: Path, options: AnimationOptions) -> Path:
+    import imageio_ffmpeg
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.stem}.partial.mp4")
+    writer = imageio_ffmpeg.write_frames(str(partial), options.size, fps=options.fps,
+                                         quality=7, macro_block_size=2)
+    writer.send(None)  # start the encoder
+    try:
+        for frame in frames:
+            writer.send(np.ascontiguousarray(frame))
+    except BaseException:
+        writer.close()
+        partial.unlink(missing_ok=True)
+        raise
+    writer.close()
+    partial.replace(path)
+    return path
+
+
+def _write_gif(frames: Iterator[np.ndarray], path: Path, options: AnimationOptions) -> Path:
+    # One palette for the whole GIF, from the first frame and the final scene: mapping
+    # to a fixed palette is ~30x faster than quantising each frame, and colours stay put.
+    images = [Image.fromarray(frame) for frame in frames]
+    ends = np.concatenate([np.asarray(images[0]), np.asarray(images[-1])])
+    palette = Image.fromarray(ends).quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    quantised = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
+    milliseconds = max(20, round(1000.0 / options.fps))
+    with atomic_write(path, "wb") as stream:
+        quantised[0].save(stream, format="GIF", save_all=True, append_images=quantised[1:],
+                          duration=milliseconds, loop=0, optimize=False)
+    return path
 
 
 def write_gif(
@@ -161,39 +277,6 @@ def write_gif(
     progress: Progress | None = None,
     wheels: np.ndarray | None = None,
 ) -> Path:
-    """Write an animated GIF of ``trajectory``.
-
-    Parameters
-    ----------
-    trajectory : Trajectory
-    path : path
-        Output file (``.gif``); replaced only when the whole file is written.
-    options : AnimationOptions, optional
-        Frame rate, frame budget, real-time factor and size.
-    progress : callable, optional
-        Called as ``progress(done, total)`` after each frame.
-    wheels : ndarray (n, 4), optional
-        ``[x, y, beta, radius]`` of each wheel, drawn turning with the body.
-    """
-    options = options or AnimationOptions()
-    if len(trajectory) < 1:
-        raise ConfigError("trajectory", "an empty trajectory", "at least one stored step")
-    duration = float(trajectory.t[-1] - trajectory.t[0])
-    indices = frame_indices(trajectory.t, trajectory.t[0] + options.frame_times(duration))
-    scene = _Scene(trajectory, options.size, wheels)
-    # One palette for the whole GIF, from the first and last frames (which show
-    # every colour the run uses): mapping to a fixed palette is ~30x faster
-    # than quantising each frame and keeps colours steady between frames.
-    ends = np.concatenate([scene.render(trajectory, int(i)) for i in (indices[0], indices[-1])])
-    palette = Image.fromarray(ends).quantize(colors=64, method=Image.Quantize.MEDIANCUT)
-    frames = []
-    for done, index in enumerate(indices, start=1):
-        rgb = Image.fromarray(scene.render(trajectory, int(index)))
-        frames.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
-        if progress is not None:
-            progress(done, len(indices))
-    milliseconds = max(20, round(1000.0 / options.fps))
-    with atomic_write(path, "wb") as stream:
-        frames[0].save(stream, format="GIF", save_all=True, append_images=frames[1:],
-                       duration=milliseconds, loop=0, optimize=False)
-    return Path(path)
+    """Write an animated GIF of ``trajectory`` (see :func:`write_animation`)."""
+    return write_animation(trajectory, Path(path).with_suffix(".gif"), options, progress,
+                           wheels)

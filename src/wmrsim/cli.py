@@ -21,7 +21,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 from wmrsim import __version__
-from wmrsim.animation import AnimationOptions, write_gif
+from wmrsim.animation import AnimationOptions, write_animation
 from wmrsim.compare import compare, load_run
 from wmrsim.config import Scenario, build_run, load_scenario, with_overrides
 from wmrsim.control import required_wrench
@@ -89,8 +89,9 @@ def _write_tracking(trajectory: Trajectory, reference: Reference, out: Path) -> 
 
 
 def _write_outputs(
-    trajectory: Trajectory, out: Path, *, animation: bool, fps: float, quiet: bool,
-    reference: Reference | None = None, wheels: np.ndarray | None = None,
+    trajectory: Trajectory, out: Path, *, animation: bool, options: AnimationOptions,
+    quiet: bool, video: str = "gif", reference: Reference | None = None,
+    wheels: np.ndarray | None = None,
 ) -> list[str]:
     """Write the CSV, the figures and (optionally) the GIF; return the file names."""
     written = [trajectory.to_csv(out / "trajectory.csv").name]
@@ -109,9 +110,10 @@ def _write_outputs(
             def advance(done: int, total: int) -> None:
                 bar.update(task, completed=done, total=total)
 
-            written.append(write_gif(trajectory, out / "animation.gif",
-                                     AnimationOptions(fps=fps), progress=advance,
-                                     wheels=wheels).name)
+            desired = None if reference is None else reference.sample(trajectory.t)[0]
+            written.append(write_animation(trajectory, out / f"animation.{video}", options,
+                                           progress=advance, wheels=wheels,
+                                           desired=desired).name)
     return written
 
 
@@ -161,14 +163,24 @@ def run(
         "--no-animation", help="Skip animation.gif.",
     )] = False,
     fps: Annotated[float, typer.Option(help="Animation frame rate, frames/s.")] = 20.0,
+    speed: Annotated[float | None, typer.Option(
+        help="Real-time factor of the animation (simulated s per s) [default: real time, "
+             "faster when the frame budget requires].",
+    )] = None,
+    video: Annotated[str, typer.Option(
+        "--format", help="Animation format: gif (Pillow) or mp4 (imageio-ffmpeg).",
+    )] = "gif",
+    max_frames: Annotated[int, typer.Option(help="Most frames in the animation.")] = 200,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary or progress.")] = False,
 ) -> None:
-    """Simulate a scenario; write trajectory.csv, run.json, states.png, path.png, animation.gif."""
+    """Simulate a scenario; write trajectory.csv, run.json, states.png, path.png, the animation."""
     started = time.perf_counter()
     try:
         resolved, base = _load(scenario, method=method, dt=dt, duration=duration)
         spec = build_run(resolved, base)
-        AnimationOptions(fps=fps)
+        options = AnimationOptions(fps=fps, max_frames=max_frames, speed=speed)
+        if video not in ("gif", "mp4"):
+            raise ConfigError("--format", video, "gif or mp4")
     except ConfigError as error:
         raise _fail_config(error) from None
     folder = out if out is not None else Path("wmrsim-out") / resolved.name
@@ -185,7 +197,8 @@ def run(
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     try:
         outputs = _write_outputs(trajectory, folder, animation=failure is None and not no_animation,
-                                 fps=fps, quiet=quiet, reference=spec.reference,
+                                 options=options, quiet=quiet, video=video,
+                                 reference=spec.reference,
                                  wheels=None if spec.layout is None else spec.layout.geometry())
         summary = run_summary(trajectory, spec.wrench if isinstance(spec.wrench, Wrench) else None)
         if spec.reference is not None:
