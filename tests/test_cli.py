@@ -31,7 +31,8 @@ def test_run_without_arguments_writes_every_output_of_the_default_scenario(tmp_p
     assert result.exit_code == 0, result.output
     out = tmp_path / "wmrsim-out" / "viscous-diagonal"
     names = {p.name for p in out.iterdir()}
-    assert names == {"trajectory.csv", "run.json", "states.png", "path.png", "animation.gif"}
+    assert names == {"trajectory.csv", "run.json", "states.png", "path.png", "inputs.png",
+                     "energy.png", "animation.gif"}
     lines = (out / "trajectory.csv").read_text().splitlines()
     assert lines[0] == ",".join(CSV_COLUMNS) == "t,x,y,psi,u,v,r,u_dot,v_dot,r_dot,Fx,Fy,Mz"
     assert len(lines) == 1 + 1001  # 100 s at output_dt = 0.1 s, both ends included
@@ -41,6 +42,10 @@ def test_run_without_arguments_writes_every_output_of_the_default_scenario(tmp_p
         assert image.size == (1000, 600)
     with Image.open(out / "path.png") as image:
         assert image.size == (700, 600)
+    for stem, size in (("inputs", (1000, 380)), ("energy", (1000, 450))):
+        with Image.open(out / f"{stem}.png") as image:
+            assert image.size == size
+            assert np.asarray(image.convert("L"), dtype=float).std() > 5  # not blank
     with Image.open(out / "animation.gif") as gif:
         assert gif.size == (640, 480) and gif.n_frames == 200
         gif.seek(100)
@@ -65,6 +70,11 @@ def test_run_a_file_with_overrides_and_a_chosen_folder(tmp_path):
     assert not (out / "animation.gif").exists()
     record = json.loads((out / "run.json").read_text())
     assert record["scenario"]["simulation"]["method"] == "rk4"
+    vector = tmp_path / "vector"
+    assert invoke("run", str(path), "--out", str(vector), "--no-animation", "--quiet",
+                  "--figures", "svg").exit_code == 0
+    assert (vector / "states.svg").read_text().lstrip().startswith("<?xml")
+    assert invoke("run", str(path), "--figures", "bmp").exit_code == 2
     assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 201
     assert result.stdout == ""
 

@@ -30,6 +30,8 @@ from wmrsim.inputs import Wrench
 from wmrsim.integrators import METHODS
 from wmrsim.plots import (
     plot_comparison,
+    plot_energy,
+    plot_inputs,
     plot_path,
     plot_required_wrench,
     plot_states,
@@ -90,13 +92,16 @@ def _write_tracking(trajectory: Trajectory, reference: Reference, out: Path) -> 
 
 def _write_outputs(
     trajectory: Trajectory, out: Path, *, animation: bool, options: AnimationOptions,
-    quiet: bool, video: str = "gif", reference: Reference | None = None,
+    quiet: bool, video: str = "gif", figure_format: str = "png",
+    reference: Reference | None = None,
     wheels: np.ndarray | None = None,
 ) -> list[str]:
     """Write the CSV, the figures and (optionally) the GIF; return the file names."""
     written = [trajectory.to_csv(out / "trajectory.csv").name]
-    written.append(save_figure(plot_states(trajectory), out / "states.png").name)
-    written.append(save_figure(plot_path(trajectory, wheels=wheels), out / "path.png").name)
+    figures = {"states": plot_states(trajectory), "path": plot_path(trajectory, wheels=wheels),
+               "inputs": plot_inputs(trajectory), "energy": plot_energy(trajectory)}
+    for stem, figure in figures.items():
+        written.append(save_figure(figure, out / f"{stem}.{figure_format}").name)
     if reference is not None:
         written += _write_tracking(trajectory, reference, out)
     if animation:
@@ -171,6 +176,9 @@ def run(
         "--format", help="Animation format: gif (Pillow) or mp4 (imageio-ffmpeg).",
     )] = "gif",
     max_frames: Annotated[int, typer.Option(help="Most frames in the animation.")] = 200,
+    figure_format: Annotated[str, typer.Option(
+        "--figures", help="Format of the static figures: png, svg or pdf.",
+    )] = "png",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary or progress.")] = False,
 ) -> None:
     """Simulate a scenario; write trajectory.csv, run.json, states.png, path.png, the animation."""
@@ -181,6 +189,8 @@ def run(
         options = AnimationOptions(fps=fps, max_frames=max_frames, speed=speed)
         if video not in ("gif", "mp4"):
             raise ConfigError("--format", video, "gif or mp4")
+        if figure_format not in ("png", "svg", "pdf"):
+            raise ConfigError("--figures", figure_format, "png, svg or pdf")
     except ConfigError as error:
         raise _fail_config(error) from None
     folder = out if out is not None else Path("wmrsim-out") / resolved.name
@@ -198,6 +208,7 @@ def run(
     try:
         outputs = _write_outputs(trajectory, folder, animation=failure is None and not no_animation,
                                  options=options, quiet=quiet, video=video,
+                                 figure_format=figure_format,
                                  reference=spec.reference,
                                  wheels=None if spec.layout is None else spec.layout.geometry())
         summary = run_summary(trajectory, spec.wrench if isinstance(spec.wrench, Wrench) else None)

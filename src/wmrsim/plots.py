@@ -233,3 +233,48 @@ def plot_comparison(runs: list[Trajectory]) -> Figure:
         ax.grid(True, alpha=0.3)
     figure.suptitle("comparison of runs")
     return figure
+
+
+def plot_inputs(trajectory: Trajectory) -> Figure:
+    """The applied wrench in body axes against time, and wheel torques when the run has them."""
+    wheel_keys = [key for key in trajectory.extra if key.startswith(("tau_w_", "tau_L", "tau_R"))]
+    rows = 2 if wheel_keys else 1
+    figure = Figure(figsize=(10, 3.2 * rows + 0.6))
+    figure.subplots_adjust(left=0.08, right=0.98, bottom=0.12 if rows == 1 else 0.08,
+                           top=0.88 if rows == 1 else 0.92, hspace=0.25)
+    axes = np.atleast_1d(figure.subplots(rows, 1, sharex=True))
+    for j, label in enumerate(("F_x (N)", "F_y (N)", "M_z (N m)")):
+        axes[0].plot(trajectory.t, trajectory.tau[:, j], color=COMPONENT_COLOURS[j], label=label)
+    axes[0].set_ylabel("wrench at B, body axes")
+    for key in wheel_keys:
+        axes[1].plot(trajectory.t, trajectory.extra[key], label=f"{key} (N m)")
+    if wheel_keys:
+        axes[1].set_ylabel("wheel torques")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("t (s)")
+    figure.suptitle(f"{trajectory.name or 'run'}: inputs")
+    return figure
+
+
+def plot_energy(trajectory: Trajectory) -> Figure:
+    """Kinetic energy, work of the input, friction work and the balance residual (J)."""
+    figure = Figure(figsize=(10, 4.5))
+    figure.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.88, wspace=0.25)
+    balance, residual = figure.subplots(1, 2)
+    energy = trajectory.kinetic_energy
+    work_in = trajectory.cumulative_work(trajectory.input_power)
+    friction = trajectory.cumulative_work(trajectory.friction_power)
+    balance.plot(trajectory.t, energy - energy[0], color="black", label="T(t) - T(0)")
+    balance.plot(trajectory.t, work_in, color="tab:blue", label="work of the input")
+    balance.plot(trajectory.t, friction, color="tab:red", label="work of viscous friction")
+    balance.set_ylabel("energy (J)")
+    residual.plot(trajectory.t, trajectory.energy_residual, color="tab:purple")
+    residual.set_ylabel("residual T - T0 - W_in - W_friction (J)")
+    for ax in (balance, residual):
+        ax.set_xlabel("t (s)")
+        ax.grid(True, alpha=0.3)
+    balance.legend(loc="best", fontsize="small")
+    figure.suptitle(f"{trajectory.name or 'run'}: energy balance")
+    return figure
