@@ -39,6 +39,7 @@ from wmrsim.plots import (
     save_figure,
 )
 from wmrsim.references import Reference
+from wmrsim.report import write_report
 from wmrsim.scenarios import BUILTIN, DEFAULT_SCENARIO
 from wmrsim.simulate import TimeGrid
 from wmrsim.summary import run_summary
@@ -349,6 +350,23 @@ def compare_runs(
             json.dump(record, stream, indent=2)
     except OSError as error:
         raise _fail_write(out, error) from None
+
+
+@app.command()
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="A folder written by 'wmrsim run'.")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="The HTML file (default: RUN_DIR/report.html).",
+    )] = None,
+) -> None:
+    """Write a self-contained, offline HTML report of a run: slider, play, linked plots."""
+    try:
+        path = write_report(run_dir, out)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    except OSError as error:
+        raise _fail_write(run_dir, error) from None
+    console.print(f"report: {path}", highlight=False)
 
 
 @app.command()
