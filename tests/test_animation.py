@@ -72,3 +72,24 @@ def test_bad_animation_requests_are_clear(tmp_path):
         AnimationOptions(size=(641, 480))
     with pytest.raises(ConfigError, match="fps"):
         AnimationOptions(fps=0.0)
+
+
+def test_wheel_force_arrows_are_drawn(tmp_path):
+    from wmrsim.wheels import WheelDrive, mecanum_4
+
+    layout = mecanum_4()
+    run = simulate(Robot(mass=8.0, inertia=0.3, viscous=2.0),
+                   wrench=WheelDrive(layout, [-0.1, 0.1, -0.1, 0.1]), duration=3.0, dt=0.01,
+                   method="rk4")
+    options = AnimationOptions(fps=5.0, max_frames=5)
+    plain = write_animation(run, tmp_path / "plain.gif", options, wheels=layout.geometry())
+    arrows = write_animation(run, tmp_path / "arrows.gif", options, wheels=layout.geometry(),
+                             wheel_forces=layout.wheel_forces(run.extra))
+
+    def orange(path):
+        with Image.open(path) as gif:
+            gif.seek(4)
+            image = np.asarray(gif.convert("RGB"), dtype=int)
+        return (np.abs(image - [255, 127, 14]).sum(axis=2) < 60).sum()
+
+    assert orange(arrows) > orange(plain) + 50

@@ -75,6 +75,10 @@ def test_run_a_file_with_overrides_and_a_chosen_folder(tmp_path):
                   "--figures", "svg").exit_code == 0
     assert (vector / "states.svg").read_text().lstrip().startswith("<?xml")
     assert invoke("run", str(path), "--figures", "bmp").exit_code == 2
+    bare = tmp_path / "bare"
+    assert invoke("run", str(path), "--out", str(bare), "--no-animation", "--no-figures",
+                  "--quiet").exit_code == 0
+    assert {p.name for p in bare.iterdir()} == {"trajectory.csv", "run.json"}
     assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 201
     assert result.stdout == ""
 

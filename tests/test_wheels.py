@@ -161,3 +161,15 @@ def test_skid_steer_kinematics_rank_and_numbering():
     layout = skid_steer_4(half_wheelbase=0.3, half_track=0.2, wheel_radius=0.1)
     np.testing.assert_allclose(layout.spin_rates([0.0, 0.0, 1.0]), [-2.0, 2.0, 2.0, -2.0])
     assert layout.rank == 2 and not layout.holonomic
+
+
+def test_wheel_forces_add_up_to_the_body_force():
+    layout = mecanum_4()
+    run = simulate(Robot(mass=8.0, inertia=0.3), wrench=WheelDrive(layout, [0.1, -0.2, 0.3, 0.05]),
+                   duration=1.0, dt=0.01, method="rk4")
+    forces = layout.wheel_forces(run.extra)
+    np.testing.assert_allclose(forces.sum(axis=1), run.tau[:, :2], atol=1e-12)
+    positions = np.array([w.position for w in layout.wheels])
+    moments = (positions[None, :, 0] * forces[:, :, 1] - positions[None, :, 1] * forces[:, :, 0])
+    np.testing.assert_allclose(moments.sum(axis=1), run.tau[:, 2], atol=1e-12)
+    assert layout.wheel_forces({}) is None

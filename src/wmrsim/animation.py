@@ -89,7 +89,8 @@ class _Scene:
     """The figure and its moving artists, drawn with blitting."""
 
     def __init__(self, trajectory: Trajectory, size: tuple[int, int],
-                 wheels: np.ndarray | None = None, desired: np.ndarray | None = None) -> None:
+                 wheels: np.ndarray | None = None, desired: np.ndarray | None = None,
+                 wheel_forces: np.ndarray | None = None) -> None:
         dpi = 100
         self.figure = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.figure)
@@ -130,6 +131,18 @@ class _Scene:
         ax.add_patch(self.force)
         ax.add_patch(self.velocity)
         self.moment = ax.plot([], [], color="tab:purple", lw=2.0, zorder=6, animated=True)[0]
+        self.wheel_forces = wheel_forces if wheels is not None else None
+        self.wheel_arrows = []
+        if self.wheel_forces is not None:
+            peak = max(float(np.hypot(*np.moveaxis(self.wheel_forces, -1, 0)).max()), 1e-12)
+            self.wheel_force_scale = 0.6 * longest / peak
+            for _ in range(self.wheel_forces.shape[1]):
+                arrow = FancyArrowPatch((0, 0), (0, 0), arrowstyle="-|>", mutation_scale=9,
+                                        color="tab:orange", lw=1.4, zorder=6, animated=True)
+                ax.add_patch(arrow)
+                self.wheel_arrows.append(arrow)
+            ax.text(0.98, 0.81, "wheel forces", color="tab:orange", transform=ax.transAxes,
+                    ha="right", va="top", fontsize="small")
         ax.text(0.98, 0.96, "force F at B", color="tab:red", transform=ax.transAxes, ha="right",
                 va="top", fontsize="small")
         ax.text(0.98, 0.91, "velocity of B", color="tab:blue", transform=ax.transAxes,
@@ -152,7 +165,8 @@ class _Scene:
         self.com = ax.plot([], [], "o", color="black", ms=5, zorder=5, animated=True)[0]
         self.clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", animated=True)
         self.moving = (self.trail, self.body, *self.wheel_patches, self.x_axis, self.y_axis,
-                       self.com, self.force, self.velocity, self.moment, self.clock)
+                       self.com, self.force, self.velocity, self.moment, *self.wheel_arrows,
+                       self.clock)
         self.canvas.draw()
         self.background = self.canvas.copy_from_bbox(self.figure.bbox)
 
@@ -178,6 +192,13 @@ class _Scene:
         self.velocity.set_positions((x, y), (x + self.speed_scale * vx, y + self.speed_scale * vy))
         span = np.linspace(0.0, self.moment_scale * m_z, 24) + psi
         self.moment.set_data(x + self.arc_radius * np.cos(span), y + self.arc_radius * np.sin(span))
+        if self.wheel_arrows:
+            for arrow, (wx, wy, *_), (fx, fy) in zip(self.wheel_arrows, self.wheels,
+                                                     self.wheel_forces[index], strict=True):
+                bx, by = x + self.scale * (c * wx - s * wy), y + self.scale * (s * wx + c * wy)
+                k = self.wheel_force_scale
+                tip = (bx + k * (c * fx - s * fy), by + k * (s * fx + c * fy))
+                arrow.set_positions((bx, by), tip)
         self.canvas.restore_region(self.background)
         for artist in self.moving:
             self.ax.draw_artist(artist)
@@ -186,11 +207,12 @@ class _Scene:
 
 
 def _frames(trajectory: Trajectory, options: AnimationOptions, progress: Progress | None,
-            wheels: np.ndarray | None, desired: np.ndarray | None) -> Iterator[np.ndarray]:
+            wheels: np.ndarray | None, desired: np.ndarray | None,
+            wheel_forces: np.ndarray | None) -> Iterator[np.ndarray]:
     """Rendered RGB frames, one at a time (the writers consume them as they come)."""
     duration = float(trajectory.t[-1] - trajectory.t[0])
     indices = frame_indices(trajectory.t, trajectory.t[0] + options.frame_times(duration))
-    scene = _Scene(trajectory, options.size, wheels, desired)
+    scene = _Scene(trajectory, options.size, wheels, desired, wheel_forces)
     for done, index in enumerate(indices, start=1):
         yield scene.render(trajectory, int(index))
         if progress is not None:
@@ -204,15 +226,18 @@ def write_animation(
     progress: Progress | None = None,
     wheels: np.ndarray | None = None,
     desired: np.ndarray | None = None,
+    wheel_forces: np.ndarray | None = None,
 ) -> Path:
     """Write an animation of ``trajectory``: GIF (Pillow) or MP4 (imageio-ffmpeg), by suffix.
 
     The frames show the footprint with its body axes, the centre of mass, the
     wheels (``wheels``: rows ``[x, y, beta, radius]``), the trail, the desired
     path (``desired``: (N, 2+) positions), arrows for the force at B and the
-    velocity of B, an arc for M_z, and the time. An MP4 is streamed to the
-    encoder frame by frame, so memory stays flat for any length of run; a GIF
-    keeps its palette frames until Pillow writes the file.
+    velocity of B, an arc for M_z, each wheel's force (``wheel_forces``:
+    (N, n, 2) in body axes, see :meth:`WheelLayout.wheel_forces`), and the
+    time. An MP4 is streamed to the encoder frame by frame, so memory stays
+    flat for any length of run; a GIF keeps its palette frames until Pillow
+    writes the file.
 
     Parameters
     ----------
@@ -230,7 +255,7 @@ def write_animation(
         raise ConfigError("trajectory", "an empty trajectory", "at least one stored step")
     if path.suffix not in (".gif", ".mp4"):
         raise ConfigError("path", str(path), "a file name ending in .gif or .mp4")
-    frames = _frames(trajectory, options, progress, wheels, desired)
+    frames = _frames(trajectory, options, progress, wheels, desired, wheel_forces)
     if path.suffix == ".mp4":
         return _write_mp4(frames, path, options)
     return _write_gif(frames, path, options)

@@ -81,30 +81,34 @@ def _load(source: str, **overrides: Any) -> tuple[Scenario, Path]:
     return with_overrides(scenario, **overrides), base
 
 
-def _write_tracking(trajectory: Trajectory, reference: Reference, out: Path) -> list[str]:
-    """``tracking.csv`` (t, the desired pose, the errors) and ``tracking.png``."""
+def _write_tracking(trajectory: Trajectory, reference: Reference, out: Path,
+                    figure_format: str | None = "png") -> list[str]:
+    """``tracking.csv`` (t, the desired pose, the errors) and the ``tracking`` figure."""
     eta_d, _, _ = reference.sample(trajectory.t)
     errors = tracking_errors(trajectory, reference)
     write_table(out / "tracking.csv", np.column_stack([trajectory.t, eta_d, errors]),
                 TRACKING_COLUMNS)
+    if figure_format is None:
+        return ["tracking.csv"]
     figure = plot_tracking(trajectory, eta_d, errors)
-    return ["tracking.csv", save_figure(figure, out / "tracking.png").name]
+    return ["tracking.csv", save_figure(figure, out / f"tracking.{figure_format}").name]
 
 
 def _write_outputs(
     trajectory: Trajectory, out: Path, *, animation: bool, options: AnimationOptions,
-    quiet: bool, video: str = "gif", figure_format: str = "png",
+    quiet: bool, video: str = "gif", figure_format: str | None = "png",
     reference: Reference | None = None,
-    wheels: np.ndarray | None = None,
+    wheels: np.ndarray | None = None, wheel_forces: np.ndarray | None = None,
 ) -> list[str]:
     """Write the CSV, the figures and (optionally) the GIF; return the file names."""
     written = [trajectory.to_csv(out / "trajectory.csv").name]
-    figures = {"states": plot_states(trajectory), "path": plot_path(trajectory, wheels=wheels),
-               "inputs": plot_inputs(trajectory), "energy": plot_energy(trajectory)}
-    for stem, figure in figures.items():
-        written.append(save_figure(figure, out / f"{stem}.{figure_format}").name)
+    if figure_format is not None:
+        figures = {"states": plot_states(trajectory), "path": plot_path(trajectory, wheels=wheels),
+                   "inputs": plot_inputs(trajectory), "energy": plot_energy(trajectory)}
+        for stem, figure in figures.items():
+            written.append(save_figure(figure, out / f"{stem}.{figure_format}").name)
     if reference is not None:
-        written += _write_tracking(trajectory, reference, out)
+        written += _write_tracking(trajectory, reference, out, figure_format)
     if animation:
         with Progress(
             TextColumn("animation"), BarColumn(),
@@ -118,8 +122,8 @@ def _write_outputs(
 
             desired = None if reference is None else reference.sample(trajectory.t)[0]
             written.append(write_animation(trajectory, out / f"animation.{video}", options,
-                                           progress=advance, wheels=wheels,
-                                           desired=desired).name)
+                                           progress=advance, wheels=wheels, desired=desired,
+                                           wheel_forces=wheel_forces).name)
     return written
 
 
@@ -166,7 +170,10 @@ def run(
     dt: Annotated[float | None, typer.Option(help="Integration step override, s.")] = None,
     duration: Annotated[float | None, typer.Option(help="Duration override, s.")] = None,
     no_animation: Annotated[bool, typer.Option(
-        "--no-animation", help="Skip animation.gif.",
+        "--no-animation", help="Skip the animation.",
+    )] = False,
+    no_figures: Annotated[bool, typer.Option(
+        "--no-figures", help="Skip the static figures (states, path, inputs, energy, tracking).",
     )] = False,
     fps: Annotated[float, typer.Option(help="Animation frame rate, frames/s.")] = 20.0,
     speed: Annotated[float | None, typer.Option(
@@ -209,9 +216,11 @@ def run(
     try:
         outputs = _write_outputs(trajectory, folder, animation=failure is None and not no_animation,
                                  options=options, quiet=quiet, video=video,
-                                 figure_format=figure_format,
+                                 figure_format=None if no_figures else figure_format,
                                  reference=spec.reference,
-                                 wheels=None if spec.layout is None else spec.layout.geometry())
+                                 wheels=None if spec.layout is None else spec.layout.geometry(),
+                                 wheel_forces=None if spec.layout is None
+                                 else spec.layout.wheel_forces(trajectory.extra))
         summary = run_summary(trajectory, spec.wrench if isinstance(spec.wrench, Wrench) else None)
         if spec.reference is not None:
             summary["tracking"] = error_summary(tracking_errors(trajectory, spec.reference))

@@ -170,6 +170,25 @@ class WheelLayout:
         """``[x, y, beta, radius]`` of every wheel (n, 4), for drawing (m, m, rad, m)."""
         return np.array([[*w.position, w.beta, w.radius] for w in self.wheels])
 
+    def wheel_forces(self, extra: dict[str, np.ndarray]) -> np.ndarray | None:
+        """Each wheel's force on the body in body axes (N, n, 2), from a run's wheel signals.
+
+        A wheel torque ``tau_i`` pushes ``tau_i (h_i,x, h_i,y)`` (N) at the
+        wheel (the first two entries of its row of H); a lateral ground force
+        ``F_lat_i`` (skid-steer) adds along body y. None when the run has no
+        wheel torques.
+        """
+        names = ([f"tau_w_{i + 1}" for i in range(len(self))] if "tau_w_1" in extra
+                 else ["tau_L", "tau_R"] if "tau_L" in extra and len(self) == 2 else None)
+        if names is None:
+            return None
+        torques = np.column_stack([extra[name] for name in names])
+        forces = torques[:, :, None] * self.spin_matrix[None, :, :2]
+        for i in range(len(self)):
+            if f"F_lat_{i + 1}" in extra:
+                forces[:, i, 1] += extra[f"F_lat_{i + 1}"]
+        return forces
+
     @property
     def torque_limits(self) -> np.ndarray:
         return np.array([np.inf if w.torque_limit is None else w.torque_limit
