@@ -2,17 +2,26 @@
 
 The kernels step the same equations as the reference path — they call the
 functions of :mod:`wmrsim.equations` and :func:`wmrsim.inputs.wrench_at` —
-with the state held in scalars, so a step allocates nothing. Two things differ
-from the reference path only at round-off level (tests hold them to 1e-12):
+with the state held in scalars, so a step allocates nothing. Three things
+differ from the reference path only at round-off level (tests hold them to
+1e-12):
 
-- RK4 computes ``cos psi, sin psi`` once per step and rotates them by each
-  stage's heading increment (:func:`wmrsim.equations.rotate_by`) instead of
-  calling the trigonometric functions at every stage;
-- sums are evaluated in a fixed order rather than by BLAS.
+- ``cos psi, sin psi`` are carried from step to step and rotated by each
+  stage's heading increment (:func:`wmrsim.equations.rotate_by`, or the
+  branch-free :func:`~wmrsim.equations.rotate_by_polynomial` in the SIMD
+  batch), and resynchronised with the library functions every
+  :data:`RESYNC` steps, instead of calling the trigonometric functions at
+  every stage;
+- sums are evaluated in a fixed order rather than by BLAS, and multiply-adds
+  may be fused (FMA);
+- the wrench and acceleration stored with a state come from the next step's
+  first stage, which evaluates exactly them.
 
-:func:`integrate_body` runs one robot; :func:`integrate_batch` runs many in
-parallel (``prange`` over robots), each with its own parameters, state and
-input, and stores every ``stride``-th step or only running reductions.
+:func:`integrate_body` runs one robot (compiled once per input kind);
+:func:`integrate_batch` runs many in parallel (``prange`` over robots), each
+with its own parameters, state and input; :func:`integrate_batch_vector`
+vectorises a shared input across robots in cache-sized blocks. Both store
+every ``stride``-th step or only the final state and running reductions.
 """
 
 from __future__ import annotations
