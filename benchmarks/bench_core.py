@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import wmrsim
-from wmrsim.animation import AnimationOptions, write_gif
+from wmrsim.animation import AnimationOptions, write_animation
 from wmrsim.config import build_run, load_scenario
 from wmrsim.integrators import FIXED_STEP
 
@@ -71,7 +71,8 @@ def default_run() -> dict[str, float]:
     with tempfile.TemporaryDirectory() as folder:
         options = AnimationOptions()
         frames = len(options.frame_times(float(trajectory.t[-1])))
-        gif = median_seconds(lambda: write_gif(trajectory, Path(folder) / "a.gif", options), 3)
+        target = Path(folder) / "a.gif"
+        gif = median_seconds(lambda: write_animation(trajectory, target, options), 3)
         command = [sys.executable, "-m", "wmrsim", "run", "--quiet", "--out", folder]
         cli_full = median_seconds(lambda: subprocess.run(command, check=True), 3)
         cli_static = median_seconds(lambda: subprocess.run([*command, "--no-animation"],

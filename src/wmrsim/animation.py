@@ -293,15 +293,3 @@ def _write_gif(frames: Iterator[np.ndarray], path: Path, options: AnimationOptio
         quantised[0].save(stream, format="GIF", save_all=True, append_images=quantised[1:],
                           duration=milliseconds, loop=0, optimize=False)
     return path
-
-
-def write_gif(
-    trajectory: Trajectory,
-    path: str | Path,
-    options: AnimationOptions | None = None,
-    progress: Progress | None = None,
-    wheels: np.ndarray | None = None,
-) -> Path:
-    """Write an animated GIF of ``trajectory`` (see :func:`write_animation`)."""
-    return write_animation(trajectory, Path(path).with_suffix(".gif"), options, progress,
-                           wheels)
