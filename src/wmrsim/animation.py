@@ -1,8 +1,9 @@
-"""Animated GIF of a run: the moving footprint, its body axes, the centre of mass and the trail.
+"""Animations of a run (GIF or MP4): footprint, body axes, centre of mass, wheels, forces, trail.
 
 Frames are drawn with matplotlib's Agg canvas and blitting (the static
 background is rendered once, the moving artists on top of it per frame) and
-written with Pillow, so no ffmpeg is needed.
+handed one at a time to the writer: Pillow for GIF (no ffmpeg needed), the
+ffmpeg that ships with imageio-ffmpeg for MP4.
 """
 
 from __future__ import annotations
