@@ -35,7 +35,7 @@ from wmrsim.errors import ConfigError, SimulationError, WmrsimWarning
 from wmrsim.integrators import OdeProblem, check_method
 from wmrsim.kinematics import body_to_inertial
 from wmrsim.robot import Robot
-from wmrsim.simulate import _COMPONENTS, TimeGrid, _divergence_message, _integrate
+from wmrsim.simulate import TimeGrid, divergence_error, integrate_problem
 from wmrsim.trajectory import Trajectory
 from wmrsim.validation import finite_vector, positive_number
 from wmrsim.wheels import WheelLayout, torque_law
@@ -167,14 +167,12 @@ def simulate_differential(
 
         problem = OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], x[3:]))
         x0 = np.concatenate([eta0, [u0, 0.0, r0]])
-    times, states, failure, message = _integrate(problem, method, x0, grid, False, 1e-10, 1e-12)
+    times, states, failure, message = integrate_problem(problem, method, x0, grid, False,
+                                                        1e-10, 1e-12)
     trajectory = _assemble(robot, layout, wheel_torques, form, times, states, alpha,
                            method=method, name=name, message=f"{form} model, {message}")
     if failure is not None:
-        frame = "reduced" if form == "reduced" else "body"
-        raise SimulationError(_divergence_message(failure, frame), time=failure.time,
-                              step=failure.step, component=_COMPONENTS[frame][failure.index],
-                              trajectory=replace(trajectory, status="failed"))
+        raise divergence_error(failure, "reduced" if form == "reduced" else "body", trajectory)
     if mu is not None:
         note = _check_slip(trajectory, robot, mu, stop_on_slip)
         if note is not None:

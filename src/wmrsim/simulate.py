@@ -49,7 +49,8 @@ ENGINES = ("auto", "compiled", "python")
 #: loading compiled code from numba's cache (~0.5 s) costs more than such a run in Python.
 COMPILED_MIN_STEPS = 20_000
 
-_COMPONENTS = {
+#: Names of the integrated state's components, per model, for error messages.
+STATE_NAMES = {
     "body": ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "zeta[0] (u)", "zeta[1] (v)",
              "zeta[2] (r)"),
     "inertial": ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "eta_dot[0] (x_dot)",
@@ -237,10 +238,11 @@ def _integrate_adaptive(
     return solution.t[:keep], states[:keep], failure, message
 
 
-def _integrate(
+def integrate_problem(
     problem: OdeProblem, method: str, x0: np.ndarray, grid: TimeGrid, implicit: bool,
     rtol: float, atol: float,
 ) -> tuple[np.ndarray, np.ndarray, _Divergence | None, str]:
+    """Integrate ``problem`` over ``grid``: stored times, states, any blow-up and a message."""
     if method in FIXED_STEP:
         times, states, failure = _integrate_fixed(problem, method, x0, grid, implicit)
         return times, states, failure, f"{method}: {grid.n_steps} steps of dt = {grid.dt} s"
@@ -297,7 +299,7 @@ def _integrate_compiled(
 
 
 def _divergence_message(failure: _Divergence, frame: str) -> str:
-    component = _COMPONENTS[frame][failure.index]
+    component = STATE_NAMES[frame][failure.index]
     if failure.reason is not None:
         return (
             f"the adaptive solver stopped after t = {failure.time:.6g} s: {failure.reason}; "
@@ -308,6 +310,16 @@ def _divergence_message(failure: _Divergence, frame: str) -> str:
         f"became {failure.value:.6g} (limit |x| <= {DIVERGENCE_LIMIT:g}); "
         "reduce dt, add friction or choose an implicit or adaptive method"
     )
+
+
+def divergence_error(failure: _Divergence, frame: str,
+                     trajectory: Trajectory | None = None) -> SimulationError:
+    """The :class:`SimulationError` of a blow-up, keeping ``trajectory`` (marked failed)."""
+    text = _divergence_message(failure, frame)
+    if trajectory is not None:
+        trajectory = replace(trajectory, status="failed", message=text)
+    return SimulationError(text, time=failure.time, step=failure.step,
+                           component=STATE_NAMES[frame][failure.index], trajectory=trajectory)
 
 
 def _check_frame(frame: str) -> str:
@@ -464,7 +476,7 @@ def simulate(
             return Trajectory(times, states[:, :3], states[:, 3:], accels, taus, robot=robot,
                               frame=frame, **meta)
     else:
-        times, states, failure, message = _integrate(
+        times, states, failure, message = integrate_problem(
             problem, method, x0, grid, implicit_damping, rtol, atol
         )
 
@@ -472,10 +484,7 @@ def simulate(
             return _trajectory(robot, wrench, frame, times, states, **meta)
     meta = {"method": method, "name": name}
     if failure is not None:
-        text = _divergence_message(failure, frame)
-        partial = build(status="failed", message=text, warnings=tuple(notes), **meta)
-        raise SimulationError(text, time=failure.time, step=failure.step,
-                              component=_COMPONENTS[frame][failure.index], trajectory=partial)
+        raise divergence_error(failure, frame, build(warnings=tuple(notes), **meta))
     trajectory = build(message=message, **meta)
     if hasattr(wrench, "signals"):  # inputs with signals of their own, e.g. wheel speeds
         trajectory = replace(trajectory, extra=wrench.signals(trajectory.t, trajectory.eta,
@@ -544,8 +553,7 @@ def simulate_kinematics(
         return body_to_inertial(eta[2], zeta_of(t))
 
     problem = OdeProblem(rhs, 3, lambda eta: np.zeros(3), None)
-    times, states, failure, _ = _integrate(problem, method, eta0, grid, False, rtol, atol)
+    times, states, failure, _ = integrate_problem(problem, method, eta0, grid, False, rtol, atol)
     if failure is not None:
-        raise SimulationError(_divergence_message(failure, "kinematic"), time=failure.time,
-                              step=failure.step)
+        raise divergence_error(failure, "kinematic")
     return PosePath(times, states, np.array([zeta_of(t) for t in times]))
