@@ -24,10 +24,7 @@ EIGHT = Reference(FigureEight(size=3.0, rate=0.35))
 
 
 def start_of(reference):
-    eta, eta_dot, _ = reference(0.0)
-    return eta, np.array([np.cos(eta[2]) * eta_dot[0] + np.sin(eta[2]) * eta_dot[1],
-                          -np.sin(eta[2]) * eta_dot[0] + np.cos(eta[2]) * eta_dot[1],
-                          eta_dot[2]])
+    return reference.initial_state()
 
 
 def round_trip_error(method, dt, reference=EIGHT, duration=6.0):

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from wmrsim.errors import ConfigError
+from wmrsim.kinematics import wrap_angle
 from wmrsim.trajectory import CSV_COLUMNS, Trajectory
 
 
@@ -72,6 +73,6 @@ def compare(runs: Sequence[Trajectory]) -> Comparison:
     differences = []
     for run in runs[1:]:
         delta = resample(run, t) - base
-        delta[:, 2] = (delta[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        delta[:, 2] = wrap_angle(delta[:, 2])
         differences.append(np.abs(delta).max(axis=0))
     return Comparison(tuple(run.name for run in runs), t, np.array(differences))

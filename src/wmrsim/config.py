@@ -73,7 +73,6 @@ from wmrsim.tracking import (
     ReferenceSpec,
     build_controller,
     build_reference,
-    initial_state,
 )
 from wmrsim.trajectory import Trajectory
 from wmrsim.validation import positive_number
@@ -374,7 +373,7 @@ def build_run(scenario: Scenario, base: Path | None = None) -> RunSpec:
     eta0, zeta0 = np.array(scenario.initial.pose), np.array(scenario.initial.velocity)
     reference = None if scenario.reference is None else build_reference(scenario.reference)
     if reference is not None and "initial" not in scenario.model_fields_set:
-        eta0, zeta0 = initial_state(reference)  # a tracking run starts on its reference
+        eta0, zeta0 = reference.initial_state()  # a tracking run starts on its reference
     law: Any = wrench
     if scenario.controller is not None:
         if not wrench.is_zero:

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
+from wmrsim.kinematics import inertial_to_body
 from wmrsim.validation import (
     finite_number,
     finite_vector,
@@ -382,6 +383,11 @@ class Reference:
             psi, rate, accel = np.full(t.size, self.hold), np.zeros(t.size), np.zeros(t.size)
         return (np.column_stack([position, psi]), np.column_stack([velocity, rate]),
                 np.column_stack([acceleration, accel]))
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pose (m, m, rad) and body velocity ``J^T eta_dot_d`` at t = 0: a run's start."""
+        eta, eta_dot, _ = self(0.0)
+        return eta, inertial_to_body(eta[2], eta_dot)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The sample at one time, each of shape ``(3,)``."""

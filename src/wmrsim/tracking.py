@@ -34,6 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from wmrsim.control import Controller, FeedforwardWrench, body_pd, computed_torque, saturate
 from wmrsim.errors import ConfigError
+from wmrsim.kinematics import wrap_angle
 from wmrsim.references import (
     Circle,
     FigureEight,
@@ -191,20 +192,11 @@ def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | 
         raise error.under("controller") from None
 
 
-def initial_state(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
-    """The reference's pose and body velocity at t = 0: where a tracking run starts."""
-    eta, eta_dot, _ = reference(0.0)
-    c, s = np.cos(eta[2]), np.sin(eta[2])
-    zeta = np.array([c * eta_dot[0] + s * eta_dot[1], -s * eta_dot[0] + c * eta_dot[1],
-                     eta_dot[2]])
-    return eta, zeta
-
-
 def tracking_errors(trajectory: Trajectory, reference: Reference) -> np.ndarray:
     """``eta_d - eta`` at the stored times (N, 3), the heading error wrapped to [-pi, pi)."""
     eta_d, _, _ = reference.sample(trajectory.t)
     error = eta_d - trajectory.eta
-    error[:, 2] = (error[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    error[:, 2] = wrap_angle(error[:, 2])
     return error
 
 
