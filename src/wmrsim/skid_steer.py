@@ -86,14 +86,17 @@ def wheel_loads(robot: Robot, layout: WheelLayout) -> np.ndarray:
     return loads
 
 
-def contact_forces(robot: Robot, layout: WheelLayout, friction: SkidFriction, zeta: ArrayLike,
-                   torques: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """Longitudinal and lateral force of each wheel (N), from its contact velocity."""
+def contact_velocities(layout: WheelLayout, zeta: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity of each contact point along body x and y: ``(u - r y_i, v + r x_i)`` (m/s)."""
     positions = np.array([w.position for w in layout.wheels])
     u, v, r = np.asarray(zeta, dtype=float)
-    loads = wheel_loads(robot, layout)
-    v_long = u - r * positions[:, 1]
-    v_lat = v + r * positions[:, 0]
+    return u - r * positions[:, 1], v + r * positions[:, 0]
+
+
+def contact_forces(layout: WheelLayout, loads: np.ndarray, friction: SkidFriction,
+                   zeta: ArrayLike, torques: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Longitudinal and lateral force of each wheel (N), from its load and contact velocity."""
+    v_long, v_lat = contact_velocities(layout, zeta)
     eps = friction.smoothing
     longitudinal = (np.asarray(torques, dtype=float) / layout.radii
                     - friction.rolling * loads * np.tanh(v_long / eps))
@@ -118,17 +121,15 @@ class SkidSteerDrive(Wrench):
 
     def __init__(self, robot: Robot, layout: WheelLayout, torques: ArrayLike | Callable,
                  friction: SkidFriction | None = None) -> None:
-        check_layout(layout)
-        wheel_loads(robot, layout)  # refuses a centre of mass that lifts a wheel
-        self.robot, self.layout = robot, layout
+        self.loads = wheel_loads(robot, layout)  # checks the layout and the centre of mass
+        self.layout = layout
         self.friction = friction or SkidFriction()
         self.wheel_torques = torque_law(layout, torques)
-        self._positions = np.array([w.position for w in layout.wheels])
 
     def _forces(self, t: float, eta: np.ndarray, zeta: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         torques = self.wheel_torques(t, eta, zeta)
-        longitudinal, lateral = contact_forces(self.robot, self.layout, self.friction, zeta,
+        longitudinal, lateral = contact_forces(self.layout, self.loads, self.friction, zeta,
                                                torques)
         return torques, longitudinal, lateral
 
@@ -138,9 +139,7 @@ class SkidSteerDrive(Wrench):
 
     def powers(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> tuple[float, float]:
         """Traction power and tyre friction power (W) at one state."""
-        u, v, r = zeta
-        v_long = u - r * self._positions[:, 1]
-        v_lat = v + r * self._positions[:, 0]
+        v_long, v_lat = contact_velocities(self.layout, zeta)
         torques, longitudinal, lateral = self._forces(t, eta, zeta)
         traction = torques / self.layout.radii
         return (float(traction @ v_long),
