@@ -395,16 +395,9 @@ def _layout(section: WheelsSection) -> WheelLayout:
             return layout_from([wheel.model_dump() for wheel in section.wheels])
         except ConfigError as error:
             raise error.under("wheels") from None
-    names = {"differential": ("half_track", "wheel_radius", "torque_limit"),
-             "skid-steer-4": ("half_wheelbase", "half_track", "wheel_radius", "torque_limit"),
-             "mecanum-4": ("half_wheelbase", "half_track", "wheel_radius", "torque_limit"),
-             "omni-3": ("radius", "wheel_radius", "torque_limit")}[section.layout]
-    given = {key: getattr(section, key) for key in names if getattr(section, key) is not None}
-    extra = [key for key in ("half_track", "half_wheelbase", "radius")
-             if key not in names and getattr(section, key) is not None]
-    if extra:
-        raise ConfigError(f"wheels.{extra[0]}", getattr(section, extra[0]),
-                          f"only {', '.join(names)} for layout {section.layout}")
+    given = {key: getattr(section, key) for key in
+             ("half_track", "half_wheelbase", "radius", "wheel_radius", "torque_limit")
+             if getattr(section, key) is not None}
     try:
         return preset(section.layout, **given)
     except ConfigError as error:

@@ -33,6 +33,7 @@ In every preset except ``omni-3``, pure +x motion spins every wheel forward.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -287,16 +288,21 @@ PRESET_FACTORIES: dict[str, Callable[..., WheelLayout]] = {
 }
 
 
-def preset(name: str, **dimensions: float) -> WheelLayout:
-    """A named layout (see :data:`PRESETS`) with optional dimensions in m."""
+def preset_dimensions(name: str) -> tuple[str, ...]:
+    """The keyword dimensions (and ``torque_limit``) a named preset takes."""
     if name not in PRESET_FACTORIES:
         raise ConfigError("layout", name, f"one of {', '.join(PRESETS)}")
-    try:
-        return PRESET_FACTORIES[name](**dimensions)
-    except TypeError:
-        raise ConfigError("layout", dimensions, f"the dimensions of {name!r} "
-                          f"({', '.join(PRESET_FACTORIES[name].__code__.co_varnames[:3])})") \
-            from None
+    return tuple(inspect.signature(PRESET_FACTORIES[name]).parameters)
+
+
+def preset(name: str, **dimensions: float) -> WheelLayout:
+    """A named layout (see :data:`PRESETS`) with optional dimensions in m."""
+    allowed = preset_dimensions(name)
+    unknown = sorted(set(dimensions) - set(allowed))
+    if unknown:
+        raise ConfigError(unknown[0], dimensions[unknown[0]],
+                          f"only {', '.join(allowed)} (the dimensions of layout {name})")
+    return PRESET_FACTORIES[name](**dimensions)
 
 
 TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
