@@ -26,6 +26,13 @@ def reference(i, wrench, method, **options):
                     **options)
 
 
+def random_fleet(n, rng):
+    """N robots with random mass, inertia, centre of mass (both axes) and friction."""
+    return RobotBatch.from_arrays(n, mass=rng.uniform(1, 20, n), inertia=rng.uniform(0.05, 1, n),
+                                  com=rng.uniform(-0.2, 0.2, (n, 2)),
+                                  viscous=rng.uniform(0, 1, (n, 3)))
+
+
 @pytest.mark.parametrize("method", ["semi-implicit-euler", "euler", "rk4"])
 def test_each_robot_of_a_mixed_batch_equals_its_single_run(method):
     wrenches = [INPUTS[kind] for kind in ("constant", "piecewise", "sine", "table")]
@@ -80,9 +87,7 @@ def test_final_only_and_running_reductions_agree_with_the_stored_states():
 def test_results_do_not_depend_on_the_thread_count():
     n = 64
     rng = np.random.default_rng(3)
-    batch = RobotBatch.from_arrays(n, mass=rng.uniform(1, 20, n), inertia=rng.uniform(0.05, 1, n),
-                                   com=rng.uniform(-0.2, 0.2, (n, 2)),
-                                   viscous=rng.uniform(0, 1, (n, 3)))
+    batch = random_fleet(n, rng)
     wrench = SineWrench(offset=[1, 0.2, 0.1], amplitude=[0.3, 0.3, 0.1], omega=[1, 2, 3],
                         phase=[0, 0, 0])
     before = numba.get_num_threads()
@@ -142,9 +147,7 @@ def test_blocks_partial_blocks_and_fast_spinners_match_single_runs():
     """300 robots: two full SIMD blocks and a partial one; robot 7 turns 2 rad a step."""
     n = 300
     rng = np.random.default_rng(11)
-    batch = RobotBatch.from_arrays(n, mass=rng.uniform(1, 20, n), inertia=rng.uniform(0.05, 1, n),
-                                   com=rng.uniform(-0.2, 0.2, (n, 2)),
-                                   viscous=rng.uniform(0, 1, (n, 3)))
+    batch = random_fleet(n, rng)
     zeta0 = rng.uniform(-1, 1, (n, 3))
     zeta0[7, 2] = 20.0  # r dt = 2 rad: stable for rk4, past the polynomial: the scalar redo
     result = simulate_batch(batch, rng.uniform(-5, 5, (n, 3)), zeta0, INPUTS["table"],

@@ -24,6 +24,16 @@ def test_values_at_is_wrench_at_for_three_channels(kind):
                                    wrench_at(kind, times, values, t), rtol=1e-15)
 
 
+def run_file(data, tmp_path):
+    """Write ``data`` as a scenario file, run it with the CLI, return the output folder."""
+    path = tmp_path / f"{data['name']}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--quiet")
+    assert result.exit_code == 0, result.output
+    return out
+
+
 def build(data, base=None):
     return build_run(parse_scenario(data), base)
 
@@ -35,11 +45,7 @@ def test_mecanum_with_a_piecewise_torque_pattern_moves_sideways_then_stops(tmp_p
             "input": {"wheel_torques": {"type": "piecewise", "times": [0, 4],
                                         "values": [[-0.1, 0.1, -0.1, 0.1], [0, 0, 0, 0]]}},
             "simulation": {"duration": 8.0, "dt": 0.01, "method": "rk4"}}
-    path = tmp_path / "mecanum.yaml"
-    path.write_text(yaml.safe_dump(data))
-    out = tmp_path / "out"
-    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--quiet")
-    assert result.exit_code == 0, result.output
+    out = run_file(data, tmp_path)
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[13:] == ["phidot_1", "phidot_2", "phidot_3", "phidot_4", "tau_w_1", "tau_w_2",
@@ -88,11 +94,7 @@ def test_a_controller_on_mecanum_wheels_tracks_through_allocation(tmp_path):
             "reference": {"type": "circle", "radius": 1.5, "rate": 0.4, "heading": "hold"},
             "controller": {"type": "computed-torque", "kp": 4.0, "kd": 4.0},
             "simulation": {"duration": 10.0, "dt": 0.01, "method": "rk4"}}
-    path = tmp_path / "track.yaml"
-    path.write_text(yaml.safe_dump(data))
-    out = tmp_path / "out"
-    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--quiet")
-    assert result.exit_code == 0, result.output
+    out = run_file(data, tmp_path)
     record = json.loads((out / "run.json").read_text())
     assert max(record["summary"]["tracking"]["max"]) < 1e-6  # exact model, within the limits
 
