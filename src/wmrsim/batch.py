@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim import equations
+from wmrsim.dynamics import parameter_rows
 from wmrsim.errors import ConfigError
 from wmrsim.inputs import CONSTANT, Wrench, as_wrench
 from wmrsim.integrators import SCHEME_CODES, check_method
@@ -127,8 +128,7 @@ class RobotBatch:
     def parameter_rows(self) -> tuple[np.ndarray, np.ndarray]:
         """The kernels' parameter rows (N, 15) and the friction blocks ``-D^-1 B`` (N, 3, 3)."""
         d_inv = np.linalg.inv(self.mass_matrices())
-        params = np.column_stack([self.mass, self.com, self.viscous,
-                                  d_inv.reshape(len(self), 9)])
+        params = parameter_rows(self.mass, self.com, self.viscous, d_inv)
         return params, -d_inv * self.viscous[:, None, :]
 
 

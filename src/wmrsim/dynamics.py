@@ -58,10 +58,20 @@ def parameter_vector(robot: Robot) -> np.ndarray:
 
     The layout :mod:`wmrsim.equations` and the compiled kernels expect.
     """
-    p = np.concatenate([[robot.mass, robot.x_bc, robot.y_bc], robot.viscous,
-                        inverse_mass_matrix(robot).ravel()])
+    p = parameter_rows(np.array([robot.mass]), np.array([robot.com]),
+                       np.array([robot.viscous]), inverse_mass_matrix(robot)[None])[0]
     p.setflags(write=False)
     return p
+
+
+def parameter_rows(mass: np.ndarray, com: np.ndarray, viscous: np.ndarray,
+                   inverse_mass: np.ndarray) -> np.ndarray:
+    """Parameter vectors of N robots (N, 15), the layout of :func:`parameter_vector`.
+
+    ``mass`` (N,) kg, ``com`` (N, 2) m, ``viscous`` (N, 3), ``inverse_mass``
+    (N, 3, 3) the ``D^-1`` of each robot.
+    """
+    return np.column_stack([mass, com, viscous, inverse_mass.reshape(len(mass), 9)])
 
 
 def _components(vectors: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
