@@ -27,6 +27,7 @@ every ``stride``-th step or only the final state and running reductions.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit, prange
@@ -466,34 +467,57 @@ def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, 
             for k in range(6):
                 final[lo + j, k] = blk[k * b + j]
 
+#: Modules whose code the kernels compile in (through ``register_jitable`` or module
+#: constants): numba keys its disk cache on this file alone, so these are fingerprinted too.
+INLINED_MODULES = ("wmrsim.equations", "wmrsim.inputs", "wmrsim.integrators")
+#: Name of the fingerprint file beside numba's cache files.
+FINGERPRINT_FILE = "wmrsim-kernels.fingerprint"
+
+
+def source_fingerprint() -> str:
+    """SHA-256 of this file and of every module in :data:`INLINED_MODULES`."""
+    import hashlib
+    import importlib
+
+    digest = hashlib.sha256(Path(__file__).read_bytes())
+    for name in INLINED_MODULES:
+        digest.update(Path(importlib.import_module(name).__file__).read_bytes())
+    return digest.hexdigest()
+
+
+def cache_folder() -> Path | None:
+    """The folder numba caches these kernels in, or None when it cannot say.
+
+    Read from a compiled dispatcher's cache locator (numba internals, stable
+    since numba 0.49); every kernel of this module shares the one folder.
+    """
+    try:
+        return Path(integrate_batch._cache._cache_path)
+    except AttributeError:  # pragma: no cover - a numba without that attribute
+        return None
+
+
 def _drop_stale_cache() -> None:
     """Discard numba's on-disk cache of these kernels when the physics they inline changed.
 
-    numba keys its cache on this file alone, so an edit to
-    :mod:`wmrsim.equations` or :mod:`wmrsim.inputs` would otherwise keep
-    running the old compiled code. A fingerprint of all three sources sits
-    beside the cache; when it differs, the cached kernels are removed.
+    numba checks only this file's timestamp, so an edit to
+    :mod:`wmrsim.equations`, :mod:`wmrsim.inputs` or :mod:`wmrsim.integrators`
+    would otherwise keep running the old compiled code. The fingerprint of
+    all of them (:func:`source_fingerprint`) sits beside the cache; when it
+    differs, the cached kernels of this module are removed before any is loaded.
     """
-    import hashlib
-    from pathlib import Path
-
-    from wmrsim import equations, inputs, integrators
-
-    digest = hashlib.sha256()
-    for module in (equations, inputs, integrators):
-        digest.update(Path(module.__file__).read_bytes())
-    digest.update(Path(__file__).read_bytes())
-    try:
-        folder = Path(integrate_body._cache._cache_path)  # numba's cache locator (internal)
-    except AttributeError:  # pragma: no cover - a numba without that attribute
+    folder = cache_folder()
+    if folder is None:  # pragma: no cover
         return
-    stamp = folder / "wmrsim-kernels.fingerprint"
+    fingerprint = source_fingerprint()
+    stamp = folder / FINGERPRINT_FILE
     try:
-        if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+        if stamp.is_file() and stamp.read_text() == fingerprint:
             return
         for cached in folder.glob(f"{Path(__file__).stem}.*.nb[ic]"):
             cached.unlink(missing_ok=True)
-        stamp.write_text(digest.hexdigest())
+        folder.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(fingerprint)
     except OSError:  # a read-only install: numba then caches elsewhere or not at all
         return
 

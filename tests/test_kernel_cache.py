@@ -1,0 +1,92 @@
+"""The kernels' disk cache never outlives an edit of the physics compiled into it.
+
+numba checks only the timestamp of the file that defines a kernel; the
+equations and inputs it inlines live elsewhere. These tests edit a private
+copy of the package, as a developer with an editable install would, and show
+that the compiled path then runs the edited physics, not the cached old one.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wmrsim
+from wmrsim import kernels
+
+PACKAGE = Path(wmrsim.__file__).resolve().parent
+
+#: Runs one robot on both paths and prints the final velocities as JSON.
+SCRIPT = """
+import json
+import wmrsim
+robot = wmrsim.Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.9, 0.15))
+ends = {engine: wmrsim.simulate(robot, [0, 0, 0.5], [0.4, -0.3, 1.1], [1.0, -0.4, 0.3],
+                                duration=1.0, dt=0.01, method="rk4", engine=engine).zeta[-1]
+        for engine in ("compiled", "python")}
+print(json.dumps({"package": wmrsim.__file__, **{k: v.tolist() for k, v in ends.items()}}))
+"""
+
+#: An edit of the physics appended to the copy's equations module: no Coriolis terms.
+EDIT = '''
+
+@jitable
+def coriolis(m, x_bc, y_bc, u, v, r):
+    """The test's edit: the Coriolis and centripetal vector switched off."""
+    zero = 0.0 * m
+    return (zero, zero, zero)
+'''
+
+
+def run_copy(root: Path, cache: Path) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(root / "src"), "NUMBA_CACHE_DIR": str(cache)}
+    done = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
+                          text=True, timeout=300, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_an_edit_of_the_equations_drops_the_stale_compiled_kernels(tmp_path):
+    copy = tmp_path / "src" / "wmrsim"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "numba-cache"
+
+    before = run_copy(tmp_path, cache)
+    assert Path(before["package"]).resolve().is_relative_to(copy)  # the copy, not the install
+    np.testing.assert_allclose(before["compiled"], before["python"], rtol=1e-12, atol=1e-14)
+    cached = sorted(cache.rglob("kernels.*.nb[ic]"))
+    stamps = list(cache.rglob(kernels.FINGERPRINT_FILE))
+    assert cached and len(stamps) == 1
+    old_stamp = stamps[0].read_text()
+
+    equations = copy.joinpath(*kernels.INLINED_MODULES[0].split(".")[1:]).with_suffix(".py")
+    equations.write_text(equations.read_text() + EDIT)
+    after = run_copy(tmp_path, cache)
+
+    # the edit matters, and the compiled path runs it rather than the cached old physics
+    assert np.abs(np.subtract(after["python"], before["python"])).max() > 1e-3
+    np.testing.assert_allclose(after["compiled"], after["python"], rtol=1e-12, atol=1e-14)
+    assert stamps[0].read_text() != old_stamp
+
+
+def test_the_fingerprint_covers_every_module_the_kernels_import_from():
+    tree = ast.parse(Path(kernels.__file__).read_text())
+    imported = {node.module for node in ast.walk(tree)
+                if isinstance(node, ast.ImportFrom) and node.module
+                and node.module.startswith("wmrsim")}
+    imported.discard("wmrsim._jit")  # the registry of jitable functions, no physics
+    assert imported <= set(kernels.INLINED_MODULES), imported - set(kernels.INLINED_MODULES)
+
+
+def test_the_guard_reads_a_real_cache_folder_and_stamps_it():
+    folder = kernels.cache_folder()
+    assert folder is not None and folder.is_dir()
+    assert (folder / kernels.FINGERPRINT_FILE).read_text() == kernels.source_fingerprint()
