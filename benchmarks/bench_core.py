@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 import wmrsim
-from wmrsim.animation import AnimationOptions, write_animation
-from wmrsim.config import build_run, load_scenario
-from wmrsim.integrators import FIXED_STEP
+from wmrsim.io.scenario import build_run, load_scenario
+from wmrsim.sim.integrators import FIXED_STEP
+from wmrsim.viz.animation import AnimationOptions, write_animation
 
 sys.path.insert(0, str(Path(__file__).parent))
 from timing import median_seconds  # noqa: E402

@@ -5,7 +5,7 @@ Prints a table and writes ``benchmarks/results/performance.json``. Every
 figure is the median of several repeats; timings depend on the machine, so
 they are reported here and in the README, never asserted by tests.
 
-The MuJoCo model is the same planar body, written by :func:`wmrsim.export.to_mjcf`:
+The MuJoCo model is the same planar body, written by :func:`wmrsim.io.export.to_mjcf`:
 joints slide-x, slide-y, hinge-z in that order, the inertia about the centre of
 mass at (x_bc, y_bc), the wrench applied at B through three site actuators,
 viscous joint damping (isotropic, hence the same as ``-b zeta`` at B), no
@@ -30,8 +30,8 @@ import numba
 import numpy as np
 
 import wmrsim
-from wmrsim.batch import RobotBatch, simulate_batch
-from wmrsim.export import to_mjcf
+from wmrsim.io.export import to_mjcf
+from wmrsim.sim.batch import RobotBatch, simulate_batch
 
 sys.path.insert(0, str(Path(__file__).parent))
 from timing import median_seconds  # noqa: E402

@@ -12,7 +12,7 @@ from hypothesis import settings
 from hypothesis import strategies as st
 
 from wmrsim import ConfigError, Robot
-from wmrsim.config import build_run, parse_scenario
+from wmrsim.io.scenario import build_run, parse_scenario
 
 # No per-example deadline: a shared 2-core CI machine must not turn a slow first call
 # (imports, caches) into a failure; the examples themselves are what is checked.
@@ -80,7 +80,8 @@ BAD_SCENARIOS = [
         ({"initial": {"pose": [0, 0]}}, "initial.pose", "3 values [x m, y m, psi rad], not 2"),
         ({"initial": {"pose": [0, 0, "45 grad"]}}, "initial.pose[2]", "45 deg"),
         ({"initial": {"velocity": [0, 0, 0, 0]}}, "initial.velocity", "3 values"),
-        ({"input": {"wrench": [1, 2]}}, "input.wrench", "3 values, not 2"),
+        ({"input": {"wrench": [1, 2]}}, "input.wrench",
+         "3 finite numbers (F_x N, F_y N, M_z N m), not 2"),
         ({"input": {"wrench": [1, "x", 0]}}, "input.wrench[1]", "valid number"),
         ({"input": {"wrench": {"type": "ramp"}}}, "input.wrench", "piecewise, sine or table"),
         ({"input": {"wrench": {"type": "piecewise", "times": [0, 0],

@@ -10,14 +10,14 @@ import pytest
 from PIL import Image
 
 from wmrsim import ConfigError, Robot, simulate
-from wmrsim.animation import AnimationOptions, frame_indices, write_animation
-from wmrsim.config import build_run, load_scenario
+from wmrsim.io.scenario import build_run, load_scenario
+from wmrsim.viz.animation import AnimationOptions, frame_indices, write_animation
 
 
 @pytest.fixture(scope="module")
 def circle():
     scenario, base = load_scenario("circle")
-    return build_run(scenario, base).run()
+    return build_run(scenario, base).simulate()
 
 
 def test_mp4_has_the_planned_frames_at_the_frame_rate(circle, tmp_path):
@@ -75,7 +75,8 @@ def test_bad_animation_requests_are_clear(tmp_path):
 
 
 def test_wheel_force_arrows_are_drawn(tmp_path):
-    from wmrsim.wheels import WheelDrive, mecanum_4
+    from wmrsim.physics.wheels import mecanum_4
+    from wmrsim.sim.drives import WheelDrive
 
     layout = mecanum_4()
     run = simulate(Robot(mass=8.0, inertia=0.3, viscous=2.0),

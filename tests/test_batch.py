@@ -9,7 +9,7 @@ import pytest
 from conftest import OFFSET_ROBOT
 from test_kernels import INPUTS, assert_same
 from wmrsim import ConfigError, Robot, SineWrench, simulate
-from wmrsim.batch import RobotBatch, simulate_batch
+from wmrsim.sim.batch import RobotBatch, simulate_batch
 
 ROBOTS = [
     OFFSET_ROBOT,

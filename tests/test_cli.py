@@ -15,8 +15,8 @@ from typer.testing import CliRunner
 
 from conftest import BAD_SCENARIOS
 from wmrsim.cli import app
-from wmrsim.scenarios import BUILTIN
-from wmrsim.trajectory import CSV_COLUMNS
+from wmrsim.io.builtin import BUILTIN
+from wmrsim.sim.trajectory import CSV_COLUMNS
 
 runner = CliRunner()
 

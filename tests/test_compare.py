@@ -10,7 +10,8 @@ import yaml
 
 from test_cli import invoke
 from wmrsim import ConfigError, Robot, simulate
-from wmrsim.compare import compare, load_run
+from wmrsim.io.formats import load_run
+from wmrsim.sim.summary import compare
 
 
 def test_a_shifted_start_shows_exactly_the_shift(tmp_path):

@@ -10,14 +10,14 @@ import pytest
 
 from conftest import BAD_SCENARIOS, assert_config_error
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench
-from wmrsim.config import (
+from wmrsim.io.scenario import (
     build_run,
     load_scenario,
     parse_scenario,
     read_scenario_file,
     with_overrides,
 )
-from wmrsim.robot import Robot
+from wmrsim.physics.robot import Robot
 
 ISSUE_EXAMPLE = """\
 name: viscous-diagonal
@@ -49,8 +49,8 @@ def build(data, base=None):
 def test_the_documented_example_reproduces_the_built_in_run(tmp_path):
     path = tmp_path / "scenario.yaml"
     path.write_text(ISSUE_EXAMPLE)
-    from_file = build_run(*read_scenario_file(path)).run()
-    built_in = build_run(*load_scenario("viscous-diagonal")).run()
+    from_file = build_run(*read_scenario_file(path)).simulate()
+    built_in = build_run(*load_scenario("viscous-diagonal")).simulate()
     np.testing.assert_array_equal(from_file.eta, built_in.eta)
     np.testing.assert_array_equal(from_file.zeta, built_in.zeta)
 
@@ -65,8 +65,8 @@ def test_json_is_accepted(tmp_path):
 def test_omitted_keys_take_the_lecture_defaults():
     spec = build({})
     assert spec.robot == Robot(mass=10.0, inertia=0.1, com=(0, 0), footprint=(0.6, 0.4))
-    assert spec.options["method"] == "semi-implicit-euler"
-    assert spec.options["dt"] == 0.1 and spec.options["duration"] == 10.0
+    assert spec.options.method == "semi-implicit-euler"
+    assert spec.options.dt == 0.1 and spec.options.duration == 10.0
     np.testing.assert_array_equal(spec.eta0, 0.0)
 
 
@@ -76,8 +76,8 @@ def test_angles_may_be_written_in_degrees():
                                        "phase": ["30 deg", "0.5 rad", 0]}}})
     assert spec.eta0[2] == pytest.approx(math.pi / 4)
     assert spec.zeta0[2] == pytest.approx(math.pi / 2)
-    np.testing.assert_allclose(spec.wrench.omega, [math.pi, 1, 1])
-    np.testing.assert_allclose(spec.wrench.phase, [math.pi / 6, 0.5, 0])
+    np.testing.assert_allclose(spec.model.wrench.omega, [math.pi, 1, 1])
+    np.testing.assert_allclose(spec.model.wrench.phase, [math.pi / 6, 0.5, 0])
 
 
 def test_every_input_kind_is_built(tmp_path):
@@ -88,10 +88,10 @@ def test_every_input_kind_is_built(tmp_path):
                                        "amplitude": [0, 1, 0], "omega": [0, 2, 0],
                                        "phase": [0, 0, 0]}}})
     table = build({"input": {"wrench": {"type": "table", "file": "in.csv"}}}, base=tmp_path)
-    assert isinstance(piecewise.wrench, PiecewiseWrench)
-    assert isinstance(sine.wrench, SineWrench)
-    assert isinstance(table.wrench, TableWrench)
-    np.testing.assert_allclose(table.wrench(2.5, None, None), [0.5, 0, 0.5])
+    assert isinstance(piecewise.model.wrench, PiecewiseWrench)
+    assert isinstance(sine.model.wrench, SineWrench)
+    assert isinstance(table.model.wrench, TableWrench)
+    np.testing.assert_allclose(table.model.wrench(2.5, None, None), [0.5, 0, 0.5])
 
 
 def test_anisotropic_friction_and_overrides():
@@ -135,7 +135,7 @@ def test_a_tracking_scenario_starts_on_its_reference_and_builds_the_controller()
     np.testing.assert_allclose(spec.eta0, [0.0, 2.0, math.pi], atol=1e-12)
     np.testing.assert_allclose(spec.zeta0, [2.0 * math.radians(20), 0.0, math.radians(20)],
                                atol=1e-12)
-    assert callable(spec.wrench) and spec.reference is not None
+    assert callable(spec.model.wrench) and spec.reference is not None
     given = build({"reference": {"type": "circle"}, "initial": {"pose": [1, 1, 0]}})
     np.testing.assert_array_equal(given.eta0, [1, 1, 0])
 

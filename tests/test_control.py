@@ -17,7 +17,7 @@ from wmrsim.control import (
     saturate,
     tracking_error,
 )
-from wmrsim.references import Circle, FigureEight, Line, Reference
+from wmrsim.control.references import Circle, FigureEight, Line, Reference
 
 ROBOT = Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.9, 0.15))
 EIGHT = Reference(FigureEight(size=3.0, rate=0.35))
@@ -124,8 +124,10 @@ def test_body_pd_tracks_a_circle_and_saturation_clips():
 
 def test_heading_error_across_the_seam_is_the_short_way_round():
     hold = Reference(Line(speed=1.0), "hold", hold=np.pi - 0.01)
-    error, _, _ = tracking_error(hold, 0.0, np.array([0.0, 0.0, -np.pi + 0.01]), np.zeros(3))
+    error = tracking_error(hold, 0.0, np.array([0.0, 0.0, -np.pi + 0.01]))
     np.testing.assert_allclose(error[2], -0.02, atol=1e-12)
+    along = tracking_error(hold, [0.0, 1.0], [[0.0, 0.0, -np.pi + 0.01], [1.0, 0.0, np.pi]])
+    np.testing.assert_allclose(along[:, 2], [-0.02, -0.01], atol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from wmrsim import ConfigError, Robot, SimulationError, WmrsimWarning
-from wmrsim.differential import simulate_differential
-from wmrsim.wheels import differential, mecanum_4
+from wmrsim.physics.wheels import differential, mecanum_4
+from wmrsim.sim.simulate import simulate_differential
 
 B, R_W = 0.2, 0.1
 LAYOUT = differential(half_track=B, wheel_radius=R_W)
@@ -23,7 +23,7 @@ def test_equal_torques_drive_straight_at_the_closed_form_speed():
     np.testing.assert_allclose(run.zeta[:, 0], u, atol=1e-9)
     np.testing.assert_allclose(run.eta[:, 2], 0.4, atol=1e-15)
     np.testing.assert_allclose(run.extra["F_lat"], 0.0, atol=1e-12)
-    np.testing.assert_allclose(run.extra["phidot_L"], run.extra["phidot_R"])
+    np.testing.assert_allclose(run.extra["phidot_1"], run.extra["phidot_2"])
 
 
 def test_opposite_torques_spin_in_place():
@@ -32,7 +32,7 @@ def test_opposite_torques_spin_in_place():
     np.testing.assert_allclose(run.eta[:, :2], 0.0, atol=1e-15)
     m_z = B * (0.1 - (-0.1)) / R_W
     np.testing.assert_allclose(run.zeta[-1, 2], m_z / 0.3, rtol=1e-6)  # r -> M_z / b_r
-    np.testing.assert_allclose(run.extra["phidot_R"], -run.extra["phidot_L"])
+    np.testing.assert_allclose(run.extra["phidot_2"], -run.extra["phidot_1"])
 
 
 def test_unequal_torques_settle_on_the_steady_circle_of_the_reduced_equations():
@@ -87,8 +87,8 @@ def test_outputs_carry_the_wheel_signals(tmp_path):
     robot = Robot(mass=10.0, inertia=0.2, viscous=0.3)
     run = simulate_differential(robot, LAYOUT, [0.1, 0.3], duration=2.0, dt=0.01)
     header = run.to_csv(tmp_path / "t.csv").read_text().splitlines()[0]
-    assert header.endswith("Mz,F_lat,phidot_L,phidot_R,tau_L,tau_R")
-    np.testing.assert_allclose(run.extra["phidot_L"], (run.zeta[:, 0] - B * run.zeta[:, 2]) / R_W)
+    assert header.endswith("Mz,F_lat,phidot_1,phidot_2,tau_w_1,tau_w_2")
+    np.testing.assert_allclose(run.extra["phidot_1"], (run.zeta[:, 0] - B * run.zeta[:, 2]) / R_W)
     np.testing.assert_allclose(run.tau[:, 0], (0.1 + 0.3) / R_W)
 
 

@@ -35,15 +35,16 @@ def test_readme_python_example_runs_and_matches_its_comments():
 
 
 def test_readme_figure_eight_numbers_are_what_the_example_gives():
-    from wmrsim.config import build_run, read_scenario_file
     from wmrsim.control import required_wrench
-    from wmrsim.simulate import TimeGrid
-    from wmrsim.tracking import tracking_errors
+    from wmrsim.control.tracking import tracking_error
+    from wmrsim.io.scenario import build_run, read_scenario_file
+    from wmrsim.sim.stepping import TimeGrid
 
     example = README.parent / "examples" / "figure-eight-tracking.yaml"
     scenario, base = read_scenario_file(example)
     spec = build_run(scenario, base)
-    errors = np.abs(tracking_errors(spec.run(), spec.reference)).max(axis=0)
+    run = spec.simulate()
+    errors = np.abs(tracking_error(spec.reference, run.t, run.eta)).max(axis=0)
     np.testing.assert_allclose(errors, [0.016, 0.030, 0.035], atol=0.001)
     sim = scenario.simulation
     times = TimeGrid.build(sim.duration, sim.dt, sim.output_dt).output_times()

@@ -162,7 +162,7 @@ def test_steady_state_of_the_lecture_circle_solves_the_two_by_two_system():
 @settings(max_examples=100, deadline=None)
 @given(robots, vectors)
 def test_coriolis_jacobian_matches_central_differences(robot, zeta):
-    from wmrsim.dynamics import coriolis_jacobian
+    from wmrsim.physics.dynamics import coriolis_jacobian
 
     h = 1e-6
     numeric = np.column_stack([

@@ -7,7 +7,7 @@ import pytest
 
 from conftest import LECTURE_ROBOT
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench, simulate
-from wmrsim.inputs import as_wrench
+from wmrsim.sim.inputs import as_wrench
 
 STATE = (np.zeros(3), np.zeros(3))
 

@@ -7,8 +7,8 @@ import pytest
 
 from conftest import LECTURE_ROBOT, OFFSET_ROBOT, reference_loop
 from wmrsim import ConfigError, Robot, SimulationError, SineWrench, WmrsimWarning, simulate
-from wmrsim.dynamics import coriolis_vector, mass_matrix
-from wmrsim.integrators import FIXED_STEP, METHODS
+from wmrsim.physics.dynamics import coriolis_vector, mass_matrix
+from wmrsim.sim.integrators import FIXED_STEP, METHODS
 
 
 def surge_closed_form(t, force, b, m):

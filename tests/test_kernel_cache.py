@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import wmrsim
-from wmrsim import kernels
+from wmrsim.sim import kernels
 
 PACKAGE = Path(wmrsim.__file__).resolve().parent
 

@@ -16,7 +16,7 @@ from wmrsim import (
     TableWrench,
     simulate,
 )
-from wmrsim.kernels import SCHEME_CODES
+from wmrsim.sim.kernels import SCHEME_CODES
 
 INPUTS = {
     "constant": ConstantWrench([1.0, -0.4, 0.3]),

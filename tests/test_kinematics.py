@@ -16,7 +16,7 @@ from wmrsim import (
     rotation_rate,
     simulate_kinematics,
 )
-from wmrsim.kinematics import transport_rate, wrap_angle
+from wmrsim.physics.kinematics import transport_rate, wrap_angle
 
 
 @given(vectors)

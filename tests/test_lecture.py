@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from wmrsim.config import build_run, load_scenario
-from wmrsim.dynamics import steady_state
-from wmrsim.kinematics import rotation
-from wmrsim.scenarios import BUILTIN, DEFAULT_SCENARIO
+from wmrsim.io.builtin import BUILTIN, DEFAULT_SCENARIO
+from wmrsim.io.scenario import build_run, load_scenario
+from wmrsim.physics.dynamics import steady_state
+from wmrsim.physics.kinematics import rotation
 
 
 def run_builtin(name: str):
     scenario, base = load_scenario(name)
     spec = build_run(scenario, base)
-    return spec, spec.run()
+    return spec, spec.simulate()
 
 
 def test_the_six_lecture_runs_are_built_in_and_the_default_is_viscous_diagonal():
@@ -88,8 +90,8 @@ def test_circle_tends_to_r_0_2_and_the_balance_of_n_and_friction():
 @pytest.mark.parametrize("name", sorted(BUILTIN))
 def test_rk4_on_the_lecture_runs_agrees_with_the_lecture_scheme_to_first_order(name):
     spec, lecture = run_builtin(name)
-    accurate = spec.__class__(spec.robot, spec.eta0, spec.zeta0, spec.wrench,
-                              {**spec.options, "method": "rk4", "dt": 0.01}).run()
+    options = replace(spec.options, method="rk4", dt=0.01)
+    accurate = spec.model.simulate(spec.eta0, spec.zeta0, options, name=spec.name)
     scale = 1 + np.abs(accurate.eta[:, :2]).max()
     np.testing.assert_allclose(accurate.t, lecture.t, rtol=1e-12)
     assert np.abs(lecture.eta[:, :2] - accurate.eta[:, :2]).max() <= 0.05 * scale

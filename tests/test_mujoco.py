@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from wmrsim import ConfigError, Robot, body_to_inertial, simulate
-from wmrsim.export import to_mjcf
+from wmrsim.io.export import to_mjcf
 
 ROBOT = Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.4, 0.15))
 

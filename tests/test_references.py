@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wmrsim import ConfigError
-from wmrsim.references import (
+from wmrsim.control.references import (
     Circle,
     FigureEight,
     HeadingProfile,

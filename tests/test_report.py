@@ -12,7 +12,7 @@ from PIL import Image
 
 from test_cli import invoke
 from wmrsim import ConfigError
-from wmrsim.report import write_report
+from wmrsim.viz.report import write_report
 
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]

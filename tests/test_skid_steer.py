@@ -6,13 +6,9 @@ import numpy as np
 import pytest
 
 from wmrsim import ConfigError, Robot, simulate
-from wmrsim.skid_steer import (
-    SkidFriction,
-    centre_of_rotation,
-    skid_steer_input,
-    wheel_loads,
-)
-from wmrsim.wheels import differential, skid_steer_4
+from wmrsim.physics.skid_steer import SkidFriction, centre_of_rotation, wheel_loads
+from wmrsim.physics.wheels import differential, skid_steer_4
+from wmrsim.sim.drives import SkidSteerDrive
 
 L, W, R_W = 0.3, 0.25, 0.1
 LAYOUT = skid_steer_4(half_wheelbase=L, half_track=W, wheel_radius=R_W)
@@ -21,7 +17,7 @@ FRICTION = SkidFriction(mu=0.6, rolling=0.02, smoothing=0.01)
 
 
 def run_with(torques, duration=6.0, robot=ROBOT, zeta0=(0.0, 0.0, 0.0), friction=FRICTION):
-    wrench = skid_steer_input(robot, LAYOUT, torques, friction)
+    wrench = SkidSteerDrive(robot, LAYOUT, torques, friction)
     return simulate(robot, zeta0=zeta0, wrench=wrench, duration=duration, dt=0.002,
                     method="rk4"), wrench
 
@@ -81,13 +77,13 @@ def test_energy_dissipated_equals_the_friction_work():
 @pytest.mark.parametrize(
     ("call", "match"),
     [
-        (lambda: skid_steer_input(ROBOT, differential(), [1, 1]), "skid-steer layout"),
-        (lambda: skid_steer_input(ROBOT, LAYOUT, [1, 1]), "wheel_torques"),
-        (lambda: skid_steer_input(Robot(com=(0.5, 0.0)), LAYOUT, [1, 1, 1, 1]), "lift off"),
+        (lambda: SkidSteerDrive(ROBOT, differential(), [1, 1]), "skid-steer layout"),
+        (lambda: SkidSteerDrive(ROBOT, LAYOUT, [1, 1]), "wheel_torques"),
+        (lambda: SkidSteerDrive(Robot(com=(0.5, 0.0)), LAYOUT, [1, 1, 1, 1]), "lift off"),
         (lambda: SkidFriction(mu=0.0), "mu"),
         (lambda: SkidFriction(rolling=1.5), "rolling"),
     ],
 )
-def test_bad_skid_steer_input(call, match):
+def test_bad_SkidSteerDrive(call, match):
     with pytest.raises(ConfigError, match=match):
         call()

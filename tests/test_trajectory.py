@@ -15,8 +15,9 @@ from wmrsim import (
     WmrsimWarning,
     simulate,
 )
-from wmrsim.kinematics import rotation
-from wmrsim.trajectory import CSV_COLUMNS, atomic_write
+from wmrsim.io.formats import atomic_write
+from wmrsim.physics.kinematics import rotation
+from wmrsim.sim.trajectory import CSV_COLUMNS
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ import yaml
 
 from conftest import assert_config_error
 from test_cli import invoke
-from wmrsim.config import build_run, parse_scenario
-from wmrsim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, values_at, wrench_at
+from wmrsim.io.scenario import build_run, parse_scenario
+from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, values_at, wrench_at
 
 
 @pytest.mark.parametrize("kind", [CONSTANT, PIECEWISE, SINE, TABLE])
@@ -67,23 +67,23 @@ def test_a_differential_drive_scenario_runs_the_no_slip_model(tmp_path):
                                         "phase": [0.0, 0.0]}},
             "simulation": {"duration": 5.0, "dt": 0.01, "method": "rk4"}}
     spec = build(data)
-    run = spec.run()
+    run = spec.simulate()
     assert "multiplier" in run.message and run.extra["drift"].max() < 1e-12
     np.testing.assert_allclose(run.zeta[:, 1], 0.0, atol=1e-12)
-    assert {"F_lat", "phidot_L", "phidot_R"} <= set(run.extra)
+    assert {"F_lat", "phidot_1", "phidot_2"} <= set(run.extra)
 
 
 def test_skid_steer_and_omni_table_scenarios(tmp_path):
     skid = build({"wheels": {"layout": "skid-steer-4", "mu": 0.4},
                   "robot": {"mass": 20.0, "inertia": 0.8}, "friction": {"viscous": 2.0},
                   "input": {"wheel_torques": [0.2, 0.2, 0.2, 0.2]},
-                  "simulation": {"duration": 2.0, "dt": 0.01, "method": "rk4"}}).run()
+                  "simulation": {"duration": 2.0, "dt": 0.01, "method": "rk4"}}).simulate()
     assert skid.zeta[-1, 0] > 0 and abs(skid.zeta[-1, 2]) < 1e-12
-    (tmp_path / "omni.csv").write_text("t,w1,w2,w3\n0,0,0,0\n2,0.1,0.1,0.1\n")
+    (tmp_path / "omni.csv").write_text("t,tau_w_1,tau_w_2,tau_w_3\n0,0,0,0\n2,0.1,0.1,0.1\n")
     omni = build({"wheels": {"layout": "omni-3"}, "robot": {"mass": 5.0, "inertia": 0.1},
                   "input": {"wheel_torques": {"type": "table", "file": "omni.csv"}},
                   "simulation": {"duration": 2.0, "dt": 0.01, "method": "rk4"}},
-                 base=tmp_path).run()
+                 base=tmp_path).simulate()
     np.testing.assert_allclose(omni.zeta[:, :2], 0.0, atol=1e-12)  # equal torques: pure yaw
     assert omni.zeta[-1, 2] > 0
 
@@ -104,7 +104,7 @@ def test_a_controller_on_mecanum_wheels_tracks_through_allocation(tmp_path):
     [
         ({"input": {"wheel_torques": [1, 1]}}, "input.wheel_torques", "wheels block"),
         ({"wheels": {"layout": "mecanum-4"}, "input": {"wheel_torques": [1, 1]}},
-         "input.wheel_torques", "4 values"),
+         "input.wheel_torques", "4 finite numbers (N m, one per wheel), not 2"),
         ({"wheels": {"layout": "differential"}, "input": {"wrench": [1, 0, 0]}},
          "input.wrench", "wheel_torques instead"),
         ({"wheels": {"layout": "omni-3", "half_track": 0.3}}, "wheels.half_track", "only radius"),
@@ -131,18 +131,18 @@ EXAMPLES = sorted((__import__("pathlib").Path(__file__).resolve().parents[1] / "
 
 @pytest.mark.parametrize("example", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_every_example_scenario_validates_and_runs(example):
-    from wmrsim.config import read_scenario_file, with_overrides
+    from wmrsim.io.scenario import read_scenario_file, with_overrides
 
     scenario, base = read_scenario_file(example)
-    run = build_run(with_overrides(scenario, duration=2.0), base).run()
+    run = build_run(with_overrides(scenario, duration=2.0), base).simulate()
     assert run.success and run.t[-1] == 2.0 and np.all(np.isfinite(run.eta))
 
 
 def test_the_mecanum_square_closes_and_never_turns():
-    from wmrsim.config import read_scenario_file
+    from wmrsim.io.scenario import read_scenario_file
 
     example = next(p for p in EXAMPLES if p.stem == "mecanum-square")
-    run = build_run(*read_scenario_file(example)).run()
+    run = build_run(*read_scenario_file(example)).simulate()
     np.testing.assert_allclose(run.eta[:, 2], 0.0, atol=1e-12)
     # each push moves it F T / b in the end; at t = 12 the last push's tail,
     # (F / b) (m / b) exp(-4 s / 0.5 s) = 0.5 * 0.5 * 3.4e-4 m, is still to come
@@ -163,7 +163,7 @@ def test_inverse_allocates_the_required_wrench_to_the_wheels(tmp_path):
     assert result.exit_code == 0, result.output
     wheels = np.loadtxt(out / "wheel_torques.csv", delimiter=",", skiprows=1)
     need = np.loadtxt(out / "required_wrench.csv", delimiter=",", skiprows=1)
-    from wmrsim.wheels import mecanum_4
+    from wmrsim.physics.wheels import mecanum_4
 
     layout = mecanum_4(wheel_radius=0.05)
     np.testing.assert_allclose(layout.wrench(wheels[:, 1:5]), need[:, 4:7], atol=1e-10)

@@ -10,10 +10,9 @@ from hypothesis import given
 
 from conftest import vectors
 from wmrsim import ConfigError, Robot, simulate
-from wmrsim.wheels import (
+from wmrsim.physics.wheels import (
     PRESETS,
     Wheel,
-    WheelDrive,
     WheelLayout,
     differential,
     layout_from,
@@ -22,6 +21,7 @@ from wmrsim.wheels import (
     preset,
     skid_steer_4,
 )
+from wmrsim.sim.drives import WheelDrive
 
 LAYOUTS = {name: preset(name) for name in PRESETS}
 

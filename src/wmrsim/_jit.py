@@ -1,7 +1,7 @@
 """Marks functions that compiled kernels may call, without importing numba here.
 
 The physics modules decorate their kernel-callable functions with
-:func:`jitable`; :mod:`wmrsim.kernels`, when it is first imported, registers
+:func:`jitable`; :mod:`wmrsim.sim.kernels`, when it is first imported, registers
 each of them with :func:`numba.extending.register_jitable`. Until then the
 functions are plain Python, and a run that never needs the compiled path
 never pays for importing numba.

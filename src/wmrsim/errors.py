@@ -7,10 +7,11 @@ user can fix the input without reading a traceback.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from wmrsim.trajectory import Trajectory
+    from wmrsim.sim.trajectory import Trajectory
 
 
 class WmrsimWarning(UserWarning):
@@ -84,3 +85,20 @@ class SimulationError(ValueError):
         self.step = step
         self.component = component
         self.trajectory = trajectory
+
+
+class OutputError(OSError):
+    """Outputs that could not be written (a full disk, a folder without permission).
+
+    Attributes
+    ----------
+    folder : Path
+        Where the outputs were to go.
+    cause : OSError
+        The operating system's error.
+    """
+
+    def __init__(self, folder: Path, cause: OSError) -> None:
+        super().__init__(f"cannot write outputs to {folder}: {cause}")
+        self.folder = folder
+        self.cause = cause

@@ -1,7 +1,10 @@
 """Checks at the library's boundary, each raising a :class:`ConfigError`.
 
-These are the only places where user numbers are judged; the physics modules
-trust what passed through here.
+These are the only places where user numbers are judged, and each mistake has
+one wording: the array checks (:func:`positive_numbers`, ...) report their
+first bad element through the scalar check, so a batch of robots and a single
+robot are refused in the same words. The physics modules trust what passed
+through here.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ def finite_number(path: str, value: Any, expected: str = "a finite number") -> f
         raise ConfigError(path, value, expected)
     try:
         number = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(path, value, expected) from None
     if not math.isfinite(number):
         raise ConfigError(path, value, expected)
@@ -45,6 +48,49 @@ def nonnegative_number(path: str, value: Any, unit: str) -> float:
     return number
 
 
+def _first_bad(path: str, array: np.ndarray, good: np.ndarray) -> tuple[str, float] | None:
+    """The key path and value of the first element where ``good`` is False, else None."""
+    if good.all():
+        return None
+    index = np.unravel_index(int(np.argmin(good)), array.shape)
+    return f"{path}[{', '.join(str(int(i)) for i in index)}]", array[index].item()
+
+
+def _numbers(path: str, values: Any) -> np.ndarray:
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(path, values, "an array of finite numbers") from None
+
+
+def positive_numbers(path: str, values: Any, unit: str) -> np.ndarray:
+    """Every element finite and > 0; the first that is not is refused as :func:`positive_number`."""
+    array = _numbers(path, values)
+    bad = _first_bad(path, array, np.isfinite(array) & (array > 0))
+    if bad is not None:
+        positive_number(*bad, unit)
+    return array
+
+
+def nonnegative_numbers(path: str, values: Any, unit: str) -> np.ndarray:
+    """Every element finite and >= 0; the first that is not is refused as
+    :func:`nonnegative_number`."""
+    array = _numbers(path, values)
+    bad = _first_bad(path, array, np.isfinite(array) & (array >= 0))
+    if bad is not None:
+        nonnegative_number(*bad, unit)
+    return array
+
+
+def finite_numbers(path: str, values: Any, what: str) -> np.ndarray:
+    """Every element finite; the first that is not is refused as :func:`finite_number`."""
+    array = _numbers(path, values)
+    bad = _first_bad(path, array, np.isfinite(array))
+    if bad is not None:
+        finite_number(*bad, f"a finite number ({what})")
+    return array
+
+
 def finite_vector(path: str, value: Any, length: int, what: str) -> np.ndarray:
     """Return ``value`` as a float array of shape ``(length,)``.
 
@@ -58,12 +104,14 @@ def finite_vector(path: str, value: Any, length: int, what: str) -> np.ndarray:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError(path, value, expected) from None
+    if array.ndim == 1 and array.shape[0] != length:
+        raise ConfigError(path, plain(value), f"{expected}, not {array.shape[0]}")
     if array.shape != (length,) or not np.all(np.isfinite(array)):
-        raise ConfigError(path, _plain(value), expected)
+        raise ConfigError(path, plain(value), expected)
     return array
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
     """Show arrays as lists in messages, so they read like the input."""
     return value.tolist() if isinstance(value, np.ndarray) else value
 
@@ -76,7 +124,7 @@ def strictly_increasing_times(path: str, value: Any, minimum: int = 2) -> np.nda
     except (TypeError, ValueError):
         raise ConfigError(path, value, expected) from None
     if times.ndim != 1 or times.size < minimum or not np.all(np.isfinite(times)):
-        raise ConfigError(path, _plain(value), expected)
+        raise ConfigError(path, plain(value), expected)
     if np.any(np.diff(times) <= 0):
-        raise ConfigError(path, _plain(value), expected)
+        raise ConfigError(path, plain(value), expected)
     return times

@@ -1,0 +1,55 @@
+"""``wmrsim compare``: overlay runs and find their largest differences from the first.
+
+Writes ``compare.png`` (the runs overlaid) and ``compare.json`` (the largest
+difference of each channel).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from wmrsim.errors import OutputError
+from wmrsim.io.formats import load_run, write_json
+from wmrsim.sim.summary import Comparison, compare
+from wmrsim.sim.trajectory import Trajectory
+
+
+@dataclass(frozen=True, eq=False)
+class CompareOutcome:
+    """The runs, their :class:`~wmrsim.sim.summary.Comparison` and what was written."""
+
+    runs: list[Trajectory]
+    result: Comparison
+    folder: Path
+    record: dict[str, Any]
+
+
+def compare_runs(sources: Sequence[str | Path], *, out: str | Path = "wmrsim-out/compare"
+                 ) -> CompareOutcome:
+    """Compare run folders (or trajectory files) with the first one.
+
+    Raises
+    ------
+    ConfigError
+        When a run cannot be read or the runs do not overlap in time.
+    OutputError
+        When the outputs cannot be written.
+    """
+    runs = [load_run(source) for source in sources]
+    result = compare(runs)
+    folder = Path(out)
+    record = {"reference": result.names[0], "runs": list(result.names[1:]),
+              "channels": list(result.channels),
+              "max_difference": result.max_difference.tolist(),
+              "t": [float(result.t[0]), float(result.t[-1])]}
+    from wmrsim.viz.plots import plot_comparison, save_figure
+
+    try:
+        save_figure(plot_comparison(runs), folder / "compare.png")
+        write_json(folder / "compare.json", record)
+    except OSError as error:
+        raise OutputError(folder, error) from None
+    return CompareOutcome(runs, result, folder, record)

@@ -1,0 +1,80 @@
+"""``wmrsim inverse``: the wrench (and the wheel torques) a scenario's reference needs.
+
+Writes ``required_wrench.csv`` (t, desired pose, body and inertial wrench,
+power), ``required_wrench.png``, ``wheel_torques.csv`` when the scenario has
+wheels, and ``inverse.json`` (peak and RMS of each component).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from wmrsim import __version__
+from wmrsim.control.inverse import (
+    REQUIRED_COLUMNS,
+    RequiredWrench,
+    WheelTorques,
+    allocate_to_wheels,
+    required_wrench,
+)
+from wmrsim.errors import ConfigError, OutputError
+from wmrsim.io.formats import write_json, write_table
+from wmrsim.io.scenario import prepare_run
+
+
+@dataclass(frozen=True, eq=False)
+class InverseOutcome:
+    """What :func:`inverse_scenario` computed and wrote."""
+
+    name: str
+    folder: Path
+    need: RequiredWrench
+    wheels: WheelTorques | None
+    record: dict[str, Any]
+
+
+def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None = None
+                     ) -> InverseOutcome:
+    """Inverse dynamics along the scenario's reference, at its output times.
+
+    Parameters
+    ----------
+    source : str, path or dict
+        A scenario with a ``reference`` block.
+    out : path, optional
+        The folder; default ``wmrsim-out/NAME-inverse``.
+
+    Raises
+    ------
+    ConfigError
+        For a bad scenario or one without a reference (nothing is written).
+    OutputError
+        When the outputs cannot be written.
+    """
+    scenario, run = prepare_run(source)
+    if run.reference is None:
+        raise ConfigError("reference", None, "a reference block (see docs/tracking.md)")
+    need = required_wrench(run.robot, run.reference, run.options.grid().output_times())
+    wheels = None if run.layout is None else allocate_to_wheels(run.layout, need)
+    folder = Path(out) if out is not None else Path("wmrsim-out") / f"{scenario.name}-inverse"
+    outputs = ["required_wrench.csv", "required_wrench.png", "inverse.json"]
+    if wheels is not None:
+        outputs.insert(2, "wheel_torques.csv")
+    record = {"wmrsim_version": __version__, "scenario": scenario.model_dump(mode="json"),
+              **need.summary(), "outputs": outputs}
+    if wheels is not None:
+        record["wheels"] = wheels.summary()
+    from wmrsim.viz.plots import plot_required_wrench, save_figure
+
+    try:
+        write_table(folder / "required_wrench.csv", need.table(), REQUIRED_COLUMNS)
+        save_figure(plot_required_wrench(need.t, need.tau, need.tau_eta, scenario.name),
+                    folder / "required_wrench.png")
+        if wheels is not None:
+            write_table(folder / "wheel_torques.csv", wheels.table(), wheels.columns)
+        write_json(folder / "inverse.json", record)
+    except OSError as error:
+        raise OutputError(folder, error) from None
+    return InverseOutcome(scenario.name, folder, need, wheels, record)

@@ -1,0 +1,312 @@
+"""Every file wmrsim writes, each with its reader beside it.
+
+- Tables: CSV with one header line and full-precision numbers
+  (:func:`write_table`, :func:`read_table`; :func:`read_input_table` for
+  input tables such as ``t,Fx,Fy,Mz``).
+- Trajectories: ``trajectory.csv`` (the columns of
+  :attr:`~wmrsim.sim.trajectory.Trajectory.columns`) or a lossless ``.npz``
+  (:func:`write_trajectory`, :func:`read_trajectory`; :func:`load_run` for a
+  run folder).
+- Records: JSON objects such as ``run.json`` (:func:`write_json`,
+  :func:`read_json`; :class:`RunRecord` for the run record).
+
+Every write goes through :func:`atomic_write`: a file is replaced only once
+its new content is complete, so a failure leaves the old file untouched.
+Every read refuses what it cannot use with a :class:`~wmrsim.errors.ConfigError`
+naming the file and the problem.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from wmrsim.errors import ConfigError
+from wmrsim.physics.robot import Robot
+from wmrsim.sim.inputs import Schedule
+from wmrsim.sim.trajectory import CSV_COLUMNS, Trajectory
+
+#: The run record's file name in a run folder.
+RUN_RECORD = "run.json"
+#: The trajectory's file name in a run folder.
+TRAJECTORY_CSV = "trajectory.csv"
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
+    """Write ``path`` through a temporary file that replaces it only on success.
+
+    A failure while writing leaves any earlier file at ``path`` untouched.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.chmod(temporary, 0o666 & ~_umask())
+    try:
+        with os.fdopen(handle, mode) as stream:
+            yield stream
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _existing(path: str | Path, what: str) -> Path:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("file", str(path), f"an existing {what}")
+    return path
+
+
+def read_text(path: str | Path, what: str) -> str:
+    """The text of a UTF-8 file (a byte-order mark is accepted); else an error naming it."""
+    path = _existing(path, what)
+    try:
+        return path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise ConfigError("file", str(path), f"UTF-8 text ({what}); byte {error.start} is "
+                          "not UTF-8 (save the file as UTF-8)") from None
+
+
+# ---------------------------------------------------------------- tables
+
+
+def write_table(path: str | Path, table: np.ndarray, columns: Sequence[str]) -> Path:
+    """Write ``table`` (rows, len(columns)) as CSV with a header, full precision, atomically."""
+    path = Path(path)
+    with atomic_write(path) as stream:
+        np.savetxt(stream, table, delimiter=",", header=",".join(columns), comments="",
+                   fmt="%.17g")
+    return path
+
+
+def _bad_row(path: Path, text: str, header: tuple[str, ...]) -> ConfigError:
+    """The error for the first data row that is not ``len(header)`` numbers."""
+    lines = [row for row in csv.reader(io.StringIO(text)) if any(c.strip() for c in row)]
+    for number, row in enumerate(lines[1:], start=1):
+        try:
+            if len(row) != len(header):
+                raise ValueError
+            [float(cell) for cell in row]
+        except ValueError:
+            return ConfigError("file", f"{path}, data row {number}: {','.join(row)!r}",
+                               f"{len(header)} numbers per row ({','.join(header)})")
+    return ConfigError("file", str(path), f"rows of {len(header)} numbers below the header")
+
+
+def read_table(path: str | Path, columns: Sequence[str] | None = None,
+               what: str = "CSV table") -> tuple[tuple[str, ...], np.ndarray]:
+    """Read a table written by :func:`write_table`: its header and its rows (rows, columns).
+
+    With ``columns`` the header must be exactly those names. Blank lines are
+    skipped; a cell that is not a number, a row of the wrong length or a file
+    that is not UTF-8 text is an error naming the file and the row.
+    """
+    text = read_text(path, what)
+    first = text.lstrip().partition("\n")[0]
+    header = tuple(cell.strip() for cell in next(csv.reader([first]), []))
+    if columns is not None and header != tuple(columns):
+        raise ConfigError("file", f"{path} with header {','.join(header)!r}",
+                          f"the header {','.join(columns)}")
+    if not header or not all(header):
+        raise ConfigError("file", str(path), f"a header line of column names ({what})")
+    try:
+        with warnings.catch_warnings():  # an empty table is judged by the caller
+            warnings.simplefilter("ignore", UserWarning)
+            data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2,
+                              dtype=float)
+    except ValueError:
+        raise _bad_row(Path(path), text, header) from None
+    if data.size == 0:
+        data = np.empty((0, len(header)))
+    if data.shape[1] != len(header):
+        raise _bad_row(Path(path), text, header)
+    return header, data
+
+
+def read_input_table(path: str | Path, channels: Sequence[str], what: str) -> Schedule:
+    """A table input (linear interpolation in time) from a CSV file with header ``t,<channels>``.
+
+    ``channels`` are the column names after ``t`` (e.g. ``Fx,Fy,Mz``, or
+    ``tau_w_1 .. tau_w_n`` for wheel torques) and ``what`` their units.
+    """
+    columns = ("t", *channels)
+    _, data = read_table(path, columns, f"CSV file with columns {','.join(columns)}")
+    try:
+        return Schedule.table(data[:, 0], data[:, 1:], len(channels), what)
+    except ConfigError as error:
+        column = "column t" if error.path == "times" else f"columns {','.join(channels)}"
+        raise ConfigError("file", f"{path}, {column}", error.expected) from None
+
+
+# ---------------------------------------------------------------- trajectories
+
+
+def write_trajectory(trajectory: Trajectory, path: str | Path, format: str | None = None) -> Path:
+    """Write a trajectory as CSV (its :meth:`~Trajectory.table`) or, for ``.npz``, losslessly.
+
+    ``format`` is ``"csv"`` or ``"npz"``; by default the suffix decides
+    (``.npz``, else CSV). The ``.npz`` holds the arrays, the extras and the
+    metadata (robot, method, status, warnings) as JSON.
+    """
+    path = Path(path)
+    format = format or ("npz" if path.suffix == ".npz" else "csv")
+    if format == "csv":
+        return write_table(path, trajectory.table(), trajectory.columns)
+    if format != "npz":
+        raise ConfigError("format", format, "'csv' or 'npz'")
+    with atomic_write(path, "wb") as stream:
+        np.savez(stream, t=trajectory.t, eta=trajectory.eta, zeta=trajectory.zeta,
+                 zeta_dot=trajectory.zeta_dot, tau=trajectory.tau,
+                 metadata=np.array(json.dumps(trajectory.metadata())),
+                 **{f"extra:{key}": value for key, value in trajectory.extra.items()})
+    return path
+
+
+def read_trajectory(path: str | Path) -> Trajectory:
+    """Read a trajectory written by :func:`write_trajectory` (``.npz`` or ``.csv``).
+
+    A CSV file carries no metadata: the robot is the lecture's default and the
+    name is the file's stem.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("path", str(path), "an existing .npz or .csv trajectory file")
+    if path.suffix != ".npz":
+        header, table = read_table(path, what="trajectory CSV file")
+        if header[: len(CSV_COLUMNS)] != CSV_COLUMNS:
+            raise ConfigError("path", f"{path} with header {','.join(header)!r}",
+                              ",".join(CSV_COLUMNS))
+        extra = {name: table[:, len(CSV_COLUMNS) + k]
+                 for k, name in enumerate(header[len(CSV_COLUMNS):])}
+        return Trajectory(table[:, 0], table[:, 1:4], table[:, 4:7], table[:, 7:10],
+                          table[:, 10:13], name=path.stem, extra=extra)
+    with np.load(path, allow_pickle=False) as data:
+        meta = json.loads(str(data["metadata"]))
+        arrays = {key: data[key] for key in ("t", "eta", "zeta", "zeta_dot", "tau")}
+        extra = {key.removeprefix("extra:"): data[key] for key in data.files
+                 if key.startswith("extra:")}
+    robot = Robot(**meta.pop("robot"))
+    meta["warnings"] = tuple(meta.get("warnings", ()))
+    return Trajectory(**arrays, robot=robot, extra=extra, **meta)
+
+
+def load_run(source: str | Path) -> Trajectory:
+    """A trajectory from a run folder (its ``trajectory.csv``) or a ``.csv`` / ``.npz`` file.
+
+    The trajectory is named after the file, or after the folder for a run folder.
+    """
+    path = Path(source)
+    if path.is_dir():
+        path = path / TRAJECTORY_CSV
+    if not path.is_file():
+        raise ConfigError("run", str(source), "a run folder with trajectory.csv, or a .csv or "
+                          ".npz trajectory file")
+    trajectory = read_trajectory(path)
+    name = trajectory.name if trajectory.name not in ("", "trajectory") else Path(source).name
+    return Trajectory(trajectory.t, trajectory.eta, trajectory.zeta, trajectory.zeta_dot,
+                      trajectory.tau, robot=trajectory.robot, method=trajectory.method,
+                      name=name)
+
+
+# ---------------------------------------------------------------- records
+
+
+def write_json(path: str | Path, record: dict[str, Any]) -> Path:
+    """Write a JSON object, indented, atomically."""
+    path = Path(path)
+    with atomic_write(path) as stream:
+        json.dump(record, stream, indent=2)
+    return path
+
+
+def read_json(path: str | Path, what: str = "JSON file") -> dict[str, Any]:
+    """Read a JSON object written by :func:`write_json`; anything else is an error naming it."""
+    text = read_text(path, what)
+    try:
+        record = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as error:
+        raise ConfigError("file", str(path), f"valid JSON ({what}): {error}") from None
+    if not isinstance(record, dict):
+        raise ConfigError("file", str(path), f"a JSON object ({what})")
+    return record
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """The record of a run, ``run.json`` in its folder.
+
+    Attributes
+    ----------
+    scenario : dict
+        The resolved scenario, in the scenario-file schema.
+    method, frame, status, message : str
+        Of the run (status ``"success"`` or ``"failed"``).
+    warnings : list of str
+    rows : int
+        Stored rows of ``trajectory.csv``.
+    wall_time_s : dict
+        ``simulation`` and ``total`` wall time, s.
+    summary : dict
+        :func:`wmrsim.sim.summary.run_summary` of the run, with ``tracking``
+        errors for a tracking run.
+    outputs : list of str
+        The files of the run folder, ``run.json`` included.
+    wmrsim_version : str
+    """
+
+    scenario: dict[str, Any]
+    method: str
+    frame: str
+    status: str
+    message: str
+    warnings: list[str]
+    rows: int
+    wall_time_s: dict[str, float]
+    summary: dict[str, Any]
+    outputs: list[str]
+    wmrsim_version: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return str(self.scenario.get("name", ""))
+
+    def write(self, folder: str | Path) -> Path:
+        """Write ``folder/run.json``."""
+        data = asdict(self)
+        data.update(data.pop("extra"))
+        return write_json(Path(folder) / RUN_RECORD, data)
+
+    @classmethod
+    def read(cls, folder: str | Path) -> RunRecord:
+        """Read ``folder/run.json``; a missing, damaged or foreign file is an error naming it."""
+        path = Path(folder) / RUN_RECORD
+        data = read_json(path, "a run record written by 'wmrsim run'")
+        known = {f.name for f in fields(cls)} - {"extra"}
+        kinds = {"scenario": dict, "summary": dict, "wall_time_s": dict, "outputs": list,
+                 "warnings": list}
+        for key, kind in kinds.items():
+            if not isinstance(data.get(key), kind):
+                raise ConfigError("file", f"{path}, key {key!r}",
+                                  f"a run record written by 'wmrsim run' ({key} a {kind.__name__})")
+        values = {key: data.get(key, "") for key in known}
+        values["rows"] = int(data.get("rows", 0)) if isinstance(data.get("rows"), int) else 0
+        return cls(**values, extra={k: v for k, v in data.items() if k not in known})

@@ -1,0 +1,512 @@
+"""Scenario files: the schema, loading from YAML or JSON, and turning a scenario into a run.
+
+The schema (every key optional; defaults are the lecture's)::
+
+    name: viscous-diagonal
+    description: ""                # free text
+    robot:
+      mass: 10.0                   # kg
+      inertia: 0.1                 # kg m^2, yaw inertia about the centre of mass
+      com: [0.0, 0.0]              # m, (x_bc, y_bc) in body axes
+      footprint: [0.6, 0.4]        # m, length and width (drawing only)
+    friction:
+      viscous: 0.0                 # N s/m: a number or [b_u, b_v, b_r]
+    initial:
+      pose: [0.0, 0.0, 0.0]        # x m, y m, psi rad (or "45 deg")
+      velocity: [0.0, 0.0, 0.0]    # u m/s, v m/s, r rad/s (or "10 deg/s")
+    input:
+      wrench: [0.0, 0.0, 0.0]      # constant [F_x N, F_y N, M_z N m] at B, body axes
+      # or {type: piecewise, times: [...], values: [[...], ...]}
+      # or {type: sine, offset: [..3], amplitude: [..3], omega: [..3], phase: [..3]}
+      # or {type: table, file: inputs.csv}   (columns t,Fx,Fy,Mz; path relative to the file)
+      wheel_torques: ...           # with a wheels block: the same forms, one channel per wheel
+    wheels: ...                    # a wheel layout (docs/wheels.md)
+    reference: ...                 # a desired trajectory, controller: ... (docs/tracking.md)
+    simulation:
+      duration: 10.0               # s
+      dt: 0.1                      # s
+      method: semi-implicit-euler
+      output_dt: null              # s, a multiple of dt (null: every step)
+      frame: body                  # body | inertial
+      implicit_damping: false
+      rtol: 1.0e-8                 # adaptive methods only
+      atol: 1.0e-10
+
+Unknown keys are errors, and every error names its key path. :func:`build_run`
+turns a validated :class:`Scenario` into a :class:`Run`: a model of
+:mod:`wmrsim.sim.models`, its initial state and its
+:class:`~wmrsim.sim.models.SimulationOptions`, each value followed from the
+file to the integrator by name.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Tag,
+    ValidationError,
+)
+
+from wmrsim.control.references import Reference
+from wmrsim.errors import ConfigError, ConfigErrors
+from wmrsim.io.formats import read_input_table, read_text
+from wmrsim.io.scenario_blocks import (
+    ControllerSpec,
+    ReferenceSpec,
+    build_controller,
+    build_reference,
+)
+from wmrsim.io.scenario_types import Angle, AngularRate, Number, Pose, Vec2, Velocity, Viscous
+from wmrsim.physics.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
+from wmrsim.physics.skid_steer import SkidFriction
+from wmrsim.physics.wheels import WheelLayout, layout_from, preset, wheel_columns
+from wmrsim.sim.inputs import WRENCH_CHANNELS, WRENCH_UNITS, Schedule, ScheduledWrench
+from wmrsim.sim.models import (
+    DifferentialDrive,
+    HolonomicDrive,
+    Model,
+    RigidBody,
+    SimulationOptions,
+    SkidSteer,
+)
+from wmrsim.sim.trajectory import Trajectory
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+#: Units of a wheel-torque input's channels.
+WHEEL_TORQUE_UNITS = "N m, one per wheel"
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RobotSection(_Section):
+    mass: Number = LECTURE_MASS
+    inertia: Number = LECTURE_INERTIA
+    com: Vec2 = [0.0, 0.0]
+    footprint: Vec2 = list(LECTURE_FOOTPRINT)
+
+
+class FrictionSection(_Section):
+    viscous: Viscous = 0.0
+
+
+class InitialSection(_Section):
+    pose: Pose = (0.0, 0.0, 0.0)
+    velocity: Velocity = (0.0, 0.0, 0.0)
+
+
+class PiecewiseInput(_Section):
+    type: Literal["piecewise"]
+    times: list[Number]
+    values: list[list[Number]]
+
+
+class SineInput(_Section):
+    """Per-channel sine; a list left out is zero on every channel."""
+
+    type: Literal["sine"]
+    offset: list[Number] | None = None
+    amplitude: list[Number] | None = None
+    omega: list[AngularRate] | None = None
+    phase: list[Angle] | None = None
+
+
+class TableInput(_Section):
+    type: Literal["table"]
+    file: str
+
+
+def _input_kind(value: Any) -> str | None:
+    """Tag of an input spec: raw mappings when validating, models when serialising."""
+    if isinstance(value, dict):
+        return value.get("type")
+    if isinstance(value, BaseModel):
+        return getattr(value, "type", None)
+    return "constant"
+
+
+#: An input of any number of channels: a list of constants, or a piecewise, sine or table
+#: mapping. The schema checks the structure; :class:`~wmrsim.sim.inputs.Schedule` checks the
+#: values (how many, finite), in the same words as the Python API.
+InputSpec = Annotated[
+    Annotated[list[Number], Tag("constant")]
+    | Annotated[PiecewiseInput, Tag("piecewise")]
+    | Annotated[SineInput, Tag("sine")]
+    | Annotated[TableInput, Tag("table")],
+    Discriminator(_input_kind, custom_error_type="input_kind",
+                  custom_error_message="expected a list of numbers or a mapping with type: "
+                                       "piecewise, sine or table"),
+]
+_TAGS = {"constant", "piecewise", "sine", "table", "line", "circle", "figure-eight", "quintic",
+         "waypoints"}
+
+
+class InputSection(_Section):
+    wrench: InputSpec = [0.0, 0.0, 0.0]
+    wheel_torques: InputSpec | None = None
+
+
+class WheelSpec(_Section):
+    position: Vec2
+    beta: Angle = 0.0
+    gamma: Angle = 0.0
+    radius: Number = 0.1
+    kind: Literal["standard", "omni", "mecanum"] = "standard"
+    torque_limit: Number | None = None
+
+
+class WheelsSection(_Section):
+    """A wheel layout: a preset with its dimensions (m), or custom wheels."""
+
+    layout: Literal["differential", "skid-steer-4", "omni-3", "mecanum-4", "custom"]
+    half_track: Number | None = None
+    half_wheelbase: Number | None = None
+    radius: Number | None = None
+    wheel_radius: Number | None = None
+    torque_limit: Number | None = None
+    wheels: list[WheelSpec] | None = None
+    model: Literal["reduced", "multiplier"] = "reduced"
+    mu: Number | None = None
+    rolling: Number = 0.02
+    smoothing: Number = 0.01
+    stop_on_slip: bool = False
+
+
+class SimulationSection(_Section):
+    duration: Number = 10.0
+    dt: Number = 0.1
+    method: str = "semi-implicit-euler"
+    output_dt: Number | None = None
+    frame: Literal["body", "inertial"] = "body"
+    implicit_damping: bool = False
+    rtol: Number = 1e-8
+    atol: Number = 1e-10
+
+    def options(self) -> SimulationOptions:
+        """The :class:`~wmrsim.sim.models.SimulationOptions` of this section, key by key."""
+        return SimulationOptions(duration=self.duration, dt=self.dt, method=self.method,
+                                 output_dt=self.output_dt, frame=self.frame,
+                                 implicit_damping=self.implicit_damping, rtol=self.rtol,
+                                 atol=self.atol)
+
+
+class Scenario(_Section):
+    """A validated scenario file; see the module docstring for the schema."""
+
+    name: str = "scenario"
+    description: str = ""
+    robot: RobotSection = RobotSection()
+    friction: FrictionSection = FrictionSection()
+    initial: InitialSection = InitialSection()
+    input: InputSection = InputSection()
+    simulation: SimulationSection = SimulationSection()
+    reference: ReferenceSpec | None = None
+    controller: ControllerSpec | None = None
+    wheels: WheelsSection | None = None
+
+
+def _key_path(location: tuple[Any, ...]) -> str:
+    parts: list[str] = []
+    for item in location:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        elif item not in _TAGS:
+            parts.append(("." if parts else "") + str(item))
+    return "".join(parts) or "scenario"
+
+
+def _expected(item: dict[str, Any]) -> str:
+    """Rephrase one pydantic error as what would be accepted."""
+    kind, context = item["type"], item.get("ctx", {})
+    if kind == "extra_forbidden":
+        return "no such key here (check its spelling; docs/scenario-files.md lists every key)"
+    if kind in ("too_short", "too_long"):
+        count = context.get("min_length") if kind == "too_short" else context.get("max_length")
+        return f"{count} values, not {context.get('actual_length')}"
+    if kind == "missing":
+        return "this key, which is required here"
+    message = item["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
+    message = message.removeprefix("expected ")
+    return message[:1].lower() + message[1:]
+
+
+def _config_errors(error: ValidationError, prefix: str = "") -> ConfigErrors:
+    errors = [ConfigError(_key_path(item["loc"]), item.get("input"), _expected(item))
+              for item in error.errors()]
+    return ConfigErrors([e.under(prefix) if prefix else e for e in errors])
+
+
+def parse_scenario(data: Any, *, source: str = "scenario") -> Scenario:
+    """Validate a mapping (as read from YAML or JSON) against the schema.
+
+    Raises
+    ------
+    ConfigErrors
+        Listing every problem with its key path, the value and what is expected.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(source, type(data).__name__, "a mapping of scenario keys")
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as error:
+        raise _config_errors(error) from None
+    if not _NAME.match(scenario.name):
+        raise ConfigError("name", scenario.name, "letters, digits, '.', '_' or '-' (a folder name)")
+    return scenario
+
+
+def read_scenario_file(path: str | Path) -> tuple[Scenario, Path]:
+    """Read and validate a YAML or JSON scenario file; return it and its folder."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(
+            "scenario", str(path), "an existing .yaml/.yml/.json file or a built-in name"
+        )
+    text = read_text(path, "scenario file (YAML or JSON)")
+    try:
+        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    except (yaml.YAMLError, json.JSONDecodeError) as error:
+        raise ConfigError("scenario", str(path), f"valid YAML or JSON ({error})") from None
+    return parse_scenario(data, source=str(path)), path.parent.resolve()
+
+
+def load_scenario(source: str | Path) -> tuple[Scenario, Path]:
+    """A scenario by built-in name or file path, with the folder its relative paths use."""
+    from wmrsim.io.builtin import BUILTIN
+
+    if isinstance(source, str) and source in BUILTIN:
+        return parse_scenario(BUILTIN[source]), Path.cwd()
+    return read_scenario_file(source)
+
+
+def with_overrides(scenario: Scenario, **simulation: Any) -> Scenario:
+    """Return ``scenario`` with the ``simulation`` keys given replaced (``None`` values ignored).
+
+    The new values are validated as the file's would be: an unknown key or a
+    bad value is an error naming ``simulation.KEY``.
+    """
+    changes = {key: value for key, value in simulation.items() if value is not None}
+    if not changes:
+        return scenario
+    section = {**scenario.simulation.model_dump(exclude_unset=True), **changes}
+    try:
+        updated = SimulationSection.model_validate(section)
+    except ValidationError as error:
+        raise _config_errors(error, "simulation") from None
+    return scenario.model_copy(update={"simulation": updated})
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One run, described once for every model: what :func:`build_run` makes of a scenario.
+
+    Attributes
+    ----------
+    model : Model
+        The robot model and its input (:mod:`wmrsim.sim.models`).
+    eta0, zeta0 : ndarray (3,)
+        Initial pose (m, m, rad) and body velocity (m/s, m/s, rad/s).
+    options : SimulationOptions
+        How it is integrated.
+    name : str
+        The scenario's name.
+    reference : Reference or None
+        The desired trajectory of a tracking run.
+    """
+
+    model: Model
+    eta0: np.ndarray
+    zeta0: np.ndarray
+    options: SimulationOptions
+    name: str = ""
+    reference: Reference | None = None
+
+    @property
+    def robot(self) -> Robot:
+        return self.model.robot
+
+    @property
+    def layout(self) -> WheelLayout | None:
+        return self.model.layout
+
+    def simulate(self) -> Trajectory:
+        """Run the model; raises :class:`~wmrsim.errors.SimulationError` on divergence."""
+        return self.model.simulate(self.eta0, self.zeta0, self.options, name=self.name)
+
+
+#: Python argument names and the scenario keys they come from.
+_SCENARIO_KEYS = {"eta0": "initial.pose", "zeta0": "initial.velocity",
+                  **{f.name: f"simulation.{f.name}" for f in fields(SimulationOptions)}}
+
+
+def _as_scenario_key(error: ConfigError) -> ConfigError:
+    """The same error with a Python argument name (``zeta0[1]``) replaced by its scenario key."""
+    head, bracket, rest = error.path.partition("[")
+    if head not in _SCENARIO_KEYS:
+        return error
+    return ConfigError(_SCENARIO_KEYS[head] + bracket + rest, error.value, error.expected)
+
+
+def schedule_from(spec: Any, width: int, base: Path, what: str,
+                  channels: tuple[str, ...]) -> Schedule:
+    """The :class:`~wmrsim.sim.inputs.Schedule` of an input spec of ``width`` channels.
+
+    ``spec`` is a list of ``width`` numbers or a piecewise/sine/table mapping;
+    a table file (relative paths from ``base``) has the header ``t`` and then
+    ``channels``. Errors name keys relative to the input.
+    """
+    kind = getattr(spec, "type", "constant")
+    if kind == "constant":
+        return Schedule.constant(spec, width, what)
+    if kind == "piecewise":
+        return Schedule.piecewise(spec.times, spec.values, width, what)
+    if kind == "sine":
+        zeros = [0.0] * width
+        return Schedule.sine(*(zeros if value is None else value for value in
+                               (spec.offset, spec.amplitude, spec.omega, spec.phase)),
+                             width, what)
+    path = Path(spec.file)
+    return read_input_table(path if path.is_absolute() else base / path, channels, what)
+
+
+def _layout(section: WheelsSection) -> WheelLayout:
+    if section.layout == "custom":
+        if not section.wheels:
+            raise ConfigError("wheels.wheels", None, "a list of wheels for layout: custom")
+        try:
+            return layout_from([wheel.model_dump() for wheel in section.wheels])
+        except ConfigError as error:
+            raise error.under("wheels") from None
+    given = {key: getattr(section, key) for key in
+             ("half_track", "half_wheelbase", "radius", "wheel_radius", "torque_limit")
+             if getattr(section, key) is not None}
+    try:
+        return preset(section.layout, **given)
+    except ConfigError as error:
+        raise error.under("wheels") from None
+
+
+def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Model:
+    """The model of a scenario with a wheels block: wheel torques, or a controller allocated."""
+    section = scenario.wheels
+    layout = _layout(section)
+    spec = scenario.input.wheel_torques
+    try:
+        torques: Any = (schedule_from(spec, len(layout), base, WHEEL_TORQUE_UNITS,
+                                      tuple(wheel_columns("tau_w", len(layout))))
+                        if spec is not None else np.zeros(len(layout)))
+    except ConfigError as error:
+        raise error.under("input.wheel_torques") from None
+    if scenario.controller is not None:
+        if not layout.holonomic:
+            raise ConfigError("controller", scenario.controller.type,
+                              "an omni or mecanum wheels layout, whose wheels can deliver any "
+                              "wrench the controller asks (through allocation)")
+        controller = law
+        torques = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
+    try:
+        if layout.holonomic:
+            return HolonomicDrive(robot, layout, torques)
+        if section.layout == "skid-steer-4":
+            friction = SkidFriction(section.mu or 0.6, section.rolling, section.smoothing)
+            return SkidSteer(robot, layout, torques, friction)
+        return DifferentialDrive(robot, layout, torques, form=section.model, mu=section.mu,
+                                 stop_on_slip=section.stop_on_slip)
+    except ConfigError as error:
+        raise error.under("wheels") from None
+
+
+def build_run(scenario: Scenario, base: Path | None = None) -> Run:
+    """Check every value of the scenario and build its :class:`Run` (nothing is simulated).
+
+    Raises
+    ------
+    ConfigError
+        Naming the scenario key path, e.g. ``robot.mass`` or ``simulation.output_dt``.
+    """
+    base = Path.cwd() if base is None else base
+    section = scenario.robot
+    try:
+        robot = Robot(section.mass, section.inertia, tuple(section.com), tuple(section.footprint),
+                      scenario.friction.viscous)
+    except ConfigError as error:
+        raise error.under("friction" if error.path == "viscous" else "robot") from None
+    try:
+        wrench = ScheduledWrench.of(schedule_from(scenario.input.wrench, 3, base, WRENCH_UNITS,
+                                                  WRENCH_CHANNELS))
+    except ConfigError as error:
+        raise error.under("input.wrench") from None
+    try:
+        options = scenario.simulation.options()
+    except ConfigError as error:
+        raise error.under("simulation") from None
+    eta0, zeta0 = np.array(scenario.initial.pose), np.array(scenario.initial.velocity)
+    reference = None if scenario.reference is None else build_reference(scenario.reference)
+    if reference is not None and "initial" not in scenario.model_fields_set:
+        eta0, zeta0 = reference.initial_state()  # a tracking run starts on its reference
+    law: Any = wrench
+    if scenario.controller is not None:
+        if not wrench.is_zero:
+            raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
+                              "no input wrench when a controller drives the robot")
+        law = build_controller(scenario.controller, robot, reference)
+    if scenario.wheels is not None:
+        if not wrench.is_zero:
+            raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
+                              "input.wheel_torques instead: a wheels block drives the robot")
+        model = _wheeled_model(scenario, base, robot, law)
+    elif scenario.input.wheel_torques is not None:
+        raise ConfigError("input.wheel_torques", scenario.input.model_dump()["wheel_torques"],
+                          "a wheels block for them to drive")
+    else:
+        model = RigidBody(robot, law)
+    try:
+        eta0, zeta0 = model.check(eta0, zeta0, options)
+    except ConfigError as error:
+        raise _as_scenario_key(error) from None
+    return Run(model, eta0, zeta0, options, scenario.name, reference)
+
+
+def prepare_run(source: str | Path | dict[str, Any], **simulation: Any) -> tuple[Scenario, Run]:
+    """Load a scenario (built-in name, file or mapping), apply ``simulation`` overrides, build it.
+
+    Returns the resolved scenario (as it will be recorded) and its :class:`Run`;
+    nothing is simulated. Raises :class:`~wmrsim.errors.ConfigError` naming the key.
+    """
+    if isinstance(source, dict):
+        scenario, base = parse_scenario(source), Path.cwd()
+    else:
+        scenario, base = load_scenario(source)
+    scenario = with_overrides(scenario, **simulation)
+    return scenario, build_run(scenario, base)
+
+
+def simulate_scenario(source: str | Path | dict[str, Any], **simulation: Any) -> Trajectory:
+    """Run a scenario given by built-in name, file path or mapping.
+
+    Parameters
+    ----------
+    source : str, path or dict
+        A built-in name (see :data:`wmrsim.io.builtin.BUILTIN`), a YAML/JSON
+        file, or a mapping in the scenario schema.
+    **simulation
+        Overrides of ``simulation`` keys, e.g. ``method="rk4", dt=0.01``.
+
+    Examples
+    --------
+    >>> run = simulate_scenario("circle", method="rk4")
+    >>> round(float(run.zeta[-1, 2]), 6)
+    0.2
+    """
+    return prepare_run(source, **simulation)[1].simulate()

@@ -1,0 +1,194 @@
+"""The ``reference:`` and ``controller:`` blocks of a scenario: their schema and builders.
+
+::
+
+    reference:
+      type: figure-eight        # line | circle | figure-eight | quintic | waypoints
+      size: 3.0                 # the path's own keys (see below), SI units
+      rate: 0.35
+      heading: tangent          # tangent | hold | {type: profile, start, end, duration}
+      hold: 0.0                 # rad, the heading for "hold"
+    controller:
+      type: computed-torque     # computed-torque | body-pd
+      kp: 4.0                   # a number, [3] diagonal or 3x3; positive definite
+      kd: 4.0
+      limits: [20, 20, 5]       # optional saturation, N, N, N m
+      feedforward: true         # body-pd: add the reference's required wrench
+      model: {mass: 12.0}       # the controller's nominal robot (default: the simulated one)
+
+Path keys: ``line``: start [m, m], direction (rad), speed (m/s), optional
+distance (m) with acceleration (m/s^2) for a trapezoidal profile; ``circle``:
+centre, radius (m), rate (rad/s), phase (rad); ``figure-eight``: centre, size
+(m), rate (rad/s); ``quintic``: start, end, duration (s), start_velocity,
+end_velocity, start_acceleration, end_acceleration; ``waypoints``: points
+(list of [x, y]), and times (s) or speed (m/s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from wmrsim.control.controllers import Controller, body_pd, computed_torque, saturate
+from wmrsim.control.inverse import FeedforwardWrench
+from wmrsim.control.references import (
+    Circle,
+    FigureEight,
+    HeadingProfile,
+    Line,
+    Quintic,
+    Reference,
+    Waypoints,
+)
+from wmrsim.errors import ConfigError
+from wmrsim.io.scenario_types import Angle, AngularRate, Number, Vec2, Vec3
+from wmrsim.physics.robot import Robot
+
+Pair = Vec2
+
+
+class _Block(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ProfileSpec(_Block):
+    type: Literal["profile"]
+    start: Angle
+    end: Angle
+    duration: Number
+
+
+class _ReferenceBase(_Block):
+    heading: Literal["tangent", "hold"] | ProfileSpec = "tangent"
+    hold: Angle = 0.0
+
+
+class LineSpec(_ReferenceBase):
+    type: Literal["line"]
+    start: Pair = [0.0, 0.0]
+    direction: Angle = 0.0
+    speed: Number = 1.0
+    distance: Number | None = None
+    acceleration: Number | None = None
+
+    def path(self) -> Line:
+        return Line(tuple(self.start), self.direction, self.speed, self.distance,
+                    self.acceleration)
+
+
+class CircleSpec(_ReferenceBase):
+    type: Literal["circle"]
+    centre: Pair = [0.0, 0.0]
+    radius: Number = 1.0
+    rate: AngularRate = 0.5
+    phase: Angle = 0.0
+
+    def path(self) -> Circle:
+        return Circle(tuple(self.centre), self.radius, self.rate, self.phase)
+
+
+class FigureEightSpec(_ReferenceBase):
+    type: Literal["figure-eight"]
+    centre: Pair = [0.0, 0.0]
+    size: Number = 2.0
+    rate: AngularRate = 0.3
+
+    def path(self) -> FigureEight:
+        return FigureEight(tuple(self.centre), self.size, self.rate)
+
+
+class QuinticSpec(_ReferenceBase):
+    type: Literal["quintic"]
+    start: Pair
+    end: Pair
+    duration: Number
+    start_velocity: Pair = [0.0, 0.0]
+    end_velocity: Pair = [0.0, 0.0]
+    start_acceleration: Pair = [0.0, 0.0]
+    end_acceleration: Pair = [0.0, 0.0]
+
+    def path(self) -> Quintic:
+        return Quintic(tuple(self.start), tuple(self.end), self.duration,
+                       tuple(self.start_velocity), tuple(self.end_velocity),
+                       tuple(self.start_acceleration), tuple(self.end_acceleration))
+
+
+class WaypointsSpec(_ReferenceBase):
+    type: Literal["waypoints"]
+    points: list[Pair]
+    times: list[Number] | None = None
+    speed: Number | None = None
+
+    def path(self) -> Waypoints:
+        return Waypoints(np.array(self.points, dtype=float).reshape(-1, 2),
+                         None if self.times is None else np.array(self.times), self.speed)
+
+
+ReferenceSpec = Annotated[
+    LineSpec | CircleSpec | FigureEightSpec | QuinticSpec | WaypointsSpec,
+    Field(discriminator="type"),
+]
+
+
+class ModelSpec(_Block):
+    """The controller's nominal robot; omitted keys take the simulated robot's values."""
+
+    mass: Number | None = None
+    inertia: Number | None = None
+    com: Pair | None = None
+    viscous: Number | Vec3 | None = None
+
+
+Gain = Number | Vec3 | list[list[Number]]
+
+
+class ControllerSpec(_Block):
+    type: Literal["computed-torque", "body-pd"]
+    kp: Gain = 4.0
+    kd: Gain = 4.0
+    limits: Number | Vec3 | None = None
+    feedforward: bool = True
+    model: ModelSpec = ModelSpec()
+
+
+def build_reference(spec: Any) -> Reference:
+    """A :class:`~wmrsim.control.references.Reference` from its block.
+
+    Errors name ``reference.KEY``.
+    """
+    try:
+        heading = spec.heading
+        if isinstance(heading, ProfileSpec):
+            heading = HeadingProfile(heading.start, heading.end, heading.duration)
+        return Reference(spec.path(), heading, spec.hold)
+    except ConfigError as error:
+        raise error.under("reference") from None
+
+
+def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | None) -> Controller:
+    """The controller of the ``controller:`` block for ``robot`` tracking ``reference``."""
+    if reference is None:
+        raise ConfigError("reference", None, "a reference block for the controller to track")
+    model = spec.model
+    try:
+        nominal = replace(
+            robot,
+            **{key: value if key != "com" else tuple(value)
+               for key, value in (("mass", model.mass), ("inertia", model.inertia),
+                                  ("com", model.com), ("viscous", model.viscous))
+               if value is not None},
+        )
+    except ConfigError as error:
+        raise error.under("controller.model") from None
+    try:
+        if spec.type == "computed-torque":
+            law = computed_torque(nominal, reference, spec.kp, spec.kd)
+        else:
+            feedforward = FeedforwardWrench(nominal, reference) if spec.feedforward else None
+            law = body_pd(reference, spec.kp, spec.kd, feedforward)
+        return law if spec.limits is None else saturate(law, spec.limits)
+    except ConfigError as error:
+        raise error.under("controller") from None

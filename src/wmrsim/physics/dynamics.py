@@ -1,0 +1,242 @@
+"""Equations of motion of a planar rigid body with an offset centre of mass.
+
+Body frame (SPEC, lecture eq. 2)::
+
+    D zeta_dot + n(zeta) = tau + tau_friction
+
+    D = [[ m,       0,       -m y_bc                   ],
+         [ 0,       m,        m x_bc                   ],
+         [-m y_bc,  m x_bc,   I_cz + m (x_bc^2 + y_bc^2)]]
+    n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]
+    tau_friction = -B zeta,  B = diag(b_u, b_v, b_r)
+
+Inertial frame, with ``zeta = J^T eta_dot``::
+
+    D_eta(psi) eta_ddot + n_eta(eta, eta_dot) = tau_eta
+    D_eta = J D J^T,   n_eta = J (n(zeta) - D J^T J_dot zeta),   tau_eta = J tau
+
+Units: zeta = [u, v, r] in m/s, m/s, rad/s; tau = [F_x, F_y, M_z] in N, N,
+N m at B in body axes. All functions are pure and accept one state (shape
+``(3,)``) or a stack (shape ``(N, 3)``) unless stated otherwise.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.physics import equations
+from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body, rotation, transport_rate
+from wmrsim.physics.robot import Robot
+
+
+@lru_cache(maxsize=256)
+def mass_matrix(robot: Robot) -> np.ndarray:
+    """Return the constant, symmetric positive definite mass matrix ``D`` (3, 3).
+
+    ``det D = m^2 I_cz``. Units: kg in the translational block, kg m in the
+    coupling terms, kg m^2 in the yaw entry. The array is read-only.
+    """
+    d = np.array(equations.mass_matrix_rows(robot.mass, robot.inertia, robot.x_bc, robot.y_bc))
+    d.setflags(write=False)
+    return d
+
+
+@lru_cache(maxsize=256)
+def inverse_mass_matrix(robot: Robot) -> np.ndarray:
+    """Return ``D^-1`` (read-only), computed once per robot."""
+    d_inv = np.linalg.inv(mass_matrix(robot))
+    d_inv.setflags(write=False)
+    return d_inv
+
+
+@lru_cache(maxsize=256)
+def parameter_vector(robot: Robot) -> np.ndarray:
+    """``p = [m, x_bc, y_bc, b_u, b_v, b_r, D^-1 (row-major)]``, read-only.
+
+    The layout :mod:`wmrsim.physics.equations` and the compiled kernels expect.
+    """
+    p = parameter_rows(np.array([robot.mass]), np.array([robot.com]),
+                       np.array([robot.viscous]), inverse_mass_matrix(robot)[None])[0]
+    p.setflags(write=False)
+    return p
+
+
+def parameter_rows(mass: np.ndarray, com: np.ndarray, viscous: np.ndarray,
+                   inverse_mass: np.ndarray) -> np.ndarray:
+    """Parameter vectors of N robots (N, 15), the layout of :func:`parameter_vector`.
+
+    ``mass`` (N,) kg, ``com`` (N, 2) m, ``viscous`` (N, 3), ``inverse_mass``
+    (N, 3, 3) the ``D^-1`` of each robot.
+    """
+    return np.column_stack([mass, com, viscous, inverse_mass.reshape(len(mass), 9)])
+
+
+def _components(vectors: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    vectors = np.asarray(vectors, dtype=float)
+    return vectors[..., 0], vectors[..., 1], vectors[..., 2]
+
+
+def coriolis_vector(robot: Robot, zeta: ArrayLike) -> np.ndarray:
+    """Coriolis and centripetal vector ``n(zeta)`` (N, N, N m).
+
+    ``n = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]``;
+    it does no work: ``zeta . n(zeta) = 0``.
+    """
+    return np.stack(equations.coriolis(robot.mass, robot.x_bc, robot.y_bc, *_components(zeta)),
+                    -1)
+
+
+def friction_wrench(robot: Robot, zeta: ArrayLike) -> np.ndarray:
+    """Viscous friction ``tau_friction = -B zeta`` at B, body axes (N, N, N m)."""
+    return -np.asarray(zeta, dtype=float) * np.asarray(robot.viscous)
+
+
+def forward_dynamics(robot: Robot, zeta: ArrayLike, tau: ArrayLike) -> np.ndarray:
+    """Body acceleration ``zeta_dot = D^-1 (tau - n(zeta) - B zeta)``.
+
+    Parameters
+    ----------
+    robot : Robot
+    zeta : array (3,) or (N, 3)
+        Body velocity ``[u, v, r]`` (m/s, m/s, rad/s).
+    tau : array (3,) or (N, 3)
+        Applied wrench ``[F_x, F_y, M_z]`` at B, body axes (N, N, N m).
+
+    Returns
+    -------
+    ndarray
+        ``[u_dot, v_dot, r_dot]`` (m/s^2, m/s^2, rad/s^2).
+    """
+    u, v, r = _components(zeta)
+    f_x, f_y, m_z = _components(tau)
+    p = parameter_vector(robot)
+    return np.stack(equations.body_acceleration(p, u, v, r, f_x, f_y, m_z), -1)
+
+
+def inverse_dynamics(robot: Robot, zeta: ArrayLike, zeta_dot: ArrayLike) -> np.ndarray:
+    """Wrench that produces ``zeta_dot`` at ``zeta``: ``tau = D zeta_dot + n(zeta) + B zeta``.
+
+    The friction term is added with the sign that cancels the model's
+    friction. Units as in :func:`forward_dynamics`.
+    """
+    zeta_dot = np.asarray(zeta_dot, dtype=float)
+    return (
+        zeta_dot @ mass_matrix(robot).T
+        + coriolis_vector(robot, zeta)
+        - friction_wrench(robot, zeta)
+    )
+
+
+def inertial_wrench(psi: ArrayLike, tau: ArrayLike) -> np.ndarray:
+    """Body wrench to inertial axes: ``tau_eta = J(psi) tau`` (N, N, N m)."""
+    return body_to_inertial(psi, tau)
+
+
+def body_wrench(psi: ArrayLike, tau_eta: ArrayLike) -> np.ndarray:
+    """Inertial wrench to body axes: ``tau = J(psi)^T tau_eta`` (N, N, N m)."""
+    return inertial_to_body(psi, tau_eta)
+
+
+def inertial_mass_matrix(robot: Robot, psi: ArrayLike) -> np.ndarray:
+    """``D_eta(psi) = J D J^T``, symmetric positive definite, (3, 3) or (N, 3, 3)."""
+    j = rotation(psi)
+    return j @ mass_matrix(robot) @ np.swapaxes(j, -1, -2)
+
+
+def inertial_bias(robot: Robot, eta: ArrayLike, eta_dot: ArrayLike) -> np.ndarray:
+    """``n_eta = J (n(zeta) - D J^T J_dot zeta)`` with ``zeta = J^T eta_dot`` (N, N, N m)."""
+    psi = np.asarray(eta, dtype=float)[..., 2]
+    zeta = inertial_to_body(psi, eta_dot)
+    body = coriolis_vector(robot, zeta) - transport_rate(zeta) @ mass_matrix(robot).T
+    return body_to_inertial(psi, body)
+
+
+def inertial_forward_dynamics(
+    robot: Robot, eta: ArrayLike, eta_dot: ArrayLike, tau_eta: ArrayLike
+) -> np.ndarray:
+    """Inertial acceleration from ``D_eta eta_ddot = tau_eta - n_eta + J tau_friction``.
+
+    Solves the inertial-frame equations directly (an independent path from
+    :func:`forward_dynamics`). Returns ``[x_ddot, y_ddot, psi_ddot]``
+    (m/s^2, m/s^2, rad/s^2).
+    """
+    psi = np.asarray(eta, dtype=float)[..., 2]
+    friction = inertial_wrench(psi, friction_wrench(robot, inertial_to_body(psi, eta_dot)))
+    rhs = np.asarray(tau_eta, dtype=float) - inertial_bias(robot, eta, eta_dot) + friction
+    return np.linalg.solve(inertial_mass_matrix(robot, psi), rhs[..., None])[..., 0]
+
+
+def inertial_inverse_dynamics(
+    robot: Robot, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike
+) -> np.ndarray:
+    """Inertial wrench ``tau_eta = D_eta eta_ddot + n_eta - J tau_friction`` (N, N, N m)."""
+    psi = np.asarray(eta, dtype=float)[..., 2]
+    friction = inertial_wrench(psi, friction_wrench(robot, inertial_to_body(psi, eta_dot)))
+    d_eta = inertial_mass_matrix(robot, psi)
+    return (
+        (d_eta @ np.asarray(eta_ddot, dtype=float)[..., None])[..., 0]
+        + inertial_bias(robot, eta, eta_dot)
+        - friction
+    )
+
+
+def kinetic_energy(robot: Robot, zeta: ArrayLike) -> np.ndarray:
+    """Kinetic energy ``T = 1/2 zeta^T D zeta`` in J."""
+    zeta = np.asarray(zeta, dtype=float)
+    return 0.5 * np.einsum("...i,ij,...j->...", zeta, mass_matrix(robot), zeta)
+
+
+def power(tau: ArrayLike, zeta: ArrayLike) -> np.ndarray:
+    """Mechanical power ``tau . zeta`` in W (equal to ``tau_eta . eta_dot``)."""
+    return np.einsum("...i,...i->...", np.asarray(tau, dtype=float), np.asarray(zeta, dtype=float))
+
+
+def coriolis_jacobian(robot: Robot, zeta: ArrayLike) -> np.ndarray:
+    """``d n / d zeta`` at one state (3, 3): the Coriolis vector's derivative.
+
+    Rows ``n_u, n_v, n_r``; columns ``u, v, r``::
+
+        [[0,          -m r,        -m (v + 2 x_bc r)],
+         [m r,         0,           m (u - 2 y_bc r)],
+         [m r x_bc,    m r y_bc,    m (x_bc u + y_bc v)]]
+    """
+    u, v, r = np.asarray(zeta, dtype=float)
+    m, x, y = robot.mass, robot.x_bc, robot.y_bc
+    return np.array([
+        [0.0, -m * r, -m * (v + 2.0 * x * r)],
+        [m * r, 0.0, m * (u - 2.0 * y * r)],
+        [m * r * x, m * r * y, m * (x * u + y * v)],
+    ])
+
+
+def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -> np.ndarray | None:
+    """Body velocity at which a constant wrench is balanced: ``tau = n(zeta) + B zeta``.
+
+    Newton's method with the exact Jacobian ``dn/dzeta + B``
+    (:func:`coriolis_jacobian`) from ``guess`` (default ``B^-1 tau``); a
+    3 x 3 system converges in a few iterations, and this avoids importing
+    :mod:`scipy.optimize` (half a second) for every command-line run.
+    Returns ``None`` when the robot has a friction-free component (no balance
+    exists in general) or the iteration does not converge.
+    """
+    viscous = np.asarray(robot.viscous)
+    tau = np.asarray(tau, dtype=float)
+    if np.any(viscous <= 0):
+        return None
+    zeta = tau / viscous if guess is None else np.array(guess, dtype=float)
+    scale = 1.0 + float(np.abs(tau).max())
+    for _ in range(50):
+        residual = coriolis_vector(robot, zeta) - friction_wrench(robot, zeta) - tau
+        if np.abs(residual).max() <= 1e-13 * scale:
+            return zeta
+        jacobian = coriolis_jacobian(robot, zeta) + robot.damping_matrix
+        try:
+            zeta = zeta - np.linalg.solve(jacobian, residual)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(zeta)):
+            return None
+    return None

@@ -1,0 +1,139 @@
+"""The equations of motion written once, for NumPy and for compiled kernels alike.
+
+Every function here is plain arithmetic on scalars or on NumPy arrays of any
+shape (elementwise), and is marked :func:`wmrsim._jit.jitable` (registered
+with numba's ``register_jitable`` when the kernels load): called from Python
+it runs as ordinary Python/NumPy; called from a numba kernel it is compiled
+into it. :mod:`wmrsim.physics.dynamics` (the NumPy API) and
+:mod:`wmrsim.sim.kernels` (the compiled fast paths) both call these functions, so
+the physics cannot drift between the two.
+
+The parameter vector ``p`` (see :func:`wmrsim.physics.dynamics.parameter_vector`) is::
+
+    p = [m, x_bc, y_bc, b_u, b_v, b_r, Dinv_00, Dinv_01, ..., Dinv_22]
+
+in kg, m, m, N s/m, N s/m, N m s/rad and the row-major entries of ``D^-1``;
+the ``P_*`` constants name its entries (numba reads module constants as
+compile-time constants, so the names cost nothing in a kernel).
+"""
+
+from __future__ import annotations
+
+import math
+
+from wmrsim._jit import jitable
+
+#: Entries of the parameter vector ``p``: mass (kg), centre-of-mass offset (m), viscous
+#: coefficients (N s/m, N s/m, N m s/rad), then ``D^-1`` row by row from ``P_D_INV``.
+P_MASS, P_X_BC, P_Y_BC, P_B_U, P_B_V, P_B_R, P_D_INV = 0, 1, 2, 3, 4, 5, 6
+#: Length of the parameter vector ``p``.
+N_PARAMETERS = P_D_INV + 9
+#: Names of the body-frame state ``[x, y, psi, u, v, r]`` of :func:`body_rates`, for messages.
+BODY_STATES = ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "zeta[0] (u)", "zeta[1] (v)",
+               "zeta[2] (r)")
+#: Half-angle increments up to this size (rad) use the polynomial in
+#: :func:`rotate_by`; larger ones call the library sine and cosine.
+POLYNOMIAL_ANGLE = 0.5
+
+
+@jitable
+def mass_matrix_rows(m, i_cz, x_bc, y_bc):
+    """Rows of the mass matrix ``D`` (kg, kg m, kg m^2).
+
+    ``[[m, 0, -m y_bc], [0, m, m x_bc], [-m y_bc, m x_bc, I_cz + m (x_bc^2 + y_bc^2)]]``
+    """
+    zero = 0.0 * m
+    return (
+        (m, zero, -m * y_bc),
+        (zero, m, m * x_bc),
+        (-m * y_bc, m * x_bc, i_cz + m * (x_bc * x_bc + y_bc * y_bc)),
+    )
+
+
+@jitable
+def coriolis(m, x_bc, y_bc, u, v, r):
+    """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
+    return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))
+
+
+@jitable
+def body_acceleration(p, u, v, r, f_x, f_y, m_z):
+    """``zeta_dot = D^-1 (tau - n(zeta) - B zeta)`` (m/s^2, m/s^2, rad/s^2)."""
+    n_u, n_v, n_r = coriolis(p[P_MASS], p[P_X_BC], p[P_Y_BC], u, v, r)
+    g_u = f_x - n_u - p[P_B_U] * u
+    g_v = f_y - n_v - p[P_B_V] * v
+    g_r = m_z - n_r - p[P_B_R] * r
+    d = P_D_INV
+    return (
+        p[d] * g_u + p[d + 1] * g_v + p[d + 2] * g_r,
+        p[d + 3] * g_u + p[d + 4] * g_v + p[d + 5] * g_r,
+        p[d + 6] * g_u + p[d + 7] * g_v + p[d + 8] * g_r,
+    )
+
+
+@jitable
+def body_rates(p, c, s, u, v, r, f_x, f_y, m_z):
+    """Time derivative of ``[x, y, psi, u, v, r]``: ``[J(psi) zeta, zeta_dot]``.
+
+    ``c, s`` are ``cos psi, sin psi``, passed in so a kernel can carry them
+    instead of calling the trigonometric functions at every stage.
+    """
+    u_dot, v_dot, r_dot = body_acceleration(p, u, v, r, f_x, f_y, m_z)
+    return (c * u - s * v, s * u + c * v, r, u_dot, v_dot, r_dot)
+
+
+@jitable
+def rotate_by(c, s, angle):
+    """``(cos(psi + angle), sin(psi + angle))`` from ``c = cos psi``, ``s = sin psi``.
+
+    For ``|angle| <= 0.5`` rad the sine and cosine of the increment come from
+    their Taylor series to degree 13 and 14 (truncation below 1e-17), which is
+    pure arithmetic; larger increments use :func:`math.sin` and :func:`math.cos`.
+    """
+    if abs(angle) > POLYNOMIAL_ANGLE:
+        sin_a, cos_a = math.sin(angle), math.cos(angle)
+    else:
+        a2 = angle * angle
+        sin_a = angle * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (
+            1.0 - a2 / 72.0 * (1.0 - a2 / 110.0 * (1.0 - a2 / 156.0))))))
+        cos_a = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0 * (
+            1.0 - a2 / 90.0 * (1.0 - a2 / 132.0 * (1.0 - a2 / 182.0))))))
+    return c * cos_a - s * sin_a, s * cos_a + c * sin_a
+
+
+#: Largest increment (rad) :func:`rotate_by_polynomial` handles: eight times the polynomial's range.
+POLYNOMIAL_RANGE = 8 * POLYNOMIAL_ANGLE
+
+
+@jitable
+def rotate_by_polynomial(c, s, angle):
+    """Branch-free :func:`rotate_by` for ``|angle| <= 4`` rad, for vectorised kernels.
+
+    The increment's sine and cosine come from the same Taylor series at
+    ``angle / 8``, doubled three times (``sin 2a = 2 sin a cos a``,
+    ``cos 2a = 1 - 2 sin^2 a``); the result is then renormalised so that
+    ``c^2 + s^2 = 1`` does not drift over many steps. Pure arithmetic: no
+    library calls, so a loop over robots compiles to SIMD instructions.
+    """
+    a = 0.125 * angle
+    a2 = a * a
+    sin_a = a * (1.0 - a2 * (1.0 / 6.0) * (1.0 - a2 * (1.0 / 20.0) * (1.0 - a2 * (1.0 / 42.0) * (
+        1.0 - a2 * (1.0 / 72.0) * (1.0 - a2 * (1.0 / 110.0) * (1.0 - a2 * (1.0 / 156.0)))))))
+    cos_a = 1.0 - a2 * 0.5 * (1.0 - a2 * (1.0 / 12.0) * (1.0 - a2 * (1.0 / 30.0) * (
+        1.0 - a2 * (1.0 / 56.0) * (1.0 - a2 * (1.0 / 90.0) * (1.0 - a2 * (1.0 / 132.0))))))
+    for _ in range(3):
+        sin_a, cos_a = 2.0 * sin_a * cos_a, 1.0 - 2.0 * sin_a * sin_a
+    c_new = c * cos_a - s * sin_a
+    s_new = s * cos_a + c * sin_a
+    scale = 1.5 - 0.5 * (c_new * c_new + s_new * s_new)
+    return c_new * scale, s_new * scale
+
+
+@jitable
+def matrix_vector(a, x0, x1, x2):
+    """``a @ [x0, x1, x2]`` for a 3 x 3 array ``a``, as a tuple."""
+    return (
+        a[0, 0] * x0 + a[0, 1] * x1 + a[0, 2] * x2,
+        a[1, 0] * x0 + a[1, 1] * x1 + a[1, 2] * x2,
+        a[2, 0] * x0 + a[2, 1] * x1 + a[2, 2] * x2,
+    )

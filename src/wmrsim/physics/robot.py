@@ -1,0 +1,105 @@
+"""The physical description of a planar wheeled robot.
+
+A :class:`Robot` is immutable and validated on construction; everything
+derived from it (the mass matrix D, the damping matrix B) is computed by the
+physics modules from these fields and never stored twice.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wmrsim.errors import ConfigError
+from wmrsim.validation import (
+    finite_vector,
+    nonnegative_number,
+    nonnegative_numbers,
+    positive_number,
+)
+
+#: The lecture's robot: 10 kg, 0.1 kg m^2, centre of mass at B, 0.6 m x 0.4 m.
+LECTURE_MASS = 10.0
+LECTURE_INERTIA = 0.1
+LECTURE_FOOTPRINT = (0.6, 0.4)
+#: Acceleration of gravity, m/s^2: the wheels' normal loads and grip limits ``mu m g``.
+GRAVITY = 9.81
+#: Units of the mass, inertia and viscous coefficients, in every message that judges them.
+MASS_UNIT, INERTIA_UNIT = "kg", "kg m^2"
+VISCOUS_UNIT = "N s/m; N m s/rad for b_r"
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A rigid planar robot body with an offset centre of mass.
+
+    Parameters
+    ----------
+    mass : float
+        Mass ``m`` in kg, > 0.
+    inertia : float
+        Yaw inertia ``I_cz`` about the centre of mass C, in kg m^2, > 0.
+    com : (float, float)
+        Centre-of-mass offset ``(x_bc, y_bc)`` of C from the reference point
+        B, in body axes, in m.
+    footprint : (float, float)
+        Length and width of the body rectangle centred on B, in m. Used for
+        drawing only.
+    viscous : float or (float, float, float)
+        Viscous friction ``b`` (N s/m, N s/m, N m s/rad): the body feels
+        ``tau_friction = -diag(b_u, b_v, b_r) zeta``. A scalar applies to all
+        three components, as in the lecture.
+
+    Examples
+    --------
+    >>> Robot(mass=10.0, inertia=0.1, com=(0.05, -0.02), viscous=0.5).x_bc
+    0.05
+    """
+
+    mass: float = LECTURE_MASS
+    inertia: float = LECTURE_INERTIA
+    com: tuple[float, float] = (0.0, 0.0)
+    footprint: tuple[float, float] = LECTURE_FOOTPRINT
+    viscous: tuple[float, float, float] | float = field(default=(0.0, 0.0, 0.0))
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "mass", positive_number("mass", self.mass, MASS_UNIT))
+        set_(self, "inertia", positive_number("inertia", self.inertia, INERTIA_UNIT))
+        set_(self, "com", tuple(finite_vector("com", self.com, 2, "(x_bc, y_bc) in m").tolist()))
+        footprint = finite_vector("footprint", self.footprint, 2, "(length, width) in m")
+        if np.any(footprint <= 0):
+            raise ConfigError("footprint", footprint.tolist(), "two positive lengths in m")
+        set_(self, "footprint", tuple(footprint.tolist()))
+        set_(self, "viscous", _viscous_triple(self.viscous))
+
+    @property
+    def x_bc(self) -> float:
+        """Body-x offset of the centre of mass from B, m."""
+        return self.com[0]
+
+    @property
+    def y_bc(self) -> float:
+        """Body-y offset of the centre of mass from B, m."""
+        return self.com[1]
+
+    @property
+    def damping_matrix(self) -> np.ndarray:
+        """Viscous friction matrix ``B = diag(b_u, b_v, b_r)``."""
+        return np.diag(self.viscous)
+
+    @property
+    def has_friction(self) -> bool:
+        """True when any viscous coefficient is non-zero."""
+        return any(b != 0.0 for b in self.viscous)
+
+
+def _viscous_triple(value: float | Sequence[float]) -> tuple[float, float, float]:
+    """Normalise a scalar or 3-vector viscous coefficient to ``(b_u, b_v, b_r)``."""
+    if np.ndim(value) == 0:
+        b = nonnegative_number("viscous", value, VISCOUS_UNIT)
+        return (b, b, b)
+    triple = finite_vector("viscous", value, 3, "[b_u, b_v, b_r]")
+    return tuple(nonnegative_numbers("viscous", triple, VISCOUS_UNIT).tolist())

@@ -1,0 +1,122 @@
+"""Skid-steer: standard wheels that must skid sideways to turn, as a friction model.
+
+A skid-steer robot has no exact no-slip constraint: turning needs lateral
+skidding. It is simulated in the full 3-DOF equations with the wheel contact
+forces on the right-hand side (SPEC, "Wheels")::
+
+    D zeta_dot + n(zeta) = sum_i wrench_i - B zeta
+
+For wheel ``i`` at ``(x_i, y_i)`` with contact velocity
+``(v_long, v_lat) = (u - r y_i, v + r x_i)`` (body axes, drive along x):
+
+- traction ``tau_i / r_w`` minus rolling resistance ``c_rr N_i tanh(v_long / eps)``;
+- lateral Coulomb friction ``-mu N_i tanh(v_lat / eps)`` (a smooth sign);
+- static wheel loads from the centre of mass,
+  ``N_i = (m g / 4)(1 + x_bc x_i / l^2)(1 + y_bc y_i / w^2)`` for the four
+  corners ``(+-l, +-w)``, which carry ``m g`` and balance its moments.
+
+The instantaneous centre of rotation ``(-v / r, u / r)`` is not imposed: it
+comes out of the simulation. :class:`wmrsim.sim.drives.SkidSteerDrive` turns
+these forces into the input of the 3-DOF model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.errors import ConfigError
+from wmrsim.physics.robot import GRAVITY, Robot
+from wmrsim.physics.wheels import WheelLayout
+from wmrsim.validation import positive_number
+
+
+@dataclass(frozen=True)
+class SkidFriction:
+    """Tyre friction of a skid-steer model.
+
+    Attributes
+    ----------
+    mu : float
+        Lateral Coulomb coefficient (-).
+    rolling : float
+        Rolling-resistance coefficient c_rr (-).
+    smoothing : float
+        Velocity scale ``eps`` of the smooth sign ``tanh(v / eps)``, m/s.
+    """
+
+    mu: float = 0.6
+    rolling: float = 0.02
+    smoothing: float = 0.01
+
+    def __post_init__(self) -> None:
+        positive_number("mu", self.mu, "a friction coefficient")
+        if not 0.0 <= self.rolling < 1.0:
+            raise ConfigError("rolling", self.rolling, "a rolling coefficient in [0, 1)")
+        positive_number("smoothing", self.smoothing, "m/s")
+
+
+def check_skid_steer_layout(layout: WheelLayout) -> WheelLayout:
+    """Return ``layout`` if it is a skid-steer layout; else raise naming ``layout``.
+
+    A skid-steer layout here is four standard wheels driving along body x at
+    the corners ``(+-l, +-w)`` of a rectangle centred on B.
+    """
+    positions = np.array([w.position for w in layout.wheels])
+    ok = (len(layout) == 4 and all(w.kind == "standard" and w.beta == 0.0 for w in layout.wheels)
+          and np.allclose(np.abs(positions), np.abs(positions[0])) and
+          np.all(np.abs(positions[0]) > 0) and np.allclose(positions.sum(axis=0), 0.0))
+    if not ok:
+        raise ConfigError("layout", layout.name, "a skid-steer layout: four standard wheels at "
+                          "(+-l, +-w) about B driving along x (wmrsim.physics.wheels.skid_steer_4)")
+    return layout
+
+
+def wheel_loads(robot: Robot, layout: WheelLayout) -> np.ndarray:
+    """Static normal loads ``N_i`` (N) of the four wheels from the centre-of-mass position."""
+    positions = np.array([w.position for w in check_skid_steer_layout(layout).wheels])
+    half_l, half_w = np.abs(positions[0])
+    x_bc, y_bc = robot.com
+    loads = 0.25 * robot.mass * GRAVITY * (1 + x_bc * positions[:, 0] / half_l**2) * (
+        1 + y_bc * positions[:, 1] / half_w**2)
+    if np.any(loads <= 0):
+        raise ConfigError("com", list(robot.com), "a centre of mass inside the wheel rectangle "
+                          "(a wheel would lift off)")
+    return loads
+
+
+def contact_velocities(layout: WheelLayout, zeta: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity of each contact point along body x and y: ``(u - r y_i, v + r x_i)`` (m/s)."""
+    positions = np.array([w.position for w in layout.wheels])
+    u, v, r = np.asarray(zeta, dtype=float)
+    return u - r * positions[:, 1], v + r * positions[:, 0]
+
+
+def contact_forces(layout: WheelLayout, loads: np.ndarray, friction: SkidFriction,
+                   zeta: ArrayLike, torques: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Longitudinal and lateral force of each wheel (N), from its load and contact velocity."""
+    v_long, v_lat = contact_velocities(layout, zeta)
+    eps = friction.smoothing
+    longitudinal = (np.asarray(torques, dtype=float) / layout.radii
+                    - friction.rolling * loads * np.tanh(v_long / eps))
+    lateral = -friction.mu * loads * np.tanh(v_lat / eps)
+    return longitudinal, lateral
+
+
+def wheel_wrench(layout: WheelLayout, longitudinal: np.ndarray, lateral: np.ndarray
+                 ) -> np.ndarray:
+    """Body wrench of the contact forces: ``[sum F_long, sum F_lat, sum(x F_lat - y F_long)]``."""
+    positions = np.array([w.position for w in layout.wheels])
+    return np.array([longitudinal.sum(), lateral.sum(),
+                     float(positions[:, 0] @ lateral - positions[:, 1] @ longitudinal)])
+
+
+def centre_of_rotation(zeta: ArrayLike) -> np.ndarray:
+    """Instantaneous centre of rotation in body axes, ``(-v / r, u / r)`` (m); NaN if r = 0."""
+    zeta = np.asarray(zeta, dtype=float)
+    u, v, r = zeta[..., 0], zeta[..., 1], zeta[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([np.where(r != 0, -v / r, np.nan), np.where(r != 0, u / r, np.nan)], -1)
+

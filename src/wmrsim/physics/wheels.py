@@ -1,0 +1,326 @@
+"""Wheel layouts: from wheel torques to the body wrench, and back (SPEC, "Wheels").
+
+One rule covers every layout. With wheel spin rates ``phidot = H zeta``
+(``H`` is n_wheels x 3), equal power on both sides gives::
+
+    tau = H^T tau_w               (tau_w: wheel torques, N m)
+    tau = E f,  E = H^T diag(r)   (f = tau_w / r: traction force of each wheel, N)
+    zeta = pinv(H) phidot         (odometry)
+    tau_w = pinv(H^T) tau         (least-norm torque allocation)
+
+Row of ``H`` for a wheel at ``(x_i, y_i)`` (body axes, m) whose drive
+direction makes angle ``beta_i`` with body x, roller angle ``gamma_i`` (0 for
+omni wheels, +-45 deg for mecanum) and radius ``r_i``::
+
+    h_i = 1/(r_i cos gamma_i) [cos(beta_i + gamma_i), sin(beta_i + gamma_i),
+                               x_i sin(beta_i + gamma_i) - y_i cos(beta_i + gamma_i)]
+
+A positive spin rate (rad/s) rolls the wheel along its drive direction.
+Presets and their numbering (ROS REP 103 axes: x forward, y left):
+
+- ``differential``: 1 = left (y = +b), 2 = right (y = -b), standard wheels;
+  ``phidot_1 = (u - b r)/r_w`` (left), ``phidot_2 = (u + b r)/r_w`` (right).
+- ``skid-steer-4``: 1 = front-left, 2 = front-right, 3 = rear-right,
+  4 = rear-left, standard wheels.
+- ``mecanum-4``: the same numbering, X pattern: rollers -45, +45, -45, +45 deg,
+  so that ``H = (1/r) [[1,-1,-(l+w)], [1,1,(l+w)], [1,-1,(l+w)], [1,1,-(l+w)]]``.
+- ``omni-3``: wheels at radius d, wheel 1 straight ahead (on +x), 2 and 3 at
+  +120 and +240 deg; each drives along the counter-clockwise tangent, so a
+  pure positive yaw rate spins every wheel forward at ``d r / r_w``.
+
+In every preset except ``omni-3``, pure +x motion spins every wheel forward.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.errors import ConfigError
+from wmrsim.validation import finite_number, finite_vector, positive_number
+
+#: Kinds of wheel: a standard wheel cannot slide sideways; omni and mecanum
+#: wheels roll freely along their rollers.
+KINDS = ("standard", "omni", "mecanum")
+PRESETS = ("differential", "skid-steer-4", "omni-3", "mecanum-4")
+
+
+def wheel_columns(quantity: str, count: int) -> list[str]:
+    """Column names of a per-wheel quantity: ``quantity_1 .. quantity_n`` in the layout's order.
+
+    The one naming scheme for wheel signals in trajectories and tables
+    (``phidot`` rad/s, ``tau_w`` N m, ``F_lat`` N; docs/scenario-files.md).
+    """
+    return [f"{quantity}_{i + 1}" for i in range(count)]
+
+
+@dataclass(frozen=True)
+class Wheel:
+    """One wheel of a layout.
+
+    Attributes
+    ----------
+    position : (float, float)
+        ``(x_i, y_i)`` of the contact point in body axes, m.
+    beta : float
+        Drive direction, rad from body x.
+    gamma : float
+        Roller angle, rad: 0 for standard and omni wheels, +-pi/4 for mecanum.
+    radius : float
+        m, > 0.
+    kind : {"standard", "omni", "mecanum"}
+    torque_limit : float or None
+        Largest torque magnitude the motor delivers, N m.
+    """
+
+    position: tuple[float, float]
+    beta: float = 0.0
+    gamma: float = 0.0
+    radius: float = 0.1
+    kind: str = "standard"
+    torque_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position",
+                           tuple(finite_vector("position", self.position, 2, "(x, y) in m")))
+        object.__setattr__(self, "beta", finite_number("beta", self.beta, "an angle in rad"))
+        gamma = finite_number("gamma", self.gamma, "an angle in rad")
+        if abs(math.cos(gamma)) < 1e-9:
+            raise ConfigError("gamma", gamma, "a roller angle other than +-90 deg "
+                              "(such a wheel transmits no force along its drive direction)")
+        object.__setattr__(self, "gamma", gamma)
+        object.__setattr__(self, "radius", positive_number("radius", self.radius, "m"))
+        if self.kind not in KINDS:
+            raise ConfigError("kind", self.kind, f"one of {', '.join(KINDS)}")
+        if self.kind != "mecanum" and gamma != 0.0:
+            raise ConfigError("gamma", gamma, f"0 for a {self.kind} wheel (rollers only on "
+                              "mecanum wheels)")
+        if self.torque_limit is not None:
+            object.__setattr__(self, "torque_limit",
+                               positive_number("torque_limit", self.torque_limit, "N m"))
+
+    def row(self) -> np.ndarray:
+        """``h_i``: spin rate per unit body velocity (rad/s per m/s, m/s, rad/s)."""
+        x, y = self.position
+        angle = self.beta + self.gamma
+        return np.array([math.cos(angle), math.sin(angle),
+                         x * math.sin(angle) - y * math.cos(angle)]) / (
+            self.radius * math.cos(self.gamma))
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """Wheel torques for a requested wrench, and what they deliver.
+
+    Attributes
+    ----------
+    torques : ndarray (n,)
+        Wheel torques, N m, within the limits.
+    delivered : ndarray (3,)
+        ``H^T torques`` (N, N, N m).
+    shortfall : ndarray (3,)
+        ``requested - delivered``: what the layout or the limits could not give.
+    saturated : bool
+        True when a torque limit scaled the allocation down.
+    """
+
+    torques: np.ndarray
+    delivered: np.ndarray
+    shortfall: np.ndarray
+    saturated: bool
+
+
+@dataclass(frozen=True)
+class WheelLayout:
+    """A set of wheels and the maps between wheel and body quantities."""
+
+    wheels: tuple[Wheel, ...]
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        wheels = tuple(self.wheels)
+        if len(wheels) < 2 or not all(isinstance(w, Wheel) for w in wheels):
+            raise ConfigError("wheels", len(wheels), "at least two wmrsim.physics.wheels.Wheel")
+        object.__setattr__(self, "wheels", wheels)
+
+    def __len__(self) -> int:
+        return len(self.wheels)
+
+    @property
+    def spin_matrix(self) -> np.ndarray:
+        """``H`` (n x 3): ``phidot = H zeta`` (rad/s from m/s, m/s, rad/s)."""
+        return np.array([wheel.row() for wheel in self.wheels])
+
+    @property
+    def radii(self) -> np.ndarray:
+        return np.array([wheel.radius for wheel in self.wheels])
+
+    @property
+    def force_matrix(self) -> np.ndarray:
+        """``E = H^T diag(r)`` (3 x n): ``tau = E f`` for traction forces ``f`` (N)."""
+        return self.spin_matrix.T * self.radii
+
+    @property
+    def rank(self) -> int:
+        """Rank of ``H``: 3 when the wheels can command every body velocity component."""
+        return int(np.linalg.matrix_rank(self.spin_matrix))
+
+    @property
+    def holonomic(self) -> bool:
+        """True when no wheel resists sliding and ``H`` has rank 3 (omni, mecanum)."""
+        return self.rank == 3 and all(w.kind != "standard" for w in self.wheels)
+
+    def geometry(self) -> np.ndarray:
+        """``[x, y, beta, radius]`` of every wheel (n, 4), for drawing (m, m, rad, m)."""
+        return np.array([[*w.position, w.beta, w.radius] for w in self.wheels])
+
+    def wheel_forces(self, extra: dict[str, np.ndarray]) -> np.ndarray | None:
+        """Each wheel's force on the body in body axes (N, n, 2), from a run's wheel signals.
+
+        A wheel torque ``tau_i`` pushes ``tau_i (h_i,x, h_i,y)`` (N) at the
+        wheel (the first two entries of its row of H); a lateral ground force
+        ``F_lat_i`` (skid-steer) adds along body y. None when the run has no
+        wheel torques.
+        """
+        names = wheel_columns("tau_w", len(self))
+        if not all(name in extra for name in names):
+            return None
+        torques = np.column_stack([extra[name] for name in names])
+        forces = torques[:, :, None] * self.spin_matrix[None, :, :2]
+        for i, name in enumerate(wheel_columns("F_lat", len(self))):
+            if name in extra:
+                forces[:, i, 1] += extra[name]
+        return forces
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        return np.array([np.inf if w.torque_limit is None else w.torque_limit
+                         for w in self.wheels])
+
+    def spin_rates(self, zeta: ArrayLike) -> np.ndarray:
+        """``phidot = H zeta`` (rad/s), for one state (3,) or a stack (N, 3)."""
+        return np.asarray(zeta, dtype=float) @ self.spin_matrix.T
+
+    def odometry(self, phidot: ArrayLike) -> np.ndarray:
+        """``zeta = pinv(H) phidot``: body velocity from measured spin rates (least squares)."""
+        return np.asarray(phidot, dtype=float) @ np.linalg.pinv(self.spin_matrix).T
+
+    def wrench(self, torques: ArrayLike) -> np.ndarray:
+        """``tau = H^T tau_w``: the body wrench of wheel torques (N, N, N m)."""
+        torques = np.asarray(torques, dtype=float)
+        if torques.shape[-1] != len(self):
+            raise ConfigError("wheel_torques", f"shape {torques.shape}",
+                              f"{len(self)} torques, one per wheel (N m)")
+        return torques @ self.spin_matrix
+
+    def allocate(self, tau: ArrayLike, exact: bool = False) -> Allocation:
+        """Least-norm wheel torques for a wrench: ``tau_w = pinv(H^T) tau``, within the limits.
+
+        When a torque passes its limit, the whole allocation is scaled down
+        (keeping the wrench's direction) and ``saturated`` is set. With
+        ``exact=True`` a wrench the layout cannot produce at all (outside the
+        range of ``H^T``, e.g. a sideways force on a differential drive) is an
+        error naming the component.
+        """
+        tau = finite_vector("tau", tau, 3, "[F_x N, F_y N, M_z N m]")
+        torques = np.linalg.pinv(self.spin_matrix.T) @ tau
+        reachable = self.spin_matrix.T @ torques
+        missing = tau - reachable
+        scale = 1e-9 * (1.0 + np.abs(tau).max())
+        if exact and np.abs(missing).max() > scale:
+            component = ("F_x", "F_y", "M_z")[int(np.argmax(np.abs(missing)))]
+            raise ConfigError("tau", tau.tolist(),
+                              f"a wrench this {self.name} layout can produce: its {component} "
+                              f"is out of reach by {np.abs(missing).max():.3g}")
+        ratio = np.max(np.abs(torques) / self.torque_limits)
+        saturated = bool(ratio > 1.0)
+        if saturated:
+            torques = torques / ratio
+        delivered = self.spin_matrix.T @ torques
+        return Allocation(torques, delivered, tau - delivered, saturated)
+
+
+def differential(half_track: float = 0.2, wheel_radius: float = 0.1,
+                 torque_limit: float | None = None) -> WheelLayout:
+    """Two standard wheels on an axle through B: 1 = left (y = +b), 2 = right (y = -b)."""
+    b = positive_number("half_track", half_track, "m")
+    return WheelLayout(tuple(Wheel((0.0, y), 0.0, 0.0, wheel_radius, "standard", torque_limit)
+                             for y in (b, -b)), "differential")
+
+
+def _corners(half_wheelbase: float, half_track: float) -> list[tuple[float, float]]:
+    l = positive_number("half_wheelbase", half_wheelbase, "m")  # noqa: E741
+    w = positive_number("half_track", half_track, "m")
+    return [(l, w), (l, -w), (-l, -w), (-l, w)]  # FL, FR, RR, RL
+
+
+def skid_steer_4(half_wheelbase: float = 0.25, half_track: float = 0.2,
+                 wheel_radius: float = 0.1, torque_limit: float | None = None) -> WheelLayout:
+    """Four standard wheels: 1 = FL, 2 = FR, 3 = RR, 4 = RL, all driving along body x."""
+    return WheelLayout(tuple(Wheel(p, 0.0, 0.0, wheel_radius, "standard", torque_limit)
+                             for p in _corners(half_wheelbase, half_track)), "skid-steer-4")
+
+
+def mecanum_4(half_wheelbase: float = 0.25, half_track: float = 0.2,
+              wheel_radius: float = 0.05, torque_limit: float | None = None) -> WheelLayout:
+    """Four mecanum wheels, X pattern: 1 = FL, 2 = FR, 3 = RR, 4 = RL (SPEC's H)."""
+    quarter = math.pi / 4
+    gammas = (-quarter, quarter, -quarter, quarter)
+    return WheelLayout(tuple(Wheel(p, 0.0, g, wheel_radius, "mecanum", torque_limit)
+                             for p, g in zip(_corners(half_wheelbase, half_track), gammas,
+                                             strict=True)), "mecanum-4")
+
+
+def omni_3(radius: float = 0.2, wheel_radius: float = 0.05,
+           torque_limit: float | None = None) -> WheelLayout:
+    """Three omni wheels at ``radius`` from B, 120 deg apart, wheel 1 on +x, driving CCW."""
+    d = positive_number("radius", radius, "m")
+    wheels = []
+    for k in range(3):
+        alpha = 2 * math.pi * k / 3
+        wheels.append(Wheel((d * math.cos(alpha), d * math.sin(alpha)), alpha + math.pi / 2,
+                            0.0, wheel_radius, "omni", torque_limit))
+    return WheelLayout(tuple(wheels), "omni-3")
+
+
+#: The named presets with their conventional default dimensions.
+PRESET_FACTORIES: dict[str, Callable[..., WheelLayout]] = {
+    "differential": differential, "skid-steer-4": skid_steer_4, "omni-3": omni_3,
+    "mecanum-4": mecanum_4,
+}
+
+
+def preset_dimensions(name: str) -> tuple[str, ...]:
+    """The keyword dimensions (and ``torque_limit``) a named preset takes."""
+    if name not in PRESET_FACTORIES:
+        raise ConfigError("layout", name, f"one of {', '.join(PRESETS)}")
+    return tuple(inspect.signature(PRESET_FACTORIES[name]).parameters)
+
+
+def preset(name: str, **dimensions: float) -> WheelLayout:
+    """A named layout (see :data:`PRESETS`) with optional dimensions in m."""
+    allowed = preset_dimensions(name)
+    unknown = sorted(set(dimensions) - set(allowed))
+    if unknown:
+        raise ConfigError(unknown[0], dimensions[unknown[0]],
+                          f"only {', '.join(allowed)} (the dimensions of layout {name})")
+    return PRESET_FACTORIES[name](**dimensions)
+
+
+def layout_from(wheels: Sequence[dict]) -> WheelLayout:
+    """A layout from a list of wheel mappings (the scenario form)."""
+    built = []
+    for index, spec in enumerate(wheels):
+        try:
+            built.append(Wheel(**spec))
+        except ConfigError as error:
+            raise error.under(f"wheels[{index}]") from None
+        except TypeError:
+            raise ConfigError(f"wheels[{index}]", spec, "keys position, beta, gamma, radius, "
+                              "kind, torque_limit") from None
+    return WheelLayout(tuple(built))

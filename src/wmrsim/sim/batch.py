@@ -1,0 +1,397 @@
+"""Many robots at once: :func:`simulate_batch` for Monte Carlo runs and design studies.
+
+Each robot has its own parameters, initial state and input; all share the
+time grid and the method. The robots run in parallel on all cores in the
+compiled kernel :func:`wmrsim.sim.kernels.integrate_batch`, and robot ``i`` gets
+the same numbers as :func:`wmrsim.simulate` of robot ``i``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.errors import ConfigError
+from wmrsim.physics import equations
+from wmrsim.physics.dynamics import forward_dynamics, parameter_rows
+from wmrsim.physics.robot import (
+    INERTIA_UNIT,
+    LECTURE_FOOTPRINT,
+    MASS_UNIT,
+    VISCOUS_UNIT,
+    Robot,
+)
+from wmrsim.sim.inputs import CONSTANT, Wrench, as_wrench, wrench_at
+from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
+from wmrsim.sim.stepping import TimeGrid
+from wmrsim.sim.trajectory import Trajectory
+from wmrsim.validation import nonnegative_numbers, positive_numbers
+
+#: State components by name, in the order of the kernels' state ``[x, y, psi, u, v, r]``.
+CHANNELS = ("x", "y", "psi", "u", "v", "r")
+SAVE_MODES = ("every", "final")
+
+
+def _per_robot(path: str, value: ArrayLike, n: int, width: int | None, what: str) -> np.ndarray:
+    """Broadcast a shared value or check a per-robot one: shape ``(n,)`` or ``(n, width)``."""
+    shape = (n,) if width is None else (n, width)
+    try:
+        array = np.asarray(value, dtype=float)
+        array = np.broadcast_to(array, shape)
+    except (TypeError, ValueError):
+        shared = "one number" if width is None else f"{width} numbers"
+        raise ConfigError(path, f"array of shape {np.shape(value)}",
+                          f"{shared} for all robots or shape {shape} ({what})") from None
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(path, "non-finite values", f"finite numbers ({what})")
+    return np.ascontiguousarray(array)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotBatch:
+    """Parameters of N robots as arrays (the batch form of :class:`~wmrsim.physics.robot.Robot`).
+
+    Attributes
+    ----------
+    mass : ndarray (N,)
+        kg, > 0.
+    inertia : ndarray (N,)
+        Yaw inertia about the centre of mass, kg m^2, > 0.
+    com : ndarray (N, 2)
+        Centre-of-mass offsets ``(x_bc, y_bc)``, m.
+    viscous : ndarray (N, 3)
+        ``(b_u, b_v, b_r)`` >= 0 (N s/m, N s/m, N m s/rad); :meth:`from_arrays`
+        also takes one number or one triple for all robots.
+    footprint : (float, float)
+        Drawing size shared by all robots, m.
+    """
+
+    mass: np.ndarray
+    inertia: np.ndarray
+    com: np.ndarray
+    viscous: np.ndarray
+    footprint: tuple[float, float] = field(default=LECTURE_FOOTPRINT)
+
+    @classmethod
+    def from_arrays(
+        cls, n: int, mass: ArrayLike = 10.0, inertia: ArrayLike = 0.1,
+        com: ArrayLike = (0.0, 0.0), viscous: ArrayLike = 0.0,
+        footprint: tuple[float, float] = LECTURE_FOOTPRINT,
+    ) -> RobotBatch:
+        """N robots from shared or per-robot values (scalars and short vectors broadcast)."""
+        if not isinstance(n, int | np.integer) or n < 1:
+            raise ConfigError("n", n, "a whole number of robots >= 1")
+        n = int(n)
+        mass = _per_robot("mass", mass, n, None, "kg")
+        inertia = _per_robot("inertia", inertia, n, None, "kg m^2")
+        viscous_array = np.asarray(viscous, dtype=float)
+        if viscous_array.ndim == 0:  # one coefficient for all three components, as in Robot
+            viscous_array = np.full(3, float(viscous_array))
+        batch = cls(mass, inertia, _per_robot("com", com, n, 2, "m"),
+                    _per_robot("viscous", viscous_array, n, 3, "N s/m"), footprint)
+        batch.check()
+        return batch
+
+    @classmethod
+    def from_robots(cls, robots: Sequence[Robot]) -> RobotBatch:
+        """The batch of a list of :class:`~wmrsim.physics.robot.Robot` (already validated)."""
+        if len(robots) == 0 or not all(isinstance(robot, Robot) for robot in robots):
+            raise ConfigError("robots", type(robots).__name__, "a non-empty list of wmrsim.Robot")
+        return cls(np.array([robot.mass for robot in robots]),
+                   np.array([robot.inertia for robot in robots]),
+                   np.array([robot.com for robot in robots]),
+                   np.array([robot.viscous for robot in robots]), robots[0].footprint)
+
+    def check(self) -> None:
+        """Raise a :class:`ConfigError` naming the first bad value (``mass[i]``, ``viscous[i, j]``).
+
+        The same checks, in the same words, as :class:`~wmrsim.physics.robot.Robot`.
+        """
+        positive_numbers("mass", self.mass, MASS_UNIT)
+        positive_numbers("inertia", self.inertia, INERTIA_UNIT)
+        nonnegative_numbers("viscous", self.viscous, VISCOUS_UNIT)
+
+    def __len__(self) -> int:
+        return self.mass.shape[0]
+
+    def robot(self, index: int) -> Robot:
+        """Robot ``index`` as a :class:`~wmrsim.physics.robot.Robot`."""
+        return Robot(float(self.mass[index]), float(self.inertia[index]),
+                     tuple(self.com[index].tolist()), self.footprint,
+                     tuple(self.viscous[index].tolist()))
+
+    def mass_matrices(self) -> np.ndarray:
+        """``D`` of every robot, shape (N, 3, 3)."""
+        rows = equations.mass_matrix_rows(self.mass, self.inertia, self.com[:, 0], self.com[:, 1])
+        return np.moveaxis(np.array(rows), -1, 0)
+
+    def parameter_rows(self) -> np.ndarray:
+        """The kernels' parameter vectors of every robot (N, 15), as :func:`parameter_rows`."""
+        return parameter_rows(self.mass, self.com, self.viscous,
+                              np.linalg.inv(self.mass_matrices()))
+
+    def friction_blocks(self) -> np.ndarray:
+        """``-D^-1 B`` of every robot (N, 3, 3), 1/s: the linear friction part of ``zeta_dot``."""
+        return -np.linalg.inv(self.mass_matrices()) * self.viscous[:, None, :]
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """Per-robot inputs for the scalar kernel, and the shared form the vector kernel takes."""
+
+    kinds: np.ndarray  # (N,)
+    times: np.ndarray  # (N, K)
+    counts: np.ndarray  # (N,)
+    values: np.ndarray  # (N, K, 3)
+    breakpoints: tuple[float, ...]
+    shared: tuple[int, np.ndarray, np.ndarray] | None  # one input for every robot ...
+    base: np.ndarray | None  # ... plus a per-robot constant (3, N)
+
+
+def _pack_inputs(wrench: Any, n: int) -> _Inputs:
+    listed = isinstance(wrench, Sequence) and len(wrench) > 0 and isinstance(wrench[0], Wrench)
+    array = None if listed or isinstance(wrench, Wrench) or callable(wrench) else np.asarray(
+        wrench if wrench is not None else np.zeros(3), dtype=float)
+    if array is not None and array.ndim == 2:
+        values = _per_robot("wrench", array, n, 3, "[F_x N, F_y N, M_z N m] per robot")
+        nothing = (CONSTANT, np.zeros(1), np.zeros((1, 3)))
+        return _Inputs(np.full(n, CONSTANT), np.zeros((n, 1)), np.ones(n, dtype=np.int64),
+                       values[:, None, :], (), nothing, np.ascontiguousarray(values.T))
+    if listed:
+        wrenches = list(wrench)
+        if len(wrenches) != n:
+            raise ConfigError("wrench", f"{len(wrenches)} inputs", f"one input per robot ({n})")
+    else:
+        wrenches = [as_wrench(wrench)] * n
+    distinct = {id(w): w for w in wrenches}
+    forms = {key: w.kernel_form() for key, w in distinct.items()}
+    if any(form is None for form in forms.values()):
+        raise ConfigError("wrench", "a callable", "a built-in input (constant, piecewise, sine, "
+                          "table) or per-robot constants: batches run compiled")
+    if len(distinct) == 1:  # one input for all: views, not N copies
+        kind, t, v = next(iter(forms.values()))
+        return _Inputs(np.full(n, kind, dtype=np.int64), np.broadcast_to(t, (n, *t.shape)),
+                       np.full(n, v.shape[0], dtype=np.int64), np.broadcast_to(v, (n, *v.shape)),
+                       tuple(next(iter(distinct.values())).breakpoints), (kind, t, v),
+                       np.zeros((3, n)))
+    width = max(max(form[1].shape[0], form[2].shape[0]) for form in forms.values())
+    kinds = np.empty(n, dtype=np.int64)
+    counts = np.empty(n, dtype=np.int64)
+    times = np.zeros((n, width))
+    values = np.zeros((n, width, 3))
+    for i, w in enumerate(wrenches):
+        kind, t, v = forms[id(w)]
+        kinds[i], counts[i] = kind, v.shape[0]
+        times[i, : t.shape[0]] = t
+        values[i, : v.shape[0]] = v
+    breakpoints = tuple(sorted({b for w in distinct.values() for b in w.breakpoints}))
+    return _Inputs(kinds, times, counts, values, breakpoints, None, None)
+
+
+def available_memory() -> int:
+    """Bytes of memory available now (Linux ``/proc/meminfo``; else physical pages)."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:  # pragma: no cover - not Linux
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """What :func:`simulate_batch` returns (SI units).
+
+    Attributes
+    ----------
+    t : ndarray (rows,)
+        Stored times, s (only the final time with ``save="final"``).
+    states : ndarray (N, rows, 6) or None
+        ``[x, y, psi, u, v, r]`` of every robot at the stored times
+        (``save="every"``); rows after a robot's blow-up are NaN.
+    final : ndarray (N, 6)
+        Last good state of every robot.
+    reductions : dict
+        ``{channel: {"min": (N,), "max": (N,)}}`` over every step.
+    failed_step : ndarray (N,) of int
+        Step at which a robot blew up, -1 where it did not.
+    """
+
+    t: np.ndarray
+    states: np.ndarray | None
+    final: np.ndarray
+    reductions: dict[str, dict[str, np.ndarray]]
+    failed_step: np.ndarray
+    failed_component: np.ndarray
+    robots: RobotBatch
+    method: str
+    wrenches: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+    @property
+    def failed(self) -> np.ndarray:
+        """Boolean mask of the robots whose run blew up."""
+        return self.failed_step >= 0
+
+    @property
+    def final_eta(self) -> np.ndarray:
+        """Final poses (N, 3): m, m, rad."""
+        return self.final[:, :3]
+
+    @property
+    def final_zeta(self) -> np.ndarray:
+        """Final body velocities (N, 3): m/s, m/s, rad/s."""
+        return self.final[:, 3:]
+
+    def trajectory(self, index: int) -> Trajectory:
+        """Robot ``index`` as a :class:`~wmrsim.sim.trajectory.Trajectory`.
+
+        Needs ``save="every"``.
+        """
+        if self.states is None:
+            raise ConfigError("save", "final", "'every' to rebuild a robot's trajectory")
+        kinds, times, counts, values = self.wrenches
+        count = counts[index]
+        good = np.all(np.isfinite(self.states[index]), axis=1)
+        states = self.states[index][good]
+        t = self.t[good]
+        tau = np.array([wrench_at(kinds[index], times[index, :count], values[index, :count],
+                                  float(ti)) for ti in t]).reshape(-1, 3)
+        robot = self.robots.robot(index)
+        zeta_dot = forward_dynamics(robot, states[:, 3:], tau)
+        status = "failed" if self.failed[index] else "success"
+        return Trajectory(t, states[:, :3], states[:, 3:], zeta_dot, tau, robot=robot,
+                          method=self.method, status=status, name=f"robot-{index}")
+
+
+def simulate_batch(
+    robots: RobotBatch | Sequence[Robot] | Robot,
+    eta0: ArrayLike = (0.0, 0.0, 0.0),
+    zeta0: ArrayLike = (0.0, 0.0, 0.0),
+    wrench: Any = None,
+    *,
+    n: int | None = None,
+    duration: float = 10.0,
+    dt: float = 0.1,
+    method: str = "semi-implicit-euler",
+    save: str = "every",
+    output_dt: float | None = None,
+    reduce: Sequence[str] = (),
+    implicit_damping: bool = False,
+    max_memory: float | None = None,
+) -> BatchResult:
+    """Simulate N robots at once on all cores.
+
+    Parameters
+    ----------
+    robots : RobotBatch, list of Robot, or Robot
+        The robots; one :class:`~wmrsim.physics.robot.Robot` with ``n`` copies it.
+    eta0, zeta0 : array (3,) or (N, 3)
+        Initial poses (m, m, rad) and body velocities (m/s, m/s, rad/s),
+        shared or per robot.
+    wrench : array (3,) or (N, 3), Wrench, or list of N Wrench
+        A shared or per-robot constant wrench (N, N, N m at B, body axes), a
+        shared built-in input, or one built-in input per robot.
+    n : int, optional
+        Number of robots when ``robots`` is a single Robot.
+    duration, dt, output_dt, implicit_damping
+        As in :func:`wmrsim.simulate`.
+    method : {"semi-implicit-euler", "euler", "rk4"}
+        A fixed-step scheme.
+    save : {"every", "final"}
+        Store the state every ``output_dt`` (default every step) or only the
+        final state.
+    reduce : sequence of str
+        State components (``"x", "y", "psi", "u", "v", "r"``) whose running
+        minimum and maximum over every step are returned.
+    max_memory : float, optional
+        Bytes the stored states may take; default half the memory available.
+
+    Raises
+    ------
+    ConfigError
+        For bad options, and when the stored states would not fit in memory
+        (the message gives the figure and the option that fixes it).
+    """
+    from wmrsim.sim import kernels  # imports numba
+
+    check_method(method, implicit_damping)
+    if method not in SCHEME_CODES:
+        raise ConfigError("method", method, f"a fixed-step method for batches: "
+                          f"{', '.join(SCHEME_CODES)}")
+    if save not in SAVE_MODES:
+        raise ConfigError("save", save, "'every' or 'final'")
+    if isinstance(robots, Robot):
+        robots = [robots] * (1 if n is None else int(n))
+    batch = robots if isinstance(robots, RobotBatch) else RobotBatch.from_robots(list(robots))
+    count = len(batch)
+    if n is not None and n != count:
+        raise ConfigError("n", n, f"the number of robots given ({count}) or nothing")
+    channels = []
+    for name in reduce:
+        if name not in CHANNELS:
+            raise ConfigError("reduce", name, f"state components among {', '.join(CHANNELS)}")
+        channels.append(CHANNELS.index(name))
+    x0 = np.column_stack([_per_robot("eta0", eta0, count, 3, "[x m, y m, psi rad]"),
+                          _per_robot("zeta0", zeta0, count, 3, "[u m/s, v m/s, r rad/s]")])
+    inputs = _pack_inputs(wrench, count)
+    grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
+                          inputs.breakpoints)
+    step_times = grid.step_times()
+    stored = grid.stored_steps()
+    rows = stored.size if save == "every" else 0
+    needed = count * rows * 6 * 8
+    limit = available_memory() // 2 if max_memory is None else max_memory
+    if needed > limit:
+        raise ConfigError(
+            "save", save,
+            f"less output: storing {count} robots x {rows} rows x 6 states takes "
+            f"{needed / 2**30:.3g} GiB, over the limit of {limit / 2**30:.3g} GiB; use "
+            "save='final' with reduce=[...], a larger output_dt, fewer robots, or max_memory",
+        )
+    states = np.empty((count, max(rows, 1), 6))
+    final = np.empty((count, 6))
+    low = np.empty((count, len(channels)))
+    high = np.empty((count, len(channels)))
+    bad_steps = np.full(count, -1, dtype=np.int64)
+    bad_indices = np.full(count, -1, dtype=np.int64)
+    channel_codes = np.array(channels, dtype=np.int64)
+    params, stiff = batch.parameter_rows(), batch.friction_blocks()
+    redo = np.ones(count, dtype=bool)
+    if inputs.shared is not None and not implicit_damping:
+        kind, shared_times, shared_values = inputs.shared
+        ok = np.empty(count, dtype=np.bool_)
+        kernels.integrate_batch_vector(
+            SCHEME_CODES[method], np.ascontiguousarray(params.T), inputs.base, kind,
+            np.ascontiguousarray(shared_times), np.ascontiguousarray(shared_values),
+            np.ascontiguousarray(x0.T), step_times, grid.stride, save == "every", channel_codes,
+            states, final, low, high, ok,
+        )
+        redo = ~ok
+    if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
+        index = np.flatnonzero(redo)
+        last = float(step_times[-1] - step_times[-2])
+        sub = (states[index], final[index], low[index], high[index], bad_steps[index],
+               bad_indices[index])
+        kernels.integrate_batch(
+            SCHEME_CODES[method], implicit_damping, params[index],
+            implicit_inverse(stiff[index], grid.dt), implicit_inverse(stiff[index], last),
+            stiff[index], inputs.kinds[index], inputs.times[index], inputs.counts[index],
+            inputs.values[index], x0[index], step_times, grid.stride, save == "every",
+            channel_codes, *sub,
+        )
+        states[index], final[index], low[index], high[index] = sub[:4]
+        bad_steps[index], bad_indices[index] = sub[4:]
+    reductions = {name: {"min": low[:, k], "max": high[:, k]} for k, name in enumerate(reduce)}
+    return BatchResult(
+        t=step_times[stored] if save == "every" else step_times[-1:],
+        states=states if save == "every" else None, final=final, reductions=reductions,
+        failed_step=bad_steps, failed_component=bad_indices, robots=batch, method=method,
+        wrenches=(inputs.kinds, inputs.times, inputs.counts, inputs.values),
+    )

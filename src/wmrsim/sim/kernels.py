@@ -1,0 +1,558 @@
+"""Compiled fixed-step integration of the body-frame model (numba, cached on disk).
+
+The kernels step the same equations as the reference path — they call the
+functions of :mod:`wmrsim.physics.equations` and :func:`wmrsim.sim.inputs.wrench_at` —
+with the state held in scalars, so a step allocates nothing. Three things
+differ from the reference path only at round-off level (tests hold them to
+1e-12):
+
+- ``cos psi, sin psi`` are carried from step to step and rotated by each
+  stage's heading increment (:func:`wmrsim.physics.equations.rotate_by`, or the
+  branch-free :func:`~wmrsim.physics.equations.rotate_by_polynomial` in the SIMD
+  batch), and resynchronised with the library functions every
+  :data:`RESYNC` steps, instead of calling the trigonometric functions at
+  every stage;
+- sums are evaluated in a fixed order rather than by BLAS, and multiply-adds
+  may be fused (FMA);
+- the wrench and acceleration stored with a state come from the next step's
+  first stage, which evaluates exactly them.
+
+:func:`integrate_body` runs one robot (compiled once per input kind);
+:func:`integrate_batch` runs many in parallel (``prange`` over robots), each
+with its own parameters, state and input; :func:`integrate_batch_vector`
+vectorises a shared input across robots in cache-sized blocks. Both store
+every ``stride``-th step or only the final state and running reductions.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from numba import njit, prange
+from numba.extending import register_jitable
+
+from wmrsim._jit import JITABLE
+from wmrsim.physics.equations import (
+    BODY_STATES,
+    N_PARAMETERS,
+    POLYNOMIAL_RANGE,
+    body_acceleration,
+    body_rates,
+    matrix_vector,
+    rotate_by,
+    rotate_by_polynomial,
+)
+from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, KernelForm, wrench_at
+from wmrsim.sim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER, implicit_inverse
+from wmrsim.sim.integrators import RK4_CODE as RK4
+from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid
+
+for _function in JITABLE:  # the equations and inputs become callable from kernels
+    register_jitable(_function)
+#: Steps between resynchronising the carried cos psi, sin psi with the library functions.
+RESYNC = 64
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
+          x, y, psi, u, v, r, c, s):
+    """One step of ``scheme`` from ``(t, state)`` with ``c, s = cos psi, sin psi``.
+
+    Returns one tuple: the new state (6), the new ``c, s`` (rotated by the
+    step's turn), and the wrench and ``zeta_dot`` at the *start* state (3 + 3),
+    which a caller storing that state reuses instead of evaluating them again.
+    """
+    f_x, f_y, m_z = wrench_at(kind, in_times, in_values, t)
+    k1 = body_rates(p, c, s, u, v, r, f_x, f_y, m_z)
+    if scheme == RK4:
+        half = 0.5 * h
+        t_mid = t + half
+        g_x, g_y, g_z = wrench_at(kind, in_times, in_values, t_mid)
+        c2, s2 = rotate_by(c, s, half * k1[2])
+        k2 = body_rates(p, c2, s2, u + half * k1[3], v + half * k1[4], r + half * k1[5],
+                        g_x, g_y, g_z)
+        c3, s3 = rotate_by(c, s, half * k2[2])
+        k3 = body_rates(p, c3, s3, u + half * k2[3], v + half * k2[4], r + half * k2[5],
+                        g_x, g_y, g_z)
+        # the last stage takes the input's left limit at the step end (see integrators.RK4);
+        # only a piecewise input jumps, so only it needs the extra library call
+        t_end = np.nextafter(t + h, t) if kind == PIECEWISE else t + h
+        e_x, e_y, e_z = wrench_at(kind, in_times, in_values, t_end)
+        c4, s4 = rotate_by(c, s, h * k3[2])
+        k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5], e_x, e_y, e_z)
+        w = h / 6.0
+        turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        nc, ns = rotate_by(c, s, turn)
+        return (
+            x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            psi + turn,
+            u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            nc, ns, f_x, f_y, m_z, k1[3], k1[4], k1[5],
+        )
+    if implicit:
+        a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
+        u1, v1, r1 = matrix_vector(solve, u + h * (k1[3] - a_u), v + h * (k1[4] - a_v),
+                                   r + h * (k1[5] - a_r))
+    else:
+        u1, v1, r1 = u + h * k1[3], v + h * k1[4], r + h * k1[5]
+    if scheme == EULER:
+        nc, ns = rotate_by(c, s, h * k1[2])
+        return (x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1, nc, ns,
+                f_x, f_y, m_z, k1[3], k1[4], k1[5])
+    # semi-implicit Euler: the pose moves with the updated velocity, J(psi_i) zeta_{i+1}
+    nc, ns = rotate_by(c, s, h * r1)
+    return (x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1, nc, ns,
+            f_x, f_y, m_z, k1[3], k1[4], k1[5])
+
+
+@njit(cache=True, inline="always")
+def _first_bad(x, y, psi, u, v, r):
+    """Index of the first component beyond the limit or not finite, else -1."""
+    if abs(x) + abs(y) + abs(psi) + abs(u) + abs(v) + abs(r) <= DIVERGENCE_LIMIT:  # the common case
+        return -1
+    values = (x, y, psi, u, v, r)
+    for j in range(6):
+        if not abs(values[j]) <= DIVERGENCE_LIMIT:
+            return j
+    return -1
+
+
+@njit(cache=True, inline="always")
+def _keep(states, row, x, y, psi, u, v, r):
+    states[row, 0] = x
+    states[row, 1] = y
+    states[row, 2] = psi
+    states[row, 3] = u
+    states[row, 4] = v
+    states[row, 5] = r
+
+
+@njit(cache=True, inline="always")
+def _store(states, taus, accels, row, p, kind, in_times, in_values, t, x, y, psi, u, v, r):
+    """Keep a state with the wrench and ``zeta_dot`` evaluated at it."""
+    _keep(states, row, x, y, psi, u, v, r)
+    f_x, f_y, m_z = wrench_at(kind, in_times, in_values, t)
+    taus[row, 0] = f_x
+    taus[row, 1] = f_y
+    taus[row, 2] = m_z
+    a = body_acceleration(p, u, v, r, f_x, f_y, m_z)
+    accels[row, 0] = a[0]
+    accels[row, 1] = a[1]
+    accels[row, 2] = a[2]
+
+
+def _body_integrator(kind):
+    """Compile :func:`integrate_body` for one input ``kind`` (a constant of the copy).
+
+    Knowing the kind at compile time lets the input evaluation inline into
+    the step, which about doubles the speed of the loop.
+    """
+
+    @njit(cache=True, fastmath={"contract"})
+    def integrate(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values, x0,
+                  times, stride, states, taus, accels):
+        """The loop of :func:`integrate_body` for this input kind."""
+        n = times.shape[0] - 1
+        x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
+        c, s = math.cos(psi), math.sin(psi)
+        _keep(states, 0, x, y, psi, u, v, r)
+        pending = 0  # stored row whose wrench and acceleration the next step provides
+        row = 1
+        countdown = stride  # steps to the next stored row (a counter: no division per step)
+        for i in range(n):
+            t = times[i]
+            h = times[i + 1] - t
+            if implicit and i == n - 1:
+                out = _step(scheme, implicit, p, solve_last, stiff, kind, in_times, in_values,
+                            t, h, x, y, psi, u, v, r, c, s)
+            else:
+                out = _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
+                            x, y, psi, u, v, r, c, s)
+            nx, ny, npsi, nu, nv, nr, c, s = out[:8]
+            if pending >= 0:
+                taus[pending, 0], taus[pending, 1], taus[pending, 2] = out[8], out[9], out[10]
+                accels[pending, 0], accels[pending, 1] = out[11], out[12]
+                accels[pending, 2] = out[13]
+                pending = -1
+            if (i + 1) % RESYNC == 0:
+                c, s = math.cos(npsi), math.sin(npsi)
+            bad = _first_bad(nx, ny, npsi, nu, nv, nr)
+            if bad >= 0:
+                if i % stride != 0:
+                    _store(states, taus, accels, row, p, kind, in_times, in_values, t,
+                           x, y, psi, u, v, r)
+                    row += 1
+                return row, i + 1, bad, (nx, ny, npsi, nu, nv, nr)[bad]
+            x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
+            countdown -= 1
+            if countdown == 0 or i + 1 == n:
+                countdown = stride
+                _keep(states, row, x, y, psi, u, v, r)
+                pending = row
+                row += 1
+        if pending >= 0:  # the final state: no next step to provide them
+            _store(states, taus, accels, pending, p, kind, in_times, in_values, times[n],
+                   x, y, psi, u, v, r)
+        return row, -1, -1, 0.0
+
+    return integrate
+
+
+#: :func:`integrate_body` compiled for each input kind (see :mod:`wmrsim.sim.inputs`).
+_BODY_INTEGRATORS = {kind: _body_integrator(kind) for kind in (CONSTANT, PIECEWISE, SINE, TABLE)}
+
+
+def is_loaded(kind: int) -> bool:
+    """Whether the single-robot kernel for input ``kind`` is compiled in this process."""
+    return bool(_BODY_INTEGRATORS[kind].signatures)
+
+
+def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
+                   times, stride, states, taus, accels):
+    """Integrate one robot over the step times ``times`` (s), storing every ``stride``-th step.
+
+    Fills ``states`` (rows, 6) with ``[x, y, psi, u, v, r]``, ``taus`` and
+    ``accels`` (rows, 3) with the wrench and ``zeta_dot`` at each stored
+    state; the final step is always stored. Returns ``(rows, bad_step,
+    bad_index, bad_value)``: on a blow-up the step and component that went
+    bad (the last good state is stored too), else ``bad_step = -1``.
+    ``solve`` is ``(I - dt A)^-1`` for the regular step and ``solve_last``
+    the same for the last step, which is shorter when the duration is not a
+    multiple of dt. Dispatches to the copy compiled for the input ``kind``.
+    """
+    return _BODY_INTEGRATORS[kind](scheme, implicit, p, solve, solve_last, stiff, in_times,
+                                   in_values, x0, times, stride, states, taus, accels)
+
+
+def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, implicit: bool,
+             x0: np.ndarray, grid: TimeGrid
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Divergence | None]:
+    """One robot on :func:`integrate_body`: stored times, states, wrenches, accelerations, blow-up.
+
+    ``p`` is the robot's parameter vector, ``stiff`` its friction block
+    ``-D^-1 B`` (1/s), ``form`` its input's ``(kind, times, values)``. The
+    arrays are read-only (handed to a Trajectory without a copy); on a
+    blow-up the last row holds the last good state, stored or not.
+    """
+    step_times = grid.step_times()
+    stored = grid.stored_steps()
+    states = np.empty((stored.size, 6))
+    taus, accels = np.empty((stored.size, 3)), np.empty((stored.size, 3))
+    last = float(step_times[-1] - step_times[-2])
+    kind, in_times, in_values = form
+    rows, bad_step, bad_index, bad_value = integrate_body(
+        SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
+        implicit_inverse(stiff, last), stiff, kind, np.ascontiguousarray(in_times),
+        np.ascontiguousarray(in_values), x0, step_times, grid.stride, states, taus, accels,
+    )
+    for array in (states, taus, accels):
+        array.setflags(write=False)
+    times = step_times[stored[:rows]]
+    failure = None
+    if bad_step >= 0:
+        failure = Divergence(int(bad_step), float(step_times[bad_step]), BODY_STATES[bad_index],
+                             float(bad_value))
+        times = np.append(step_times[stored[: rows - 1]], step_times[bad_step - 1])
+    return times, states[:rows], taus[:rows], accels[:rows], failure
+
+
+@njit(cache=True, parallel=True)
+def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
+                    in_counts, in_values, x0, times, stride, save_every, channels, states,
+                    final, low, high, bad_steps, bad_indices):
+    """Integrate N robots in parallel over the shared step times ``times`` (s).
+
+    Robot ``i`` has its parameter row ``params[i]`` (the layout of
+    :mod:`wmrsim.physics.equations`), implicit-damping matrices ``solve[i]``,
+    ``solve_last[i]``, ``stiff[i]``, and its own input: ``kinds[i]`` with the
+    first ``in_counts[i]`` rows of ``in_times[i]`` and ``in_values[i]``.
+    With ``save_every`` the state is written to ``states[i, row]`` every
+    ``stride``-th step and at the end; always, ``final[i]`` gets the last good
+    state and ``low[i, k]`` / ``high[i, k]`` the running minimum and maximum
+    of state component ``channels[k]`` over every step. A robot that blows up
+    stops there: ``bad_steps[i]`` is the step (else -1) and ``bad_indices[i]``
+    the component; its later rows are NaN.
+    """
+    n_robots = x0.shape[0]
+    n = times.shape[0] - 1
+    n_channels = channels.shape[0]
+    for i in prange(n_robots):
+        p = params[i]
+        kind = kinds[i]
+        count = in_counts[i]
+        tt = in_times[i, :count]
+        vv = in_values[i, :count]
+        x, y, psi, u, v, r = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5]
+        c, s = math.cos(psi), math.sin(psi)
+        for k in range(n_channels):
+            value = (x, y, psi, u, v, r)[channels[k]]
+            low[i, k] = value
+            high[i, k] = value
+        row = 0
+        if save_every:
+            for j in range(6):
+                states[i, 0, j] = (x, y, psi, u, v, r)[j]
+            row = 1
+        bad_steps[i] = -1
+        bad_indices[i] = -1
+        for step in range(n):
+            t = times[step]
+            h = times[step + 1] - t
+            m = solve_last[i] if step == n - 1 else solve[i]
+            nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p, m, stiff[i], kind, tt,
+                                                   vv, t, h, x, y, psi, u, v, r, c, s)[:8]
+            if (step + 1) % RESYNC == 0:
+                c, s = math.cos(npsi), math.sin(npsi)
+            bad = _first_bad(nx, ny, npsi, nu, nv, nr)
+            if bad >= 0:
+                bad_steps[i] = step + 1
+                bad_indices[i] = bad
+                break
+            x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
+            for k in range(n_channels):
+                value = (x, y, psi, u, v, r)[channels[k]]
+                low[i, k] = min(low[i, k], value)
+                high[i, k] = max(high[i, k], value)
+            if save_every and ((step + 1) % stride == 0 or step + 1 == n):
+                for j in range(6):
+                    states[i, row, j] = (x, y, psi, u, v, r)[j]
+                row += 1
+        final[i, 0], final[i, 1], final[i, 2] = x, y, psi
+        final[i, 3], final[i, 4], final[i, 5] = u, v, r
+        if save_every:
+            for later in range(row, states.shape[1]):
+                for j in range(6):
+                    states[i, later, j] = np.nan
+
+
+
+#: Robots per block of the vectorised batch kernel: a block's state fits in the L1/L2 cache.
+BLOCK = 128
+#: Rows of a block: state (6), cos psi, sin psi, ok, the parameters p (N_PARAMETERS), and the
+#: per-robot constant wrench (3).
+_COS, _SIN, _OK, _PARAMS = 6, 7, 8, 9
+_BASE = _PARAMS + N_PARAMETERS
+_ROWS = _BASE + 3
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _vector_step(scheme, p, c, s, x, y, psi, u, v, r, f1, f2, f4, h):
+    """One step with ``cos psi, sin psi`` carried in ``c, s``; returns the state, c, s, ok.
+
+    The same stages as :func:`_step` (without implicit damping), with every
+    heading rotation done by :func:`rotate_by_polynomial`, so the loop over
+    robots has no library calls and compiles to SIMD code. ``ok`` is False
+    when a value is not finite or the sum of magnitudes passes the limit, or
+    a heading increment passes the polynomial's range; such robots are rerun
+    by the scalar kernel, which applies the exact rules.
+    """
+    k1 = body_rates(p, c, s, u, v, r, f1[0], f1[1], f1[2])
+    if scheme == RK4:
+        half = 0.5 * h
+        a1 = half * k1[2]
+        c2, s2 = rotate_by_polynomial(c, s, a1)
+        k2 = body_rates(p, c2, s2, u + half * k1[3], v + half * k1[4], r + half * k1[5],
+                        f2[0], f2[1], f2[2])
+        a2 = half * k2[2]
+        c3, s3 = rotate_by_polynomial(c, s, a2)
+        k3 = body_rates(p, c3, s3, u + half * k2[3], v + half * k2[4], r + half * k2[5],
+                        f2[0], f2[1], f2[2])
+        a3 = h * k3[2]
+        c4, s4 = rotate_by_polynomial(c, s, a3)
+        k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5],
+                        f4[0], f4[1], f4[2])
+        w = h / 6.0
+        turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        nx = x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        ny = y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        nu = u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+        nv = v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+        nr = r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+        widest = abs(a1) + abs(a2) + abs(a3) + abs(turn)
+    else:
+        nu, nv, nr = u + h * k1[3], v + h * k1[4], r + h * k1[5]
+        if scheme == EULER:
+            nx, ny, turn = x + h * k1[0], y + h * k1[1], h * k1[2]
+        else:
+            nx, ny, turn = x + h * (c * nu - s * nv), y + h * (s * nu + c * nv), h * nr
+        widest = abs(turn)
+    npsi = psi + turn
+    nc, ns = rotate_by_polynomial(c, s, turn)
+    total = abs(nx) + abs(ny) + abs(npsi) + abs(nu) + abs(nv) + abs(nr)
+    ok = (total <= DIVERGENCE_LIMIT) & (widest <= POLYNOMIAL_RANGE)
+    return nx, ny, npsi, nu, nv, nr, nc, ns, ok
+
+
+def _block_stepper(scheme):
+    """Compile the SIMD loop that advances a whole block by one step of ``scheme``.
+
+    All of a block lives in one 1-D array at offsets ``k * BLOCK + j``, which
+    lets the compiler prove the rows disjoint and vectorise across robots;
+    ``scheme`` is a constant of each compiled copy, so the loop has no branch.
+    """
+
+    @njit(cache=True, fastmath={"contract"})
+    def advance(blk, g1, g2, g4, h):
+        b = BLOCK
+        for j in range(b):
+            q = _PARAMS * b + j  # p[k] of robot j is blk[q + k b]
+            p = (blk[q], blk[q + b], blk[q + 2 * b], blk[q + 3 * b], blk[q + 4 * b],
+                 blk[q + 5 * b], blk[q + 6 * b], blk[q + 7 * b], blk[q + 8 * b], blk[q + 9 * b],
+                 blk[q + 10 * b], blk[q + 11 * b], blk[q + 12 * b], blk[q + 13 * b],
+                 blk[q + 14 * b])
+            b0, b1, b2 = blk[_BASE * b + j], blk[(_BASE + 1) * b + j], blk[(_BASE + 2) * b + j]
+            out = _vector_step(scheme, p, blk[_COS * b + j], blk[_SIN * b + j], blk[j], blk[b + j],
+                               blk[2 * b + j], blk[3 * b + j], blk[4 * b + j], blk[5 * b + j],
+                               (b0 + g1[0], b1 + g1[1], b2 + g1[2]),
+                               (b0 + g2[0], b1 + g2[1], b2 + g2[2]),
+                               (b0 + g4[0], b1 + g4[1], b2 + g4[2]), h)
+            blk[j] = out[0]
+            blk[b + j] = out[1]
+            blk[2 * b + j] = out[2]
+            blk[3 * b + j] = out[3]
+            blk[4 * b + j] = out[4]
+            blk[5 * b + j] = out[5]
+            blk[_COS * b + j] = out[6]
+            blk[_SIN * b + j] = out[7]
+            blk[_OK * b + j] = blk[_OK * b + j] * out[8]
+
+    return advance
+
+
+_advance_rk4 = _block_stepper(RK4)
+_advance_euler = _block_stepper(EULER)
+_advance_semi_implicit = _block_stepper(SEMI_IMPLICIT_EULER)
+
+
+@njit(cache=True, parallel=True)
+def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, times, stride,
+                           save_every, channels, states, final, low, high, ok):
+    """Vectorised batch for a shared input: blocks of robots in parallel, SIMD within a block.
+
+    Structure of arrays: ``params`` (15, N), ``base`` (3, N) a per-robot
+    constant wrench added to the shared input ``(kind, in_times, in_values)``
+    (N, N, N m), ``x0`` (6, N). Outputs as :func:`integrate_batch`, plus
+    ``ok[i]`` False for a robot the scalar kernel must redo.
+    """
+    n_robots = x0.shape[1]
+    n = times.shape[0] - 1
+    n_channels = channels.shape[0]
+    n_blocks = (n_robots + BLOCK - 1) // BLOCK
+    b = BLOCK
+    for block in prange(n_blocks):
+        lo = block * b
+        m = min(b, n_robots - lo)
+        blk = np.empty(_ROWS * b)
+        for j in range(b):
+            i = lo + min(j, m - 1)  # a partial block repeats its last robot
+            for k in range(6):
+                blk[k * b + j] = x0[k, i]
+            blk[_COS * b + j] = math.cos(x0[2, i])
+            blk[_SIN * b + j] = math.sin(x0[2, i])
+            blk[_OK * b + j] = 1.0
+            for k in range(N_PARAMETERS):
+                blk[(_PARAMS + k) * b + j] = params[k, i]
+            for k in range(3):
+                blk[(_BASE + k) * b + j] = base[k, i]
+        for j in range(m):
+            for k in range(n_channels):
+                low[lo + j, k] = blk[channels[k] * b + j]
+                high[lo + j, k] = blk[channels[k] * b + j]
+        row = 0
+        if save_every:
+            for j in range(m):
+                for k in range(6):
+                    states[lo + j, 0, k] = blk[k * b + j]
+            row = 1
+        for step in range(n):
+            t = times[step]
+            h = times[step + 1] - t
+            g1 = wrench_at(kind, in_times, in_values, t)
+            g2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
+            g4 = wrench_at(kind, in_times, in_values, np.nextafter(t + h, t))
+            if scheme == RK4:
+                _advance_rk4(blk, g1, g2, g4, h)
+            elif scheme == EULER:
+                _advance_euler(blk, g1, g2, g4, h)
+            else:
+                _advance_semi_implicit(blk, g1, g2, g4, h)
+            if (step + 1) % RESYNC == 0:
+                for j in range(b):
+                    blk[_COS * b + j] = math.cos(blk[2 * b + j])
+                    blk[_SIN * b + j] = math.sin(blk[2 * b + j])
+            for k in range(n_channels):
+                offset = channels[k] * b
+                for j in range(m):
+                    low[lo + j, k] = min(low[lo + j, k], blk[offset + j])
+                    high[lo + j, k] = max(high[lo + j, k], blk[offset + j])
+            if save_every and ((step + 1) % stride == 0 or step + 1 == n):
+                for j in range(m):
+                    for k in range(6):
+                        states[lo + j, row, k] = blk[k * b + j]
+                row += 1
+        for j in range(m):
+            ok[lo + j] = blk[_OK * b + j] == 1.0
+            for k in range(6):
+                final[lo + j, k] = blk[k * b + j]
+
+#: Modules whose code the kernels compile in (through ``register_jitable`` or module
+#: constants): numba keys its disk cache on this file alone, so these are fingerprinted too.
+INLINED_MODULES = ("wmrsim.physics.equations", "wmrsim.sim.inputs", "wmrsim.sim.integrators",
+                   "wmrsim.sim.stepping")
+#: Name of the fingerprint file beside numba's cache files.
+FINGERPRINT_FILE = "wmrsim-kernels.fingerprint"
+
+
+def source_fingerprint() -> str:
+    """SHA-256 of this file and of every module in :data:`INLINED_MODULES`."""
+    import hashlib
+    import importlib
+
+    digest = hashlib.sha256(Path(__file__).read_bytes())
+    for name in INLINED_MODULES:
+        digest.update(Path(importlib.import_module(name).__file__).read_bytes())
+    return digest.hexdigest()
+
+
+def cache_folder() -> Path | None:
+    """The folder numba caches these kernels in, or None when it cannot say.
+
+    Read from a compiled dispatcher's cache locator (numba internals, stable
+    since numba 0.49); every kernel of this module shares the one folder.
+    """
+    try:
+        return Path(integrate_batch._cache._cache_path)
+    except AttributeError:  # pragma: no cover - a numba without that attribute
+        return None
+
+
+def _drop_stale_cache() -> None:
+    """Discard numba's on-disk cache of these kernels when the physics they inline changed.
+
+    numba checks only this file's timestamp, so an edit to one of the
+    :data:`INLINED_MODULES` would otherwise keep running the old compiled code. The fingerprint of
+    all of them (:func:`source_fingerprint`) sits beside the cache; when it
+    differs, the cached kernels of this module are removed before any is loaded.
+    """
+    folder = cache_folder()
+    if folder is None:  # pragma: no cover
+        return
+    fingerprint = source_fingerprint()
+    stamp = folder / FINGERPRINT_FILE
+    try:
+        if stamp.is_file() and stamp.read_text() == fingerprint:
+            return
+        for cached in folder.glob(f"{Path(__file__).stem}.*.nb[ic]"):
+            cached.unlink(missing_ok=True)
+        folder.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(fingerprint)
+    except OSError:  # a read-only install: numba then caches elsewhere or not at all
+        return
+
+
+_drop_stale_cache()

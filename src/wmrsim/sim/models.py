@@ -1,0 +1,555 @@
+"""The models: each one object with one way to run it, ``model.simulate(eta0, zeta0, options)``.
+
+- :class:`RigidBody`: the planar body driven by a wrench (SPEC, lecture eq. 2),
+  in the body or the inertial frame, on the reference path or the compiled
+  kernels;
+- :class:`HolonomicDrive`: the same body driven by omni or mecanum wheels
+  (``tau = H^T tau_w``);
+- :class:`SkidSteer`: the same body with the tyre contact forces of a
+  skid-steer robot;
+- :class:`DifferentialDrive`: two wheels that cannot slide sideways, in its
+  reduced or multiplier form (:mod:`wmrsim.physics.differential`).
+
+:class:`SimulationOptions` holds how a run is integrated and is validated
+once; every model honours every option or refuses it with a
+:class:`~wmrsim.errors.ConfigError` naming the option and the model (a
+differential drive integrates only in the body frame, on the reference path).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.errors import ConfigError, SimulationError, WmrsimWarning
+from wmrsim.physics import equations
+from wmrsim.physics.differential import (
+    ALLOWED_VELOCITIES,
+    FORMS,
+    check_differential_layout,
+    constrained_acceleration,
+    constrained_damping,
+    lateral_force,
+    reduced_acceleration,
+    reduced_damping,
+)
+from wmrsim.physics.dynamics import (
+    forward_dynamics,
+    inertial_forward_dynamics,
+    inertial_wrench,
+    inverse_mass_matrix,
+    kinetic_energy,
+    parameter_vector,
+)
+from wmrsim.physics.equations import BODY_STATES
+from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body
+from wmrsim.physics.robot import GRAVITY, Robot
+from wmrsim.physics.skid_steer import SkidFriction
+from wmrsim.physics.wheels import WheelLayout, wheel_columns
+from wmrsim.sim.drives import SkidSteerDrive, TorqueLaw, WheelDrive, torque_law
+from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
+from wmrsim.sim.integrators import FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
+from wmrsim.sim.stepping import TimeGrid, integrate_problem
+from wmrsim.sim.trajectory import Trajectory
+from wmrsim.validation import finite_vector, positive_number
+
+FRAMES = ("body", "inertial")
+#: ``auto`` uses the compiled kernels where they apply and pay; ``python`` forces the reference.
+ENGINES = ("auto", "compiled", "python")
+#: Below this many steps ``auto`` runs the reference path unless the kernel is already loaded:
+#: loading compiled code from numba's cache (~0.5 s) costs more than such a run in Python.
+COMPILED_MIN_STEPS = 20_000
+#: Relative growth of kinetic energy, with no input and no friction, that is warned about.
+ENERGY_GROWTH_WARNING = 0.01
+
+#: Names of the integrated states, for blow-up reports (the body frame's: BODY_STATES).
+INERTIAL_STATES = ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "eta_dot[0] (x_dot)",
+                   "eta_dot[1] (y_dot)", "eta_dot[2] (psi_dot)")
+REDUCED_STATES = ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "zeta[0] (u)", "zeta[2] (r)")
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """How a run is integrated, validated on construction (errors name the option).
+
+    Attributes
+    ----------
+    duration : float
+        End time, s (runs start at t = 0).
+    dt : float
+        Step of the fixed-step schemes; first step of the adaptive ones (s).
+    method : str
+        One of :data:`wmrsim.sim.integrators.METHODS`; ``"semi-implicit-euler"``
+        is the lecture's MATLAB recipe.
+    output_dt : float or None
+        Spacing of stored rows, a whole multiple of ``dt`` (s; None: every step).
+    frame : {"body", "inertial"}
+        Which form of the equations is integrated.
+    implicit_damping : bool
+        Integrate the viscous friction implicitly in the Euler schemes.
+    rtol, atol : float
+        Tolerances of the adaptive methods.
+    engine : {"auto", "compiled", "python"}
+        Where a fixed-step run executes (see :data:`ENGINES`).
+    """
+
+    duration: float = 10.0
+    dt: float = 0.1
+    method: str = "semi-implicit-euler"
+    output_dt: float | None = None
+    frame: str = "body"
+    implicit_damping: bool = False
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    engine: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.frame not in FRAMES:
+            raise ConfigError("frame", self.frame, "'body' or 'inertial'")
+        if not isinstance(self.implicit_damping, bool | np.bool_):
+            raise ConfigError("implicit_damping", self.implicit_damping, "true or false")
+        check_method(self.method, bool(self.implicit_damping))
+        if self.implicit_damping and self.frame != "body":
+            raise ConfigError("implicit_damping", True, "False with frame 'inertial' (use 'body')")
+        grid = TimeGrid.build(self.duration, self.dt, self.output_dt)
+        set_ = object.__setattr__
+        set_(self, "duration", grid.duration)
+        set_(self, "dt", grid.dt)
+        set_(self, "implicit_damping", bool(self.implicit_damping))
+        if self.output_dt is not None:
+            set_(self, "output_dt", float(self.output_dt))
+        set_(self, "rtol", positive_number("rtol", self.rtol, "relative tolerance"))
+        set_(self, "atol", positive_number("atol", self.atol, "absolute tolerance"))
+        if self.engine not in ENGINES:
+            raise ConfigError("engine", self.engine, "'auto', 'compiled' or 'python'")
+
+    def grid(self, breakpoints: tuple[float, ...] = ()) -> TimeGrid:
+        """The run's :class:`~wmrsim.sim.stepping.TimeGrid`, steps aligned to ``breakpoints``."""
+        return TimeGrid.build(self.duration, self.dt, self.output_dt, breakpoints)
+
+
+def _fastest_decay(stiff: np.ndarray) -> float:
+    """Largest decay rate (1/s) of the linear damping ``x_dot = A x``: ``max Re eig(-A)``."""
+    return float(np.max(np.linalg.eigvals(-stiff).real))
+
+
+def _stability_notes(options: SimulationOptions, stiff: np.ndarray | None, what: str
+                     ) -> list[str]:
+    """A note when an explicit fixed-step scheme's dt is large for the model's damping."""
+    if options.method not in FIXED_STEP or options.implicit_damping or stiff is None \
+            or not np.any(stiff):
+        return []
+    rate = _fastest_decay(stiff)
+    stiffness = options.dt * rate
+    if stiffness < 1.0:
+        return []
+    return [
+        f"dt * {what} = {stiffness:.3g} >= 1: dt = {options.dt} s is large for the "
+        f"friction and explicit friction may oscillate or diverge; use dt < "
+        f"{1.0 / rate:.3g} s or implicit_damping=True"
+    ]
+
+
+def _warn(notes: list[str]) -> None:
+    for note in notes:
+        warnings.warn(note, WmrsimWarning, stacklevel=4)
+
+
+def _initial_state(eta0: ArrayLike, zeta0: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    return (finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]"),
+            finite_vector("zeta0", zeta0, 3, "[u m/s, v m/s, r rad/s]"))
+
+
+class Model(ABC):
+    """A robot model with one way to run it: :meth:`simulate`.
+
+    Attributes
+    ----------
+    robot : Robot
+        The body: mass, inertia, centre of mass, viscous friction.
+    layout : WheelLayout or None
+        The wheels that drive it, if any.
+    label : str
+        What the model is, in words, for messages ("the differential drive").
+    """
+
+    robot: Robot
+    layout: WheelLayout | None = None
+    label: str = "the model"
+
+    @abstractmethod
+    def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Validate the initial state and refuse options this model does not honour.
+
+        Returns the initial pose and body velocity as arrays. Raises
+        :class:`~wmrsim.errors.ConfigError` naming ``eta0``, ``zeta0`` or the option.
+        """
+
+    @abstractmethod
+    def simulate(self, eta0: ArrayLike = (0.0, 0.0, 0.0), zeta0: ArrayLike = (0.0, 0.0, 0.0),
+                 options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
+        """Forward dynamics from ``(eta0, zeta0)`` (m, m, rad; m/s, m/s, rad/s).
+
+        Raises
+        ------
+        ConfigError
+            For a bad initial state or an option the model does not honour.
+        SimulationError
+            When the run blows up; its ``trajectory`` holds the run up to the
+            last good step.
+        """
+
+    def constant_wrench(self) -> np.ndarray | None:
+        """The body wrench when it is a known constant (N, N, N m), else None."""
+        return None
+
+    def _refuse(self, option: str, value: object, expected: str) -> ConfigError:
+        return ConfigError(option, value, f"{expected} for {self.label}")
+
+
+class RigidBody(Model):
+    """The planar rigid body driven by a wrench: ``D zeta_dot + n(zeta) = tau - B zeta``.
+
+    Parameters
+    ----------
+    robot : Robot
+    wrench : Wrench, callable, array (3,) or None
+        The applied wrench at B in body axes (N, N, N m): a built-in input of
+        :mod:`wmrsim.sim.inputs`, a wheel drive of :mod:`wmrsim.sim.drives`,
+        three numbers, any callable ``tau(t, eta, zeta)``, or None (no input).
+    """
+
+    label = "the rigid body"
+
+    def __init__(self, robot: Robot, wrench: Wrench | WrenchFunction | ArrayLike | None = None
+                 ) -> None:
+        if not isinstance(robot, Robot):
+            raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
+        self.robot = robot
+        self.wrench = as_wrench(wrench)
+        self.layout = getattr(self.wrench, "layout", None)
+
+    # -- the equations as first-order problems
+
+    def body_frame_problem(self) -> OdeProblem:
+        """State ``x = [eta, zeta]``; ``x_dot = [J(psi) zeta, D^-1 (tau - n - B zeta)]``.
+
+        The friction ``-D^-1 B zeta`` is the constant stiff part offered to the
+        implicit Euler variants.
+        """
+        robot, wrench = self.robot, self.wrench
+        p = parameter_vector(robot)
+
+        def position_rate(x: np.ndarray) -> np.ndarray:
+            return body_to_inertial(x[2], x[3:])
+
+        def rhs(t: float, x: np.ndarray) -> np.ndarray:
+            tau = wrench(t, x[:3], x[3:])
+            _, _, psi, u, v, r = x.tolist()
+            return np.array(equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
+                                                 float(tau[0]), float(tau[1]), float(tau[2])))
+
+        stiff = np.zeros((6, 6))
+        stiff[3:, 3:] = self.friction_block()
+        return OdeProblem(rhs, 3, position_rate, stiff, BODY_STATES)
+
+    def inertial_frame_problem(self) -> OdeProblem:
+        """State ``[eta, eta_dot]``; ``x_dot = [eta_dot, D_eta^-1 (tau_eta - n_eta + J tau_f)]``."""
+        robot, wrench = self.robot, self.wrench
+
+        def rhs(t: float, x: np.ndarray) -> np.ndarray:
+            eta, eta_dot = x[:3], x[3:]
+            tau = wrench(t, eta, inertial_to_body(eta[2], eta_dot))
+            eta_ddot = inertial_forward_dynamics(robot, eta, eta_dot,
+                                                 inertial_wrench(eta[2], tau))
+            return np.concatenate([eta_dot, eta_ddot])
+
+        return OdeProblem(rhs, 3, lambda x: x[3:], None, INERTIAL_STATES)
+
+    def friction_block(self) -> np.ndarray:
+        """``-D^-1 B`` (1/s): the linear friction part of ``zeta_dot``."""
+        return -inverse_mass_matrix(self.robot) @ self.robot.damping_matrix
+
+    # -- running
+
+    def _compiled_eligible(self, options: SimulationOptions) -> bool:
+        return (options.method in SCHEME_CODES and options.frame == "body"
+                and self.wrench.kernel_form() is not None)
+
+    def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
+              ) -> tuple[np.ndarray, np.ndarray]:
+        if options.engine == "compiled" and not self._compiled_eligible(options):
+            raise ConfigError(
+                "engine", options.engine,
+                "'auto' or 'python' here: the compiled path covers the fixed-step methods in "
+                "the body frame with a built-in input (constant, piecewise, sine or table)",
+            )
+        return _initial_state(eta0, zeta0)
+
+    def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
+        """Whether the compiled kernels run this simulation (see :data:`ENGINES`)."""
+        if options.engine == "python" or not self._compiled_eligible(options):
+            return False
+        if options.engine == "compiled" or n_steps >= COMPILED_MIN_STEPS:
+            return True
+        kernels = sys.modules.get("wmrsim.sim.kernels")  # loaded earlier in this process?
+        return kernels is not None and kernels.is_loaded(self.wrench.kernel_form()[0])
+
+    def simulate(self, eta0: ArrayLike = (0.0, 0.0, 0.0), zeta0: ArrayLike = (0.0, 0.0, 0.0),
+                 options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
+        options = options or SimulationOptions()
+        eta0, zeta0 = self.check(eta0, zeta0, options)
+        grid = options.grid(self.wrench.breakpoints)
+        notes = _stability_notes(options, self.friction_block(), "lambda_max(D^-1 B)")
+        _warn(notes)
+        meta = {"method": options.method, "name": name, "frame": options.frame}
+        if self._use_compiled(options, grid.n_steps):
+            from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
+
+            x0 = np.concatenate([eta0, zeta0])
+            times, states, taus, accels, failure = kernels.run_body(
+                parameter_vector(self.robot), self.friction_block(), self.wrench.kernel_form(),
+                options.method, options.implicit_damping, x0, grid)
+            message = f"{options.method} (compiled): {grid.n_steps} steps of dt = {grid.dt} s"
+
+            def build(**more: object) -> Trajectory:
+                return Trajectory(times, states[:, :3], states[:, 3:], accels, taus,
+                                  robot=self.robot, **meta, **more)
+        else:
+            if options.frame == "body":
+                problem, x0 = self.body_frame_problem(), np.concatenate([eta0, zeta0])
+            else:
+                problem = self.inertial_frame_problem()
+                x0 = np.concatenate([eta0, body_to_inertial(eta0[2], zeta0)])
+            run = integrate_problem(problem, options.method, x0, grid,
+                                    implicit=options.implicit_damping, rtol=options.rtol,
+                                    atol=options.atol)
+            failure, message = run.failure, run.message
+
+            def build(**more: object) -> Trajectory:
+                return self._trajectory(run.times, run.states, **meta, **more)
+        if failure is not None:
+            raise failure.error(build(warnings=tuple(notes)))
+        trajectory = build(message=message)
+        if hasattr(self.wrench, "signals"):  # inputs with signals of their own: wheel speeds
+            trajectory = replace(trajectory, extra=self.wrench.signals(
+                trajectory.t, trajectory.eta, trajectory.zeta))
+        energy_notes = self._energy_notes(trajectory)
+        _warn(energy_notes)
+        notes += energy_notes
+        return replace(trajectory, warnings=tuple(notes)) if notes else trajectory
+
+    def _trajectory(self, times: np.ndarray, states: np.ndarray, frame: str, **meta: object
+                    ) -> Trajectory:
+        """Rebuild body velocities, wrenches and accelerations at the stored states."""
+        eta = states[:, :3]
+        zeta = states[:, 3:] if frame == "body" else inertial_to_body(eta[:, 2], states[:, 3:])
+        tau = np.array([self.wrench(t, e, z) for t, e, z in zip(times, eta, zeta, strict=True)])
+        tau = tau.reshape(len(times), 3)
+        zeta_dot = forward_dynamics(self.robot, zeta, tau)
+        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=self.robot, frame=frame, **meta)
+
+    def _energy_notes(self, trajectory: Trajectory) -> list[str]:
+        if not self.wrench.is_zero or self.robot.has_friction or len(trajectory) < 2:
+            return []
+        energy = kinetic_energy(self.robot, trajectory.zeta)
+        if energy[0] <= 0.0:
+            return []
+        growth = (np.max(energy) - energy[0]) / energy[0]
+        if growth <= ENERGY_GROWTH_WARNING:
+            return []
+        return [
+            f"kinetic energy grew by {100 * growth:.3g} % with no input and no friction: "
+            f"method {trajectory.method!r} adds energy at this dt; use rk4 or a smaller dt"
+        ]
+
+    def constant_wrench(self) -> np.ndarray | None:
+        wrench = self.wrench
+        return np.array(wrench.value) if isinstance(wrench, ConstantWrench) else None
+
+
+class HolonomicDrive(RigidBody):
+    """The rigid body driven by omni or mecanum wheels: ``tau = H^T tau_w`` (:class:`WheelDrive`).
+
+    ``torques``: constant wheel torques (N m, one per wheel) or a callable /
+    schedule ``(t, eta, zeta) -> (n,)``, clipped to the wheels' limits.
+    """
+
+    label = "the holonomic wheel drive"
+
+    def __init__(self, robot: Robot, layout: WheelLayout,
+                 torques: ArrayLike | Callable[..., ArrayLike]) -> None:
+        super().__init__(robot, WheelDrive(layout, torques))
+
+
+class SkidSteer(RigidBody):
+    """The rigid body with the tyre contact forces of a skid-steer robot (:class:`SkidSteerDrive`).
+
+    ``torques`` as for :class:`HolonomicDrive`; ``friction`` the tyre model.
+    """
+
+    label = "the skid-steer drive"
+
+    def __init__(self, robot: Robot, layout: WheelLayout,
+                 torques: ArrayLike | Callable[..., ArrayLike],
+                 friction: SkidFriction | None = None) -> None:
+        super().__init__(robot, SkidSteerDrive(robot, layout, torques, friction))
+
+
+class DifferentialDrive(Model):
+    """A differential drive whose wheels cannot slide sideways (SPEC, "No lateral slip").
+
+    Parameters
+    ----------
+    robot : Robot
+        Body parameters (any centre-of-mass offset); ``viscous`` acts on u and r.
+    layout : WheelLayout
+        A differential layout (:func:`wmrsim.physics.wheels.differential`): wheel 1 left.
+    torques : array (2,) or callable
+        Wheel torques ``[tau_1, tau_2]`` (left, right; N m), constant or
+        ``torques(t, eta, zeta)`` (a schedule or a control law).
+    form : {"reduced", "multiplier"}
+        The state ``(eta, u, r)`` of the reduced model, or the full 3-DOF
+        state with the lateral ground force as a Lagrange multiplier.
+    mu : float, optional
+        Friction coefficient of the tyres; with it, ``|F_lat| > mu m g`` warns
+        (or raises :class:`SimulationError` with ``stop_on_slip``).
+    stabilisation : float
+        Baumgarte rate ``alpha`` of the multiplier form, 1/s.
+
+    Runs carry the extras ``F_lat`` (N), ``phidot_1``, ``phidot_2`` (rad/s),
+    ``tau_w_1``, ``tau_w_2`` (N m), and ``drift`` (``|v|``, m/s) for the
+    multiplier form. Only the body frame and the reference path exist for this
+    model: ``frame: inertial`` and ``engine: compiled`` are refused.
+    """
+
+    label = "the differential drive"
+
+    def __init__(self, robot: Robot, layout: WheelLayout,
+                 torques: ArrayLike | Callable[..., ArrayLike], *, form: str = "reduced",
+                 mu: float | None = None, stop_on_slip: bool = False,
+                 stabilisation: float = 20.0) -> None:
+        if not isinstance(robot, Robot):
+            raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
+        self.robot = robot
+        self.layout = check_differential_layout(layout)
+        if form not in FORMS:
+            raise ConfigError("form", form, "'reduced' or 'multiplier'")
+        self.form = form
+        self.mu = None if mu is None else positive_number("mu", mu, "a friction coefficient")
+        self.stop_on_slip = bool(stop_on_slip)
+        self.alpha = positive_number("stabilisation", stabilisation, "1/s")
+        self.wheel_torques: TorqueLaw = torque_law(layout, torques)
+        self._h_t = layout.spin_matrix.T
+
+    def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
+              ) -> tuple[np.ndarray, np.ndarray]:
+        if options.frame != "body":
+            raise self._refuse("frame", options.frame, "'body': the no-slip constraint is "
+                               "written in body axes")
+        if options.engine == "compiled":
+            raise self._refuse("engine", options.engine, "'auto' or 'python': no compiled "
+                               "kernel exists")
+        eta0, zeta0 = _initial_state(eta0, zeta0)
+        if zeta0[1] != 0.0:
+            raise ConfigError("zeta0[1]", float(zeta0[1]),
+                              "0: the wheels of a differential drive do not slide sideways")
+        return eta0, zeta0
+
+    def _problem(self) -> OdeProblem:
+        robot, torques, h_t, alpha = self.robot, self.wheel_torques, self._h_t, self.alpha
+        if self.form == "reduced":
+            def rhs(t: float, x: np.ndarray) -> np.ndarray:
+                zeta = np.array([x[3], 0.0, x[4]])
+                tau = h_t @ torques(t, x[:3], zeta)
+                nu_dot = reduced_acceleration(robot, x[3], x[4], tau[0], tau[2])
+                return np.concatenate([body_to_inertial(x[2], zeta), nu_dot])
+
+            stiff = np.zeros((5, 5))
+            stiff[3:, 3:] = reduced_damping(robot)
+            return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], [x[3], 0.0, x[4]]),
+                              stiff, REDUCED_STATES)
+
+        def rhs(t: float, x: np.ndarray) -> np.ndarray:
+            tau = h_t @ torques(t, x[:3], x[3:])
+            zeta_dot, _ = constrained_acceleration(robot, x[3:], tau, alpha)
+            return np.concatenate([body_to_inertial(x[2], x[3:]), zeta_dot])
+
+        stiff = np.zeros((6, 6))
+        stiff[3:, 3:] = constrained_damping(robot, alpha)
+        return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], x[3:]), stiff, BODY_STATES)
+
+    def simulate(self, eta0: ArrayLike = (0.0, 0.0, 0.0), zeta0: ArrayLike = (0.0, 0.0, 0.0),
+                 options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
+        options = options or SimulationOptions()
+        eta0, zeta0 = self.check(eta0, zeta0, options)
+        grid = options.grid(getattr(self.wheel_torques, "breakpoints", ()))
+        problem = self._problem()
+        notes = _stability_notes(options, problem.stiff_matrix[3:, 3:],
+                                 "the model's fastest decay rate")
+        _warn(notes)
+        velocity = zeta0[[0, 2]] if self.form == "reduced" else zeta0
+        run = integrate_problem(problem, options.method, np.concatenate([eta0, velocity]), grid,
+                                implicit=options.implicit_damping, rtol=options.rtol,
+                                atol=options.atol)
+        trajectory = self._assemble(run.times, run.states, method=options.method, name=name,
+                                    message=f"{self.form} model, {run.message}",
+                                    warnings=tuple(notes))
+        if run.failure is not None:
+            raise run.failure.error(trajectory)
+        if self.mu is not None:
+            note = self._slip_note(trajectory)
+            if note is not None:
+                trajectory = replace(trajectory, warnings=(*trajectory.warnings, note))
+        return trajectory
+
+    def _assemble(self, times: np.ndarray, states: np.ndarray, **meta: object) -> Trajectory:
+        """Body velocities, wrenches, accelerations and wheel signals at the stored states."""
+        robot, layout = self.robot, self.layout
+        eta = states[:, :3]
+        if self.form == "reduced":
+            zeta = np.column_stack([states[:, 3], np.zeros(len(times)), states[:, 4]])
+        else:
+            zeta = states[:, 3:]
+        tau_w = np.array([self.wheel_torques(t, e, z)
+                          for t, e, z in zip(times, eta, zeta, strict=True)]).reshape(-1, 2)
+        tau = layout.wrench(tau_w)
+        if self.form == "reduced":
+            nu_dot = np.array([reduced_acceleration(robot, z[0], z[2], f[0], f[2])
+                               for z, f in zip(zeta, tau, strict=True)]).reshape(-1, 2)
+            zeta_dot = nu_dot @ ALLOWED_VELOCITIES.T
+        else:
+            zeta_dot = np.array([constrained_acceleration(robot, z, f, self.alpha)[0]
+                                 for z, f in zip(zeta, tau, strict=True)]).reshape(-1, 3)
+        spins = layout.spin_rates(zeta)
+        extra = {"F_lat": lateral_force(robot, zeta, zeta_dot, tau)}
+        extra.update(zip(wheel_columns("phidot", 2), spins.T, strict=True))
+        extra.update(zip(wheel_columns("tau_w", 2), tau_w.T, strict=True))
+        if self.form == "multiplier":
+            extra["drift"] = np.abs(zeta[:, 1])
+        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=robot, extra=extra, **meta)
+
+    def _slip_note(self, trajectory: Trajectory) -> str | None:
+        """Warn (and return the text) or raise when ``|F_lat| > mu m g``; None when it holds."""
+        grip = self.mu * self.robot.mass * GRAVITY
+        over = np.flatnonzero(np.abs(trajectory.extra["F_lat"]) > grip)
+        if over.size == 0:
+            return None
+        first = over[0]
+        text = (f"no-slip assumption broken at t = {trajectory.t[first]:.4g} s: the lateral "
+                f"force {trajectory.extra['F_lat'][first]:.4g} N exceeds mu m g = {grip:.4g} N; "
+                "the wheels would skid (slow down, turn wider, or model skidding)")
+        if self.stop_on_slip:
+            raise SimulationError(text, time=float(trajectory.t[first]), step=int(first),
+                                  component="F_lat", trajectory=trajectory)
+        warnings.warn(text, WmrsimWarning, stacklevel=3)
+        return text
+

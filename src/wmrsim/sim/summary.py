@@ -1,0 +1,121 @@
+"""Numbers that describe runs: peak and RMS, one run's summary, and the differences between runs.
+
+- :func:`peak_and_rms`: the largest magnitude and the root mean square of each
+  column of a signal — the one definition behind every peak/RMS wmrsim reports
+  (required wrenches, tracking errors, wheel torques).
+- :func:`run_summary`: final state, the steady state a constant wrench tends
+  to, and the energy balance.
+- :func:`compare`: the largest difference of each channel of several runs
+  from the first, on a common time grid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.errors import ConfigError
+from wmrsim.physics.dynamics import steady_state
+from wmrsim.physics.kinematics import wrap_angle
+from wmrsim.sim.trajectory import CSV_COLUMNS, Trajectory
+
+
+def peak_and_rms(values: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """``max |x|`` and ``sqrt(mean x^2)`` of each column of ``values`` (N, k), in its units."""
+    values = np.asarray(values, dtype=float)
+    return np.abs(values).max(axis=0), np.sqrt(np.mean(values**2, axis=0))
+
+
+def run_summary(trajectory: Trajectory, wrench: ArrayLike | None = None) -> dict[str, Any]:
+    """A JSON-ready summary of a run.
+
+    Keys: ``final`` (t, eta, zeta), ``steady_state`` (for a constant body
+    ``wrench`` (N, N, N m) with friction on every component, the balance
+    ``tau = n(zeta) + B zeta``, its distance from the final velocity and the
+    path radius ``|(u, v)| / |r|`` when r != 0; else None) and ``energy``
+    (kinetic energy at both ends, work of the input and of friction, and the
+    residual ``T_end - T_0 - W_in - W_friction``, all in J).
+    """
+    final = {
+        "t": float(trajectory.t[-1]),
+        "eta": trajectory.eta[-1].tolist(),
+        "zeta": trajectory.zeta[-1].tolist(),
+    }
+    balance = None
+    if wrench is not None:
+        zeta_ss = steady_state(trajectory.robot, wrench, guess=trajectory.zeta[-1])
+        if zeta_ss is not None:
+            speed = float(np.hypot(zeta_ss[0], zeta_ss[1]))
+            balance = {
+                "zeta": zeta_ss.tolist(),
+                "distance": float(np.max(np.abs(trajectory.zeta[-1] - zeta_ss))),
+                "radius": speed / abs(zeta_ss[2]) if abs(zeta_ss[2]) > 1e-12 else None,
+            }
+    energy = trajectory.kinetic_energy
+    work_in = trajectory.cumulative_work(trajectory.input_power)[-1]
+    work_friction = trajectory.cumulative_work(trajectory.friction_power)[-1]
+    return {
+        "final": final,
+        "steady_state": balance,
+        "energy": {
+            "kinetic_start": float(energy[0]),
+            "kinetic_end": float(energy[-1]),
+            "work_in": float(work_in),
+            "work_friction": float(work_friction),
+            "residual": float(energy[-1] - energy[0] - work_in - work_friction),
+        },
+    }
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Largest absolute difference of each CSV channel of each run from the first.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Run labels, the reference first.
+    t : ndarray
+        The common times (s): the reference's stored times within every run's span.
+    max_difference : ndarray (runs - 1, 12)
+        ``max |run_k - run_0|`` over ``t`` for the channels ``x .. Mz`` of
+        :data:`~wmrsim.sim.trajectory.CSV_COLUMNS` (SI units; heading differences
+        wrapped to [-pi, pi)).
+    """
+
+    names: tuple[str, ...]
+    t: np.ndarray
+    max_difference: np.ndarray
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        return CSV_COLUMNS[1:]
+
+
+def resample(trajectory: Trajectory, t: np.ndarray) -> np.ndarray:
+    """The trajectory's CSV channels (without time) linearly interpolated at ``t`` (N, 12)."""
+    table = trajectory.table()[:, 1:13].copy()
+    table[:, 2] = np.unwrap(table[:, 2])
+    return np.column_stack([np.interp(t, trajectory.t, table[:, j]) for j in range(12)])
+
+
+def compare(runs: Sequence[Trajectory]) -> Comparison:
+    """Compare runs with the first: differences on its times inside every run's span."""
+    if len(runs) < 2:
+        raise ConfigError("runs", len(runs), "at least two runs to compare")
+    start = max(run.t[0] for run in runs)
+    end = min(run.t[-1] for run in runs)
+    t = runs[0].t[(runs[0].t >= start - 1e-12) & (runs[0].t <= end + 1e-12)]
+    if t.size == 0:
+        raise ConfigError("runs", [r.name for r in runs], "runs whose times overlap")
+    base = resample(runs[0], t)
+    differences = []
+    for run in runs[1:]:
+        delta = resample(run, t) - base
+        delta[:, 2] = wrap_angle(delta[:, 2])
+        differences.append(np.abs(delta).max(axis=0))
+    return Comparison(tuple(run.name for run in runs), t, np.array(differences))

@@ -1,0 +1,210 @@
+"""The result of a run: a :class:`Trajectory` of stored steps, in SI units.
+
+Its files (CSV and ``.npz``) are written and read by :mod:`wmrsim.io.formats`;
+:meth:`Trajectory.to_csv`, :meth:`~Trajectory.save` and :meth:`~Trajectory.load`
+are conveniences that call it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wmrsim.errors import ConfigError
+from wmrsim.physics.dynamics import friction_wrench, inertial_wrench, kinetic_energy, power
+from wmrsim.physics.kinematics import body_to_inertial
+from wmrsim.physics.robot import Robot
+
+#: Names of a trajectory's standard columns (the header of ``trajectory.csv``), SI units.
+CSV_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "u_dot", "v_dot", "r_dot", "Fx", "Fy", "Mz")
+#: Units of the CSV columns, in the same order.
+CSV_UNITS = (
+    "s", "m", "m", "rad", "m/s", "m/s", "rad/s", "m/s^2", "m/s^2", "rad/s^2", "N", "N", "N m"
+)
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Stored steps of a simulation, all in SI units.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Times, s.
+    eta : ndarray (N, 3)
+        Pose ``[x, y, psi]`` of B in the inertial frame (m, m, rad).
+    zeta : ndarray (N, 3)
+        Body velocity ``[u, v, r]`` (m/s, m/s, rad/s).
+    zeta_dot : ndarray (N, 3)
+        Body acceleration from the model at each stored state (m/s^2, m/s^2, rad/s^2).
+    tau : ndarray (N, 3)
+        Applied wrench ``[F_x, F_y, M_z]`` at B in body axes (N, N, N m).
+    robot : Robot
+        The simulated robot (for energies and drawing).
+    method, frame : str
+        Integration method and the frame of the integrated equations.
+    status : str
+        ``"success"`` or ``"failed"`` (a partial trajectory kept by a
+        :class:`~wmrsim.errors.SimulationError`).
+    message : str
+        What happened, in words.
+    warnings : tuple of str
+        Warnings raised during the run.
+    extra : dict of str to ndarray (N,)
+        Further signals of the run, e.g. wheel speeds or the lateral ground
+        force of a no-slip model; written as extra CSV columns after the
+        standard ones.
+    """
+
+    t: np.ndarray
+    eta: np.ndarray
+    zeta: np.ndarray
+    zeta_dot: np.ndarray
+    tau: np.ndarray
+    robot: Robot = field(default_factory=Robot)
+    method: str = ""
+    frame: str = "body"
+    status: str = "success"
+    message: str = ""
+    warnings: tuple[str, ...] = ()
+    name: str = ""
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
+        for key in ("eta", "zeta", "zeta_dot", "tau"):
+            if np.shape(getattr(self, key)) != (n, 3):
+                raise ConfigError(key, f"shape {np.shape(getattr(self, key))}", f"shape ({n}, 3)")
+        extra = {}
+        for key, values in dict(self.extra).items():
+            column = np.array(values, dtype=float)
+            if column.shape != (n,) or key in CSV_COLUMNS or "," in key:
+                raise ConfigError(f"extra[{key!r}]", f"shape {column.shape}",
+                                  f"shape ({n},) and a name not among the standard columns")
+            column.setflags(write=False)
+            extra[key] = column
+        object.__setattr__(self, "extra", extra)
+        for key in ("t", "eta", "zeta", "zeta_dot", "tau"):
+            array = getattr(self, key)
+            if not (isinstance(array, np.ndarray) and array.dtype == float
+                    and not array.flags.writeable):
+                array = np.array(array, dtype=float)  # a private, read-only copy
+                array.setflags(write=False)
+            object.__setattr__(self, key, array)
+
+    def __len__(self) -> int:
+        return self.t.shape[0]
+
+    @property
+    def success(self) -> bool:
+        """True when the run reached its end time."""
+        return self.status == "success"
+
+    @property
+    def eta_dot(self) -> np.ndarray:
+        """Inertial velocity ``J(psi) zeta`` (m/s, m/s, rad/s)."""
+        return body_to_inertial(self.eta[:, 2], self.zeta)
+
+    @property
+    def tau_eta(self) -> np.ndarray:
+        """Applied wrench in inertial axes ``J(psi) tau`` (N, N, N m)."""
+        return inertial_wrench(self.eta[:, 2], self.tau)
+
+    @property
+    def kinetic_energy(self) -> np.ndarray:
+        """Kinetic energy ``1/2 zeta^T D zeta`` (J)."""
+        return kinetic_energy(self.robot, self.zeta)
+
+    @property
+    def input_power(self) -> np.ndarray:
+        """Power of the applied wrench ``tau . zeta`` (W)."""
+        return power(self.tau, self.zeta)
+
+    @property
+    def friction_power(self) -> np.ndarray:
+        """Power of the friction wrench ``-zeta^T B zeta`` (W, <= 0)."""
+        return power(friction_wrench(self.robot, self.zeta), self.zeta)
+
+    def cumulative_work(self, power_samples: np.ndarray) -> np.ndarray:
+        """Trapezoidal running integral of a power signal over :attr:`t` (J)."""
+        steps = 0.5 * (power_samples[1:] + power_samples[:-1]) * np.diff(self.t)
+        return np.concatenate([[0.0], np.cumsum(steps)])
+
+    @property
+    def energy_residual(self) -> np.ndarray:
+        """``T(t) - T(0) - W_in(t) - W_friction(t)`` (J): zero for exact dynamics.
+
+        The works are trapezoidal integrals over the stored samples, so the
+        residual also carries the quadrature error of the output spacing.
+        """
+        work = self.cumulative_work(self.input_power + self.friction_power)
+        return self.kinetic_energy - self.kinetic_energy[0] - work
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Names of the :meth:`table` columns: :data:`CSV_COLUMNS`, then the extras."""
+        return (*CSV_COLUMNS, *self.extra)
+
+    def table(self) -> np.ndarray:
+        """The CSV table: :attr:`columns`, one row per stored step."""
+        return np.column_stack([self.t, self.eta, self.zeta, self.zeta_dot, self.tau,
+                                *self.extra.values()])
+
+    def to_dataframe(self) -> Any:
+        """Return a :class:`pandas.DataFrame` with the :data:`CSV_COLUMNS` columns.
+
+        Needs pandas (``pip install wmrsim[pandas]``).
+        """
+        try:
+            import pandas as pd
+        except ImportError:  # pragma: no cover - depends on the environment
+            raise ImportError(
+                "Trajectory.to_dataframe needs pandas: pip install 'wmrsim[pandas]'"
+            ) from None
+        return pd.DataFrame(self.table(), columns=list(self.columns))
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the CSV table with the header ``t,x,y,psi,...`` and any extras (SI units).
+
+        Same as :func:`wmrsim.io.formats.write_trajectory`.
+        """
+        from wmrsim.io.formats import write_trajectory  # convenience: the format lives in io
+
+        return write_trajectory(self, path)
+
+    def metadata(self) -> dict[str, Any]:
+        """JSON-ready description of the run (robot, method, status, warnings)."""
+        return {
+            "name": self.name,
+            "robot": asdict(self.robot),
+            "method": self.method,
+            "frame": self.frame,
+            "status": self.status,
+            "message": self.message,
+            "warnings": list(self.warnings),
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Save losslessly to a NumPy ``.npz`` file (arrays plus JSON metadata).
+
+        Same as :func:`wmrsim.io.formats.write_trajectory` with a ``.npz`` path.
+        """
+        from wmrsim.io.formats import write_trajectory  # convenience: the format lives in io
+
+        if Path(path).suffix != ".npz":
+            raise ConfigError("path", str(path), "a file name ending in .npz")
+        return write_trajectory(self, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        """Load a trajectory written by :meth:`save` (``.npz``) or :meth:`to_csv` (``.csv``).
+
+        Same as :func:`wmrsim.io.formats.read_trajectory`. A CSV file carries no
+        metadata: the robot is the lecture's default.
+        """
+        from wmrsim.io.formats import read_trajectory  # convenience: the format lives in io
+
+        return read_trajectory(path)
