@@ -69,14 +69,10 @@ def __getattr__(name: str) -> Any:
         globals()[name] = value  # later lookups skip this function
         return value
     if name == "__version__":
-        from importlib.metadata import PackageNotFoundError, version
+        from wmrsim._version import version
 
-        try:
-            value = version("wmrsim")
-        except PackageNotFoundError:  # pragma: no cover - running from a source tree
-            value = "0.0.0"
-        globals()[name] = value
-        return value
+        globals()[name] = version()
+        return globals()[name]
     if name in _compat.MOVED:  # an old module path, e.g. wmrsim.dynamics
         return importlib.import_module(f"wmrsim.{name}")
     raise AttributeError(f"module 'wmrsim' has no attribute {name!r}")

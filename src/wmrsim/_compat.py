@@ -83,7 +83,9 @@ class MovedModule(types.ModuleType):
             for module in MOVED[old]:
                 found = importlib.import_module(module)
                 if hasattr(found, name):
-                    value, where = getattr(found, name), f"{module}.{name}"
+                    value = getattr(found, name)
+                    home = getattr(value, "__module__", None)
+                    where = f"{home if str(home).startswith('wmrsim.') else module}.{name}"
                     break
             else:
                 raise AttributeError(f"module 'wmrsim.{old}' has no attribute {name!r} "

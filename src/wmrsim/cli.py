@@ -285,18 +285,11 @@ def check(
                   f"duration = {sim.duration} s)", highlight=False)
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("wmrsim")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree
-        return "0.0.0"
-
-
 def _print_version(value: bool) -> None:
     if value:
-        console.print(f"wmrsim {_version()}")
+        from wmrsim._version import version
+
+        console.print(f"wmrsim {version()}")
         raise typer.Exit(EXIT_OK)
 
 

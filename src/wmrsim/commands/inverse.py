@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from wmrsim import __version__
+from wmrsim._version import version
 from wmrsim.control.inverse import (
     REQUIRED_COLUMNS,
     RequiredWrench,
@@ -62,7 +62,7 @@ def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | N
     outputs = ["required_wrench.csv", "required_wrench.png", "inverse.json"]
     if wheels is not None:
         outputs.insert(2, "wheel_torques.csv")
-    record = {"wmrsim_version": __version__, "scenario": scenario.model_dump(mode="json"),
+    record = {"wmrsim_version": version(), "scenario": scenario.model_dump(mode="json"),
               **need.summary(), "outputs": outputs}
     if wheels is not None:
         record["wheels"] = wheels.summary()

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from wmrsim import __version__
+from wmrsim._version import version
 from wmrsim.control.tracking import TRACKING_COLUMNS, error_summary, tracking_table
 from wmrsim.errors import ConfigError, OutputError, SimulationError, WmrsimWarning
 from wmrsim.io.formats import RUN_RECORD, TRAJECTORY_CSV, RunRecord, write_table, write_trajectory
@@ -167,7 +167,7 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
             warnings=list(trajectory.warnings), rows=len(trajectory),
             wall_time_s={"simulation": simulated - started,
                          "total": time.perf_counter() - started},
-            summary=summary, outputs=[*written, RUN_RECORD], wmrsim_version=__version__)
+            summary=summary, outputs=[*written, RUN_RECORD], wmrsim_version=version())
         record.write(folder)
     except OSError as error:
         raise OutputError(folder, error) from None

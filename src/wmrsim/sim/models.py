@@ -287,7 +287,7 @@ class RigidBody(Model):
     def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
               ) -> tuple[np.ndarray, np.ndarray]:
         if options.engine == "compiled" and not self._compiled_eligible(options):
-            raise ConfigError(
+            raise self._refuse(
                 "engine", options.engine,
                 "'auto' or 'python' here: the compiled path covers the fixed-step methods in "
                 "the body frame with a built-in input (constant, piecewise, sine or table)",
