@@ -66,8 +66,8 @@ def default_run() -> dict[str, float]:
     """The default scenario: simulation alone, the GIF alone, and the whole CLI command."""
     scenario, base = load_scenario("viscous-diagonal")
     spec = build_run(scenario, base)
-    simulation = median_seconds(spec.run)
-    trajectory = spec.run()
+    simulation = median_seconds(spec.simulate)
+    trajectory = spec.simulate()
     with tempfile.TemporaryDirectory() as folder:
         options = AnimationOptions()
         frames = len(options.frame_times(float(trajectory.t[-1])))

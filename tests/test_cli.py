@@ -196,3 +196,17 @@ def test_inverse_writes_the_required_wrench(tmp_path):
     missing.write_text("name: plain\n")
     failed = invoke("inverse", str(missing))
     assert failed.exit_code == 2 and "reference" in failed.stderr
+
+
+def test_the_help_lists_every_method():
+    from wmrsim import cli
+    from wmrsim.sim.integrators import METHODS
+
+    assert cli.METHOD_NAMES == METHODS
+
+
+def test_bad_picture_options_are_named_by_their_flags():
+    result = invoke("run", "push", "--figures", "bmp", "--no-animation")
+    assert result.exit_code == 2 and "--figures: got 'bmp'" in result.output
+    result = invoke("run", "push", "--format", "avi")
+    assert result.exit_code == 2 and "--format: got 'avi'" in result.output

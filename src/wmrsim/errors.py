@@ -37,6 +37,9 @@ class ConfigError(ValueError):
         self.expected = expected
         super().__init__(f"{path}: got {value!r}; expected {expected}")
 
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable: errors cross process boundaries
+        return type(self), (self.path, self.value, self.expected)
+
     def under(self, prefix: str) -> ConfigError:
         """Return the same error with its path placed under ``prefix``."""
         path = f"{prefix}.{self.path}" if self.path else prefix
@@ -51,6 +54,9 @@ class ConfigErrors(ConfigError):
         first = self.errors[0]
         ValueError.__init__(self, "\n".join(str(e) for e in self.errors))
         self.path, self.value, self.expected = first.path, first.value, first.expected
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return type(self), (self.errors,)
 
     def under(self, prefix: str) -> ConfigErrors:
         return ConfigErrors([e.under(prefix) for e in self.errors])
@@ -86,6 +92,10 @@ class SimulationError(ValueError):
         self.component = component
         self.trajectory = trajectory
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _rebuild_simulation_error, (str(self), self.time, self.step, self.component,
+                                           self.trajectory)
+
 
 class OutputError(OSError):
     """Outputs that could not be written (a full disk, a folder without permission).
@@ -102,3 +112,12 @@ class OutputError(OSError):
         super().__init__(f"cannot write outputs to {folder}: {cause}")
         self.folder = folder
         self.cause = cause
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return type(self), (self.folder, self.cause)
+
+
+def _rebuild_simulation_error(message: str, time: float, step: int, component: str | None,
+                              trajectory: Trajectory | None) -> SimulationError:
+    return SimulationError(message, time=time, step=step, component=component,
+                           trajectory=trajectory)

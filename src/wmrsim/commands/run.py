@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -73,38 +75,121 @@ class RunOutcome:
         return float(self.record.wall_time_s["total"])
 
 
+#: Relative cost of drawing each picture (measured on the default scenario), to share them
+#: between two processes.
+PICTURE_COST = {"states": 3.0, "path": 2.0, "energy": 2.0, "tracking": 2.0, "inputs": 1.0,
+                "animation": 10.0}
+
+
+def draw_figure(stem: str, trajectory: Trajectory, path: Path, wheels: np.ndarray | None = None,
+                tracking: np.ndarray | None = None) -> str:
+    """Draw and save one static figure of a run (``states``, ``path``, ``inputs``, ``energy``
+    or ``tracking``); returns the file name."""
+    from wmrsim.viz import plots  # matplotlib: imported only for runs that draw
+
+    if stem == "states":
+        figure = plots.plot_states(trajectory)
+    elif stem == "path":
+        figure = plots.plot_path(trajectory, wheels=wheels)
+    elif stem == "inputs":
+        figure = plots.plot_inputs(trajectory)
+    elif stem == "energy":
+        figure = plots.plot_energy(trajectory)
+    else:
+        figure = plots.plot_tracking(trajectory, tracking[:, 1:4], tracking[:, 4:7])
+    return plots.save_figure(figure, path).name
+
+
+def _can_fork() -> bool:
+    """Whether a second process can share the drawing: Linux's fork, and a second core."""
+    import multiprocessing
+    import os
+    import sys
+
+    return (sys.platform == "linux" and (os.cpu_count() or 1) >= 2
+            and "fork" in multiprocessing.get_all_start_methods())
+
+
+def _child(jobs: list[Callable[[], str]], send: Any) -> None:
+    try:
+        send.send(("ok", [job() for job in jobs]))
+    except BaseException as error:  # handed to the parent, which raises it
+        send.send(("error", error))
+    finally:
+        send.close()
+
+
+def run_shared(jobs: list[tuple[float, Callable[[], str]]], keep: int | None = None) -> list[str]:
+    """Run ``(cost, job)`` pairs, sharing them between this process and a forked one.
+
+    Each job writes one file and returns its name; the names come back in the
+    jobs' order. Job ``keep`` (e.g. an animation reporting progress) stays in
+    this process. The jobs are shared by cost, largest first; where fork is
+    not available (macOS, Windows, one core) they run here, one after another.
+    A job's error is raised here, whichever process ran it.
+    """
+    if len(jobs) < 2 or not _can_fork():
+        return [job() for _, job in jobs]
+    here, there, load = [], [], [0.0, 0.0]
+    if keep is not None:
+        here.append(keep)
+        load[0] += jobs[keep][0]
+    for index in sorted(set(range(len(jobs))) - {keep}, key=lambda i: -jobs[i][0]):
+        side = int(load[1] < load[0])
+        (here, there)[side].append(index)
+        load[side] += jobs[index][0]
+    import multiprocessing
+
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+    child = context.Process(target=_child, args=([jobs[i][1] for i in there], send),
+                            daemon=True)
+    child.start()
+    send.close()
+    names: dict[int, str] = {}
+    try:
+        names.update((i, jobs[i][1]()) for i in here)
+    finally:
+        try:
+            status, result = receive.recv() if there else ("ok", [])
+        except EOFError:  # the child died without a word
+            status, result = "error", OSError(f"the drawing process ended with exit code "
+                                              f"{child.exitcode}")
+        child.join()
+    if status == "error":
+        raise result
+    names.update(zip(there, result, strict=True))
+    return [names[i] for i in range(len(jobs))]
+
+
 def write_pictures(trajectory: Trajectory, folder: Path, run: Run, outputs: OutputOptions,
                    tracking: np.ndarray | None = None, progress: Progress | None = None
                    ) -> list[str]:
-    """The figures and the animation of a run; returns the file names written.
+    """The figures and the animation of a run, drawn by two processes; returns the file names.
 
     ``tracking`` holds the rows of ``tracking.csv`` (:data:`TRACKING_COLUMNS`)
     for a tracking run: its desired path is drawn and its errors plotted.
     """
-    written: list[str] = []
     wheels = None if run.layout is None else run.layout.geometry()
-    desired = None if tracking is None else tracking[:, 1:4]
+    jobs: list[tuple[float, Callable[[], str]]] = []
     if outputs.figure_format is not None:
-        from wmrsim.viz import plots  # matplotlib: imported only for runs that draw
-
-        figures = {"states": plots.plot_states(trajectory),
-                   "path": plots.plot_path(trajectory, wheels=wheels),
-                   "inputs": plots.plot_inputs(trajectory),
-                   "energy": plots.plot_energy(trajectory)}
-        if tracking is not None:
-            figures["tracking"] = plots.plot_tracking(trajectory, desired, tracking[:, 4:7])
-        for stem, figure in figures.items():
-            path = folder / f"{stem}.{outputs.figure_format}"
-            written.append(plots.save_figure(figure, path).name)
+        stems = ["states", "path", "inputs", "energy"] + (["tracking"] if tracking is not None
+                                                           else [])
+        jobs += [(PICTURE_COST[stem], partial(draw_figure, stem, trajectory,
+                                              folder / f"{stem}.{outputs.figure_format}",
+                                              wheels, tracking)) for stem in stems]
+    keep = None
     if outputs.animation is not None:
         from wmrsim.viz.animation import write_animation
 
         forces = None if run.layout is None else run.layout.wheel_forces(trajectory.extra)
-        path = folder / f"animation.{outputs.video_format}"
-        written.append(write_animation(trajectory, path, outputs.animation, progress=progress,
-                                       wheels=wheels, desired=desired,
-                                       wheel_forces=forces).name)
-    return written
+        animate = partial(write_animation, trajectory, folder / f"animation.{outputs.video_format}",
+                          outputs.animation, progress=progress, wheels=wheels,
+                          desired=None if tracking is None else tracking[:, 1:4],
+                          wheel_forces=forces)
+        keep = len(jobs)
+        jobs.append((PICTURE_COST["animation"], lambda: animate().name))
+    return run_shared(jobs, keep)
 
 
 def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None = None,

@@ -87,7 +87,7 @@ WHEEL_TORQUE_UNITS = "N m, one per wheel"
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, defer_build=True)
 
 
 class RobotSection(_Section):

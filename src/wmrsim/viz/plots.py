@@ -7,7 +7,10 @@ pyplot state, no display needed) and written through
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import wraps
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -24,7 +27,27 @@ from wmrsim.viz.drawing import (
     wheel_outlines,
 )
 
+#: Most ticks per axis: creating tick artists is most of matplotlib's drawing time, so the
+#: figures use a few (MaxNLocator's ``nbins``) and draw about a quarter faster.
+TICK_BINS = 4
 
+F = TypeVar("F", bound=Callable[..., Figure])
+
+
+def lean_ticks(plot: F) -> F:
+    """Give every axes of the figure ``plot`` returns at most :data:`TICK_BINS` tick intervals."""
+
+    @wraps(plot)
+    def wrapper(*args: object, **kwargs: object) -> Figure:
+        figure = plot(*args, **kwargs)
+        for ax in figure.axes:
+            ax.locator_params(nbins=TICK_BINS)
+        return figure
+
+    return wrapper  # type: ignore[return-value]
+
+
+@lean_ticks
 def plot_states(trajectory: Trajectory) -> Figure:
     """Pose ``eta`` and body velocity ``zeta`` against time, one panel per component."""
     # fixed margins: a constrained layout costs more than the rest of the figure
@@ -49,6 +72,7 @@ def plot_states(trajectory: Trajectory) -> Figure:
     return figure
 
 
+@lean_ticks
 def plot_path(trajectory: Trajectory, snapshots: int = 8,
               wheels: np.ndarray | None = None) -> Figure:
     """The x-y path of B with footprint outlines and heading arrows at ``snapshots`` times.
@@ -93,6 +117,7 @@ def save_figure(figure: Figure, path: str | Path, dpi: int = 100) -> Path:
     return path
 
 
+@lean_ticks
 def plot_tracking(trajectory: Trajectory, eta_d: np.ndarray, errors: np.ndarray) -> Figure:
     """Desired against actual path, and the tracking errors against time.
 
@@ -128,6 +153,7 @@ def plot_tracking(trajectory: Trajectory, eta_d: np.ndarray, errors: np.ndarray)
     return figure
 
 
+@lean_ticks
 def plot_required_wrench(t: np.ndarray, tau: np.ndarray, tau_eta: np.ndarray,
                          name: str = "") -> Figure:
     """The required wrench against time, body axes (top) and inertial axes (bottom)."""
@@ -145,6 +171,7 @@ def plot_required_wrench(t: np.ndarray, tau: np.ndarray, tau_eta: np.ndarray,
     return figure
 
 
+@lean_ticks
 def plot_comparison(runs: list[Trajectory]) -> Figure:
     """Overlay of several runs: the paths, and eta and zeta against time."""
     figure = Figure(figsize=(12, 7))
@@ -172,6 +199,7 @@ def plot_comparison(runs: list[Trajectory]) -> Figure:
     return figure
 
 
+@lean_ticks
 def plot_inputs(trajectory: Trajectory) -> Figure:
     """The applied wrench in body axes against time, and wheel torques when the run has them."""
     wheel_keys = [key for key in trajectory.extra if key.startswith(("tau_w_", "tau_L", "tau_R"))]
@@ -195,6 +223,7 @@ def plot_inputs(trajectory: Trajectory) -> Figure:
     return figure
 
 
+@lean_ticks
 def plot_energy(trajectory: Trajectory) -> Figure:
     """Kinetic energy, work of the input, friction work and the balance residual (J)."""
     figure = Figure(figsize=(10, 4.5))
