@@ -76,7 +76,8 @@ def main(repeats: int = 9) -> None:
             "wmrsim check FILE": [*wmrsim_command, "check", "circle.yaml"],
             "wmrsim run --no-figures --no-animation":
                 [*wmrsim_command, "run", "-q", "--no-figures", "--no-animation", "-o", "a"],
-            "wmrsim run --no-animation": [*wmrsim_command, "run", "-q", "--no-animation", "-o", "b"],
+            "wmrsim run --no-animation":
+                [*wmrsim_command, "run", "-q", "--no-animation", "-o", "b"],
             "wmrsim run": [*wmrsim_command, "run", "-q", "-o", "c"],
         }
         seconds = {label: median_wall(command, env, here, repeats)
