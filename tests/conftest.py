@@ -10,8 +10,18 @@ import numpy as np
 import pytest
 from hypothesis import settings
 from hypothesis import strategies as st
+from typer.testing import CliRunner
 
-from wmrsim import ConfigError, Robot
+from wmrsim import (
+    ConfigError,
+    ConstantWrench,
+    PiecewiseWrench,
+    Robot,
+    SineWrench,
+    TableWrench,
+    simulate,
+)
+from wmrsim.cli import app
 from wmrsim.io.scenario import build_run, parse_scenario
 
 # No per-example deadline: a shared 2-core CI machine must not turn a slow first call
@@ -110,3 +120,55 @@ def assert_config_error(data: dict, path: str, words: str) -> None:
     message = str(caught.value)
     assert message.startswith(f"{path}: got "), message
     assert words in message, message
+
+
+def build(data: dict, base=None):
+    """The Run of a scenario mapping (relative files from ``base``)."""
+    return build_run(parse_scenario(data), base)
+
+
+_runner = CliRunner()
+
+
+def invoke(*args):
+    """Run the command line in this process; exceptions propagate (no hidden tracebacks)."""
+    return _runner.invoke(app, [str(arg) for arg in args], catch_exceptions=False)
+
+
+def run_file(data: dict, tmp_path):
+    """Write ``data`` as a scenario file, run it with the CLI, return the output folder."""
+    import yaml
+
+    path = tmp_path / f"{data['name']}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--quiet")
+    assert result.exit_code == 0, result.output
+    return out
+
+
+#: One built-in input of each kind, for the compiled kernels and batches.
+INPUTS = {
+    "constant": ConstantWrench([1.0, -0.4, 0.3]),
+    "piecewise": PiecewiseWrench(times=[0.5, 1.3, 2.2], values=[[1, 0, 0.2], [0, 0.5, -0.3],
+                                                                [0.7, -0.2, 0.1]]),
+    "sine": SineWrench(offset=[1.0, 0.4, 0.3], amplitude=[0.5, -0.3, 0.2],
+                       omega=[1.3, 0.7, 2.1], phase=[0.0, 0.5, 1.0]),
+    "table": TableWrench(times=[0.0, 0.7, 1.9, 3.0], values=[[0, 0, 0], [2, 1, 0.4],
+                                                            [-1, 0.5, 0.2], [0.5, 0, -0.1]]),
+}
+
+
+def assert_same(fast, reference, tolerance: float = 1e-12) -> None:
+    """Two trajectories agree to ``tolerance`` relative to each column's largest value."""
+    for key in ("t", "eta", "zeta", "zeta_dot", "tau"):
+        a, b = getattr(fast, key), getattr(reference, key)
+        assert a.shape == b.shape, key
+        scale = np.abs(b).max(axis=0) + 1e-300
+        assert np.all(np.abs(a - b) <= tolerance * scale), (key, np.abs(a - b).max())
+
+
+def both(*args, **kwargs):
+    """The same run on the compiled kernels and on the reference path."""
+    return (simulate(*args, engine="compiled", **kwargs),
+            simulate(*args, engine="python", **kwargs))

@@ -33,6 +33,7 @@ def test_mp4_has_the_planned_frames_at_the_frame_rate(circle, tmp_path):
     assert first.std() > 10  # not blank
 
 
+@pytest.mark.slow
 def test_streaming_an_mp4_keeps_memory_flat(circle, tmp_path):
     """240 frames of 256 x 192 would hold 35 MB if kept; streaming holds a few frames."""
     options = AnimationOptions(fps=30.0, max_frames=240, size=(256, 192))

@@ -6,8 +6,7 @@ import numba
 import numpy as np
 import pytest
 
-from conftest import OFFSET_ROBOT
-from test_kernels import INPUTS, assert_same
+from conftest import INPUTS, OFFSET_ROBOT, assert_same
 from wmrsim import ConfigError, Robot, SineWrench, simulate
 from wmrsim.sim.batch import RobotBatch, simulate_batch
 
@@ -33,6 +32,7 @@ def random_fleet(n, rng):
                                   viscous=rng.uniform(0, 1, (n, 3)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["semi-implicit-euler", "euler", "rk4"])
 def test_each_robot_of_a_mixed_batch_equals_its_single_run(method):
     wrenches = [INPUTS[kind] for kind in ("constant", "piecewise", "sine", "table")]
@@ -43,6 +43,7 @@ def test_each_robot_of_a_mixed_batch_equals_its_single_run(method):
                                                     dt=0.01, output_dt=0.05))
 
 
+@pytest.mark.slow
 def test_shared_schedule_per_robot_constants_and_a_single_robot():
     shared = simulate_batch(ROBOTS, ETA0, ZETA0, INPUTS["piecewise"], duration=3.0, dt=0.01,
                             method="rk4")

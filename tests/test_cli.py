@@ -11,18 +11,10 @@ import numpy as np
 import pytest
 import yaml
 from PIL import Image
-from typer.testing import CliRunner
 
-from conftest import BAD_SCENARIOS
-from wmrsim.cli import app
+from conftest import BAD_SCENARIOS, invoke
 from wmrsim.io.builtin import BUILTIN
 from wmrsim.sim.trajectory import CSV_COLUMNS
-
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, list(args), catch_exceptions=False)
 
 
 def test_run_without_arguments_writes_every_output_of_the_default_scenario(tmp_path, monkeypatch):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from test_cli import invoke
+from conftest import invoke
 from wmrsim import ConfigError, Robot, simulate
 from wmrsim.io.formats import load_run
 from wmrsim.sim.summary import compare

@@ -7,7 +7,16 @@ import pytest
 
 from conftest import LECTURE_ROBOT
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench, simulate
-from wmrsim.sim.inputs import as_wrench
+from wmrsim.sim.inputs import (
+    CONSTANT,
+    PIECEWISE,
+    SINE,
+    TABLE,
+    Schedule,
+    as_wrench,
+    values_at,
+    wrench_at,
+)
 
 STATE = (np.zeros(3), np.zeros(3))
 
@@ -110,3 +119,42 @@ def test_callable_inputs_receive_the_state_and_are_checked():
 def test_bad_inputs_name_the_field(factory, match):
     with pytest.raises(ConfigError, match=match):
         factory()
+
+
+@pytest.mark.parametrize("kind", [CONSTANT, PIECEWISE, SINE, TABLE])
+def test_values_at_is_wrench_at_for_three_channels(kind):
+    rng = np.random.default_rng(kind)
+    times = np.sort(rng.uniform(0, 10, 6))
+    values = rng.normal(size=(6, 3))
+    for t in np.linspace(-1, 11, 37):
+        np.testing.assert_allclose(values_at(kind, times, values, t),
+                                   wrench_at(kind, times, values, t), rtol=1e-15)
+
+
+def test_a_table_schedule_interpolates_as_numpy_does_on_every_channel():
+    """An independent path: np.interp per channel, first and last rows held outside."""
+    rng = np.random.default_rng(7)
+    times = np.sort(rng.uniform(0, 10, 9))
+    values = rng.normal(size=(9, 5))
+    schedule = Schedule.table(times, values, 5, "N m, one per wheel")
+    for t in np.concatenate([np.linspace(-2, 12, 57), times]):
+        expected = [np.interp(t, times, values[:, j]) for j in range(5)]
+        np.testing.assert_allclose(schedule(t), expected, rtol=1e-14, atol=1e-14)
+
+
+def test_wrenches_and_wheel_schedules_are_refused_in_the_same_words():
+    with pytest.raises(ConfigError) as wrench:
+        PiecewiseWrench(times=[0, 1], values=[[1, 0, 0]])
+    with pytest.raises(ConfigError) as wheels:
+        Schedule.piecewise([0, 1], [[1, 0, 0, 0]], 4, "N m, one per wheel")
+    assert str(wrench.value) == ("values: got [[1, 0, 0]]; expected 2 rows of 3 finite numbers "
+                                 "(F_x N, F_y N, M_z N m)")
+    assert str(wheels.value) == ("values: got [[1, 0, 0, 0]]; expected 2 rows of 4 finite "
+                                 "numbers (N m, one per wheel)")
+
+
+def test_a_sine_schedule_is_zero_only_without_offset_and_amplitude():
+    assert Schedule.sine([0, 0], [0, 0], [1, 2], [0, 1], 2, "N m").is_zero
+    assert not Schedule.sine([0, 0], [0, 0.1], [1, 2], [0, 1], 2, "N m").is_zero
+    piecewise = Schedule.piecewise([1.0, 2.5], [[1, 2], [0, 0]], 2, "N m")
+    assert piecewise.breakpoints == (1.0, 2.5) and piecewise.width == 2

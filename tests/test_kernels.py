@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import OFFSET_ROBOT
+from conftest import INPUTS, OFFSET_ROBOT, assert_same, both
 from wmrsim import (
     ConfigError,
     ConstantWrench,
@@ -17,29 +17,6 @@ from wmrsim import (
     simulate,
 )
 from wmrsim.sim.kernels import SCHEME_CODES
-
-INPUTS = {
-    "constant": ConstantWrench([1.0, -0.4, 0.3]),
-    "piecewise": PiecewiseWrench(times=[0.5, 1.3, 2.2], values=[[1, 0, 0.2], [0, 0.5, -0.3],
-                                                                [0.7, -0.2, 0.1]]),
-    "sine": SineWrench(offset=[1.0, 0.4, 0.3], amplitude=[0.5, -0.3, 0.2],
-                       omega=[1.3, 0.7, 2.1], phase=[0.0, 0.5, 1.0]),
-    "table": TableWrench(times=[0.0, 0.7, 1.9, 3.0], values=[[0, 0, 0], [2, 1, 0.4],
-                                                            [-1, 0.5, 0.2], [0.5, 0, -0.1]]),
-}
-
-
-def assert_same(fast, reference):
-    for key in ("t", "eta", "zeta", "zeta_dot", "tau"):
-        a, b = getattr(fast, key), getattr(reference, key)
-        assert a.shape == b.shape, key
-        scale = np.abs(b).max(axis=0) + 1e-300
-        assert np.all(np.abs(a - b) <= 1e-12 * scale), (key, np.abs(a - b).max())
-
-
-def both(*args, **kwargs):
-    return (simulate(*args, engine="compiled", **kwargs),
-            simulate(*args, engine="python", **kwargs))
 
 
 @pytest.mark.parametrize("method", sorted(SCHEME_CODES))
@@ -89,11 +66,30 @@ def test_a_blow_up_is_reported_identically():
     assert_same(fast.trajectory, reference.trajectory)
 
 
-def test_the_same_call_twice_gives_bit_identical_arrays():
-    first = simulate(OFFSET_ROBOT, wrench=INPUTS["sine"], duration=5.0, dt=0.01, method="rk4")
-    second = simulate(OFFSET_ROBOT, wrench=INPUTS["sine"], duration=5.0, dt=0.01, method="rk4")
-    np.testing.assert_array_equal(first.eta, second.eta)
-    np.testing.assert_array_equal(first.zeta_dot, second.zeta_dot)
+def test_storing_every_kth_step_leaves_the_compiled_integration_unchanged():
+    """The kernel's stored-row bookkeeping must not touch the state it integrates."""
+    every = simulate(OFFSET_ROBOT, wrench=INPUTS["sine"], duration=5.0, dt=0.01, method="rk4",
+                     engine="compiled")
+    thinned = simulate(OFFSET_ROBOT, wrench=INPUTS["sine"], duration=5.0, dt=0.01, method="rk4",
+                       engine="compiled", output_dt=0.07)
+    rows = np.append(np.arange(0, 501, 7), 500)
+    np.testing.assert_array_equal(thinned.t, every.t[rows])
+    np.testing.assert_array_equal(thinned.eta, every.eta[rows])
+    np.testing.assert_array_equal(thinned.zeta, every.zeta[rows])
+    assert_same(thinned, simulate(OFFSET_ROBOT, wrench=INPUTS["sine"], duration=5.0, dt=0.01,
+                                  method="rk4", engine="python", output_dt=0.07))
+
+
+@pytest.mark.parametrize("method", sorted(SCHEME_CODES))
+def test_the_four_input_kinds_of_one_constant_wrench_compile_to_the_same_run(method):
+    """Each kind is a separately compiled copy of the kernel: they must agree on a constant."""
+    c = [0.8, -0.3, 0.25]
+    same = [ConstantWrench(c), PiecewiseWrench([0.0], [c]), TableWrench([0.0, 4.0], [c, c]),
+            SineWrench(offset=c, amplitude=[0, 0, 0], omega=[1, 2, 3], phase=[0, 0, 0])]
+    runs = [simulate(OFFSET_ROBOT, [0.1, 0.2, 0.3], [0.5, 0.0, 1.0], wrench, duration=4.0,
+                     dt=0.01, method=method, engine="compiled") for wrench in same]
+    for run in runs[1:]:
+        assert_same(run, runs[0], tolerance=1e-14)
 
 
 def test_engine_choice_is_validated():

@@ -1,19 +1,25 @@
-"""An independent engine: MuJoCo integrating the same body (exported by to_mjcf) agrees."""
+"""An independent engine: MuJoCo integrating the same body (exported by to_mjcf) agrees.
+
+MuJoCo comes with the ``dev`` extra (``pip install -e '.[dev]'``, which ``make
+test`` runs); it is imported inside the tests that need it, so the export's own
+checks run without it.
+"""
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
 from wmrsim import ConfigError, Robot, body_to_inertial, simulate
 from wmrsim.io.export import to_mjcf
 
+NEEDS_MUJOCO = "MuJoCo is in the dev extra: pip install -e '.[dev]'"
 ROBOT = Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.4, 0.15))
 
 
 @pytest.mark.parametrize("wrench", [[1.0, 0.4, 0.3], [0.0, 0.0, 0.0], [-2.0, 1.0, -0.5]])
 def test_rk4_trajectories_match_mujoco_rk4_with_an_offset_centre_of_mass(wrench):
+    mujoco = pytest.importorskip("mujoco", reason=NEEDS_MUJOCO)
     eta0, zeta0 = np.array([0.5, -1.0, 0.7]), np.array([0.4, -0.3, 1.1])
     model = mujoco.MjModel.from_xml_string(to_mjcf(ROBOT, 0.001))
     data = mujoco.MjData(model)
@@ -31,6 +37,7 @@ def test_rk4_trajectories_match_mujoco_rk4_with_an_offset_centre_of_mass(wrench)
 
 
 def test_the_exported_model_holds_the_robot():
+    mujoco = pytest.importorskip("mujoco", reason=NEEDS_MUJOCO)
     model = mujoco.MjModel.from_xml_string(to_mjcf(ROBOT, 0.01))
     np.testing.assert_allclose(model.body_mass[1], 12.0)
     np.testing.assert_allclose(model.body_ipos[1], [0.08, -0.05, 0.0])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from test_cli import invoke
+from conftest import invoke
 from wmrsim import ConfigError
 from wmrsim.viz.report import write_report
 

@@ -84,6 +84,6 @@ def test_energy_dissipated_equals_the_friction_work():
         (lambda: SkidFriction(rolling=1.5), "rolling"),
     ],
 )
-def test_bad_SkidSteerDrive(call, match):
+def test_bad_skid_steer_drive_input(call, match):
     with pytest.raises(ConfigError, match=match):
         call()

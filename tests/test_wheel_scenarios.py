@@ -8,34 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import assert_config_error
-from test_cli import invoke
-from wmrsim.io.scenario import build_run, parse_scenario
-from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, values_at, wrench_at
-
-
-@pytest.mark.parametrize("kind", [CONSTANT, PIECEWISE, SINE, TABLE])
-def test_values_at_is_wrench_at_for_three_channels(kind):
-    rng = np.random.default_rng(kind)
-    times = np.sort(rng.uniform(0, 10, 6))
-    values = rng.normal(size=(6, 3))
-    for t in np.linspace(-1, 11, 37):
-        np.testing.assert_allclose(values_at(kind, times, values, t),
-                                   wrench_at(kind, times, values, t), rtol=1e-15)
-
-
-def run_file(data, tmp_path):
-    """Write ``data`` as a scenario file, run it with the CLI, return the output folder."""
-    path = tmp_path / f"{data['name']}.yaml"
-    path.write_text(yaml.safe_dump(data))
-    out = tmp_path / "out"
-    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--quiet")
-    assert result.exit_code == 0, result.output
-    return out
-
-
-def build(data, base=None):
-    return build_run(parse_scenario(data), base)
+from conftest import assert_config_error, build, invoke, run_file
+from wmrsim.io.scenario import build_run
 
 
 def test_mecanum_with_a_piecewise_torque_pattern_moves_sideways_then_stops(tmp_path):

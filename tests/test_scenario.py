@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import BAD_SCENARIOS, assert_config_error
+from conftest import BAD_SCENARIOS, assert_config_error, build
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench
 from wmrsim.io.scenario import (
     build_run,
@@ -40,10 +40,6 @@ simulation:
   output_dt: 0.1              # s, spacing of stored rows (a multiple of dt)
   frame: body                 # body | inertial
 """
-
-
-def build(data, base=None):
-    return build_run(parse_scenario(data), base)
 
 
 def test_the_documented_example_reproduces_the_built_in_run(tmp_path):
