@@ -106,7 +106,7 @@ def saddle_point_inverse(robot: Robot) -> np.ndarray:
     return inverse
 
 
-def constrained_acceleration(robot: Robot, zeta: np.ndarray, tau: np.ndarray, alpha: float
+def constrained_acceleration(robot: Robot, alpha: float, zeta: np.ndarray, tau: np.ndarray
                              ) -> tuple[np.ndarray, float]:
     """``zeta_dot`` and the multiplier from the saddle-point system with Baumgarte term.
 

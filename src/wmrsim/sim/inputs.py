@@ -239,6 +239,16 @@ class ScheduledWrench(Wrench):
     def breakpoints(self) -> tuple[float, ...]:  # type: ignore[override]
         return self.schedule.breakpoints
 
+    @property
+    def times(self) -> np.ndarray:
+        """The schedule's switch or sample times, s."""
+        return self.schedule.times
+
+    @property
+    def values(self) -> np.ndarray:
+        """The schedule's rows (N, N, N m), as :func:`channel_at` reads them."""
+        return self.schedule.values
+
     def kernel_form(self) -> KernelForm:
         return self.schedule.kind, self.schedule.times, self.schedule.values
 
@@ -274,14 +284,6 @@ class PiecewiseWrench(ScheduledWrench):
     def __init__(self, times: ArrayLike, values: ArrayLike) -> None:
         super().__init__(Schedule.piecewise(times, values, 3, WRENCH_UNITS))
 
-    @property
-    def times(self) -> np.ndarray:
-        return self.schedule.times
-
-    @property
-    def values(self) -> np.ndarray:
-        return self.schedule.values
-
 
 class SineWrench(ScheduledWrench):
     """Per-component sine ``tau_j(t) = offset_j + amplitude_j sin(omega_j t + phase_j)``.
@@ -308,14 +310,6 @@ class TableWrench(ScheduledWrench):
 
     def __init__(self, times: ArrayLike, values: ArrayLike) -> None:
         super().__init__(Schedule.table(times, values, 3, WRENCH_UNITS))
-
-    @property
-    def times(self) -> np.ndarray:
-        return self.schedule.times
-
-    @property
-    def values(self) -> np.ndarray:
-        return self.schedule.values
 
     @classmethod
     def from_csv(cls, path: str | Path) -> TableWrench:

@@ -480,7 +480,7 @@ class DifferentialDrive(Model):
 
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
             tau = h_t @ torques(t, x[:3], x[3:])
-            zeta_dot, _ = constrained_acceleration(robot, x[3:], tau, alpha)
+            zeta_dot, _ = constrained_acceleration(robot, alpha, x[3:], tau)
             return np.concatenate([body_to_inertial(x[2], x[3:]), zeta_dot])
 
         stiff = np.zeros((6, 6))
@@ -527,7 +527,7 @@ class DifferentialDrive(Model):
                                for z, f in zip(zeta, tau, strict=True)]).reshape(-1, 2)
             zeta_dot = nu_dot @ ALLOWED_VELOCITIES.T
         else:
-            zeta_dot = np.array([constrained_acceleration(robot, z, f, self.alpha)[0]
+            zeta_dot = np.array([constrained_acceleration(robot, self.alpha, z, f)[0]
                                  for z, f in zip(zeta, tau, strict=True)]).reshape(-1, 3)
         spins = layout.spin_rates(zeta)
         extra = {"F_lat": lateral_force(robot, zeta, zeta_dot, tau)}

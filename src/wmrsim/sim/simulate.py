@@ -143,29 +143,12 @@ def simulate_differential(
 ) -> Trajectory:
     """Simulate a differential drive from its wheel torques, without lateral slip.
 
-    Builds a :class:`~wmrsim.sim.models.DifferentialDrive` and runs it.
-
-    Parameters
-    ----------
-    robot : Robot
-        Body parameters (any centre-of-mass offset); ``viscous`` acts on u and r.
-    layout : WheelLayout
-        A differential layout (:func:`wmrsim.physics.wheels.differential`): wheel 1 left.
-    torques : array (2,) or callable
-        Wheel torques ``[tau_1, tau_2]`` (left, right; N m), constant or
-        ``torques(t, eta, zeta)``.
-    eta0 : array (3,)
-        Initial pose (m, m, rad).
-    velocity0 : array (2,)
-        Initial ``(u, r)`` (m/s, rad/s); ``v`` starts, and stays, at zero.
-    duration, dt, method, output_dt, implicit_damping, rtol, atol
-        As in :func:`simulate`.
-    form : {"reduced", "multiplier"}
-    mu : float, optional
-        Friction coefficient of the tyres; with it, ``|F_lat| > mu m g`` warns
-        (or raises :class:`~wmrsim.errors.SimulationError` with ``stop_on_slip``).
-    stabilisation : float
-        Baumgarte rate ``alpha`` of the multiplier form, 1/s.
+    Builds a :class:`~wmrsim.sim.models.DifferentialDrive` (``robot``, ``layout``,
+    ``torques``, ``form``, ``mu``, ``stop_on_slip`` and ``stabilisation`` are
+    its parameters) and runs it from ``eta0`` (m, m, rad) and ``velocity0``,
+    the initial ``(u, r)`` (m/s, rad/s): ``v`` starts, and stays, at zero.
+    ``duration``, ``dt``, ``method``, ``output_dt``, ``implicit_damping``,
+    ``rtol`` and ``atol`` are as in :func:`simulate`.
 
     Returns
     -------

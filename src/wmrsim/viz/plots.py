@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -45,6 +45,20 @@ def lean_ticks(plot: F) -> F:
         return figure
 
     return wrapper  # type: ignore[return-value]
+
+
+#: Legend labels of the three wrench components.
+WRENCH_LABELS = ("F_x (N)", "F_y (N)", "M_z (N m)")
+
+
+def plot_components(ax: Any, t: np.ndarray, data: np.ndarray, labels: tuple[str, ...],
+                    ylabel: str) -> None:
+    """Each column of ``data`` (N, k) against ``t`` (s), in the component colours, labelled."""
+    for j, label in enumerate(labels):
+        ax.plot(t, data[:, j], color=COMPONENT_COLOURS[j], label=label)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
 
 
 @lean_ticks
@@ -142,12 +156,9 @@ def plot_tracking(trajectory: Trajectory, eta_d: np.ndarray, errors: np.ndarray)
     path_ax.grid(True, alpha=0.3)
     path_ax.legend(loc="best", fontsize="small")
     path_ax.set_title("path of B")
-    for j, label in enumerate(("e_x (m)", "e_y (m)", "e_psi (rad)")):
-        error_ax.plot(trajectory.t, errors[:, j], color=COMPONENT_COLOURS[j], label=label)
+    plot_components(error_ax, trajectory.t, errors, ("e_x (m)", "e_y (m)", "e_psi (rad)"),
+                    "tracking error eta_d - eta")
     error_ax.set_xlabel("t (s)")
-    error_ax.set_ylabel("tracking error eta_d - eta")
-    error_ax.grid(True, alpha=0.3)
-    error_ax.legend(loc="best", fontsize="small")
     error_ax.set_title("tracking errors")
     figure.suptitle(f"{trajectory.name or 'run'}: tracking")
     return figure
@@ -161,11 +172,7 @@ def plot_required_wrench(t: np.ndarray, tau: np.ndarray, tau_eta: np.ndarray,
     figure.subplots_adjust(left=0.08, right=0.98, bottom=0.09, top=0.92, hspace=0.15)
     body_ax, inertial_ax = figure.subplots(2, 1, sharex=True)
     for ax, data, frame in ((body_ax, tau, "body"), (inertial_ax, tau_eta, "inertial")):
-        for j, label in enumerate(("F_x (N)", "F_y (N)", "M_z (N m)")):
-            ax.plot(t, data[:, j], color=COMPONENT_COLOURS[j], label=label)
-        ax.set_ylabel(f"{frame} axes")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        plot_components(ax, t, data, WRENCH_LABELS, f"{frame} axes")
     inertial_ax.set_xlabel("t (s)")
     figure.suptitle(f"{name or 'reference'}: required wrench at B")
     return figure
@@ -202,22 +209,20 @@ def plot_comparison(runs: list[Trajectory]) -> Figure:
 @lean_ticks
 def plot_inputs(trajectory: Trajectory) -> Figure:
     """The applied wrench in body axes against time, and wheel torques when the run has them."""
-    wheel_keys = [key for key in trajectory.extra if key.startswith(("tau_w_", "tau_L", "tau_R"))]
+    wheel_keys = [key for key in trajectory.extra if key.startswith("tau_w_")]
     rows = 2 if wheel_keys else 1
     figure = Figure(figsize=(10, 3.2 * rows + 0.6))
     figure.subplots_adjust(left=0.08, right=0.98, bottom=0.12 if rows == 1 else 0.08,
                            top=0.88 if rows == 1 else 0.92, hspace=0.25)
     axes = np.atleast_1d(figure.subplots(rows, 1, sharex=True))
-    for j, label in enumerate(("F_x (N)", "F_y (N)", "M_z (N m)")):
-        axes[0].plot(trajectory.t, trajectory.tau[:, j], color=COMPONENT_COLOURS[j], label=label)
-    axes[0].set_ylabel("wrench at B, body axes")
+    plot_components(axes[0], trajectory.t, trajectory.tau, WRENCH_LABELS,
+                    "wrench at B, body axes")
     for key in wheel_keys:
         axes[1].plot(trajectory.t, trajectory.extra[key], label=f"{key} (N m)")
     if wheel_keys:
         axes[1].set_ylabel("wheel torques")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        axes[1].grid(True, alpha=0.3)
+        axes[1].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("t (s)")
     figure.suptitle(f"{trajectory.name or 'run'}: inputs")
     return figure
