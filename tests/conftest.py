@@ -77,22 +77,23 @@ BAD_SCENARIOS = [
         ({"robot": {"mass": 0}}, "robot.mass", "positive"),
         ({"robot": {"mass": float("nan")}}, "robot.mass", "positive"),
         ({"robot": {"mass": float("inf")}}, "robot.mass", "positive"),
-        ({"robot": {"mass": "heavy"}}, "robot.mass", "valid number"),
+        ({"robot": {"mass": "heavy"}}, "robot.mass", "expected a number"),
         ({"robot": {"mass": True}}, "robot.mass", "not a boolean"),
         ({"robot": {"inertia": 0.0}}, "robot.inertia", "kg m^2"),
         ({"robot": {"inertia": -0.1}}, "robot.inertia", "positive"),
-        ({"robot": {"com": [0.1]}}, "robot.com", "2 values, not 1"),
+        ({"robot": {"com": [0.1]}}, "robot.com", "2 finite numbers (x_bc, y_bc) in m, not 1"),
         ({"robot": {"footprint": [0.6, 0.0]}}, "robot.footprint", "positive"),
         ({"robot": {"colour": "red"}}, "robot.colour", "no such key"),
         ({"robots": {}}, "robots", "no such key"),
         ({"friction": {"viscous": -0.5}}, "friction.viscous", ">= 0"),
         ({"friction": {"viscous": [1, 2]}}, "friction.viscous", "3"),
-        ({"initial": {"pose": [0, 0]}}, "initial.pose", "3 values [x m, y m, psi rad], not 2"),
+        ({"initial": {"pose": [0, 0]}}, "initial.pose",
+         "3 finite numbers [x m, y m, psi rad], not 2"),
         ({"initial": {"pose": [0, 0, "45 grad"]}}, "initial.pose[2]", "45 deg"),
-        ({"initial": {"velocity": [0, 0, 0, 0]}}, "initial.velocity", "3 values"),
+        ({"initial": {"velocity": [0, 0, 0, 0]}}, "initial.velocity", "3 finite numbers"),
         ({"input": {"wrench": [1, 2]}}, "input.wrench",
          "3 finite numbers (F_x N, F_y N, M_z N m), not 2"),
-        ({"input": {"wrench": [1, "x", 0]}}, "input.wrench[1]", "valid number"),
+        ({"input": {"wrench": [1, "x", 0]}}, "input.wrench[1]", "expected a number"),
         ({"input": {"wrench": {"type": "ramp"}}}, "input.wrench", "piecewise, sine or table"),
         ({"input": {"wrench": {"type": "piecewise", "times": [0, 0],
                                "values": [[1, 0, 0], [0, 0, 0]]}}},
@@ -118,7 +119,7 @@ def assert_config_error(data: dict, path: str, words: str) -> None:
     with pytest.raises(ConfigError) as caught:
         build_run(parse_scenario(data))
     message = str(caught.value)
-    assert message.startswith(f"{path}: got "), message
+    assert message.startswith((f"{path}: got ", f"{path}: missing; ")), message
     assert words in message, message
 
 

@@ -65,7 +65,8 @@ def test_skid_steer_and_omni_table_scenarios(tmp_path):
 def test_a_controller_on_mecanum_wheels_tracks_through_allocation(tmp_path):
     data = {"name": "mecanum-circle", "robot": {"mass": 8.0, "inertia": 0.3},
             "wheels": {"layout": "mecanum-4", "torque_limit": 5.0},
-            "reference": {"type": "circle", "radius": 1.5, "rate": 0.4, "heading": "hold"},
+            "reference": {"type": "circle", "radius": 1.5, "rate": 0.4, "heading": "hold",
+                          "hold": 0.0},
             "controller": {"type": "computed-torque", "kp": 4.0, "kd": 4.0},
             "simulation": {"duration": 10.0, "dt": 0.01, "method": "rk4"}}
     out = run_file(data, tmp_path)
@@ -128,7 +129,8 @@ def test_inverse_allocates_the_required_wrench_to_the_wheels(tmp_path):
     data = {"name": "mecanum-inverse", "robot": {"mass": 8.0, "inertia": 0.3},
             "friction": {"viscous": 0.5},
             "wheels": {"layout": "mecanum-4", "wheel_radius": 0.05},
-            "reference": {"type": "circle", "radius": 1.0, "rate": 0.5, "heading": "hold"},
+            "reference": {"type": "circle", "radius": 1.0, "rate": 0.5, "heading": "hold",
+                          "hold": 0.0},
             "simulation": {"duration": 4.0, "dt": 0.01, "output_dt": 0.1}}
     path = tmp_path / "inverse.yaml"
     path.write_text(yaml.safe_dump(data))

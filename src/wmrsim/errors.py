@@ -7,11 +7,43 @@ user can fix the input without reading a traceback.
 
 from __future__ import annotations
 
+import reprlib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from wmrsim.sim.trajectory import Trajectory
+
+#: Most characters of an offending value quoted in a message.
+MAX_QUOTE = 200
+#: Most errors one ConfigErrors lists; the rest are counted.
+MAX_LISTED = 20
+
+_QUOTE = reprlib.Repr()
+_QUOTE.maxstring = _QUOTE.maxother = MAX_QUOTE
+_QUOTE.maxlist = _QUOTE.maxtuple = _QUOTE.maxdict = _QUOTE.maxset = 8
+_QUOTE.maxlevel = 4
+
+
+class Text(str):
+    """A value described in words: quoted in a message as it is, without repr's quotes."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
+#: The value of a key or block that is not there.
+MISSING = Text("nothing")
+
+
+def quote(value: Any) -> str:
+    """``repr(value)`` bounded in work and in length (at most about :data:`MAX_QUOTE` characters).
+
+    Huge or deeply nested values (a YAML alias bomb, a million-element array)
+    are abbreviated with ``...``, so no message ever grows with its input.
+    """
+    text = _QUOTE.repr(value)
+    return text if len(text) <= MAX_QUOTE else text[: MAX_QUOTE - 3] + "..."
 
 
 class WmrsimWarning(UserWarning):
@@ -35,14 +67,22 @@ class ConfigError(ValueError):
         self.path = path
         self.value = value
         self.expected = expected
-        super().__init__(f"{path}: got {value!r}; expected {expected}")
+        if value is MISSING:
+            super().__init__(f"{path}: missing; expected {expected}")
+        else:
+            super().__init__(f"{path}: got {quote(value)}; expected {expected}")
 
     def __reduce__(self) -> tuple[Any, ...]:  # picklable: errors cross process boundaries
         return type(self), (self.path, self.value, self.expected)
 
     def under(self, prefix: str) -> ConfigError:
         """Return the same error with its path placed under ``prefix``."""
-        path = f"{prefix}.{self.path}" if self.path else prefix
+        if not self.path:
+            path = prefix
+        elif self.path.startswith("["):
+            path = f"{prefix}{self.path}"
+        else:
+            path = f"{prefix}.{self.path}"
         return ConfigError(path, self.value, self.expected)
 
 
@@ -52,7 +92,10 @@ class ConfigErrors(ConfigError):
     def __init__(self, errors: list[ConfigError]) -> None:
         self.errors = list(errors)
         first = self.errors[0]
-        ValueError.__init__(self, "\n".join(str(e) for e in self.errors))
+        lines = [str(e) for e in self.errors[:MAX_LISTED]]
+        if len(self.errors) > MAX_LISTED:
+            lines.append(f"... and {len(self.errors) - MAX_LISTED} more errors")
+        ValueError.__init__(self, "\n".join(lines))
         self.path, self.value, self.expected = first.path, first.value, first.expected
 
     def __reduce__(self) -> tuple[Any, ...]:

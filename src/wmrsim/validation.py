@@ -112,8 +112,8 @@ def finite_vector(path: str, value: Any, length: int, what: str) -> np.ndarray:
 
 
 def plain(value: Any) -> Any:
-    """Show arrays as lists in messages, so they read like the input."""
-    return value.tolist() if isinstance(value, np.ndarray) else value
+    """Show small arrays as lists in messages, so they read like the input."""
+    return value.tolist() if isinstance(value, np.ndarray) and value.size <= 64 else value
 
 
 def strictly_increasing_times(path: str, value: Any, minimum: int = 2) -> np.ndarray:

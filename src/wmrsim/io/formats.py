@@ -9,6 +9,9 @@
   run folder).
 - Records: JSON objects such as ``run.json`` (:func:`write_json`,
   :func:`read_json`; :class:`RunRecord` for the run record).
+- Documents: YAML or JSON files such as scenarios (:func:`read_document`),
+  refused before parsing when over a size, and after composing when a key is
+  written twice, the nesting is too deep or aliases expand past a bound.
 
 Every write goes through :func:`atomic_write`: a file is replaced only once
 its new content is complete, so a failure leaves the old file untouched.
@@ -22,6 +25,7 @@ import csv
 import io
 import json
 import os
+import re
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -30,12 +34,23 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+import yaml
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.physics.robot import Robot
 from wmrsim.sim.inputs import Schedule
 from wmrsim.sim.trajectory import CSV_COLUMNS, Trajectory
 
+#: Largest scenario (or other YAML / JSON document) read, in bytes.
+MAX_DOCUMENT_BYTES = 1_000_000
+#: Largest input table read, in bytes (a long measured signal fits).
+MAX_TABLE_BYTES = 64_000_000
+#: Largest trajectory or other output table read back (report, compare), in bytes.
+MAX_OUTPUT_BYTES = 500_000_000
+#: Most values a document may hold once its aliases are expanded (each use counted).
+MAX_DOCUMENT_NODES = 100_000
+#: Deepest nesting of lists and mappings in a document.
+MAX_DOCUMENT_DEPTH = 64
 #: The run record's file name in a run folder.
 RUN_RECORD = "run.json"
 #: The trajectory's file name in a run folder.
@@ -76,14 +91,130 @@ def _existing(path: str | Path, what: str) -> Path:
     return path
 
 
-def read_text(path: str | Path, what: str) -> str:
-    """The text of a UTF-8 file (a byte-order mark is accepted); else an error naming it."""
+def read_text(path: str | Path, what: str, max_bytes: int | None = None) -> str:
+    """The text of a UTF-8 file (a byte-order mark is accepted); else an error naming it.
+
+    A file over ``max_bytes`` is refused before it is read.
+    """
     path = _existing(path, what)
+    size = path.stat().st_size
+    if max_bytes is not None and size > max_bytes:
+        raise ConfigError("file", Text(f"{path} ({size:,} bytes)"),
+                          f"{what} of at most {max_bytes:,} bytes")
     try:
         return path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as error:
         raise ConfigError("file", str(path), f"UTF-8 text ({what}); byte {error.start} is "
                           "not UTF-8 (save the file as UTF-8)") from None
+
+
+# ---------------------------------------------------------------- documents
+
+_BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~30x faster
+
+
+class _Loader(_BaseLoader):  # type: ignore[misc, valid-type]
+    """Safe YAML loading, with YAML 1.2's floats: ``1e-3`` is a number, not a string."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _children(node: yaml.Node) -> list[tuple[str, yaml.Node]]:
+    """``(key path suffix, child)`` of a composed node; keys are values of mappings."""
+    if isinstance(node, yaml.SequenceNode):
+        return [(f"[{i}]", child) for i, child in enumerate(node.value)]
+    if isinstance(node, yaml.MappingNode):
+        return [(f".{key.value}" if isinstance(key, yaml.ScalarNode) else ".?", value)
+                for key, value in node.value]
+    return []
+
+
+def _check_document(root: yaml.Node, path: Path) -> None:
+    """Refuse keys written twice, nesting deeper than the limit, and alias bombs.
+
+    One pass without recursion: each node is visited once; the expanded size
+    (every use of an alias counted) is summed bottom-up and memoised, so even
+    an exponential alias bomb costs time linear in the file.
+    """
+    sizes: dict[int, int] = {}
+    active: set[int] = set()
+    stack: list[tuple[yaml.Node, str, int, bool]] = [(root, "", 0, False)]
+    while stack:
+        node, where, depth, done = stack.pop()
+        key = id(node)
+        line = node.start_mark.line + 1
+        if done:
+            active.discard(key)
+            sizes[key] = 1 + sum(sizes[id(child)] for _, child in _children(node))
+            if sizes[key] > MAX_DOCUMENT_NODES:
+                raise ConfigError(where.lstrip(".") or "file", Text(
+                    f"{path}: over {MAX_DOCUMENT_NODES:,} values once its aliases are expanded"
+                    f" (line {line})"), "a document without alias bombs: write the values out")
+            continue
+        if key in sizes:
+            continue
+        if key in active:
+            raise ConfigError(where.lstrip(".") or "file", Text(f"{path}, line {line}: an alias "
+                              "that contains itself"), "a document without recursive aliases")
+        if depth > MAX_DOCUMENT_DEPTH:
+            raise ConfigError("file", Text(f"{path}, line {line}: nesting deeper than "
+                              f"{MAX_DOCUMENT_DEPTH} levels"), "a flatter document")
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[str, int] = {}
+            for item, _ in node.value:
+                name = item.value if isinstance(item, yaml.ScalarNode) else None
+                if name is None or name == "<<":
+                    continue
+                if name in seen:
+                    raise ConfigError(f"{where}.{name}".lstrip("."), Text(
+                        f"the key {name!r} twice, on lines {seen[name]} and "
+                        f"{item.start_mark.line + 1} of {path}"), "each key once (the second "
+                        "would silently replace the first)")
+                seen[name] = item.start_mark.line + 1
+        active.add(key)
+        stack.append((node, where, depth, True))
+        stack.extend((child, where + suffix, depth + 1, False)
+                     for suffix, child in reversed(_children(node)) if id(child) not in sizes)
+
+
+def read_document(path: str | Path, what: str = "YAML or JSON document",
+                  max_bytes: int = MAX_DOCUMENT_BYTES) -> Any:
+    """Read a YAML or JSON file (JSON read as the YAML it is) into Python values.
+
+    Refused with a :class:`~wmrsim.errors.ConfigError` naming the file: over
+    ``max_bytes``, not UTF-8, not valid YAML/JSON, a key written twice (with
+    both line numbers), nesting deeper than :data:`MAX_DOCUMENT_DEPTH`, or
+    aliases that expand past :data:`MAX_DOCUMENT_NODES` values. An empty
+    document (or only comments) is ``None``.
+    """
+    path = Path(path)
+    text = read_text(path, what, max_bytes)
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_document(node, path)
+        return loader.construct_document(node)
+    except yaml.YAMLError as error:
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise ConfigError("file", str(path), f"valid YAML or JSON ({what}): {problem} "
+                          f"{_mark(error)}".strip()) from None
+    except RecursionError:
+        raise ConfigError("file", str(path), f"a flatter document: nesting deeper than "
+                          f"{MAX_DOCUMENT_DEPTH} levels") from None
+    finally:
+        loader.dispose()
+
+
+def _mark(error: yaml.YAMLError) -> str:
+    mark = getattr(error, "problem_mark", None)
+    return "" if mark is None else f"(line {mark.line + 1}, column {mark.column + 1})"
 
 
 # ---------------------------------------------------------------- tables
@@ -113,14 +244,16 @@ def _bad_row(path: Path, text: str, header: tuple[str, ...]) -> ConfigError:
 
 
 def read_table(path: str | Path, columns: Sequence[str] | None = None,
-               what: str = "CSV table") -> tuple[tuple[str, ...], np.ndarray]:
+               what: str = "CSV table", max_bytes: int = MAX_OUTPUT_BYTES
+               ) -> tuple[tuple[str, ...], np.ndarray]:
     """Read a table written by :func:`write_table`: its header and its rows (rows, columns).
 
     With ``columns`` the header must be exactly those names. Blank lines are
-    skipped; a cell that is not a number, a row of the wrong length or a file
-    that is not UTF-8 text is an error naming the file and the row.
+    skipped; a file over ``max_bytes``, a cell that is not a number, a row of
+    the wrong length or a file that is not UTF-8 text is an error naming the
+    file and the row.
     """
-    text = read_text(path, what)
+    text = read_text(path, what, max_bytes)
     first = text.lstrip().partition("\n")[0]
     header = tuple(cell.strip() for cell in next(csv.reader([first]), []))
     if columns is not None and header != tuple(columns):
@@ -149,7 +282,8 @@ def read_input_table(path: str | Path, channels: Sequence[str], what: str) -> Sc
     ``tau_w_1 .. tau_w_n`` for wheel torques) and ``what`` their units.
     """
     columns = ("t", *channels)
-    _, data = read_table(path, columns, f"CSV file with columns {','.join(columns)}")
+    _, data = read_table(path, columns, f"CSV file with columns {','.join(columns)}",
+                         MAX_TABLE_BYTES)
     try:
         return Schedule.table(data[:, 0], data[:, 1:], len(channels), what)
     except ConfigError as error:

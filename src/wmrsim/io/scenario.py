@@ -41,14 +41,12 @@ file to the integrator by name.
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -58,17 +56,27 @@ from pydantic import (
 )
 
 from wmrsim.control.references import Reference
-from wmrsim.errors import ConfigError, ConfigErrors
-from wmrsim.io.formats import read_input_table, read_text
+from wmrsim.errors import MISSING, ConfigError, ConfigErrors, Text
+from wmrsim.io.formats import read_document, read_input_table
 from wmrsim.io.scenario_blocks import (
     ControllerSpec,
     ReferenceSpec,
     build_controller,
     build_reference,
 )
-from wmrsim.io.scenario_types import Angle, AngularRate, Number, Pose, Vec2, Velocity, Viscous
+from wmrsim.io.scenario_types import (
+    Angle,
+    AngularRate,
+    Com,
+    Footprint,
+    Number,
+    Pair,
+    Pose,
+    Velocity,
+    Viscous,
+)
 from wmrsim.physics.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
-from wmrsim.physics.skid_steer import SkidFriction
+from wmrsim.physics.skid_steer import SkidFriction, check_skid_steer_layout
 from wmrsim.physics.wheels import WheelLayout, layout_from, preset, wheel_columns
 from wmrsim.sim.inputs import WRENCH_CHANNELS, WRENCH_UNITS, Schedule, ScheduledWrench
 from wmrsim.sim.models import (
@@ -93,8 +101,8 @@ class _Section(BaseModel):
 class RobotSection(_Section):
     mass: Number = LECTURE_MASS
     inertia: Number = LECTURE_INERTIA
-    com: Vec2 = [0.0, 0.0]
-    footprint: Vec2 = list(LECTURE_FOOTPRINT)
+    com: Com = [0.0, 0.0]
+    footprint: Footprint = list(LECTURE_FOOTPRINT)
 
 
 class FrictionSection(_Section):
@@ -133,7 +141,7 @@ def _input_kind(value: Any) -> str | None:
         return value.get("type")
     if isinstance(value, BaseModel):
         return getattr(value, "type", None)
-    return "constant"
+    return "constant" if isinstance(value, list | tuple) else None
 
 
 #: An input of any number of channels: a list of constants, or a piecewise, sine or table
@@ -158,7 +166,7 @@ class InputSection(_Section):
 
 
 class WheelSpec(_Section):
-    position: Vec2
+    position: Pair
     beta: Angle = 0.0
     gamma: Angle = 0.0
     radius: Number = 0.1
@@ -267,18 +275,19 @@ def parse_scenario(data: Any, *, source: str = "scenario") -> Scenario:
 
 
 def read_scenario_file(path: str | Path) -> tuple[Scenario, Path]:
-    """Read and validate a YAML or JSON scenario file; return it and its folder."""
+    """Read and validate a YAML or JSON scenario file; return it and its folder.
+
+    The file is read by :func:`wmrsim.io.formats.read_document` (at most 1 MB,
+    UTF-8, no key twice, no alias bombs); an empty file, or one of comments
+    only, is the all-defaults scenario.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(
             "scenario", str(path), "an existing .yaml/.yml/.json file or a built-in name"
         )
-    text = read_text(path, "scenario file (YAML or JSON)")
-    try:
-        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-    except (yaml.YAMLError, json.JSONDecodeError) as error:
-        raise ConfigError("scenario", str(path), f"valid YAML or JSON ({error})") from None
-    return parse_scenario(data, source=str(path)), path.parent.resolve()
+    data = read_document(path, "scenario file")
+    return parse_scenario({} if data is None else data, source=str(path)), path.parent.resolve()
 
 
 def load_scenario(source: str | Path) -> tuple[Scenario, Path]:
@@ -380,27 +389,59 @@ def schedule_from(spec: Any, width: int, base: Path, what: str,
     return read_input_table(path if path.is_absolute() else base / path, channels, what)
 
 
+#: Keys of a wheels block that belong to one model only; the layout's dimensions are
+#: those of its preset (:func:`wmrsim.physics.wheels.preset_dimensions`).
+MODEL_KEYS = {"differential": ("model", "mu", "stop_on_slip"),
+              "skid-steer": ("mu", "rolling", "smoothing"), "holonomic": ()}
+_LAYOUT_KEYS = ("half_track", "half_wheelbase", "radius", "wheel_radius", "torque_limit")
+
+
 def _layout(section: WheelsSection) -> WheelLayout:
+    given = {key for key in _LAYOUT_KEYS if key in section.model_fields_set}
     if section.layout == "custom":
+        if given:
+            key = sorted(given)[0]
+            raise ConfigError(f"wheels.{key}", getattr(section, key), "no such key for layout: "
+                              "custom (each wheel of wheels: [...] has its own radius and "
+                              "torque_limit)")
         if not section.wheels:
-            raise ConfigError("wheels.wheels", None, "a list of wheels for layout: custom")
+            raise ConfigError("wheels.wheels", MISSING, "a list of wheels for layout: custom")
         try:
             return layout_from([wheel.model_dump() for wheel in section.wheels])
         except ConfigError as error:
             raise error.under("wheels") from None
-    given = {key: getattr(section, key) for key in
-             ("half_track", "half_wheelbase", "radius", "wheel_radius", "torque_limit")
-             if getattr(section, key) is not None}
+    if section.wheels is not None:
+        raise ConfigError("wheels.wheels", Text(f"a list of {len(section.wheels)} wheels"),
+                          f"no wheels list for layout: {section.layout} (use layout: custom to "
+                          "give each wheel, or the preset's dimensions)")
     try:
-        return preset(section.layout, **given)
+        return preset(section.layout, **{key: getattr(section, key) for key in given})
     except ConfigError as error:
         raise error.under("wheels") from None
+
+
+def _model_kind(layout: WheelLayout) -> str:
+    """Which model drives a layout: holonomic, skid-steer, or the no-slip differential drive."""
+    if layout.holonomic:
+        return "holonomic"
+    try:
+        check_skid_steer_layout(layout)
+    except ConfigError:
+        return "differential"
+    return "skid-steer"
 
 
 def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Model:
     """The model of a scenario with a wheels block: wheel torques, or a controller allocated."""
     section = scenario.wheels
     layout = _layout(section)
+    kind = _model_kind(layout)
+    for key in sorted(set(WheelsSection.model_fields) - {"layout", "wheels", *_LAYOUT_KEYS}):
+        if key in section.model_fields_set and key not in MODEL_KEYS[kind]:
+            takers = [name for name, keys in MODEL_KEYS.items() if key in keys]
+            raise ConfigError(f"wheels.{key}", getattr(section, key),
+                              f"no {key} key for layout: {section.layout}, a {kind} drive "
+                              f"({key} applies to the {' and '.join(takers)} models)")
     spec = scenario.input.wheel_torques
     try:
         torques: Any = (schedule_from(spec, len(layout), base, WHEEL_TORQUE_UNITS,
@@ -409,17 +450,18 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
     except ConfigError as error:
         raise error.under("input.wheel_torques") from None
     if scenario.controller is not None:
-        if not layout.holonomic:
+        if kind != "holonomic":
             raise ConfigError("controller", scenario.controller.type,
                               "an omni or mecanum wheels layout, whose wheels can deliver any "
                               "wrench the controller asks (through allocation)")
         controller = law
         torques = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
     try:
-        if layout.holonomic:
+        if kind == "holonomic":
             return HolonomicDrive(robot, layout, torques)
-        if section.layout == "skid-steer-4":
-            friction = SkidFriction(section.mu or 0.6, section.rolling, section.smoothing)
+        if kind == "skid-steer":
+            friction = SkidFriction(0.6 if section.mu is None else section.mu, section.rolling,
+                                    section.smoothing)
             return SkidSteer(robot, layout, torques, friction)
         return DifferentialDrive(robot, layout, torques, form=section.model, mu=section.mu,
                                  stop_on_slip=section.stop_on_slip)
@@ -468,7 +510,7 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
         model = _wheeled_model(scenario, base, robot, law)
     elif scenario.input.wheel_torques is not None:
         raise ConfigError("input.wheel_torques", scenario.input.model_dump()["wheel_torques"],
-                          "a wheels block for them to drive")
+                          "a wheels block for them to drive (docs/wheels.md)")
     else:
         model = RigidBody(robot, law)
     try:

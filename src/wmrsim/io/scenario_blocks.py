@@ -30,7 +30,7 @@ from dataclasses import replace
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
 
 from wmrsim.control.controllers import Controller, body_pd, computed_torque, saturate
 from wmrsim.control.inverse import FeedforwardWrench
@@ -43,11 +43,18 @@ from wmrsim.control.references import (
     Reference,
     Waypoints,
 )
-from wmrsim.errors import ConfigError
-from wmrsim.io.scenario_types import Angle, AngularRate, Number, Vec2, Vec3
+from wmrsim.errors import MISSING, ConfigError
+from wmrsim.io.scenario_types import (
+    Angle,
+    AngularRate,
+    Com,
+    Gain,
+    Limits,
+    Number,
+    Pair,
+    Viscous,
+)
 from wmrsim.physics.robot import Robot
-
-Pair = Vec2
 
 
 class _Block(BaseModel):
@@ -61,9 +68,20 @@ class ProfileSpec(_Block):
     duration: Number
 
 
+def _heading_kind(value: Any) -> str:
+    """A heading is a rule by name, or a mapping (a profile)."""
+    return "profile" if isinstance(value, dict | ProfileSpec) else "rule"
+
+
+Heading = Annotated[
+    Annotated[Literal["tangent", "hold"], Tag("rule")] | Annotated[ProfileSpec, Tag("profile")],
+    Discriminator(_heading_kind),
+]
+
+
 class _ReferenceBase(_Block):
-    heading: Literal["tangent", "hold"] | ProfileSpec = "tangent"
-    hold: Angle = 0.0
+    heading: Heading = "tangent"
+    hold: Angle | None = None
 
 
 class LineSpec(_ReferenceBase):
@@ -138,19 +156,16 @@ class ModelSpec(_Block):
 
     mass: Number | None = None
     inertia: Number | None = None
-    com: Pair | None = None
-    viscous: Number | Vec3 | None = None
-
-
-Gain = Number | Vec3 | list[list[Number]]
+    com: Com | None = None
+    viscous: Viscous = None
 
 
 class ControllerSpec(_Block):
     type: Literal["computed-torque", "body-pd"]
     kp: Gain = 4.0
     kd: Gain = 4.0
-    limits: Number | Vec3 | None = None
-    feedforward: bool = True
+    limits: Limits = None
+    feedforward: bool | None = None  # body-pd only; default true
     model: ModelSpec = ModelSpec()
 
 
@@ -159,11 +174,17 @@ def build_reference(spec: Any) -> Reference:
 
     Errors name ``reference.KEY``.
     """
+    if spec.heading == "hold" and spec.hold is None:
+        raise ConfigError("reference.hold", MISSING, "the heading to hold (rad, or '90 deg') "
+                          "for heading: hold")
+    if spec.heading != "hold" and spec.hold is not None:
+        raise ConfigError("reference.hold", spec.hold, "no hold angle: it applies only to "
+                          "heading: hold")
     try:
         heading = spec.heading
         if isinstance(heading, ProfileSpec):
             heading = HeadingProfile(heading.start, heading.end, heading.duration)
-        return Reference(spec.path(), heading, spec.hold)
+        return Reference(spec.path(), heading, 0.0 if spec.hold is None else spec.hold)
     except ConfigError as error:
         raise error.under("reference") from None
 
@@ -171,7 +192,10 @@ def build_reference(spec: Any) -> Reference:
 def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | None) -> Controller:
     """The controller of the ``controller:`` block for ``robot`` tracking ``reference``."""
     if reference is None:
-        raise ConfigError("reference", None, "a reference block for the controller to track")
+        raise ConfigError("reference", MISSING, "a reference block for the controller to track")
+    if spec.type == "computed-torque" and spec.feedforward is not None:
+        raise ConfigError("controller.feedforward", spec.feedforward, "no feedforward key: "
+                          "computed-torque control already includes the model (body-pd only)")
     model = spec.model
     try:
         nominal = replace(
@@ -187,7 +211,8 @@ def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | 
         if spec.type == "computed-torque":
             law = computed_torque(nominal, reference, spec.kp, spec.kd)
         else:
-            feedforward = FeedforwardWrench(nominal, reference) if spec.feedforward else None
+            wanted = True if spec.feedforward is None else spec.feedforward
+            feedforward = FeedforwardWrench(nominal, reference) if wanted else None
             law = body_pd(reference, spec.kp, spec.kd, feedforward)
         return law if spec.limits is None else saturate(law, spec.limits)
     except ConfigError as error:

@@ -1,8 +1,12 @@
-"""Value types of the scenario schema: numbers, SI angles with optional degrees, vectors.
+"""Value types of the scenario schema: numbers, SI angles with optional degrees, vectors, gains.
 
-Shared by :mod:`wmrsim.io.scenario` and :mod:`wmrsim.io.scenario_blocks` so every block of a
-scenario file accepts the same spellings (``45 deg``, ``10 deg/s``) and
-refuses the same mistakes (booleans as numbers, vectors of the wrong length).
+Shared by :mod:`wmrsim.io.scenario` and :mod:`wmrsim.io.scenario_blocks` so
+every block of a scenario file accepts the same spellings (``1e-3``,
+``45 deg``, ``10 deg/s``) and refuses the same mistakes (booleans as numbers,
+vectors of the wrong length) in the words of the Python API
+(``3 finite numbers [x m, y m, psi rad], not 2``). A value that may take
+several forms (a number or a vector, a gain) is checked by one validator with
+one message, so a mistake is reported once, under its own key.
 """
 
 from __future__ import annotations
@@ -11,47 +15,84 @@ import math
 import re
 from typing import Annotated, Any
 
-from pydantic import BeforeValidator, Field
+from pydantic import BeforeValidator
 
-_ANGLE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|rad)\s*$")
-_RATE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg/s|rad/s)\s*$")
+_NUMBER = r"[-+]?(?:\d[\d_]*\.?[\d_]*|\.\d[\d_]*)(?:[eE][-+]?\d+)?"
+_ANGLE = re.compile(rf"^\s*({_NUMBER})\s*(deg|rad)?\s*$")
+_RATE = re.compile(rf"^\s*({_NUMBER})\s*(deg/s|rad/s)?\s*$")
 
 
-def plain_number(value: Any) -> Any:
-    """Refuse booleans, which YAML would otherwise turn into 0 and 1."""
+def plain_number(value: Any) -> float:
+    """A real number: an int or a float, or a string that is one (``"1e-3"``); not a boolean."""
     if isinstance(value, bool):
         raise ValueError("expected a number, not a boolean")
-    return value
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value.strip().replace("_", ""))
+        except ValueError:
+            pass
+    raise ValueError("expected a number")
 
 
 def with_unit(pattern: re.Pattern[str], example: str) -> Any:
-    def parse(value: Any) -> Any:
+    """A number in SI units, or a string with a unit such as ``"45 deg"`` (degrees converted)."""
+
+    def parse(value: Any) -> float:
         if isinstance(value, str):
             match = pattern.match(value)
             if match is None:
                 raise ValueError(f"expected a number in SI units or a string like {example!r}")
-            number, unit = float(match.group(1)), match.group(2)
-            return math.radians(number) if unit.startswith("deg") else number
+            number = float(match.group(1).replace("_", ""))
+            return math.radians(number) if (match.group(2) or "").startswith("deg") else number
         return plain_number(value)
 
     return parse
 
 
 def length(count: int, what: str) -> Any:
-    """Check a sequence's length before its items, so the message names the whole vector."""
+    """Check a list's length before its items, in the library's words (the items follow)."""
 
     def check(value: Any) -> Any:
         if isinstance(value, list | tuple) and len(value) != count:
-            raise ValueError(f"expected {count} values {what}, not {len(value)}")
+            raise ValueError(f"expected {count} finite numbers {what}, not {len(value)}")
+        if not isinstance(value, list | tuple):
+            raise ValueError(f"expected {count} finite numbers {what}")
         return value
 
     return check
 
 
-def viscous(value: Any) -> Any:
-    if isinstance(value, list | tuple):
-        return length(3, "[b_u, b_v, b_r] (N s/m, N s/m, N m s/rad)")(value)
-    return plain_number(value)
+def number_or_numbers(count: int, what: str) -> Any:
+    """One number (the same for every component) or a list of ``count`` numbers."""
+    expected = f"expected a number or {count} finite numbers {what}"
+
+    def check(value: Any) -> float | list[float]:
+        try:
+            if isinstance(value, list | tuple):
+                if len(value) != count:
+                    raise ValueError
+                return [plain_number(item) for item in value]
+            return plain_number(value)
+        except ValueError:
+            raise ValueError(expected) from None
+
+    return check
+
+
+def gain(value: Any) -> float | list[float] | list[list[float]]:
+    """A gain: one number, a diagonal of 3, or a 3 x 3 matrix (its rows)."""
+    try:
+        if isinstance(value, list | tuple) and value and all(
+                isinstance(row, list | tuple) for row in value):
+            if len(value) != 3 or any(len(row) != 3 for row in value):
+                raise ValueError
+            return [[plain_number(item) for item in row] for row in value]
+        return number_or_numbers(3, "")(value)
+    except ValueError:
+        raise ValueError("expected a number, 3 numbers (a diagonal) or a 3x3 matrix "
+                         "of numbers") from None
 
 
 Number = Annotated[float, BeforeValidator(plain_number)]
@@ -59,10 +100,17 @@ Number = Annotated[float, BeforeValidator(plain_number)]
 Angle = Annotated[float, BeforeValidator(with_unit(_ANGLE, "45 deg"))]
 #: An angular rate in rad/s; also accepts ``"10 deg/s"`` or ``"0.2 rad/s"``.
 AngularRate = Annotated[float, BeforeValidator(with_unit(_RATE, "10 deg/s"))]
-Vec2 = Annotated[list[Number], Field(min_length=2, max_length=2)]
-Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
+#: A position in the plane, m.
+Pair = Annotated[list[Number], BeforeValidator(length(2, "[x m, y m]"))]
+#: The centre-of-mass offset, m (the words of :class:`~wmrsim.physics.robot.Robot`).
+Com = Annotated[list[Number], BeforeValidator(length(2, "(x_bc, y_bc) in m"))]
+Footprint = Annotated[list[Number], BeforeValidator(length(2, "(length, width) in m"))]
 Pose = Annotated[tuple[Number, Number, Angle], BeforeValidator(length(3, "[x m, y m, psi rad]"))]
-Velocity = Annotated[
-    tuple[Number, Number, AngularRate], BeforeValidator(length(3, "[u m/s, v m/s, r rad/s]"))
-]
-Viscous = Annotated[float | list[float], BeforeValidator(viscous)]
+Velocity = Annotated[tuple[Number, Number, AngularRate],
+                     BeforeValidator(length(3, "[u m/s, v m/s, r rad/s]"))]
+#: Viscous friction: one coefficient or ``[b_u, b_v, b_r]``.
+Viscous = Annotated[Any, BeforeValidator(number_or_numbers(
+    3, "[b_u, b_v, b_r] (N s/m, N s/m, N m s/rad)"))]
+Gain = Annotated[Any, BeforeValidator(gain)]
+#: Saturation limits: one for every component or ``[F_x N, F_y N, M_z N m]``.
+Limits = Annotated[Any, BeforeValidator(number_or_numbers(3, "[F_x N, F_y N, M_z N m]"))]
