@@ -46,8 +46,9 @@ def mass_matrix(robot: Robot) -> np.ndarray:
 
 @lru_cache(maxsize=256)
 def inverse_mass_matrix(robot: Robot) -> np.ndarray:
-    """Return ``D^-1`` (read-only), computed once per robot."""
-    d_inv = np.linalg.inv(mass_matrix(robot))
+    """Return ``D^-1`` (read-only) in closed form, computed once per robot."""
+    d_inv = np.array(equations.inverse_mass_matrix_rows(robot.mass, robot.inertia, robot.x_bc,
+                                                        robot.y_bc))
     d_inv.setflags(write=False)
     return d_inv
 

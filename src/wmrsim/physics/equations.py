@@ -51,6 +51,23 @@ def mass_matrix_rows(m, i_cz, x_bc, y_bc):
 
 
 @jitable
+def inverse_mass_matrix_rows(m, i_cz, x_bc, y_bc):
+    """Rows of ``D^-1`` in closed form (1/kg, 1/(kg m), 1/(kg m^2)).
+
+    ``[[1/m + y_bc^2/I, -x_bc y_bc/I, y_bc/I], [-x_bc y_bc/I, 1/m + x_bc^2/I, -x_bc/I],
+    [y_bc/I, -x_bc/I, 1/I]]`` with ``I = I_cz``: the Schur complement of the
+    translational block is ``I_cz`` itself, so no cancellation can make ``D``
+    look singular however far the centre of mass is from B.
+    """
+    a, b = 1.0 / m, 1.0 / i_cz
+    return (
+        (a + y_bc * y_bc * b, -x_bc * y_bc * b, y_bc * b),
+        (-x_bc * y_bc * b, a + x_bc * x_bc * b, -x_bc * b),
+        (y_bc * b, -x_bc * b, b),
+    )
+
+
+@jitable
 def coriolis(m, x_bc, y_bc, u, v, r):
     """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
     return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))

@@ -74,6 +74,7 @@ class Robot:
             raise ConfigError("footprint", footprint.tolist(), "two positive lengths in m")
         set_(self, "footprint", tuple(footprint.tolist()))
         set_(self, "viscous", _viscous_triple(self.viscous))
+        check_mass_matrix(self.mass, self.inertia, *self.com)
 
     @property
     def x_bc(self) -> float:
@@ -94,6 +95,30 @@ class Robot:
     def has_friction(self) -> bool:
         """True when any viscous coefficient is non-zero."""
         return any(b != 0.0 for b in self.viscous)
+
+
+def check_mass_matrix(m: float, i_cz: float, x_bc: float, y_bc: float) -> None:
+    """Refuse values whose ``D`` or ``D^-1`` is not finite in floating point.
+
+    Finite inputs can still overflow: a centre of mass at 1e200 m, a mass of
+    1e-320 kg. Such a robot is refused here, naming the value, rather than
+    failing deep inside a solver.
+    """
+    from wmrsim.physics.equations import inverse_mass_matrix_rows, mass_matrix_rows
+
+    with np.errstate(all="ignore"):
+        d = np.array(mass_matrix_rows(m, i_cz, x_bc, y_bc), dtype=float)
+        d_inv = np.array(inverse_mass_matrix_rows(m, i_cz, x_bc, y_bc), dtype=float)
+    if np.all(np.isfinite(d)) and np.all(np.isfinite(d_inv)):
+        return
+    if not np.isfinite(1.0 / m) or not np.isfinite(m * m):
+        raise ConfigError("mass", m, f"a mass of at least 1e-300 {MASS_UNIT} (its inverse "
+                          "is not finite in floating point)")
+    if not np.isfinite(1.0 / i_cz):
+        raise ConfigError("inertia", i_cz, f"an inertia of at least 1e-300 {INERTIA_UNIT}")
+    raise ConfigError("com", [x_bc, y_bc], "a centre of mass whose mass matrix is finite: "
+                      "m (x_bc^2 + y_bc^2) and (x_bc^2 + y_bc^2) / I_cz must not overflow "
+                      "(give the offset in m, a robot's size)")
 
 
 def _viscous_triple(value: float | Sequence[float]) -> tuple[float, float, float]:

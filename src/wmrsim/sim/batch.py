@@ -25,6 +25,7 @@ from wmrsim.physics.robot import (
     MASS_UNIT,
     VISCOUS_UNIT,
     Robot,
+    check_mass_matrix,
 )
 from wmrsim.sim.inputs import CONSTANT, Wrench, as_wrench, wrench_at
 from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
@@ -115,6 +116,16 @@ class RobotBatch:
         positive_numbers("mass", self.mass, MASS_UNIT)
         positive_numbers("inertia", self.inertia, INERTIA_UNIT)
         nonnegative_numbers("viscous", self.viscous, VISCOUS_UNIT)
+        with np.errstate(all="ignore"):
+            finite = (np.isfinite(self.mass_matrices()).all(axis=(1, 2))
+                      & np.isfinite(self.inverse_mass_matrices()).all(axis=(1, 2)))
+        if not finite.all():
+            index = int(np.argmin(finite))
+            try:
+                check_mass_matrix(float(self.mass[index]), float(self.inertia[index]),
+                                  *self.com[index].tolist())
+            except ConfigError as error:
+                raise ConfigError(f"{error.path}[{index}]", error.value, error.expected) from None
 
     def __len__(self) -> int:
         return self.mass.shape[0]
@@ -130,14 +141,19 @@ class RobotBatch:
         rows = equations.mass_matrix_rows(self.mass, self.inertia, self.com[:, 0], self.com[:, 1])
         return np.moveaxis(np.array(rows), -1, 0)
 
+    def inverse_mass_matrices(self) -> np.ndarray:
+        """``D^-1`` of every robot in closed form, shape (N, 3, 3)."""
+        rows = equations.inverse_mass_matrix_rows(self.mass, self.inertia, self.com[:, 0],
+                                                  self.com[:, 1])
+        return np.moveaxis(np.array(rows), -1, 0)
+
     def parameter_rows(self) -> np.ndarray:
         """The kernels' parameter vectors of every robot (N, 15), as :func:`parameter_rows`."""
-        return parameter_rows(self.mass, self.com, self.viscous,
-                              np.linalg.inv(self.mass_matrices()))
+        return parameter_rows(self.mass, self.com, self.viscous, self.inverse_mass_matrices())
 
     def friction_blocks(self) -> np.ndarray:
         """``-D^-1 B`` of every robot (N, 3, 3), 1/s: the linear friction part of ``zeta_dot``."""
-        return -np.linalg.inv(self.mass_matrices()) * self.viscous[:, None, :]
+        return -self.inverse_mass_matrices() * self.viscous[:, None, :]
 
 
 @dataclass(frozen=True)

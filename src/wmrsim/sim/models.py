@@ -162,6 +162,22 @@ def _warn(notes: list[str]) -> None:
         warnings.warn(note, WmrsimWarning, stacklevel=4)
 
 
+#: Exceptions of the numerics that a run reports as a failed run, never as a traceback.
+NUMERICAL_ERRORS = (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError)
+
+
+def numerical_failure(error: Exception, robot: Robot, eta0: np.ndarray, zeta0: np.ndarray,
+                      method: str) -> SimulationError:
+    """A :class:`SimulationError` for a run whose arithmetic failed (a singular matrix, an
+    overflow), keeping the initial state as its one-row trajectory."""
+    text = (f"the numerics failed ({type(error).__name__}: {str(error)[:200]}): the values are "
+            "beyond what floating point can carry; check the robot's parameters, the input "
+            "and dt")
+    start = Trajectory(np.zeros(1), eta0[None], zeta0[None], np.zeros((1, 3)), np.zeros((1, 3)),
+                       robot=robot, method=method, status="failed", message=text)
+    return SimulationError(text, time=0.0, step=0, component=None, trajectory=start)
+
+
 def _initial_state(eta0: ArrayLike, zeta0: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return (finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]"),
             finite_vector("zeta0", zeta0, 3, "[u m/s, v m/s, r rad/s]"))
@@ -307,6 +323,13 @@ class RigidBody(Model):
                  options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
         options = options or SimulationOptions()
         eta0, zeta0 = self.check(eta0, zeta0, options)
+        try:
+            return self._simulate(eta0, zeta0, options, name)
+        except NUMERICAL_ERRORS as error:
+            raise numerical_failure(error, self.robot, eta0, zeta0, options.method) from None
+
+    def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
+                  name: str) -> Trajectory:
         grid = options.grid(self.wrench.breakpoints)
         notes = _stability_notes(options, self.friction_block(), "lambda_max(D^-1 B)")
         _warn(notes)
@@ -491,6 +514,13 @@ class DifferentialDrive(Model):
                  options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
         options = options or SimulationOptions()
         eta0, zeta0 = self.check(eta0, zeta0, options)
+        try:
+            return self._simulate(eta0, zeta0, options, name)
+        except NUMERICAL_ERRORS as error:
+            raise numerical_failure(error, self.robot, eta0, zeta0, options.method) from None
+
+    def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
+                  name: str) -> Trajectory:
         grid = options.grid(getattr(self.wheel_torques, "breakpoints", ()))
         problem = self._problem()
         notes = _stability_notes(options, problem.stiff_matrix[3:, 3:],
