@@ -27,7 +27,7 @@ from wmrsim.io.formats import RUN_RECORD, TRAJECTORY_CSV, RunRecord, write_table
 from wmrsim.io.scenario import Run, Scenario, prepare_run
 from wmrsim.sim.summary import run_summary
 from wmrsim.sim.trajectory import Trajectory
-from wmrsim.viz.animation import AnimationOptions, Progress
+from wmrsim.viz.animation import MAX_GIF_FRAMES, AnimationOptions, Progress
 
 FIGURE_FORMATS = ("png", "svg", "pdf")
 VIDEO_FORMATS = ("gif", "mp4")
@@ -56,6 +56,11 @@ class OutputOptions:
             raise ConfigError("figure_format", self.figure_format, "png, svg or pdf")
         if self.video_format not in VIDEO_FORMATS:
             raise ConfigError("video_format", self.video_format, "gif or mp4")
+        if self.video_format == "gif" and self.animation is not None \
+                and self.animation.max_frames > MAX_GIF_FRAMES:
+            raise ConfigError("max_frames", self.animation.max_frames,
+                              f"at most {MAX_GIF_FRAMES:,} frames for a GIF, which is held in "
+                              "memory until written (or the mp4 format, streamed to the file)")
 
 
 @dataclass(frozen=True, eq=False)

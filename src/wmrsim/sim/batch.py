@@ -8,7 +8,6 @@ the same numbers as :func:`wmrsim.simulate` of robot ``i``.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -29,12 +28,15 @@ from wmrsim.physics.robot import (
 )
 from wmrsim.sim.inputs import CONSTANT, Wrench, as_wrench, wrench_at
 from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
-from wmrsim.sim.stepping import TimeGrid
+from wmrsim.sim.stepping import TimeGrid, check_memory
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.validation import nonnegative_numbers, positive_numbers
 
 #: State components by name, in the order of the kernels' state ``[x, y, psi, u, v, r]``.
 CHANNELS = ("x", "y", "psi", "u", "v", "r")
+#: Memory one robot of a batch takes while it is built and run (its parameters, mass
+#: matrices, kernel rows and results), bytes.
+BYTES_PER_ROBOT = 64 * 8
 SAVE_MODES = ("every", "final")
 
 
@@ -85,9 +87,11 @@ class RobotBatch:
         footprint: tuple[float, float] = LECTURE_FOOTPRINT,
     ) -> RobotBatch:
         """N robots from shared or per-robot values (scalars and short vectors broadcast)."""
-        if not isinstance(n, int | np.integer) or n < 1:
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
             raise ConfigError("n", n, "a whole number of robots >= 1")
         n = int(n)
+        check_memory(n * BYTES_PER_ROBOT, "n", f"{n:,} robots",
+                     "fewer robots in one batch (run a large study in chunks)")
         mass = _per_robot("mass", mass, n, None, "kg")
         inertia = _per_robot("inertia", inertia, n, None, "kg m^2")
         viscous_array = np.asarray(viscous, dtype=float)
@@ -207,18 +211,6 @@ def _pack_inputs(wrench: Any, n: int) -> _Inputs:
         values[i, : v.shape[0]] = v
     breakpoints = tuple(sorted({b for w in distinct.values() for b in w.breakpoints}))
     return _Inputs(kinds, times, counts, values, breakpoints, None, None)
-
-
-def available_memory() -> int:
-    """Bytes of memory available now (Linux ``/proc/meminfo``; else physical pages)."""
-    try:
-        with open("/proc/meminfo") as handle:
-            for line in handle:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:  # pragma: no cover - not Linux
-        pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
 @dataclass(frozen=True, eq=False)
@@ -359,18 +351,12 @@ def simulate_batch(
     inputs = _pack_inputs(wrench, count)
     grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
                           inputs.breakpoints)
-    step_times = grid.step_times()
-    stored = grid.stored_steps()
-    rows = stored.size if save == "every" else 0
-    needed = count * rows * 6 * 8
-    limit = available_memory() // 2 if max_memory is None else max_memory
-    if needed > limit:
-        raise ConfigError(
-            "save", save,
-            f"less output: storing {count} robots x {rows} rows x 6 states takes "
-            f"{needed / 2**30:.3g} GiB, over the limit of {limit / 2**30:.3g} GiB; use "
-            "save='final' with reduce=[...], a larger output_dt, fewer robots, or max_memory",
-        )
+    rows = grid.rows if save == "every" else 0
+    check_memory(count * rows * 6 * 8.0, "save",
+                 f"storing {count} robots x {rows} rows x 6 states",
+                 "use save='final' with reduce=[...], a larger output_dt, fewer robots, or "
+                 "max_memory", max_memory)
+    stored = grid.stored_steps() if save == "every" else np.array([grid.n_steps])
     states = np.empty((count, max(rows, 1), 6))
     final = np.empty((count, 6))
     low = np.empty((count, len(channels)))
@@ -386,27 +372,28 @@ def simulate_batch(
         kernels.integrate_batch_vector(
             SCHEME_CODES[method], np.ascontiguousarray(params.T), inputs.base, kind,
             np.ascontiguousarray(shared_times), np.ascontiguousarray(shared_values),
-            np.ascontiguousarray(x0.T), step_times, grid.stride, save == "every", channel_codes,
-            states, final, low, high, ok,
+            np.ascontiguousarray(x0.T), *kernels.kernel_grid(grid), grid.stride, save == "every",
+            channel_codes, states, final, low, high, ok,
         )
         redo = ~ok
     if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
         index = np.flatnonzero(redo)
-        last = float(step_times[-1] - step_times[-2])
+        last = kernels.last_step(grid)
         sub = (states[index], final[index], low[index], high[index], bad_steps[index],
                bad_indices[index])
         kernels.integrate_batch(
             SCHEME_CODES[method], implicit_damping, params[index],
             implicit_inverse(stiff[index], grid.dt), implicit_inverse(stiff[index], last),
             stiff[index], inputs.kinds[index], inputs.times[index], inputs.counts[index],
-            inputs.values[index], x0[index], step_times, grid.stride, save == "every",
+            inputs.values[index], x0[index], *kernels.kernel_grid(grid), grid.stride,
+            save == "every",
             channel_codes, *sub,
         )
         states[index], final[index], low[index], high[index] = sub[:4]
         bad_steps[index], bad_indices[index] = sub[4:]
     reductions = {name: {"min": low[:, k], "max": high[:, k]} for k, name in enumerate(reduce)}
     return BatchResult(
-        t=step_times[stored] if save == "every" else step_times[-1:],
+        t=grid.times_of(stored),
         states=states if save == "every" else None, final=final, reductions=reductions,
         failed_step=bad_steps, failed_component=bad_indices, robots=batch, method=method,
         wrenches=(inputs.kinds, inputs.times, inputs.counts, inputs.values),

@@ -47,7 +47,7 @@ from wmrsim.physics.equations import (
 from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, KernelForm, wrench_at
 from wmrsim.sim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER, implicit_inverse
 from wmrsim.sim.integrators import RK4_CODE as RK4
-from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid
+from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid, step_time
 
 for _function in JITABLE:  # the equations and inputs become callable from kernels
     register_jitable(_function)
@@ -155,9 +155,9 @@ def _body_integrator(kind):
 
     @njit(cache=True, fastmath={"contract"})
     def integrate(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values, x0,
-                  times, stride, states, taus, accels):
+                  dt, duration, n, snap_steps, snap_times, stride, states, taus, accels):
         """The loop of :func:`integrate_body` for this input kind."""
-        n = times.shape[0] - 1
+        t_next, snap = step_time(0, dt, duration, n, snap_steps, snap_times, 0)
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         c, s = math.cos(psi), math.sin(psi)
         _keep(states, 0, x, y, psi, u, v, r)
@@ -165,8 +165,9 @@ def _body_integrator(kind):
         row = 1
         countdown = stride  # steps to the next stored row (a counter: no division per step)
         for i in range(n):
-            t = times[i]
-            h = times[i + 1] - t
+            t = t_next
+            t_next, snap = step_time(i + 1, dt, duration, n, snap_steps, snap_times, snap)
+            h = t_next - t
             if implicit and i == n - 1:
                 out = _step(scheme, implicit, p, solve_last, stiff, kind, in_times, in_values,
                             t, h, x, y, psi, u, v, r, c, s)
@@ -196,7 +197,7 @@ def _body_integrator(kind):
                 pending = row
                 row += 1
         if pending >= 0:  # the final state: no next step to provide them
-            _store(states, taus, accels, pending, p, kind, in_times, in_values, times[n],
+            _store(states, taus, accels, pending, p, kind, in_times, in_values, duration,
                    x, y, psi, u, v, r)
         return row, -1, -1, 0.0
 
@@ -213,8 +214,13 @@ def is_loaded(kind: int) -> bool:
 
 
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
-                   times, stride, states, taus, accels):
-    """Integrate one robot over the step times ``times`` (s), storing every ``stride``-th step.
+                   grid, stride, states, taus, accels):
+    """Integrate one robot over a time grid, storing every ``stride``-th step.
+
+    ``grid`` is ``(dt, duration, n_steps, snap_steps, snap_times)`` (s, s, -,
+    :attr:`~wmrsim.sim.stepping.TimeGrid.snaps`): each step's time is computed
+    from its index (:func:`~wmrsim.sim.stepping.step_time`), so memory does
+    not grow with the number of steps.
 
     Fills ``states`` (rows, 6) with ``[x, y, psi, u, v, r]``, ``taus`` and
     ``accels`` (rows, 3) with the wrench and ``zeta_dot`` at each stored
@@ -226,7 +232,7 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
     multiple of dt. Dispatches to the copy compiled for the input ``kind``.
     """
     return _BODY_INTEGRATORS[kind](scheme, implicit, p, solve, solve_last, stiff, in_times,
-                                   in_values, x0, times, stride, states, taus, accels)
+                                   in_values, x0, *grid, stride, states, taus, accels)
 
 
 def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, implicit: bool,
@@ -239,33 +245,44 @@ def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, im
     arrays are read-only (handed to a Trajectory without a copy); on a
     blow-up the last row holds the last good state, stored or not.
     """
-    step_times = grid.step_times()
     stored = grid.stored_steps()
     states = np.empty((stored.size, 6))
     taus, accels = np.empty((stored.size, 3)), np.empty((stored.size, 3))
-    last = float(step_times[-1] - step_times[-2])
     kind, in_times, in_values = form
     rows, bad_step, bad_index, bad_value = integrate_body(
         SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
-        implicit_inverse(stiff, last), stiff, kind, np.ascontiguousarray(in_times),
-        np.ascontiguousarray(in_values), x0, step_times, grid.stride, states, taus, accels,
+        implicit_inverse(stiff, last_step(grid)), stiff, kind, np.ascontiguousarray(in_times),
+        np.ascontiguousarray(in_values), x0, kernel_grid(grid), grid.stride, states, taus,
+        accels,
     )
     for array in (states, taus, accels):
         array.setflags(write=False)
-    times = step_times[stored[:rows]]
+    times = grid.times_of(stored[:rows])
     failure = None
     if bad_step >= 0:
-        failure = Divergence(int(bad_step), float(step_times[bad_step]), BODY_STATES[bad_index],
+        bad_time, last_good = grid.times_of([bad_step, bad_step - 1])
+        failure = Divergence(int(bad_step), float(bad_time), BODY_STATES[bad_index],
                              float(bad_value))
-        times = np.append(step_times[stored[: rows - 1]], step_times[bad_step - 1])
+        times = np.append(times[: rows - 1], last_good)
     return times, states[:rows], taus[:rows], accels[:rows], failure
+
+
+def kernel_grid(grid: TimeGrid) -> tuple[float, float, int, np.ndarray, np.ndarray]:
+    """``(dt, duration, n_steps, snap_steps, snap_times)``: the grid as the kernels take it."""
+    return (grid.dt, grid.duration, grid.n_steps, *grid.snaps)
+
+
+def last_step(grid: TimeGrid) -> float:
+    """Length of the grid's last step, s (shorter when the duration is not a multiple of dt)."""
+    before, end = grid.times_of([grid.n_steps - 1, grid.n_steps])
+    return float(end - before)
 
 
 @njit(cache=True, parallel=True)
 def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
-                    in_counts, in_values, x0, times, stride, save_every, channels, states,
-                    final, low, high, bad_steps, bad_indices):
-    """Integrate N robots in parallel over the shared step times ``times`` (s).
+                    in_counts, in_values, x0, dt, duration, n, snap_steps, snap_times, stride,
+                    save_every, channels, states, final, low, high, bad_steps, bad_indices):
+    """Integrate N robots in parallel over a shared time grid (:func:`kernel_grid`).
 
     Robot ``i`` has its parameter row ``params[i]`` (the layout of
     :mod:`wmrsim.physics.equations`), implicit-damping matrices ``solve[i]``,
@@ -279,7 +296,6 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     the component; its later rows are NaN.
     """
     n_robots = x0.shape[0]
-    n = times.shape[0] - 1
     n_channels = channels.shape[0]
     for i in prange(n_robots):
         p = params[i]
@@ -300,9 +316,11 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
             row = 1
         bad_steps[i] = -1
         bad_indices[i] = -1
+        t_next, snap = step_time(0, dt, duration, n, snap_steps, snap_times, 0)
         for step in range(n):
-            t = times[step]
-            h = times[step + 1] - t
+            t = t_next
+            t_next, snap = step_time(step + 1, dt, duration, n, snap_steps, snap_times, snap)
+            h = t_next - t
             m = solve_last[i] if step == n - 1 else solve[i]
             nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p, m, stiff[i], kind, tt,
                                                    vv, t, h, x, y, psi, u, v, r, c, s)[:8]
@@ -430,8 +448,9 @@ _advance_semi_implicit = _block_stepper(SEMI_IMPLICIT_EULER)
 
 
 @njit(cache=True, parallel=True)
-def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, times, stride,
-                           save_every, channels, states, final, low, high, ok):
+def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, dt, duration, n,
+                           snap_steps, snap_times, stride, save_every, channels, states, final,
+                           low, high, ok):
     """Vectorised batch for a shared input: blocks of robots in parallel, SIMD within a block.
 
     Structure of arrays: ``params`` (15, N), ``base`` (3, N) a per-robot
@@ -440,7 +459,6 @@ def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, 
     ``ok[i]`` False for a robot the scalar kernel must redo.
     """
     n_robots = x0.shape[1]
-    n = times.shape[0] - 1
     n_channels = channels.shape[0]
     n_blocks = (n_robots + BLOCK - 1) // BLOCK
     b = BLOCK
@@ -469,9 +487,11 @@ def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, 
                 for k in range(6):
                     states[lo + j, 0, k] = blk[k * b + j]
             row = 1
+        t_next, snap = step_time(0, dt, duration, n, snap_steps, snap_times, 0)
         for step in range(n):
-            t = times[step]
-            h = times[step + 1] - t
+            t = t_next
+            t_next, snap = step_time(step + 1, dt, duration, n, snap_steps, snap_times, snap)
+            h = t_next - t
             g1 = wrench_at(kind, in_times, in_values, t)
             g2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
             g4 = wrench_at(kind, in_times, in_values, np.nextafter(t + h, t))

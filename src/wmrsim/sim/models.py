@@ -56,7 +56,7 @@ from wmrsim.physics.wheels import WheelLayout, wheel_columns
 from wmrsim.sim.drives import SkidSteerDrive, TorqueLaw, WheelDrive, torque_law
 from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
 from wmrsim.sim.integrators import FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
-from wmrsim.sim.stepping import TimeGrid, integrate_problem
+from wmrsim.sim.stepping import TimeGrid, check_memory, integrate_problem
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.validation import finite_vector, positive_number
 
@@ -227,6 +227,19 @@ class Model(ABC):
         """The body wrench when it is a known constant (N, N, N m), else None."""
         return None
 
+    def check_storage(self, options: SimulationOptions) -> None:
+        """Refuse, before anything is allocated, a run whose stored rows would not fit.
+
+        The estimate counts the trajectory's 13 columns, up to three signals per
+        wheel, and two more copies on the way to a file.
+        """
+        rows = options.grid().rows
+        columns = 13 + (0 if self.layout is None else 3 * len(self.layout))
+        check_memory(3.0 * 8 * rows * columns, "output_dt",
+                     f"storing {rows:,} rows of {columns} columns",
+                     "store fewer rows: a larger output_dt (a multiple of dt) or a shorter "
+                     "duration")
+
     def _refuse(self, option: str, value: object, expected: str) -> ConfigError:
         return ConfigError(option, value, f"{expected} for {self.label}")
 
@@ -308,6 +321,7 @@ class RigidBody(Model):
                 "'auto' or 'python' here: the compiled path covers the fixed-step methods in "
                 "the body frame with a built-in input (constant, piecewise, sine or table)",
             )
+        self.check_storage(options)
         return _initial_state(eta0, zeta0)
 
     def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
@@ -481,6 +495,7 @@ class DifferentialDrive(Model):
         if options.engine == "compiled":
             raise self._refuse("engine", options.engine, "'auto' or 'python': no compiled "
                                "kernel exists")
+        self.check_storage(options)
         eta0, zeta0 = _initial_state(eta0, zeta0)
         if zeta0[1] != 0.0:
             raise ConfigError("zeta0[1]", float(zeta0[1]),

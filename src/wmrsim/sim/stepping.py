@@ -12,13 +12,15 @@ states). The compiled kernels use the same grid and the same limit.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wmrsim.errors import ConfigError, SimulationError
+from wmrsim._jit import jitable
+from wmrsim.errors import ConfigError, SimulationError, Text
 from wmrsim.sim.integrators import ADAPTIVE, FIXED_STEP, OdeProblem
 from wmrsim.validation import positive_number
 
@@ -29,6 +31,23 @@ if TYPE_CHECKING:
 DIVERGENCE_LIMIT = 1e10
 
 
+@jitable
+def step_time(i, dt, duration, n_steps, snap_steps, snap_times, snap):
+    """Time of step ``i`` (s): ``i dt``, the last one ``duration``, or a breakpoint it snaps to.
+
+    ``snap_steps`` (sorted) and ``snap_times`` are :attr:`TimeGrid.snaps`;
+    ``snap`` is the index of the first snap not yet passed, which a loop over
+    the steps carries. Returns the time and the new ``snap``. Computing each
+    time from its index (no accumulation, no array of every step) keeps a run
+    of 1e8 steps in memory that does not grow with its length.
+    """
+    if i >= n_steps:
+        return duration, snap
+    if snap < snap_steps.shape[0] and snap_steps[snap] == i:
+        return snap_times[snap], snap + 1
+    return min(i * dt, duration), snap
+
+
 @dataclass(frozen=True)
 class TimeGrid:
     """Integration steps and stored rows of a run.
@@ -36,7 +55,8 @@ class TimeGrid:
     ``n_steps`` steps of ``dt`` (s; the last one shorter when ``duration`` is
     not a multiple of ``dt``); every ``stride``-th step and the final one are
     stored. Step times within 1e-9 dt of a ``breakpoint`` (an input switch, s)
-    are moved onto it.
+    are moved onto it. Step times are computed from their index
+    (:func:`step_time`), never stored for every step.
     """
 
     duration: float
@@ -70,18 +90,39 @@ class TimeGrid:
         whole = math.floor(self.duration / self.dt + 1e-9)
         return whole + (1 if self.duration - whole * self.dt > 1e-9 * self.dt else 0)
 
-    def step_times(self) -> np.ndarray:
-        """Times of steps ``0 .. n_steps`` (s), each computed as ``i dt`` (no accumulation).
+    @property
+    def rows(self) -> int:
+        """Number of stored rows: every ``stride``-th step from step 0, and the last."""
+        n = self.n_steps
+        return n // self.stride + 1 + (1 if n % self.stride else 0)
 
-        A step time within 1e-9 dt of an input breakpoint is that breakpoint
-        exactly, so a switch meant to fall on a step boundary does; the last
-        time is ``duration``.
-        """
-        times = np.minimum(np.arange(self.n_steps + 1) * self.dt, self.duration)
-        times[-1] = self.duration
-        for b in self.breakpoints:
-            times[np.abs(times - b) <= 1e-9 * self.dt] = b
+    @property
+    def snaps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Steps (sorted, int64) moved onto a breakpoint, and the breakpoint times (s)."""
+        steps, times = [], []
+        for b in sorted(set(self.breakpoints)):
+            k = round(b / self.dt)
+            if 0 < k < self.n_steps and abs(k * self.dt - b) <= 1e-9 * self.dt \
+                    and (not steps or steps[-1] != k):
+                steps.append(k)
+                times.append(b)
+        return np.array(steps, dtype=np.int64), np.array(times, dtype=float)
+
+    def times_of(self, steps: np.ndarray) -> np.ndarray:
+        """Times (s) of the steps ``steps`` (sorted indices), as :func:`step_time` gives them."""
+        steps = np.asarray(steps, dtype=np.int64)
+        times = np.minimum(steps * self.dt, self.duration)
+        times[steps >= self.n_steps] = self.duration
+        snap_steps, snap_times = self.snaps
+        where = np.searchsorted(snap_steps, steps)
+        hit = where < snap_steps.size
+        hit[hit] = snap_steps[where[hit]] == steps[hit]
+        times[hit] = snap_times[where[hit]]
         return times
+
+    def step_times(self) -> np.ndarray:
+        """Times of every step ``0 .. n_steps`` (s); for short grids and tests."""
+        return self.times_of(np.arange(self.n_steps + 1))
 
     def stored(self, step: int) -> bool:
         return step % self.stride == 0 or step == self.n_steps
@@ -93,7 +134,33 @@ class TimeGrid:
 
     def output_times(self) -> np.ndarray:
         """Times of the stored rows, s."""
-        return self.step_times()[self.stored_steps()]
+        return self.times_of(self.stored_steps())
+
+
+def available_memory() -> int:
+    """Bytes of memory available now (Linux ``/proc/meminfo``; else the physical pages)."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:  # pragma: no cover - not Linux
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - e.g. Windows
+        return 8 * 2**30
+
+
+def check_memory(needed: float, path: str, what: str, fix: str,
+                 limit: float | None = None) -> None:
+    """Refuse, before allocating, storage of ``needed`` bytes over ``limit`` (default: half
+    the memory available now), naming the option ``path`` that fixes it."""
+    limit = available_memory() / 2 if limit is None else limit
+    if needed > limit:
+        raise ConfigError(path, Text(f"{what}: {needed / 2**30:.3g} GiB"),
+                          f"less than {limit / 2**30:.3g} GiB (half the memory available); "
+                          f"{fix}")
 
 
 @dataclass(frozen=True)
@@ -168,16 +235,19 @@ def _integrate_fixed(problem: OdeProblem, method: str, x0: np.ndarray, grid: Tim
     """Step a fixed-step scheme over ``grid``, storing every ``stride``-th step."""
     scheme = FIXED_STEP[method]
     steppers: dict[float, Callable[[float, np.ndarray], np.ndarray]] = {}
-    step_times = grid.step_times()
-    times = step_times[grid.stored_steps()]
+    times = grid.output_times()
     states = np.empty((times.size, x0.size))
     states[0] = x0
     row, x = 1, x0
     message = f"{method}: {grid.n_steps} steps of dt = {grid.dt} s"
+    dt, duration, n_steps = grid.dt, grid.duration, grid.n_steps
+    snap_steps, snap_times = grid.snaps
+    t_next, snap = step_time(0, dt, duration, n_steps, snap_steps, snap_times, 0)
     with np.errstate(over="ignore", invalid="ignore"):
-        for i in range(grid.n_steps):
-            t = float(step_times[i])
-            h = float(step_times[i + 1]) - t
+        for i in range(n_steps):
+            t = float(t_next)
+            t_next, snap = step_time(i + 1, dt, duration, n_steps, snap_steps, snap_times, snap)
+            h = float(t_next) - t
             step = steppers.get(h)
             if step is None:
                 step = steppers[h] = scheme.stepper(problem, h, implicit)

@@ -30,6 +30,11 @@ from wmrsim.viz.drawing import (
 )
 
 Progress = Callable[[int, int], None]
+#: Upper bounds of an animation: frame rate (frames/s), frames, and frames a GIF may hold
+#: (Pillow keeps a GIF's frames in memory until it writes the file; an MP4 is streamed).
+MAX_FPS = 120.0
+MAX_FRAMES = 20_000
+MAX_GIF_FRAMES = 2_000
 
 
 @dataclass(frozen=True)
@@ -55,14 +60,22 @@ class AnimationOptions:
     size: tuple[int, int] = (640, 480)
 
     def __post_init__(self) -> None:
-        positive_number("fps", self.fps, "frames per second")
-        if not isinstance(self.max_frames, int) or self.max_frames < 1:
-            raise ConfigError("max_frames", self.max_frames, "a whole number >= 1")
+        fps = positive_number("fps", self.fps, "frames per second")
+        if fps > MAX_FPS:
+            raise ConfigError("fps", self.fps, f"at most {MAX_FPS:g} frames per second (a "
+                              "screen shows no more; use speed to play faster)")
+        if isinstance(self.max_frames, bool) or not isinstance(self.max_frames, int) \
+                or not 1 <= self.max_frames <= MAX_FRAMES:
+            raise ConfigError("max_frames", self.max_frames, f"a whole number from 1 to "
+                              f"{MAX_FRAMES:,} (at ~150 frames/s, {MAX_FRAMES:,} frames render "
+                              "in about 2 minutes)")
         if self.speed is not None:
             positive_number("speed", self.speed, "simulated s per playback s")
         width, height = self.size
-        if not (width >= 64 and height >= 64 and width % 2 == 0 and height % 2 == 0):
-            raise ConfigError("size", self.size, "two even pixel counts >= 64, e.g. (640, 480)")
+        if not (64 <= width <= 3840 and 64 <= height <= 2160 and width % 2 == 0
+                and height % 2 == 0):
+            raise ConfigError("size", self.size, "two even pixel counts from 64 x 64 to "
+                              "3840 x 2160, e.g. (640, 480)")
 
     def frame_times(self, duration: float) -> np.ndarray:
         """Simulated times of the frames, s (always including t = 0 and the end)."""
@@ -260,6 +273,11 @@ def write_animation(
         raise ConfigError("trajectory", "an empty trajectory", "at least one stored step")
     if path.suffix not in (".gif", ".mp4"):
         raise ConfigError("path", str(path), "a file name ending in .gif or .mp4")
+    duration = float(trajectory.t[-1] - trajectory.t[0])
+    if path.suffix == ".gif" and len(options.frame_times(duration)) > MAX_GIF_FRAMES:
+        raise ConfigError("max_frames", options.max_frames, f"at most {MAX_GIF_FRAMES:,} frames "
+                          "for a GIF, which is held in memory until written (or --format mp4, "
+                          "streamed to the file)")
     frames = _frames(trajectory, options, progress, wheels, desired, wheel_forces)
     if path.suffix == ".mp4":
         return _write_mp4(frames, path, options)
