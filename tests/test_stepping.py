@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import LECTURE_ROBOT
+from conftest import LECTURE_ROBOT, OFFSET_ROBOT
 from wmrsim import ConfigError, SimulationError, simulate
 from wmrsim.sim.integrators import OdeProblem
 from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid, integrate_problem
@@ -85,3 +85,27 @@ def test_a_blow_up_is_named_by_the_problem_s_own_states():
     assert failure.component == "x[1]"
     error = failure.error()
     assert isinstance(error, SimulationError) and error.step == 13
+
+
+def test_a_long_run_that_stores_few_rows_runs_in_bounded_memory():
+    """Step times are computed from their index: an array of them would take 8 bytes a step."""
+    import tracemalloc
+
+    robot, engine, steps = OFFSET_ROBOT, "compiled", 10_000_000
+    simulate(robot, wrench=[1.0, 0.5, 0.1], duration=1.0, dt=1e-3, method="rk4", engine=engine)
+    tracemalloc.start()
+    try:
+        run = simulate(robot, wrench=[1.0, 0.5, 0.1], duration=steps * 1e-3, dt=1e-3,
+                       output_dt=steps * 1e-4, method="rk4", engine=engine)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert len(run) == 11 and run.t[-1] == pytest.approx(steps * 1e-3)
+    assert peak < 0.1 * 8 * steps, f"{peak / 1e6:.1f} MB for {steps} steps"
+
+
+def test_a_run_that_would_not_fit_is_refused_before_anything_is_allocated():
+    with pytest.raises(ConfigError) as caught:
+        simulate(LECTURE_ROBOT, duration=1e6, dt=1e-6)
+    message = str(caught.value)
+    assert caught.value.path == "output_dt" and "GiB" in message and "shorter duration" in message

@@ -157,7 +157,7 @@ def _body_integrator(kind):
     def integrate(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values, x0,
                   dt, duration, n, snap_steps, snap_times, stride, states, taus, accels):
         """The loop of :func:`integrate_body` for this input kind."""
-        t_next, snap = step_time(0, dt, duration, n, snap_steps, snap_times, 0)
+        t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         c, s = math.cos(psi), math.sin(psi)
         _keep(states, 0, x, y, psi, u, v, r)
@@ -166,7 +166,15 @@ def _body_integrator(kind):
         countdown = stride  # steps to the next stored row (a counter: no division per step)
         for i in range(n):
             t = t_next
-            t_next, snap = step_time(i + 1, dt, duration, n, snap_steps, snap_times, snap)
+            # the time of the next step, as stepping.step_time gives it (written out here:
+            # called as a function, numba leaves a fifth of an rk4 step in the call)
+            if i + 1 == n:
+                t_next = duration
+            elif snap < n_snaps and snap_steps[snap] == i + 1:
+                t_next = snap_times[snap]
+                snap += 1
+            else:
+                t_next = min((i + 1) * dt, duration)
             h = t_next - t
             if implicit and i == n - 1:
                 out = _step(scheme, implicit, p, solve_last, stiff, kind, in_times, in_values,
@@ -316,10 +324,16 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
             row = 1
         bad_steps[i] = -1
         bad_indices[i] = -1
-        t_next, snap = step_time(0, dt, duration, n, snap_steps, snap_times, 0)
+        t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         for step in range(n):
             t = t_next
-            t_next, snap = step_time(step + 1, dt, duration, n, snap_steps, snap_times, snap)
+            if step + 1 == n:  # the next step's time, written out as in integrate_body
+                t_next = duration
+            elif snap < n_snaps and snap_steps[snap] == step + 1:
+                t_next = snap_times[snap]
+                snap += 1
+            else:
+                t_next = min((step + 1) * dt, duration)
             h = t_next - t
             m = solve_last[i] if step == n - 1 else solve[i]
             nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p, m, stiff[i], kind, tt,
@@ -487,7 +501,7 @@ def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, 
                 for k in range(6):
                     states[lo + j, 0, k] = blk[k * b + j]
             row = 1
-        t_next, snap = step_time(0, dt, duration, n, snap_steps, snap_times, 0)
+        t_next, snap = 0.0, 0
         for step in range(n):
             t = t_next
             t_next, snap = step_time(step + 1, dt, duration, n, snap_steps, snap_times, snap)

@@ -33,18 +33,20 @@ DIVERGENCE_LIMIT = 1e10
 
 @jitable
 def step_time(i, dt, duration, n_steps, snap_steps, snap_times, snap):
-    """Time of step ``i`` (s): ``i dt``, the last one ``duration``, or a breakpoint it snaps to.
+    """Time of step ``i`` (s), and the snap index after it.
 
-    ``snap_steps`` (sorted) and ``snap_times`` are :attr:`TimeGrid.snaps`;
+    ``i dt``, the last one ``duration``, or the breakpoint it snaps to:
+    ``snap_steps`` (sorted) and ``snap_times`` are :attr:`TimeGrid.snaps`, and
     ``snap`` is the index of the first snap not yet passed, which a loop over
-    the steps carries. Returns the time and the new ``snap``. Computing each
-    time from its index (no accumulation, no array of every step) keeps a run
-    of 1e8 steps in memory that does not grow with its length.
+    the steps carries. Computing each time from its index (no accumulation,
+    no array of every step) keeps a run of 1e8 steps in memory that does not
+    grow with its length.
     """
-    if i >= n_steps:
+    if i == n_steps:
         return duration, snap
-    if snap < snap_steps.shape[0] and snap_steps[snap] == i:
-        return snap_times[snap], snap + 1
+    if snap < snap_steps.shape[0]:
+        if snap_steps[snap] == i:
+            return snap_times[snap], snap + 1
     return min(i * dt, duration), snap
 
 
@@ -242,7 +244,7 @@ def _integrate_fixed(problem: OdeProblem, method: str, x0: np.ndarray, grid: Tim
     message = f"{method}: {grid.n_steps} steps of dt = {grid.dt} s"
     dt, duration, n_steps = grid.dt, grid.duration, grid.n_steps
     snap_steps, snap_times = grid.snaps
-    t_next, snap = step_time(0, dt, duration, n_steps, snap_steps, snap_times, 0)
+    t_next, snap = 0.0, 0
     with np.errstate(over="ignore", invalid="ignore"):
         for i in range(n_steps):
             t = float(t_next)
