@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import INPUTS, OFFSET_ROBOT, assert_same
-from wmrsim import ConfigError, Robot, SineWrench, simulate
+from wmrsim import ConfigError, Robot, SineWrench, WmrsimWarning, simulate
 from wmrsim.sim.batch import RobotBatch, simulate_batch
 
 ROBOTS = [
@@ -105,13 +105,14 @@ def test_results_do_not_depend_on_the_thread_count():
 
 def test_a_robot_that_blows_up_stops_alone():
     robots = [Robot(mass=10.0, inertia=0.1), Robot(mass=10.0, inertia=0.1, viscous=0.5)]
-    result = simulate_batch(robots, zeta0=[[1.0, 0.0, 10.0], [1.0, 0.0, 0.0]], duration=100.0,
-                            dt=1.0, method="euler")
+    with pytest.warns(WmrsimWarning, match=r"1 of 2 robots blew up \(robots 0\)"):
+        result = simulate_batch(robots, zeta0=[[1.0, 0.0, 10.0], [1.0, 0.0, 0.0]],
+                                duration=100.0, dt=1.0, method="euler")
     assert result.failed.tolist() == [True, False]
     assert np.isnan(result.states[0, -1]).all() and np.isfinite(result.states[1]).all()
     step = int(result.failed_step[0])
     assert np.isfinite(result.states[0, step - 1]).all() and np.isnan(result.states[0, step]).all()
-    assert np.all(np.abs(result.final[0]) <= 1e10)
+    assert np.isnan(result.final[0]).all() and np.isfinite(result.final[1]).all()
     assert result.trajectory(0).status == "failed"
 
 

@@ -13,6 +13,7 @@ from wmrsim.commands import run as run_command
 from wmrsim.commands.run import OutputOptions, run_scenario, run_shared
 from wmrsim.errors import ConfigErrors
 from wmrsim.io.formats import RunRecord, read_trajectory
+from wmrsim.viz.animation import AnimationOptions
 
 
 def pid_job(name):
@@ -67,3 +68,101 @@ def test_bad_output_options_name_the_argument():
         OutputOptions(figure_format="bmp")
     with pytest.raises(ConfigError, match="video_format"):
         OutputOptions(video_format="avi")
+
+
+def listing(folder):
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_a_rerun_replaces_the_whole_folder_and_the_record_lists_exactly_its_files(tmp_path):
+    folder = tmp_path / "push"
+    run_scenario("push", out=folder, outputs=OutputOptions(figure_format="png",
+                                                           animation=AnimationOptions(
+                                                               max_frames=4)))
+    assert "animation.gif" in listing(folder)
+    run_scenario("push", out=folder, outputs=OutputOptions(figure_format=None, animation=None))
+    assert listing(folder) == ["run.json", "trajectory.csv"]  # no stale GIF or figures
+    assert sorted(RunRecord.read(folder).outputs) == listing(folder)
+    assert not list(tmp_path.glob(".push.*"))  # no staging or previous folder left behind
+
+
+def test_a_failed_run_over_a_good_one_leaves_only_the_failed_run(tmp_path):
+    folder = tmp_path / "run"
+    run_scenario("push", out=folder)
+    bad = {"name": "bad", "robot": {"mass": 10.0, "inertia": 0.1},
+           "initial": {"velocity": [1.0, 0.0, 10.0]},
+           "simulation": {"duration": 100.0, "dt": 1.0, "method": "euler"}}
+    outcome = run_scenario(bad, out=folder)
+    assert outcome.failure is not None and RunRecord.read(folder).status == "failed"
+    assert "animation.gif" not in listing(folder)
+    assert sorted(RunRecord.read(folder).outputs) == listing(folder)
+
+
+def test_a_folder_with_files_wmrsim_did_not_write_is_never_replaced(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "thesis.tex").write_text("precious")
+    with pytest.raises(ConfigError, match="thesis.tex"):
+        run_scenario("push", out=folder)
+    assert (folder / "thesis.tex").read_text() == "precious"
+    with pytest.raises(ConfigError, match="this is a file"):
+        run_scenario("push", out=folder / "thesis.tex")
+
+
+def test_the_report_joins_the_outputs_and_a_rerun_keeps_working(tmp_path):
+    from wmrsim.viz.report import write_report
+
+    folder = tmp_path / "circle"
+    run_scenario("circle", out=folder, outputs=OutputOptions(figure_format=None, animation=None))
+    write_report(folder)
+    assert "report.html" in RunRecord.read(folder).outputs
+    assert sorted(RunRecord.read(folder).outputs) == listing(folder)
+    run_scenario("circle", out=folder, outputs=OutputOptions(figure_format=None, animation=None))
+    assert "report.html" not in listing(folder)
+
+
+def test_a_scenario_file_writes_under_its_own_name_and_dt_alone_refits_output_dt(tmp_path,
+                                                                                 monkeypatch):
+    import yaml
+
+    from wmrsim.io.builtin import BUILTIN
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "my-circle.yaml").write_text(yaml.safe_dump(BUILTIN["circle"]))
+    outcome = run_scenario("my-circle.yaml", overrides={"dt": 0.2, "duration": 10.0},
+                           outputs=OutputOptions(figure_format=None, animation=None))
+    assert outcome.folder == run_command.Path("wmrsim-out/my-circle")
+    assert outcome.run.options.output_dt == pytest.approx(0.2)
+    assert "output_dt 0.1 s is not a whole multiple of dt = 0.2 s" in outcome.record.notes[0]
+    assert len(outcome.trajectory) == 51
+
+
+@pytest.mark.slow
+def test_a_run_killed_mid_way_leaves_the_previous_folder_intact(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "push"
+    run_scenario("push", out=folder, outputs=OutputOptions(figure_format=None, animation=None))
+    before = {name: (folder / name).read_bytes() for name in listing(folder)}
+    child = subprocess.Popen([sys.executable, "-m", "wmrsim", "run", "circle", "--out",
+                              str(folder), "--quiet", "--format", "mp4", "--max-frames", "20000",
+                              "--fps", "120", "--speed", "0.01"])
+    deadline = time.monotonic() + 60
+    staging = None
+    while time.monotonic() < deadline and child.poll() is None:
+        found = [p for p in tmp_path.glob(".push.staging-*") if (p / "trajectory.csv").exists()]
+        if found:
+            staging = found[0]
+            time.sleep(0.5)  # well inside the animation
+            break
+        time.sleep(0.05)
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    assert staging is not None, "the run ended before it could be killed"
+    assert {name: (folder / name).read_bytes() for name in listing(folder)} == before
+    assert RunRecord.read(folder).scenario["name"] == "push"
+    run_scenario("push", out=folder, outputs=OutputOptions(figure_format=None, animation=None))
+    assert not list(tmp_path.glob(".push.*"))  # what the killed run left is tidied

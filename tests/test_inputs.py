@@ -101,7 +101,7 @@ def test_callable_inputs_receive_the_state_and_are_checked():
                    method="rk4")
     np.testing.assert_allclose(run.zeta[:, 0], np.exp(-0.2 * run.t), rtol=1e-9)
     assert 0.005 in seen  # the rk4 mid-stage
-    with pytest.raises(ConfigError, match="returning 3 numbers"):
+    with pytest.raises(ConfigError, match="returning 3 finite numbers"):
         simulate(LECTURE_ROBOT, wrench=lambda t, eta, zeta: [1.0, 2.0])
 
 

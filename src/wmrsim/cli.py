@@ -29,7 +29,7 @@ METHOD_NAMES = ("semi-implicit-euler", "euler", "rk4", "rk45", "rk23", "dop853",
                 "lsoda")
 #: Library argument names and the options of this command line that set them.
 FLAGS = {"figure_format": "--figures", "video_format": "--format", "fps": "--fps",
-         "max_frames": "--max-frames", "speed": "--speed"}
+         "max_frames": "--max-frames", "speed": "--speed", "out": "--out"}
 
 app = typer.Typer(
     name="wmrsim",
@@ -92,12 +92,18 @@ def run(
         help="Scenario file (.yaml/.json) or built-in name; see 'wmrsim scenarios'.",
     )] = "viscous-diagonal",
     out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Output folder (default: wmrsim-out/NAME/, NAME from the scenario).",
+        "--out", "-o", help="Output folder, replaced as a whole (default: wmrsim-out/NAME/, "
+                            "NAME the file's stem or the built-in's name).",
     )] = None,
     method: Annotated[str | None, typer.Option(
         help=f"Integration method override: {', '.join(METHOD_NAMES)}.",
     )] = None,
-    dt: Annotated[float | None, typer.Option(help="Integration step override, s.")] = None,
+    dt: Annotated[float | None, typer.Option(
+        help="Integration step override, s (the file's output_dt is fitted to it).",
+    )] = None,
+    output_dt: Annotated[float | None, typer.Option(
+        "--output-dt", help="Spacing of stored rows, s, a whole multiple of dt.",
+    )] = None,
     duration: Annotated[float | None, typer.Option(help="Duration override, s.")] = None,
     no_animation: Annotated[bool, typer.Option(
         "--no-animation", help="Skip the animation.",
@@ -123,6 +129,7 @@ def run(
     from wmrsim.commands.run import OutputOptions, run_scenario
     from wmrsim.viz.animation import AnimationOptions
 
+    overrides = {"method": method, "dt": dt, "duration": duration, "output_dt": output_dt}
     try:
         outputs = OutputOptions(
             figure_format=None if no_figures else figure_format,
@@ -130,8 +137,7 @@ def run(
                                                                  speed=speed),
             video_format=video)
         if no_animation or quiet:
-            outcome = run_scenario(scenario, out=out, outputs=outputs,
-                                   overrides={"method": method, "dt": dt, "duration": duration})
+            outcome = run_scenario(scenario, out=out, outputs=outputs, overrides=overrides)
         else:
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -140,13 +146,14 @@ def run(
                           TimeRemainingColumn(), console=errors, transient=True) as bar:
                 task = bar.add_task("frames", total=None)
                 outcome = run_scenario(
-                    scenario, out=out, outputs=outputs,
-                    overrides={"method": method, "dt": dt, "duration": duration},
+                    scenario, out=out, outputs=outputs, overrides=overrides,
                     progress=lambda done, total: bar.update(task, completed=done, total=total))
     except ConfigError as error:
         raise _fail_config(error) from None
     except OutputError as error:
         raise _fail_write(error) from None
+    for note in outcome.record.notes:
+        errors.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
     for note in outcome.trajectory.warnings:
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     if outcome.failure is not None:

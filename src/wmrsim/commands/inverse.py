@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from wmrsim._version import version
+from wmrsim.commands.run import default_folder
 from wmrsim.control.inverse import (
     REQUIRED_COLUMNS,
     RequiredWrench,
@@ -20,7 +21,13 @@ from wmrsim.control.inverse import (
     required_wrench,
 )
 from wmrsim.errors import ConfigError, OutputError
-from wmrsim.io.formats import write_json, write_table
+from wmrsim.io.formats import (
+    INVERSE_FILES,
+    check_output_folder,
+    staged_folder,
+    write_json,
+    write_table,
+)
 from wmrsim.io.scenario import prepare_run
 
 
@@ -44,7 +51,8 @@ def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | N
     source : str, path or dict
         A scenario with a ``reference`` block.
     out : path, optional
-        The folder; default ``wmrsim-out/NAME-inverse``.
+        The folder; default ``wmrsim-out/STEM-inverse`` (see
+        :func:`~wmrsim.commands.run.default_folder`), replaced as a whole.
 
     Raises
     ------
@@ -58,7 +66,8 @@ def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | N
         raise ConfigError("reference", None, "a reference block (see docs/tracking.md)")
     need = required_wrench(run.robot, run.reference, run.options.grid().output_times())
     wheels = None if run.layout is None else allocate_to_wheels(run.layout, need)
-    folder = Path(out) if out is not None else Path("wmrsim-out") / f"{scenario.name}-inverse"
+    folder = Path(out) if out is not None else default_folder(source, scenario.name, "-inverse")
+    check_output_folder(folder, INVERSE_FILES)
     outputs = ["required_wrench.csv", "required_wrench.png", "inverse.json"]
     if wheels is not None:
         outputs.insert(2, "wheel_torques.csv")
@@ -69,12 +78,13 @@ def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | N
     from wmrsim.viz.plots import plot_required_wrench, save_figure
 
     try:
-        write_table(folder / "required_wrench.csv", need.table(), REQUIRED_COLUMNS)
-        save_figure(plot_required_wrench(need.t, need.tau, need.tau_eta, scenario.name),
-                    folder / "required_wrench.png")
-        if wheels is not None:
-            write_table(folder / "wheel_torques.csv", wheels.table(), wheels.columns)
-        write_json(folder / "inverse.json", record)
+        with staged_folder(folder, INVERSE_FILES) as staging:
+            write_table(staging / "required_wrench.csv", need.table(), REQUIRED_COLUMNS)
+            save_figure(plot_required_wrench(need.t, need.tau, need.tau_eta, scenario.name),
+                        staging / "required_wrench.png")
+            if wheels is not None:
+                write_table(staging / "wheel_torques.csv", wheels.table(), wheels.columns)
+            write_json(staging / "inverse.json", record)
     except OSError as error:
         raise OutputError(folder, error) from None
     return InverseOutcome(scenario.name, folder, need, wheels, record)

@@ -23,7 +23,15 @@ import numpy as np
 from wmrsim._version import version
 from wmrsim.control.tracking import TRACKING_COLUMNS, error_summary, tracking_table
 from wmrsim.errors import ConfigError, OutputError, SimulationError, WmrsimWarning
-from wmrsim.io.formats import RUN_RECORD, TRAJECTORY_CSV, RunRecord, write_table, write_trajectory
+from wmrsim.io.formats import (
+    RUN_RECORD,
+    TRAJECTORY_CSV,
+    RunRecord,
+    check_output_folder,
+    staged_folder,
+    write_table,
+    write_trajectory,
+)
 from wmrsim.io.scenario import Run, Scenario, prepare_run
 from wmrsim.sim.summary import run_summary
 from wmrsim.sim.trajectory import Trajectory
@@ -207,7 +215,10 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
     ----------
     source : str, path or dict
     out : path, optional
-        The folder; default ``wmrsim-out/NAME`` with the scenario's name.
+        The folder; default :func:`default_folder`. It is written beside itself
+        and swapped in when the run ends (:func:`~wmrsim.io.formats.staged_folder`),
+        so it always holds exactly one run's files; a folder holding files
+        wmrsim did not write is refused.
     overrides : dict, optional
         ``simulation`` keys to replace (``method``, ``dt``, ``duration``, ...).
     outputs : OutputOptions, optional
@@ -230,7 +241,8 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
     started = time.perf_counter()
     outputs = outputs or OutputOptions()
     scenario, run = prepare_run(source, **(overrides or {}))
-    folder = Path(out) if out is not None else Path("wmrsim-out") / scenario.name
+    folder = Path(out) if out is not None else default_folder(source, scenario.name)
+    check_output_folder(folder)
     failure: SimulationError | None = None
     with warnings.catch_warnings():  # they are kept in the trajectory and the record
         warnings.simplefilter("ignore", WmrsimWarning)
@@ -247,18 +259,34 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
         tracking = tracking_table(run.reference, trajectory.t, trajectory.eta)
         summary["tracking"] = error_summary(tracking[:, 4:])
     try:
-        written = [write_trajectory(trajectory, folder / TRAJECTORY_CSV, "csv").name]
-        if tracking is not None:
-            written.append(write_table(folder / "tracking.csv", tracking, TRACKING_COLUMNS).name)
-        written += write_pictures(trajectory, folder, run, outputs, tracking, progress)
-        record = RunRecord(
-            scenario=scenario.model_dump(mode="json"), method=trajectory.method,
-            frame=trajectory.frame, status=trajectory.status, message=trajectory.message,
-            warnings=list(trajectory.warnings), rows=len(trajectory),
-            wall_time_s={"simulation": simulated - started,
-                         "total": time.perf_counter() - started},
-            summary=summary, outputs=[*written, RUN_RECORD], wmrsim_version=version())
-        record.write(folder)
+        with staged_folder(folder) as staging:
+            written = [write_trajectory(trajectory, staging / TRAJECTORY_CSV, "csv").name]
+            if tracking is not None:
+                written.append(write_table(staging / "tracking.csv", tracking,
+                                           TRACKING_COLUMNS).name)
+            written += write_pictures(trajectory, staging, run, outputs, tracking, progress)
+            record = RunRecord(
+                scenario=scenario.model_dump(mode="json"), method=trajectory.method,
+                frame=trajectory.frame, status=trajectory.status, message=trajectory.message,
+                warnings=list(trajectory.warnings), rows=len(trajectory),
+                wall_time_s={"simulation": simulated - started,
+                             "total": time.perf_counter() - started},
+                summary=summary, outputs=[*written, RUN_RECORD], wmrsim_version=version(),
+                notes=list(run.notes))
+            record.write(staging)
     except OSError as error:
         raise OutputError(folder, error) from None
     return RunOutcome(scenario, run, folder, trajectory, record, failure)
+
+
+def default_folder(source: str | Path | dict[str, Any], name: str, suffix: str = "") -> Path:
+    """``wmrsim-out/STEM`` for a scenario file, ``wmrsim-out/NAME`` for a built-in or a mapping.
+
+    A file edited from an exported built-in keeps the built-in's ``name`` but
+    writes beside it, under its own file name.
+    """
+    from wmrsim.io.builtin import BUILTIN
+
+    if isinstance(source, str | Path) and not (isinstance(source, str) and source in BUILTIN):
+        name = Path(source).stem or name
+    return Path("wmrsim-out") / f"{name}{suffix}"

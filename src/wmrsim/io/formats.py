@@ -29,7 +29,7 @@ import re
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import IO, Any
 
@@ -361,6 +361,104 @@ def load_run(source: str | Path) -> Trajectory:
                       name=name)
 
 
+# ---------------------------------------------------------------- output folders
+
+#: Files of a run folder (``wmrsim run``, then ``wmrsim report``): what replacing one may delete.
+RUN_FILES = re.compile(r"^(run\.json|trajectory\.csv|tracking\.csv|report\.html|"
+                       r"(states|path|inputs|energy|tracking)\.(png|svg|pdf)|"
+                       r"animation\.(gif|mp4))$")
+#: Files of an inverse-dynamics folder (``wmrsim inverse``).
+INVERSE_FILES = re.compile(r"^(inverse\.json|required_wrench\.(csv|png)|wheel_torques\.csv)$")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def _tidy(target: Path) -> None:
+    """Finish what a killed run left beside ``target``: its staging folder, a half-done swap."""
+    import shutil
+
+    for stale in target.parent.glob(f".{target.name}.staging-*"):
+        pid = stale.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+    previous = sorted(target.parent.glob(f".{target.name}.previous-*"))
+    if previous and not target.exists():  # killed between the two renames: put it back
+        os.replace(previous[-1], target)
+        previous = previous[:-1]
+    for leftover in previous:
+        pid = leftover.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def check_output_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES) -> Path:
+    """Refuse an output folder whose replacement would delete files wmrsim did not write.
+
+    ``target`` may be missing, empty, or a folder holding only files matching
+    ``owned`` or listed in its ``run.json`` (an earlier run's outputs); a
+    file, or a folder with other files in it, is a
+    :class:`~wmrsim.errors.ConfigError` naming ``out``.
+    """
+    target = Path(target)
+    if target.exists() and not target.is_dir():
+        raise ConfigError("out", str(target), "a folder for the outputs; this is a file")
+    if target.is_dir():
+        listed: set[str] = set()
+        try:  # files an earlier command listed in the folder's record are its own too
+            listed = set(map(str, read_json(target / RUN_RECORD).get("outputs", [])))
+        except (ConfigError, TypeError):
+            pass
+        foreign = sorted(p.name for p in target.iterdir()
+                         if not owned.match(p.name) and p.name not in listed)
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
+                                              if len(foreign) > 3 else "")
+            raise ConfigError("out", str(target), f"a new folder, or one that wmrsim wrote: "
+                              f"this one holds other files ({shown}), which replacing it "
+                              "would delete")
+    return target
+
+
+@contextmanager
+def staged_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES) -> Iterator[Path]:
+    """Write an output folder beside ``target``, and swap it in only when the block completes.
+
+    Yields the staging folder (``.NAME.staging-PID`` beside ``target``). When
+    the block completes, the staging folder replaces ``target``, so the folder
+    always holds exactly one run's files and never a mix of two; when it
+    raises (a failed write, Ctrl-C), the staging folder is removed and
+    ``target`` is untouched. What a killed run leaves behind is tidied by the
+    next run into the same folder. ``target`` is checked first by
+    :func:`check_output_folder`.
+    """
+    import shutil
+
+    target = check_output_folder(target, owned).absolute()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    _tidy(target)
+    staging = target.parent / f".{target.name}.staging-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    previous = target.parent / f".{target.name}.previous-{os.getpid()}"
+    if target.exists():
+        os.replace(target, previous)
+    os.replace(staging, target)
+    shutil.rmtree(previous, ignore_errors=True)
+
+
 # ---------------------------------------------------------------- records
 
 
@@ -405,6 +503,8 @@ class RunRecord:
     outputs : list of str
         The files of the run folder, ``run.json`` included.
     wmrsim_version : str
+    notes : list of str
+        What was adjusted on the way (e.g. ``output_dt`` fitted to a new ``dt``).
     """
 
     scenario: dict[str, Any]
@@ -418,6 +518,7 @@ class RunRecord:
     summary: dict[str, Any]
     outputs: list[str]
     wmrsim_version: str = ""
+    notes: list[str] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -429,6 +530,13 @@ class RunRecord:
         data = asdict(self)
         data.update(data.pop("extra"))
         return write_json(Path(folder) / RUN_RECORD, data)
+
+    def with_output(self, name: str) -> RunRecord:
+        """The record with ``name`` added to its outputs (e.g. ``report.html``), before run.json."""
+        if name in self.outputs:
+            return self
+        outputs = [item for item in self.outputs if item != RUN_RECORD]
+        return replace(self, outputs=[*outputs, name, RUN_RECORD])
 
     @classmethod
     def read(cls, folder: str | Path) -> RunRecord:
@@ -442,6 +550,11 @@ class RunRecord:
             if not isinstance(data.get(key), kind):
                 raise ConfigError("file", f"{path}, key {key!r}",
                                   f"a run record written by 'wmrsim run' ({key} a {kind.__name__})")
-        values = {key: data.get(key, "") for key in known}
-        values["rows"] = int(data.get("rows", 0)) if isinstance(data.get("rows"), int) else 0
+        values = {key: data[key] for key in known if key in data}
+        for key, kind in (("method", str), ("frame", str), ("status", str), ("message", str),
+                          ("wmrsim_version", str), ("rows", int), ("notes", list)):
+            if not isinstance(values.get(key, kind()), kind):
+                raise ConfigError("file", f"{path}, key {key!r}",
+                                  f"a run record written by 'wmrsim run' ({key} a {kind.__name__})")
+            values.setdefault(key, kind())
         return cls(**values, extra={k: v for k, v in data.items() if k not in known})

@@ -41,8 +41,9 @@ file to the integrator by name.
 
 from __future__ import annotations
 
+import math
 import re
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -332,6 +333,8 @@ class Run:
         The scenario's name.
     reference : Reference or None
         The desired trajectory of a tracking run.
+    notes : tuple of str
+        What was adjusted on the way from the file (see :func:`prepare_run`).
     """
 
     model: Model
@@ -340,6 +343,7 @@ class Run:
     options: SimulationOptions
     name: str = ""
     reference: Reference | None = None
+    notes: tuple[str, ...] = ()
 
     @property
     def robot(self) -> Robot:
@@ -520,18 +524,51 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
     return Run(model, eta0, zeta0, options, scenario.name, reference)
 
 
+def fit_output_dt(section: SimulationSection, changes: dict[str, Any]
+                  ) -> tuple[dict[str, Any], list[str]]:
+    """When ``dt`` is changed alone, refit the file's ``output_dt`` to a whole multiple of it.
+
+    ``output_dt`` becomes the nearest whole multiple of the new ``dt`` (at
+    least one step); a given ``output_dt`` wins. Returns the changes and a
+    note saying what was done (none when nothing needed fitting).
+    """
+    dt, output_dt = changes.get("dt"), section.output_dt
+    if dt is None or changes.get("output_dt") is not None or output_dt is None:
+        return changes, []
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        return changes, []
+    if not (math.isfinite(dt) and dt > 0):
+        return changes, []
+    ratio = output_dt / dt
+    steps = max(1, round(ratio))
+    if steps == ratio or abs(ratio - steps) <= 1e-9 * ratio:
+        return changes, []
+    fitted = steps * dt
+    note = (f"output_dt {output_dt:g} s is not a whole multiple of dt = {dt:g} s: rows are "
+            f"stored every {steps} step{'s' if steps > 1 else ''}, output_dt = {fitted:g} s "
+            "(set output_dt to choose)")
+    return {**changes, "output_dt": fitted}, [note]
+
+
 def prepare_run(source: str | Path | dict[str, Any], **simulation: Any) -> tuple[Scenario, Run]:
     """Load a scenario (built-in name, file or mapping), apply ``simulation`` overrides, build it.
 
-    Returns the resolved scenario (as it will be recorded) and its :class:`Run`;
-    nothing is simulated. Raises :class:`~wmrsim.errors.ConfigError` naming the key.
+    A ``dt`` given without ``output_dt`` refits the file's ``output_dt``
+    (:func:`fit_output_dt`) and says so in the run's notes. Returns the
+    resolved scenario (as it will be recorded) and its :class:`Run`; nothing
+    is simulated. Raises :class:`~wmrsim.errors.ConfigError` naming the key.
     """
     if isinstance(source, dict):
         scenario, base = parse_scenario(source), Path.cwd()
     else:
         scenario, base = load_scenario(source)
-    scenario = with_overrides(scenario, **simulation)
-    return scenario, build_run(scenario, base)
+    changes, notes = fit_output_dt(scenario.simulation,
+                                   {k: v for k, v in simulation.items() if v is not None})
+    scenario = with_overrides(scenario, **changes)
+    run = build_run(scenario, base)
+    return scenario, replace(run, notes=tuple(notes))
 
 
 def simulate_scenario(source: str | Path | dict[str, Any], **simulation: Any) -> Trajectory:

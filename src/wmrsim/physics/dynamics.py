@@ -27,9 +27,11 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike
 
+from wmrsim.errors import ConfigError
 from wmrsim.physics import equations
 from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body, rotation, transport_rate
 from wmrsim.physics.robot import Robot
+from wmrsim.validation import finite_vector
 
 
 @lru_cache(maxsize=256)
@@ -223,11 +225,14 @@ def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -
     Returns ``None`` when the robot has a friction-free component (no balance
     exists in general) or the iteration does not converge.
     """
+    if not isinstance(robot, Robot):
+        raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
+    tau = finite_vector("tau", tau, 3, "[F_x N, F_y N, M_z N m]")
     viscous = np.asarray(robot.viscous)
-    tau = np.asarray(tau, dtype=float)
     if np.any(viscous <= 0):
         return None
-    zeta = tau / viscous if guess is None else np.array(guess, dtype=float)
+    zeta = tau / viscous if guess is None else finite_vector(
+        "guess", guess, 3, "[u m/s, v m/s, r rad/s]").copy()
     scale = 1.0 + float(np.abs(tau).max())
     for _ in range(50):
         residual = coriolis_vector(robot, zeta) - friction_wrench(robot, zeta) - tau

@@ -8,6 +8,7 @@ the same numbers as :func:`wmrsim.simulate` of robot ``i``.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, WmrsimWarning
 from wmrsim.physics import equations
 from wmrsim.physics.dynamics import forward_dynamics, parameter_rows
 from wmrsim.physics.robot import (
@@ -225,7 +226,7 @@ class BatchResult:
         ``[x, y, psi, u, v, r]`` of every robot at the stored times
         (``save="every"``); rows after a robot's blow-up are NaN.
     final : ndarray (N, 6)
-        Last good state of every robot.
+        Final state of every robot; NaN for a robot that blew up.
     reductions : dict
         ``{channel: {"min": (N,), "max": (N,)}}`` over every step.
     failed_step : ndarray (N,) of int
@@ -391,6 +392,14 @@ def simulate_batch(
         )
         states[index], final[index], low[index], high[index] = sub[:4]
         bad_steps[index], bad_indices[index] = sub[4:]
+    failed = np.flatnonzero(bad_steps >= 0)
+    if failed.size:  # never silent: the count, the first robots, NaN where there is no result
+        final[failed] = np.nan
+        first = ", ".join(str(i) for i in failed[:5]) + (", ..." if failed.size > 5 else "")
+        warnings.warn(f"{failed.size} of {count} robots blew up (robots {first}); their final "
+                      "states are NaN, result.failed_step[i] gives the step and "
+                      "result.failed_component[i] the state component", WmrsimWarning,
+                      stacklevel=2)
     reductions = {name: {"min": low[:, k], "max": high[:, k]} for k, name in enumerate(reduce)}
     return BatchResult(
         t=grid.times_of(stored),

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim._jit import jitable
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text, quote
 from wmrsim.validation import finite_vector, plain, strictly_increasing_times
 
 WrenchFunction = Callable[[float, np.ndarray, np.ndarray], ArrayLike]
@@ -336,15 +336,16 @@ class CallableWrench(Wrench):
         self.function = function
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        raw = self.function(t, eta, zeta)
         try:
-            tau = np.asarray(self.function(t, eta, zeta), dtype=float)
+            tau = np.asarray(raw, dtype=float)
         except (TypeError, ValueError):
             tau = np.empty(0)
-        if tau.shape != (3,):
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
             raise ConfigError(
                 "wrench",
-                f"a callable returning shape {tau.shape} at t={t}",
-                "a callable tau(t, eta, zeta) returning 3 numbers [F_x, F_y, M_z]",
+                Text(f"a callable that returned {quote(raw)} at t = {t:g} s"),
+                "a callable tau(t, eta, zeta) returning 3 finite numbers [F_x N, F_y N, M_z N m]",
             )
         return tau
 

@@ -48,8 +48,8 @@ def report_data(run_dir: str | Path) -> dict[str, Any]:
     data: dict[str, Any] = {
         "name": record.name or folder.name,
         "t": trajectory.t[keep].tolist(),
-        "eta": trajectory.eta[keep].tolist(),
-        "zeta": trajectory.zeta[keep].tolist(),
+        "eta": _json_numbers(trajectory.eta[keep]),
+        "zeta": _json_numbers(trajectory.zeta[keep]),
         "footprint": robot.get("footprint", [0.6, 0.4]),
         "com": robot.get("com", [0.0, 0.0]),
         "desired": None,
@@ -58,8 +58,15 @@ def report_data(run_dir: str | Path) -> dict[str, Any]:
     tracking = folder / "tracking.csv"
     if tracking.is_file():
         _, table = read_table(tracking, what="tracking table")
-        data["desired"] = table[_thin(table.shape[0]), 1:3].tolist()
+        data["desired"] = _json_numbers(table[_thin(table.shape[0]), 1:3])
+    if not np.all(np.isfinite(trajectory.t)):
+        raise ConfigError("file", str(folder / TRAJECTORY_CSV), "finite times in column t")
     return data
+
+
+def _json_numbers(values: np.ndarray) -> list[Any]:
+    """Rows as lists for JSON, a non-finite value as null (the page draws a gap there)."""
+    return np.where(np.isfinite(values), values, None).tolist()
 
 
 def _parameters(record: RunRecord) -> list[list[str]]:
@@ -118,11 +125,18 @@ function el(name, attrs, parent) {
   if (parent) parent.appendChild(node);
   return node;
 }
+function known(p) { return p !== null && p[0] !== null && p[1] !== null; }
+function runs(points) {  // the stretches between missing (non-finite) samples: drawn with gaps
+  const out = [[]];
+  for (const p of points) { if (known(p)) out[out.length - 1].push(p); else out.push([]); }
+  return out.filter(run => run.length > 0);
+}
 function bounds(points) {
   let lo = [Infinity, Infinity], hi = [-Infinity, -Infinity];
-  for (const p of points) for (let k = 0; k < 2; k++) {
+  for (const p of points) if (known(p)) for (let k = 0; k < 2; k++) {
     lo[k] = Math.min(lo[k], p[k]); hi[k] = Math.max(hi[k], p[k]);
   }
+  if (!(lo[0] <= hi[0])) return [[-1, -1], [1, 1]];
   return [lo, hi];
 }
 const n = data.t.length;
@@ -137,8 +151,10 @@ function sx(x) { return W / 2 + (x - cx) * scale; }
 function sy(y) { return H / 2 - (y - cy) * scale; }
 const svg = document.getElementById("path");
 function polyline(points, attrs) {
-  return el("polyline", Object.assign({ points: points.map(p => sx(p[0]) + "," + sy(p[1])).join(" "),
-    fill: "none" }, attrs), svg);
+  for (const run of runs(points)) {
+    el("polyline", Object.assign({ points: run.map(p => sx(p[0]) + "," + sy(p[1])).join(" "),
+      fill: "none" }, attrs), svg);
+  }
 }
 if (data.desired) polyline(data.desired, { stroke: "#777", "stroke-dasharray": "6 4", "stroke-width": 1.5 });
 polyline(data.eta, { stroke: "#1f77b4", "stroke-width": 1.5 });
@@ -153,12 +169,16 @@ for (let k = 0; k < 6; k++) {
   const box = el("svg", { width: 250, height: 150, viewBox: "0 0 250 150" });
   document.getElementById("charts").appendChild(box);
   const series = data.t.map((t, i) => k < 3 ? data.eta[i][k] : data.zeta[i][k - 3]);
-  let ymin = Math.min(...series), ymax = Math.max(...series);
+  const values = series.filter(y => y !== null);
+  let ymin = values.length ? values.reduce((a, b) => Math.min(a, b)) : -1;
+  let ymax = values.length ? values.reduce((a, b) => Math.max(a, b)) : 1;
   if (ymax - ymin < 1e-12) { ymin -= 1; ymax += 1; }
   const t0 = data.t[0], t1 = data.t[n - 1] > t0 ? data.t[n - 1] : t0 + 1;
   const px = t => 35 + (t - t0) / (t1 - t0) * 205, py = y => 130 - (y - ymin) / (ymax - ymin) * 110;
-  el("polyline", { points: series.map((y, i) => px(data.t[i]) + "," + py(y)).join(" "),
-    fill: "none", stroke: "#1f77b4", "stroke-width": 1.2 }, box);
+  for (const run of runs(series.map((y, i) => y === null ? null : [data.t[i], y]))) {
+    el("polyline", { points: run.map(([t, y]) => px(t) + "," + py(y)).join(" "),
+      fill: "none", stroke: "#1f77b4", "stroke-width": 1.2 }, box);
+  }
   el("text", { x: 35, y: 14, "font-size": 11 }, box).textContent = names[k];
   el("text", { x: 2, y: 24, "font-size": 9 }, box).textContent = ymax.toPrecision(3);
   el("text", { x: 2, y: 132, "font-size": 9 }, box).textContent = ymin.toPrecision(3);
@@ -172,7 +192,9 @@ for (const [key, value] of data.parameters) {
 const slider = document.getElementById("slider");
 slider.max = n - 1;
 function draw(i) {
+  document.getElementById("clock").textContent = "t = " + data.t[i].toFixed(2) + " s";
   const [x, y, psi] = data.eta[i], [l, w] = data.footprint;
+  if (x === null || y === null || psi === null) { robot.setAttribute("points", ""); return; }
   const c = Math.cos(psi), s = Math.sin(psi);
   const corners = [[-1, -1], [1, -1], [1, 1], [-1, 1]].map(([a, b]) => {
     const bx = a * l / 2, by = b * w / 2;
@@ -207,11 +229,16 @@ document.body.dataset.ready = "1";
 
 
 def write_report(run_dir: str | Path, path: str | Path | None = None) -> Path:
-    """Write the run's interactive report (default ``RUN_DIR/report.html``)."""
+    """Write the run's interactive report (default ``RUN_DIR/report.html``).
+
+    A report written into the run folder joins the outputs its ``run.json`` lists.
+    """
     data = report_data(run_dir)
     target = Path(run_dir) / "report.html" if path is None else Path(path)
-    payload = json.dumps(data).replace("</", "<\\/")  # no early end of the script element
+    payload = json.dumps(data, allow_nan=False).replace("</", "<\\/")  # no early </script>
     page = _PAGE.replace("__NAME__", html.escape(str(data["name"]))).replace("__DATA__", payload)
     with atomic_write(target) as stream:
         stream.write(page)
+    if target.resolve().parent == Path(run_dir).resolve():
+        RunRecord.read(run_dir).with_output(target.name).write(run_dir)
     return target
