@@ -116,7 +116,7 @@ def test_scenarios_lists_and_exports_the_built_ins():
     result = invoke("scenarios")
     assert result.exit_code == 0
     for name in BUILTIN:
-        assert name[:12] in result.stdout
+        assert name in result.stdout  # never truncated
     exported = invoke("scenarios", "--export", "circle")
     assert yaml.safe_load(exported.stdout) == BUILTIN["circle"]
     assert invoke("scenarios", "--export", "nope").exit_code == 2

@@ -1,19 +1,58 @@
-"""The README's Python example runs and its printed numbers are what the code gives."""
+"""The docs run as written: every Python snippet, every README command, and their numbers."""
 
 from __future__ import annotations
 
+import os
 import re
+import shlex
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import wmrsim
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = [README, *sorted((ROOT / "docs").glob("*.md"))]
 
 
 def python_blocks(text: str) -> list[str]:
     return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
+def bash_blocks(text: str) -> list[str]:
+    return re.findall(r"```bash\n(.*?)```", text, flags=re.S)
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_every_python_snippet_runs_in_order(doc, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for number, block in enumerate(python_blocks(doc.read_text())):
+        exec(compile(block, f"{doc.name} python block {number + 1}", "exec"), namespace)
+
+
+@pytest.mark.slow
+def test_every_readme_command_runs_when_pasted_in_order(tmp_path):
+    """The ``wmrsim`` lines of the README's shell blocks, in order, in a fresh folder."""
+    shutil.copytree(ROOT / "examples", tmp_path / "examples")
+    script = Path(sys.executable).with_name("wmrsim")
+    env = {**os.environ, "PATH": f"{script.parent}{os.pathsep}{os.environ['PATH']}"}
+    lines = [line.split("  #")[0].strip() for block in bash_blocks(README.read_text())
+             for line in block.splitlines() if line.startswith("wmrsim ")]
+    assert len(lines) >= 10
+    for line in lines:
+        done = subprocess.run(line, shell=True, cwd=tmp_path, env=env, capture_output=True,
+                              text=True, timeout=300)
+        assert done.returncode == 0, f"{line}\n{done.stderr}"
+        assert "Traceback" not in done.stderr, line
+    assert (tmp_path / "wmrsim-out" / "my-robot" / "run.json").is_file()
+    assert (tmp_path / "wmrsim-out" / "circle" / "report.html").is_file()
+    assert shlex.split(lines[0]) == ["wmrsim", "run"]
 
 
 def test_readme_python_example_runs_and_matches_its_comments():

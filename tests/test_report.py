@@ -1,7 +1,12 @@
-"""The interactive report page in a real headless browser (Debian's chromium)."""
+"""The interactive report page, and in a real headless browser (Debian's chromium).
+
+Without a chromium on PATH the browser tests are skipped with the reason;
+``WMRSIM_REQUIRE_BROWSER=1`` (set by ``.ci/run``) makes a missing browser a failure.
+"""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -18,12 +23,18 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
+NO_BROWSER = ("no chromium on PATH: install it to check the report page in a browser "
+              "(Debian: apt-get install chromium; macOS: brew install --cask chromium)")
+
+
 def browser() -> str:
     for name in ("chromium", "chromium-browser", "google-chrome"):
         found = shutil.which(name)
         if found:
             return found
-    raise AssertionError("no chromium on PATH: 'make test' installs Debian's chromium package")
+    if os.environ.get("WMRSIM_REQUIRE_BROWSER"):
+        raise AssertionError(NO_BROWSER)
+    pytest.skip(NO_BROWSER)
 
 
 @pytest.fixture(scope="module")

@@ -37,9 +37,11 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain help: no "<bool>" on flags, brackets printed as written
 )
-console = Console()
-errors = Console(stderr=True)
+# user text (names, paths, values) is printed as written: no markup, no ":emoji:" codes
+console = Console(emoji=False, highlight=False)
+errors = Console(stderr=True, emoji=False, highlight=False)
 
 
 def _fail_config(error: ConfigError) -> typer.Exit:
@@ -113,8 +115,8 @@ def run(
     )] = False,
     fps: Annotated[float, typer.Option(help="Animation frame rate, frames/s.")] = 20.0,
     speed: Annotated[float | None, typer.Option(
-        help="Real-time factor of the animation (simulated s per s) [default: real time, "
-             "faster when the frame budget requires].",
+        help="Real-time factor of the animation, simulated s per s (default: real time, "
+             "faster when the frame budget requires).",
     )] = None,
     video: Annotated[str, typer.Option(
         "--format", help="Animation format: gif (Pillow) or mp4 (imageio-ffmpeg).",
@@ -267,8 +269,9 @@ def scenarios(
         console.print(escape(text), end="", highlight=False)
         return
     table = Table(title="built-in scenarios")
-    for column in ("name", "wrench (N, N, N m)", "viscous b", "duration (s)", "description"):
-        table.add_column(column)
+    table.add_column("name", no_wrap=True, min_width=max(len(name) for name in BUILTIN))
+    for column in ("wrench (N, N, N m)", "viscous b", "duration (s)", "description"):
+        table.add_column(column, overflow="fold")
     for name, data in BUILTIN.items():
         table.add_row(name, str(data["input"]["wrench"]), str(data["friction"]["viscous"]),
                       str(data["simulation"]["duration"]), data["description"])
