@@ -88,3 +88,22 @@ def test_report_needs_a_run_folder(tmp_path):
     with pytest.raises(ConfigError, match="wmrsim run"):
         write_report(tmp_path)
     assert invoke("report", str(tmp_path)).exit_code == 2
+
+
+def test_a_run_with_missing_samples_still_renders_with_gaps(tmp_path):
+    """A NaN in trajectory.csv is embedded as null: the page renders, its lines break there."""
+    folder = tmp_path / "run"
+    assert invoke("run", "circle", "--out", str(folder), "--duration", "10", "--no-figures",
+                  "--no-animation", "--quiet").exit_code == 0
+    rows = (folder / "trajectory.csv").read_text().splitlines()
+    for k in (30, 31, 60):  # x of three samples, two in a row
+        cells = rows[k].split(",")
+        cells[1] = "nan"
+        rows[k] = ",".join(cells)
+    (folder / "trajectory.csv").write_text("\n".join(rows) + "\n")
+    assert invoke("report", str(folder)).exit_code == 0
+    dom = run_browser("--dump-dom", (folder / "report.html").as_uri(),
+                      profile=tmp_path / "c").stdout
+    body = re.search(r"<body[^>]*>", dom).group(0)
+    assert 'data-ready="1"' in body and "data-error" not in body
+    assert dom.count("<polyline") >= 3 + 6 + 2  # the path and the x chart in three pieces each

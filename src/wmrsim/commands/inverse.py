@@ -20,7 +20,7 @@ from wmrsim.control.inverse import (
     allocate_to_wheels,
     required_wrench,
 )
-from wmrsim.errors import ConfigError, OutputError
+from wmrsim.errors import MISSING, ConfigError, OutputError
 from wmrsim.io.formats import (
     INVERSE_FILES,
     check_output_folder,
@@ -63,7 +63,7 @@ def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | N
     """
     scenario, run = prepare_run(source)
     if run.reference is None:
-        raise ConfigError("reference", None, "a reference block (see docs/tracking.md)")
+        raise ConfigError("reference", MISSING, "a reference block to invert (docs/tracking.md)")
     need = required_wrench(run.robot, run.reference, run.options.grid().output_times())
     wheels = None if run.layout is None else allocate_to_wheels(run.layout, need)
     folder = Path(out) if out is not None else default_folder(source, scenario.name, "-inverse")

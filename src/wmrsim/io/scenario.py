@@ -487,7 +487,8 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
         robot = Robot(section.mass, section.inertia, tuple(section.com), tuple(section.footprint),
                       scenario.friction.viscous)
     except ConfigError as error:
-        raise error.under("friction" if error.path == "viscous" else "robot") from None
+        raise error.under("friction" if error.path.split("[")[0] == "viscous" else "robot") \
+            from None
     try:
         wrench = ScheduledWrench.of(schedule_from(scenario.input.wrench, 3, base, WRENCH_UNITS,
                                                   WRENCH_CHANNELS))

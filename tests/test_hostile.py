@@ -1,0 +1,483 @@
+"""A hostile user's battery: bad files, options, folders and API calls, each with its exit code.
+
+Every case runs in this process (the command line through typer's runner, the
+API directly). A bad input must end with exit code 2 and a short message that
+names the key, option or file; nothing may end in a traceback, a runaway in
+time or memory, or silent acceptance. Cases that are fine (an empty file, a
+BOM, ``1e-3``) are here too: refusing them is a defect as well.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import invoke
+from wmrsim import (
+    ConfigError,
+    PiecewiseWrench,
+    Robot,
+    RobotBatch,
+    SimulationOptions,
+    SineWrench,
+    simulate,
+    simulate_batch,
+    simulate_differential,
+    steady_state,
+)
+from wmrsim.io.builtin import BUILTIN
+from wmrsim.physics.wheels import differential, mecanum_4
+
+GOOD = BUILTIN["push"]
+
+
+def scenario(**sections):
+    """The push scenario with ``sections`` merged in (a section set to None is removed)."""
+    data = json.loads(json.dumps(GOOD))
+    for key, value in sections.items():
+        if value is None:
+            data.pop(key, None)
+        elif isinstance(value, dict) and isinstance(data.get(key), dict):
+            data[key] = {**data[key], **value}
+        else:
+            data[key] = value
+    return yaml.safe_dump(data)
+
+
+def nested(depth: int) -> str:
+    return "robot: " + "[" * depth + "]" * depth + "\n"
+
+
+def alias_bomb(levels: int = 9, inside: str = "") -> str:
+    lines = ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
+    for k in range(1, levels):
+        lines.append(f"a{k}: &a{k} [" + ", ".join([f"*a{k - 1}"] * 9) + "]")
+    return "\n".join(lines) + "\n" + inside
+
+
+WHEELS = {"layout": "differential", "half_track": 0.2, "wheel_radius": 0.1}
+TRACK = {"type": "circle", "radius": 1.0, "rate": 0.3}
+
+#: (id, file text or bytes, extra arguments, exit code, words the output must contain)
+CHECK_CASES = [
+    # the file itself
+    ("empty-file", "", [], 0, ["ok: scenario"]),
+    ("only-comments", "# nothing here\n# at all\n", [], 0, ["ok: scenario"]),
+    ("utf8-bom", b"\xef\xbb\xbf" + scenario().encode(), [], 0, ["ok: push"]),
+    ("binary-garbage", bytes(range(256)) * 4, [], 2, ["UTF-8", "s.yaml"]),
+    ("utf16", scenario().encode("utf-16"), [], 2, ["UTF-8"]),
+    ("latin1", "name: caf\xe9\n".encode("latin-1"), [], 2, ["UTF-8"]),
+    ("top-level-list", "- 1\n- 2\n", [], 2, ["mapping"]),
+    ("top-level-scalar", "42\n", [], 2, ["mapping"]),
+    ("top-level-string", "hello\n", [], 2, ["mapping"]),
+    ("invalid-yaml", "robot: [unclosed\n", [], 2, ["valid YAML"]),
+    ("bad-indentation", "robot:\n  mass: 1\n mass2: 2\n", [], 2, ["valid YAML"]),
+    ("tab-indentation", "robot:\n\tmass: 1\n", [], 2, ["valid YAML"]),
+    ("over-one-megabyte", "name: big\n" + "# padding\n" * 110_000, [], 2, ["bytes"]),
+    ("duplicate-top-key", "name: a\nname: b\n", [], 2, ["name", "twice", "lines 1 and 2"]),
+    ("duplicate-nested-key", "robot:\n  mass: 10.0\n  mass: -5\n", [], 2,
+     ["robot.mass", "twice", "lines 2 and 3"]),
+    ("duplicate-in-a-list", "wheels:\n  layout: custom\n  wheels:\n    - position: [0, 0.2]\n"
+     "      position: [0, 0.3]\n", [], 2, ["wheels.wheels[0].position", "twice"]),
+    ("alias-bomb", alias_bomb(), [], 2, ["alias"]),
+    ("alias-bomb-in-mass", alias_bomb(9, "robot:\n  mass: *a8\n"), [], 2, ["alias"]),
+    ("recursive-alias", "a: &a [*a]\n", [], 2, ["contains itself"]),
+    ("deep-flow-nesting", nested(5000), [], 2, ["s.yaml"]),
+    ("deep-block-nesting", "robot:\n" + "".join("  " * i + "- \n" for i in range(1, 200)),
+     [], 2, ["deeper than"]),
+    ("json-duplicate", None, ["json:dup"], 2, ["robot.mass", "twice"]),
+    ("json-valid", None, ["json:ok"], 0, ["ok: j"]),
+    ("json-invalid", None, ["json:bad"], 2, ["valid YAML or JSON"]),
+    ("json-deep", None, ["json:deep"], 2, ["s.json"]),
+    # numbers
+    ("exponent-without-dot", scenario(robot={"mass": "1e1"}).replace("'1e1'", "1e1"), [], 0,
+     ["ok"]),
+    ("exponent-in-dt", "simulation:\n  dt: 1e-2\n  duration: 1\n", [], 0, ["dt = 0.01 s"]),
+    ("exponent-in-angle", "initial:\n  pose: [0, 0, 1e-1]\n", [], 0, ["ok"]),
+    ("degrees", "initial:\n  pose: [0, 0, 45 deg]\n", [], 0, ["ok"]),
+    ("grads", "initial:\n  pose: [0, 0, 45 grad]\n", [], 2, ["initial.pose[2]", "45 deg"]),
+    ("degrees-on-x", "initial:\n  pose: [45 deg, 0, 0]\n", [], 2, ["initial.pose[0]"]),
+    ("rate-with-angle-unit", "initial:\n  velocity: [0, 0, 10 deg]\n", [], 2,
+     ["initial.velocity[2]", "deg/s"]),
+    ("mass-boolean", "robot:\n  mass: true\n", [], 2, ["robot.mass", "boolean"]),
+    ("mass-string", "robot:\n  mass: heavy\n", [], 2, ["robot.mass", "number"]),
+    ("mass-null", "robot:\n  mass: null\n", [], 2, ["robot.mass"]),
+    ("mass-nan", "robot:\n  mass: .nan\n", [], 2, ["robot.mass", "positive"]),
+    ("mass-inf", "robot:\n  mass: .inf\n", [], 2, ["robot.mass", "positive"]),
+    ("mass-negative", "robot:\n  mass: -1\n", [], 2, ["robot.mass", "positive"]),
+    ("mass-zero", "robot:\n  mass: 0\n", [], 2, ["robot.mass", "positive"]),
+    ("mass-list", "robot:\n  mass: [1, 2]\n", [], 2, ["robot.mass"]),
+    ("mass-subnormal", "robot:\n  mass: 1.0e-320\n", [], 2, ["robot.mass"]),
+    ("inertia-negative", "robot:\n  inertia: -0.1\n", [], 2, ["robot.inertia"]),
+    ("com-absurd", "robot:\n  com: [1.0e200, 0]\n", [], 2, ["robot.com", "finite"]),
+    ("com-short", "robot:\n  com: [0.1]\n", [], 2, ["robot.com", "not 1"]),
+    ("com-string-item", "robot:\n  com: [0.1, x]\n", [], 2, ["robot.com[1]"]),
+    ("com-mapping", "robot:\n  com: {x: 1}\n", [], 2, ["robot.com"]),
+    ("footprint-zero", "robot:\n  footprint: [0.6, 0]\n", [], 2, ["robot.footprint"]),
+    ("viscous-negative", "friction:\n  viscous: -0.5\n", [], 2, ["friction.viscous"]),
+    ("viscous-two", "friction:\n  viscous: [1, 2]\n", [], 2, ["friction.viscous", "3"]),
+    ("viscous-negative-item", "friction:\n  viscous: [1, -2, 3]\n", [], 2,
+     ["friction.viscous[1]"]),
+    ("viscous-string", "friction:\n  viscous: sticky\n", [], 2, ["friction.viscous"]),
+    ("pose-short", "initial:\n  pose: [0, 0]\n", [], 2, ["initial.pose", "not 2"]),
+    ("velocity-long", "initial:\n  velocity: [0, 0, 0, 0]\n", [], 2, ["initial.velocity"]),
+    ("pose-string", "initial:\n  pose: here\n", [], 2, ["initial.pose"]),
+    # unknown keys
+    ("unknown-top-key", "robots: {}\n", [], 2, ["robots", "no such key"]),
+    ("unknown-robot-key", "robot:\n  colour: red\n", [], 2, ["robot.colour", "no such key"]),
+    ("unknown-simulation-key", "simulation:\n  engine: gpu\n", [], 2, ["simulation.engine"]),
+    ("name-path", "name: ../escape\n", [], 2, ["name", "folder name"]),
+    ("name-markup", "name: '[bold]x'\n", [], 2, ["[bold]x"]),
+    ("description-markup", "description: ':x: [red]alarm'\n", [], 0, ["ok"]),
+    # inputs
+    ("wrench-short", "input:\n  wrench: [1, 2]\n", [], 2, ["input.wrench", "not 2"]),
+    ("wrench-string", "input:\n  wrench: push\n", [], 2, ["input.wrench"]),
+    ("wrench-item", "input:\n  wrench: [1, x, 0]\n", [], 2, ["input.wrench[1]"]),
+    ("wrench-unknown-type", "input:\n  wrench: {type: ramp}\n", [], 2, ["input.wrench"]),
+    ("piecewise-rows", "input:\n  wrench: {type: piecewise, times: [0, 1], values: [[1,0,0]]}\n",
+     [], 2, ["input.wrench.values", "2 rows"]),
+    ("piecewise-decreasing", "input:\n  wrench: {type: piecewise, times: [1, 0], "
+     "values: [[1,0,0],[0,0,0]]}\n", [], 2, ["input.wrench.times", "increasing"]),
+    ("piecewise-no-values", "input:\n  wrench: {type: piecewise, times: [0]}\n", [], 2,
+     ["input.wrench.values"]),
+    ("sine-short", "input:\n  wrench: {type: sine, offset: [1, 0]}\n", [], 2,
+     ["input.wrench.offset"]),
+    ("sine-extra-key", "input:\n  wrench: {type: sine, period: 3}\n", [], 2,
+     ["input.wrench.period"]),
+    ("table-missing", "input:\n  wrench: {type: table, file: nowhere.csv}\n", [], 2,
+     ["nowhere.csv"]),
+    ("table-binary", "input:\n  wrench: {type: table, file: t.csv}\n", ["table:binary"], 2,
+     ["t.csv", "UTF-8"]),
+    ("table-ragged", "input:\n  wrench: {type: table, file: t.csv}\n", ["table:ragged"], 2,
+     ["t.csv", "data row 2"]),
+    ("table-header", "input:\n  wrench: {type: table, file: t.csv}\n", ["table:header"], 2,
+     ["t.csv", "header"]),
+    ("table-backwards", "input:\n  wrench: {type: table, file: t.csv}\n", ["table:backwards"],
+     2, ["t.csv", "increasing"]),
+    ("table-nan", "input:\n  wrench: {type: table, file: t.csv}\n", ["table:nan"], 2,
+     ["t.csv"]),
+    ("table-bom", "input:\n  wrench: {type: table, file: t.csv}\n", ["table:bom"], 0, ["ok"]),
+    ("wheel-torques-without-wheels", "input:\n  wheel_torques: [1, 1]\n", [], 2,
+     ["input.wheel_torques", "wheels block"]),
+    # wheels
+    ("wheels-unknown-layout", "wheels: {layout: tricycle}\n", [], 2, ["wheels.layout"]),
+    ("wheels-wrench-input", yaml.safe_dump({"wheels": WHEELS, "input": {"wrench": [1, 0, 0]}}),
+     [], 2, ["input.wrench", "wheel_torques"]),
+    ("wheels-torque-count", yaml.safe_dump({"wheels": WHEELS, "input": {"wheel_torques": [1]}}),
+     [], 2, ["input.wheel_torques", "2 finite numbers"]),
+    ("wheels-half-wheelbase-on-differential",
+     yaml.safe_dump({"wheels": {**WHEELS, "half_wheelbase": 0.3}}), [], 2,
+     ["wheels.half_wheelbase"]),
+    ("wheels-radius-on-mecanum", yaml.safe_dump({"wheels": {"layout": "mecanum-4",
+                                                            "radius": 0.2}}), [], 2,
+     ["wheels.radius"]),
+    ("wheels-mu-on-mecanum", yaml.safe_dump({"wheels": {"layout": "mecanum-4", "mu": 0.5}}), [],
+     2, ["wheels.mu", "holonomic"]),
+    ("wheels-rolling-on-differential", yaml.safe_dump({"wheels": {**WHEELS, "rolling": 0.1}}),
+     [], 2, ["wheels.rolling"]),
+    ("wheels-model-on-skid-steer", yaml.safe_dump({"wheels": {"layout": "skid-steer-4",
+                                                              "model": "multiplier"}}), [], 2,
+     ["wheels.model"]),
+    ("wheels-mu-negative", yaml.safe_dump({"wheels": {**WHEELS, "mu": -0.5}}), [], 2,
+     ["wheels.mu", "positive"]),
+    ("wheels-mu-zero-skid", yaml.safe_dump({"wheels": {"layout": "skid-steer-4", "mu": 0}}),
+     [], 2, ["wheels.mu"]),
+    ("wheels-rolling-bad", yaml.safe_dump({"wheels": {"layout": "skid-steer-4",
+                                                      "rolling": 1.5}}), [], 2,
+     ["wheels.rolling"]),
+    ("wheels-half-track-negative", yaml.safe_dump({"wheels": {**WHEELS, "half_track": -0.2}}),
+     [], 2, ["wheels.half_track"]),
+    ("wheels-list-on-preset", yaml.safe_dump({"wheels": {**WHEELS, "wheels": [
+        {"position": [0, 0.2]}]}}), [], 2, ["wheels.wheels"]),
+    ("wheels-custom-empty", "wheels: {layout: custom}\n", [], 2, ["wheels.wheels", "missing"]),
+    ("wheels-custom-with-dimension", "wheels: {layout: custom, wheel_radius: 0.1, wheels: "
+     "[{position: [0, 0.2]}, {position: [0, -0.2]}]}\n", [], 2, ["wheels.wheel_radius"]),
+    ("wheels-custom-gamma-90", "wheels: {layout: custom, wheels: [{position: [0, 0.2], "
+     "kind: mecanum, gamma: 90 deg}, {position: [0, -0.2]}]}\n", [], 2,
+     ["wheels.wheels[0].gamma"]),
+    ("wheels-custom-kind", "wheels: {layout: custom, wheels: [{position: [0, 0.2], "
+     "kind: caster}, {position: [0, -0.2]}]}\n", [], 2, ["wheels.wheels[0].kind"]),
+    ("wheels-custom-radius", "wheels: {layout: custom, wheels: [{position: [0, 0.2], "
+     "radius: -1}, {position: [0, -0.2]}]}\n", [], 2, ["wheels.wheels[0].radius"]),
+    ("wheels-custom-one-wheel", "wheels: {layout: custom, wheels: [{position: [0, 0.2]}]}\n",
+     [], 2, ["wheels"]),
+    ("wheels-differential-sideways", yaml.safe_dump({"wheels": WHEELS, "initial": {
+        "velocity": [1, 0.5, 0]}}), [], 2, ["initial.velocity[1]"]),
+    ("wheels-differential-inertial", yaml.safe_dump({"wheels": WHEELS, "simulation": {
+        "frame": "inertial"}}), [], 2, ["simulation.frame", "differential drive"]),
+    ("wheels-controller-on-differential", yaml.safe_dump({"wheels": WHEELS, "reference": TRACK,
+                                                          "controller": {
+                                                              "type": "computed-torque"}}),
+     [], 2, ["controller", "omni or mecanum"]),
+    ("wheels-skid-com-outside", yaml.safe_dump({"wheels": {"layout": "skid-steer-4"},
+                                                "robot": {"com": [1.0, 0]}}), [], 2,
+     ["com", "wheel rectangle"]),
+    # references and controllers
+    ("reference-unknown-type", "reference: {type: spiral}\n", [], 2, ["reference"]),
+    ("reference-quintic-missing", "reference: {type: quintic, start: [0, 0], duration: 3}\n",
+     [], 2, ["reference.end", "required"]),
+    ("reference-hold-missing", "reference: {type: line, heading: hold}\n", [], 2,
+     ["reference.hold", "missing"]),
+    ("reference-hold-with-tangent", "reference: {type: line, hold: 0.3}\n", [], 2,
+     ["reference.hold"]),
+    ("reference-bad-heading", "reference: {type: line, heading: sideways}\n", [], 2,
+     ["reference.heading"]),
+    ("reference-profile-missing", "reference: {type: line, heading: {type: profile, "
+     "start: 0}}\n", [], 2, ["reference.heading"]),
+    ("reference-radius-negative", "reference: {type: circle, radius: -1}\n", [], 2,
+     ["reference.radius"]),
+    ("reference-rate-zero", "reference: {type: circle, rate: 0}\n", [], 2, ["reference.rate"]),
+    ("reference-line-distance-only", "reference: {type: line, distance: 2}\n", [], 2,
+     ["reference.distance"]),
+    ("reference-waypoints-both", "reference: {type: waypoints, points: [[0,0],[1,1]], "
+     "times: [0, 1], speed: 1}\n", [], 2, ["reference.times"]),
+    ("reference-waypoints-one", "reference: {type: waypoints, points: [[0,0]], speed: 1}\n", [],
+     2, ["reference.points"]),
+    ("reference-extra-key", "reference: {type: circle, size: 3}\n", [], 2, ["reference.size"]),
+    ("controller-without-reference", "controller: {type: computed-torque}\n", [], 2,
+     ["reference", "missing"]),
+    ("controller-with-wrench", yaml.safe_dump({"reference": TRACK, "controller": {
+        "type": "body-pd"}, "input": {"wrench": [1, 0, 0]}}), [], 2, ["input.wrench"]),
+    ("controller-feedforward-on-computed-torque", yaml.safe_dump({
+        "reference": TRACK, "controller": {"type": "computed-torque", "feedforward": True}}), [],
+     2, ["controller.feedforward"]),
+    ("controller-kp-negative", yaml.safe_dump({"reference": TRACK, "controller": {
+        "type": "computed-torque", "kp": -1}}), [], 2, ["controller.kp", "positive definite"]),
+    ("controller-kp-shape", yaml.safe_dump({"reference": TRACK, "controller": {
+        "type": "computed-torque", "kp": [1, 2]}}), [], 2, ["controller.kp"]),
+    ("controller-kp-string", yaml.safe_dump({"reference": TRACK, "controller": {
+        "type": "computed-torque", "kp": "stiff"}}), [], 2, ["controller.kp"]),
+    ("controller-limits-negative", yaml.safe_dump({"reference": TRACK, "controller": {
+        "type": "body-pd", "limits": [1, -1, 1]}}), [], 2, ["controller.limits"]),
+    ("controller-model-mass", yaml.safe_dump({"reference": TRACK, "controller": {
+        "type": "computed-torque", "model": {"mass": -3}}}), [], 2, ["controller.model.mass"]),
+    ("controller-unknown-type", yaml.safe_dump({"reference": TRACK, "controller": {
+        "type": "lqr"}}), [], 2, ["controller"]),
+    # simulation options
+    ("method-unknown", "simulation: {method: rk5}\n", [], 2, ["simulation.method", "one of"]),
+    ("frame-unknown", "simulation: {frame: world}\n", [], 2, ["simulation.frame"]),
+    ("implicit-with-rk4", "simulation: {method: rk4, implicit_damping: true}\n", [], 2,
+     ["simulation.implicit_damping"]),
+    ("implicit-inertial", "simulation: {frame: inertial, implicit_damping: true}\n", [], 2,
+     ["simulation.implicit_damping"]),
+    ("implicit-string", "simulation: {implicit_damping: maybe}\n", [], 2,
+     ["simulation.implicit_damping"]),
+    ("output-dt-not-multiple", "simulation: {dt: 0.1, output_dt: 0.15}\n", [], 2,
+     ["simulation.output_dt", "multiple"]),
+    ("duration-below-dt", "simulation: {dt: 0.1, duration: 0.05}\n", [], 2,
+     ["simulation.duration"]),
+    ("dt-zero", "simulation: {dt: 0}\n", [], 2, ["simulation.dt", "positive"]),
+    ("dt-nan", "simulation: {dt: .nan}\n", [], 2, ["simulation.dt"]),
+    ("rtol-negative", "simulation: {method: dop853, rtol: -1}\n", [], 2, ["simulation.rtol"]),
+    ("storage-too-large", "simulation: {duration: 1.0e9, dt: 1.0e-6}\n", [], 2,
+     ["simulation.output_dt", "GiB"]),
+    ("storage-fits-with-output-dt", "simulation: {duration: 1.0e5, dt: 1.0, output_dt: 1.0e4}\n",
+     [], 0, ["ok"]),
+]
+
+
+def write_case(tmp_path, text, extras):
+    """Write the scenario (and any table it needs); return its path."""
+    path = tmp_path / "s.yaml"
+    for extra in extras:
+        kind, _, which = extra.partition(":")
+        if kind == "json":
+            path = tmp_path / "s.json"
+            path.write_text({"dup": '{"robot": {"mass": 1, "mass": 2}}',
+                             "ok": '{"name": "j", "robot": {"mass": 1e-3}}',
+                             "bad": '{"robot": ', "deep": "[" * 5000 + "]" * 5000}[which])
+        elif kind == "table":
+            table = tmp_path / "t.csv"
+            contents = {"binary": bytes(range(256)), "ragged": b"t,Fx,Fy,Mz\n0,0,0,0\n1,0,0\n",
+                        "header": b"time,Fx,Fy,Mz\n0,0,0,0\n1,0,0,0\n",
+                        "backwards": b"t,Fx,Fy,Mz\n1,0,0,0\n0,0,0,0\n",
+                        "nan": b"t,Fx,Fy,Mz\n0,0,0,0\n1,nan,0,0\n",
+                        "bom": b"\xef\xbb\xbft,Fx,Fy,Mz\n0,0,0,0\n1,1,0,0\n"}
+            table.write_bytes(contents[which])
+    if text is not None:
+        path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return path
+
+
+def assert_clean(result, code, words):
+    output = result.stdout + result.stderr
+    assert result.exit_code == code, output
+    assert "Traceback" not in output, output
+    for word in words:
+        assert word in output, (word, output)
+    assert len(output) < 4000 and max(map(len, output.splitlines() or [""])) < 700, output
+
+
+@pytest.mark.parametrize(("text", "extras", "code", "words"),
+                         [case[1:] for case in CHECK_CASES], ids=[c[0] for c in CHECK_CASES])
+def test_check_refuses_every_bad_file_by_name_and_accepts_every_good_one(tmp_path, text, extras,
+                                                                         code, words):
+    path = write_case(tmp_path, text, extras)
+    started = time.perf_counter()
+    result = invoke("check", path)
+    assert time.perf_counter() - started < 5, "took too long"
+    assert_clean(result, code, words)
+
+
+#: (id, arguments with {tmp} for the folder, exit code, words)
+CLI_CASES = [
+    ("dt-negative", ["run", "push", "--dt", "-1"], 2, ["simulation.dt"]),
+    ("dt-zero", ["run", "push", "--dt", "0"], 2, ["simulation.dt"]),
+    ("dt-nan", ["run", "push", "--dt", "nan"], 2, ["simulation.dt"]),
+    ("dt-inf", ["run", "push", "--dt", "inf"], 2, ["simulation.dt"]),
+    ("dt-alone-fits-output-dt", ["run", "push", "--dt", "0.2", "--no-figures",
+                                 "--no-animation", "-q"], 0, ["output_dt 0.1 s"]),
+    ("output-dt-not-multiple", ["run", "push", "--output-dt", "0.15"], 2,
+     ["simulation.output_dt"]),
+    ("duration-zero", ["run", "push", "--duration", "0"], 2, ["simulation.duration"]),
+    ("duration-huge", ["run", "push", "--duration", "1e12", "--dt", "1e-3"], 2,
+     ["simulation.output_dt", "GiB"]),
+    ("method-unknown", ["run", "push", "--method", "rk5"], 2, ["simulation.method"]),
+    ("fps-zero", ["run", "push", "--fps", "0"], 2, ["--fps"]),
+    ("fps-huge", ["run", "push", "--fps", "1e9"], 2, ["--fps", "120"]),
+    ("max-frames-zero", ["run", "push", "--max-frames", "0"], 2, ["--max-frames"]),
+    ("max-frames-huge", ["run", "push", "--max-frames", "10000000"], 2, ["--max-frames"]),
+    ("max-frames-gif", ["run", "push", "--max-frames", "5000"], 2, ["--max-frames", "GIF"]),
+    ("speed-negative", ["run", "push", "--speed", "-1"], 2, ["--speed"]),
+    ("format-avi", ["run", "push", "--format", "avi"], 2, ["--format"]),
+    ("figures-bmp", ["run", "push", "--figures", "bmp"], 2, ["--figures"]),
+    ("out-is-a-file", ["run", "push", "--out", "{tmp}/file.txt"], 2, ["--out", "a file"]),
+    ("out-holds-foreign-files", ["run", "push", "--out", "{tmp}/mine"], 2,
+     ["--out", "thesis.tex"]),
+    ("out-unwritable", ["run", "push", "--out", "/proc/wmrsim-test", "--no-animation"], 1,
+     ["cannot write outputs"]),
+    ("unknown-scenario", ["run", "no-such-scenario"], 2, ["no-such-scenario"]),
+    ("check-missing-file", ["check", "{tmp}/missing.yaml"], 2, ["missing.yaml"]),
+    ("export-unknown", ["scenarios", "--export", "nope"], 2, ["nope"]),
+    ("inverse-without-reference", ["inverse", "push"], 2, ["reference", "missing"]),
+    ("report-empty-folder", ["report", "{tmp}"], 2, ["run.json"]),
+    ("report-garbage-record", ["report", "{tmp}/damaged-garbage"], 2, ["run.json"]),
+    ("report-list-record", ["report", "{tmp}/damaged-list"], 2, ["run.json", "object"]),
+    ("report-empty-record", ["report", "{tmp}/damaged-empty"], 2, ["run.json"]),
+    ("report-keys-missing", ["report", "{tmp}/damaged-keys"], 2, ["run.json", "scenario"]),
+    ("report-binary-trajectory", ["report", "{tmp}/damaged-binary"], 2,
+     ["trajectory.csv", "UTF-8"]),
+    ("report-ragged-trajectory", ["report", "{tmp}/damaged-ragged"], 2,
+     ["trajectory.csv", "data row"]),
+    ("report-nan-trajectory", ["report", "{tmp}/damaged-nan"], 0, ["report.html"]),
+    ("compare-one-run", ["compare", "{tmp}/good"], 2, ["at least two"]),
+    ("compare-passwd", ["compare", "{tmp}/good", "/etc/passwd"], 2, ["passwd"]),
+    ("compare-missing", ["compare", "{tmp}/good", "{tmp}/missing"], 2, ["missing"]),
+    ("compare-binary", ["compare", "{tmp}/good", "{tmp}/damaged-binary"], 2, ["UTF-8"]),
+]
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    """A good run folder and damaged copies of it."""
+    tmp = tmp_path_factory.mktemp("folders")
+    assert invoke("run", "circle", "--out", tmp / "good", "--duration", "5", "--no-figures",
+                  "--no-animation", "-q").exit_code == 0
+    good = tmp / "good"
+    record, table = (good / "run.json").read_text(), (good / "trajectory.csv").read_text()
+    rows = table.splitlines()
+    cells = rows[11].split(",")
+    cells[1] = "nan"  # x of one sample
+    with_nan = "\n".join([*rows[:11], ",".join(cells), *rows[12:]]) + "\n"
+    damage = {"garbage": ("{not json", table), "list": ("[1, 2]", table), "empty": ("", table),
+              "keys": (json.dumps({"outputs": []}), table),
+              "binary": (record, bytes(range(256))), "ragged": (record, table + "1,2,3\n"),
+              "nan": (record, with_nan)}
+    for name, (text, csv) in damage.items():
+        folder = tmp / f"damaged-{name}"
+        folder.mkdir()
+        (folder / "run.json").write_text(text)
+        (folder / "trajectory.csv").write_bytes(csv if isinstance(csv, bytes) else csv.encode())
+    (tmp / "file.txt").write_text("x")
+    (tmp / "mine").mkdir()
+    (tmp / "mine" / "thesis.tex").write_text("precious")
+    return tmp
+
+
+@pytest.mark.parametrize(("arguments", "code", "words"), [case[1:] for case in CLI_CASES],
+                         ids=[c[0] for c in CLI_CASES])
+def test_every_bad_option_and_folder_is_refused_by_name(folders, arguments, code, words):
+    arguments = [a.replace("{tmp}", str(folders)) for a in arguments]
+    result = invoke(*arguments)
+    assert_clean(result, code, words)
+    assert (folders / "mine" / "thesis.tex").read_text() == "precious"
+
+
+def test_a_report_of_a_run_with_nan_embeds_valid_json(folders):
+    page = (folders / "damaged-nan" / "report.html").read_text()
+    data = page.split('<script id="data" type="application/json">')[1].split("</script>")[0]
+    payload = json.loads(data.replace("<\\/", "</"))
+    assert None in sum(payload["eta"], [])  # the NaN, as null
+
+
+#: (id, call, words of the ConfigError)
+API_CASES = [
+    ("robot-not-a-robot", lambda: simulate("robot"), ["robot"]),
+    ("eta0-short", lambda: simulate(Robot(), eta0=[1, 2]), ["eta0", "not 2"]),
+    ("zeta0-nan", lambda: simulate(Robot(), zeta0=[0, math.nan, 0]), ["zeta0"]),
+    ("wrench-string", lambda: simulate(Robot(), wrench="push"), ["wrench"]),
+    ("wrench-short", lambda: simulate(Robot(), wrench=[1, 2]), ["wrench", "not 2"]),
+    ("wrench-callable-string", lambda: simulate(Robot(), wrench=lambda t, e, z: "abc"),
+     ["wrench", "'abc'"]),
+    ("wrench-callable-nan", lambda: simulate(Robot(), wrench=lambda t, e, z: [math.nan, 0, 0]),
+     ["wrench"]),
+    ("dt-string", lambda: simulate(Robot(), dt="small"), ["dt"]),
+    ("duration-bool", lambda: simulate(Robot(), duration=True), ["duration"]),
+    ("method-unknown", lambda: simulate(Robot(), method="leapfrog"), ["method"]),
+    ("engine-unknown", lambda: simulate(Robot(), engine="gpu"), ["engine"]),
+    ("engine-compiled-callable", lambda: simulate(Robot(), wrench=lambda t, e, z: [1, 0, 0],
+                                                  engine="compiled"), ["engine"]),
+    ("implicit-not-bool", lambda: simulate(Robot(), implicit_damping="yes"),
+     ["implicit_damping"]),
+    ("storage", lambda: simulate(Robot(), duration=1e6, dt=1e-6), ["output_dt", "GiB"]),
+    ("robot-mass-negative", lambda: Robot(mass=-1), ["mass"]),
+    ("robot-com-short", lambda: Robot(com=[1]), ["com"]),
+    ("robot-com-absurd", lambda: Robot(com=(1e200, 0)), ["com"]),
+    ("robot-viscous-shape", lambda: Robot(viscous=[1, 2]), ["viscous"]),
+    ("steady-state-short", lambda: steady_state(Robot(viscous=0.5), [1, 0]), ["tau", "not 2"]),
+    ("steady-state-robot", lambda: steady_state("robot", [1, 0, 0]), ["robot"]),
+    ("batch-zero", lambda: RobotBatch.from_arrays(0), ["n"]),
+    ("batch-bool", lambda: RobotBatch.from_arrays(True), ["n"]),
+    ("batch-huge", lambda: RobotBatch.from_arrays(10**12), ["n", "GiB"]),
+    ("batch-mass-shape", lambda: RobotBatch.from_arrays(3, mass=[1, 2]), ["mass"]),
+    ("batch-mass-negative", lambda: RobotBatch.from_arrays(3, mass=[1, -2, 3]),
+     ["mass[1]", "positive"]),
+    ("batch-com-absurd", lambda: RobotBatch.from_arrays(2, com=[[0, 0], [1e200, 0]]),
+     ["com[1]"]),
+    ("batch-adaptive", lambda: simulate_batch(Robot(), n=2, method="rk45"), ["method"]),
+    ("batch-save", lambda: simulate_batch(Robot(), n=2, save="some"), ["save"]),
+    ("batch-reduce", lambda: simulate_batch(Robot(), n=2, reduce=["speed"]), ["reduce"]),
+    ("batch-callable", lambda: simulate_batch(Robot(), n=2, wrench=lambda t, e, z: [1, 0, 0]),
+     ["wrench"]),
+    ("differential-layout", lambda: simulate_differential(Robot(), mecanum_4(), [1, 1]),
+     ["layout"]),
+    ("differential-torques", lambda: simulate_differential(Robot(), differential(), [1, 1, 1]),
+     ["wheel_torques"]),
+    ("differential-velocity", lambda: simulate_differential(Robot(), differential(), [1, 1],
+                                                            velocity0=[1, 2, 3]), ["velocity0"]),
+    ("options-frame", lambda: SimulationOptions(frame="world"), ["frame"]),
+    ("options-output-dt", lambda: SimulationOptions(dt=0.1, output_dt=0.25), ["output_dt"]),
+    ("piecewise-rows", lambda: PiecewiseWrench([0, 1], [[1, 0, 0]]), ["values", "2 rows"]),
+    ("sine-short", lambda: SineWrench([0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]), ["offset"]),
+]
+
+
+@pytest.mark.parametrize(("call", "words"), [case[1:] for case in API_CASES],
+                         ids=[c[0] for c in API_CASES])
+def test_api_misuse_is_a_config_error_naming_the_argument(call, words):
+    with pytest.raises(ConfigError) as caught:
+        call()
+    message = str(caught.value)
+    for word in words:
+        assert word in message, (word, message)
+    assert len(message) < 700
+
+
+def test_the_battery_is_large_enough():
+    assert len(CHECK_CASES) + len(CLI_CASES) + len(API_CASES) >= 120
+    assert np.unique([c[0] for c in CHECK_CASES]).size == len(CHECK_CASES)
