@@ -157,8 +157,9 @@ InputSpec = Annotated[
                   custom_error_message="expected a list of numbers or a mapping with type: "
                                        "piecewise, sine or table"),
 ]
+#: Tags of the schema's tagged unions: they appear in pydantic's locations, not in the file.
 _TAGS = {"constant", "piecewise", "sine", "table", "line", "circle", "figure-eight", "quintic",
-         "waypoints"}
+         "waypoints", "rule", "profile"}
 
 
 class InputSection(_Section):
@@ -251,7 +252,9 @@ def _expected(item: dict[str, Any]) -> str:
 
 
 def _config_errors(error: ValidationError, prefix: str = "") -> ConfigErrors:
-    errors = [ConfigError(_key_path(item["loc"]), item.get("input"), _expected(item))
+    errors = [ConfigError(_key_path(item["loc"]),
+                          MISSING if item["type"] == "missing" else item.get("input"),
+                          _expected(item))
               for item in error.errors()]
     return ConfigErrors([e.under(prefix) if prefix else e for e in errors])
 
