@@ -149,7 +149,8 @@ def test_a_run_killed_mid_way_leaves_the_previous_folder_intact(tmp_path):
     before = {name: (folder / name).read_bytes() for name in listing(folder)}
     child = subprocess.Popen([sys.executable, "-m", "wmrsim", "run", "circle", "--out",
                               str(folder), "--quiet", "--format", "mp4", "--max-frames", "20000",
-                              "--fps", "120", "--speed", "0.01"])
+                              "--fps", "120", "--speed", "0.01"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
     staging = None
     while time.monotonic() < deadline and child.poll() is None:

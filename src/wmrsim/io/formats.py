@@ -26,6 +26,7 @@ import io
 import json
 import os
 import re
+import time
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -371,14 +372,31 @@ RUN_FILES = re.compile(r"^(run\.json|trajectory\.csv|tracking\.csv|report\.html|
 INVERSE_FILES = re.compile(r"^(inverse\.json|required_wrench\.(csv|png)|wheel_torques\.csv)$")
 
 
-def _alive(pid: int) -> bool:
+#: A staging folder older than this (s) is abandoned, whatever its process.
+STALE_AFTER = 24 * 3600.0
+
+
+def _abandoned(folder: Path) -> bool:
+    """Whether the run that owned ``folder`` (named ``...-PID``) has ended.
+
+    On POSIX the process is asked (signal 0); elsewhere (Windows, where
+    ``os.kill`` would end the process) a folder counts as abandoned after a day.
+    """
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        if time.time() - folder.stat().st_mtime > STALE_AFTER:
+            return True
+    except OSError:
         return False
-    except (PermissionError, OSError):
+    pid = folder.name.rsplit("-", 1)[-1]
+    if os.name != "posix" or not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
         return True
-    return True
+    except OSError:  # it exists but is not ours to signal
+        return False
+    return False
 
 
 def _tidy(target: Path) -> None:
@@ -386,16 +404,14 @@ def _tidy(target: Path) -> None:
     import shutil
 
     for stale in target.parent.glob(f".{target.name}.staging-*"):
-        pid = stale.name.rsplit("-", 1)[-1]
-        if pid.isdigit() and not _alive(int(pid)):
+        if _abandoned(stale):
             shutil.rmtree(stale, ignore_errors=True)
     previous = sorted(target.parent.glob(f".{target.name}.previous-*"))
     if previous and not target.exists():  # killed between the two renames: put it back
         os.replace(previous[-1], target)
         previous = previous[:-1]
     for leftover in previous:
-        pid = leftover.name.rsplit("-", 1)[-1]
-        if pid.isdigit() and not _alive(int(pid)):
+        if _abandoned(leftover):
             shutil.rmtree(leftover, ignore_errors=True)
 
 
