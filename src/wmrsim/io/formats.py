@@ -155,7 +155,8 @@ def _check_document(root: yaml.Node, path: Path) -> None:
             if sizes[key] > MAX_DOCUMENT_NODES:
                 raise ConfigError(where.lstrip(".") or "file", Text(
                     f"{path}: over {MAX_DOCUMENT_NODES:,} values once its aliases are expanded"
-                    f" (line {line})"), "a document without alias bombs: write the values out")
+                    f" (line {line})"), f"at most {MAX_DOCUMENT_NODES:,} values (no alias bombs; "
+                    "a long input belongs in a table file, type: table)")
             continue
         if key in sizes:
             continue
