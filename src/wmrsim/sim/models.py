@@ -209,7 +209,6 @@ class Model(ABC):
         :class:`~wmrsim.errors.ConfigError` naming ``eta0``, ``zeta0`` or the option.
         """
 
-    @abstractmethod
     def simulate(self, eta0: ArrayLike = (0.0, 0.0, 0.0), zeta0: ArrayLike = (0.0, 0.0, 0.0),
                  options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
         """Forward dynamics from ``(eta0, zeta0)`` (m, m, rad; m/s, m/s, rad/s).
@@ -220,8 +219,20 @@ class Model(ABC):
             For a bad initial state or an option the model does not honour.
         SimulationError
             When the run blows up; its ``trajectory`` holds the run up to the
-            last good step.
+            last good step. A numerical exception left inside the run (a
+            singular matrix, an overflow) is reported the same way.
         """
+        options = options or SimulationOptions()
+        eta0, zeta0 = self.check(eta0, zeta0, options)
+        try:
+            return self._simulate(eta0, zeta0, options, name)
+        except NUMERICAL_ERRORS as error:
+            raise numerical_failure(error, self.robot, eta0, zeta0, options.method) from None
+
+    @abstractmethod
+    def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
+                  name: str) -> Trajectory:
+        """The run itself, from a checked initial state."""
 
     def constant_wrench(self) -> np.ndarray | None:
         """The body wrench when it is a known constant (N, N, N m), else None."""
@@ -332,15 +343,6 @@ class RigidBody(Model):
             return True
         kernels = sys.modules.get("wmrsim.sim.kernels")  # loaded earlier in this process?
         return kernels is not None and kernels.is_loaded(self.wrench.kernel_form()[0])
-
-    def simulate(self, eta0: ArrayLike = (0.0, 0.0, 0.0), zeta0: ArrayLike = (0.0, 0.0, 0.0),
-                 options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
-        options = options or SimulationOptions()
-        eta0, zeta0 = self.check(eta0, zeta0, options)
-        try:
-            return self._simulate(eta0, zeta0, options, name)
-        except NUMERICAL_ERRORS as error:
-            raise numerical_failure(error, self.robot, eta0, zeta0, options.method) from None
 
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
@@ -524,15 +526,6 @@ class DifferentialDrive(Model):
         stiff = np.zeros((6, 6))
         stiff[3:, 3:] = constrained_damping(robot, alpha)
         return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], x[3:]), stiff, BODY_STATES)
-
-    def simulate(self, eta0: ArrayLike = (0.0, 0.0, 0.0), zeta0: ArrayLike = (0.0, 0.0, 0.0),
-                 options: SimulationOptions | None = None, *, name: str = "") -> Trajectory:
-        options = options or SimulationOptions()
-        eta0, zeta0 = self.check(eta0, zeta0, options)
-        try:
-            return self._simulate(eta0, zeta0, options, name)
-        except NUMERICAL_ERRORS as error:
-            raise numerical_failure(error, self.robot, eta0, zeta0, options.method) from None
 
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
