@@ -167,3 +167,27 @@ def test_a_run_killed_mid_way_leaves_the_previous_folder_intact(tmp_path):
     assert RunRecord.read(folder).scenario["name"] == "push"
     run_scenario("push", out=folder, outputs=OutputOptions(figure_format=None, animation=None))
     assert not list(tmp_path.glob(".push.*"))  # what the killed run left is tidied
+
+
+@pytest.mark.slow
+def test_ctrl_c_ends_a_run_with_130_and_removes_its_staging_folder(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "circle"
+    child = subprocess.Popen([sys.executable, "-m", "wmrsim", "run", "circle", "--out",
+                              str(folder), "--quiet", "--format", "mp4", "--max-frames", "20000",
+                              "--fps", "120", "--speed", "0.01"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not list(tmp_path.glob(".circle.staging-*/run.json")):
+        if list(tmp_path.glob(".circle.staging-*/trajectory.csv")):
+            break
+        time.sleep(0.05)
+    time.sleep(0.5)
+    child.send_signal(signal.SIGINT)
+    _, stderr = child.communicate(timeout=60)
+    assert child.returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr
+    assert not folder.exists() and not list(tmp_path.glob(".circle.*"))

@@ -312,6 +312,25 @@ def _root(
     """Dynamics of wheeled mobile robots: simulate, plot and animate scenario runs."""
 
 
+class Interrupted(BaseException):
+    """Ctrl-C, raised past the command-line framework so the library's cleanup runs."""
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise Interrupted
+
+
 def main() -> Any:
-    """Console-script entry point."""
-    return app()
+    """Console-script entry point. Ctrl-C ends a command with exit code 130 and leaves earlier
+    outputs untouched (a run folder being written is removed, the old one kept)."""
+    import signal
+    import sys
+
+    previous = signal.signal(signal.SIGINT, _interrupt)
+    try:
+        return app()
+    except Interrupted:
+        errors.print("interrupted: earlier outputs are untouched", highlight=False)
+        sys.exit(130)
+    finally:
+        signal.signal(signal.SIGINT, previous)
