@@ -191,3 +191,43 @@ def test_ctrl_c_ends_a_run_with_130_and_removes_its_staging_folder(tmp_path):
     _, stderr = child.communicate(timeout=60)
     assert child.returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr
     assert not folder.exists() and not list(tmp_path.glob(".circle.*"))
+
+
+_LONG_KERNEL = """
+import sys, wmrsim
+robot = wmrsim.Robot()
+small = dict(duration=1.0, dt=1e-3, method="rk4")
+long = dict(duration=1e4, dt=1e-5, method="rk4", output_dt=1e3)
+if sys.argv[1] == "single":
+    run = lambda **k: wmrsim.simulate(robot, wrench=[1, 0, 0.1], engine="compiled", **k)
+else:
+    run = lambda **k: wmrsim.simulate_batch([robot] * 4, wrench=[1, 0, 0.1], save="final", **k)
+run(**small)  # compiles (or loads) the kernel
+print("go", flush=True)
+try:
+    run(**long)
+except KeyboardInterrupt:
+    print("stopped", flush=True)
+    sys.exit(7)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["single", "batch"])
+def test_ctrl_c_stops_a_compiled_kernel_within_a_second(kind):
+    """1e9 steps would take minutes; SIGINT must stop the compiled loop almost at once."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    child = subprocess.Popen([sys.executable, "-c", _LONG_KERNEL, kind], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "go"
+    time.sleep(1.0)
+    sent = time.monotonic()
+    child.send_signal(signal.SIGINT)
+    out, err = child.communicate(timeout=60)
+    assert child.returncode == 7, err
+    assert out.strip() == "stopped"
+    assert time.monotonic() - sent < 5.0

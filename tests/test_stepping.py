@@ -106,6 +106,31 @@ def test_a_long_run_that_stores_few_rows_runs_in_bounded_memory():
 
 def test_a_run_that_would_not_fit_is_refused_before_anything_is_allocated():
     with pytest.raises(ConfigError) as caught:
-        simulate(LECTURE_ROBOT, duration=1e6, dt=1e-6)
+        simulate(LECTURE_ROBOT, duration=1e4, dt=1e-5)  # 1e9 rows of 12 numbers: ~90 GiB
     message = str(caught.value)
     assert caught.value.path == "output_dt" and "GiB" in message and "shorter duration" in message
+    with pytest.raises(ConfigError) as caught:  # 1e12 steps: refused whatever is stored
+        simulate(LECTURE_ROBOT, duration=1e6, dt=1e-6, output_dt=1e5)
+    assert caught.value.path == "duration" and "1e+12 steps" in str(caught.value)
+
+
+def test_an_adaptive_run_stops_when_its_evaluation_budget_is_spent(monkeypatch):
+    """A tolerance too tight for the duration ends as a failed run naming the budget, at the
+    time the solver had reached, instead of running for hours."""
+    import wmrsim
+    from wmrsim.sim import stepping
+
+    monkeypatch.setattr(stepping, "MAX_EVALUATIONS", 3000)
+    with pytest.raises(wmrsim.SimulationError, match="more than 3e\\+03 right-hand-side") as info:
+        wmrsim.simulate(wmrsim.Robot(), wrench=[1, 0, 0.1], duration=1e4, dt=1.0, method="rk45",
+                        rtol=1e-12, atol=1e-14, output_dt=1e3)
+    assert 0 < info.value.time < 1e4
+    assert info.value.trajectory.status == "failed"
+
+
+def test_a_run_of_more_than_the_step_limit_is_refused_before_it_starts():
+    from wmrsim.sim.stepping import MAX_STEPS
+
+    with pytest.raises(ConfigError, match="duration.*1e\\+12 steps.*a larger dt"):
+        TimeGrid.build(1e9, 1e-3, None)
+    assert TimeGrid.build(MAX_STEPS * 1e-3, 1e-3, 1.0).n_steps == MAX_STEPS

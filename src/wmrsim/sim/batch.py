@@ -370,8 +370,9 @@ def simulate_batch(
     if inputs.shared is not None and not implicit_damping:
         kind, shared_times, shared_values = inputs.shared
         ok = np.empty(count, dtype=np.bool_)
-        kernels.integrate_batch_vector(
-            SCHEME_CODES[method], np.ascontiguousarray(params.T), inputs.base, kind,
+        kernels.interruptible(
+            kernels.integrate_batch_vector, SCHEME_CODES[method], np.ascontiguousarray(params.T),
+            inputs.base, kind,
             np.ascontiguousarray(shared_times), np.ascontiguousarray(shared_values),
             np.ascontiguousarray(x0.T), *kernels.kernel_grid(grid), grid.stride, save == "every",
             channel_codes, states, final, low, high, ok,
@@ -382,8 +383,8 @@ def simulate_batch(
         last = kernels.last_step(grid)
         sub = (states[index], final[index], low[index], high[index], bad_steps[index],
                bad_indices[index])
-        kernels.integrate_batch(
-            SCHEME_CODES[method], implicit_damping, params[index],
+        kernels.interruptible(
+            kernels.integrate_batch, SCHEME_CODES[method], implicit_damping, params[index],
             implicit_inverse(stiff[index], grid.dt), implicit_inverse(stiff[index], last),
             stiff[index], inputs.kinds[index], inputs.times[index], inputs.counts[index],
             inputs.values[index], x0[index], *kernels.kernel_grid(grid), grid.stride,

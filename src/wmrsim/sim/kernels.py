@@ -27,6 +27,7 @@ every ``stride``-th step or only the final state and running reductions.
 from __future__ import annotations
 
 import math
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,10 @@ for _function in JITABLE:  # the equations and inputs become callable from kerne
     register_jitable(_function)
 #: Steps between resynchronising the carried cos psi, sin psi with the library functions.
 RESYNC = 64
+#: The kernels look at their ``cancel`` flag every ``CANCEL_MASK + 1`` steps (a power of two).
+CANCEL_MASK = 65535
+#: ``bad_step`` of :func:`integrate_body` when the run was cancelled (Ctrl-C).
+CANCELLED = -2
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
@@ -153,9 +158,9 @@ def _body_integrator(kind):
     the step, which about doubles the speed of the loop.
     """
 
-    @njit(cache=True, fastmath={"contract"})
+    @njit(cache=True, nogil=True, fastmath={"contract"})
     def integrate(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values, x0,
-                  dt, duration, n, snap_steps, snap_times, stride, states, taus, accels):
+                  dt, duration, n, snap_steps, snap_times, stride, states, taus, accels, cancel):
         """The loop of :func:`integrate_body` for this input kind."""
         t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
@@ -165,6 +170,8 @@ def _body_integrator(kind):
         row = 1
         countdown = stride  # steps to the next stored row (a counter: no division per step)
         for i in range(n):
+            if (i & CANCEL_MASK) == 0 and cancel[0] != 0:
+                return row, CANCELLED, -1, 0.0
             t = t_next
             # the time of the next step, as stepping.step_time gives it (written out here:
             # called as a function, numba leaves a fifth of an rk4 step in the call)
@@ -222,7 +229,7 @@ def is_loaded(kind: int) -> bool:
 
 
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
-                   grid, stride, states, taus, accels):
+                   grid, stride, states, taus, accels, cancel):
     """Integrate one robot over a time grid, storing every ``stride``-th step.
 
     ``grid`` is ``(dt, duration, n_steps, snap_steps, snap_times)`` (s, s, -,
@@ -234,13 +241,15 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
     ``accels`` (rows, 3) with the wrench and ``zeta_dot`` at each stored
     state; the final step is always stored. Returns ``(rows, bad_step,
     bad_index, bad_value)``: on a blow-up the step and component that went
-    bad (the last good state is stored too), else ``bad_step = -1``.
+    bad (the last good state is stored too), :data:`CANCELLED` when
+    ``cancel[0]`` was set (looked at every ``CANCEL_MASK + 1`` steps), else
+    ``bad_step = -1``.
     ``solve`` is ``(I - dt A)^-1`` for the regular step and ``solve_last``
     the same for the last step, which is shorter when the duration is not a
     multiple of dt. Dispatches to the copy compiled for the input ``kind``.
     """
     return _BODY_INTEGRATORS[kind](scheme, implicit, p, solve, solve_last, stiff, in_times,
-                                   in_values, x0, *grid, stride, states, taus, accels)
+                                   in_values, x0, *grid, stride, states, taus, accels, cancel)
 
 
 def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, implicit: bool,
@@ -257,8 +266,8 @@ def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, im
     states = np.empty((stored.size, 6))
     taus, accels = np.empty((stored.size, 3)), np.empty((stored.size, 3))
     kind, in_times, in_values = form
-    rows, bad_step, bad_index, bad_value = integrate_body(
-        SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
+    rows, bad_step, bad_index, bad_value = interruptible(
+        integrate_body, SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
         implicit_inverse(stiff, last_step(grid)), stiff, kind, np.ascontiguousarray(in_times),
         np.ascontiguousarray(in_values), x0, kernel_grid(grid), grid.stride, states, taus,
         accels,
@@ -286,10 +295,11 @@ def last_step(grid: TimeGrid) -> float:
     return float(end - before)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
                     in_counts, in_values, x0, dt, duration, n, snap_steps, snap_times, stride,
-                    save_every, channels, states, final, low, high, bad_steps, bad_indices):
+                    save_every, channels, states, final, low, high, bad_steps, bad_indices,
+                    cancel):
     """Integrate N robots in parallel over a shared time grid (:func:`kernel_grid`).
 
     Robot ``i`` has its parameter row ``params[i]`` (the layout of
@@ -301,7 +311,8 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     state and ``low[i, k]`` / ``high[i, k]`` the running minimum and maximum
     of state component ``channels[k]`` over every step. A robot that blows up
     stops there: ``bad_steps[i]`` is the step (else -1) and ``bad_indices[i]``
-    the component; its later rows are NaN.
+    the component; its later rows are NaN. A robot stops early when
+    ``cancel[0]`` is set (looked at every ``CANCEL_MASK + 1`` steps).
     """
     n_robots = x0.shape[0]
     n_channels = channels.shape[0]
@@ -326,6 +337,8 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
         bad_indices[i] = -1
         t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         for step in range(n):
+            if (step & CANCEL_MASK) == 0 and cancel[0] != 0:
+                break
             t = t_next
             if step + 1 == n:  # the next step's time, written out as in integrate_body
                 t_next = duration
@@ -461,10 +474,10 @@ _advance_euler = _block_stepper(EULER)
 _advance_semi_implicit = _block_stepper(SEMI_IMPLICIT_EULER)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, dt, duration, n,
                            snap_steps, snap_times, stride, save_every, channels, states, final,
-                           low, high, ok):
+                           low, high, ok, cancel):
     """Vectorised batch for a shared input: blocks of robots in parallel, SIMD within a block.
 
     Structure of arrays: ``params`` (15, N), ``base`` (3, N) a per-robot
@@ -503,6 +516,8 @@ def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, 
             row = 1
         t_next, snap = 0.0, 0
         for step in range(n):
+            if (step & CANCEL_MASK) == 0 and cancel[0] != 0:
+                break
             t = t_next
             t_next, snap = step_time(step + 1, dt, duration, n, snap_steps, snap_times, snap)
             h = t_next - t
@@ -533,6 +548,41 @@ def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, 
             ok[lo + j] = blk[_OK * b + j] == 1.0
             for k in range(6):
                 final[lo + j, k] = blk[k * b + j]
+
+def interruptible(kernel, *args):
+    """Call ``kernel(*args, cancel)`` so that Ctrl-C stops it within a fraction of a second.
+
+    Compiled code never looks at Python's signals, so from the main thread
+    the kernel (compiled ``nogil``) runs in a worker thread while this thread
+    waits for it; on :class:`KeyboardInterrupt` it sets the ``cancel`` flag
+    the kernel looks at, waits for the kernel to stop and re-raises. From any
+    other thread (where no signal arrives) the kernel is called directly.
+    """
+    cancel = np.zeros(1, dtype=np.int64)
+    if threading.current_thread() is not threading.main_thread():
+        return kernel(*args, cancel)
+    outcome: list = []
+
+    def work() -> None:
+        try:
+            outcome.append((True, kernel(*args, cancel)))
+        except BaseException as error:  # noqa: BLE001 - re-raised in the calling thread
+            outcome.append((False, error))
+
+    worker = threading.Thread(target=work, name="wmrsim-kernel", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            worker.join(0.1)
+    except KeyboardInterrupt:
+        cancel[0] = 1
+        worker.join()
+        raise
+    done, value = outcome[0]
+    if not done:
+        raise value
+    return value
+
 
 #: Modules whose code the kernels compile in (through ``register_jitable`` or module
 #: constants): numba keys its disk cache on this file alone, so these are fingerprinted too.

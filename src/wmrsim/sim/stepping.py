@@ -29,6 +29,10 @@ if TYPE_CHECKING:
 
 #: A state component beyond this magnitude counts as a blow-up.
 DIVERGENCE_LIMIT = 1e10
+#: Most steps of one run: 1e10 steps take about 20 min compiled and a day in Python.
+MAX_STEPS = 10**10
+#: Most right-hand-side evaluations of one adaptive run (about 20 s of Python time).
+MAX_EVALUATIONS = 2_000_000
 
 
 @jitable
@@ -76,6 +80,12 @@ class TimeGrid:
         duration = positive_number("duration", duration, "s")
         if duration < dt * (1 - 1e-12):
             raise ConfigError("duration", duration, f"a duration of at least dt = {dt} s")
+        steps = duration / dt
+        if steps > MAX_STEPS:
+            raise ConfigError("duration", Text(f"{duration:g} s at dt = {dt:g} s, {steps:.3g} "
+                                               "steps"),
+                              f"at most {MAX_STEPS:.0e} steps (about 20 min compiled, a day in "
+                              "Python): a shorter duration or a larger dt")
         if output_dt is None:
             return cls(duration, dt, 1, breakpoints)
         output_dt = positive_number("output_dt", output_dt, "s")
@@ -276,12 +286,27 @@ def _integrate_adaptive(problem: OdeProblem, method: str, x0: np.ndarray, grid: 
     def blow_up(t: float, x: np.ndarray) -> float:
         return DIVERGENCE_LIMIT - float(np.max(np.abs(x)))
 
+    evaluations, spent = [0], [2.0 * grid.duration + 1.0]
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        evaluations[0] += 1
+        return problem.rhs(t, x)
+
+    def budget(t: float, x: np.ndarray) -> float:
+        """Crosses zero at the first step end after the evaluation budget is spent (an event
+        must change sign in t, so the budget becomes that time)."""
+        if evaluations[0] > MAX_EVALUATIONS and spent[0] > grid.duration:
+            spent[0] = t
+        return spent[0] - t
+
     blow_up.terminal = True  # type: ignore[attr-defined]
+    budget.terminal = True  # type: ignore[attr-defined]
     times = grid.output_times()
     with np.errstate(over="ignore", invalid="ignore"):
         solution = scipy.integrate.solve_ivp(
-            problem.rhs, (0.0, grid.duration), x0, method=ADAPTIVE[method], t_eval=times,
-            rtol=rtol, atol=atol, first_step=min(grid.dt, grid.duration), events=blow_up,
+            rhs, (0.0, grid.duration), x0, method=ADAPTIVE[method], t_eval=times,
+            rtol=rtol, atol=atol, first_step=min(grid.dt, grid.duration),
+            events=(blow_up, budget),
         )
     states = solution.y.T
     message = f"{method}: {solution.message} ({solution.nfev} right-hand-side evaluations)"
@@ -289,14 +314,18 @@ def _integrate_adaptive(problem: OdeProblem, method: str, x0: np.ndarray, grid: 
         return Integration(times, states, None, message)
     good = np.all(np.abs(states) <= DIVERGENCE_LIMIT, axis=1)
     keep = int(np.argmin(good)) if not good.all() else states.shape[0]
-    if solution.status == 1:  # the blow-up event fired: report the state where it did
+    if solution.status == 1 and solution.t_events[0].size:  # blew up: the state where it did
         at, state = float(solution.t_events[0][-1]), solution.y_events[0][-1]
         index = int(np.argmax(np.abs(state)))
         failure = Divergence(keep, at, problem.component(index), float(state[index]))
     else:
+        reason = solution.message if solution.status != 1 else (
+            f"more than {MAX_EVALUATIONS:.0e} right-hand-side evaluations (the limit of one run; "
+            "a shorter duration or a fixed-step method also help)")
         at = float(solution.t[keep - 1]) if keep else 0.0
-        failure = Divergence(keep, at, problem.component(0), float("nan"),
-                             reason=solution.message)
+        if solution.status == 1:  # the budget ran out here
+            at = float(solution.t_events[1][-1])
+        failure = Divergence(keep, at, problem.component(0), float("nan"), reason=reason)
     return Integration(solution.t[:keep], states[:keep], failure, message)
 
 
