@@ -75,8 +75,8 @@ robots = st.builds(
 BAD_SCENARIOS = [
         ({"robot": {"mass": -1.0}}, "robot.mass", "positive"),
         ({"robot": {"mass": 0}}, "robot.mass", "positive"),
-        ({"robot": {"mass": float("nan")}}, "robot.mass", "positive"),
-        ({"robot": {"mass": float("inf")}}, "robot.mass", "positive"),
+        ({"robot": {"mass": float("nan")}}, "robot.mass", "finite number"),
+        ({"robot": {"mass": float("inf")}}, "robot.mass", "finite number"),
         ({"robot": {"mass": "heavy"}}, "robot.mass", "expected a number"),
         ({"robot": {"mass": True}}, "robot.mass", "not a boolean"),
         ({"robot": {"inertia": 0.0}}, "robot.inertia", "kg m^2"),

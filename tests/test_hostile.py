@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,6 +33,8 @@ from wmrsim import (
 )
 from wmrsim.io.builtin import BUILTIN
 from wmrsim.physics.wheels import differential, mecanum_4
+
+EXAMPLES = Path(__file__).parents[1] / "examples"
 
 GOOD = BUILTIN["push"]
 
@@ -107,8 +110,8 @@ CHECK_CASES = [
     ("mass-boolean", "robot:\n  mass: true\n", [], 2, ["robot.mass", "boolean"]),
     ("mass-string", "robot:\n  mass: heavy\n", [], 2, ["robot.mass", "number"]),
     ("mass-null", "robot:\n  mass: null\n", [], 2, ["robot.mass"]),
-    ("mass-nan", "robot:\n  mass: .nan\n", [], 2, ["robot.mass", "positive"]),
-    ("mass-inf", "robot:\n  mass: .inf\n", [], 2, ["robot.mass", "positive"]),
+    ("mass-nan", "robot:\n  mass: .nan\n", [], 2, ["robot.mass", "finite number"]),
+    ("mass-inf", "robot:\n  mass: .inf\n", [], 2, ["robot.mass", "finite number"]),
     ("mass-negative", "robot:\n  mass: -1\n", [], 2, ["robot.mass", "positive"]),
     ("mass-zero", "robot:\n  mass: 0\n", [], 2, ["robot.mass", "positive"]),
     ("mass-list", "robot:\n  mass: [1, 2]\n", [], 2, ["robot.mass"]),
@@ -373,6 +376,54 @@ CLI_CASES = [
     ("compare-passwd", ["compare", "{tmp}/good", "/etc/passwd"], 2, ["passwd"]),
     ("compare-missing", ["compare", "{tmp}/good", "{tmp}/missing"], 2, ["missing"]),
     ("compare-binary", ["compare", "{tmp}/good", "{tmp}/damaged-binary"], 2, ["UTF-8"]),
+    ("compare-header-only", ["compare", "{tmp}/good", "{tmp}/header.csv"], 2,
+     ["header.csv", "at least one data row"]),
+    ("compare-backwards-times", ["compare", "{tmp}/good", "{tmp}/backwards.csv"], 2,
+     ["backwards.csv", "increasing"]),
+    ("compare-nan", ["compare", "{tmp}/good", "{tmp}/damaged-nan"], 2, ["not a number"]),
+    ("compare-npz-random", ["compare", "{tmp}/good", "{tmp}/random.npz"], 2,
+     ["random.npz", "not a zip"]),
+    ("compare-npz-no-metadata", ["compare", "{tmp}/good", "{tmp}/no-metadata.npz"], 2,
+     ["no-metadata.npz", "metadata"]),
+    ("compare-npz-object-array", ["compare", "{tmp}/good", "{tmp}/object.npz"], 2,
+     ["object.npz"]),
+    ("compare-npz-bad-json", ["compare", "{tmp}/good", "{tmp}/bad-json.npz"], 2,
+     ["bad-json.npz"]),
+    ("compare-npz-unknown-key", ["compare", "{tmp}/good", "{tmp}/unknown-key.npz"], 2,
+     ["unknown-key.npz", "metadata"]),
+    ("compare-long-name", ["compare", "{tmp}/good", "{long}"], 2, ["run", "too long"]),
+    ("compare-out-file", ["compare", "{tmp}/good", "{tmp}/good", "--out", "{tmp}/file.txt"], 2,
+     ["--out", "a file"]),
+    ("report-out-onto-run-data", ["report", "{tmp}/good", "--out",
+                                  "{tmp}/good/trajectory.csv"], 2, ["--out", ".html"]),
+    ("report-out-folder", ["report", "{tmp}/good", "--out", "{tmp}/good"], 2,
+     ["--out", ".html"]),
+    ("report-out-empty", ["report", "{tmp}/good", "--out", ""], 2, ["--out", "empty"]),
+    ("report-long-name", ["report", "{long}"], 2, ["run", "too long"]),
+    ("report-header-only", ["report", "{tmp}/damaged-header"], 2, ["at least one data row"]),
+    ("report-footprint-nan", ["report", "{tmp}/damaged-footprint-nan"], 2,
+     ["run.json", "scenario.robot.footprint"]),
+    ("report-footprint-overflow", ["report", "{tmp}/damaged-footprint-inf"], 2,
+     ["run.json", "scenario.robot.footprint"]),
+    ("report-robot-list", ["report", "{tmp}/damaged-robot-list"], 2,
+     ["run.json", "scenario.robot"]),
+    ("report-friction-number", ["report", "{tmp}/damaged-friction"], 2,
+     ["run.json", "scenario.friction"]),
+    ("report-tracking-one-column", ["report", "{tmp}/damaged-tracking"], 2,
+     ["tracking.csv", "x_d"]),
+    ("run-out-empty", ["run", "push", "--out", ""], 2, ["--out", "empty"]),
+    ("run-out-long-name", ["run", "push", "--out", "{long}"], 2, ["--out", "200 bytes"]),
+    ("run-long-scenario-name", ["run", "{long}.yaml"], 2, ["scenario", "too long"]),
+    ("check-long-scenario-name", ["check", "{long}.yaml"], 2, ["scenario", "too long"]),
+    ("run-out-without-record", ["run", "push", "--out", "{tmp}/no-record"], 2,
+     ["--out", "trajectory.csv", "no readable run.json"]),
+    ("run-out-folder-named-like-output", ["run", "push", "--out", "{tmp}/fake-report"], 2,
+     ["--out", "report.html"]),
+    ("run-out-symlink", ["run", "push", "--out", "{tmp}/link"], 2, ["--out", "symbolic link"]),
+    ("run-out-dangling-symlink", ["run", "push", "--out", "{tmp}/dangling"], 2,
+     ["--out", "symbolic link"]),
+    ("inverse-onto-run-folder", ["inverse", "{tmp}/track.yaml", "--out", "{tmp}/good"], 2,
+     ["--out", "inverse.json"]),
 ]
 
 
@@ -397,6 +448,39 @@ def folders(tmp_path_factory):
         folder.mkdir()
         (folder / "run.json").write_text(text)
         (folder / "trajectory.csv").write_bytes(csv if isinstance(csv, bytes) else csv.encode())
+    scenario = json.loads(record)["scenario"]
+    robot_damage = {"footprint-nan": '{"footprint": [NaN, 0.4]}',
+                    "footprint-inf": '{"footprint": [1e400, 0.4]}', "robot-list": "[1, 2]"}
+    for name, robot in robot_damage.items():
+        folder = tmp / f"damaged-{name}"
+        folder.mkdir()
+        text = json.dumps({**json.loads(record), "scenario": {**scenario, "robot": "ROBOT"}})
+        (folder / "run.json").write_text(text.replace('"ROBOT"', robot))
+        (folder / "trajectory.csv").write_text(table)
+    for name, extra in {"friction": {"scenario": {**scenario, "friction": 3}},
+                        "header": {}, "tracking": {}}.items():
+        folder = tmp / f"damaged-{name}"
+        folder.mkdir()
+        (folder / "run.json").write_text(json.dumps({**json.loads(record), **extra}))
+        (folder / "trajectory.csv").write_text(rows[0] + "\n" if name == "header" else table)
+    (tmp / "damaged-tracking" / "tracking.csv").write_text("t\n0\n1\n")
+    (tmp / "header.csv").write_text(rows[0] + "\n")
+    (tmp / "backwards.csv").write_text("\n".join([rows[0], rows[2], rows[1]]) + "\n")
+    (tmp / "random.npz").write_bytes(bytes(range(256)) * 4)
+    arrays = {key: np.zeros((2, 3)) for key in ("eta", "zeta", "zeta_dot", "tau")}
+    arrays["t"] = np.array([0.0, 1.0])
+    np.savez(tmp / "no-metadata.npz", **arrays)
+    np.savez(tmp / "object.npz", **arrays, metadata=np.array([{"a": 1}], dtype=object))
+    np.savez(tmp / "bad-json.npz", **arrays, metadata=np.array("{not json"))
+    np.savez(tmp / "unknown-key.npz", **arrays, metadata=np.array('{"colour": "red"}'))
+    (tmp / "no-record").mkdir()
+    (tmp / "no-record" / "trajectory.csv").write_text("hi")
+    (tmp / "fake-report").mkdir()
+    (tmp / "fake-report" / "run.json").write_text(record)
+    (tmp / "fake-report" / "report.html").mkdir()
+    (tmp / "link").symlink_to(good)
+    (tmp / "dangling").symlink_to(tmp / "nowhere")
+    (tmp / "track.yaml").write_text((EXAMPLES / "figure-eight-tracking.yaml").read_text())
     (tmp / "file.txt").write_text("x")
     (tmp / "mine").mkdir()
     (tmp / "mine" / "thesis.tex").write_text("precious")
@@ -406,10 +490,17 @@ def folders(tmp_path_factory):
 @pytest.mark.parametrize(("arguments", "code", "words"), [case[1:] for case in CLI_CASES],
                          ids=[c[0] for c in CLI_CASES])
 def test_every_bad_option_and_folder_is_refused_by_name(folders, arguments, code, words):
-    arguments = [a.replace("{tmp}", str(folders)) for a in arguments]
+    before = {p.name: p.read_bytes() for p in (folders / "good").iterdir()}
+    arguments = [a.replace("{tmp}", str(folders)).replace("{long}", "a" * 300)
+                 for a in arguments]
     result = invoke(*arguments)
     assert_clean(result, code, words)
     assert (folders / "mine" / "thesis.tex").read_text() == "precious"
+    if code != 0:  # a refused command touches nothing
+        assert {p.name: p.read_bytes() for p in (folders / "good").iterdir()} == before
+        assert (folders / "no-record" / "trajectory.csv").read_text() == "hi"
+        assert not [p for p in folders.iterdir() if ".staging-" in p.name
+                    or ".previous-" in p.name]
 
 
 def test_a_report_of_a_run_with_nan_embeds_valid_json(folders):

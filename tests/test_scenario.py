@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from conftest import BAD_SCENARIOS, assert_config_error, build
 from wmrsim import ConfigError, PiecewiseWrench, SineWrench, TableWrench
+from wmrsim.io.builtin import BUILTIN
 from wmrsim.io.scenario import (
     build_run,
     load_scenario,
@@ -160,3 +162,15 @@ def test_a_tracking_scenario_starts_on_its_reference_and_builds_the_controller()
 )
 def test_bad_reference_and_controller_blocks_name_the_key(data, path, words):
     assert_config_error(data, path, words)
+
+
+EXAMPLES = sorted(str(p) for p in (Path(__file__).parents[1] / "examples").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("name", sorted(BUILTIN) + EXAMPLES)
+def test_a_resolved_scenario_reads_back_to_the_same_scenario(name):
+    """What a run record stores passes the scenario checks and means the same scenario."""
+    scenario, _ = load_scenario(name)
+    again = parse_scenario(scenario.resolved())
+    assert again == scenario
+    assert again.resolved() == scenario.resolved()

@@ -93,7 +93,7 @@ def run(
     scenario: Annotated[str, typer.Argument(
         help="Scenario file (.yaml/.json) or built-in name; see 'wmrsim scenarios'.",
     )] = "viscous-diagonal",
-    out: Annotated[Path | None, typer.Option(
+    out: Annotated[str | None, typer.Option(
         "--out", "-o", help="Output folder, replaced as a whole (default: wmrsim-out/NAME/, "
                             "NAME the file's stem or the built-in's name).",
     )] = None,
@@ -173,7 +173,7 @@ def run(
 @app.command()
 def inverse(
     scenario: Annotated[str, typer.Argument(help="Scenario file with a reference block.")],
-    out: Annotated[Path | None, typer.Option(
+    out: Annotated[str | None, typer.Option(
         "--out", "-o", help="Output folder (default: wmrsim-out/NAME-inverse/).",
     )] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
@@ -209,9 +209,9 @@ def compare_runs(
     runs: Annotated[list[str], typer.Argument(
         help="Run folders (with trajectory.csv) or trajectory files; the first is the reference.",
     )],
-    out: Annotated[Path, typer.Option(
+    out: Annotated[str, typer.Option(
         "--out", "-o", help="Folder for compare.png and compare.json.",
-    )] = Path("wmrsim-out/compare"),
+    )] = "wmrsim-out/compare",
 ) -> None:
     """Overlay several runs and print their largest differences from the first."""
     from wmrsim.commands.compare import compare_runs as compare_folders
@@ -235,8 +235,8 @@ def compare_runs(
 
 @app.command()
 def report(
-    run_dir: Annotated[Path, typer.Argument(help="A folder written by 'wmrsim run'.")],
-    out: Annotated[Path | None, typer.Option(
+    run_dir: Annotated[str, typer.Argument(help="A folder written by 'wmrsim run'.")],
+    out: Annotated[str | None, typer.Option(
         "--out", "-o", help="The HTML file (default: RUN_DIR/report.html).",
     )] = None,
 ) -> None:
@@ -248,7 +248,7 @@ def report(
     except ConfigError as error:
         raise _fail_config(error) from None
     except OSError as error:
-        raise _fail_write(OutputError(run_dir, error)) from None
+        raise _fail_write(OutputError(Path(run_dir), error)) from None
     console.print(f"report: {escape(str(path))}", highlight=False)
 
 
@@ -332,5 +332,9 @@ def main() -> Any:
     except Interrupted:
         errors.print("interrupted: earlier outputs are untouched", highlight=False)
         sys.exit(130)
+    except OSError as error:  # a last resort: every command handles its own files' errors
+        errors.print(f"[bold red]error:[/] {escape(str(error))}", highlight=False,
+                     soft_wrap=True)
+        sys.exit(EXIT_WRITE_FAILED)
     finally:
         signal.signal(signal.SIGINT, previous)

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from wmrsim.errors import OutputError
-from wmrsim.io.formats import load_run, write_json
+from wmrsim.errors import ConfigError, OutputError
+from wmrsim.io.formats import load_run, output_path, path_kind, write_json
 from wmrsim.sim.summary import Comparison, compare
 from wmrsim.sim.trajectory import Trajectory
 
@@ -27,7 +27,11 @@ class CompareOutcome:
     record: dict[str, Any]
 
 
-def compare_runs(sources: Sequence[str | Path], *, out: str | Path = "wmrsim-out/compare"
+#: Where ``wmrsim compare`` writes by default.
+COMPARE_FOLDER = "wmrsim-out/compare"
+
+
+def compare_runs(sources: Sequence[str | Path], *, out: str | Path = COMPARE_FOLDER
                  ) -> CompareOutcome:
     """Compare run folders (or trajectory files) with the first one.
 
@@ -38,9 +42,13 @@ def compare_runs(sources: Sequence[str | Path], *, out: str | Path = "wmrsim-out
     OutputError
         When the outputs cannot be written.
     """
+    folder = output_path(out, Path(COMPARE_FOLDER))
+    if path_kind(folder, "out", "a folder for compare.png and compare.json") not in (
+            "missing", "folder"):
+        raise ConfigError("out", str(folder), "a folder for compare.png and compare.json; this "
+                          "is a file")
     runs = [load_run(source) for source in sources]
     result = compare(runs)
-    folder = Path(out)
     record = {"reference": result.names[0], "runs": list(result.names[1:]),
               "channels": list(result.channels),
               "max_difference": result.max_difference.tolist(),

@@ -23,7 +23,9 @@ from wmrsim.control.inverse import (
 from wmrsim.errors import MISSING, ConfigError, OutputError
 from wmrsim.io.formats import (
     INVERSE_FILES,
+    INVERSE_RECORD,
     check_output_folder,
+    output_path,
     staged_folder,
     write_json,
     write_table,
@@ -66,25 +68,25 @@ def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | N
         raise ConfigError("reference", MISSING, "a reference block to invert (docs/tracking.md)")
     need = required_wrench(run.robot, run.reference, run.options.grid().output_times())
     wheels = None if run.layout is None else allocate_to_wheels(run.layout, need)
-    folder = Path(out) if out is not None else default_folder(source, scenario.name, "-inverse")
-    check_output_folder(folder, INVERSE_FILES)
-    outputs = ["required_wrench.csv", "required_wrench.png", "inverse.json"]
+    folder = output_path(out, default_folder(source, scenario.name, "-inverse"))
+    check_output_folder(folder, INVERSE_FILES, INVERSE_RECORD)
+    outputs = ["required_wrench.csv", "required_wrench.png", INVERSE_RECORD]
     if wheels is not None:
         outputs.insert(2, "wheel_torques.csv")
-    record = {"wmrsim_version": version(), "scenario": scenario.model_dump(mode="json"),
+    record = {"wmrsim_version": version(), "scenario": scenario.resolved(),
               **need.summary(), "outputs": outputs}
     if wheels is not None:
         record["wheels"] = wheels.summary()
     from wmrsim.viz.plots import plot_required_wrench, save_figure
 
     try:
-        with staged_folder(folder, INVERSE_FILES) as staging:
+        with staged_folder(folder, INVERSE_FILES, INVERSE_RECORD) as staging:
             write_table(staging / "required_wrench.csv", need.table(), REQUIRED_COLUMNS)
             save_figure(plot_required_wrench(need.t, need.tau, need.tau_eta, scenario.name),
                         staging / "required_wrench.png")
             if wheels is not None:
                 write_table(staging / "wheel_torques.csv", wheels.table(), wheels.columns)
-            write_json(staging / "inverse.json", record)
+            write_json(staging / INVERSE_RECORD, record)
     except OSError as error:
         raise OutputError(folder, error) from None
     return InverseOutcome(scenario.name, folder, need, wheels, record)

@@ -28,6 +28,7 @@ from wmrsim.io.formats import (
     TRAJECTORY_CSV,
     RunRecord,
     check_output_folder,
+    output_path,
     staged_folder,
     write_table,
     write_trajectory,
@@ -241,7 +242,7 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
     started = time.perf_counter()
     outputs = outputs or OutputOptions()
     scenario, run = prepare_run(source, **(overrides or {}))
-    folder = Path(out) if out is not None else default_folder(source, scenario.name)
+    folder = output_path(out, default_folder(source, scenario.name))
     check_output_folder(folder)
     failure: SimulationError | None = None
     with warnings.catch_warnings():  # they are kept in the trajectory and the record
@@ -266,7 +267,7 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
                                            TRACKING_COLUMNS).name)
             written += write_pictures(trajectory, staging, run, outputs, tracking, progress)
             record = RunRecord(
-                scenario=scenario.model_dump(mode="json"), method=trajectory.method,
+                scenario=scenario.resolved(), method=trajectory.method,
                 frame=trajectory.frame, status=trajectory.status, message=trajectory.message,
                 warnings=list(trajectory.warnings), rows=len(trajectory),
                 wall_time_s={"simulation": simulated - started,

@@ -37,7 +37,7 @@ from typing import IO, Any
 import numpy as np
 import yaml
 
-from wmrsim.errors import ConfigError, Text
+from wmrsim.errors import ConfigError, Text, quote
 from wmrsim.physics.robot import Robot
 from wmrsim.sim.inputs import Schedule
 from wmrsim.sim.trajectory import CSV_COLUMNS, Trajectory
@@ -85,11 +85,31 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
         raise
 
 
-def _existing(path: str | Path, what: str) -> Path:
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError("file", str(path), f"an existing {what}")
-    return path
+def path_kind(path: str | Path, key: str, expected: str) -> str:
+    """``"file"``, ``"folder"``, ``"missing"`` or ``"other"`` for ``path``, without a traceback.
+
+    A path the system cannot even look up (a name longer than it allows, a
+    folder without permission) is a :class:`~wmrsim.errors.ConfigError`
+    naming ``key`` with ``expected`` and the system's reason.
+    """
+    import errno
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as error:
+        if error.errno in (errno.ENOENT, errno.ENOTDIR):
+            return "missing"
+        raise ConfigError(key, str(path), f"{expected} ({error.strerror})") from None
+    except ValueError as error:  # e.g. an embedded NUL
+        raise ConfigError(key, str(path), f"{expected} ({error})") from None
+    return "file" if stat.S_ISREG(mode) else "folder" if stat.S_ISDIR(mode) else "other"
+
+
+def existing_file(path: str | Path, what: str, key: str = "file") -> Path:
+    if path_kind(path, key, f"an existing {what}") != "file":
+        raise ConfigError(key, str(path), f"an existing {what}")
+    return Path(path)
 
 
 def read_text(path: str | Path, what: str, max_bytes: int | None = None) -> str:
@@ -97,7 +117,7 @@ def read_text(path: str | Path, what: str, max_bytes: int | None = None) -> str:
 
     A file over ``max_bytes`` is refused before it is read.
     """
-    path = _existing(path, what)
+    path = existing_file(path, what)
     size = path.stat().st_size
     if max_bytes is not None and size > max_bytes:
         raise ConfigError("file", Text(f"{path} ({size:,} bytes)"),
@@ -246,11 +266,12 @@ def _bad_row(path: Path, text: str, header: tuple[str, ...]) -> ConfigError:
 
 
 def read_table(path: str | Path, columns: Sequence[str] | None = None,
-               what: str = "CSV table", max_bytes: int = MAX_OUTPUT_BYTES
-               ) -> tuple[tuple[str, ...], np.ndarray]:
+               what: str = "CSV table", max_bytes: int = MAX_OUTPUT_BYTES,
+               starts: Sequence[str] = ()) -> tuple[tuple[str, ...], np.ndarray]:
     """Read a table written by :func:`write_table`: its header and its rows (rows, columns).
 
-    With ``columns`` the header must be exactly those names. Blank lines are
+    With ``columns`` the header must be exactly those names; with ``starts``
+    it must begin with them (checked before any row is read). Blank lines are
     skipped; a file over ``max_bytes``, a cell that is not a number, a row of
     the wrong length or a file that is not UTF-8 text is an error naming the
     file and the row.
@@ -263,6 +284,9 @@ def read_table(path: str | Path, columns: Sequence[str] | None = None,
                           f"the header {','.join(columns)}")
     if not header or not all(header):
         raise ConfigError("file", str(path), f"a header line of column names ({what})")
+    if header[: len(starts)] != tuple(starts):
+        raise ConfigError("file", f"{path} with header {','.join(header)!r}",
+                          f"a {what} whose header starts {','.join(starts)}")
     try:
         with warnings.catch_warnings():  # an empty table is judged by the caller
             warnings.simplefilter("ignore", UserWarning)
@@ -317,32 +341,90 @@ def write_trajectory(trajectory: Trajectory, path: str | Path, format: str | Non
     return path
 
 
+def _check_times(path: Path, t: np.ndarray) -> None:
+    """A trajectory file holds at least one row, at finite, increasing times."""
+    if t.size == 0:
+        raise ConfigError("file", str(path), "a trajectory with at least one data row")
+    if not np.all(np.isfinite(t)):
+        row = int(np.argmax(~np.isfinite(t))) + 1
+        raise ConfigError("file", f"{path}, column t, data row {row}", "finite times (s)")
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        row = int(np.argmax(np.diff(t) <= 0)) + 2
+        raise ConfigError("file", f"{path}, column t, data row {row}",
+                          "increasing times (s), one row per stored step")
+
+
+def _read_npz(path: Path) -> Trajectory:
+    """A trajectory from the ``.npz`` of :func:`write_trajectory`; anything else names the file."""
+    import zipfile
+
+    expected = "a .npz trajectory written by wmrsim (Trajectory.save or write_trajectory)"
+    try:
+        size = path.stat().st_size
+        if size > MAX_OUTPUT_BYTES:
+            raise ConfigError("file", Text(f"{path} ({size:,} bytes)"),
+                              f"{expected} of at most {MAX_OUTPUT_BYTES:,} bytes")
+        with path.open("rb") as stream:
+            if stream.read(4) != b"PK\x03\x04":
+                raise ConfigError("file", str(path), f"{expected}; this is not a zip archive")
+        with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in ("t", "eta", "zeta", "zeta_dot", "tau", "metadata")
+                       if k not in data.files]
+            if missing:
+                raise ConfigError("file", str(path), f"{expected}; it has no {', '.join(missing)}")
+            arrays = {key: np.asarray(data[key], dtype=float)
+                      for key in ("t", "eta", "zeta", "zeta_dot", "tau")}
+            extra = {key.removeprefix("extra:"): np.asarray(data[key], dtype=float)
+                     for key in data.files if key.startswith("extra:")}
+            meta = json.loads(str(data["metadata"]))
+    except ConfigError:
+        raise
+    except (OSError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as error:
+        raise ConfigError("file", str(path), f"{expected} ({quote(str(error))})") from None
+    known = {"robot", "method", "frame", "status", "message", "warnings", "name"}
+    if not isinstance(meta, dict) or not set(meta) <= known \
+            or not isinstance(meta.get("robot", {}), dict):
+        raise ConfigError("file", f"{path}, metadata", f"{expected}: a JSON object with keys "
+                          f"among {', '.join(sorted(known))}")
+    for key in known - {"robot", "warnings"}:
+        if not isinstance(meta.get(key, ""), str):
+            raise ConfigError("file", f"{path}, metadata {key!r}", f"{expected}: a string")
+    warnings_ = meta.get("warnings", [])
+    if not isinstance(warnings_, list) or not all(isinstance(w, str) for w in warnings_):
+        raise ConfigError("file", f"{path}, metadata 'warnings'", f"{expected}: strings")
+    try:
+        robot = Robot(**meta.pop("robot", {}))
+        trajectory = Trajectory(**arrays, robot=robot, extra=extra,
+                                **{**meta, "warnings": tuple(warnings_)})
+    except (ConfigError, TypeError) as error:
+        raise ConfigError("file", str(path), f"{expected} ({quote(str(error))})") from None
+    _check_times(path, trajectory.t)
+    return trajectory
+
+
 def read_trajectory(path: str | Path) -> Trajectory:
     """Read a trajectory written by :func:`write_trajectory` (``.npz`` or ``.csv``).
 
     A CSV file carries no metadata: the robot is the lecture's default and the
-    name is the file's stem.
+    name is the file's stem. A file without a data row, with times that are
+    not finite and increasing, or that wmrsim did not write is a
+    :class:`~wmrsim.errors.ConfigError` naming it.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError("path", str(path), "an existing .npz or .csv trajectory file")
-    if path.suffix != ".npz":
-        header, table = read_table(path, what="trajectory CSV file")
-        if header[: len(CSV_COLUMNS)] != CSV_COLUMNS:
-            raise ConfigError("path", f"{path} with header {','.join(header)!r}",
-                              ",".join(CSV_COLUMNS))
-        extra = {name: table[:, len(CSV_COLUMNS) + k]
-                 for k, name in enumerate(header[len(CSV_COLUMNS):])}
+    path = existing_file(path, ".npz or .csv trajectory file")
+    if path.suffix == ".npz":
+        return _read_npz(path)
+    header, table = read_table(path, what="trajectory CSV file", starts=CSV_COLUMNS)
+    _check_times(path, table[:, 0])
+    names = header[len(CSV_COLUMNS):]
+    duplicated = sorted({name for name in names if names.count(name) > 1})
+    if duplicated:
+        raise ConfigError("file", f"{path}, column {duplicated[0]!r}", "each column name once")
+    extra = {name: table[:, len(CSV_COLUMNS) + k] for k, name in enumerate(names)}
+    try:
         return Trajectory(table[:, 0], table[:, 1:4], table[:, 4:7], table[:, 7:10],
                           table[:, 10:13], name=path.stem, extra=extra)
-    with np.load(path, allow_pickle=False) as data:
-        meta = json.loads(str(data["metadata"]))
-        arrays = {key: data[key] for key in ("t", "eta", "zeta", "zeta_dot", "tau")}
-        extra = {key.removeprefix("extra:"): data[key] for key in data.files
-                 if key.startswith("extra:")}
-    robot = Robot(**meta.pop("robot"))
-    meta["warnings"] = tuple(meta.get("warnings", ()))
-    return Trajectory(**arrays, robot=robot, extra=extra, **meta)
+    except ConfigError as error:
+        raise ConfigError("file", str(path), f"a trajectory CSV ({error})") from None
 
 
 def load_run(source: str | Path) -> Trajectory:
@@ -350,12 +432,12 @@ def load_run(source: str | Path) -> Trajectory:
 
     The trajectory is named after the file, or after the folder for a run folder.
     """
+    expected = "a run folder with trajectory.csv, or a .csv or .npz trajectory file"
     path = Path(source)
-    if path.is_dir():
+    if path_kind(path, "run", expected) == "folder":
         path = path / TRAJECTORY_CSV
-    if not path.is_file():
-        raise ConfigError("run", str(source), "a run folder with trajectory.csv, or a .csv or "
-                          ".npz trajectory file")
+    if path_kind(path, "run", expected) != "file":
+        raise ConfigError("run", str(source), expected)
     trajectory = read_trajectory(path)
     name = trajectory.name if trajectory.name not in ("", "trajectory") else Path(source).name
     return Trajectory(trajectory.t, trajectory.eta, trajectory.zeta, trajectory.zeta_dot,
@@ -369,6 +451,8 @@ def load_run(source: str | Path) -> Trajectory:
 RUN_FILES = re.compile(r"^(run\.json|trajectory\.csv|tracking\.csv|report\.html|"
                        r"(states|path|inputs|energy|tracking)\.(png|svg|pdf)|"
                        r"animation\.(gif|mp4))$")
+#: The record of an inverse-dynamics folder.
+INVERSE_RECORD = "inverse.json"
 #: Files of an inverse-dynamics folder (``wmrsim inverse``).
 INVERSE_FILES = re.compile(r"^(inverse\.json|required_wrench\.(csv|png)|wheel_torques\.csv)$")
 
@@ -416,36 +500,74 @@ def _tidy(target: Path) -> None:
             shutil.rmtree(leftover, ignore_errors=True)
 
 
-def check_output_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES) -> Path:
-    """Refuse an output folder whose replacement would delete files wmrsim did not write.
+def output_path(out: str | Path | None, default: Path) -> Path:
+    """The ``out`` a user gave (``default`` when None); an empty one is refused, not taken as '.'"""
+    if out is None:
+        return default
+    if not str(out).strip():
+        raise ConfigError("out", str(out), "a path (it is empty); leave the option out for "
+                          f"the default, {default}")
+    return Path(out)
 
-    ``target`` may be missing, empty, or a folder holding only files matching
-    ``owned`` or listed in its ``run.json`` (an earlier run's outputs); a
-    file, or a folder with other files in it, is a
-    :class:`~wmrsim.errors.ConfigError` naming ``out``.
+
+#: Longest output folder name (bytes): room for the staging suffix within the usual 255.
+MAX_FOLDER_NAME = 200
+
+
+def _listed_outputs(record: Path) -> set[str] | None:
+    """The file names ``record`` (a run's ``run.json``) lists as its outputs; None if unreadable."""
+    try:
+        outputs = read_json(record, max_bytes=MAX_RECORD_BYTES).get("outputs")
+    except ConfigError:
+        return None
+    if not isinstance(outputs, list) or not all(isinstance(name, str) for name in outputs):
+        return None
+    return set(outputs)
+
+
+def check_output_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES,
+                        record: str = RUN_RECORD) -> Path:
+    """Refuse an output folder whose replacement would delete anything wmrsim did not write.
+
+    ``target`` may be missing, empty, or a folder an earlier command of the
+    same kind wrote: it holds its ``record`` (``run.json``; ``inverse.json``
+    for ``wmrsim inverse``) and only plain files that match ``owned`` and
+    that record lists as its outputs. Anything else (a file, a symbolic
+    link, a folder with other files, one without a readable record, a name
+    the system cannot take) is a :class:`~wmrsim.errors.ConfigError` naming
+    ``out``, and nothing is touched.
     """
     target = Path(target)
-    if target.exists() and not target.is_dir():
-        raise ConfigError("out", str(target), "a folder for the outputs; this is a file")
-    if target.is_dir():
-        listed: set[str] = set()
-        try:  # files an earlier command listed in the folder's record are its own too
-            listed = set(map(str, read_json(target / RUN_RECORD).get("outputs", [])))
-        except (ConfigError, TypeError):
-            pass
-        foreign = sorted(p.name for p in target.iterdir()
-                         if not owned.match(p.name) and p.name not in listed)
-        if foreign:
-            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
-                                              if len(foreign) > 3 else "")
-            raise ConfigError("out", str(target), f"a new folder, or one that wmrsim wrote: "
-                              f"this one holds other files ({shown}), which replacing it "
-                              "would delete")
+    if len(target.name.encode("utf-8", "surrogateescape")) > MAX_FOLDER_NAME:
+        raise ConfigError("out", str(target), f"a folder name of at most {MAX_FOLDER_NAME} bytes")
+    try:
+        if target.is_symlink():
+            raise ConfigError("out", str(target), "a folder, not a symbolic link (give the "
+                              f"folder it points to: {os.path.realpath(target)})")
+        if target.exists() and not target.is_dir():
+            raise ConfigError("out", str(target), "a folder for the outputs; this is a file")
+        entries = list(target.iterdir()) if target.is_dir() else []
+    except OSError as error:
+        raise ConfigError("out", str(target), f"a folder path the system accepts "
+                          f"({error.strerror})") from None
+    if not entries:
+        return target
+    listed = _listed_outputs(target / record)
+    foreign = sorted(p.name for p in entries if listed is None or not (
+        owned.match(p.name) and p.name in listed and p.is_file() and not p.is_symlink()))
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
+                                          if len(foreign) > 3 else "")
+        unlisted = "" if listed is not None else f" and no readable {record} listing them"
+        raise ConfigError("out", str(target), f"a new folder, or one that wmrsim wrote: "
+                          f"this one holds other things ({shown}){unlisted}, which replacing "
+                          "it would delete")
     return target
 
 
 @contextmanager
-def staged_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES) -> Iterator[Path]:
+def staged_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES,
+                  record: str = RUN_RECORD) -> Iterator[Path]:
     """Write an output folder beside ``target``, and swap it in only when the block completes.
 
     Yields the staging folder (``.NAME.staging-PID`` beside ``target``). When
@@ -458,7 +580,7 @@ def staged_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES) -> Ite
     """
     import shutil
 
-    target = check_output_folder(target, owned).absolute()
+    target = check_output_folder(target, owned, record).absolute()
     target.parent.mkdir(parents=True, exist_ok=True)
     _tidy(target)
     staging = target.parent / f".{target.name}.staging-{os.getpid()}"
@@ -470,9 +592,18 @@ def staged_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES) -> Ite
         shutil.rmtree(staging, ignore_errors=True)
         raise
     previous = target.parent / f".{target.name}.previous-{os.getpid()}"
-    if target.exists():
-        os.replace(target, previous)
-    os.replace(staging, target)
+    try:
+        if target.exists():
+            os.replace(target, previous)
+        try:
+            os.replace(staging, target)
+        except OSError:
+            if previous.exists():  # put the earlier folder back
+                os.replace(previous, target)
+            raise
+    except OSError:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
     shutil.rmtree(previous, ignore_errors=True)
 
 
@@ -487,9 +618,14 @@ def write_json(path: str | Path, record: dict[str, Any]) -> Path:
     return path
 
 
-def read_json(path: str | Path, what: str = "JSON file") -> dict[str, Any]:
+#: Largest run record read (bytes): records are kilobytes; this bounds a damaged one.
+MAX_RECORD_BYTES = 50_000_000
+
+
+def read_json(path: str | Path, what: str = "JSON file",
+              max_bytes: int = MAX_RECORD_BYTES) -> dict[str, Any]:
     """Read a JSON object written by :func:`write_json`; anything else is an error naming it."""
-    text = read_text(path, what)
+    text = read_text(path, what, max_bytes)
     try:
         record = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as error:
@@ -567,6 +703,12 @@ class RunRecord:
             if not isinstance(data.get(key), kind):
                 raise ConfigError("file", f"{path}, key {key!r}",
                                   f"a run record written by 'wmrsim run' ({key} a {kind.__name__})")
+        from wmrsim.io.scenario import parse_scenario  # here: scenario imports this module
+
+        try:  # the same checks as a scenario file, so a damaged record cannot reach the numbers
+            parse_scenario(data["scenario"])
+        except ConfigError as error:
+            raise error.under(f"{path}: scenario") from None
         values = {key: data[key] for key in known if key in data}
         for key, kind in (("method", str), ("frame", str), ("status", str), ("message", str),
                           ("wmrsim_version", str), ("rows", int), ("notes", list)):

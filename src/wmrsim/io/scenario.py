@@ -58,7 +58,7 @@ from pydantic import (
 
 from wmrsim.control.references import Reference
 from wmrsim.errors import MISSING, ConfigError, ConfigErrors, Text
-from wmrsim.io.formats import read_document, read_input_table
+from wmrsim.io.formats import existing_file, read_document, read_input_table
 from wmrsim.io.scenario_blocks import (
     ControllerSpec,
     ReferenceSpec,
@@ -225,6 +225,14 @@ class Scenario(_Section):
     controller: ControllerSpec | None = None
     wheels: WheelsSection | None = None
 
+    def resolved(self) -> dict[str, Any]:
+        """Every key with its value, defaults filled in, as a scenario file holds them.
+
+        What a run record stores: :func:`parse_scenario` reads it back to the
+        same scenario (keys without a value are left out).
+        """
+        return self.model_dump(mode="json", exclude_none=True)
+
 
 def _key_path(location: tuple[Any, ...]) -> str:
     parts: list[str] = []
@@ -285,11 +293,7 @@ def read_scenario_file(path: str | Path) -> tuple[Scenario, Path]:
     UTF-8, no key twice, no alias bombs); an empty file, or one of comments
     only, is the all-defaults scenario.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(
-            "scenario", str(path), "an existing .yaml/.yml/.json file or a built-in name"
-        )
+    path = existing_file(path, ".yaml/.yml/.json file or a built-in name", "scenario")
     data = read_document(path, "scenario file")
     return parse_scenario({} if data is None else data, source=str(path)), path.parent.resolve()
 

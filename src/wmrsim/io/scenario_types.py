@@ -23,17 +23,29 @@ _RATE = re.compile(rf"^\s*({_NUMBER})\s*(deg/s|rad/s)?\s*$")
 
 
 def plain_number(value: Any) -> float:
-    """A real number: an int or a float, or a string that is one (``"1e-3"``); not a boolean."""
+    """A finite real number: an int or a float, or a string that is one (``"1e-3"``).
+
+    Not a boolean, and not ``.nan`` or ``.inf`` (no key of a scenario means
+    "unbounded" by infinity, and a NaN would reach the numbers).
+    """
     if isinstance(value, bool):
         raise ValueError("expected a number, not a boolean")
+    number = None
     if isinstance(value, int | float):
-        return float(value)
-    if isinstance(value, str):
         try:
-            return float(value.strip().replace("_", ""))
+            number = float(value)
+        except OverflowError:  # an integer beyond the largest float
+            pass
+    elif isinstance(value, str):
+        try:
+            number = float(value.strip().replace("_", ""))
         except ValueError:
             pass
-    raise ValueError("expected a number")
+    if number is None:
+        raise ValueError("expected a number")
+    if not math.isfinite(number):
+        raise ValueError("expected a finite number")
+    return number
 
 
 def with_unit(pattern: re.Pattern[str], example: str) -> Any:
@@ -44,7 +56,7 @@ def with_unit(pattern: re.Pattern[str], example: str) -> Any:
             match = pattern.match(value)
             if match is None:
                 raise ValueError(f"expected a number in SI units or a string like {example!r}")
-            number = float(match.group(1).replace("_", ""))
+            number = plain_number(match.group(1))
             return math.radians(number) if (match.group(2) or "").startswith("deg") else number
         return plain_number(value)
 

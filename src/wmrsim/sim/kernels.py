@@ -554,9 +554,10 @@ def interruptible(kernel, *args):
 
     Compiled code never looks at Python's signals, so from the main thread
     the kernel (compiled ``nogil``) runs in a worker thread while this thread
-    waits for it; on :class:`KeyboardInterrupt` it sets the ``cancel`` flag
-    the kernel looks at, waits for the kernel to stop and re-raises. From any
-    other thread (where no signal arrives) the kernel is called directly.
+    waits for it; on :class:`KeyboardInterrupt` (or whatever a signal handler
+    raises) it sets the ``cancel`` flag the kernel looks at, waits for the
+    kernel to stop and re-raises. From any other thread (where no signal
+    arrives) the kernel is called directly.
     """
     cancel = np.zeros(1, dtype=np.int64)
     if threading.current_thread() is not threading.main_thread():
@@ -574,7 +575,7 @@ def interruptible(kernel, *args):
     try:
         while worker.is_alive():
             worker.join(0.1)
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C, or the command line's own interrupt
         cancel[0] = 1
         worker.join()
         raise

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.physics.dynamics import steady_state
 from wmrsim.physics.kinematics import wrap_angle
 from wmrsim.sim.trajectory import CSV_COLUMNS, Trajectory
@@ -107,6 +107,13 @@ def compare(runs: Sequence[Trajectory]) -> Comparison:
     """Compare runs with the first: differences on its times inside every run's span."""
     if len(runs) < 2:
         raise ConfigError("runs", len(runs), "at least two runs to compare")
+    for run in runs:
+        finite = np.all(np.isfinite(run.eta), axis=1) & np.all(np.isfinite(run.zeta), axis=1)
+        if not finite.all():
+            at = float(run.t[int(np.argmin(finite))])
+            raise ConfigError("runs", Text(f"{run.name} with a state that is not a number at "
+                                           f"t = {at:g} s"),
+                              "runs whose poses and velocities are finite numbers")
     start = max(run.t[0] for run in runs)
     end = min(run.t[-1] for run in runs)
     t = runs[0].t[(runs[0].t >= start - 1e-12) & (runs[0].t <= end + 1e-12)]

@@ -17,12 +17,15 @@ from typing import Any
 
 import numpy as np
 
+from wmrsim.control.tracking import TRACKING_COLUMNS
 from wmrsim.errors import ConfigError
 from wmrsim.io.formats import (
     RUN_RECORD,
     TRAJECTORY_CSV,
     RunRecord,
     atomic_write,
+    output_path,
+    path_kind,
     read_table,
     read_trajectory,
 )
@@ -38,7 +41,9 @@ def _thin(count: int) -> np.ndarray:
 def report_data(run_dir: str | Path) -> dict[str, Any]:
     """The data the page embeds: samples, footprint, desired path and parameters."""
     folder = Path(run_dir)
-    if not (folder / RUN_RECORD).is_file() or not (folder / TRAJECTORY_CSV).is_file():
+    expected = f"a folder written by 'wmrsim run' ({RUN_RECORD} and {TRAJECTORY_CSV})"
+    if path_kind(folder / RUN_RECORD, "run", expected) != "file" \
+            or path_kind(folder / TRAJECTORY_CSV, "run", expected) != "file":
         raise ConfigError("run", str(folder), f"a folder written by 'wmrsim run' ({RUN_RECORD} "
                           f"and {TRAJECTORY_CSV})")
     record = RunRecord.read(folder)
@@ -57,10 +62,8 @@ def report_data(run_dir: str | Path) -> dict[str, Any]:
     }
     tracking = folder / "tracking.csv"
     if tracking.is_file():
-        _, table = read_table(tracking, what="tracking table")
+        _, table = read_table(tracking, TRACKING_COLUMNS, what="tracking table")
         data["desired"] = _json_numbers(table[_thin(table.shape[0]), 1:3])
-    if not np.all(np.isfinite(trajectory.t)):
-        raise ConfigError("file", str(folder / TRAJECTORY_CSV), "finite times in column t")
     return data
 
 
@@ -228,13 +231,29 @@ document.body.dataset.ready = "1";
 """
 
 
+def report_path(run_dir: str | Path, path: str | Path | None = None) -> Path:
+    """Where the report goes: ``RUN_DIR/report.html``, or ``path``, which must name an HTML file.
+
+    A path that does not end in ``.html`` (it could be the run's CSV or a
+    scenario file) or that is a folder is a :class:`~wmrsim.errors.ConfigError`
+    naming ``out``: a report never overwrites anything but a web page.
+    """
+    target = output_path(path, Path(run_dir) / "report.html")
+    if target.suffix.lower() not in (".html", ".htm"):
+        raise ConfigError("out", str(path), "a file name ending in .html (the report is a web "
+                          "page; another file there would be overwritten)")
+    if path_kind(target, "out", "a file path the system accepts") == "folder":
+        raise ConfigError("out", str(path), "a file name ending in .html; this is a folder")
+    return target
+
+
 def write_report(run_dir: str | Path, path: str | Path | None = None) -> Path:
     """Write the run's interactive report (default ``RUN_DIR/report.html``).
 
     A report written into the run folder joins the outputs its ``run.json`` lists.
     """
     data = report_data(run_dir)
-    target = Path(run_dir) / "report.html" if path is None else Path(path)
+    target = report_path(run_dir, path)
     payload = json.dumps(data, allow_nan=False).replace("</", "<\\/")  # no early </script>
     page = _PAGE.replace("__NAME__", html.escape(str(data["name"]))).replace("__DATA__", payload)
     with atomic_write(target) as stream:
