@@ -143,7 +143,7 @@ def test_a_differential_drive_cannot_push_sideways():
         (lambda: Wheel((0, 0), radius=0.0), "radius"),
         (lambda: Wheel((0, 0), kind="track"), "kind"),
         (lambda: Wheel((0, 0), gamma=0.3, kind="omni"), "gamma"),
-        (lambda: WheelLayout((Wheel((0, 0)),)), "at least two"),
+        (lambda: WheelLayout((Wheel((0, 0)),)), "from 2 to 32 wheels"),
         (lambda: preset("tricycle"), "layout"),
         (lambda: preset("differential", wheelbase=1.0), "dimensions"),
         (lambda: layout_from([{"position": [0, 0]}, {"position": [0, 1], "radius": -1}]),

@@ -18,7 +18,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from wmrsim.errors import ConfigError, ConfigErrors, OutputError
+from wmrsim.errors import MAX_LISTED, ConfigError, ConfigErrors, OutputError
 
 if TYPE_CHECKING:
     from wmrsim.commands.run import RunOutcome
@@ -46,10 +46,12 @@ errors = Console(stderr=True, emoji=False, highlight=False)
 
 def _fail_config(error: ConfigError) -> typer.Exit:
     issues = error.errors if isinstance(error, ConfigErrors) else [error]
-    for issue in issues:
+    for issue in issues[:MAX_LISTED]:
         if issue.path in FLAGS:
             issue = ConfigError(FLAGS[issue.path], issue.value, issue.expected)
         errors.print(f"[bold red]error:[/] {escape(str(issue))}", highlight=False, soft_wrap=True)
+    if len(issues) > MAX_LISTED:
+        errors.print(f"... and {len(issues) - MAX_LISTED} more errors", highlight=False)
     return typer.Exit(EXIT_BAD_INPUT)
 
 
@@ -133,11 +135,10 @@ def run(
 
     overrides = {"method": method, "dt": dt, "duration": duration, "output_dt": output_dt}
     try:
-        outputs = OutputOptions(
-            figure_format=None if no_figures else figure_format,
-            animation=None if no_animation else AnimationOptions(fps=fps, max_frames=max_frames,
-                                                                 speed=speed),
-            video_format=video)
+        animation = AnimationOptions(fps=fps, max_frames=max_frames, speed=speed)  # checked
+        outputs = OutputOptions(figure_format=None if no_figures else figure_format,
+                                animation=None if no_animation else animation,
+                                video_format=video)
         if no_animation or quiet:
             outcome = run_scenario(scenario, out=out, outputs=outputs, overrides=overrides)
         else:

@@ -133,11 +133,12 @@ def _child(jobs: list[Callable[[], str]], send: Any) -> None:
         send.close()
 
 
-def run_shared(jobs: list[tuple[float, Callable[[], str]]], keep: int | None = None) -> list[str]:
+def run_shared(jobs: list[tuple[float, Callable[[], Any]]], keep: int | None = None
+               ) -> list[Any]:
     """Run ``(cost, job)`` pairs, sharing them between this process and a forked one.
 
-    Each job writes one file and returns its name; the names come back in the
-    jobs' order. Job ``keep`` (e.g. an animation reporting progress) stays in
+    Each job writes one file and returns what says so (its name); the results
+    come back in the jobs' order. Job ``keep`` (e.g. an animation reporting progress) stays in
     this process. The jobs are shared by cost, largest first; where fork is
     not available (macOS, Windows, one core) they run here, one after another.
     A job's error is raised here, whichever process ran it.
@@ -176,34 +177,63 @@ def run_shared(jobs: list[tuple[float, Callable[[], str]]], keep: int | None = N
     return [names[i] for i in range(len(jobs))]
 
 
+#: What a picture of extreme values can raise inside matplotlib or Pillow.
+DRAWING_ERRORS = (ValueError, OverflowError, FloatingPointError, ZeroDivisionError)
+
+
+def drawn(path: Path, job: Callable[[], str]) -> tuple[str | None, str | None]:
+    """Run one drawing ``job`` writing ``path``: ``(file name, None)``, or ``(None, note)``.
+
+    Values a picture cannot show (a wrench of 1e308 N overflows the axis
+    ticks) leave that picture out, with a note saying why, instead of
+    losing the run; the numerical warnings of drawing are not the run's.
+    """
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            return job(), None
+    except ConfigError:
+        raise
+    except DRAWING_ERRORS as error:
+        path.unlink(missing_ok=True)
+        return None, f"{path.name} not drawn: the values are beyond what a picture can show " \
+                     f"({type(error).__name__}: {str(error)[:120]})"
+
+
 def write_pictures(trajectory: Trajectory, folder: Path, run: Run, outputs: OutputOptions,
                    tracking: np.ndarray | None = None, progress: Progress | None = None
-                   ) -> list[str]:
-    """The figures and the animation of a run, drawn by two processes; returns the file names.
+                   ) -> tuple[list[str], list[str]]:
+    """The figures and the animation of a run, drawn by two processes.
 
-    ``tracking`` holds the rows of ``tracking.csv`` (:data:`TRACKING_COLUMNS`)
-    for a tracking run: its desired path is drawn and its errors plotted.
+    Returns the names of the files written and a note for each picture left
+    out (see :func:`drawn`). ``tracking`` holds the rows of ``tracking.csv``
+    (:data:`TRACKING_COLUMNS`) for a tracking run: its desired path is drawn
+    and its errors plotted.
     """
     wheels = None if run.layout is None else run.layout.geometry()
     jobs: list[tuple[float, Callable[[], str]]] = []
     if outputs.figure_format is not None:
         stems = ["states", "path", "inputs", "energy"] + (["tracking"] if tracking is not None
                                                            else [])
-        jobs += [(PICTURE_COST[stem], partial(draw_figure, stem, trajectory,
-                                              folder / f"{stem}.{outputs.figure_format}",
-                                              wheels, tracking)) for stem in stems]
+        for stem in stems:
+            path = folder / f"{stem}.{outputs.figure_format}"
+            jobs.append((PICTURE_COST[stem], partial(drawn, path, partial(
+                draw_figure, stem, trajectory, path, wheels, tracking))))
     keep = None
     if outputs.animation is not None:
         from wmrsim.viz.animation import write_animation
 
         forces = None if run.layout is None else run.layout.wheel_forces(trajectory.extra)
-        animate = partial(write_animation, trajectory, folder / f"animation.{outputs.video_format}",
-                          outputs.animation, progress=progress, wheels=wheels,
+        path = folder / f"animation.{outputs.video_format}"
+        animate = partial(write_animation, trajectory, path, outputs.animation,
+                          progress=progress, wheels=wheels,
                           desired=None if tracking is None else tracking[:, 1:4],
                           wheel_forces=forces)
         keep = len(jobs)
-        jobs.append((PICTURE_COST["animation"], lambda: animate().name))
-    return run_shared(jobs, keep)
+        jobs.append((PICTURE_COST["animation"], partial(drawn, path, lambda: animate().name)))
+    results = run_shared(jobs, keep)
+    return ([name for name, _ in results if name is not None],
+            [note for _, note in results if note is not None])
 
 
 def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None = None,
@@ -265,7 +295,9 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
             if tracking is not None:
                 written.append(write_table(staging / "tracking.csv", tracking,
                                            TRACKING_COLUMNS).name)
-            written += write_pictures(trajectory, staging, run, outputs, tracking, progress)
+            pictures, left_out = write_pictures(trajectory, staging, run, outputs, tracking,
+                                                progress)
+            written += pictures
             record = RunRecord(
                 scenario=scenario.resolved(), method=trajectory.method,
                 frame=trajectory.frame, status=trajectory.status, message=trajectory.message,
@@ -273,7 +305,7 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
                 wall_time_s={"simulation": simulated - started,
                              "total": time.perf_counter() - started},
                 summary=summary, outputs=[*written, RUN_RECORD], wmrsim_version=version(),
-                notes=list(run.notes))
+                notes=[*run.notes, *left_out])
             record.write(staging)
     except OSError as error:
         raise OutputError(folder, error) from None

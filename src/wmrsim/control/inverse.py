@@ -104,7 +104,7 @@ def required_wrench(robot: Robot, reference: Reference, times: ArrayLike) -> Req
     if not isinstance(reference, Reference):
         raise ConfigError("reference", type(reference).__name__, "a wmrsim Reference")
     t = strictly_increasing_times("times", times, minimum=1)
-    return _required(robot, t, *reference.sample(t), approximate=False)
+    return _required(robot, t, *reference.checked_sample(t), approximate=False)
 
 
 def required_wrench_from_samples(

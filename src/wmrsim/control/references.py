@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.physics.kinematics import inertial_to_body
 from wmrsim.validation import (
     finite_number,
@@ -37,6 +37,16 @@ from wmrsim.validation import (
 
 #: Heading rules by name; a :class:`HeadingProfile` is the third kind.
 HEADINGS = ("hold", "tangent")
+#: Most times :meth:`Reference.check` samples a reference at.
+CHECK_SAMPLES = 2001
+#: A desired pose, velocity or acceleration component beyond this (SI units) is refused: the
+#: state of a robot tracking it would pass wmrsim.sim.stepping.DIVERGENCE_LIMIT.
+REFERENCE_LIMIT = 1e10
+
+
+def numerical_reason(error: BaseException) -> str:
+    """What went wrong in a calculation, in words (an OverflowError's own text is an errno)."""
+    return "a number overflows" if isinstance(error, OverflowError) else str(error)[:160]
 
 
 def _times(t: ArrayLike) -> np.ndarray:
@@ -383,6 +393,40 @@ class Reference:
             psi, rate, accel = np.full(t.size, self.hold), np.zeros(t.size), np.zeros(t.size)
         return (np.column_stack([position, psi]), np.column_stack([velocity, rate]),
                 np.column_stack([acceleration, accel]))
+
+    def checked_sample(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sample`, refusing values that are not finite or beyond :data:`REFERENCE_LIMIT`.
+
+        A path its parameters push past what floating point can describe (a
+        rate of 1e300 rad/s, a waypoint at 1e300 m) is a
+        :class:`~wmrsim.errors.ConfigError` naming ``reference``, the
+        quantity, its value and the time, instead of an overflow deep in
+        NumPy or a run that blows up at its first step.
+        """
+        t = _times(t)
+        try:
+            with np.errstate(all="ignore"):
+                samples = self.sample(t)
+        except ConfigError:
+            raise
+        except (ValueError, ArithmeticError) as error:
+            raise ConfigError("reference", Text(f"a path its numbers cannot describe "
+                                                f"({numerical_reason(error)})"),
+                              "smaller values (SI units)") from None
+        for name, values in zip(("pose", "velocity", "acceleration"), samples, strict=True):
+            bad = ~(np.abs(values) <= REFERENCE_LIMIT)
+            if bad.any():
+                row, column = np.argwhere(bad)[0]
+                raise ConfigError("reference", Text(
+                    f"a desired {name} [{column}] of {values[row, column]:.3g} at t = "
+                    f"{t[row]:.6g} s"), f"a reference whose pose, velocity and acceleration stay "
+                    f"finite and within {REFERENCE_LIMIT:g} (SI units): smaller speeds, rates or "
+                    "distances")
+        return samples
+
+    def check(self, duration: float) -> None:
+        """:meth:`checked_sample` at :data:`CHECK_SAMPLES` times over ``[0, duration]`` (s)."""
+        self.checked_sample(np.linspace(0.0, duration, CHECK_SAMPLES))
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The pose (m, m, rad) and body velocity ``J^T eta_dot_d`` at t = 0: a run's start."""

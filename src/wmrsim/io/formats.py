@@ -610,11 +610,23 @@ def staged_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES,
 # ---------------------------------------------------------------- records
 
 
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float (NaN, infinity) replaced by None: valid JSON."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: json_safe(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(item) for item in value]
+    return value
+
+
 def write_json(path: str | Path, record: dict[str, Any]) -> Path:
-    """Write a JSON object, indented, atomically."""
+    """Write a JSON object, indented, atomically; a non-finite number is written as null."""
     path = Path(path)
+    text = json.dumps(json_safe(record), indent=2, allow_nan=False)
     with atomic_write(path) as stream:
-        json.dump(record, stream, indent=2)
+        stream.write(text)
     return path
 
 

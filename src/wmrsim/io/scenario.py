@@ -50,6 +50,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Tag,
@@ -67,18 +68,21 @@ from wmrsim.io.scenario_blocks import (
 )
 from wmrsim.io.scenario_types import (
     Angle,
-    AngularRate,
+    Angles,
+    AngularRates,
     Com,
     Footprint,
     Number,
+    Numbers,
     Pair,
     Pose,
+    Rows,
     Velocity,
     Viscous,
 )
 from wmrsim.physics.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
 from wmrsim.physics.skid_steer import SkidFriction, check_skid_steer_layout
-from wmrsim.physics.wheels import WheelLayout, layout_from, preset, wheel_columns
+from wmrsim.physics.wheels import MAX_WHEELS, WheelLayout, layout_from, preset, wheel_columns
 from wmrsim.sim.inputs import WRENCH_CHANNELS, WRENCH_UNITS, Schedule, ScheduledWrench
 from wmrsim.sim.models import (
     DifferentialDrive,
@@ -117,18 +121,18 @@ class InitialSection(_Section):
 
 class PiecewiseInput(_Section):
     type: Literal["piecewise"]
-    times: list[Number]
-    values: list[list[Number]]
+    times: Numbers
+    values: Rows
 
 
 class SineInput(_Section):
     """Per-channel sine; a list left out is zero on every channel."""
 
     type: Literal["sine"]
-    offset: list[Number] | None = None
-    amplitude: list[Number] | None = None
-    omega: list[AngularRate] | None = None
-    phase: list[Angle] | None = None
+    offset: Numbers | None = None
+    amplitude: Numbers | None = None
+    omega: AngularRates | None = None
+    phase: Angles | None = None
 
 
 class TableInput(_Section):
@@ -149,7 +153,7 @@ def _input_kind(value: Any) -> str | None:
 #: mapping. The schema checks the structure; :class:`~wmrsim.sim.inputs.Schedule` checks the
 #: values (how many, finite), in the same words as the Python API.
 InputSpec = Annotated[
-    Annotated[list[Number], Tag("constant")]
+    Annotated[Numbers, Tag("constant")]
     | Annotated[PiecewiseInput, Tag("piecewise")]
     | Annotated[SineInput, Tag("sine")]
     | Annotated[TableInput, Tag("table")],
@@ -176,6 +180,13 @@ class WheelSpec(_Section):
     torque_limit: Number | None = None
 
 
+def wheel_count(value: Any) -> Any:
+    """A custom layout's wheel list is checked for its length before its wheels."""
+    if isinstance(value, list) and len(value) > MAX_WHEELS:
+        raise ValueError(f"expected from 2 to {MAX_WHEELS} wheels, not {len(value)}")
+    return value
+
+
 class WheelsSection(_Section):
     """A wheel layout: a preset with its dimensions (m), or custom wheels."""
 
@@ -185,7 +196,7 @@ class WheelsSection(_Section):
     radius: Number | None = None
     wheel_radius: Number | None = None
     torque_limit: Number | None = None
-    wheels: list[WheelSpec] | None = None
+    wheels: Annotated[list[WheelSpec], BeforeValidator(wheel_count)] | None = None
     model: Literal["reduced", "multiplier"] = "reduced"
     mu: Number | None = None
     rolling: Number = 0.02
@@ -507,6 +518,8 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
         raise error.under("simulation") from None
     eta0, zeta0 = np.array(scenario.initial.pose), np.array(scenario.initial.velocity)
     reference = None if scenario.reference is None else build_reference(scenario.reference)
+    if reference is not None:
+        reference.check(options.duration)
     if reference is not None and "initial" not in scenario.model_fields_set:
         eta0, zeta0 = reference.initial_state()  # a tracking run starts on its reference
     law: Any = wrench

@@ -26,6 +26,7 @@ end_velocity, start_acceleration, end_acceleration; ``waypoints``: points
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from typing import Annotated, Any, Literal
 
@@ -42,8 +43,9 @@ from wmrsim.control.references import (
     Quintic,
     Reference,
     Waypoints,
+    numerical_reason,
 )
-from wmrsim.errors import MISSING, ConfigError
+from wmrsim.errors import MISSING, ConfigError, Text
 from wmrsim.io.scenario_types import (
     Angle,
     AngularRate,
@@ -51,7 +53,9 @@ from wmrsim.io.scenario_types import (
     Gain,
     Limits,
     Number,
+    Numbers,
     Pair,
+    Points,
     Viscous,
 )
 from wmrsim.physics.robot import Robot
@@ -136,8 +140,8 @@ class QuinticSpec(_ReferenceBase):
 
 class WaypointsSpec(_ReferenceBase):
     type: Literal["waypoints"]
-    points: list[Pair]
-    times: list[Number] | None = None
+    points: Points
+    times: Numbers | None = None
     speed: Number | None = None
 
     def path(self) -> Waypoints:
@@ -184,9 +188,15 @@ def build_reference(spec: Any) -> Reference:
         heading = spec.heading
         if isinstance(heading, ProfileSpec):
             heading = HeadingProfile(heading.start, heading.end, heading.duration)
-        return Reference(spec.path(), heading, 0.0 if spec.hold is None else spec.hold)
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return Reference(spec.path(), heading, 0.0 if spec.hold is None else spec.hold)
     except ConfigError as error:
         raise error.under("reference") from None
+    except (ValueError, ArithmeticError) as error:  # e.g. a spline through points at 1e300 m
+        raise ConfigError("reference", Text(f"a {spec.type} reference its numbers cannot "
+                                            f"describe ({numerical_reason(error)})"),
+                          "smaller values (SI units)") from None
 
 
 def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | None) -> Controller:

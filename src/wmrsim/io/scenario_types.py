@@ -15,7 +15,7 @@ import math
 import re
 from typing import Annotated, Any
 
-from pydantic import BeforeValidator
+from pydantic import BeforeValidator, Field
 
 _NUMBER = r"[-+]?(?:\d[\d_]*\.?[\d_]*|\.\d[\d_]*)(?:[eE][-+]?\d+)?"
 _ANGLE = re.compile(rf"^\s*({_NUMBER})\s*(deg|rad)?\s*$")
@@ -108,14 +108,26 @@ def gain(value: Any) -> float | list[float] | list[list[float]]:
 
 
 Number = Annotated[float, BeforeValidator(plain_number)]
+#: A list's items are checked up to the first bad one (pydantic's fail_fast).
+STOP_AT_FIRST = Field(fail_fast=True)
+#: A list of numbers of any length (times, constant inputs); checking stops at the first bad
+#: item (STOP_AT_FIRST), so a list of 50 000 bad values is one error, not 50 000.
+Numbers = Annotated[list[Number], STOP_AT_FIRST]
+#: Rows of numbers (a piecewise input's values), checked up to the first bad one.
+Rows = Annotated[list[Numbers], STOP_AT_FIRST]
 #: An angle in rad; also accepts strings such as ``"45 deg"`` or ``"0.5 rad"``.
 Angle = Annotated[float, BeforeValidator(with_unit(_ANGLE, "45 deg"))]
 #: An angular rate in rad/s; also accepts ``"10 deg/s"`` or ``"0.2 rad/s"``.
 AngularRate = Annotated[float, BeforeValidator(with_unit(_RATE, "10 deg/s"))]
+#: Lists of angles (rad) and angular rates (rad/s), units allowed, checked up to the first bad one.
+Angles = Annotated[list[Angle], STOP_AT_FIRST]
+AngularRates = Annotated[list[AngularRate], STOP_AT_FIRST]
 #: A position in the plane, m.
 Pair = Annotated[list[Number], BeforeValidator(length(2, "[x m, y m]"))]
 #: The centre-of-mass offset, m (the words of :class:`~wmrsim.physics.robot.Robot`).
 Com = Annotated[list[Number], BeforeValidator(length(2, "(x_bc, y_bc) in m"))]
+#: Points in the plane ([x m, y m] each), checked up to the first bad one.
+Points = Annotated[list[Pair], STOP_AT_FIRST]
 Footprint = Annotated[list[Number], BeforeValidator(length(2, "(length, width) in m"))]
 Pose = Annotated[tuple[Number, Number, Angle], BeforeValidator(length(3, "[x m, y m, psi rad]"))]
 Velocity = Annotated[tuple[Number, Number, AngularRate],

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.validation import finite_number, finite_vector, positive_number
 
 #: Kinds of wheel: a standard wheel cannot slide sideways; omni and mecanum
@@ -135,6 +135,10 @@ class Allocation:
     saturated: bool
 
 
+#: Most wheels of one layout (real robots have 2 to 8; the maps and drawings scale with n).
+MAX_WHEELS = 32
+
+
 @dataclass(frozen=True)
 class WheelLayout:
     """A set of wheels and the maps between wheel and body quantities."""
@@ -143,10 +147,14 @@ class WheelLayout:
     name: str = "custom"
 
     def __post_init__(self) -> None:
-        wheels = tuple(self.wheels)
-        if len(wheels) < 2 or not all(isinstance(w, Wheel) for w in wheels):
-            raise ConfigError("wheels", len(wheels), "at least two wmrsim.physics.wheels.Wheel")
-        object.__setattr__(self, "wheels", wheels)
+        wheels = self.wheels
+        if not isinstance(wheels, list | tuple) or not all(isinstance(w, Wheel) for w in wheels):
+            raise ConfigError("wheels", wheels, "a list of Wheel objects "
+                              "(wmrsim.Wheel), or a preset such as wmrsim.differential()")
+        if not 2 <= len(wheels) <= MAX_WHEELS:
+            raise ConfigError("wheels", Text(f"{len(wheels)} wheel" + "s" * (len(wheels) != 1)),
+                              f"from 2 to {MAX_WHEELS} wheels")
+        object.__setattr__(self, "wheels", tuple(wheels))
 
     def __len__(self) -> int:
         return len(self.wheels)
@@ -314,6 +322,8 @@ def preset(name: str, **dimensions: float) -> WheelLayout:
 
 def layout_from(wheels: Sequence[dict]) -> WheelLayout:
     """A layout from a list of wheel mappings (the scenario form)."""
+    if isinstance(wheels, list | tuple) and len(wheels) > MAX_WHEELS:  # before building each
+        raise ConfigError("wheels", Text(f"{len(wheels)} wheels"), f"from 2 to {MAX_WHEELS} wheels")
     built = []
     for index, spec in enumerate(wheels):
         try:

@@ -33,6 +33,8 @@ Progress = Callable[[int, int], None]
 #: Upper bounds of an animation: frame rate (frames/s), frames, and frames a GIF may hold
 #: (Pillow keeps a GIF's frames in memory until it writes the file; an MP4 is streamed).
 MAX_FPS = 120.0
+#: Lowest frame rate, frames/s: one frame every ten seconds.
+MIN_FPS = 0.1
 MAX_FRAMES = 20_000
 MAX_GIF_FRAMES = 2_000
 
@@ -64,6 +66,9 @@ class AnimationOptions:
         if fps > MAX_FPS:
             raise ConfigError("fps", self.fps, f"at most {MAX_FPS:g} frames per second (a "
                               "screen shows no more; use speed to play faster)")
+        if fps < MIN_FPS:
+            raise ConfigError("fps", self.fps, f"at least {MIN_FPS:g} frames per second (one "
+                              "frame every 10 s; use speed to play slower)")
         if isinstance(self.max_frames, bool) or not isinstance(self.max_frames, int) \
                 or not 1 <= self.max_frames <= MAX_FRAMES:
             raise ConfigError("max_frames", self.max_frames, f"a whole number from 1 to "
@@ -71,7 +76,11 @@ class AnimationOptions:
                               "in about 2 minutes)")
         if self.speed is not None:
             positive_number("speed", self.speed, "simulated s per playback s")
-        width, height = self.size
+        size = self.size
+        if not (isinstance(size, tuple | list) and len(size) == 2
+                and all(isinstance(n, int) and not isinstance(n, bool) for n in size)):
+            raise ConfigError("size", size, "two even pixel counts, e.g. (640, 480)")
+        width, height = size
         if not (64 <= width <= 3840 and 64 <= height <= 2160 and width % 2 == 0
                 and height % 2 == 0):
             raise ConfigError("size", self.size, "two even pixel counts from 64 x 64 to "
