@@ -111,6 +111,13 @@ def finite_vector(path: str, value: Any, length: int, what: str) -> np.ndarray:
     return array
 
 
+def flag(path: str, value: Any) -> bool:
+    """``True`` or ``False`` (NumPy's too); not ``"no"``, ``1`` or None, which would read wrong."""
+    if not isinstance(value, bool | np.bool_):
+        raise ConfigError(path, value, "True or False")
+    return bool(value)
+
+
 def plain(value: Any) -> Any:
     """Show small arrays as lists in messages, so they read like the input."""
     return value.tolist() if isinstance(value, np.ndarray) and value.size <= 64 else value

@@ -135,14 +135,42 @@ _BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~30x fas
 
 
 class _Loader(_BaseLoader):  # type: ignore[misc, valid-type]
-    """Safe YAML loading, with YAML 1.2's floats: ``1e-3`` is a number, not a string."""
+    """Safe YAML loading with the YAML 1.2 core schema's plain scalars.
+
+    ``1e-3`` is a number (YAML 1.1 wanted a dot); ``010`` is ten, not octal
+    eight; ``1:30`` and ``0b101`` are text, not 90 and 5; only
+    ``true``/``false`` are booleans (``yes``, ``no``, ``on``, ``off`` are
+    text, refused where a boolean is expected); dates stay text.
+    """
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+_YAML_12 = {  # tag: (pattern, first characters) of the YAML 1.2 core schema
+    "bool": (r"^(?:true|True|TRUE|false|False|FALSE)$", "tTfF"),
+    "int": (r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$", "-+0123456789"),
+    "float": (r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+              r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$", "-+.0123456789"),
+}
+_REPLACED = {f"tag:yaml.org,2002:{name}" for name in (*_YAML_12, "timestamp")}
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, pattern) for tag, pattern in resolvers if tag not in _REPLACED]
+    for first, resolvers in _BaseLoader.yaml_implicit_resolvers.items()
+}
+for _name, (_pattern, _first) in _YAML_12.items():
+    _Loader.add_implicit_resolver(f"tag:yaml.org,2002:{_name}", re.compile(_pattern),
+                                  list(_first))
+
+
+def _construct_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    """A YAML 1.2 integer: decimal (leading zeros allowed), ``0o`` octal or ``0x`` hex."""
+    text = loader.construct_scalar(node)
+    body = text.lstrip("+-")
+    sign = -1 if text.startswith("-") else 1
+    if body.startswith(("0o", "0x")):
+        return sign * int(body[2:], 8 if body[1] == "o" else 16)
+    return sign * int(body)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 
 
 def _children(node: yaml.Node) -> list[tuple[str, yaml.Node]]:
@@ -190,13 +218,14 @@ def _check_document(root: yaml.Node, path: Path) -> None:
             seen: dict[str, int] = {}
             for item, _ in node.value:
                 name = item.value if isinstance(item, yaml.ScalarNode) else None
-                if name is None or name == "<<":
+                if name is None:
                     continue
                 if name in seen:
                     raise ConfigError(f"{where}.{name}".lstrip("."), Text(
                         f"the key {name!r} twice, on lines {seen[name]} and "
                         f"{item.start_mark.line + 1} of {path}"), "each key once (the second "
-                        "would silently replace the first)")
+                        "would silently replace the first)" if name != "<<" else
+                        "one merge key (merge several mappings with <<: [*a, *b])")
                 seen[name] = item.start_mark.line + 1
         active.add(key)
         stack.append((node, where, depth, True))

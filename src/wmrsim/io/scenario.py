@@ -53,6 +53,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Discriminator,
+    StrictBool,
     Tag,
     ValidationError,
 )
@@ -201,7 +202,7 @@ class WheelsSection(_Section):
     mu: Number | None = None
     rolling: Number = 0.02
     smoothing: Number = 0.01
-    stop_on_slip: bool = False
+    stop_on_slip: StrictBool = False
 
 
 class SimulationSection(_Section):
@@ -210,7 +211,7 @@ class SimulationSection(_Section):
     method: str = "semi-implicit-euler"
     output_dt: Number | None = None
     frame: Literal["body", "inertial"] = "body"
-    implicit_damping: bool = False
+    implicit_damping: StrictBool = False
     rtol: Number = 1e-8
     atol: Number = 1e-10
 

@@ -31,7 +31,7 @@ from dataclasses import replace
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, StrictBool, Tag
 
 from wmrsim.control.controllers import Controller, body_pd, computed_torque, saturate
 from wmrsim.control.inverse import FeedforwardWrench
@@ -169,7 +169,7 @@ class ControllerSpec(_Block):
     kp: Gain = 4.0
     kd: Gain = 4.0
     limits: Limits = None
-    feedforward: bool | None = None  # body-pd only; default true
+    feedforward: StrictBool | None = None  # body-pd only; default true
     model: ModelSpec = ModelSpec()
 
 

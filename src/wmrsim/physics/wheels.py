@@ -253,12 +253,21 @@ class WheelLayout:
         return Allocation(torques, delivered, tau - delivered, saturated)
 
 
+def _preset_layout(name: str, kind: str, places: list[tuple[tuple[float, float], float, float]],
+                   wheel_radius: float, torque_limit: float | None) -> WheelLayout:
+    """A preset: wheels of one ``kind``, radius (m) and torque limit (N m) at ``places``,
+    each ``(position, beta, gamma)``; a bad radius is named by the preset's ``wheel_radius``."""
+    radius = positive_number("wheel_radius", wheel_radius, "m")
+    return WheelLayout(tuple(Wheel(position, beta, gamma, radius, kind, torque_limit)
+                             for position, beta, gamma in places), name)
+
+
 def differential(half_track: float = 0.2, wheel_radius: float = 0.1,
                  torque_limit: float | None = None) -> WheelLayout:
     """Two standard wheels on an axle through B: 1 = left (y = +b), 2 = right (y = -b)."""
     b = positive_number("half_track", half_track, "m")
-    return WheelLayout(tuple(Wheel((0.0, y), 0.0, 0.0, wheel_radius, "standard", torque_limit)
-                             for y in (b, -b)), "differential")
+    return _preset_layout("differential", "standard", [((0.0, y), 0.0, 0.0) for y in (b, -b)],
+                          wheel_radius, torque_limit)
 
 
 def _corners(half_wheelbase: float, half_track: float) -> list[tuple[float, float]]:
@@ -270,8 +279,9 @@ def _corners(half_wheelbase: float, half_track: float) -> list[tuple[float, floa
 def skid_steer_4(half_wheelbase: float = 0.25, half_track: float = 0.2,
                  wheel_radius: float = 0.1, torque_limit: float | None = None) -> WheelLayout:
     """Four standard wheels: 1 = FL, 2 = FR, 3 = RR, 4 = RL, all driving along body x."""
-    return WheelLayout(tuple(Wheel(p, 0.0, 0.0, wheel_radius, "standard", torque_limit)
-                             for p in _corners(half_wheelbase, half_track)), "skid-steer-4")
+    return _preset_layout("skid-steer-4", "standard",
+                          [(p, 0.0, 0.0) for p in _corners(half_wheelbase, half_track)],
+                          wheel_radius, torque_limit)
 
 
 def mecanum_4(half_wheelbase: float = 0.25, half_track: float = 0.2,
@@ -279,21 +289,20 @@ def mecanum_4(half_wheelbase: float = 0.25, half_track: float = 0.2,
     """Four mecanum wheels, X pattern: 1 = FL, 2 = FR, 3 = RR, 4 = RL (SPEC's H)."""
     quarter = math.pi / 4
     gammas = (-quarter, quarter, -quarter, quarter)
-    return WheelLayout(tuple(Wheel(p, 0.0, g, wheel_radius, "mecanum", torque_limit)
-                             for p, g in zip(_corners(half_wheelbase, half_track), gammas,
-                                             strict=True)), "mecanum-4")
+    return _preset_layout("mecanum-4", "mecanum",
+                          [(p, 0.0, g) for p, g in zip(_corners(half_wheelbase, half_track),
+                                                       gammas, strict=True)],
+                          wheel_radius, torque_limit)
 
 
 def omni_3(radius: float = 0.2, wheel_radius: float = 0.05,
            torque_limit: float | None = None) -> WheelLayout:
     """Three omni wheels at ``radius`` from B, 120 deg apart, wheel 1 on +x, driving CCW."""
     d = positive_number("radius", radius, "m")
-    wheels = []
-    for k in range(3):
-        alpha = 2 * math.pi * k / 3
-        wheels.append(Wheel((d * math.cos(alpha), d * math.sin(alpha)), alpha + math.pi / 2,
-                            0.0, wheel_radius, "omni", torque_limit))
-    return WheelLayout(tuple(wheels), "omni-3")
+    alphas = [2 * math.pi * k / 3 for k in range(3)]
+    return _preset_layout("omni-3", "omni",
+                          [((d * math.cos(a), d * math.sin(a)), a + math.pi / 2, 0.0)
+                           for a in alphas], wheel_radius, torque_limit)
 
 
 #: The named presets with their conventional default dimensions.

@@ -31,7 +31,7 @@ from wmrsim.sim.inputs import CONSTANT, Wrench, as_wrench, wrench_at
 from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
 from wmrsim.sim.stepping import TimeGrid, check_memory
 from wmrsim.sim.trajectory import Trajectory
-from wmrsim.validation import nonnegative_numbers, positive_numbers
+from wmrsim.validation import flag, nonnegative_numbers, positive_numbers
 
 #: State components by name, in the order of the kernels' state ``[x, y, psi, u, v, r]``.
 CHANNELS = ("x", "y", "psi", "u", "v", "r")
@@ -330,7 +330,7 @@ def simulate_batch(
     """
     from wmrsim.sim import kernels  # imports numba
 
-    check_method(method, implicit_damping)
+    check_method(method, flag("implicit_damping", implicit_damping))
     if method not in SCHEME_CODES:
         raise ConfigError("method", method, f"a fixed-step method for batches: "
                           f"{', '.join(SCHEME_CODES)}")

@@ -58,7 +58,7 @@ from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
 from wmrsim.sim.integrators import FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
 from wmrsim.sim.stepping import TimeGrid, check_memory, integrate_problem
 from wmrsim.sim.trajectory import Trajectory
-from wmrsim.validation import finite_vector, positive_number
+from wmrsim.validation import finite_vector, flag, positive_number
 
 FRAMES = ("body", "inertial")
 #: ``auto`` uses the compiled kernels where they apply and pay; ``python`` forces the reference.
@@ -113,9 +113,7 @@ class SimulationOptions:
     def __post_init__(self) -> None:
         if self.frame not in FRAMES:
             raise ConfigError("frame", self.frame, "'body' or 'inertial'")
-        if not isinstance(self.implicit_damping, bool | np.bool_):
-            raise ConfigError("implicit_damping", self.implicit_damping, "true or false")
-        check_method(self.method, bool(self.implicit_damping))
+        check_method(self.method, flag("implicit_damping", self.implicit_damping))
         if self.implicit_damping and self.frame != "body":
             raise ConfigError("implicit_damping", True, "False with frame 'inertial' (use 'body')")
         grid = TimeGrid.build(self.duration, self.dt, self.output_dt)
@@ -484,7 +482,7 @@ class DifferentialDrive(Model):
             raise ConfigError("form", form, "'reduced' or 'multiplier'")
         self.form = form
         self.mu = None if mu is None else positive_number("mu", mu, "a friction coefficient")
-        self.stop_on_slip = bool(stop_on_slip)
+        self.stop_on_slip = flag("stop_on_slip", stop_on_slip)
         self.alpha = positive_number("stabilisation", stabilisation, "1/s")
         self.wheel_torques: TorqueLaw = torque_law(layout, torques)
         self._h_t = layout.spin_matrix.T
