@@ -141,7 +141,7 @@ def test_a_tracking_scenario_starts_on_its_reference_and_builds_the_controller()
 @pytest.mark.parametrize(
     ("data", "path", "words"),
     [
-        ({"reference": {"type": "spiral"}}, "reference", "tag"),
+        ({"reference": {"type": "spiral"}}, "reference", "type one of line, circle"),
         ({"reference": {"type": "circle", "radius": -1}}, "reference.radius", "positive"),
         ({"reference": {"type": "waypoints", "points": [[0, 0]], "speed": 1}},
          "reference.points", "K >= 2"),

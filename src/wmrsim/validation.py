@@ -10,11 +10,12 @@ through here.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text, quote
 
 
 def finite_number(path: str, value: Any, expected: str = "a finite number") -> float:
@@ -116,6 +117,30 @@ def flag(path: str, value: Any) -> bool:
     if not isinstance(value, bool | np.bool_):
         raise ConfigError(path, value, "True or False")
     return bool(value)
+
+
+def call_user(path: str, function: Callable[..., Any], t: float, *args: Any,
+              expected: str) -> Any:
+    """``function(t, *args)``: the user's code, whose exceptions become a ConfigError naming
+    ``path``, what it raised and the time ``t`` (s), with its traceback kept as the cause."""
+    try:
+        return function(t, *args)
+    except Exception as error:
+        raise ConfigError(path, Text(f"a callable that raised {type(error).__name__}: "
+                                     f"{quote(str(error))} at t = {t:g} s"), expected) from error
+
+
+def user_vector(path: str, raw: Any, length: int, t: float, expected: str) -> np.ndarray:
+    """What a user's callable returned at ``t`` (s), as ``length`` finite numbers; else an
+    error quoting it."""
+    try:
+        value = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        value = np.empty(0)
+    if value.shape != (length,) or not np.all(np.isfinite(value)):
+        raise ConfigError(path, Text(f"a callable that returned {quote(raw)} at t = {t:g} s"),
+                          expected)
+    return value
 
 
 def plain(value: Any) -> Any:

@@ -266,6 +266,24 @@ def _expected(item: dict[str, Any]) -> str:
         return f"{count} values, not {context.get('actual_length')}"
     if kind == "missing":
         return "this key, which is required here"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return "a mapping of keys (key: value lines, or {key: value})"
+    if kind in ("list_type", "tuple_type"):
+        return "a list ([a, b, ...])"
+    if kind == "bool_type":
+        return "true or false"
+    if kind == "union_tag_not_found":
+        return f"a {context.get('discriminator', 'type')!s} key naming its kind".replace(
+            "'", "")
+    if kind == "union_tag_invalid":
+        return f"{context.get('discriminator', 'type')!s} one of {context.get('expected_tags')}" \
+            .replace("'", "")
+    if kind == "string_type":
+        return "text"
+    if kind == "invalid_key":
+        return "keys that are names (text), not numbers or lists"
+    if kind == "literal_error":
+        return f"one of {context.get('expected', '')}"
     message = item["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
     message = message.removeprefix("expected ")
     return message[:1].lower() + message[1:]

@@ -32,7 +32,7 @@ from wmrsim.physics.skid_steer import (
 )
 from wmrsim.physics.wheels import WheelLayout, wheel_columns
 from wmrsim.sim.inputs import Wrench
-from wmrsim.validation import finite_vector
+from wmrsim.validation import call_user, finite_vector, user_vector
 
 #: Wheel torques as a function of time and state: ``(t, eta, zeta) -> (n,)`` in N m.
 TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
@@ -54,12 +54,11 @@ def torque_law(layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike
         def source(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
             return constant
 
+    expected = f"a callable torques(t, eta, zeta) returning {n} finite torques, one per wheel (N m)"
+
     def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        value = np.asarray(source(t, eta, zeta), dtype=float)
-        if value.shape != (n,):
-            raise ConfigError("wheel_torques", f"shape {value.shape}",
-                              f"{n} torques, one per wheel (N m)")
-        return np.clip(value, -limits, limits)
+        raw = call_user("wheel_torques", source, t, eta, zeta, expected=expected)
+        return np.clip(user_vector("wheel_torques", raw, n, t, expected), -limits, limits)
 
     law.breakpoints = tuple(getattr(source, "breakpoints", ()))  # type: ignore[attr-defined]
     return law

@@ -31,8 +31,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim._jit import jitable
-from wmrsim.errors import ConfigError, Text, quote
-from wmrsim.validation import finite_vector, plain, strictly_increasing_times
+from wmrsim.errors import ConfigError
+from wmrsim.validation import (
+    call_user,
+    finite_vector,
+    plain,
+    strictly_increasing_times,
+    user_vector,
+)
 
 WrenchFunction = Callable[[float, np.ndarray, np.ndarray], ArrayLike]
 
@@ -336,18 +342,9 @@ class CallableWrench(Wrench):
         self.function = function
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        raw = self.function(t, eta, zeta)
-        try:
-            tau = np.asarray(raw, dtype=float)
-        except (TypeError, ValueError):
-            tau = np.empty(0)
-        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
-            raise ConfigError(
-                "wrench",
-                Text(f"a callable that returned {quote(raw)} at t = {t:g} s"),
-                "a callable tau(t, eta, zeta) returning 3 finite numbers [F_x N, F_y N, M_z N m]",
-            )
-        return tau
+        expected = "a callable tau(t, eta, zeta) returning 3 finite numbers [F_x N, F_y N, M_z N m]"
+        raw = call_user("wrench", self.function, t, eta, zeta, expected=expected)
+        return user_vector("wrench", raw, 3, t, expected)
 
 
 def as_wrench(value: Wrench | WrenchFunction | ArrayLike | None) -> Wrench:

@@ -30,7 +30,7 @@ from wmrsim.sim.integrators import OdeProblem, check_method
 from wmrsim.sim.models import DifferentialDrive, RigidBody, SimulationOptions
 from wmrsim.sim.stepping import TimeGrid, integrate_problem
 from wmrsim.sim.trajectory import Trajectory
-from wmrsim.validation import finite_vector
+from wmrsim.validation import call_user, finite_vector, user_vector
 
 #: Names of the pose state of :func:`simulate_kinematics`, for blow-up reports.
 POSE_STATES = ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)")
@@ -206,7 +206,9 @@ def simulate_kinematics(
     eta0 = finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]")
     if callable(velocity):
         def zeta_of(t: float) -> np.ndarray:
-            return finite_vector("velocity", velocity(t), 3, "[u m/s, v m/s, r rad/s]")
+            expected = "a callable velocity(t) returning [u m/s, v m/s, r rad/s]"
+            return user_vector("velocity", call_user("velocity", velocity, t, expected=expected),
+                               3, t, expected)
     else:
         constant = finite_vector("velocity", velocity, 3, "[u m/s, v m/s, r rad/s]")
 
