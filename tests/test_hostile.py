@@ -20,23 +20,39 @@ import yaml
 
 from conftest import invoke
 from wmrsim import (
+    Circle,
     ConfigError,
+    Line,
     PiecewiseWrench,
+    Reference,
     Robot,
     RobotBatch,
     SimulationOptions,
     SineWrench,
+    TableWrench,
+    WheelLayout,
+    body_to_inertial,
+    forward_dynamics,
+    kinetic_energy,
+    mass_matrix,
+    required_wrench,
+    rotation,
     simulate,
     simulate_batch,
     simulate_differential,
+    simulate_scenario,
     steady_state,
+    tracking_error,
 )
 from wmrsim.io.builtin import BUILTIN
 from wmrsim.physics.wheels import differential, mecanum_4
+from wmrsim.viz.animation import AnimationOptions
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
 
 GOOD = BUILTIN["push"]
+#: A controller block, for scenarios with a reference.
+CTRL = "controller: {type: computed-torque}\n"
 
 
 def scenario(**sections):
@@ -221,7 +237,8 @@ CHECK_CASES = [
                                                 "robot": {"com": [1.0, 0]}}), [], 2,
      ["com", "wheel rectangle"]),
     # references and controllers
-    ("reference-unknown-type", "reference: {type: spiral}\n", [], 2, ["reference"]),
+    ("reference-unknown-type", "reference: {type: spiral}\n", [], 2,
+     ["reference", "type one of line, circle"]),
     ("reference-quintic-missing", "reference: {type: quintic, start: [0, 0], duration: 3}\n",
      [], 2, ["reference.end", "required"]),
     ("reference-hold-missing", "reference: {type: line, heading: hold}\n", [], 2,
@@ -283,6 +300,67 @@ CHECK_CASES = [
      2, ["simulation.duration", "1e+12 steps", "larger dt"]),
     ("storage-fits-with-output-dt", "simulation: {duration: 1.0e5, dt: 1.0, output_dt: 1.0e4}\n",
      [], 0, ["ok"]),
+    # numbers that overflow the numerics, caught before the run
+    ("reference-rate-overflows", "reference: {type: circle, radius: 1, rate: 1.0e300}\n" + CTRL,
+     [], 2, ["reference", "overflows"]),
+    ("reference-speed-overflows", "reference: {type: line, speed: 1.0e300}\n" + CTRL, [], 2,
+     ["reference", "velocity", "1e+10"]),
+    ("reference-size-overflows", "reference: {type: figure-eight, size: 1.0e300, rate: 1}\n"
+     + CTRL, [], 2, ["reference", "pose"]),
+    ("reference-waypoint-overflows",
+     "reference: {type: waypoints, points: [[0, 0], [1.0e300, 0]], speed: 1}\n" + CTRL, [], 2,
+     ["reference", "waypoints"]),
+    ("reference-quintic-overflows",
+     "reference: {type: quintic, start: [0, 0], end: [1.0e300, 0], duration: 1}\n" + CTRL, [],
+     2, ["reference", "pose"]),
+    ("initial-pose-beyond-limit", "initial: {pose: [1.0e11, 0, 0]}\n", [], 2,
+     ["initial.pose[0]", "1e+10"]),
+    ("initial-rate-beyond-limit", "initial: {velocity: [0, 0, 1.0e11]}\n", [], 2,
+     ["initial.velocity[2]"]),
+    ("huge-integer", "robot: {mass: " + "9" * 400 + "}\n", [], 2, ["robot.mass", "number"]),
+    # YAML 1.2 scalars and strict booleans
+    ("yaml12-leading-zero-is-decimal", "robot: {mass: 010}\nsimulation: {duration: 010}\n", [],
+     0, ["duration = 10"]),
+    ("yaml11-sexagesimal-is-text", "simulation: {duration: 1:30}\n", [], 2,
+     ["simulation.duration", "number"]),
+    ("yaml11-binary-is-text", "robot: {mass: 0b101}\n", [], 2, ["robot.mass"]),
+    ("bool-yes", "simulation: {implicit_damping: yes}\n", [], 2,
+     ["simulation.implicit_damping", "true or false"]),
+    ("bool-one", "simulation: {implicit_damping: 1}\n", [], 2, ["simulation.implicit_damping"]),
+    ("bool-string", "simulation: {implicit_damping: 'true'}\n", [], 2,
+     ["simulation.implicit_damping"]),
+    ("feedforward-no", "reference: {type: circle, radius: 1, rate: 1}\n"
+     "controller: {type: body-pd, feedforward: no}\n", [], 2, ["controller.feedforward"]),
+    ("merge-key-twice", "a: &a {mass: 1}\nb: &b {mass: 2}\nrobot:\n  <<: *a\n  <<: *b\n", [], 2,
+     ["robot.<<", "lines 4 and 5", "<<: [*a, *b]"]),
+    # one error per mistake, short, in the file's words
+    ("flood-of-bad-values", "input:\n  wrench: {type: piecewise, times: ["
+     + ", ".join(["x"] * 50000) + "], values: [[1, 2, 3]]}\n", [], 2, ["input.wrench.times[0]"]),
+    ("key-of-900k-characters", "robot:\n  ? " + "k" * 900_000 + "\n  : 1\n", [], 2,
+     ["robot.kkk", "...", "no such key"]),
+    ("initial-a-number", "initial: 5\n", [], 2, ["initial", "a mapping of keys"]),
+    ("reference-without-type", "reference: {radius: 1}\n", [], 2, ["reference", "type key"]),
+    ("number-as-key", "robot: {1: 2}\n", [], 2, ["robot", "names (text)"]),
+    ("heading-profile-bad-duration", "reference: {type: circle, radius: 1, rate: 1, heading: "
+     "{type: profile, start: 0, end: 1, duration: -1}}\n" + CTRL, [], 2,
+     ["reference.heading.duration"]),
+    ("preset-wheel-radius", "wheels: {layout: differential, wheel_radius: -1}\n"
+     "input: {wheel_torques: [1, 1]}\n", [], 2, ["wheels.wheel_radius", "positive"]),
+    ("wheels-thousands", "wheels:\n  layout: custom\n  wheels:\n"
+     + "    - {position: [0.1, 0.1], kind: omni}\n" * 6000, [], 2,
+     ["wheels.wheels", "from 2 to 32 wheels, not 6000"]),
+    ("wheels-empty-list", "wheels: {layout: custom, wheels: []}\n", [], 2,
+     ["wheels.wheels", "0 wheels"]),
+    ("omni-wheels-all-in-one-place", "wheels:\n  layout: custom\n  wheels:\n"
+     + "    - {position: [0, 0], kind: omni}\n" * 3, [], 2, ["wheels.wheels", "rank 1"]),
+    ("controller-and-wheel-torques", "reference: {type: circle, radius: 1, rate: 1}\n" + CTRL
+     + "wheels: {layout: mecanum-4}\ninput: {wheel_torques: [1, 1, 1, 1]}\n", [], 2,
+     ["input.wheel_torques", "controller"]),
+    ("differential-starting-on-a-circle", "reference: {type: circle, radius: 1, rate: 1, "
+     "phase: 0.7}\nwheels: {layout: differential}\ninput: {wheel_torques: [1, 1]}\n", [], 0,
+     ["ok"]),
+    ("rtol-below-floor", "simulation: {method: rk45, rtol: 1.0e-20}\n", [], 2,
+     ["simulation.rtol", "1e-13"]),
 ]
 
 
@@ -424,6 +502,11 @@ CLI_CASES = [
      ["--out", "symbolic link"]),
     ("inverse-onto-run-folder", ["inverse", "{tmp}/track.yaml", "--out", "{tmp}/good"], 2,
      ["--out", "inverse.json"]),
+    ("fps-tiny", ["run", "push", "--fps", "0.001"], 2, ["--fps", "at least 0.1"]),
+    ("fps-negative-without-animation", ["run", "push", "--fps", "-1", "--no-animation"], 2,
+     ["--fps"]),
+    ("wrench-beyond-any-picture", ["run", "{tmp}/enormous.yaml", "--out", "{tmp}/enormous",
+                                   "--no-animation"], 3, ["not drawn", "diverged"]),
 ]
 
 
@@ -481,6 +564,8 @@ def folders(tmp_path_factory):
     (tmp / "link").symlink_to(good)
     (tmp / "dangling").symlink_to(tmp / "nowhere")
     (tmp / "track.yaml").write_text((EXAMPLES / "figure-eight-tracking.yaml").read_text())
+    (tmp / "enormous.yaml").write_text("input: {wrench: [1.0e308, 0, 0]}\n"
+                                       "simulation: {duration: 1.0}\n")
     (tmp / "file.txt").write_text("x")
     (tmp / "mine").mkdir()
     (tmp / "mine" / "thesis.tex").write_text("precious")
@@ -501,6 +586,13 @@ def test_every_bad_option_and_folder_is_refused_by_name(folders, arguments, code
         assert (folders / "no-record" / "trajectory.csv").read_text() == "hi"
         assert not [p for p in folders.iterdir() if ".staging-" in p.name
                     or ".previous-" in p.name]
+
+
+def test_a_run_whose_pictures_overflow_keeps_its_data_and_valid_json(folders):
+    folder = folders / "enormous"
+    record = json.loads((folder / "run.json").read_text())  # strict JSON: no NaN, no Infinity
+    assert record["status"] == "failed" and any("not drawn" in n for n in record["notes"])
+    assert sorted(p.name for p in folder.iterdir()) == sorted(record["outputs"])
 
 
 def test_a_report_of_a_run_with_nan_embeds_valid_json(folders):
@@ -561,6 +653,60 @@ API_CASES = [
     ("options-output-dt", lambda: SimulationOptions(dt=0.1, output_dt=0.25), ["output_dt"]),
     ("piecewise-rows", lambda: PiecewiseWrench([0, 1], [[1, 0, 0]]), ["values", "2 rows"]),
     ("sine-short", lambda: SineWrench([0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]), ["offset"]),
+    ("batch-viscous-text", lambda: RobotBatch.from_arrays(3, viscous="abc"), ["viscous"]),
+    ("batch-footprint-text", lambda: RobotBatch.from_arrays(3, footprint="x"), ["footprint"]),
+    ("batch-n-text", lambda: simulate_batch(Robot(), n="abc", duration=1), ["n", "whole"]),
+    ("batch-n-negative", lambda: simulate_batch(Robot(), n=-1, duration=1), ["n", "whole"]),
+    ("batch-robots-int", lambda: simulate_batch(5, duration=1), ["robots"]),
+    ("batch-robots-none", lambda: simulate_batch(None, duration=1), ["robots"]),
+    ("batch-reduce-int", lambda: simulate_batch(Robot(), n=2, reduce=5, save="final",
+                                                duration=1), ["reduce"]),
+    ("batch-reduce-string", lambda: simulate_batch(Robot(), n=2, reduce="uv", save="final",
+                                                   duration=1), ["reduce", "['x', 'y']"]),
+    ("batch-wrench-text", lambda: simulate_batch(Robot(), n=2, wrench="abc", duration=1),
+     ["wrench"]),
+    ("batch-max-memory-text", lambda: simulate_batch(Robot(), n=2, duration=1, max_memory="a"),
+     ["max_memory"]),
+    ("batch-max-memory-negative", lambda: simulate_batch(Robot(), n=2, duration=1,
+                                                         max_memory=-1), ["max_memory"]),
+    ("batch-trajectory-index", lambda: simulate_batch(Robot(), n=2, duration=1).trajectory(5),
+     ["index", "0 to 1"]),
+    ("batch-implicit-no", lambda: simulate_batch(Robot(), n=2, duration=1,
+                                                 implicit_damping="no"), ["implicit_damping"]),
+    ("differential-layout-none", lambda: simulate_differential(Robot(), None, [1, 1]),
+     ["layout", "WheelLayout"]),
+    ("differential-stop-on-slip-no", lambda: simulate_differential(
+        Robot(), differential(), [1, 1], stop_on_slip="no"), ["stop_on_slip"]),
+    ("scenario-none", lambda: simulate_scenario(None), ["scenario"]),
+    ("scenario-int", lambda: simulate_scenario(5), ["scenario"]),
+    ("scenario-list", lambda: simulate_scenario([1]), ["scenario"]),
+    ("table-wrench-none", lambda: TableWrench.from_csv(None), ["file"]),
+    ("forward-dynamics-short", lambda: forward_dynamics(Robot(), [1, 2], [1, 2, 3]),
+     ["zeta", "shape (2,)"]),
+    ("body-to-inertial-short", lambda: body_to_inertial(0.0, [1, 2]), ["vector"]),
+    ("body-to-inertial-text", lambda: body_to_inertial("a", [1, 2, 3]), ["psi"]),
+    ("body-to-inertial-mismatch", lambda: body_to_inertial([0.0, 1.0], np.zeros((3, 3))),
+     ["psi", "(3,)"]),
+    ("mass-matrix-not-a-robot", lambda: mass_matrix("robot"), ["robot", "wmrsim.Robot"]),
+    ("rotation-text", lambda: rotation("a"), ["psi"]),
+    ("kinetic-energy-short", lambda: kinetic_energy(Robot(), [1, 2]), ["zeta"]),
+    ("tracking-error-shapes", lambda: tracking_error(Reference(Circle((0, 0), 1.0, 1.0)),
+                                                     [0, 1], [[1, 2, 3]]), ["eta", "(2, 3)"]),
+    ("to-csv-a-folder", lambda: simulate(Robot(), duration=1).to_csv("/tmp"),
+     ["path", "folder"]),
+    ("wheel-layout-strings", lambda: WheelLayout(["a", "b"]), ["wheels", "Wheel objects"]),
+    ("wrench-callable-raises", lambda: simulate(Robot(), wrench=lambda t, e, z: 1 / 0,
+                                                duration=1), ["wrench", "ZeroDivisionError"]),
+    ("wrench-callable-wrong-signature", lambda: simulate(Robot(), wrench=lambda t: [1, 0, 0],
+                                                         duration=1), ["wrench", "TypeError"]),
+    ("wheel-torques-callable-raises", lambda: simulate_differential(
+        Robot(), differential(), lambda t, e, z: [][1], duration=1), ["wheel_torques",
+                                                                      "IndexError"]),
+    ("reference-overflows-inverse", lambda: required_wrench(
+        Robot(), Reference(Line((0, 0), 0.0, 1e300)), [0, 1]), ["reference"]),
+    ("rtol-below-floor", lambda: simulate(Robot(), method="rk45", rtol=1e-20), ["rtol"]),
+    ("fps-tiny", lambda: AnimationOptions(fps=1e-3), ["fps"]),
+    ("animation-size-text", lambda: AnimationOptions(size="big"), ["size"]),
 ]
 
 

@@ -46,6 +46,16 @@ def quote(value: Any) -> str:
     return text if len(text) <= MAX_QUOTE else text[: MAX_QUOTE - 3] + "..."
 
 
+def short_path(path: str) -> str:
+    """A key path as a message shows it: at most about :data:`MAX_QUOTE` characters (a key of
+    a million characters is abbreviated in the middle)."""
+    path = str(path)
+    if len(path) <= MAX_QUOTE:
+        return path
+    half = MAX_QUOTE // 2 - 2
+    return f"{path[:half]}...{path[-half:]}"
+
+
 class WmrsimWarning(UserWarning):
     """A run that completed but whose numbers deserve a second look."""
 
@@ -67,10 +77,11 @@ class ConfigError(ValueError):
         self.path = path
         self.value = value
         self.expected = expected
+        shown = short_path(path)
         if value is MISSING:
-            super().__init__(f"{path}: missing; expected {expected}")
+            super().__init__(f"{shown}: missing; expected {expected}")
         else:
-            super().__init__(f"{path}: got {quote(value)}; expected {expected}")
+            super().__init__(f"{shown}: got {quote(value)}; expected {expected}")
 
     def __reduce__(self) -> tuple[Any, ...]:  # picklable: errors cross process boundaries
         return type(self), (self.path, self.value, self.expected)

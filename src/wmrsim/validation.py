@@ -112,6 +112,27 @@ def finite_vector(path: str, value: Any, length: int, what: str) -> np.ndarray:
     return array
 
 
+def floats(path: str, value: Any, what: str) -> np.ndarray:
+    """``value`` as a float array of any shape (a number, or an array of them); else an error."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(path, value, what) from None
+
+
+def three_vectors(path: str, value: Any, what: str) -> np.ndarray:
+    """``value`` as one 3-vector (3,) or a stack of them (N, 3), floats; else an error naming it.
+
+    Light enough for the physics functions' every call: one conversion and a
+    shape comparison.
+    """
+    array = floats(path, value, f"3 numbers or an (N, 3) array: {what}")
+    if array.shape[-1:] != (3,) or array.ndim > 2:
+        raise ConfigError(path, Text(f"an array of shape {array.shape}"),
+                          f"shape (3,) or (N, 3): {what}")
+    return array
+
+
 def flag(path: str, value: Any) -> bool:
     """``True`` or ``False`` (NumPy's too); not ``"no"``, ``1`` or None, which would read wrong."""
     if not isinstance(value, bool | np.bool_):

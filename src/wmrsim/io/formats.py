@@ -72,6 +72,8 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     """
     import tempfile  # here: it costs milliseconds to import, and reading never needs it
 
+    if path_kind(path, "path", "a file path") == "folder":
+        raise ConfigError("path", str(path), "a file name; this is a folder")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -95,6 +97,8 @@ def path_kind(path: str | Path, key: str, expected: str) -> str:
     import errno
     import stat
 
+    if not isinstance(path, str | os.PathLike):  # os.stat(5) would look at file descriptor 5
+        raise ConfigError(key, path, f"{expected}: a path")
     try:
         mode = os.stat(path).st_mode
     except OSError as error:

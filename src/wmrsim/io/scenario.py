@@ -42,6 +42,7 @@ file to the integrator by name.
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -334,6 +335,9 @@ def load_scenario(source: str | Path) -> tuple[Scenario, Path]:
 
     if isinstance(source, str) and source in BUILTIN:
         return parse_scenario(BUILTIN[source]), Path.cwd()
+    if not isinstance(source, str | os.PathLike):
+        raise ConfigError("scenario", source, "a built-in name, a .yaml/.json file path or a "
+                          "mapping of scenario keys")
     return read_scenario_file(source)
 
 
@@ -445,7 +449,7 @@ def _layout(section: WheelsSection) -> WheelLayout:
             raise ConfigError(f"wheels.{key}", getattr(section, key), "no such key for layout: "
                               "custom (each wheel of wheels: [...] has its own radius and "
                               "torque_limit)")
-        if not section.wheels:
+        if section.wheels is None:
             raise ConfigError("wheels.wheels", MISSING, "a list of wheels for layout: custom")
         try:
             return layout_from([wheel.model_dump() for wheel in section.wheels])
@@ -465,6 +469,12 @@ def _model_kind(layout: WheelLayout) -> str:
     """Which model drives a layout: holonomic, skid-steer, or the no-slip differential drive."""
     if layout.holonomic:
         return "holonomic"
+    if all(wheel.kind != "standard" for wheel in layout.wheels):
+        raise ConfigError("wheels.wheels", Text(f"{len(layout)} {layout.wheels[0].kind} wheels "
+                                                f"whose spin matrix H has rank {layout.rank}"),
+                          "omni or mecanum wheels placed and turned so that together they "
+                          "drive every body velocity (rank 3): wheels at distinct places, "
+                          "not all rolling the same way")
     try:
         check_skid_steer_layout(layout)
     except ConfigError:
@@ -542,6 +552,10 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
     if reference is not None and "initial" not in scenario.model_fields_set:
         eta0, zeta0 = reference.initial_state()  # a tracking run starts on its reference
     law: Any = wrench
+    if scenario.controller is not None and scenario.input.wheel_torques is not None:
+        raise ConfigError("input.wheel_torques", scenario.input.model_dump()["wheel_torques"],
+                          "no wheel torques when a controller drives the robot (it sets them "
+                          "through the wheels block)")
     if scenario.controller is not None:
         if not wrench.is_zero:
             raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],

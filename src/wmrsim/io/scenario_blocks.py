@@ -184,10 +184,13 @@ def build_reference(spec: Any) -> Reference:
     if spec.heading != "hold" and spec.hold is not None:
         raise ConfigError("reference.hold", spec.hold, "no hold angle: it applies only to "
                           "heading: hold")
-    try:
-        heading = spec.heading
-        if isinstance(heading, ProfileSpec):
+    heading = spec.heading
+    if isinstance(heading, ProfileSpec):
+        try:
             heading = HeadingProfile(heading.start, heading.end, heading.duration)
+        except ConfigError as error:
+            raise error.under("reference.heading") from None
+    try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
             return Reference(spec.path(), heading, 0.0 if spec.hold is None else spec.hold)

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 from wmrsim.errors import ConfigError
 from wmrsim.physics.dynamics import coriolis_vector, friction_wrench, mass_matrix
 from wmrsim.physics.robot import Robot
-from wmrsim.physics.wheels import WheelLayout
+from wmrsim.physics.wheels import WheelLayout, as_layout
 
 #: The two forms of the no-slip equations.
 FORMS = ("reduced", "multiplier")
@@ -47,7 +47,7 @@ def check_differential_layout(layout: WheelLayout) -> WheelLayout:
     A differential drive here is two standard wheels driving along body x on an
     axle through B (x = 0), wheel 1 on the left (y > 0).
     """
-    wheels = layout.wheels
+    wheels = as_layout(layout).wheels
     if not (len(wheels) == 2 and all(w.kind == "standard" and w.beta == 0.0 and
                                      w.position[0] == 0.0 for w in wheels)
             and wheels[0].position[1] > 0 > wheels[1].position[1]):

@@ -27,20 +27,30 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.physics import equations
 from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body, rotation, transport_rate
 from wmrsim.physics.robot import Robot
-from wmrsim.validation import finite_vector
+from wmrsim.validation import finite_vector, three_vectors
 
 
-@lru_cache(maxsize=256)
+def _robot(robot: Robot) -> Robot:
+    if not isinstance(robot, Robot):
+        raise ConfigError("robot", robot, "a wmrsim.Robot")
+    return robot
+
+
 def mass_matrix(robot: Robot) -> np.ndarray:
     """Return the constant, symmetric positive definite mass matrix ``D`` (3, 3).
 
     ``det D = m^2 I_cz``. Units: kg in the translational block, kg m in the
     coupling terms, kg m^2 in the yaw entry. The array is read-only.
     """
+    return _mass_matrix(_robot(robot))
+
+
+@lru_cache(maxsize=256)
+def _mass_matrix(robot: Robot) -> np.ndarray:
     d = np.array(equations.mass_matrix_rows(robot.mass, robot.inertia, robot.x_bc, robot.y_bc))
     d.setflags(write=False)
     return d
@@ -55,12 +65,16 @@ def inverse_mass_matrix(robot: Robot) -> np.ndarray:
     return d_inv
 
 
-@lru_cache(maxsize=256)
 def parameter_vector(robot: Robot) -> np.ndarray:
     """``p = [m, x_bc, y_bc, b_u, b_v, b_r, D^-1 (row-major)]``, read-only.
 
     The layout :mod:`wmrsim.physics.equations` and the compiled kernels expect.
     """
+    return _parameter_vector(_robot(robot))
+
+
+@lru_cache(maxsize=256)
+def _parameter_vector(robot: Robot) -> np.ndarray:
     p = parameter_rows(np.array([robot.mass]), np.array([robot.com]),
                        np.array([robot.viscous]), inverse_mass_matrix(robot)[None])[0]
     p.setflags(write=False)
@@ -77,9 +91,15 @@ def parameter_rows(mass: np.ndarray, com: np.ndarray, viscous: np.ndarray,
     return np.column_stack([mass, com, viscous, inverse_mass.reshape(len(mass), 9)])
 
 
-def _components(vectors: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    vectors = np.asarray(vectors, dtype=float)
+def _components(path: str, vectors: ArrayLike, what: str
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    vectors = three_vectors(path, vectors, what)
     return vectors[..., 0], vectors[..., 1], vectors[..., 2]
+
+
+_ETA = "poses [x m, y m, psi rad]"
+_ZETA = "body velocities [u m/s, v m/s, r rad/s]"
+_TAU = "wrenches [F_x N, F_y N, M_z N m]"
 
 
 def coriolis_vector(robot: Robot, zeta: ArrayLike) -> np.ndarray:
@@ -88,13 +108,14 @@ def coriolis_vector(robot: Robot, zeta: ArrayLike) -> np.ndarray:
     ``n = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]``;
     it does no work: ``zeta . n(zeta) = 0``.
     """
-    return np.stack(equations.coriolis(robot.mass, robot.x_bc, robot.y_bc, *_components(zeta)),
-                    -1)
+    robot = _robot(robot)
+    return np.stack(equations.coriolis(robot.mass, robot.x_bc, robot.y_bc,
+                                       *_components("zeta", zeta, _ZETA)), -1)
 
 
 def friction_wrench(robot: Robot, zeta: ArrayLike) -> np.ndarray:
     """Viscous friction ``tau_friction = -B zeta`` at B, body axes (N, N, N m)."""
-    return -np.asarray(zeta, dtype=float) * np.asarray(robot.viscous)
+    return -three_vectors("zeta", zeta, _ZETA) * np.asarray(_robot(robot).viscous)
 
 
 def forward_dynamics(robot: Robot, zeta: ArrayLike, tau: ArrayLike) -> np.ndarray:
@@ -113,8 +134,8 @@ def forward_dynamics(robot: Robot, zeta: ArrayLike, tau: ArrayLike) -> np.ndarra
     ndarray
         ``[u_dot, v_dot, r_dot]`` (m/s^2, m/s^2, rad/s^2).
     """
-    u, v, r = _components(zeta)
-    f_x, f_y, m_z = _components(tau)
+    u, v, r = _components("zeta", zeta, _ZETA)
+    f_x, f_y, m_z = _components("tau", tau, _TAU)
     p = parameter_vector(robot)
     return np.stack(equations.body_acceleration(p, u, v, r, f_x, f_y, m_z), -1)
 
@@ -125,7 +146,7 @@ def inverse_dynamics(robot: Robot, zeta: ArrayLike, zeta_dot: ArrayLike) -> np.n
     The friction term is added with the sign that cancels the model's
     friction. Units as in :func:`forward_dynamics`.
     """
-    zeta_dot = np.asarray(zeta_dot, dtype=float)
+    zeta_dot = three_vectors("zeta_dot", zeta_dot, "body accelerations (m/s^2, m/s^2, rad/s^2)")
     return (
         zeta_dot @ mass_matrix(robot).T
         + coriolis_vector(robot, zeta)
@@ -151,7 +172,7 @@ def inertial_mass_matrix(robot: Robot, psi: ArrayLike) -> np.ndarray:
 
 def inertial_bias(robot: Robot, eta: ArrayLike, eta_dot: ArrayLike) -> np.ndarray:
     """``n_eta = J (n(zeta) - D J^T J_dot zeta)`` with ``zeta = J^T eta_dot`` (N, N, N m)."""
-    psi = np.asarray(eta, dtype=float)[..., 2]
+    psi = three_vectors("eta", eta, _ETA)[..., 2]
     zeta = inertial_to_body(psi, eta_dot)
     body = coriolis_vector(robot, zeta) - transport_rate(zeta) @ mass_matrix(robot).T
     return body_to_inertial(psi, body)
@@ -166,9 +187,9 @@ def inertial_forward_dynamics(
     :func:`forward_dynamics`). Returns ``[x_ddot, y_ddot, psi_ddot]``
     (m/s^2, m/s^2, rad/s^2).
     """
-    psi = np.asarray(eta, dtype=float)[..., 2]
+    psi = three_vectors("eta", eta, _ETA)[..., 2]
     friction = inertial_wrench(psi, friction_wrench(robot, inertial_to_body(psi, eta_dot)))
-    rhs = np.asarray(tau_eta, dtype=float) - inertial_bias(robot, eta, eta_dot) + friction
+    rhs = three_vectors("tau_eta", tau_eta, _TAU) - inertial_bias(robot, eta, eta_dot) + friction
     return np.linalg.solve(inertial_mass_matrix(robot, psi), rhs[..., None])[..., 0]
 
 
@@ -176,11 +197,12 @@ def inertial_inverse_dynamics(
     robot: Robot, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike
 ) -> np.ndarray:
     """Inertial wrench ``tau_eta = D_eta eta_ddot + n_eta - J tau_friction`` (N, N, N m)."""
-    psi = np.asarray(eta, dtype=float)[..., 2]
+    psi = three_vectors("eta", eta, _ETA)[..., 2]
     friction = inertial_wrench(psi, friction_wrench(robot, inertial_to_body(psi, eta_dot)))
     d_eta = inertial_mass_matrix(robot, psi)
+    eta_ddot = three_vectors("eta_ddot", eta_ddot, "inertial accelerations")
     return (
-        (d_eta @ np.asarray(eta_ddot, dtype=float)[..., None])[..., 0]
+        (d_eta @ eta_ddot[..., None])[..., 0]
         + inertial_bias(robot, eta, eta_dot)
         - friction
     )
@@ -188,13 +210,17 @@ def inertial_inverse_dynamics(
 
 def kinetic_energy(robot: Robot, zeta: ArrayLike) -> np.ndarray:
     """Kinetic energy ``T = 1/2 zeta^T D zeta`` in J."""
-    zeta = np.asarray(zeta, dtype=float)
+    zeta = three_vectors("zeta", zeta, _ZETA)
     return 0.5 * np.einsum("...i,ij,...j->...", zeta, mass_matrix(robot), zeta)
 
 
 def power(tau: ArrayLike, zeta: ArrayLike) -> np.ndarray:
     """Mechanical power ``tau . zeta`` in W (equal to ``tau_eta . eta_dot``)."""
-    return np.einsum("...i,...i->...", np.asarray(tau, dtype=float), np.asarray(zeta, dtype=float))
+    tau, zeta = three_vectors("tau", tau, _TAU), three_vectors("zeta", zeta, _ZETA)
+    if tau.shape != zeta.shape and tau.ndim == zeta.ndim == 2:
+        raise ConfigError("zeta", Text(f"an array of shape {zeta.shape}"),
+                          f"one velocity per wrench, shape {tau.shape}")
+    return np.einsum("...i,...i->...", tau, zeta)
 
 
 def coriolis_jacobian(robot: Robot, zeta: ArrayLike) -> np.ndarray:

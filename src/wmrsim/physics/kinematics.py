@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
-from wmrsim.validation import strictly_increasing_times
+from wmrsim.errors import ConfigError, Text
+from wmrsim.validation import floats, strictly_increasing_times, three_vectors
 
 
 def rotation(psi: ArrayLike) -> np.ndarray:
@@ -28,7 +28,7 @@ def rotation(psi: ArrayLike) -> np.ndarray:
     psi : float or array of shape (N,)
         Heading in rad.
     """
-    psi = np.asarray(psi, dtype=float)
+    psi = floats("psi", psi, "a heading or an array of headings, rad")
     c, s = np.cos(psi), np.sin(psi)
     if psi.ndim == 0:  # the common case inside integrators, ~10x faster than stacking
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -49,8 +49,8 @@ def rotation_rate(psi: ArrayLike, r: ArrayLike) -> np.ndarray:
     r : float or array of shape (N,)
         Yaw rate ``psi_dot`` in rad/s.
     """
-    psi = np.asarray(psi, dtype=float)
-    r = np.asarray(r, dtype=float)
+    psi = floats("psi", psi, "a heading or an array of headings, rad")
+    r = floats("r", r, "a yaw rate or an array of them, rad/s")
     c, s = np.cos(psi), np.sin(psi)
     zero = np.zeros_like(psi * r)
     return r[..., None, None] * np.stack(
@@ -76,8 +76,11 @@ def body_to_inertial(psi: ArrayLike, body: ArrayLike) -> np.ndarray:
     body : array of shape (3,) or (N, 3)
         Vector in body axes, e.g. ``[u, v, r]`` (m/s, m/s, rad/s).
     """
-    psi = np.asarray(psi, dtype=float)
-    body = np.asarray(body, dtype=float)
+    psi = floats("psi", psi, "a heading or an array of headings, rad")
+    body = three_vectors("vector", body, "body-axes vectors")
+    if psi.shape != body.shape[:-1] and psi.ndim:
+        raise ConfigError("psi", Text(f"an array of shape {psi.shape}"),
+                          f"one heading or one per vector, shape {body.shape[:-1]}")
     c, s = np.cos(psi), np.sin(psi)
     a, b, z = body[..., 0], body[..., 1], body[..., 2]
     return np.stack([c * a - s * b, s * a + c * b, z + 0.0 * c], -1)
@@ -89,7 +92,8 @@ def inertial_to_body(psi: ArrayLike, inertial: ArrayLike) -> np.ndarray:
     Inverse differential kinematics ``zeta = J^T eta_dot`` and the wrench map
     ``tau = J^T tau_eta``.
     """
-    return body_to_inertial(-np.asarray(psi, dtype=float), inertial)
+    return body_to_inertial(-floats("psi", psi, "a heading or an array of headings, rad"),
+                            inertial)
 
 
 def transport_rate(zeta: ArrayLike) -> np.ndarray:
@@ -100,14 +104,14 @@ def transport_rate(zeta: ArrayLike) -> np.ndarray:
     zeta : array of shape (3,) or (N, 3)
         Body velocity ``[u, v, r]`` (m/s, m/s, rad/s).
     """
-    zeta = np.asarray(zeta, dtype=float)
+    zeta = three_vectors("zeta", zeta, "body velocities [u m/s, v m/s, r rad/s]")
     u, v, r = zeta[..., 0], zeta[..., 1], zeta[..., 2]
     return np.stack([-r * v, r * u, 0.0 * r], -1)
 
 
 def wrap_angle(angle: ArrayLike) -> np.ndarray:
     """Wrap angles (rad) to ``[-pi, pi)``."""
-    return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    return (floats("angle", angle, "angles in rad") + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def body_velocity_from_path(times: ArrayLike, eta: ArrayLike) -> np.ndarray:

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
 from wmrsim.physics.robot import GRAVITY, Robot
-from wmrsim.physics.wheels import WheelLayout
+from wmrsim.physics.wheels import WheelLayout, as_layout
 from wmrsim.validation import positive_number
 
 
@@ -64,6 +64,7 @@ def check_skid_steer_layout(layout: WheelLayout) -> WheelLayout:
     A skid-steer layout here is four standard wheels driving along body x at
     the corners ``(+-l, +-w)`` of a rectangle centred on B.
     """
+    layout = as_layout(layout)
     positions = np.array([w.position for w in layout.wheels])
     ok = (len(layout) == 4 and all(w.kind == "standard" and w.beta == 0.0 for w in layout.wheels)
           and np.allclose(np.abs(positions), np.abs(positions[0])) and

@@ -37,6 +37,7 @@ import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -251,6 +252,14 @@ class WheelLayout:
             torques = torques / ratio
         delivered = self.spin_matrix.T @ torques
         return Allocation(torques, delivered, tau - delivered, saturated)
+
+
+def as_layout(layout: Any) -> WheelLayout:
+    """``layout`` if it is a :class:`WheelLayout`; else an error naming ``layout``."""
+    if not isinstance(layout, WheelLayout):
+        raise ConfigError("layout", layout, "a WheelLayout, e.g. wmrsim.differential() or "
+                          "wmrsim.preset('mecanum-4')")
+    return layout
 
 
 def _preset_layout(name: str, kind: str, places: list[tuple[tuple[float, float], float, float]],

@@ -31,7 +31,7 @@ from wmrsim.sim.inputs import CONSTANT, Wrench, as_wrench, wrench_at
 from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
 from wmrsim.sim.stepping import TimeGrid, check_memory
 from wmrsim.sim.trajectory import Trajectory
-from wmrsim.validation import flag, nonnegative_numbers, positive_numbers
+from wmrsim.validation import flag, floats, nonnegative_numbers, positive_number, positive_numbers
 
 #: State components by name, in the order of the kernels' state ``[x, y, psi, u, v, r]``.
 CHANNELS = ("x", "y", "psi", "u", "v", "r")
@@ -95,9 +95,11 @@ class RobotBatch:
                      "fewer robots in one batch (run a large study in chunks)")
         mass = _per_robot("mass", mass, n, None, "kg")
         inertia = _per_robot("inertia", inertia, n, None, "kg m^2")
-        viscous_array = np.asarray(viscous, dtype=float)
+        viscous_array = floats("viscous", viscous, "a number or [b_u, b_v, b_r] (N s/m, N s/m, "
+                               "N m s/rad), shared or per robot")
         if viscous_array.ndim == 0:  # one coefficient for all three components, as in Robot
             viscous_array = np.full(3, float(viscous_array))
+        footprint = Robot(footprint=footprint).footprint  # Robot's own check of the drawing size
         batch = cls(mass, inertia, _per_robot("com", com, n, 2, "m"),
                     _per_robot("viscous", viscous_array, n, 3, "N s/m"), footprint)
         batch.check()
@@ -176,8 +178,9 @@ class _Inputs:
 
 def _pack_inputs(wrench: Any, n: int) -> _Inputs:
     listed = isinstance(wrench, Sequence) and len(wrench) > 0 and isinstance(wrench[0], Wrench)
-    array = None if listed or isinstance(wrench, Wrench) or callable(wrench) else np.asarray(
-        wrench if wrench is not None else np.zeros(3), dtype=float)
+    array = None if listed or isinstance(wrench, Wrench) or callable(wrench) else floats(
+        "wrench", wrench if wrench is not None else np.zeros(3),
+        "[F_x N, F_y N, M_z N m], one per robot (N, 3), a built-in input or a list of them")
     if array is not None and array.ndim == 2:
         values = _per_robot("wrench", array, n, 3, "[F_x N, F_y N, M_z N m] per robot")
         nothing = (CONSTANT, np.zeros(1), np.zeros((1, 3)))
@@ -265,6 +268,11 @@ class BatchResult:
         """
         if self.states is None:
             raise ConfigError("save", "final", "'every' to rebuild a robot's trajectory")
+        count = self.final.shape[0]
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) \
+                or not -count <= index < count:
+            raise ConfigError("index", index, f"a robot index from 0 to {count - 1}")
+        index = int(index) % count
         kinds, times, counts, values = self.wrenches
         count = counts[index]
         good = np.all(np.isfinite(self.states[index]), axis=1)
@@ -336,12 +344,21 @@ def simulate_batch(
                           f"{', '.join(SCHEME_CODES)}")
     if save not in SAVE_MODES:
         raise ConfigError("save", save, "'every' or 'final'")
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1):
+        raise ConfigError("n", n, "a whole number of robots >= 1, or None")
+    if max_memory is not None:
+        max_memory = positive_number("max_memory", max_memory, "bytes")
     if isinstance(robots, Robot):
         robots = [robots] * (1 if n is None else int(n))
+    if not isinstance(robots, RobotBatch | list | tuple):
+        raise ConfigError("robots", robots, "a Robot (with n), a list of Robots or a RobotBatch")
     batch = robots if isinstance(robots, RobotBatch) else RobotBatch.from_robots(list(robots))
     count = len(batch)
     if n is not None and n != count:
         raise ConfigError("n", n, f"the number of robots given ({count}) or nothing")
+    if isinstance(reduce, str) or not isinstance(reduce, Sequence):
+        raise ConfigError("reduce", reduce, f"a list of state components among "
+                          f"{', '.join(CHANNELS)}, e.g. ['x', 'y']")
     channels = []
     for name in reduce:
         if name not in CHANNELS:

@@ -30,7 +30,7 @@ from wmrsim.physics.skid_steer import (
     wheel_loads,
     wheel_wrench,
 )
-from wmrsim.physics.wheels import WheelLayout, wheel_columns
+from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
 from wmrsim.sim.inputs import Wrench
 from wmrsim.validation import call_user, finite_vector, user_vector
 
@@ -45,6 +45,7 @@ def torque_law(layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike
     a control law); a result of the wrong length is an error naming
     ``wheel_torques``.
     """
+    layout = as_layout(layout)
     n, limits = len(layout), layout.torque_limits
     if callable(torques):
         source = torques
@@ -91,7 +92,7 @@ class WheelDrive(Wrench):
 
     def __init__(self, layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike]
                  ) -> None:
-        if not layout.holonomic:
+        if not as_layout(layout).holonomic:
             raise ConfigError("layout", layout.name, "an omni or mecanum layout: wheels that "
                               "cannot slide sideways constrain the motion and need a no-slip "
                               "or friction model, not a plain wrench")

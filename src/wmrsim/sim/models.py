@@ -56,7 +56,7 @@ from wmrsim.physics.wheels import WheelLayout, wheel_columns
 from wmrsim.sim.drives import SkidSteerDrive, TorqueLaw, WheelDrive, torque_law
 from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
 from wmrsim.sim.integrators import FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
-from wmrsim.sim.stepping import TimeGrid, check_memory, integrate_problem
+from wmrsim.sim.stepping import DIVERGENCE_LIMIT, TimeGrid, check_memory, integrate_problem
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.validation import finite_vector, flag, positive_number
 
@@ -73,6 +73,10 @@ ENERGY_GROWTH_WARNING = 0.01
 INERTIAL_STATES = ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "eta_dot[0] (x_dot)",
                    "eta_dot[1] (y_dot)", "eta_dot[2] (psi_dot)")
 REDUCED_STATES = ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)", "zeta[0] (u)", "zeta[2] (r)")
+
+
+#: Smallest relative tolerance of the adaptive methods (SciPy raises anything below 2.2e-14).
+MIN_RTOL = 1e-13
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,9 @@ class SimulationOptions:
         if self.output_dt is not None:
             set_(self, "output_dt", float(self.output_dt))
         set_(self, "rtol", positive_number("rtol", self.rtol, "relative tolerance"))
+        if self.rtol < MIN_RTOL:
+            raise ConfigError("rtol", self.rtol, f"at least {MIN_RTOL:g} (SciPy's solvers cannot "
+                              "resolve less than about 100 machine epsilons)")
         set_(self, "atol", positive_number("atol", self.atol, "absolute tolerance"))
         if self.engine not in ENGINES:
             raise ConfigError("engine", self.engine, "'auto', 'compiled' or 'python'")
@@ -177,8 +184,16 @@ def numerical_failure(error: Exception, robot: Robot, eta0: np.ndarray, zeta0: n
 
 
 def _initial_state(eta0: ArrayLike, zeta0: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    return (finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]"),
-            finite_vector("zeta0", zeta0, 3, "[u m/s, v m/s, r rad/s]"))
+    """The start ``(eta0, zeta0)`` checked: finite, and within the blow-up limit."""
+    eta0 = np.array(finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]"))
+    zeta0 = np.array(finite_vector("zeta0", zeta0, 3, "[u m/s, v m/s, r rad/s]"))
+    for name, state in (("eta0", eta0), ("zeta0", zeta0)):
+        beyond = np.flatnonzero(np.abs(state) > DIVERGENCE_LIMIT)
+        if beyond.size:
+            raise ConfigError(f"{name}[{beyond[0]}]", float(state[beyond[0]]),
+                              f"a value within {DIVERGENCE_LIMIT:g} in SI units (a state beyond "
+                              "it counts as a blow-up)")
+    return eta0, zeta0
 
 
 class Model(ABC):
@@ -441,6 +456,10 @@ class SkidSteer(RigidBody):
         super().__init__(robot, SkidSteerDrive(robot, layout, torques, friction))
 
 
+#: A start's sideways speed within this fraction of (1 m/s + |u|) counts as none (round-off).
+NO_SLIP_TOLERANCE = 1e-9
+
+
 class DifferentialDrive(Model):
     """A differential drive whose wheels cannot slide sideways (SPEC, "No lateral slip").
 
@@ -497,9 +516,10 @@ class DifferentialDrive(Model):
                                "kernel exists")
         self.check_storage(options)
         eta0, zeta0 = _initial_state(eta0, zeta0)
-        if zeta0[1] != 0.0:
+        if abs(zeta0[1]) > NO_SLIP_TOLERANCE * (1.0 + abs(zeta0[0])):
             raise ConfigError("zeta0[1]", float(zeta0[1]),
                               "0: the wheels of a differential drive do not slide sideways")
+        zeta0[1] = 0.0  # round-off of a start taken from a reference (J^T eta_dot) is no slip
         return eta0, zeta0
 
     def _problem(self) -> OdeProblem:
