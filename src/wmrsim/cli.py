@@ -232,6 +232,8 @@ def compare_runs(
     for j, channel in enumerate(result.channels):
         table.add_row(channel, *(f"{row[j]:.4g}" for row in result.max_difference))
     console.print(table)
+    for note in outcome.record["notes"]:
+        errors.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -314,28 +316,49 @@ def _root(
 
 
 class Interrupted(BaseException):
-    """Ctrl-C, raised past the command-line framework so the library's cleanup runs."""
+    """Ctrl-C or a termination signal, raised past the command-line framework so the
+    library's cleanup runs; ``code`` is the exit status (128 + the signal's number)."""
+
+    def __init__(self, code: int = 130) -> None:
+        super().__init__(code)
+        self.code = code
 
 
 def _interrupt(signum: int, frame: Any) -> None:
-    raise Interrupted
+    raise Interrupted(128 + signum)
+
+
+#: The signals that end a command cleanly: Ctrl-C, kill (SIGTERM), a closed terminal (SIGHUP).
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 
 
 def main() -> Any:
-    """Console-script entry point. Ctrl-C ends a command with exit code 130 and leaves earlier
-    outputs untouched (a run folder being written is removed, the old one kept)."""
+    """Console-script entry point.
+
+    Ctrl-C, SIGTERM and SIGHUP end a command with exit code 128 + the signal
+    (130, 143, 129) and leave earlier outputs untouched (a run folder being
+    written is removed, the old one kept). Library warnings are not printed:
+    wmrsim's own are kept with the run and printed by the command.
+    """
     import signal
     import sys
+    import warnings
 
-    previous = signal.signal(signal.SIGINT, _interrupt)
+    warnings.simplefilter("ignore")
+    previous = {}
+    for name in STOP_SIGNALS:
+        number = getattr(signal, name, None)
+        if number is not None:
+            previous[number] = signal.signal(number, _interrupt)
     try:
         return app()
-    except Interrupted:
+    except Interrupted as stop:
         errors.print("interrupted: earlier outputs are untouched", highlight=False)
-        sys.exit(130)
+        sys.exit(stop.code)
     except OSError as error:  # a last resort: every command handles its own files' errors
         errors.print(f"[bold red]error:[/] {escape(str(error))}", highlight=False,
                      soft_wrap=True)
         sys.exit(EXIT_WRITE_FAILED)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)

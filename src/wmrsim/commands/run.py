@@ -33,7 +33,7 @@ from wmrsim.io.formats import (
     write_table,
     write_trajectory,
 )
-from wmrsim.io.scenario import Run, Scenario, prepare_run
+from wmrsim.io.scenario import Run, Scenario, prepare_run, valid_name
 from wmrsim.sim.summary import run_summary
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.viz.animation import MAX_GIF_FRAMES, AnimationOptions, Progress
@@ -321,5 +321,6 @@ def default_folder(source: str | Path | dict[str, Any], name: str, suffix: str =
     from wmrsim.io.builtin import BUILTIN
 
     if isinstance(source, str | Path) and not (isinstance(source, str) and source in BUILTIN):
-        name = Path(source).stem or name
+        stem = Path(source).stem
+        name = stem if valid_name(stem) else name  # '..yaml' names no folder: the scenario's
     return Path("wmrsim-out") / f"{name}{suffix}"

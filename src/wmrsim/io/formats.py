@@ -484,6 +484,9 @@ def load_run(source: str | Path) -> Trajectory:
 RUN_FILES = re.compile(r"^(run\.json|trajectory\.csv|tracking\.csv|report\.html|"
                        r"(states|path|inputs|energy|tracking)\.(png|svg|pdf)|"
                        r"animation\.(gif|mp4))$")
+#: The record and the files of a comparison folder (``wmrsim compare``).
+COMPARE_RECORD = "compare.json"
+COMPARE_FILES = re.compile(r"^compare\.(json|png)$")
 #: The record of an inverse-dynamics folder.
 INVERSE_RECORD = "inverse.json"
 #: Files of an inverse-dynamics folder (``wmrsim inverse``).
@@ -531,6 +534,14 @@ def _tidy(target: Path) -> None:
     for leftover in previous:
         if _abandoned(leftover):
             shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _is_record(path: Path) -> bool:
+    """Whether ``path`` is a wmrsim folder's record (a readable JSON object listing outputs)."""
+    try:
+        return path.is_file() and _listed_outputs(path) is not None
+    except OSError:
+        return False
 
 
 def output_path(out: str | Path | None, default: Path) -> Path:
@@ -583,6 +594,12 @@ def check_output_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES,
     except OSError as error:
         raise ConfigError("out", str(target), f"a folder path the system accepts "
                           f"({error.strerror})") from None
+    for parent in target.absolute().parents:
+        for other in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD):
+            if _is_record(parent / other):
+                raise ConfigError("out", str(target), f"a folder outside other wmrsim output "
+                                  f"folders: {parent} is one ({other}), which a folder inside "
+                                  "would spoil")
     if not entries:
         return target
     listed = _listed_outputs(target / record)

@@ -96,7 +96,15 @@ from wmrsim.sim.models import (
 )
 from wmrsim.sim.trajectory import Trajectory
 
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+#: Longest scenario name (it names a folder).
+MAX_NAME = 100
+
+
+def valid_name(text: str) -> bool:
+    """Whether ``text`` can name a scenario and its output folder: letters, digits, ``.``,
+    ``_``, ``-`` (starting with a letter or digit), at most :data:`MAX_NAME` characters."""
+    return isinstance(text, str) and len(text) <= MAX_NAME and _NAME.fullmatch(text) is not None
 #: Units of a wheel-torque input's channels.
 WHEEL_TORQUE_UNITS = "N m, one per wheel"
 
@@ -312,8 +320,9 @@ def parse_scenario(data: Any, *, source: str = "scenario") -> Scenario:
         scenario = Scenario.model_validate(data)
     except ValidationError as error:
         raise _config_errors(error) from None
-    if not _NAME.match(scenario.name):
-        raise ConfigError("name", scenario.name, "letters, digits, '.', '_' or '-' (a folder name)")
+    if not valid_name(scenario.name):
+        raise ConfigError("name", scenario.name, f"letters, digits, '.', '_' or '-', starting "
+                          f"with a letter or digit, at most {MAX_NAME} characters (a folder name)")
     return scenario
 
 

@@ -238,7 +238,8 @@ class Model(ABC):
         options = options or SimulationOptions()
         eta0, zeta0 = self.check(eta0, zeta0, options)
         try:
-            return self._simulate(eta0, zeta0, options, name)
+            with np.errstate(all="ignore"):  # a blow-up is reported, not warned about
+                return self._simulate(eta0, zeta0, options, name)
         except NUMERICAL_ERRORS as error:
             raise numerical_failure(error, self.robot, eta0, zeta0, options.method) from None
 

@@ -29,6 +29,9 @@ if TYPE_CHECKING:
 
 #: A state component beyond this magnitude counts as a blow-up.
 DIVERGENCE_LIMIT = 1e10
+#: What a step's arithmetic raises when a stage overflows (math.cos(inf), a solve with inf);
+#: the step counts as a blow-up. A ConfigError (a user's callable) is re-raised.
+STAGE_ERRORS = (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgError)
 #: Most steps of one run: 1e10 steps take about 20 min compiled and a day in Python.
 MAX_STEPS = 10**10
 #: Most right-hand-side evaluations of one adaptive run (about 20 s of Python time).
@@ -263,7 +266,12 @@ def _integrate_fixed(problem: OdeProblem, method: str, x0: np.ndarray, grid: Tim
             step = steppers.get(h)
             if step is None:
                 step = steppers[h] = scheme.stepper(problem, h, implicit)
-            x_next = step(t, x)
+            try:
+                x_next = step(t, x)
+            except STAGE_ERRORS as error:  # a stage overflowed before the step could end
+                if isinstance(error, ConfigError):
+                    raise
+                x_next = np.full_like(x, np.nan)
             bad = first_bad(x_next)
             if bad is not None:
                 if not grid.stored(i):
@@ -278,13 +286,34 @@ def _integrate_fixed(problem: OdeProblem, method: str, x0: np.ndarray, grid: Tim
     return Integration(times, states, None, message)
 
 
+class _NotFinite(Exception):
+    """A solver asked for the slope at a state that is no longer a number."""
+
+    def __init__(self, state: np.ndarray, slope: np.ndarray) -> None:
+        super().__init__("non-finite state")
+        self.state, self.slope = np.array(state), np.array(slope, dtype=float)
+
+    def where(self, problem: OdeProblem) -> tuple[str, float]:
+        """The first state component that is not finite, or the first whose rate is not."""
+        for values, prefix in ((self.state, ""), (self.slope, "the rate of ")):
+            bad = np.flatnonzero(~np.isfinite(values))
+            if bad.size:
+                return prefix + problem.component(int(bad[0])), float(values[bad[0]])
+        return problem.component(0), float("nan")  # pragma: no cover - raised only when bad
+
+
 def _integrate_adaptive(problem: OdeProblem, method: str, x0: np.ndarray, grid: TimeGrid,
                         rtol: float, atol: float) -> Integration:
     """Integrate with :func:`scipy.integrate.solve_ivp`, reporting on the output grid."""
     import scipy.integrate  # imported here: slow to import, and fixed-step runs never need it
 
+    beyond: list[np.ndarray] = []  # the first state the solver reached beyond the limit
+
     def blow_up(t: float, x: np.ndarray) -> float:
-        return DIVERGENCE_LIMIT - float(np.max(np.abs(x)))
+        margin = DIVERGENCE_LIMIT - float(np.max(np.abs(x)))
+        if not margin >= 0 and not beyond:
+            beyond.append(np.array(x))
+        return margin
 
     evaluations, spent = [0], [2.0 * grid.duration + 1.0]
 
@@ -302,30 +331,55 @@ def _integrate_adaptive(problem: OdeProblem, method: str, x0: np.ndarray, grid: 
     blow_up.terminal = True  # type: ignore[attr-defined]
     budget.terminal = True  # type: ignore[attr-defined]
     times = grid.output_times()
-    with np.errstate(over="ignore", invalid="ignore"):
-        solution = scipy.integrate.solve_ivp(
-            rhs, (0.0, grid.duration), x0, method=ADAPTIVE[method], t_eval=times,
-            rtol=rtol, atol=atol, first_step=min(grid.dt, grid.duration),
-            events=(blow_up, budget),
-        )
-    states = solution.y.T
+    reached = [0.0]
+
+    def tracked(t: float, x: np.ndarray) -> np.ndarray:
+        reached[0] = max(reached[0], t)
+        slope = rhs(t, x)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(slope))):
+            raise _NotFinite(x, slope)  # no solver recovers (LSODA would retry 2e6 times)
+        return slope
+
+    try:
+        with np.errstate(all="ignore"):
+            solution = scipy.integrate.solve_ivp(
+                tracked, (0.0, grid.duration), x0, method=ADAPTIVE[method], t_eval=times,
+                rtol=rtol, atol=atol, first_step=min(grid.dt, grid.duration),
+                events=(blow_up, budget),
+            )
+    except _NotFinite as stop:
+        failure = Divergence(1, reached[0], *stop.where(problem))
+        return Integration(times[:1], x0[None], failure, f"{method}: diverged")
+    except STAGE_ERRORS as error:  # the solver's own arithmetic failed (inf in a Jacobian)
+        if isinstance(error, ConfigError):
+            raise
+        failure = Divergence(0, reached[0], problem.component(0), float("nan"),
+                             reason=f"its arithmetic failed ({type(error).__name__}: "
+                                    f"{str(error)[:120]}); the values are beyond floating point")
+        return Integration(times[:1], x0[None], failure, f"{method}: failed")
+    states = np.asarray(solution.y, dtype=float).reshape(x0.size, -1).T
     message = f"{method}: {solution.message} ({solution.nfev} right-hand-side evaluations)"
     if solution.status == 0 and np.all(np.abs(states) <= DIVERGENCE_LIMIT):
         return Integration(times, states, None, message)
     good = np.all(np.abs(states) <= DIVERGENCE_LIMIT, axis=1)
     keep = int(np.argmin(good)) if not good.all() else states.shape[0]
-    if solution.status == 1 and solution.t_events[0].size:  # blew up: the state where it did
-        at, state = float(solution.t_events[0][-1]), solution.y_events[0][-1]
-        index = int(np.argmax(np.abs(state)))
+    spent_budget = solution.t_events[1].size > 0 and evaluations[0] > MAX_EVALUATIONS
+    if solution.t_events[0].size or (beyond and not spent_budget):  # blew up: where it did
+        at = float(solution.t_events[0][-1]) if solution.t_events[0].size else (
+            float(solution.t[keep - 1]) if keep else 0.0)
+        state = beyond[0] if beyond else solution.y_events[0][-1]
+        index = int(np.argmax(np.where(np.isfinite(state), np.abs(state), np.inf)))
         failure = Divergence(keep, at, problem.component(index), float(state[index]))
     else:
-        reason = solution.message if solution.status != 1 else (
+        reason = solution.message if not spent_budget else (
             f"more than {MAX_EVALUATIONS:.0e} right-hand-side evaluations (the limit of one run; "
             "a shorter duration or a fixed-step method also help)")
         at = float(solution.t[keep - 1]) if keep else 0.0
-        if solution.status == 1:  # the budget ran out here
+        if spent_budget:  # the budget ran out here
             at = float(solution.t_events[1][-1])
         failure = Divergence(keep, at, problem.component(0), float("nan"), reason=reason)
+    if keep == 0:  # not even the start was reported: it is the one good row
+        return Integration(times[:1], x0[None], failure, message)
     return Integration(solution.t[:keep], states[:keep], failure, message)
 
 

@@ -20,6 +20,8 @@ import numpy as np
 from wmrsim.control.tracking import TRACKING_COLUMNS
 from wmrsim.errors import ConfigError
 from wmrsim.io.formats import (
+    COMPARE_RECORD,
+    INVERSE_RECORD,
     RUN_RECORD,
     TRAJECTORY_CSV,
     RunRecord,
@@ -90,7 +92,7 @@ def _parameters(record: RunRecord) -> list[list[str]]:
 
 
 _PAGE = """<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8">
+<html lang="en"><head><meta charset="utf-8"><meta name="generator" content="wmrsim report">
 <title>wmrsim report: __NAME__</title>
 <style>
 body { font-family: sans-serif; margin: 1.2em; color: #222; }
@@ -235,16 +237,46 @@ def report_path(run_dir: str | Path, path: str | Path | None = None) -> Path:
     """Where the report goes: ``RUN_DIR/report.html``, or ``path``, which must name an HTML file.
 
     A path that does not end in ``.html`` (it could be the run's CSV or a
-    scenario file) or that is a folder is a :class:`~wmrsim.errors.ConfigError`
-    naming ``out``: a report never overwrites anything but a web page.
+    scenario file), a folder, an existing page wmrsim did not write, or a
+    path inside another wmrsim folder is a :class:`~wmrsim.errors.ConfigError`
+    naming ``out``: a report never overwrites anything but a report.
     """
+    if path is None:  # the run folder's own page, listed in its run.json
+        return Path(run_dir) / "report.html"
     target = output_path(path, Path(run_dir) / "report.html")
     if target.suffix.lower() not in (".html", ".htm"):
         raise ConfigError("out", str(path), "a file name ending in .html (the report is a web "
                           "page; another file there would be overwritten)")
-    if path_kind(target, "out", "a file path the system accepts") == "folder":
+    kind = path_kind(target, "out", "a file path the system accepts")
+    if kind == "folder":
         raise ConfigError("out", str(path), "a file name ending in .html; this is a folder")
+    if kind != "missing" and not _is_report(target):
+        raise ConfigError("out", str(path), "a new file, or a report wmrsim wrote: this page "
+                          "is someone else's, which writing would replace")
+    parent = target.absolute().parent
+    if parent.resolve() == Path(run_dir).resolve():
+        if target.name != "report.html":
+            raise ConfigError("out", str(path), "report.html, the one page of a run folder, or "
+                              "a path outside it")
+        return target
+    for record in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD):
+        if (parent / record).is_file():
+            raise ConfigError("out", str(path), f"a path outside other wmrsim folders: "
+                              f"{parent} holds another run ({record})")
     return target
+
+
+def _is_report(path: Path) -> bool:
+    """Whether ``path`` is a page :func:`write_report` wrote (its generator tag)."""
+    try:
+        with path.open("rb") as stream:
+            return GENERATOR in stream.read(4096)
+    except OSError:
+        return False
+
+
+#: The tag by which a report page is recognised.
+GENERATOR = b'<meta name="generator" content="wmrsim report">'
 
 
 def write_report(run_dir: str | Path, path: str | Path | None = None) -> Path:
@@ -256,8 +288,14 @@ def write_report(run_dir: str | Path, path: str | Path | None = None) -> Path:
     target = report_path(run_dir, path)
     payload = json.dumps(data, allow_nan=False).replace("</", "<\\/")  # no early </script>
     page = _PAGE.replace("__NAME__", html.escape(str(data["name"]))).replace("__DATA__", payload)
+    existed = target.exists()
     with atomic_write(target) as stream:
         stream.write(page)
     if target.resolve().parent == Path(run_dir).resolve():
-        RunRecord.read(run_dir).with_output(target.name).write(run_dir)
+        try:
+            RunRecord.read(run_dir).with_output(target.name).write(run_dir)
+        except BaseException:  # the record could not list it: leave no unlisted page behind
+            if not existed:
+                target.unlink(missing_ok=True)
+            raise
     return target
