@@ -19,7 +19,7 @@ from wmrsim.errors import ConfigError
 from wmrsim.physics.dynamics import body_wrench, inertial_inverse_dynamics
 from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body
 from wmrsim.physics.robot import Robot
-from wmrsim.validation import finite_vector
+from wmrsim.validation import finite_vector, three_vectors
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -52,6 +52,9 @@ def gain_matrix(name: str, gain: ArrayLike) -> np.ndarray:
     return matrix
 
 
+_POSE = "the pose [x m, y m, psi rad]"
+
+
 def computed_torque(robot: Robot, reference: Reference, kp: ArrayLike = 4.0,
                     kd: ArrayLike = 4.0) -> Controller:
     """Computed-torque control in the inertial frame.
@@ -72,6 +75,7 @@ def computed_torque(robot: Robot, reference: Reference, kp: ArrayLike = 4.0,
     k_p, k_d = gain_matrix("kp", kp), gain_matrix("kd", kd)
 
     def control(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        eta = three_vectors("eta", eta, _POSE)
         eta_d, eta_dot_d, eta_ddot_d = reference(t)
         eta_dot = body_to_inertial(eta[2], zeta)
         command = eta_ddot_d + k_d @ (eta_dot_d - eta_dot) + k_p @ pose_error(eta_d, eta)
@@ -92,6 +96,7 @@ def body_pd(reference: Reference, kp: ArrayLike = 10.0, kd: ArrayLike = 5.0,
     k_p, k_d = gain_matrix("kp", kp), gain_matrix("kd", kd)
 
     def control(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        eta = three_vectors("eta", eta, _POSE)
         eta_d, eta_dot_d, _ = reference(t)
         error = pose_error(eta_d, eta)
         tau = k_p @ inertial_to_body(eta[2], error) + k_d @ (

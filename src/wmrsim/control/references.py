@@ -31,6 +31,7 @@ from wmrsim.physics.kinematics import inertial_to_body
 from wmrsim.validation import (
     finite_number,
     finite_vector,
+    floats,
     positive_number,
     strictly_increasing_times,
 )
@@ -50,7 +51,12 @@ def numerical_reason(error: BaseException) -> str:
 
 
 def _times(t: ArrayLike) -> np.ndarray:
-    return np.atleast_1d(np.asarray(t, dtype=float))
+    """Times (s) as a 1-D array: one number or a list of them."""
+    times = np.atleast_1d(floats("t", t, "a time or a list of times, s"))
+    if times.ndim != 1:
+        raise ConfigError("t", Text(f"an array of shape {times.shape}"),
+                          "one time or a 1-D list of times, s")
+    return times
 
 
 class Path:

@@ -164,9 +164,17 @@ for _name, (_pattern, _first) in _YAML_12.items():
                                   list(_first))
 
 
+#: Most digits of an integer in a document (a float has 17 significant digits).
+MAX_DIGITS = 400
+
+
 def _construct_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
     """A YAML 1.2 integer: decimal (leading zeros allowed), ``0o`` octal or ``0x`` hex."""
     text = loader.construct_scalar(node)
+    if len(text) > MAX_DIGITS:
+        raise yaml.constructor.ConstructorError(
+            None, None, f"an integer of {len(text):,} digits (at most {MAX_DIGITS})",
+            node.start_mark)
     body = text.lstrip("+-")
     sign = -1 if text.startswith("-") else 1
     if body.startswith(("0o", "0x")):
@@ -260,6 +268,11 @@ def read_document(path: str | Path, what: str = "YAML or JSON document",
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise ConfigError("file", str(path), f"valid YAML or JSON ({what}): {problem} "
                           f"{_mark(error)}".strip()) from None
+    except (ValueError, TypeError, KeyError, AttributeError, OverflowError, IndexError) as error:
+        # a tagged scalar whose text its tag cannot read (!!int abc, !!bool xyz, !!timestamp)
+        raise ConfigError("file", str(path), f"valid YAML values ({what}): a tagged value "
+                          f"could not be read ({type(error).__name__}: "
+                          f"{quote(str(error))}); write plain numbers and text") from None
     except RecursionError:
         raise ConfigError("file", str(path), f"a flatter document: nesting deeper than "
                           f"{MAX_DOCUMENT_DEPTH} levels") from None
@@ -387,6 +400,30 @@ def _check_times(path: Path, t: np.ndarray) -> None:
                           "increasing times (s), one row per stored step")
 
 
+def _check_npz_members(path: Path, expected: str) -> None:
+    """Read each array's header (shape and type) before any data: a small archive that
+    declares gigabytes (a zip bomb), object arrays or complex numbers are refused unread."""
+    import zipfile
+
+    total = 0
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            with archive.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                        else np.lib.format.read_array_header_2_0)
+                shape, _, dtype = read(member)
+            name = info.filename.removesuffix(".npy")
+            text = name == "metadata"
+            if dtype.hasobject or dtype.kind not in ("U" if text else "fiu"):
+                raise ConfigError("file", f"{path}, array {name!r}", f"{expected}: "
+                                  f"{'text' if text else 'real numbers'}, not {dtype}")
+            total += int(np.prod(shape, dtype=float)) * dtype.itemsize
+            if total > MAX_OUTPUT_BYTES:
+                raise ConfigError("file", Text(f"{path}, declaring over {total:,} bytes"),
+                                  f"{expected} of at most {MAX_OUTPUT_BYTES:,} bytes unpacked")
+
+
 def _read_npz(path: Path) -> Trajectory:
     """A trajectory from the ``.npz`` of :func:`write_trajectory`; anything else names the file."""
     import zipfile
@@ -400,6 +437,7 @@ def _read_npz(path: Path) -> Trajectory:
         with path.open("rb") as stream:
             if stream.read(4) != b"PK\x03\x04":
                 raise ConfigError("file", str(path), f"{expected}; this is not a zip archive")
+        _check_npz_members(path, expected)
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in ("t", "eta", "zeta", "zeta_dot", "tau", "metadata")
                        if k not in data.files]
@@ -412,7 +450,8 @@ def _read_npz(path: Path) -> Trajectory:
             meta = json.loads(str(data["metadata"]))
     except ConfigError:
         raise
-    except (OSError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as error:
+    except (OSError, ValueError, TypeError, zipfile.BadZipFile, EOFError, RecursionError,
+            MemoryError) as error:
         raise ConfigError("file", str(path), f"{expected} ({quote(str(error))})") from None
     known = {"robot", "method", "frame", "status", "message", "warnings", "name"}
     if not isinstance(meta, dict) or not set(meta) <= known \
@@ -690,8 +729,9 @@ def read_json(path: str | Path, what: str = "JSON file",
     text = read_text(path, what, max_bytes)
     try:
         record = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as error:
-        raise ConfigError("file", str(path), f"valid JSON ({what}): {error}") from None
+    except (ValueError, RecursionError) as error:  # bad JSON, a 5000-digit integer, deep nesting
+        raise ConfigError("file", str(path), f"valid JSON ({what}): "
+                          f"{quote(str(error))}") from None
     if not isinstance(record, dict):
         raise ConfigError("file", str(path), f"a JSON object ({what})")
     return record

@@ -136,6 +136,9 @@ def forward_dynamics(robot: Robot, zeta: ArrayLike, tau: ArrayLike) -> np.ndarra
     """
     u, v, r = _components("zeta", zeta, _ZETA)
     f_x, f_y, m_z = _components("tau", tau, _TAU)
+    if np.shape(u) != np.shape(f_x) and np.ndim(u) and np.ndim(f_x):
+        raise ConfigError("tau", Text(f"{np.size(f_x)} wrenches"),
+                          f"one wrench, or one per velocity ({np.size(u)})")
     p = parameter_vector(robot)
     return np.stack(equations.body_acceleration(p, u, v, r, f_x, f_y, m_z), -1)
 

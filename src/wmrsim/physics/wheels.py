@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError, Text
-from wmrsim.validation import finite_number, finite_vector, positive_number
+from wmrsim.validation import finite_number, finite_vector, floats, positive_number, three_vectors
 
 #: Kinds of wheel: a standard wheel cannot slide sideways; omni and mecanum
 #: wheels roll freely along their rollers.
@@ -213,16 +213,22 @@ class WheelLayout:
 
     def spin_rates(self, zeta: ArrayLike) -> np.ndarray:
         """``phidot = H zeta`` (rad/s), for one state (3,) or a stack (N, 3)."""
-        return np.asarray(zeta, dtype=float) @ self.spin_matrix.T
+        return three_vectors("zeta", zeta, "body velocities [u m/s, v m/s, r rad/s]") \
+            @ self.spin_matrix.T
 
     def odometry(self, phidot: ArrayLike) -> np.ndarray:
         """``zeta = pinv(H) phidot``: body velocity from measured spin rates (least squares)."""
-        return np.asarray(phidot, dtype=float) @ np.linalg.pinv(self.spin_matrix).T
+        phidot = floats("phidot", phidot, f"{len(self)} wheel spin rates (rad/s)")
+        if phidot.shape[-1:] != (len(self),) or phidot.ndim > 2:
+            raise ConfigError("phidot", Text(f"an array of shape {phidot.shape}"),
+                              f"{len(self)} spin rates (rad/s), one per wheel, or (N, "
+                              f"{len(self)})")
+        return phidot @ np.linalg.pinv(self.spin_matrix).T
 
     def wrench(self, torques: ArrayLike) -> np.ndarray:
         """``tau = H^T tau_w``: the body wrench of wheel torques (N, N, N m)."""
-        torques = np.asarray(torques, dtype=float)
-        if torques.shape[-1] != len(self):
+        torques = floats("wheel_torques", torques, f"{len(self)} torques, one per wheel (N m)")
+        if torques.shape[-1:] != (len(self),):
             raise ConfigError("wheel_torques", f"shape {torques.shape}",
                               f"{len(self)} torques, one per wheel (N m)")
         return torques @ self.spin_matrix

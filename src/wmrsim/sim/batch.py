@@ -9,14 +9,14 @@ the same numbers as :func:`wmrsim.simulate` of robot ``i``.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError, WmrsimWarning
+from wmrsim.errors import ConfigError, Text, WmrsimWarning
 from wmrsim.physics import equations
 from wmrsim.physics.dynamics import forward_dynamics, parameter_rows
 from wmrsim.physics.robot import (
@@ -81,6 +81,26 @@ class RobotBatch:
     viscous: np.ndarray
     footprint: tuple[float, float] = field(default=LECTURE_FOOTPRINT)
 
+    def __post_init__(self) -> None:
+        """Arrays of the documented shapes, checked as :meth:`check` does (a batch made
+        directly, not only through :meth:`from_arrays`, is refused when a robot is bad)."""
+        mass = floats("mass", self.mass, "masses in kg, one per robot")
+        if mass.ndim != 1 or mass.size == 0:
+            raise ConfigError("mass", Text(f"an array of shape {mass.shape}"),
+                              "shape (N,): one mass per robot (kg)")
+        n = mass.size
+        for key, width, what in (("inertia", None, INERTIA_UNIT), ("com", 2, "m"),
+                                 ("viscous", 3, VISCOUS_UNIT)):
+            array = floats(key, getattr(self, key), what)
+            shape = (n,) if width is None else (n, width)
+            if array.shape != shape:
+                raise ConfigError(key, Text(f"an array of shape {array.shape}"),
+                                  f"shape {shape} ({what})")
+            object.__setattr__(self, key, array)
+        object.__setattr__(self, "mass", mass)
+        object.__setattr__(self, "footprint", Robot(footprint=self.footprint).footprint)
+        self.check()
+
     @classmethod
     def from_arrays(
         cls, n: int, mass: ArrayLike = 10.0, inertia: ArrayLike = 0.1,
@@ -99,16 +119,15 @@ class RobotBatch:
                                "N m s/rad), shared or per robot")
         if viscous_array.ndim == 0:  # one coefficient for all three components, as in Robot
             viscous_array = np.full(3, float(viscous_array))
-        footprint = Robot(footprint=footprint).footprint  # Robot's own check of the drawing size
-        batch = cls(mass, inertia, _per_robot("com", com, n, 2, "m"),
-                    _per_robot("viscous", viscous_array, n, 3, "N s/m"), footprint)
-        batch.check()
-        return batch
+        return cls(mass, inertia, _per_robot("com", com, n, 2, "m"),
+                   _per_robot("viscous", viscous_array, n, 3, "N s/m"), footprint)
 
     @classmethod
     def from_robots(cls, robots: Sequence[Robot]) -> RobotBatch:
         """The batch of a list of :class:`~wmrsim.physics.robot.Robot` (already validated)."""
-        if len(robots) == 0 or not all(isinstance(robot, Robot) for robot in robots):
+        robots = list(robots) if isinstance(robots, Iterable) else robots
+        if not isinstance(robots, list) or len(robots) == 0 \
+                or not all(isinstance(robot, Robot) for robot in robots):
             raise ConfigError("robots", type(robots).__name__, "a non-empty list of wmrsim.Robot")
         return cls(np.array([robot.mass for robot in robots]),
                    np.array([robot.inertia for robot in robots]),
@@ -139,6 +158,10 @@ class RobotBatch:
 
     def robot(self, index: int) -> Robot:
         """Robot ``index`` as a :class:`~wmrsim.physics.robot.Robot`."""
+        count = len(self)
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) \
+                or not -count <= index < count:
+            raise ConfigError("index", index, f"a robot index from 0 to {count - 1}")
         return Robot(float(self.mass[index]), float(self.inertia[index]),
                      tuple(self.com[index].tolist()), self.footprint,
                      tuple(self.viscous[index].tolist()))
@@ -178,6 +201,10 @@ class _Inputs:
 
 def _pack_inputs(wrench: Any, n: int) -> _Inputs:
     listed = isinstance(wrench, Sequence) and len(wrench) > 0 and isinstance(wrench[0], Wrench)
+    if listed and not all(isinstance(w, Wrench) for w in wrench):
+        raise ConfigError("wrench", Text("a list mixing inputs and other values"),
+                          "one built-in input per robot (all Wrench objects), or an (N, 3) "
+                          "array of constant wrenches")
     array = None if listed or isinstance(wrench, Wrench) or callable(wrench) else floats(
         "wrench", wrench if wrench is not None else np.zeros(3),
         "[F_x N, F_y N, M_z N m], one per robot (N, 3), a built-in input or a list of them")

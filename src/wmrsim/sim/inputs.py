@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim._jit import jitable
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.validation import (
     call_user,
     finite_vector,
@@ -193,6 +193,9 @@ class Schedule:
 
     def __call__(self, t: float, eta: np.ndarray | None = None,
                  zeta: np.ndarray | None = None) -> np.ndarray:
+        if type(t) is not float and np.ndim(t) != 0:  # the common case costs one type check
+            raise ConfigError("t", Text(f"an array of shape {np.shape(t)}"),
+                              "one time in s (call a schedule once per time)")
         if self.kind == CONSTANT:
             return self.values[0]
         return values_at(self.kind, self.times, self.values, t)

@@ -235,7 +235,10 @@ class Model(ABC):
             last good step. A numerical exception left inside the run (a
             singular matrix, an overflow) is reported the same way.
         """
-        options = options or SimulationOptions()
+        options = SimulationOptions() if options is None else options
+        if not isinstance(options, SimulationOptions):
+            raise ConfigError("options", options, "a wmrsim.SimulationOptions, e.g. "
+                              "SimulationOptions(duration=10.0, dt=0.01)")
         eta0, zeta0 = self.check(eta0, zeta0, options)
         try:
             with np.errstate(all="ignore"):  # a blow-up is reported, not warned about

@@ -17,6 +17,7 @@ from wmrsim.errors import ConfigError
 from wmrsim.physics.dynamics import friction_wrench, inertial_wrench, kinetic_energy, power
 from wmrsim.physics.kinematics import body_to_inertial
 from wmrsim.physics.robot import Robot
+from wmrsim.validation import floats
 
 #: Names of a trajectory's standard columns (the header of ``trajectory.csv``), SI units.
 CSV_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "u_dot", "v_dot", "r_dot", "Fx", "Fy", "Mz")
@@ -80,7 +81,7 @@ class Trajectory:
                 raise ConfigError(key, f"shape {np.shape(getattr(self, key))}", f"shape ({n}, 3)")
         extra = {}
         for key, values in dict(self.extra).items():
-            column = np.array(values, dtype=float)
+            column = np.array(floats(f"extra[{key!r}]", values, "numbers"))
             if column.shape != (n,) or key in CSV_COLUMNS or "," in key:
                 raise ConfigError(f"extra[{key!r}]", f"shape {column.shape}",
                                   f"shape ({n},) and a name not among the standard columns")
@@ -91,7 +92,7 @@ class Trajectory:
             array = getattr(self, key)
             if not (isinstance(array, np.ndarray) and array.dtype == float
                     and not array.flags.writeable):
-                array = np.array(array, dtype=float)  # a private, read-only copy
+                array = np.array(floats(key, array, "numbers"))  # a private, read-only copy
                 array.setflags(write=False)
             object.__setattr__(self, key, array)
 
@@ -194,8 +195,8 @@ class Trajectory:
         """
         from wmrsim.io.formats import write_trajectory  # convenience: the format lives in io
 
-        if Path(path).suffix != ".npz":
-            raise ConfigError("path", str(path), "a file name ending in .npz")
+        if not isinstance(path, str | Path) or Path(path).suffix != ".npz":
+            raise ConfigError("path", path, "a file name ending in .npz")
         return write_trajectory(self, path)
 
     @classmethod
