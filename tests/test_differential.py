@@ -79,6 +79,10 @@ def test_a_tight_fast_turn_breaks_the_no_slip_assumption():
         simulate_differential(robot, LAYOUT, [0.2, 1.0], velocity0=[2.0, 0.0], duration=10.0,
                               dt=0.01, mu=0.05, stop_on_slip=True)
     assert caught.value.component == "F_lat"
+    kept = caught.value.trajectory  # the run ends at the first row that slips
+    assert kept.status == "failed" and len(kept) == caught.value.step + 1
+    grip = 0.05 * 10.0 * 9.81
+    assert abs(kept.extra["F_lat"][-1]) > grip and np.abs(kept.extra["F_lat"][:-1]).max() <= grip
     calm = simulate_differential(robot, LAYOUT, [0.2, 0.2], duration=5.0, dt=0.01, mu=0.8)
     assert np.abs(calm.extra["F_lat"]).max() < 0.8 * 10.0 * 9.81
 

@@ -607,9 +607,10 @@ class DifferentialDrive(Model):
         text = (f"no-slip assumption broken at t = {trajectory.t[first]:.4g} s: the lateral "
                 f"force {trajectory.extra['F_lat'][first]:.4g} N exceeds mu m g = {grip:.4g} N; "
                 "the wheels would skid (slow down, turn wider, or model skidding)")
-        if self.stop_on_slip:
+        if self.stop_on_slip:  # the run ends at the first row that slips
+            kept = trajectory.head(first + 1, status="failed", message=text)
             raise SimulationError(text, time=float(trajectory.t[first]), step=int(first),
-                                  component="F_lat", trajectory=trajectory)
+                                  component="F_lat", trajectory=kept)
         warnings.warn(text, WmrsimWarning, stacklevel=3)
         return text
 

@@ -7,7 +7,7 @@ are conveniences that call it.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -95,6 +95,14 @@ class Trajectory:
                 array = np.array(floats(key, array, "numbers"))  # a private, read-only copy
                 array.setflags(write=False)
             object.__setattr__(self, key, array)
+
+    def head(self, rows: int, **changes: Any) -> Trajectory:
+        """The first ``rows`` stored steps (extras included), with metadata ``changes``
+        (e.g. ``status="failed"``): what a run stopped early keeps."""
+        return replace(self, t=self.t[:rows], eta=self.eta[:rows], zeta=self.zeta[:rows],
+                       zeta_dot=self.zeta_dot[:rows], tau=self.tau[:rows],
+                       extra={key: values[:rows] for key, values in self.extra.items()},
+                       **changes)
 
     def __len__(self) -> int:
         return self.t.shape[0]
