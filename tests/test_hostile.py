@@ -44,6 +44,7 @@ from wmrsim import (
     steady_state,
     tracking_error,
 )
+from wmrsim.control.references import waypoints
 from wmrsim.io.builtin import BUILTIN
 from wmrsim.physics.wheels import differential, mecanum_4
 from wmrsim.viz.animation import AnimationOptions
@@ -340,7 +341,7 @@ CHECK_CASES = [
      ["robot.kkk", "...", "no such key"]),
     ("initial-a-number", "initial: 5\n", [], 2, ["initial", "a mapping of keys"]),
     ("reference-without-type", "reference: {radius: 1}\n", [], 2, ["reference", "type key"]),
-    ("number-as-key", "robot: {1: 2}\n", [], 2, ["robot", "names (text)"]),
+    ("number-as-key", "robot: {1: 2}\n", [], 2, ["robot.?", "not text", "line 1", "'1'"]),
     ("heading-profile-bad-duration", "reference: {type: circle, radius: 1, rate: 1, heading: "
      "{type: profile, start: 0, end: 1, duration: -1}}\n" + CTRL, [], 2,
      ["reference.heading.duration"]),
@@ -361,6 +362,23 @@ CHECK_CASES = [
      ["ok"]),
     ("rtol-below-floor", "simulation: {method: rk45, rtol: 1.0e-20}\n", [], 2,
      ["simulation.rtol", "1e-13"]),
+    # second hostile pass, the rest
+    ("stop-on-slip-without-mu", "wheels: {layout: differential, stop_on_slip: true}\n"
+     "input: {wheel_torques: [1, 1]}\n", [], 2, ["wheels.stop_on_slip", "mu"]),
+    ("skid-steer-com-outside", "robot: {com: [0.5, 0]}\nwheels: {layout: skid-steer-4}\n"
+     "input: {wheel_torques: [1, 1, 1, 1]}\n", [], 2, ["robot.com", "wheel rectangle"]),
+    ("differential-reference-sideways", "reference: {type: circle, radius: 1, rate: 1, "
+     "heading: hold, hold: 0}\nwheels: {layout: differential}\ninput: {wheel_torques: [1, 1]}\n",
+     [], 2, ["reference:", "initial.velocity[1]", "heading: tangent"]),
+    ("key-with-control-characters", '"a\\nb\\u001b[31m": 1\n', [], 2,
+     ["a\\nb\\x1b[31m", "no such key"]),
+    ("key-a-list", "? [a, b]\n: 1\n", [], 2, ["not text", "line 1"]),
+    ("key-true", "robot: {true: 1}\n", [], 2, ["robot.?", "not text"]),
+    ("duplicate-key-not-wrapped", "robot: {mass: 1, mass: 2}\n", [], 2,
+     ["robot.mass", "twice"]),
+    ("reverse-and-back", "reference: {type: waypoints, points: [[0, 0], [1, 0], [0, 0]], "
+     "speed: 0.5}\n" + CTRL + "wheels: {layout: mecanum-4}\nsimulation: {duration: 6}\n", [], 0,
+     ["ok"]),
 ]
 
 
@@ -485,6 +503,10 @@ CLI_CASES = [
      ["run.json", "scenario.robot.footprint"]),
     ("report-robot-list", ["report", "{tmp}/damaged-robot-list"], 2,
      ["run.json", "scenario.robot"]),
+    ("report-mass-negative", ["report", "{tmp}/damaged-mass-negative"], 2,
+     ["run.json", "scenario.robot.mass", "positive"]),
+    ("figures-bad-but-unused", ["run", "circle", "--figures", "jpg", "--no-figures",
+                                "--out", "{tmp}/jpg"], 2, ["--figures", "'jpg'"]),
     ("report-friction-number", ["report", "{tmp}/damaged-friction"], 2,
      ["run.json", "scenario.friction"]),
     ("report-tracking-one-column", ["report", "{tmp}/damaged-tracking"], 2,
@@ -533,7 +555,8 @@ def folders(tmp_path_factory):
         (folder / "trajectory.csv").write_bytes(csv if isinstance(csv, bytes) else csv.encode())
     scenario = json.loads(record)["scenario"]
     robot_damage = {"footprint-nan": '{"footprint": [NaN, 0.4]}',
-                    "footprint-inf": '{"footprint": [1e400, 0.4]}', "robot-list": "[1, 2]"}
+                    "footprint-inf": '{"footprint": [1e400, 0.4]}', "robot-list": "[1, 2]",
+                    "mass-negative": '{"mass": -1}'}
     for name, robot in robot_damage.items():
         folder = tmp / f"damaged-{name}"
         folder.mkdir()
@@ -707,6 +730,19 @@ API_CASES = [
     ("rtol-below-floor", lambda: simulate(Robot(), method="rk45", rtol=1e-20), ["rtol"]),
     ("fps-tiny", lambda: AnimationOptions(fps=1e-3), ["fps"]),
     ("animation-size-text", lambda: AnimationOptions(size="big"), ["size"]),
+    ("waypoints-text", lambda: waypoints([[0, 0], [1, "a"]], speed=1.0), ["points", "'a'"]),
+    ("waypoints-ragged", lambda: waypoints([[0, 0], [1, 1, 1]], speed=1.0),
+     ["points", "[1, 1, 1]"]),
+    ("waypoints-one", lambda: waypoints([[1, 2]], speed=1.0), ["points", "[[1.0, 2.0]]"]),
+    ("tangent-with-hold", lambda: Reference(Circle((0, 0), 1.0, 1.0), "tangent", hold=1.0),
+     ["hold", "heading='hold'"]),
+    ("stop-on-slip-without-mu", lambda: simulate_differential(
+        Robot(), differential(), [1, 1], stop_on_slip=True), ["stop_on_slip", "mu"]),
+    ("batch-start-beyond-limit", lambda: simulate_batch(Robot(), n=2, duration=1,
+                                                        zeta0=[1e11, 0, 0]),
+     ["zeta0[0][0]", "1e+10"]),
+    ("batch-start-ragged", lambda: simulate_batch(Robot(), n=2, duration=1,
+                                                  eta0=[[0, 0, 0], [1, 1]]), ["eta0", "(2, 3)"]),
 ]
 
 

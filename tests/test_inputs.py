@@ -105,6 +105,17 @@ def test_callable_inputs_receive_the_state_and_are_checked():
         simulate(LECTURE_ROBOT, wrench=lambda t, eta, zeta: [1.0, 2.0])
 
 
+def test_a_law_that_writes_into_its_state_does_not_change_the_run():
+    def meddling(t, eta, zeta):
+        eta[:], zeta[:] = 99.0, 99.0  # the integrator's state must not see this
+        return [0.0, 0.0, 0.0]
+
+    run = simulate(LECTURE_ROBOT, zeta0=[1.0, 0, 0], wrench=meddling, duration=1.0, dt=0.01,
+                   method="rk4")
+    free = simulate(LECTURE_ROBOT, zeta0=[1.0, 0, 0], duration=1.0, dt=0.01, method="rk4")
+    np.testing.assert_allclose(run.eta, free.eta, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize(
     ("factory", "match"),
     [

@@ -7,6 +7,7 @@ import pytest
 
 from conftest import OFFSET_ROBOT, assert_config_error
 from wmrsim import ConfigError, Robot
+from wmrsim.physics.skid_steer import SkidFriction
 from wmrsim.physics.wheels import differential, mecanum_4, skid_steer_4
 from wmrsim.sim.integrators import METHODS
 from wmrsim.sim.models import (
@@ -22,7 +23,8 @@ MODELS = {
     "rigid body": lambda: RigidBody(OFFSET_ROBOT, [1.0, 0.5, 0.2]),
     "holonomic": lambda: HolonomicDrive(OFFSET_ROBOT, mecanum_4(), [0.05, 0.1, 0.05, 0.0]),
     "skid-steer": lambda: SkidSteer(Robot(mass=20.0, inertia=0.8, com=(0.05, 0.02),
-                                          viscous=0.5), skid_steer_4(), [0.5, 0.6, 0.6, 0.5]),
+                                          viscous=0.5), skid_steer_4(), [0.5, 0.6, 0.6, 0.5],
+                                    SkidFriction(smoothing=0.1)),  # dt = 0.01 s resolves it
     "differential": lambda: DifferentialDrive(OFFSET_ROBOT, differential(), [0.2, 0.3]),
 }
 #: Options a model refuses, by model: option -> value.

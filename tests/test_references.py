@@ -108,3 +108,25 @@ def test_tangent_heading_follows_the_velocity_across_the_seam():
 def test_bad_references_are_clear_errors(build, match):
     with pytest.raises(ConfigError, match=match):
         build()
+
+
+def test_a_tangent_heading_keeps_the_way_the_path_last_moved_once_it_stops():
+    """A line that stops at 0.5 rad: the heading stays 0.5 rad at the stop and after it
+    (the deceleration, which points backwards, and a path at rest say nothing)."""
+    line = Reference(Line(heading=0.5, speed=1.0, distance=2.0, acceleration=1.0), "tangent")
+    end = line.duration
+    eta, eta_dot, _ = line.sample([0.0, 0.5 * end, end - 1e-3, end, end + 1.0, 10 * end])
+    np.testing.assert_allclose(eta[:, 2], 0.5, atol=1e-12)
+    np.testing.assert_allclose(eta_dot[3:], 0.0, atol=1e-12)
+    np.testing.assert_allclose(line(end + 5.0)[0][2], 0.5, atol=1e-12)
+    assert line.check(end + 1.0) == ()
+
+
+def test_a_path_that_reverses_is_reported_where_its_tangent_heading_turns_at_once():
+    there_and_back = waypoints([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]], speed=0.5)
+    notes = there_and_back.check(there_and_back.duration)
+    assert len(notes) == 1 and "turns by 3.14 rad" in notes[0] and "reverses" in notes[0]
+    middle = there_and_back.path.times[1]
+    assert f"{middle:.4g}"[:3] in notes[0]
+    held = waypoints([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]], speed=0.5, heading="hold")
+    assert held.check(held.duration) == ()

@@ -16,6 +16,7 @@ from wmrsim.io.scenario import (
     build_run,
     load_scenario,
     parse_scenario,
+    prepare_run,
     read_scenario_file,
     with_overrides,
 )
@@ -174,3 +175,15 @@ def test_a_resolved_scenario_reads_back_to_the_same_scenario(name):
     again = parse_scenario(scenario.resolved())
     assert again == scenario
     assert again.resolved() == scenario.resolved()
+
+
+def test_a_recorded_tracking_run_reruns_from_the_same_start():
+    """A tracking run without ``initial`` starts on its reference; its record says where."""
+    scenario, run = prepare_run(str(Path(EXAMPLES[0]).with_name("figure-eight-tracking.yaml")),
+                                duration=1.0)
+    assert np.abs(run.eta0).max() > 0
+    rerun = prepare_run(scenario.resolved(), duration=1.0)[1]
+    np.testing.assert_array_equal(rerun.eta0, run.eta0)
+    np.testing.assert_array_equal(rerun.zeta0, run.zeta0)
+    first, again = run.simulate(), rerun.simulate()
+    np.testing.assert_allclose(again.eta, first.eta, rtol=0, atol=1e-12)

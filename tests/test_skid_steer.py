@@ -5,10 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmrsim import ConfigError, Robot, simulate
-from wmrsim.physics.skid_steer import SkidFriction, centre_of_rotation, wheel_loads
+from wmrsim import ConfigError, Robot, WmrsimWarning, simulate
+from wmrsim.physics.dynamics import mass_matrix
+from wmrsim.physics.skid_steer import (
+    SkidFriction,
+    centre_of_rotation,
+    contact_damping,
+    wheel_loads,
+)
 from wmrsim.physics.wheels import differential, skid_steer_4
 from wmrsim.sim.drives import SkidSteerDrive
+from wmrsim.sim.models import SimulationOptions, SkidSteer
 
 L, W, R_W = 0.3, 0.25, 0.1
 LAYOUT = skid_steer_4(half_wheelbase=L, half_track=W, wheel_radius=R_W)
@@ -87,3 +94,30 @@ def test_energy_dissipated_equals_the_friction_work():
 def test_bad_skid_steer_drive_input(call, match):
     with pytest.raises(ConfigError, match=match):
         call()
+
+
+def test_the_tyre_damping_is_the_contact_wrenchs_slope_at_zero_slip():
+    """contact_damping against central differences of the contact wrench at rest."""
+    loads = wheel_loads(ROBOT, LAYOUT)
+    drive = SkidSteerDrive(ROBOT, LAYOUT, [0.0] * 4, FRICTION)
+    h = 1e-7
+    slope = np.column_stack([(drive(0.0, np.zeros(3), h * e) - drive(0.0, np.zeros(3), -h * e))
+                             / (2 * h) for e in np.eye(3)])
+    damping = contact_damping(LAYOUT, loads, FRICTION)
+    np.testing.assert_allclose(damping, -slope, rtol=1e-6)
+    np.testing.assert_allclose(damping, damping.T)
+    assert np.all(np.linalg.eigvalsh(damping) >= 0)
+
+
+def test_a_fixed_step_too_long_for_the_tyres_is_reported():
+    """At dt = 0.02 s rk4 is beyond its decay limit for these tyres (about 0.002 s allowed)."""
+    model = SkidSteer(ROBOT, LAYOUT, [0.05, 0.05, 0.05, 0.05], FRICTION)
+    rate = np.max(np.linalg.eigvals(np.linalg.solve(mass_matrix(ROBOT),
+                                                    contact_damping(LAYOUT, wheel_loads(
+                                                        ROBOT, LAYOUT), FRICTION))).real)
+    limit = 2.785 / rate
+    with pytest.warns(WmrsimWarning, match="tyres' decay rate"):
+        model.simulate(options=SimulationOptions(duration=0.1, dt=1.2 * limit, method="rk4"))
+    quiet = model.simulate(options=SimulationOptions(duration=0.1, dt=0.8 * limit,
+                                                     method="rk4"))
+    assert quiet.warnings == ()

@@ -51,7 +51,7 @@ def test_skid_steer_and_omni_table_scenarios(tmp_path):
     skid = build({"wheels": {"layout": "skid-steer-4", "mu": 0.4},
                   "robot": {"mass": 20.0, "inertia": 0.8}, "friction": {"viscous": 2.0},
                   "input": {"wheel_torques": [0.2, 0.2, 0.2, 0.2]},
-                  "simulation": {"duration": 2.0, "dt": 0.01, "method": "rk4"}}).simulate()
+                  "simulation": {"duration": 2.0, "dt": 0.002, "method": "rk4"}}).simulate()
     assert skid.zeta[-1, 0] > 0 and abs(skid.zeta[-1, 2]) < 1e-12
     (tmp_path / "omni.csv").write_text("t,tau_w_1,tau_w_2,tau_w_3\n0,0,0,0\n2,0.1,0.1,0.1\n")
     omni = build({"wheels": {"layout": "omni-3"}, "robot": {"mass": 5.0, "inertia": 0.1},

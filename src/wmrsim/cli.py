@@ -10,6 +10,7 @@ load SciPy, matplotlib or numba.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -136,9 +137,10 @@ def run(
     overrides = {"method": method, "dt": dt, "duration": duration, "output_dt": output_dt}
     try:
         animation = AnimationOptions(fps=fps, max_frames=max_frames, speed=speed)  # checked
-        outputs = OutputOptions(figure_format=None if no_figures else figure_format,
-                                animation=None if no_animation else animation,
-                                video_format=video)
+        asked = OutputOptions(figure_format=figure_format, animation=animation,
+                              video_format=video)  # every option checked, also when unused
+        outputs = replace(asked, figure_format=None if no_figures else figure_format,
+                          animation=None if no_animation else animation)
         if no_animation or quiet:
             outcome = run_scenario(scenario, out=out, outputs=outputs, overrides=overrides)
         else:

@@ -48,8 +48,9 @@ def quote(value: Any) -> str:
 
 def short_path(path: str) -> str:
     """A key path as a message shows it: at most about :data:`MAX_QUOTE` characters (a key of
-    a million characters is abbreviated in the middle)."""
-    path = str(path)
+    a million characters is abbreviated in the middle), control characters escaped (``\\n``)
+    so a key cannot forge lines of the message or move the terminal's cursor."""
+    path = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(path))
     if len(path) <= MAX_QUOTE:
         return path
     half = MAX_QUOTE // 2 - 2

@@ -143,7 +143,10 @@ def flag(path: str, value: Any) -> bool:
 def call_user(path: str, function: Callable[..., Any], t: float, *args: Any,
               expected: str) -> Any:
     """``function(t, *args)``: the user's code, whose exceptions become a ConfigError naming
-    ``path``, what it raised and the time ``t`` (s), with its traceback kept as the cause."""
+    ``path``, what it raised and the time ``t`` (s), with its traceback kept as the cause.
+    Array arguments are passed as copies: a callable that writes into its state cannot
+    change the integrator's."""
+    args = tuple(arg.copy() if isinstance(arg, np.ndarray) else arg for arg in args)
     try:
         return function(t, *args)
     except Exception as error:

@@ -32,12 +32,17 @@ from wmrsim.validation import (
     finite_number,
     finite_vector,
     floats,
+    plain,
     positive_number,
     strictly_increasing_times,
 )
 
 #: Heading rules by name; a :class:`HeadingProfile` is the third kind.
 HEADINGS = ("hold", "tangent")
+#: A path slower than this (m/s) is at rest: its tangent heading is the way it last moved.
+REST_SPEED = 1e-9
+#: Earlier times (geometrically spaced) searched for the way a resting path last moved.
+REST_SEARCH = 64
 #: Most times :meth:`Reference.check` samples a reference at.
 CHECK_SAMPLES = 2001
 #: A desired pose, velocity or acceleration component beyond this (SI units) is refused: the
@@ -271,13 +276,10 @@ class Waypoints(Path):
     speed: float | None = None
 
     def __post_init__(self) -> None:
-        try:
-            points = np.asarray(self.points, dtype=float)
-        except (TypeError, ValueError):
-            raise ConfigError("points", self.points, "K >= 2 waypoints [x, y] in m") from None
-        if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] < 2 \
+        points = floats("points", self.points, "K >= 2 waypoints [x, y] in m")
+        if points.ndim != 2 or points.shape[1:] != (2,) or points.shape[0] < 2 \
                 or not np.all(np.isfinite(points)):
-            raise ConfigError("points", np.shape(points), "K >= 2 waypoints [x, y] in m")
+            raise ConfigError("points", plain(points), "K >= 2 finite waypoints [x, y] in m")
         if (self.times is None) == (self.speed is None):
             raise ConfigError("times", self.times, "either times or a speed, not both or neither")
         if self.times is None:
@@ -380,6 +382,9 @@ class Reference:
         if not isinstance(self.heading, HeadingProfile) and self.heading not in HEADINGS:
             raise ConfigError("heading", self.heading, "'hold', 'tangent' or a HeadingProfile")
         object.__setattr__(self, "hold", finite_number("hold", self.hold, "an angle in rad"))
+        if self.heading != "hold" and self.hold != 0.0:
+            raise ConfigError("hold", self.hold, "no hold angle: it applies only to "
+                              "heading='hold'")
 
     @property
     def duration(self) -> float:
@@ -394,11 +399,28 @@ class Reference:
             psi, rate, accel = self.heading.derivatives(t)
         elif self.heading == "tangent":
             psi, rate, accel = tangent_heading(velocity, acceleration, jerk)
+            resting = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) <= REST_SPEED)
+            for i in resting:
+                psi[i] = self._resting_heading(float(t[i]), float(psi[i]))
             psi = np.unwrap(psi) if psi.size > 1 else psi
         else:
             psi, rate, accel = np.full(t.size, self.hold), np.zeros(t.size), np.zeros(t.size)
         return (np.column_stack([position, psi]), np.column_stack([velocity, rate]),
                 np.column_stack([acceleration, accel]))
+
+    def _resting_heading(self, t: float, ahead: float) -> float:
+        """A tangent heading where the path is at rest: the way it last moved (a robot that
+        stops keeps its heading), or ``ahead`` (the acceleration's) before it first moves."""
+        end = min(t, self.path.duration)
+        if end <= 0.0:
+            return ahead
+        earlier = end - np.geomspace(1e-9 * max(1.0, end), end, REST_SEARCH)
+        _, velocity, _, _ = self.path.derivatives(earlier)
+        moving = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) > REST_SPEED)
+        if moving.size == 0:
+            return ahead
+        vx, vy = velocity[moving[0]]
+        return float(np.arctan2(vy, vx))
 
     def checked_sample(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`sample`, refusing values that are not finite or beyond :data:`REFERENCE_LIMIT`.
@@ -430,9 +452,26 @@ class Reference:
                     "distances")
         return samples
 
-    def check(self, duration: float) -> None:
-        """:meth:`checked_sample` at :data:`CHECK_SAMPLES` times over ``[0, duration]`` (s)."""
-        self.checked_sample(np.linspace(0.0, duration, CHECK_SAMPLES))
+    def check(self, duration: float) -> tuple[str, ...]:
+        """:meth:`checked_sample` at :data:`CHECK_SAMPLES` times over ``[0, duration]`` (s).
+
+        Returns notes on what a run should know: where a tangent heading turns
+        by more than a quarter turn between two samples (a path that stops and
+        reverses: the robot would have to turn on the spot at once).
+        """
+        t = np.linspace(0.0, duration, CHECK_SAMPLES)
+        eta, _, _ = self.checked_sample(t)
+        if self.heading != "tangent":
+            return ()
+        jumps = np.flatnonzero(np.abs(np.diff(eta[:, 2])) > 0.5 * np.pi)
+        if jumps.size == 0:
+            return ()
+        i = int(jumps[0])
+        return (f"the reference's tangent heading turns by {eta[i + 1, 2] - eta[i, 2]:.3g} rad "
+                f"between t = {t[i]:.4g} and {t[i + 1]:.4g} s, where the path stops and "
+                f"reverses ({jumps.size} such place{'s' if jumps.size > 1 else ''}): a "
+                "tracking robot must turn on the spot there (a path that does not reverse, or "
+                "heading: hold, avoids it)",)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The pose (m, m, rad) and body velocity ``J^T eta_dot_d`` at t = 0: a run's start."""
@@ -449,6 +488,4 @@ def waypoints(points: Sequence[Sequence[float]], *, times: ArrayLike | None = No
               speed: float | None = None, heading: str | HeadingProfile = "tangent",
               hold: float = 0.0) -> Reference:
     """Shorthand: a :class:`Reference` along a spline through ``points``."""
-    return Reference(Waypoints(np.asarray(points, dtype=float),
-                               None if times is None else np.asarray(times, dtype=float), speed),
-                     heading, hold)
+    return Reference(Waypoints(points, times, speed), heading, hold)

@@ -195,6 +195,10 @@ def _children(node: yaml.Node) -> list[tuple[str, yaml.Node]]:
     return []
 
 
+#: The tags a mapping key may resolve to: text, or the merge key ``<<``.
+_KEY_TAGS = ("tag:yaml.org,2002:str", "tag:yaml.org,2002:merge")
+
+
 def _check_document(root: yaml.Node, path: Path) -> None:
     """Refuse keys written twice, nesting deeper than the limit, and alias bombs.
 
@@ -229,9 +233,11 @@ def _check_document(root: yaml.Node, path: Path) -> None:
         if isinstance(node, yaml.MappingNode):
             seen: dict[str, int] = {}
             for item, _ in node.value:
-                name = item.value if isinstance(item, yaml.ScalarNode) else None
-                if name is None:
-                    continue
+                if not isinstance(item, yaml.ScalarNode) or item.tag not in _KEY_TAGS:
+                    raise ConfigError(f"{where}.?".lstrip("."), Text(
+                        f"a key that is not text, line {item.start_mark.line + 1} of {path}"),
+                        "keys that are names (quote a key such as 1 or true: '1')")
+                name = item.value
                 if name in seen:
                     raise ConfigError(f"{where}.{name}".lstrip("."), Text(
                         f"the key {name!r} twice, on lines {seen[name]} and "
@@ -264,6 +270,8 @@ def read_document(path: str | Path, what: str = "YAML or JSON document",
             return None
         _check_document(node, path)
         return loader.construct_document(node)
+    except ConfigError:  # the document checks' own, already naming the key
+        raise
     except yaml.YAMLError as error:
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise ConfigError("file", str(path), f"valid YAML or JSON ({what}): {problem} "
@@ -805,10 +813,10 @@ class RunRecord:
             if not isinstance(data.get(key), kind):
                 raise ConfigError("file", f"{path}, key {key!r}",
                                   f"a run record written by 'wmrsim run' ({key} a {kind.__name__})")
-        from wmrsim.io.scenario import parse_scenario  # here: scenario imports this module
+        from wmrsim.io.scenario import build_robot, parse_scenario  # scenario imports this
 
         try:  # the same checks as a scenario file, so a damaged record cannot reach the numbers
-            parse_scenario(data["scenario"])
+            build_robot(parse_scenario(data["scenario"]))
         except ConfigError as error:
             raise error.under(f"{path}: scenario") from None
         values = {key: data[key] for key in known if key in data}

@@ -60,7 +60,7 @@ from pydantic import (
 )
 
 from wmrsim.control.references import Reference
-from wmrsim.errors import MISSING, ConfigError, ConfigErrors, Text
+from wmrsim.errors import MISSING, ConfigError, ConfigErrors, Text, quote
 from wmrsim.io.formats import existing_file, read_document, read_input_table
 from wmrsim.io.scenario_blocks import (
     ControllerSpec,
@@ -384,7 +384,8 @@ class Run:
     reference : Reference or None
         The desired trajectory of a tracking run.
     notes : tuple of str
-        What was adjusted on the way from the file (see :func:`prepare_run`).
+        What was adjusted on the way from the file (see :func:`prepare_run`) and what the
+        reference's checks found (:meth:`~wmrsim.control.references.Reference.check`).
     """
 
     model: Model
@@ -409,6 +410,8 @@ class Run:
 
 
 #: Python argument names and the scenario keys they come from.
+#: Keys of the ``robot:`` block a wheel model may find wrong (a skid-steer's centre of mass).
+ROBOT_KEYS = ("mass", "inertia", "com", "footprint")
 _SCENARIO_KEYS = {"eta0": "initial.pose", "zeta0": "initial.velocity",
                   **{f.name: f"simulation.{f.name}" for f in fields(SimulationOptions)}}
 
@@ -525,8 +528,22 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
             return SkidSteer(robot, layout, torques, friction)
         return DifferentialDrive(robot, layout, torques, form=section.model, mu=section.mu,
                                  stop_on_slip=section.stop_on_slip)
+    except ConfigError as error:  # the robot's own parameters (com) keep their block
+        raise error.under("robot" if error.path in ROBOT_KEYS else "wheels") from None
+
+
+def build_robot(scenario: Scenario) -> Robot:
+    """The scenario's robot (``robot`` and ``friction`` blocks), its physics checked.
+
+    Raises :class:`~wmrsim.errors.ConfigError` naming the key, e.g. ``robot.mass``.
+    """
+    section = scenario.robot
+    try:
+        return Robot(section.mass, section.inertia, tuple(section.com), tuple(section.footprint),
+                     scenario.friction.viscous)
     except ConfigError as error:
-        raise error.under("wheels") from None
+        raise error.under("friction" if error.path.split("[")[0] == "viscous" else "robot") \
+            from None
 
 
 def build_run(scenario: Scenario, base: Path | None = None) -> Run:
@@ -538,13 +555,7 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
         Naming the scenario key path, e.g. ``robot.mass`` or ``simulation.output_dt``.
     """
     base = Path.cwd() if base is None else base
-    section = scenario.robot
-    try:
-        robot = Robot(section.mass, section.inertia, tuple(section.com), tuple(section.footprint),
-                      scenario.friction.viscous)
-    except ConfigError as error:
-        raise error.under("friction" if error.path.split("[")[0] == "viscous" else "robot") \
-            from None
+    robot = build_robot(scenario)
     try:
         wrench = ScheduledWrench.of(schedule_from(scenario.input.wrench, 3, base, WRENCH_UNITS,
                                                   WRENCH_CHANNELS))
@@ -556,9 +567,9 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
         raise error.under("simulation") from None
     eta0, zeta0 = np.array(scenario.initial.pose), np.array(scenario.initial.velocity)
     reference = None if scenario.reference is None else build_reference(scenario.reference)
-    if reference is not None:
-        reference.check(options.duration)
-    if reference is not None and "initial" not in scenario.model_fields_set:
+    notes = () if reference is None else reference.check(options.duration)
+    on_reference = reference is not None and "initial" not in scenario.model_fields_set
+    if on_reference:
         eta0, zeta0 = reference.initial_state()  # a tracking run starts on its reference
     law: Any = wrench
     if scenario.controller is not None and scenario.input.wheel_torques is not None:
@@ -583,8 +594,14 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
     try:
         eta0, zeta0 = model.check(eta0, zeta0, options)
     except ConfigError as error:
+        if on_reference and error.path.split("[")[0] in ("eta0", "zeta0"):
+            raise ConfigError("reference", Text(
+                f"a start the robot cannot take ({_as_scenario_key(error).path} = "
+                f"{quote(error.value)}, where the run starts on the reference)"),
+                f"{error.expected}; a reference this robot can follow from its start (e.g. "
+                "heading: tangent), or an initial: block to start elsewhere") from None
         raise _as_scenario_key(error) from None
-    return Run(model, eta0, zeta0, options, scenario.name, reference)
+    return Run(model, eta0, zeta0, options, scenario.name, reference, notes)
 
 
 def fit_output_dt(section: SimulationSection, changes: dict[str, Any]
@@ -631,7 +648,12 @@ def prepare_run(source: str | Path | dict[str, Any], **simulation: Any) -> tuple
                                    {k: v for k, v in simulation.items() if v is not None})
     scenario = with_overrides(scenario, **changes)
     run = build_run(scenario, base)
-    return scenario, replace(run, notes=tuple(notes))
+    if run.reference is not None and "initial" not in scenario.model_fields_set:
+        # a tracking run starts on its reference: record that start so the record reruns it
+        start = InitialSection(pose=tuple(map(float, run.eta0)),
+                               velocity=tuple(map(float, run.zeta0)))
+        scenario = scenario.model_copy(update={"initial": start})
+    return scenario, replace(run, notes=(*run.notes, *notes))
 
 
 def simulate_scenario(source: str | Path | dict[str, Any], **simulation: Any) -> Trajectory:

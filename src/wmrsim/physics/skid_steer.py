@@ -106,6 +106,26 @@ def contact_forces(layout: WheelLayout, loads: np.ndarray, friction: SkidFrictio
     return longitudinal, lateral
 
 
+def contact_damping(layout: WheelLayout, loads: np.ndarray, friction: SkidFriction
+                    ) -> np.ndarray:
+    """The tyres' damping at zero slip, ``-d(contact wrench)/d(zeta)`` (3 x 3, SI units).
+
+    The slope of ``tanh(v / eps)`` is largest, ``1 / eps``, at zero slip, so
+    this is the stiffest the contact forces get:
+    ``sum_i (c_rr N_i / eps) g_i g_i^T + (mu N_i / eps) h_i h_i^T`` with
+    ``g_i = [1, 0, -y_i]`` and ``h_i = [0, 1, x_i]`` (the contact velocities'
+    gradients, which are also the forces' wrench directions). Symmetric,
+    positive semi-definite: what an explicit step's ``dt`` must resolve.
+    """
+    positions = np.array([w.position for w in layout.wheels])
+    ones, zeros = np.ones(len(positions)), np.zeros(len(positions))
+    g = np.column_stack([ones, zeros, -positions[:, 1]])
+    h = np.column_stack([zeros, ones, positions[:, 0]])
+    k_long = friction.rolling * loads / friction.smoothing
+    k_lat = friction.mu * loads / friction.smoothing
+    return (g.T * k_long) @ g + (h.T * k_lat) @ h
+
+
 def wheel_wrench(layout: WheelLayout, longitudinal: np.ndarray, lateral: np.ndarray
                  ) -> np.ndarray:
     """Body wrench of the contact forces: ``[sum F_long, sum F_lat, sum(x F_lat - y F_long)]``."""

@@ -29,7 +29,7 @@ from wmrsim.physics.robot import (
 )
 from wmrsim.sim.inputs import CONSTANT, Wrench, as_wrench, wrench_at
 from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
-from wmrsim.sim.stepping import TimeGrid, check_memory
+from wmrsim.sim.stepping import TimeGrid, check_memory, check_start
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.validation import flag, floats, nonnegative_numbers, positive_number, positive_numbers
 
@@ -44,13 +44,13 @@ SAVE_MODES = ("every", "final")
 def _per_robot(path: str, value: ArrayLike, n: int, width: int | None, what: str) -> np.ndarray:
     """Broadcast a shared value or check a per-robot one: shape ``(n,)`` or ``(n, width)``."""
     shape = (n,) if width is None else (n, width)
+    shared = "one number" if width is None else f"{width} numbers"
+    expected = f"{shared} for all robots or shape {shape} ({what})"
+    array = floats(path, value, expected)
     try:
-        array = np.asarray(value, dtype=float)
         array = np.broadcast_to(array, shape)
-    except (TypeError, ValueError):
-        shared = "one number" if width is None else f"{width} numbers"
-        raise ConfigError(path, f"array of shape {np.shape(value)}",
-                          f"{shared} for all robots or shape {shape} ({what})") from None
+    except ValueError:
+        raise ConfigError(path, Text(f"an array of shape {array.shape}"), expected) from None
     if not np.all(np.isfinite(array)):
         raise ConfigError(path, "non-finite values", f"finite numbers ({what})")
     return np.ascontiguousarray(array)
@@ -391,8 +391,11 @@ def simulate_batch(
         if name not in CHANNELS:
             raise ConfigError("reduce", name, f"state components among {', '.join(CHANNELS)}")
         channels.append(CHANNELS.index(name))
-    x0 = np.column_stack([_per_robot("eta0", eta0, count, 3, "[x m, y m, psi rad]"),
-                          _per_robot("zeta0", zeta0, count, 3, "[u m/s, v m/s, r rad/s]")])
+    starts = {"eta0": _per_robot("eta0", eta0, count, 3, "[x m, y m, psi rad]"),
+              "zeta0": _per_robot("zeta0", zeta0, count, 3, "[u m/s, v m/s, r rad/s]")}
+    for name, start in starts.items():
+        check_start(name, start)
+    x0 = np.column_stack(list(starts.values()))
     inputs = _pack_inputs(wrench, count)
     grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
                           inputs.breakpoints)

@@ -81,6 +81,9 @@ class Euler:
     name: str = "euler"
     order: int = 1
     supports_implicit: bool = True
+    #: Largest ``dt * rate`` at which a linear decay stays a decay without sign flips
+    #: (``1 - z`` turns negative beyond 1).
+    decay_limit: float = 1.0
 
     def stepper(self, problem: OdeProblem, dt: float, implicit: bool = False) -> Step:
         rhs = problem.rhs
@@ -111,6 +114,8 @@ class SemiImplicitEuler:
     name: str = "semi-implicit-euler"
     order: int = 1
     supports_implicit: bool = True
+    #: The velocity update is explicit Euler's: its decay limit, 1.
+    decay_limit: float = 1.0
 
     def stepper(self, problem: OdeProblem, dt: float, implicit: bool = False) -> Step:
         rhs, rate, n = problem.rhs, problem.position_rate, problem.n_position
@@ -146,6 +151,9 @@ class RK4:
     name: str = "rk4"
     order: int = 4
     supports_implicit: bool = False
+    #: ``R(-z) = 1 - z + z^2/2 - z^3/6 + z^4/24`` stays positive for every z and below 1
+    #: up to z = 2.785: a linear decay is resolved up to there.
+    decay_limit: float = 2.785
 
     def stepper(self, problem: OdeProblem, dt: float, implicit: bool = False) -> Step:
         rhs = problem.rhs

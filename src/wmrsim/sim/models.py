@@ -51,12 +51,17 @@ from wmrsim.physics.dynamics import (
 from wmrsim.physics.equations import BODY_STATES
 from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body
 from wmrsim.physics.robot import GRAVITY, Robot
-from wmrsim.physics.skid_steer import SkidFriction
+from wmrsim.physics.skid_steer import SkidFriction, contact_damping
 from wmrsim.physics.wheels import WheelLayout, wheel_columns
 from wmrsim.sim.drives import SkidSteerDrive, TorqueLaw, WheelDrive, torque_law
 from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
 from wmrsim.sim.integrators import FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
-from wmrsim.sim.stepping import DIVERGENCE_LIMIT, TimeGrid, check_memory, integrate_problem
+from wmrsim.sim.stepping import (
+    TimeGrid,
+    check_memory,
+    check_start,
+    integrate_problem,
+)
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.validation import finite_vector, flag, positive_number
 
@@ -145,20 +150,21 @@ def _fastest_decay(stiff: np.ndarray) -> float:
     return float(np.max(np.linalg.eigvals(-stiff).real))
 
 
-def _stability_notes(options: SimulationOptions, stiff: np.ndarray | None, what: str
-                     ) -> list[str]:
-    """A note when an explicit fixed-step scheme's dt is large for the model's damping."""
-    if options.method not in FIXED_STEP or options.implicit_damping or stiff is None \
-            or not np.any(stiff):
+def _stability_notes(options: SimulationOptions, stiff: np.ndarray | None, what: str,
+                     remedy: str = "implicit_damping=True") -> list[str]:
+    """A note when an explicit fixed-step scheme's dt is large for the model's damping
+    ``stiff`` (``zeta_dot = stiff zeta + ...``, 1/s); ``remedy`` besides a smaller dt."""
+    if options.method not in FIXED_STEP or stiff is None or not np.any(stiff) \
+            or (options.implicit_damping and remedy == "implicit_damping=True"):
         return []
     rate = _fastest_decay(stiff)
-    stiffness = options.dt * rate
-    if stiffness < 1.0:
+    stiffness, limit = options.dt * rate, FIXED_STEP[options.method].decay_limit
+    if stiffness < limit:
         return []
     return [
-        f"dt * {what} = {stiffness:.3g} >= 1: dt = {options.dt} s is large for the "
-        f"friction and explicit friction may oscillate or diverge; use dt < "
-        f"{1.0 / rate:.3g} s or implicit_damping=True"
+        f"dt * {what} = {stiffness:.3g} >= {limit:g} ({options.method}'s limit): dt = "
+        f"{options.dt} s is large for the friction and explicit friction may oscillate or "
+        f"diverge; use dt < {limit / rate:.3g} s or {remedy}"
     ]
 
 
@@ -187,12 +193,8 @@ def _initial_state(eta0: ArrayLike, zeta0: ArrayLike) -> tuple[np.ndarray, np.nd
     """The start ``(eta0, zeta0)`` checked: finite, and within the blow-up limit."""
     eta0 = np.array(finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]"))
     zeta0 = np.array(finite_vector("zeta0", zeta0, 3, "[u m/s, v m/s, r rad/s]"))
-    for name, state in (("eta0", eta0), ("zeta0", zeta0)):
-        beyond = np.flatnonzero(np.abs(state) > DIVERGENCE_LIMIT)
-        if beyond.size:
-            raise ConfigError(f"{name}[{beyond[0]}]", float(state[beyond[0]]),
-                              f"a value within {DIVERGENCE_LIMIT:g} in SI units (a state beyond "
-                              "it counts as a blow-up)")
+    check_start("eta0", eta0)
+    check_start("zeta0", zeta0)
     return eta0, zeta0
 
 
@@ -335,6 +337,10 @@ class RigidBody(Model):
         """``-D^-1 B`` (1/s): the linear friction part of ``zeta_dot``."""
         return -inverse_mass_matrix(self.robot) @ self.robot.damping_matrix
 
+    def stability_notes(self, options: SimulationOptions) -> list[str]:
+        """What a fixed-step run at ``options.dt`` should know about its damping."""
+        return _stability_notes(options, self.friction_block(), "lambda_max(D^-1 B)")
+
     # -- running
 
     def _compiled_eligible(self, options: SimulationOptions) -> bool:
@@ -364,7 +370,7 @@ class RigidBody(Model):
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
         grid = options.grid(self.wrench.breakpoints)
-        notes = _stability_notes(options, self.friction_block(), "lambda_max(D^-1 B)")
+        notes = self.stability_notes(options)
         _warn(notes)
         meta = {"method": options.method, "name": name, "frame": options.frame}
         if self._use_compiled(options, grid.n_steps):
@@ -459,6 +465,15 @@ class SkidSteer(RigidBody):
                  friction: SkidFriction | None = None) -> None:
         super().__init__(robot, SkidSteerDrive(robot, layout, torques, friction))
 
+    def stability_notes(self, options: SimulationOptions) -> list[str]:
+        """The tyres' damping at zero slip (:func:`contact_damping`) joins the body's."""
+        drive = self.wrench
+        tyres = inverse_mass_matrix(self.robot) @ contact_damping(drive.layout, drive.loads,
+                                                                   drive.friction)
+        return _stability_notes(options, self.friction_block() - tyres,
+                                "the tyres' decay rate at zero slip (mu N / smoothing)",
+                                "a larger wheels.smoothing, or method radau")
+
 
 #: A start's sideways speed within this fraction of (1 m/s + |u|) counts as none (round-off).
 NO_SLIP_TOLERANCE = 1e-9
@@ -506,6 +521,9 @@ class DifferentialDrive(Model):
         self.form = form
         self.mu = None if mu is None else positive_number("mu", mu, "a friction coefficient")
         self.stop_on_slip = flag("stop_on_slip", stop_on_slip)
+        if self.stop_on_slip and self.mu is None:
+            raise ConfigError("stop_on_slip", True, "a friction coefficient mu to compare the "
+                              "lateral force with (or stop_on_slip false)")
         self.alpha = positive_number("stabilisation", stabilisation, "1/s")
         self.wheel_torques: TorqueLaw = torque_law(layout, torques)
         self._h_t = layout.spin_matrix.T

@@ -29,6 +29,19 @@ if TYPE_CHECKING:
 
 #: A state component beyond this magnitude counts as a blow-up.
 DIVERGENCE_LIMIT = 1e10
+
+
+def check_start(path: str, state: np.ndarray) -> None:
+    """Refuse a start ``state`` (any shape) with a component beyond :data:`DIVERGENCE_LIMIT`:
+    the first step would count it as a blow-up. The error names the first such index."""
+    beyond = np.argwhere(np.abs(state) > DIVERGENCE_LIMIT)
+    if beyond.size:
+        index = tuple(int(i) for i in beyond[0])
+        raise ConfigError(path + "".join(f"[{i}]" for i in index), float(state[index]),
+                          f"a value within {DIVERGENCE_LIMIT:g} in SI units (a state beyond "
+                          "it counts as a blow-up)")
+
+
 #: What a step's arithmetic raises when a stage overflows (math.cos(inf), a solve with inf);
 #: the step counts as a blow-up. A ConfigError (a user's callable) is re-raised.
 STAGE_ERRORS = (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgError)
