@@ -146,3 +146,40 @@ def test_inverse_allocates_the_required_wrench_to_the_wheels(tmp_path):
     np.testing.assert_allclose(wheels[:, 5:8], 0.0, atol=1e-10)  # holonomic: no shortfall
     record = json.loads((out / "inverse.json").read_text())
     assert record["wheels"]["layout"] == "mecanum-4" and "wheel_torques.csv" in record["outputs"]
+
+
+def test_wheel_inertia_in_a_scenario_is_the_drive_train_of_the_model():
+    """The coasting mecanum case of the SPEC from a scenario file: r stays, the velocity
+    turns at m r0 / (m + 4 J / r_w^2); a custom layout takes each wheel's inertia."""
+    m, j, r_w, u0, r0 = 10.0, 0.004, 0.05, 0.5, 0.8
+    run = build({"robot": {"mass": m, "inertia": 0.2},
+                 "wheels": {"layout": "mecanum-4", "wheel_radius": r_w, "wheel_inertia": j},
+                 "initial": {"velocity": [u0, 0.0, r0]},
+                 "simulation": {"duration": 2.0, "dt": 0.001, "method": "rk4"}}).simulate()
+    turn = m * r0 / (m + 4 * j / r_w**2)
+    np.testing.assert_allclose(run.zeta[:, 0], u0 * np.cos(turn * run.t), atol=1e-10)
+    wheels = [{"position": [0.25 * sx, 0.2 * sy], "kind": "mecanum", "gamma": g,
+               "radius": r_w, "inertia": j}
+              for (sx, sy), g in zip([(1, 1), (1, -1), (-1, -1), (-1, 1)],
+                                     ["-45 deg", "45 deg", "-45 deg", "45 deg"], strict=True)]
+    custom = build({"robot": {"mass": m, "inertia": 0.2},
+                    "wheels": {"layout": "custom", "wheels": wheels},
+                    "initial": {"velocity": [u0, 0.0, r0]},
+                    "simulation": {"duration": 2.0, "dt": 0.001, "method": "rk4"}}).simulate()
+    np.testing.assert_allclose(custom.zeta, run.zeta, atol=1e-12)
+
+
+@pytest.mark.parametrize(("wheels", "path", "words"), [
+    ({"layout": "mecanum-4", "wheel_inertia": [0.1, 0.1]}, "wheels.wheel_inertia", "4 of them"),
+    ({"layout": "mecanum-4", "wheel_inertia": -1}, "wheels.wheel_inertia", ">= 0"),
+    ({"layout": "mecanum-4", "wheel_inertia": "heavy"}, "wheels.wheel_inertia", "number"),
+    ({"layout": "custom", "wheel_inertia": 0.1,
+      "wheels": [{"position": [0, 0.2], "kind": "omni"}] * 3}, "wheels.wheel_inertia",
+     "its own radius, torque_limit and inertia"),
+    ({"layout": "custom", "wheels": [{"position": [0.2, 0.0], "kind": "omni", "inertia": -2},
+                                     {"position": [0, 0.2], "kind": "omni", "beta": 1.6},
+                                     {"position": [-0.2, 0], "kind": "omni", "beta": 3.1}]},
+     "wheels.wheels[0].inertia", ">= 0"),
+])
+def test_bad_wheel_inertia_names_the_key(wheels, path, words):
+    assert_config_error({"wheels": wheels}, path, words)

@@ -77,6 +77,7 @@ from wmrsim.io.scenario_types import (
     Number,
     Numbers,
     Pair,
+    PerWheel,
     Pose,
     Rows,
     Velocity,
@@ -188,6 +189,7 @@ class WheelSpec(_Section):
     radius: Number = 0.1
     kind: Literal["standard", "omni", "mecanum"] = "standard"
     torque_limit: Number | None = None
+    inertia: Number = 0.0
 
 
 def wheel_count(value: Any) -> Any:
@@ -206,6 +208,7 @@ class WheelsSection(_Section):
     radius: Number | None = None
     wheel_radius: Number | None = None
     torque_limit: Number | None = None
+    wheel_inertia: PerWheel = None
     wheels: Annotated[list[WheelSpec], BeforeValidator(wheel_count)] | None = None
     model: Literal["reduced", "multiplier"] = "reduced"
     mu: Number | None = None
@@ -450,7 +453,8 @@ def schedule_from(spec: Any, width: int, base: Path, what: str,
 #: those of its preset (:func:`wmrsim.physics.wheels.preset_dimensions`).
 MODEL_KEYS = {"differential": ("model", "mu", "stop_on_slip"),
               "skid-steer": ("mu", "rolling", "smoothing"), "holonomic": ()}
-_LAYOUT_KEYS = ("half_track", "half_wheelbase", "radius", "wheel_radius", "torque_limit")
+_LAYOUT_KEYS = ("half_track", "half_wheelbase", "radius", "wheel_radius", "torque_limit",
+                "wheel_inertia")
 
 
 def _layout(section: WheelsSection) -> WheelLayout:
@@ -459,8 +463,8 @@ def _layout(section: WheelsSection) -> WheelLayout:
         if given:
             key = sorted(given)[0]
             raise ConfigError(f"wheels.{key}", getattr(section, key), "no such key for layout: "
-                              "custom (each wheel of wheels: [...] has its own radius and "
-                              "torque_limit)")
+                              "custom (each wheel of wheels: [...] has its own radius, "
+                              "torque_limit and inertia)")
         if section.wheels is None:
             raise ConfigError("wheels.wheels", MISSING, "a list of wheels for layout: custom")
         try:

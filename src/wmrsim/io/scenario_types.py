@@ -93,6 +93,22 @@ def number_or_numbers(count: int, what: str) -> Any:
     return check
 
 
+def number_or_list(what: str) -> Any:
+    """One number (the same for every item) or a list of numbers, its length checked later
+    (by whoever knows how many: a layout's wheel count)."""
+    expected = f"expected a number or a list of finite numbers ({what})"
+
+    def check(value: Any) -> float | list[float]:
+        try:
+            if isinstance(value, list | tuple):
+                return [plain_number(item) for item in value]
+            return plain_number(value)
+        except ValueError:
+            raise ValueError(expected) from None
+
+    return check
+
+
 def gain(value: Any) -> float | list[float] | list[list[float]]:
     """A gain: one number, a diagonal of 3, or a 3 x 3 matrix (its rows)."""
     try:
@@ -137,4 +153,5 @@ Viscous = Annotated[Any, BeforeValidator(number_or_numbers(
     3, "[b_u, b_v, b_r] (N s/m, N s/m, N m s/rad)"))]
 Gain = Annotated[Any, BeforeValidator(gain)]
 #: Saturation limits: one for every component or ``[F_x N, F_y N, M_z N m]``.
+PerWheel = Annotated[Any, BeforeValidator(number_or_list("one for every wheel or one per wheel"))]
 Limits = Annotated[Any, BeforeValidator(number_or_numbers(3, "[F_x N, F_y N, M_z N m]"))]

@@ -43,8 +43,10 @@ def _robot(robot: Robot) -> Robot:
 def mass_matrix(robot: Robot) -> np.ndarray:
     """Return the constant, symmetric positive definite mass matrix ``D`` (3, 3).
 
-    ``det D = m^2 I_cz``. Units: kg in the translational block, kg m in the
-    coupling terms, kg m^2 in the yaw entry. The array is read-only.
+    ``det D = m^2 I_cz`` for the body alone; a robot with a drive train adds
+    its spinning wheels' ``H^T diag(J) H`` (``robot.drive_inertia``). Units: kg in
+    the translational block, kg m in the coupling terms, kg m^2 in the yaw entry.
+    The array is read-only.
     """
     return _mass_matrix(_robot(robot))
 
@@ -52,15 +54,24 @@ def mass_matrix(robot: Robot) -> np.ndarray:
 @lru_cache(maxsize=256)
 def _mass_matrix(robot: Robot) -> np.ndarray:
     d = np.array(equations.mass_matrix_rows(robot.mass, robot.inertia, robot.x_bc, robot.y_bc))
+    if robot.drive_inertia is not None:  # the spinning wheels and rotors: H^T diag(J) H
+        d = d + np.array(robot.drive_inertia)
     d.setflags(write=False)
     return d
 
 
 @lru_cache(maxsize=256)
 def inverse_mass_matrix(robot: Robot) -> np.ndarray:
-    """Return ``D^-1`` (read-only) in closed form, computed once per robot."""
-    d_inv = np.array(equations.inverse_mass_matrix_rows(robot.mass, robot.inertia, robot.x_bc,
-                                                        robot.y_bc))
+    """Return ``D^-1`` (read-only), computed once per robot.
+
+    In closed form for the body alone; with a drive train
+    (``robot.drive_inertia``) the inverse of ``D + H^T diag(J) H``.
+    """
+    if robot.drive_inertia is not None:
+        d_inv = np.linalg.inv(_mass_matrix(robot))
+    else:
+        d_inv = np.array(equations.inverse_mass_matrix_rows(robot.mass, robot.inertia,
+                                                            robot.x_bc, robot.y_bc))
     d_inv.setflags(write=False)
     return d_inv
 
@@ -212,7 +223,8 @@ def inertial_inverse_dynamics(
 
 
 def kinetic_energy(robot: Robot, zeta: ArrayLike) -> np.ndarray:
-    """Kinetic energy ``T = 1/2 zeta^T D zeta`` in J."""
+    """Kinetic energy ``T = 1/2 zeta^T D zeta`` in J (with a drive train, ``D`` includes
+    ``H^T diag(J) H``: the wheels' and rotors' spin energy ``1/2 sum J_i phidot_i^2``)."""
     zeta = three_vectors("zeta", zeta, _ZETA)
     return 0.5 * np.einsum("...i,ij,...j->...", zeta, mass_matrix(robot), zeta)
 

@@ -68,6 +68,39 @@ def inverse_mass_matrix_rows(m, i_cz, x_bc, y_bc):
 
 
 @jitable
+def spin_inertia(wheel_inertia, gear_ratio, rotor_inertia):
+    """A wheel's spin inertia about its axle with its motor, ``J = I_w + N^2 I_rotor`` (kg m^2).
+
+    The rotor turns ``N`` times faster than the wheel, so its inertia is
+    reflected through the gearbox by ``N^2`` (SPEC, "Drive train").
+    """
+    return wheel_inertia + gear_ratio * gear_ratio * rotor_inertia
+
+
+@jitable
+def drive_inertia_rows(h, spin):
+    """Rows of ``H^T diag(J) H`` (kg, kg m, kg m^2): the spinning wheels' share of the mass matrix.
+
+    ``h`` is ``H`` (n x 3, rad/s per m/s, m/s, rad/s), ``spin`` the wheels'
+    spin inertias ``J`` (n,). Rolling wheels spin at ``phidot = H zeta`` with
+    ``H`` constant in body axes, so eliminating each axle equation
+    ``J_i phidot_ddot_i = tau_w,i - r_i f_i`` adds this to ``D`` and nothing
+    to ``n(zeta)`` (SPEC, "Drive train"): ``(D + H^T diag(J) H) zeta_dot +
+    n(zeta) = H^T tau_w``.
+    """
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    for i in range(h.shape[0]):
+        j, h0, h1, h2 = spin[i], h[i, 0], h[i, 1], h[i, 2]
+        a00 += j * h0 * h0
+        a01 += j * h0 * h1
+        a02 += j * h0 * h2
+        a11 += j * h1 * h1
+        a12 += j * h1 * h2
+        a22 += j * h2 * h2
+    return ((a00, a01, a02), (a01, a11, a12), (a02, a12, a22))
+
+
+@jitable
 def coriolis(m, x_bc, y_bc, u, v, r):
     """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
     return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))

@@ -51,6 +51,13 @@ class Robot:
         Viscous friction ``b`` (N s/m, N s/m, N m s/rad): the body feels
         ``tau_friction = -diag(b_u, b_v, b_r) zeta``. A scalar applies to all
         three components, as in the lecture.
+    drive_inertia : 3 x 3 nested tuple or None
+        The spinning drive train's share of the mass matrix, ``H^T diag(J) H``
+        (kg, kg m, kg m^2; symmetric, positive semi-definite), added to ``D``
+        (SPEC, "Drive train"). The wheel models set it from their layout's
+        wheel and rotor inertias (:func:`wmrsim.physics.drivetrain.drive_inertia`);
+        None (the default, and what an all-zero matrix becomes) for a body
+        alone. It changes only the mass matrix: ``n(zeta)`` stays the body's.
 
     Examples
     --------
@@ -63,6 +70,7 @@ class Robot:
     com: tuple[float, float] = (0.0, 0.0)
     footprint: tuple[float, float] = LECTURE_FOOTPRINT
     viscous: tuple[float, float, float] | float = field(default=(0.0, 0.0, 0.0))
+    drive_inertia: tuple[tuple[float, float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -75,6 +83,7 @@ class Robot:
         set_(self, "footprint", tuple(footprint.tolist()))
         set_(self, "viscous", _viscous_triple(self.viscous))
         check_mass_matrix(self.mass, self.inertia, *self.com)
+        set_(self, "drive_inertia", _drive_inertia(self.drive_inertia))
 
     @property
     def x_bc(self) -> float:
@@ -119,6 +128,27 @@ def check_mass_matrix(m: float, i_cz: float, x_bc: float, y_bc: float) -> None:
     raise ConfigError("com", [x_bc, y_bc], "a centre of mass whose mass matrix is finite: "
                       "m (x_bc^2 + y_bc^2) and (x_bc^2 + y_bc^2) / I_cz must not overflow "
                       "(give the offset in m, a robot's size)")
+
+
+def _drive_inertia(value: object) -> tuple[tuple[float, float, float], ...] | None:
+    """A 3 x 3 symmetric positive semi-definite matrix as nested tuples, or None for none."""
+    if value is None:
+        return None
+    from wmrsim.validation import floats
+
+    expected = ("a symmetric positive semi-definite 3 x 3 matrix H^T diag(J) H (kg, kg m, "
+                "kg m^2), or None")
+    matrix = floats("drive_inertia", value, expected)
+    if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
+        raise ConfigError("drive_inertia", value, expected)
+    scale = float(np.abs(matrix).max())
+    if scale == 0.0:
+        return None
+    if np.abs(matrix - matrix.T).max() > 1e-12 * scale \
+            or np.linalg.eigvalsh(0.5 * (matrix + matrix.T)).min() < -1e-12 * scale:
+        raise ConfigError("drive_inertia", matrix.tolist(), expected)
+    matrix = 0.5 * (matrix + matrix.T)
+    return tuple(tuple(row) for row in matrix.tolist())
 
 
 def _viscous_triple(value: float | Sequence[float]) -> tuple[float, float, float]:

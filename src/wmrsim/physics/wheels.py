@@ -43,7 +43,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError, Text
-from wmrsim.validation import finite_number, finite_vector, floats, positive_number, three_vectors
+from wmrsim.validation import (
+    finite_number,
+    finite_vector,
+    floats,
+    nonnegative_number,
+    nonnegative_numbers,
+    positive_number,
+    three_vectors,
+)
 
 #: Kinds of wheel: a standard wheel cannot slide sideways; omni and mecanum
 #: wheels roll freely along their rollers.
@@ -77,6 +85,9 @@ class Wheel:
     kind : {"standard", "omni", "mecanum"}
     torque_limit : float or None
         Largest torque magnitude the motor delivers, N m.
+    inertia : float
+        Spin inertia of the wheel about its axle, kg m^2, >= 0 (a motor's
+        rotor adds ``N^2 I_rotor``: :mod:`wmrsim.physics.drivetrain`).
     """
 
     position: tuple[float, float]
@@ -85,6 +96,7 @@ class Wheel:
     radius: float = 0.1
     kind: str = "standard"
     torque_limit: float | None = None
+    inertia: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "position",
@@ -104,6 +116,8 @@ class Wheel:
         if self.torque_limit is not None:
             object.__setattr__(self, "torque_limit",
                                positive_number("torque_limit", self.torque_limit, "N m"))
+        object.__setattr__(self, "inertia", nonnegative_number("inertia", self.inertia,
+                                                               "kg m^2"))
 
     def row(self) -> np.ndarray:
         """``h_i``: spin rate per unit body velocity (rad/s per m/s, m/s, rad/s)."""
@@ -207,6 +221,11 @@ class WheelLayout:
         return forces
 
     @property
+    def inertias(self) -> np.ndarray:
+        """Each wheel's own spin inertia about its axle (n,), kg m^2."""
+        return np.array([wheel.inertia for wheel in self.wheels])
+
+    @property
     def torque_limits(self) -> np.ndarray:
         return np.array([np.inf if w.torque_limit is None else w.torque_limit
                          for w in self.wheels])
@@ -269,20 +288,37 @@ def as_layout(layout: Any) -> WheelLayout:
 
 
 def _preset_layout(name: str, kind: str, places: list[tuple[tuple[float, float], float, float]],
-                   wheel_radius: float, torque_limit: float | None) -> WheelLayout:
+                   wheel_radius: float, torque_limit: float | None,
+                   wheel_inertia: float | Sequence[float]) -> WheelLayout:
     """A preset: wheels of one ``kind``, radius (m) and torque limit (N m) at ``places``,
-    each ``(position, beta, gamma)``; a bad radius is named by the preset's ``wheel_radius``."""
+    each ``(position, beta, gamma)``, with spin inertias ``wheel_inertia`` (kg m^2, one for
+    every wheel or one per wheel); bad values are named by the preset's keywords."""
     radius = positive_number("wheel_radius", wheel_radius, "m")
-    return WheelLayout(tuple(Wheel(position, beta, gamma, radius, kind, torque_limit)
-                             for position, beta, gamma in places), name)
+    inertias = wheel_inertias(wheel_inertia, len(places))
+    return WheelLayout(tuple(Wheel(position, beta, gamma, radius, kind, torque_limit, inertia)
+                             for (position, beta, gamma), inertia in
+                             zip(places, inertias, strict=True)), name)
+
+
+def wheel_inertias(value: float | Sequence[float], count: int) -> list[float]:
+    """``wheel_inertia`` as ``count`` spin inertias (kg m^2): one number for every wheel, or
+    one per wheel in the layout's order."""
+    expected = f"a spin inertia in kg m^2 >= 0, or {count} of them (one per wheel)"
+    array = floats("wheel_inertia", value, expected)
+    if array.ndim == 0:
+        return [nonnegative_number("wheel_inertia", float(array), "kg m^2")] * count
+    if array.shape != (count,):
+        raise ConfigError("wheel_inertia", value, expected)
+    return nonnegative_numbers("wheel_inertia", array, "kg m^2").tolist()
 
 
 def differential(half_track: float = 0.2, wheel_radius: float = 0.1,
-                 torque_limit: float | None = None) -> WheelLayout:
+                 torque_limit: float | None = None,
+                 wheel_inertia: float | Sequence[float] = 0.0) -> WheelLayout:
     """Two standard wheels on an axle through B: 1 = left (y = +b), 2 = right (y = -b)."""
     b = positive_number("half_track", half_track, "m")
     return _preset_layout("differential", "standard", [((0.0, y), 0.0, 0.0) for y in (b, -b)],
-                          wheel_radius, torque_limit)
+                          wheel_radius, torque_limit, wheel_inertia)
 
 
 def _corners(half_wheelbase: float, half_track: float) -> list[tuple[float, float]]:
@@ -292,32 +328,35 @@ def _corners(half_wheelbase: float, half_track: float) -> list[tuple[float, floa
 
 
 def skid_steer_4(half_wheelbase: float = 0.25, half_track: float = 0.2,
-                 wheel_radius: float = 0.1, torque_limit: float | None = None) -> WheelLayout:
+                 wheel_radius: float = 0.1, torque_limit: float | None = None,
+                 wheel_inertia: float | Sequence[float] = 0.0) -> WheelLayout:
     """Four standard wheels: 1 = FL, 2 = FR, 3 = RR, 4 = RL, all driving along body x."""
     return _preset_layout("skid-steer-4", "standard",
                           [(p, 0.0, 0.0) for p in _corners(half_wheelbase, half_track)],
-                          wheel_radius, torque_limit)
+                          wheel_radius, torque_limit, wheel_inertia)
 
 
 def mecanum_4(half_wheelbase: float = 0.25, half_track: float = 0.2,
-              wheel_radius: float = 0.05, torque_limit: float | None = None) -> WheelLayout:
+              wheel_radius: float = 0.05, torque_limit: float | None = None,
+              wheel_inertia: float | Sequence[float] = 0.0) -> WheelLayout:
     """Four mecanum wheels, X pattern: 1 = FL, 2 = FR, 3 = RR, 4 = RL (SPEC's H)."""
     quarter = math.pi / 4
     gammas = (-quarter, quarter, -quarter, quarter)
     return _preset_layout("mecanum-4", "mecanum",
                           [(p, 0.0, g) for p, g in zip(_corners(half_wheelbase, half_track),
                                                        gammas, strict=True)],
-                          wheel_radius, torque_limit)
+                          wheel_radius, torque_limit, wheel_inertia)
 
 
 def omni_3(radius: float = 0.2, wheel_radius: float = 0.05,
-           torque_limit: float | None = None) -> WheelLayout:
+           torque_limit: float | None = None,
+           wheel_inertia: float | Sequence[float] = 0.0) -> WheelLayout:
     """Three omni wheels at ``radius`` from B, 120 deg apart, wheel 1 on +x, driving CCW."""
     d = positive_number("radius", radius, "m")
     alphas = [2 * math.pi * k / 3 for k in range(3)]
     return _preset_layout("omni-3", "omni",
                           [((d * math.cos(a), d * math.sin(a)), a + math.pi / 2, 0.0)
-                           for a in alphas], wheel_radius, torque_limit)
+                           for a in alphas], wheel_radius, torque_limit, wheel_inertia)
 
 
 #: The named presets with their conventional default dimensions.
@@ -356,5 +395,5 @@ def layout_from(wheels: Sequence[dict]) -> WheelLayout:
             raise error.under(f"wheels[{index}]") from None
         except TypeError:
             raise ConfigError(f"wheels[{index}]", spec, "keys position, beta, gamma, radius, "
-                              "kind, torque_limit") from None
+                              "kind, torque_limit, inertia") from None
     return WheelLayout(tuple(built))

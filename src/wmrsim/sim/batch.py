@@ -73,6 +73,9 @@ class RobotBatch:
         also takes one number or one triple for all robots.
     footprint : (float, float)
         Drawing size shared by all robots, m.
+    drive_inertia : ndarray (N, 3, 3) or None
+        Each robot's drive-train share of the mass matrix, ``H^T diag(J) H``
+        (:attr:`Robot.drive_inertia`); None for bodies alone.
     """
 
     mass: np.ndarray
@@ -80,6 +83,7 @@ class RobotBatch:
     com: np.ndarray
     viscous: np.ndarray
     footprint: tuple[float, float] = field(default=LECTURE_FOOTPRINT)
+    drive_inertia: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         """Arrays of the documented shapes, checked as :meth:`check` does (a batch made
@@ -99,6 +103,18 @@ class RobotBatch:
             object.__setattr__(self, key, array)
         object.__setattr__(self, "mass", mass)
         object.__setattr__(self, "footprint", Robot(footprint=self.footprint).footprint)
+        if self.drive_inertia is not None:
+            drive = floats("drive_inertia", self.drive_inertia, "H^T diag(J) H of each robot")
+            if drive.shape != (n, 3, 3):
+                raise ConfigError("drive_inertia", Text(f"an array of shape {drive.shape}"),
+                                  f"shape {(n, 3, 3)} (H^T diag(J) H of each robot) or None")
+            for index, matrix in enumerate(drive):  # the checks of Robot, robot by robot
+                try:
+                    Robot(drive_inertia=matrix)
+                except ConfigError as error:
+                    raise ConfigError(f"drive_inertia[{index}]", error.value,
+                                      error.expected) from None
+            object.__setattr__(self, "drive_inertia", drive)
         self.check()
 
     @classmethod
@@ -129,10 +145,14 @@ class RobotBatch:
         if not isinstance(robots, list) or len(robots) == 0 \
                 or not all(isinstance(robot, Robot) for robot in robots):
             raise ConfigError("robots", type(robots).__name__, "a non-empty list of wmrsim.Robot")
+        drive = None
+        if any(robot.drive_inertia is not None for robot in robots):
+            drive = np.array([np.zeros((3, 3)) if robot.drive_inertia is None
+                              else robot.drive_inertia for robot in robots])
         return cls(np.array([robot.mass for robot in robots]),
                    np.array([robot.inertia for robot in robots]),
                    np.array([robot.com for robot in robots]),
-                   np.array([robot.viscous for robot in robots]), robots[0].footprint)
+                   np.array([robot.viscous for robot in robots]), robots[0].footprint, drive)
 
     def check(self) -> None:
         """Raise a :class:`ConfigError` naming the first bad value (``mass[i]``, ``viscous[i, j]``).
@@ -164,15 +184,19 @@ class RobotBatch:
             raise ConfigError("index", index, f"a robot index from 0 to {count - 1}")
         return Robot(float(self.mass[index]), float(self.inertia[index]),
                      tuple(self.com[index].tolist()), self.footprint,
-                     tuple(self.viscous[index].tolist()))
+                     tuple(self.viscous[index].tolist()),
+                     None if self.drive_inertia is None else self.drive_inertia[index])
 
     def mass_matrices(self) -> np.ndarray:
-        """``D`` of every robot, shape (N, 3, 3)."""
+        """``D`` of every robot (with its drive train's ``H^T diag(J) H``), shape (N, 3, 3)."""
         rows = equations.mass_matrix_rows(self.mass, self.inertia, self.com[:, 0], self.com[:, 1])
-        return np.moveaxis(np.array(rows), -1, 0)
+        body = np.moveaxis(np.array(rows), -1, 0)
+        return body if self.drive_inertia is None else body + self.drive_inertia
 
     def inverse_mass_matrices(self) -> np.ndarray:
-        """``D^-1`` of every robot in closed form, shape (N, 3, 3)."""
+        """``D^-1`` of every robot, shape (N, 3, 3): in closed form for bodies alone."""
+        if self.drive_inertia is not None:
+            return np.linalg.inv(self.mass_matrices())
         rows = equations.inverse_mass_matrix_rows(self.mass, self.inertia, self.com[:, 0],
                                                   self.com[:, 1])
         return np.moveaxis(np.array(rows), -1, 0)

@@ -40,6 +40,7 @@ from wmrsim.physics.differential import (
     reduced_acceleration,
     reduced_damping,
 )
+from wmrsim.physics.drivetrain import with_drive_train
 from wmrsim.physics.dynamics import (
     forward_dynamics,
     inertial_forward_dynamics,
@@ -438,6 +439,13 @@ class RigidBody(Model):
         return np.array(wrench.value) if isinstance(wrench, ConstantWrench) else None
 
 
+def _with_wheels(robot: Robot, layout: WheelLayout, law: TorqueLaw) -> Robot:
+    """The body with its spinning wheels' (and motors' rotors') inertia in the mass matrix."""
+    if not isinstance(robot, Robot):
+        raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
+    return with_drive_train(robot, layout, getattr(law, "motors", None))
+
+
 class HolonomicDrive(RigidBody):
     """The rigid body driven by omni or mecanum wheels: ``tau = H^T tau_w`` (:class:`WheelDrive`).
 
@@ -449,7 +457,8 @@ class HolonomicDrive(RigidBody):
 
     def __init__(self, robot: Robot, layout: WheelLayout,
                  torques: ArrayLike | Callable[..., ArrayLike]) -> None:
-        super().__init__(robot, WheelDrive(layout, torques))
+        drive = WheelDrive(layout, torques)
+        super().__init__(_with_wheels(robot, layout, drive.wheel_torques), drive)
 
 
 class SkidSteer(RigidBody):
@@ -463,7 +472,8 @@ class SkidSteer(RigidBody):
     def __init__(self, robot: Robot, layout: WheelLayout,
                  torques: ArrayLike | Callable[..., ArrayLike],
                  friction: SkidFriction | None = None) -> None:
-        super().__init__(robot, SkidSteerDrive(robot, layout, torques, friction))
+        drive = SkidSteerDrive(robot, layout, torques, friction)
+        super().__init__(_with_wheels(robot, layout, drive.wheel_torques), drive)
 
     def stability_notes(self, options: SimulationOptions) -> list[str]:
         """The tyres' damping at zero slip (:func:`contact_damping`) joins the body's."""
@@ -514,7 +524,6 @@ class DifferentialDrive(Model):
                  stabilisation: float = 20.0) -> None:
         if not isinstance(robot, Robot):
             raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
-        self.robot = robot
         self.layout = check_differential_layout(layout)
         if form not in FORMS:
             raise ConfigError("form", form, "'reduced' or 'multiplier'")
@@ -526,6 +535,7 @@ class DifferentialDrive(Model):
                               "lateral force with (or stop_on_slip false)")
         self.alpha = positive_number("stabilisation", stabilisation, "1/s")
         self.wheel_torques: TorqueLaw = torque_law(layout, torques)
+        self.robot = _with_wheels(robot, layout, self.wheel_torques)
         self._h_t = layout.spin_matrix.T
 
     def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
