@@ -75,13 +75,15 @@ def reduced_acceleration(robot: Robot, u: float, r: float, f_x: float, m_z: floa
     return np.linalg.solve(reduced_mass_matrix(robot), _S.T @ rhs)
 
 
-def reduced_damping(robot: Robot) -> np.ndarray:
+def reduced_damping(robot: Robot, extra: np.ndarray | None = None) -> np.ndarray:
     """The linear friction part of the reduced model, ``-(S^T D S)^-1 S^T B S`` (1/s, 2 x 2).
 
     ``nu_dot = g(nu) + A nu`` with this ``A``: the part the implicit Euler
-    variants take at the new step.
+    variants take at the new step. ``extra`` (3 x 3, SI) joins ``B``: a drive's
+    back-EMF damping.
     """
-    return -np.linalg.solve(reduced_mass_matrix(robot), _S.T @ robot.damping_matrix @ _S)
+    damping = robot.damping_matrix if extra is None else robot.damping_matrix + extra
+    return -np.linalg.solve(reduced_mass_matrix(robot), _S.T @ damping @ _S)
 
 
 def lateral_force(robot: Robot, zeta: ArrayLike, zeta_dot: ArrayLike, tau: ArrayLike
@@ -119,13 +121,16 @@ def constrained_acceleration(robot: Robot, alpha: float, zeta: np.ndarray, tau: 
     return solution[:3], float(solution[3])
 
 
-def constrained_damping(robot: Robot, alpha: float) -> np.ndarray:
+def constrained_damping(robot: Robot, alpha: float, extra: np.ndarray | None = None
+                        ) -> np.ndarray:
     """The linear part of ``zeta_dot`` in the multiplier form (1/s, 3 x 3).
 
     The saddle-point solution is linear in its right-hand side, so the friction
     ``-B zeta`` and the Baumgarte term ``-alpha A zeta`` enter ``zeta_dot`` as
     ``-(K_11 B + alpha K_12 A) zeta`` with ``K`` the inverse of the
     saddle-point matrix: the part the implicit Euler variants take at the new step.
+    ``extra`` (3 x 3, SI) joins ``B``: a drive's back-EMF damping.
     """
     k = saddle_point_inverse(robot)
-    return -(k[:3, :3] @ robot.damping_matrix + alpha * np.outer(k[:3, 3], _A))
+    damping = robot.damping_matrix if extra is None else robot.damping_matrix + extra
+    return -(k[:3, :3] @ damping + alpha * np.outer(k[:3, 3], _A))

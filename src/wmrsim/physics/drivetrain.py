@@ -18,10 +18,13 @@ For skid-steer layouts the same elimination assumes the wheels do not slip
 longitudinally (their spin follows the contact point's forward speed); their
 lateral skidding is the tyre model's (:mod:`wmrsim.physics.skid_steer`).
 
-A DC motor per wheel (:class:`DCMotor`), quasi-static (inductance neglected)::
+A DC motor per wheel (:class:`DCMotor`)::
 
-    V = R i + k_e N phidot,      tau_w = eta N k_t i  (motoring)
-                                 tau_w = N k_t i / eta  (back-driven)
+    V = R i + L di/dt + k_e N phidot,   tau_w = eta N k_t i    (motoring, i phidot >= 0)
+                                        tau_w = N k_t i / eta  (back-driven)
+
+quasi-static (``L = 0``, the default: ``i = (V - k_e N phidot) / R``) or with
+the current as a state (``L > 0``).
 
 The gearbox efficiency ``eta`` applies in the direction power flows, so a
 back-driven motor never creates energy. The back-EMF acts on the body like
@@ -60,6 +63,10 @@ class DCMotor:
         a difference of more than 2 % warns).
     resistance : float
         Armature resistance ``R``, ohm, > 0.
+    inductance : float
+        Armature inductance ``L``, H, >= 0: 0 for the quasi-static motor
+        (``i = (V - k_e N phidot) / R``), positive to integrate the current
+        ``L di/dt = V - R i - k_e N phidot`` as a state.
     gear_ratio : float
         ``N`` >= 1 typically (motor turns per wheel turn), > 0.
     efficiency : float
@@ -77,6 +84,7 @@ class DCMotor:
     torque_constant: float
     back_emf_constant: float
     resistance: float
+    inductance: float = 0.0
     gear_ratio: float = 1.0
     efficiency: float = 1.0
     rotor_inertia: float = 0.0
@@ -91,6 +99,7 @@ class DCMotor:
         set_(self, "back_emf_constant", positive_number(
             "back_emf_constant", self.back_emf_constant, "V s/rad"))
         set_(self, "resistance", positive_number("resistance", self.resistance, "ohm"))
+        set_(self, "inductance", nonnegative_number("inductance", self.inductance, "H"))
         set_(self, "gear_ratio", positive_number("gear_ratio", self.gear_ratio,
                                                  "motor turns per wheel turn"))
         efficiency = positive_number("efficiency", self.efficiency, "a fraction in (0, 1]")

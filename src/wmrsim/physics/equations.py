@@ -101,6 +101,32 @@ def drive_inertia_rows(h, spin):
 
 
 @jitable
+def motor_current_rate(voltage, current, phidot, resistance, inductance, back_emf, gear_ratio):
+    """``di/dt = (V - R i - k_e N phidot) / L`` (A/s) of a DC motor with inductance."""
+    return (voltage - resistance * current - back_emf * gear_ratio * phidot) / inductance
+
+
+@jitable
+def quasi_static_current(voltage, phidot, resistance, back_emf, gear_ratio):
+    """``i = (V - k_e N phidot) / R`` (A): a DC motor whose inductance is neglected."""
+    return (voltage - back_emf * gear_ratio * phidot) / resistance
+
+
+@jitable
+def gearbox_torque(current, phidot, torque_constant, gear_ratio, efficiency):
+    """The wheel torque of a motor current through its gearbox (N m).
+
+    ``tau_w = eta N k_t i`` while the motor drives the wheel (``i phidot >= 0``)
+    and ``tau_w = N k_t i / eta`` while the wheel drives the motor: the
+    gearbox loses power in the direction it flows, so a back-driven motor
+    never creates energy (SPEC, "Drive train").
+    """
+    back_driven = current * phidot < 0.0  # branch-free: scalars and arrays alike
+    return gear_ratio * torque_constant * current * (
+        efficiency + back_driven * (1.0 / efficiency - efficiency))
+
+
+@jitable
 def coriolis(m, x_bc, y_bc, u, v, r):
     """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
     return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))

@@ -17,6 +17,7 @@ forces) as trajectory columns named by :func:`~wmrsim.physics.wheels.wheel_colum
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -36,43 +37,121 @@ from wmrsim.validation import call_user, finite_vector, user_vector
 
 #: Wheel torques as a function of time and state: ``(t, eta, zeta) -> (n,)`` in N m.
 TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+#: The internal state of a torque source that has none.
+NO_STATE = np.zeros(0)
+NO_STATE.setflags(write=False)
 
 
-def torque_law(layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike]) -> TorqueLaw:
-    """Wheel torques as a checked law ``(t, eta, zeta) -> (n,)`` clipped to each wheel's limit.
+class TorqueSource:
+    """Wheel torques ``tau_w(t, eta, zeta, s)`` (N m, one per wheel), ``s`` the source's states.
 
-    ``torques`` is a constant (one per wheel, N m) or a callable (a schedule or
-    a control law); a result of the wrong length is an error naming
-    ``wheel_torques``.
+    A plain torque input (:class:`Torques`) has no states; a DC motor with
+    inductance carries its currents and a speed loop its integrators
+    (:mod:`wmrsim.sim.motors`). The wheel models integrate ``s`` beside the
+    body: ``s_dot = rate(t, eta, zeta, s)``.
+
+    Attributes
+    ----------
+    layout : WheelLayout
+    size : int
+        Number of internal states.
+    state_names : tuple of str
+        Their names, for trajectories and messages.
+    motors : tuple of DCMotor or None
+        The motors behind the wheels, whose rotors add to the drive train's inertia.
+    breakpoints : tuple of float
+        Times (s) at which the input jumps.
+    """
+
+    layout: WheelLayout
+    size: int = 0
+    state_names: tuple[str, ...] = ()
+    motors: tuple[Any, ...] | None = None
+    breakpoints: tuple[float, ...] = ()
+
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray,
+                 s: np.ndarray = NO_STATE) -> np.ndarray:
+        raise NotImplementedError
+
+    def initial(self) -> np.ndarray:
+        """The internal states at t = 0."""
+        return NO_STATE
+
+    def rate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """``s_dot`` (the internal states' time derivative)."""
+        return NO_STATE
+
+    def state_stiffness(self) -> np.ndarray:
+        """The linear part of :meth:`rate` in ``s`` (size x size, 1/s), for implicit steps."""
+        return np.zeros((self.size, self.size))
+
+    def body_damping(self) -> np.ndarray:
+        """Viscous-like damping the source puts on the body at B (3 x 3, SI), e.g. back-EMF."""
+        return np.zeros((3, 3))
+
+    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray, states: np.ndarray
+                ) -> dict[str, np.ndarray]:
+        """Trajectory columns of the source's own at stored rows (none for plain torques)."""
+        return {}
+
+
+class Torques(TorqueSource):
+    """Wheel torques given directly: a constant, a schedule or a callable ``(t, eta, zeta)``,
+    checked and clipped to each wheel's limit."""
+
+    def __init__(self, layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike]
+                 ) -> None:
+        self.layout = layout = as_layout(layout)
+        n, self._limits = len(layout), layout.torque_limits
+        if callable(torques):
+            self._source = torques
+        else:
+            constant = finite_vector("wheel_torques", torques, n, "wheel torques, N m")
+            self._source = lambda t, eta, zeta: constant
+        self._expected = (f"a callable torques(t, eta, zeta) returning {n} finite torques, one "
+                          "per wheel (N m)")
+        self.breakpoints = tuple(getattr(torques, "breakpoints", ()))
+
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray,
+                 s: np.ndarray = NO_STATE) -> np.ndarray:
+        raw = call_user("wheel_torques", self._source, t, eta, zeta, expected=self._expected)
+        return np.clip(user_vector("wheel_torques", raw, len(self.layout), t, self._expected),
+                       -self._limits, self._limits)
+
+
+def torque_law(layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike] | TorqueSource
+               ) -> TorqueSource:
+    """Wheel torques as a checked :class:`TorqueSource`, clipped to each wheel's limit.
+
+    ``torques`` is a constant (one per wheel, N m), a callable (a schedule or
+    a control law) or a source of its own (a motor drive); a result of the
+    wrong length is an error naming ``wheel_torques``.
     """
     layout = as_layout(layout)
-    n, limits = len(layout), layout.torque_limits
-    if callable(torques):
-        source = torques
-    else:
-        constant = finite_vector("wheel_torques", torques, n, "wheel torques, N m")
-
-        def source(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-            return constant
-
-    expected = f"a callable torques(t, eta, zeta) returning {n} finite torques, one per wheel (N m)"
-
-    def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        raw = call_user("wheel_torques", source, t, eta, zeta, expected=expected)
-        return np.clip(user_vector("wheel_torques", raw, n, t, expected), -limits, limits)
-
-    law.breakpoints = tuple(getattr(source, "breakpoints", ()))  # type: ignore[attr-defined]
-    return law
+    if isinstance(torques, TorqueSource):
+        if len(torques.layout) != len(layout):
+            raise ConfigError("wheel_torques", f"a source for {len(torques.layout)} wheels",
+                              f"one for the layout's {len(layout)} wheels")
+        return torques
+    return Torques(layout, torques)
 
 
-def wheel_signals(layout: WheelLayout, law: TorqueLaw, t: np.ndarray, eta: np.ndarray,
-                  zeta: np.ndarray) -> dict[str, np.ndarray]:
-    """Spin rates ``phidot_i`` (rad/s) and torques ``tau_w_i`` (N m) at stored states."""
+def source_states(source: TorqueSource, states: np.ndarray | None, rows: int) -> np.ndarray:
+    """The source's stored states (rows, size); none stored means none to have."""
+    return np.zeros((rows, 0)) if states is None else states.reshape(rows, source.size)
+
+
+def wheel_signals(layout: WheelLayout, law: TorqueSource, t: np.ndarray, eta: np.ndarray,
+                  zeta: np.ndarray, states: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Spin rates ``phidot_i`` (rad/s), torques ``tau_w_i`` (N m) and the source's own
+    columns (motor currents, voltages, powers) at stored states."""
+    s = source_states(law, states, len(t))
     spins = layout.spin_rates(zeta)
-    torques = np.array([law(ti, e, z) for ti, e, z in zip(t, eta, zeta, strict=True)])
+    torques = np.array([law(ti, e, z, si) for ti, e, z, si in zip(t, eta, zeta, s, strict=True)])
     torques = torques.reshape(len(t), len(layout))
     out = dict(zip(wheel_columns("phidot", len(layout)), spins.T, strict=True))
     out.update(zip(wheel_columns("tau_w", len(layout)), torques.T, strict=True))
+    out.update(law.signals(t, eta, zeta, s))
     return out
 
 
@@ -101,12 +180,14 @@ class WheelDrive(Wrench):
         self.wheel_torques = torque_law(layout, torques)
         self.breakpoints = self.wheel_torques.breakpoints
 
-    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        return self._h_t @ self.wheel_torques(t, eta, zeta)
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray,
+                 s: np.ndarray = NO_STATE) -> np.ndarray:
+        return self._h_t @ self.wheel_torques(t, eta, zeta, s)
 
-    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray) -> dict[str, np.ndarray]:
+    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray,
+                states: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Wheel spin rates and torques at the stored states (:func:`wheel_signals`)."""
-        return wheel_signals(self.layout, self.wheel_torques, t, eta, zeta)
+        return wheel_signals(self.layout, self.wheel_torques, t, eta, zeta, states)
 
 
 class SkidSteerDrive(Wrench):
@@ -125,29 +206,33 @@ class SkidSteerDrive(Wrench):
         self.wheel_torques = torque_law(layout, torques)
         self.breakpoints = self.wheel_torques.breakpoints
 
-    def _forces(self, t: float, eta: np.ndarray, zeta: np.ndarray
+    def _forces(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        torques = self.wheel_torques(t, eta, zeta)
+        torques = self.wheel_torques(t, eta, zeta, s)
         longitudinal, lateral = contact_forces(self.layout, self.loads, self.friction, zeta,
                                                torques)
         return torques, longitudinal, lateral
 
-    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        _, longitudinal, lateral = self._forces(t, eta, zeta)
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray,
+                 s: np.ndarray = NO_STATE) -> np.ndarray:
+        _, longitudinal, lateral = self._forces(t, eta, zeta, s)
         return wheel_wrench(self.layout, longitudinal, lateral)
 
-    def powers(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> tuple[float, float]:
+    def powers(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
+               ) -> tuple[float, float]:
         """Traction power and tyre friction power (W) at one state."""
         v_long, v_lat = contact_velocities(self.layout, zeta)
-        torques, longitudinal, lateral = self._forces(t, eta, zeta)
+        torques, longitudinal, lateral = self._forces(t, eta, zeta, s)
         traction = torques / self.layout.radii
         return (float(traction @ v_long),
                 float((longitudinal - traction) @ v_long + lateral @ v_lat))
 
-    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray) -> dict[str, np.ndarray]:
+    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray,
+                states: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Spin rates and torques of the wheels, and each wheel's lateral force ``F_lat_i`` (N)."""
-        out = wheel_signals(self.layout, self.wheel_torques, t, eta, zeta)
-        lateral = np.array([self._forces(ti, e, z)[2] for ti, e, z in
-                            zip(t, eta, zeta, strict=True)]).reshape(len(t), len(self.layout))
+        out = wheel_signals(self.layout, self.wheel_torques, t, eta, zeta, states)
+        s = source_states(self.wheel_torques, states, len(t))
+        lateral = np.array([self._forces(ti, e, z, si)[2] for ti, e, z, si in
+                            zip(t, eta, zeta, s, strict=True)]).reshape(len(t), len(self.layout))
         out.update(zip(wheel_columns("F_lat", len(self.layout)), lateral.T, strict=True))
         return out

@@ -54,7 +54,14 @@ from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body
 from wmrsim.physics.robot import GRAVITY, Robot
 from wmrsim.physics.skid_steer import SkidFriction, contact_damping
 from wmrsim.physics.wheels import WheelLayout, wheel_columns
-from wmrsim.sim.drives import SkidSteerDrive, TorqueLaw, WheelDrive, torque_law
+from wmrsim.sim.drives import (
+    NO_STATE,
+    SkidSteerDrive,
+    TorqueLaw,
+    TorqueSource,
+    WheelDrive,
+    torque_law,
+)
 from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
 from wmrsim.sim.integrators import FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
 from wmrsim.sim.stepping import (
@@ -305,42 +312,81 @@ class RigidBody(Model):
         The friction ``-D^-1 B zeta`` is the constant stiff part offered to the
         implicit Euler variants.
         """
-        robot, wrench = self.robot, self.wrench
+        robot, wrench, source = self.robot, self.wrench, self.states()
         p = parameter_vector(robot)
 
         def position_rate(x: np.ndarray) -> np.ndarray:
-            return body_to_inertial(x[2], x[3:])
+            return body_to_inertial(x[2], x[3:6])
 
-        def rhs(t: float, x: np.ndarray) -> np.ndarray:
-            tau = wrench(t, x[:3], x[3:])
-            _, _, psi, u, v, r = x.tolist()
-            return np.array(equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
-                                                 float(tau[0]), float(tau[1]), float(tau[2])))
+        if source is None:
+            def rhs(t: float, x: np.ndarray) -> np.ndarray:
+                tau = wrench(t, x[:3], x[3:])
+                _, _, psi, u, v, r = x.tolist()
+                return np.array(equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
+                                                     float(tau[0]), float(tau[1]),
+                                                     float(tau[2])))
+        else:  # the drive's own states (motor currents, speed-loop integrators) follow
+            def rhs(t: float, x: np.ndarray) -> np.ndarray:
+                eta, zeta, s = x[:3], x[3:6], x[6:]
+                tau = wrench(t, eta, zeta, s)
+                _, _, psi, u, v, r = x[:6].tolist()
+                body = equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
+                                            float(tau[0]), float(tau[1]), float(tau[2]))
+                return np.concatenate([body, source.rate(t, eta, zeta, s)])
 
-        stiff = np.zeros((6, 6))
-        stiff[3:, 3:] = self.friction_block()
-        return OdeProblem(rhs, 3, position_rate, stiff, BODY_STATES)
+        return OdeProblem(rhs, 3, position_rate, self._stiff(self.friction_block()),
+                          self._state_names(BODY_STATES))
+
+    def states(self) -> TorqueSource | None:
+        """The wheel-torque source behind the wrench when it has states of its own, else None."""
+        source = _wheel_source(self.wrench)
+        return source if source is not None and source.size else None
+
+    def _stiff(self, block: np.ndarray) -> np.ndarray:
+        """The stiff matrix of ``[eta, velocities, s]``: ``block`` for the velocities, the
+        source's own linear part for its states."""
+        source = self.states()
+        k = 0 if source is None else source.size
+        stiff = np.zeros((6 + k, 6 + k))
+        stiff[3:6, 3:6] = block
+        if k:
+            stiff[6:, 6:] = source.state_stiffness()
+        return stiff
+
+    def _state_names(self, names: tuple[str, ...]) -> tuple[str, ...]:
+        source = self.states()
+        return names if source is None else (*names, *source.state_names)
 
     def inertial_frame_problem(self) -> OdeProblem:
         """State ``[eta, eta_dot]``; ``x_dot = [eta_dot, D_eta^-1 (tau_eta - n_eta + J tau_f)]``."""
-        robot, wrench = self.robot, self.wrench
+        robot, wrench, source = self.robot, self.wrench, self.states()
 
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
-            eta, eta_dot = x[:3], x[3:]
-            tau = wrench(t, eta, inertial_to_body(eta[2], eta_dot))
+            eta, eta_dot, s = x[:3], x[3:6], x[6:]
+            zeta = inertial_to_body(eta[2], eta_dot)
+            tau = wrench(t, eta, zeta) if source is None else wrench(t, eta, zeta, s)
             eta_ddot = inertial_forward_dynamics(robot, eta, eta_dot,
                                                  inertial_wrench(eta[2], tau))
-            return np.concatenate([eta_dot, eta_ddot])
+            if source is None:
+                return np.concatenate([eta_dot, eta_ddot])
+            return np.concatenate([eta_dot, eta_ddot, source.rate(t, eta, zeta, s)])
 
-        return OdeProblem(rhs, 3, lambda x: x[3:], None, INERTIAL_STATES)
+        return OdeProblem(rhs, 3, lambda x: x[3:6], None, self._state_names(INERTIAL_STATES))
 
     def friction_block(self) -> np.ndarray:
-        """``-D^-1 B`` (1/s): the linear friction part of ``zeta_dot``."""
-        return -inverse_mass_matrix(self.robot) @ self.robot.damping_matrix
+        """``-D^-1 B`` (1/s): the linear friction part of ``zeta_dot`` (with motors, ``B``
+        includes the back-EMF's ``H^T diag(eta N^2 k_t k_e / R) H``)."""
+        source = _wheel_source(self.wrench)
+        damping = self.robot.damping_matrix
+        if source is not None:
+            damping = damping + source.body_damping()
+        return -inverse_mass_matrix(self.robot) @ damping
 
     def stability_notes(self, options: SimulationOptions) -> list[str]:
-        """What a fixed-step run at ``options.dt`` should know about its damping."""
-        return _stability_notes(options, self.friction_block(), "lambda_max(D^-1 B)")
+        """What a fixed-step run at ``options.dt`` should know about its damping (and its
+        drive's own states: a motor's ``R / L``)."""
+        return _stability_notes(options, self._stiff(self.friction_block())[3:, 3:],
+                                "lambda_max(D^-1 B)")
 
     # -- running
 
@@ -387,11 +433,13 @@ class RigidBody(Model):
                 return Trajectory(times, states[:, :3], states[:, 3:], accels, taus,
                                   robot=self.robot, **meta, **more)
         else:
+            source = self.states()
+            start = NO_STATE if source is None else source.initial()
             if options.frame == "body":
-                problem, x0 = self.body_frame_problem(), np.concatenate([eta0, zeta0])
+                problem, x0 = self.body_frame_problem(), np.concatenate([eta0, zeta0, start])
             else:
                 problem = self.inertial_frame_problem()
-                x0 = np.concatenate([eta0, body_to_inertial(eta0[2], zeta0)])
+                x0 = np.concatenate([eta0, body_to_inertial(eta0[2], zeta0), start])
             run = integrate_problem(problem, options.method, x0, grid,
                                     implicit=options.implicit_damping, rtol=options.rtol,
                                     atol=options.atol)
@@ -403,8 +451,9 @@ class RigidBody(Model):
             raise failure.error(build(warnings=tuple(notes)))
         trajectory = build(message=message)
         if hasattr(self.wrench, "signals"):  # inputs with signals of their own: wheel speeds
+            own = None if self.states() is None else run.states[:, 6:]
             trajectory = replace(trajectory, extra=self.wrench.signals(
-                trajectory.t, trajectory.eta, trajectory.zeta))
+                trajectory.t, trajectory.eta, trajectory.zeta, own))
         energy_notes = self._energy_notes(trajectory)
         _warn(energy_notes)
         notes += energy_notes
@@ -413,9 +462,14 @@ class RigidBody(Model):
     def _trajectory(self, times: np.ndarray, states: np.ndarray, frame: str, **meta: object
                     ) -> Trajectory:
         """Rebuild body velocities, wrenches and accelerations at the stored states."""
-        eta = states[:, :3]
-        zeta = states[:, 3:] if frame == "body" else inertial_to_body(eta[:, 2], states[:, 3:])
-        tau = np.array([self.wrench(t, e, z) for t, e, z in zip(times, eta, zeta, strict=True)])
+        eta, velocity, own = states[:, :3], states[:, 3:6], states[:, 6:]
+        zeta = velocity if frame == "body" else inertial_to_body(eta[:, 2], velocity)
+        if self.states() is None:
+            tau = np.array([self.wrench(t, e, z) for t, e, z in zip(times, eta, zeta,
+                                                                    strict=True)])
+        else:
+            tau = np.array([self.wrench(t, e, z, s) for t, e, z, s in zip(times, eta, zeta, own,
+                                                                          strict=True)])
         tau = tau.reshape(len(times), 3)
         zeta_dot = forward_dynamics(self.robot, zeta, tau)
         return Trajectory(times, eta, zeta, zeta_dot, tau, robot=self.robot, frame=frame, **meta)
@@ -437,6 +491,12 @@ class RigidBody(Model):
     def constant_wrench(self) -> np.ndarray | None:
         wrench = self.wrench
         return np.array(wrench.value) if isinstance(wrench, ConstantWrench) else None
+
+
+def _wheel_source(wrench: Wrench) -> TorqueSource | None:
+    """The wheel-torque source of a wheel drive's wrench; None for other wrenches."""
+    source = getattr(wrench, "wheel_torques", None)
+    return source if isinstance(source, TorqueSource) else None
 
 
 def _with_wheels(robot: Robot, layout: WheelLayout, law: TorqueLaw) -> Robot:
@@ -480,7 +540,7 @@ class SkidSteer(RigidBody):
         drive = self.wrench
         tyres = inverse_mass_matrix(self.robot) @ contact_damping(drive.layout, drive.loads,
                                                                    drive.friction)
-        return _stability_notes(options, self.friction_block() - tyres,
+        return _stability_notes(options, self._stiff(self.friction_block() - tyres)[3:, 3:],
                                 "the tyres' decay rate at zero slip (mu N / smoothing)",
                                 "a larger wheels.smoothing, or method radau")
 
@@ -555,27 +615,33 @@ class DifferentialDrive(Model):
         return eta0, zeta0
 
     def _problem(self) -> OdeProblem:
+        """``x = [eta, u, r, s]`` (reduced) or ``[eta, zeta, s]`` (multiplier), ``s`` the
+        torque source's own states (motor currents, speed-loop integrators)."""
         robot, torques, h_t, alpha = self.robot, self.wheel_torques, self._h_t, self.alpha
-        if self.form == "reduced":
-            def rhs(t: float, x: np.ndarray) -> np.ndarray:
-                zeta = np.array([x[3], 0.0, x[4]])
-                tau = h_t @ torques(t, x[:3], zeta)
-                nu_dot = reduced_acceleration(robot, x[3], x[4], tau[0], tau[2])
-                return np.concatenate([body_to_inertial(x[2], zeta), nu_dot])
+        k, extra = torques.size, torques.body_damping()
+        reduced = self.form == "reduced"
+        width = 2 if reduced else 3
 
-            stiff = np.zeros((5, 5))
-            stiff[3:, 3:] = reduced_damping(robot)
-            return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], [x[3], 0.0, x[4]]),
-                              stiff, REDUCED_STATES)
+        def velocity(x: np.ndarray) -> np.ndarray:
+            return np.array([x[3], 0.0, x[4]]) if reduced else x[3:6]
 
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
-            tau = h_t @ torques(t, x[:3], x[3:])
-            zeta_dot, _ = constrained_acceleration(robot, alpha, x[3:], tau)
-            return np.concatenate([body_to_inertial(x[2], x[3:]), zeta_dot])
+            eta, zeta, s = x[:3], velocity(x), x[3 + width:]
+            tau = h_t @ torques(t, eta, zeta, s)
+            if reduced:
+                accel = reduced_acceleration(robot, zeta[0], zeta[2], tau[0], tau[2])
+            else:
+                accel, _ = constrained_acceleration(robot, alpha, zeta, tau)
+            rates = [body_to_inertial(x[2], zeta), accel]
+            return np.concatenate(rates + [torques.rate(t, eta, zeta, s)] if k else rates)
 
-        stiff = np.zeros((6, 6))
-        stiff[3:, 3:] = constrained_damping(robot, alpha)
-        return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], x[3:]), stiff, BODY_STATES)
+        stiff = np.zeros((3 + width + k, 3 + width + k))
+        stiff[3:3 + width, 3:3 + width] = (reduced_damping(robot, extra) if reduced
+                                           else constrained_damping(robot, alpha, extra))
+        if k:
+            stiff[3 + width:, 3 + width:] = torques.state_stiffness()
+        names = (*(REDUCED_STATES if reduced else BODY_STATES), *torques.state_names)
+        return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], velocity(x)), stiff, names)
 
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
@@ -585,7 +651,8 @@ class DifferentialDrive(Model):
                                  "the model's fastest decay rate")
         _warn(notes)
         velocity = zeta0[[0, 2]] if self.form == "reduced" else zeta0
-        run = integrate_problem(problem, options.method, np.concatenate([eta0, velocity]), grid,
+        start = np.concatenate([eta0, velocity, self.wheel_torques.initial()])
+        run = integrate_problem(problem, options.method, start, grid,
                                 implicit=options.implicit_damping, rtol=options.rtol,
                                 atol=options.atol)
         trajectory = self._assemble(run.times, run.states, method=options.method, name=name,
@@ -605,10 +672,11 @@ class DifferentialDrive(Model):
         eta = states[:, :3]
         if self.form == "reduced":
             zeta = np.column_stack([states[:, 3], np.zeros(len(times)), states[:, 4]])
+            own = states[:, 5:]
         else:
-            zeta = states[:, 3:]
-        tau_w = np.array([self.wheel_torques(t, e, z)
-                          for t, e, z in zip(times, eta, zeta, strict=True)]).reshape(-1, 2)
+            zeta, own = states[:, 3:6], states[:, 6:]
+        tau_w = np.array([self.wheel_torques(t, e, z, s) for t, e, z, s in
+                          zip(times, eta, zeta, own, strict=True)]).reshape(-1, 2)
         tau = layout.wrench(tau_w)
         if self.form == "reduced":
             nu_dot = np.array([reduced_acceleration(robot, z[0], z[2], f[0], f[2])
@@ -621,6 +689,7 @@ class DifferentialDrive(Model):
         extra = {"F_lat": lateral_force(robot, zeta, zeta_dot, tau)}
         extra.update(zip(wheel_columns("phidot", 2), spins.T, strict=True))
         extra.update(zip(wheel_columns("tau_w", 2), tau_w.T, strict=True))
+        extra.update(self.wheel_torques.signals(times, eta, zeta, own))
         if self.form == "multiplier":
             extra["drift"] = np.abs(zeta[:, 1])
         return Trajectory(times, eta, zeta, zeta_dot, tau, robot=robot, extra=extra, **meta)

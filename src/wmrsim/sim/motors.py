@@ -1,0 +1,301 @@
+"""DC motors as the wheels' torque source: commanded by voltage, duty cycle or wheel speed.
+
+:class:`MotorDrive` turns a command into wheel torques through one
+:class:`~wmrsim.physics.drivetrain.DCMotor` per wheel (SPEC, "Drive train")::
+
+    V = R i + L di/dt + k_e N phidot,     tau_w = eta N k_t i  (or N k_t i / eta back-driven)
+
+The command is one of
+
+- ``voltages``: terminal voltages (V, one per wheel), clipped to each motor's
+  ``voltage_limit``;
+- ``duty``: PWM duty cycles in [-1, 1], ``V = duty * supply_voltage``;
+- ``speeds``: wheel-speed set-points (rad/s) tracked by a per-wheel PI loop on
+  the voltage (:class:`SpeedLoop`), with the back-EMF as feed-forward and
+  conditional integration as anti-windup; :func:`body_speed_setpoints` makes
+  them from a body velocity command (``cmd_vel``).
+
+Each is a constant, a :class:`~wmrsim.sim.inputs.Schedule` or a callable
+``(t, eta, zeta)``. Currents beyond ``current_limit`` are held at it. A motor
+with inductance carries its current as a state, a speed loop its integrators;
+the wheel models integrate them with the body (:class:`~wmrsim.sim.drives.TorqueSource`).
+
+Trajectory columns (``k`` = 1..n in the layout's order): ``V_k`` (V),
+``i_k`` (A), and the totals ``P_elec`` (W, ``sum V i``), ``P_copper`` (W,
+``sum R i^2``), ``P_gearbox`` (W, the gearbox loss ``sum (N k_t i - tau_w)
+phidot``) and ``E_magnetic`` (J, ``sum L i^2 / 2``); a speed loop adds
+``phidot_ref_k`` and ``phidot_err_k`` (rad/s). With ``k_t = k_e`` (SI) the
+electrical balance is ``integral P_elec = integral (P_copper + P_gearbox +
+tau_w . phidot) + E_magnetic(t) - E_magnetic(0)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.errors import ConfigError
+from wmrsim.physics import equations
+from wmrsim.physics.drivetrain import DCMotor, back_emf_damping, motors_for
+from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
+from wmrsim.sim.drives import NO_STATE, TorqueSource
+from wmrsim.validation import call_user, finite_vector, positive_number, user_vector
+
+#: The commands a motor drive takes, by name.
+COMMANDS = ("voltages", "duty", "speeds")
+
+
+@dataclass(frozen=True)
+class SpeedLoop:
+    """A per-wheel PI speed loop on the motor voltage.
+
+    ``V = k_e N phidot_ref + kp e + ki integral(e)`` with ``e = phidot_ref -
+    phidot`` (rad/s), clipped to the motor's voltage limit (the smaller of
+    ``voltage_limit`` and ``supply_voltage``, if given); while clipped, the
+    integrator stops where integrating would push further into the limit.
+
+    Attributes
+    ----------
+    kp : float
+        Proportional gain, V per rad/s, >= 0.
+    ki : float
+        Integral gain, V per rad, >= 0.
+    feedforward : bool
+        Add the back-EMF ``k_e N phidot_ref`` of the set-point.
+    """
+
+    kp: float = 2.0
+    ki: float = 20.0
+    feedforward: bool = True
+
+    def __post_init__(self) -> None:
+        for key in ("kp", "ki"):
+            value = getattr(self, key)
+            if value != 0:
+                positive_number(key, value, "a gain >= 0")
+        if not isinstance(self.feedforward, bool):
+            raise ConfigError("feedforward", self.feedforward, "True or False")
+
+
+def _command_law(path: str, command: Any, n: int, unit: str) -> Callable[..., np.ndarray]:
+    """A command as a checked ``(t, eta, zeta) -> (n,)``: constant, schedule or callable."""
+    expected = f"{n} finite numbers, one per wheel ({unit})"
+    if callable(command):
+        def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+            raw = call_user(path, command, t, eta, zeta,
+                            expected=f"a callable (t, eta, zeta) returning {expected}")
+            return user_vector(path, raw, n, t, f"a callable returning {expected}")
+
+        law.breakpoints = tuple(getattr(command, "breakpoints", ()))  # type: ignore[attr-defined]
+        return law
+    constant = finite_vector(path, command, n, unit)
+    law = lambda t, eta, zeta: constant  # noqa: E731
+    law.breakpoints = ()  # type: ignore[attr-defined]
+    return law
+
+
+def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.ndarray]:
+    """Wheel-speed set-points ``phidot_ref = H zeta_ref`` (rad/s) of a body velocity command.
+
+    ``cmd_vel`` gives ``[v_x m/s, omega rad/s]`` (2 channels: the robot's
+    forward speed and yaw rate, ``v_y = 0``) or ``[v_x, v_y, omega]``
+    (3 channels, for holonomic layouts), constant, a schedule or a callable.
+    """
+    layout = as_layout(layout)
+    width = getattr(cmd_vel, "width", None) or (np.size(cmd_vel) if not callable(cmd_vel)
+                                                 else None)
+    if width not in (2, 3):
+        raise ConfigError("cmd_vel", cmd_vel, "[v_x m/s, omega rad/s] or [v_x m/s, v_y m/s, "
+                          "omega rad/s]")
+    if width == 3 and not layout.holonomic:
+        raise ConfigError("cmd_vel", cmd_vel, f"2 channels [v_x m/s, omega rad/s] for this "
+                          f"{layout.name} layout (its wheels cannot drive sideways)")
+    unit = "v_x m/s, omega rad/s" if width == 2 else "v_x m/s, v_y m/s, omega rad/s"
+    command = _command_law("cmd_vel", cmd_vel, width, unit)
+    h = layout.spin_matrix
+    columns = [0, 2] if width == 2 else [0, 1, 2]
+
+    def setpoints(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        return h[:, columns] @ command(t, eta, zeta)
+
+    setpoints.breakpoints = command.breakpoints  # type: ignore[attr-defined]
+    return setpoints
+
+
+class MotorDrive(TorqueSource):
+    """DC motors behind the wheels: a voltage, duty-cycle or wheel-speed command.
+
+    Parameters
+    ----------
+    layout : WheelLayout
+    motors : DCMotor or list of DCMotor
+        One motor for every wheel, or one per wheel in the layout's order.
+        Their inductances must be all zero (quasi-static) or all positive.
+    voltages, duty, speeds : array (n,) or callable
+        Exactly one: terminal voltages (V), duty cycles in [-1, 1] (with each
+        motor's ``supply_voltage``), or wheel-speed set-points (rad/s) for
+        ``loop``.
+    loop : SpeedLoop, optional
+        The speed loop's gains (default :class:`SpeedLoop`); only with ``speeds``.
+    """
+
+    def __init__(self, layout: WheelLayout, motors: DCMotor | Sequence[DCMotor], *,
+                 voltages: ArrayLike | Callable | None = None,
+                 duty: ArrayLike | Callable | None = None,
+                 speeds: ArrayLike | Callable | None = None,
+                 loop: SpeedLoop | None = None) -> None:
+        self.layout = layout = as_layout(layout)
+        n = len(layout)
+        self.motors = motors_for(layout, motors)
+        given = [name for name, value in zip(COMMANDS, (voltages, duty, speeds), strict=True)
+                 if value is not None]
+        if len(given) != 1:
+            raise ConfigError("command", given or None, "exactly one of voltages, duty or "
+                              "speeds")
+        self.command = given[0]
+        if loop is not None and self.command != "speeds":
+            raise ConfigError("loop", loop, "no speed loop without speed set-points (speeds)")
+        if self.command == "speeds" and loop is None:
+            loop = SpeedLoop()
+        if loop is not None and not isinstance(loop, SpeedLoop):
+            raise ConfigError("loop", loop, "a wmrsim.sim.motors.SpeedLoop")
+        self.loop = loop
+        supplies = [m.supply_voltage for m in self.motors]
+        if self.command == "duty" and None in supplies:
+            raise ConfigError("supply_voltage", None, "a supply voltage (V) for every motor "
+                              "driven by duty cycles (V = duty * supply_voltage)")
+        if self.command == "voltages":
+            self._command = _command_law("voltages", voltages, n, "V")
+        elif self.command == "duty":
+            self._command = _command_law("duty", duty, n, "duty cycles in [-1, 1]")
+            if not callable(duty) and np.any(np.abs(self._command(0.0, None, None)) > 1.0):
+                raise ConfigError("duty", np.asarray(duty).tolist(), "duty cycles in [-1, 1]")
+        else:
+            self._command = _command_law("speeds", speeds, n, "wheel speeds, rad/s")
+        self.breakpoints = self._command.breakpoints
+        inductances = np.array([m.inductance for m in self.motors])
+        if np.any(inductances > 0) and not np.all(inductances > 0):
+            raise ConfigError("inductance", inductances.tolist(), "every motor's inductance "
+                              "zero (quasi-static) or every one positive")
+        self._dynamic = bool(np.all(inductances > 0))
+        self._k = {key: np.array([getattr(m, key) for m in self.motors]) for key in (
+            "torque_constant", "back_emf_constant", "resistance", "inductance", "gear_ratio",
+            "efficiency")}
+        self._current_limit = np.array([np.inf if m.current_limit is None else m.current_limit
+                                        for m in self.motors])
+        self._voltage_limit = np.array([min(np.inf if m.voltage_limit is None else m.voltage_limit,
+                                            np.inf if m.supply_voltage is None
+                                            else m.supply_voltage) for m in self.motors])
+        self._supply = np.array([0.0 if s is None else s for s in supplies])
+        self._torque_limit = layout.torque_limits
+        self._h = layout.spin_matrix
+        names = []
+        if self._dynamic:
+            names += [f"current[{k}] (i_{k + 1})" for k in range(n)]
+        if self.loop is not None:
+            names += [f"integral[{k}] (speed error of wheel {k + 1})" for k in range(n)]
+        self.state_names = tuple(names)
+        self.size = len(names)
+
+    # -- the motor equations at one state
+
+    def _voltage(self, t: float, eta: np.ndarray, zeta: np.ndarray, phidot: np.ndarray,
+                 s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Terminal voltages (V), with the set-points and errors of a speed loop (rad/s)."""
+        command = self._command(t, eta, zeta)
+        if self.command == "voltages":
+            return np.clip(command, -self._voltage_limit, self._voltage_limit), command, None
+        if self.command == "duty":
+            return np.clip(command, -1.0, 1.0) * self._supply, command, None
+        error = command - phidot
+        integral = s[-len(self.layout):]
+        raw = self.loop.kp * error + self.loop.ki * integral
+        if self.loop.feedforward:
+            raw = raw + self._k["back_emf_constant"] * self._k["gear_ratio"] * command
+        return np.clip(raw, -self._voltage_limit, self._voltage_limit), command, \
+            np.stack([error, raw])
+
+    def _current(self, voltage: np.ndarray, phidot: np.ndarray, s: np.ndarray) -> np.ndarray:
+        k = self._k
+        if self._dynamic:
+            current = s[:len(self.layout)]
+        else:
+            current = equations.quasi_static_current(voltage, phidot, k["resistance"],
+                                                     k["back_emf_constant"], k["gear_ratio"])
+        return np.clip(current, -self._current_limit, self._current_limit)
+
+    def _torques(self, current: np.ndarray, phidot: np.ndarray) -> np.ndarray:
+        k = self._k
+        torques = equations.gearbox_torque(current, phidot, k["torque_constant"],
+                                           k["gear_ratio"], k["efficiency"])
+        return np.clip(torques, -self._torque_limit, self._torque_limit)
+
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray,
+                 s: np.ndarray = NO_STATE) -> np.ndarray:
+        phidot = self._h @ zeta
+        voltage, _, _ = self._voltage(t, eta, zeta, phidot, s)
+        return self._torques(self._current(voltage, phidot, s), phidot)
+
+    def initial(self) -> np.ndarray:
+        return np.zeros(self.size)
+
+    def rate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray) -> np.ndarray:
+        phidot = self._h @ zeta
+        voltage, _, loop = self._voltage(t, eta, zeta, phidot, s)
+        rates = []
+        if self._dynamic:
+            k, current = self._k, s[:len(self.layout)]
+            di = equations.motor_current_rate(voltage, current, phidot, k["resistance"],
+                                              k["inductance"], k["back_emf_constant"],
+                                              k["gear_ratio"])
+            held = (np.abs(current) >= self._current_limit) & (di * current > 0)
+            rates.append(np.where(held, 0.0, di))  # the driver holds the current at its limit
+        if loop is not None:
+            error, raw = loop
+            clipped = np.abs(raw) > self._voltage_limit
+            rates.append(np.where(clipped & (error * raw > 0), 0.0, error))  # anti-windup
+        return np.concatenate(rates)
+
+    def state_stiffness(self) -> np.ndarray:
+        """``-R / L`` on the currents (1/s); the integrators have no linear part in ``s``."""
+        stiff = np.zeros((self.size, self.size))
+        if self._dynamic:
+            n = len(self.layout)
+            stiff[:n, :n] = np.diag(-self._k["resistance"] / self._k["inductance"])
+        return stiff
+
+    def body_damping(self) -> np.ndarray:
+        """The quasi-static back-EMF as viscous friction at B (none with inductance: then the
+        current is a state)."""
+        return np.zeros((3, 3)) if self._dynamic else back_emf_damping(self.layout, self.motors)
+
+    def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray, states: np.ndarray
+                ) -> dict[str, np.ndarray]:
+        n, k = len(self.layout), self._k
+        rows = []
+        for ti, e, z, s in zip(t, eta, zeta, states, strict=True):
+            phidot = self._h @ z
+            voltage, command, loop = self._voltage(ti, e, z, phidot, s)
+            current = self._current(voltage, phidot, s)
+            torques = self._torques(current, phidot)
+            shaft = k["gear_ratio"] * k["torque_constant"] * current
+            rows.append(np.concatenate([
+                voltage, current,
+                [voltage @ current, k["resistance"] @ current**2, (shaft - torques) @ phidot,
+                 0.5 * k["inductance"] @ current**2],
+                command - phidot if loop is not None else [],
+                command if loop is not None else []]))
+        table = np.array(rows).reshape(len(t), -1)
+        out = dict(zip(wheel_columns("V", n), table[:, :n].T, strict=True))
+        out.update(zip(wheel_columns("i", n), table[:, n:2 * n].T, strict=True))
+        out.update(zip(("P_elec", "P_copper", "P_gearbox", "E_magnetic"),
+                       table[:, 2 * n:2 * n + 4].T, strict=True))
+        if self.loop is not None:
+            out.update(zip(wheel_columns("phidot_err", n), table[:, 2 * n + 4:3 * n + 4].T,
+                           strict=True))
+            out.update(zip(wheel_columns("phidot_ref", n), table[:, 3 * n + 4:].T, strict=True))
+        return out

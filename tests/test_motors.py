@@ -1,0 +1,216 @@
+"""DC motors driven by voltage, duty cycle and speed set-points (SPEC, "Drive train").
+
+Closed forms derived here: a differential robot on a straight line under equal
+voltages obeys ``M u_dot = F_V - c u`` with ``M = m + 2 J / r_w^2``,
+``F_V = 2 eta N k_t V / (R r_w)`` and ``c = b_u + 2 eta N^2 k_t k_e / (R r_w^2)``
+(SPEC), so ``u(t) = (F_V / c)(1 - exp(-c t / M))``; with the terminals shorted
+(V = 0) the motors are back-driven and brake with ``c' = b_u + 2 N^2 k_t k_e /
+(eta R r_w^2)``: the efficiency sits on the other side.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.integrate import simpson
+
+from wmrsim import ConfigError, Robot, SimulationError, WmrsimWarning
+from wmrsim.physics.drivetrain import DCMotor
+from wmrsim.physics.wheels import differential, mecanum_4
+from wmrsim.sim.inputs import Schedule
+from wmrsim.sim.models import DifferentialDrive, HolonomicDrive, SimulationOptions
+from wmrsim.sim.motors import MotorDrive, SpeedLoop, body_speed_setpoints
+
+M_BODY, B_U, R_W, HALF = 10.0, 0.5, 0.05, 0.2
+K, R, N, ETA, ROTOR, WHEEL = 0.02, 1.0, 50.0, 0.9, 1e-6, 1e-3
+MOTOR = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                efficiency=ETA, rotor_inertia=ROTOR)
+LAYOUT = differential(half_track=HALF, wheel_radius=R_W, wheel_inertia=WHEEL)
+ROBOT = Robot(mass=M_BODY, inertia=0.3, viscous=(B_U, 0.0, 0.1))
+J = WHEEL + N**2 * ROTOR
+MASS = M_BODY + 2 * J / R_W**2
+
+
+def run(drive, duration=3.0, dt=1e-3, zeta0=(0.0, 0.0, 0.0), robot=ROBOT, layout=LAYOUT):
+    model = DifferentialDrive(robot, layout, drive)
+    return model.simulate(zeta0=zeta0, options=SimulationOptions(duration=duration, dt=dt,
+                                                                 method="rk4"))
+
+
+def test_equal_voltages_reach_the_closed_form_speed_along_the_closed_form_curve():
+    volts = 6.0
+    trajectory = run(MotorDrive(LAYOUT, MOTOR, voltages=[volts, volts]))
+    force = 2 * ETA * N * K * volts / (R * R_W)
+    damping = B_U + 2 * ETA * N**2 * K * K / (R * R_W**2)
+    expected = force / damping * (1 - np.exp(-damping * trajectory.t / MASS))
+    np.testing.assert_allclose(trajectory.zeta[:, 0], expected, atol=1e-8)
+    np.testing.assert_allclose(trajectory.zeta[:, 2], 0.0, atol=1e-12)
+    current = (volts - K * N * trajectory.extra["phidot_1"]) / R  # quasi-static, L = 0
+    np.testing.assert_allclose(trajectory.extra["i_1"], current, rtol=1e-12)
+
+
+def test_a_frictionless_unloaded_wheel_runs_at_the_no_load_speed():
+    """No friction and no load: the wheel settles where the back-EMF equals the voltage,
+    phidot = V / (k_e N)."""
+    volts = 3.0
+    free = Robot(mass=M_BODY, inertia=0.3)
+    trajectory = run(MotorDrive(LAYOUT, MOTOR, voltages=[volts, volts]), duration=2.0,
+                     robot=free)
+    np.testing.assert_allclose(trajectory.extra["phidot_1"][-1], volts / (K * N), rtol=1e-9)
+    np.testing.assert_allclose(trajectory.extra["i_1"][-1], 0.0, atol=1e-8)
+
+
+def test_shorted_terminals_brake_with_the_back_driven_efficiency():
+    u0 = 0.4
+    trajectory = run(MotorDrive(LAYOUT, MOTOR, voltages=[0.0, 0.0]), duration=0.5,
+                     zeta0=(u0, 0.0, 0.0))
+    braking = B_U + 2 * N**2 * K * K / (ETA * R * R_W**2)  # back-driven: 1 / eta
+    np.testing.assert_allclose(trajectory.zeta[:, 0], u0 * np.exp(-braking * trajectory.t / MASS),
+                               rtol=0, atol=1e-7)
+    assert np.all(trajectory.extra["P_elec"] <= 1e-12)  # shorted: no power drawn
+    assert np.all(trajectory.extra["P_gearbox"] >= -1e-12)  # never an energy source
+
+
+def electrical_balance(trajectory, robot, layout):
+    """Both sides of integral P_elec = integral (P_copper + P_gearbox) + Delta E_mag
+    + Delta T + integral zeta^T B zeta."""
+    x = trajectory.t
+    extra = trajectory.extra
+    spins = np.column_stack([extra[f"phidot_{k}"] for k in range(1, len(layout) + 1)])
+    torques = np.column_stack([extra[f"tau_w_{k}"] for k in range(1, len(layout) + 1)])
+    mechanical = simpson(np.sum(torques * spins, axis=1), x=x)
+    friction = simpson(np.einsum("ni,i,ni->n", trajectory.zeta, np.array(robot.viscous),
+                                 trajectory.zeta), x=x)
+    energy = trajectory.kinetic_energy
+    supplied = simpson(extra["P_elec"], x=x)
+    lost = simpson(extra["P_copper"] + extra["P_gearbox"], x=x)
+    magnetic = extra["E_magnetic"][-1] - extra["E_magnetic"][0]
+    return supplied, lost + magnetic + mechanical, mechanical, energy[-1] - energy[0] + friction
+
+
+@pytest.mark.parametrize("inductance", [0.0, 2e-3])
+def test_the_electrical_energy_balance_closes(inductance):
+    motor = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                    efficiency=0.85, rotor_inertia=ROTOR, inductance=inductance)
+    voltages = Schedule.sine([2.0, 1.0], [4.0, 5.0], [3.0, 2.0], [0.0, 1.0], 2, "V")
+    trajectory = run(MotorDrive(LAYOUT, motor, voltages=voltages), duration=2.0, dt=2e-4)
+    supplied, accounted, mechanical, body = electrical_balance(trajectory, ROBOT, LAYOUT)
+    assert supplied > 0.5
+    np.testing.assert_allclose(accounted, supplied, rtol=1e-6)
+    np.testing.assert_allclose(body, mechanical, rtol=1e-6, atol=1e-8)
+    gearbox = trajectory.extra["P_gearbox"]
+    assert gearbox.min() >= -1e-12 and gearbox.max() > 0.01  # both ways, never a source
+    back_driven = trajectory.extra["i_1"] * trajectory.extra["phidot_1"] < 0
+    assert back_driven.any() and (~back_driven).any()
+
+
+def test_a_small_inductance_approaches_the_quasi_static_motor():
+    voltages = Schedule.sine([2.0, 1.0], [4.0, 5.0], [3.0, 2.0], [0.0, 1.0], 2, "V")
+    base = run(MotorDrive(LAYOUT, MOTOR, voltages=voltages), duration=0.3, dt=1e-4)
+    gaps = []
+    for inductance in (1e-3, 1e-4):
+        motor = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                        efficiency=ETA, rotor_inertia=ROTOR, inductance=inductance)
+        fast = run(MotorDrive(LAYOUT, motor, voltages=voltages), duration=0.3, dt=1e-4)
+        gaps.append(np.abs(fast.zeta - base.zeta).max())
+    assert 0.07 < gaps[1] / gaps[0] < 0.13  # first order in L / R
+
+
+def test_a_duty_cycle_is_a_fraction_of_the_supply():
+    motor = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                    efficiency=ETA, rotor_inertia=ROTOR, supply_voltage=12.0)
+    by_duty = run(MotorDrive(LAYOUT, motor, duty=[0.5, 0.25]), duration=1.0)
+    by_volts = run(MotorDrive(LAYOUT, motor, voltages=[6.0, 3.0]), duration=1.0)
+    np.testing.assert_allclose(by_duty.zeta, by_volts.zeta, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(by_duty.extra["V_1"], 6.0)
+
+
+def test_the_speed_loop_settles_on_its_set_point_and_respects_the_voltage_limit():
+    motor = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                    efficiency=ETA, rotor_inertia=ROTOR, voltage_limit=12.0)
+    command = body_speed_setpoints(LAYOUT, [0.5, 0.4])  # v_x m/s, omega rad/s
+    drive = MotorDrive(LAYOUT, motor, speeds=command, loop=SpeedLoop(kp=2.0, ki=20.0))
+    trajectory = run(drive, duration=6.0)
+    np.testing.assert_allclose(trajectory.zeta[-1], [0.5, 0.0, 0.4], atol=1e-6)
+    np.testing.assert_allclose(trajectory.extra["phidot_err_1"][-1], 0.0, atol=1e-5)
+    np.testing.assert_allclose(trajectory.extra["phidot_ref_1"], (0.5 - HALF * 0.4) / R_W)
+    assert np.abs(trajectory.extra["V_1"]).max() <= 12.0 + 1e-12
+
+
+def test_anti_windup_keeps_a_saturated_loop_from_overshooting():
+    """A set-point beyond what the voltage limit allows saturates; when it drops to a
+    reachable one, the conditional integrator lets the wheel settle without a long overshoot."""
+    motor = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                    efficiency=ETA, rotor_inertia=ROTOR, voltage_limit=6.0)
+    reachable = 4.0 / (K * N) * 0.5  # rad/s, half the no-load speed at 4 V
+    speeds = Schedule.piecewise([0.0, 2.0], [[20.0, 20.0], [reachable, reachable]], 2,
+                                "wheel speeds")
+    trajectory = run(MotorDrive(LAYOUT, motor, speeds=speeds), duration=5.0)
+    after = trajectory.t > 2.0
+    assert np.abs(trajectory.extra["V_1"][~after]).max() == pytest.approx(6.0)
+    assert trajectory.extra["phidot_1"][after].max() < 1.2 * 6.0 / (K * N)
+    np.testing.assert_allclose(trajectory.extra["phidot_1"][-1], reachable, rtol=1e-5)
+
+
+def test_motors_on_a_holonomic_layout_add_their_rotor_inertia_and_back_emf():
+    layout = mecanum_4(wheel_inertia=WHEEL)
+    model = HolonomicDrive(ROBOT, layout, MotorDrive(layout, MOTOR, voltages=[3.0] * 4))
+    from wmrsim.physics.drivetrain import drive_inertia
+
+    np.testing.assert_allclose(np.array(model.robot.drive_inertia),
+                               drive_inertia(layout, [MOTOR] * 4), rtol=1e-14)
+    trajectory = model.simulate(options=SimulationOptions(duration=1.0, dt=2e-4, method="rk4"))
+    supplied, accounted, mechanical, body = electrical_balance(trajectory, ROBOT, layout)
+    np.testing.assert_allclose(accounted, supplied, rtol=1e-6)
+    np.testing.assert_allclose(body, mechanical, rtol=1e-6)
+
+
+def test_a_stiff_back_emf_is_reported_and_integrated_implicitly():
+    """The back-EMF's damping joins the friction in the dt warning and the implicit step."""
+    strong = DCMotor(torque_constant=0.05, back_emf_constant=0.05, resistance=0.2,
+                     gear_ratio=100.0)
+    layout = differential(half_track=HALF, wheel_radius=R_W)
+    options = SimulationOptions(duration=2.0, dt=0.05, method="semi-implicit-euler")
+    drive = MotorDrive(layout, strong, voltages=[1.0, 1.0])
+    with pytest.warns(WmrsimWarning, match="large for the friction"), \
+            pytest.raises(SimulationError, match="diverged"):
+        DifferentialDrive(ROBOT, layout, drive).simulate(options=options)
+    implicit = DifferentialDrive(ROBOT, layout, drive).simulate(
+        options=SimulationOptions(duration=2.0, dt=0.05, implicit_damping=True))
+    np.testing.assert_allclose(implicit.extra["phidot_1"][-1], 1.0 / (0.05 * 100.0), rtol=1e-3)
+
+
+def test_motor_constants_that_differ_warn():
+    with pytest.warns(WmrsimWarning, match="k_t = k_e"):
+        DCMotor(torque_constant=0.02, back_emf_constant=0.2, resistance=1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        DCMotor(torque_constant=0.02, back_emf_constant=0.0201, resistance=1.0)
+
+
+@pytest.mark.parametrize(("call", "path"), [
+    (lambda: DCMotor(torque_constant=0, back_emf_constant=0.02, resistance=1), "torque_constant"),
+    (lambda: DCMotor(0.02, 0.02, resistance=-1), "resistance"),
+    (lambda: DCMotor(0.02, 0.02, 1.0, efficiency=1.2), "efficiency"),
+    (lambda: DCMotor(0.02, 0.02, 1.0, inductance=-1e-3), "inductance"),
+    (lambda: DCMotor(0.02, 0.02, 1.0, current_limit=0), "current_limit"),
+    (lambda: MotorDrive(LAYOUT, MOTOR), "command"),
+    (lambda: MotorDrive(LAYOUT, MOTOR, voltages=[1, 1], duty=[0, 0]), "command"),
+    (lambda: MotorDrive(LAYOUT, MOTOR, duty=[0.5, 0.5]), "supply_voltage"),
+    (lambda: MotorDrive(LAYOUT, DCMotor(0.02, 0.02, 1.0, supply_voltage=12), duty=[2, 0]),
+     "duty"),
+    (lambda: MotorDrive(LAYOUT, [MOTOR], voltages=[1, 1]), "motor"),
+    (lambda: MotorDrive(LAYOUT, MOTOR, voltages=[1, 1, 1]), "voltages"),
+    (lambda: MotorDrive(LAYOUT, MOTOR, voltages=[1, 1], loop=SpeedLoop()), "loop"),
+    (lambda: MotorDrive(LAYOUT, [MOTOR, DCMotor(0.02, 0.02, 1.0, inductance=1e-3)],
+                        voltages=[1, 1]), "inductance"),
+    (lambda: SpeedLoop(kp=-1), "kp"),
+    (lambda: body_speed_setpoints(LAYOUT, [1, 0, 0]), "cmd_vel"),
+    (lambda: body_speed_setpoints(LAYOUT, [1, 0, 0, 0]), "cmd_vel"),
+])
+def test_bad_motor_values_name_the_field(call, path):
+    with pytest.raises(ConfigError) as caught:
+        call()
+    assert caught.value.path == path
