@@ -90,6 +90,7 @@ def electrical_balance(trajectory, robot, layout):
     return supplied, lost + magnetic + mechanical, mechanical, energy[-1] - energy[0] + friction
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("inductance", [0.0, 2e-3])
 def test_the_electrical_energy_balance_closes(inductance):
     motor = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
@@ -104,6 +105,32 @@ def test_the_electrical_energy_balance_closes(inductance):
     assert gearbox.min() >= -1e-12 and gearbox.max() > 0.01  # both ways, never a source
     back_driven = trajectory.extra["i_1"] * trajectory.extra["phidot_1"] < 0
     assert back_driven.any() and (~back_driven).any()
+
+
+@pytest.mark.parametrize("inductance", [0.0, 1e-3])
+def test_the_integrated_works_close_both_balances_with_the_current_limit_held(inductance):
+    """The run's own work channels, integrated with it: the current limit (the driver
+    lowers the voltage to hold it) and shorted motors (back-driven) included."""
+    motor = DCMotor(torque_constant=0.03, back_emf_constant=0.03, resistance=1.2,
+                    inductance=inductance, gear_ratio=30.0, efficiency=0.85,
+                    rotor_inertia=5e-6, current_limit=2.0, voltage_limit=12.0)
+    voltages = Schedule.piecewise([0.0, 1.0, 2.0], [[9.0, 9.0], [3.0, 9.0], [0.0, 0.0]], 2, "V")
+    model = DifferentialDrive(ROBOT, LAYOUT, MotorDrive(LAYOUT, motor, voltages=voltages))
+    trajectory = model.simulate(options=SimulationOptions(duration=3.0, dt=1e-3,
+                                                          method="radau", output_dt=0.05))
+    work, extra = trajectory.work, trajectory.extra
+    assert np.abs(extra["i_1"]).max() == pytest.approx(2.0)  # the limit was reached
+    held = np.abs(extra["i_1"]) >= 2.0 - 1e-9
+    np.testing.assert_array_less(extra["V_1"][held], 9.0)  # ... and the driver lowered V
+    magnetic = extra["E_magnetic"] - extra["E_magnetic"][0]
+    electrical = (work["W_electrical"] + work["W_copper"] + work["W_gearbox"] - magnetic
+                  - work["W_input"])
+    mechanical = trajectory.kinetic_energy - trajectory.kinetic_energy[0] - (
+        work["W_input"] + work["W_viscous"])
+    scale = work["W_electrical"][-1]
+    assert np.abs(electrical).max() < 1e-7 * scale
+    assert np.abs(mechanical).max() < 1e-7 * scale
+    np.testing.assert_allclose(trajectory.energy_residual, mechanical, atol=1e-15)
 
 
 def test_a_small_inductance_approaches_the_quasi_static_motor():

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 from conftest import assert_config_error, build, invoke, run_file
+from wmrsim import Robot, WmrsimWarning
 from wmrsim.io.scenario import build_run
 
 
@@ -183,3 +185,108 @@ def test_wheel_inertia_in_a_scenario_is_the_drive_train_of_the_model():
 ])
 def test_bad_wheel_inertia_names_the_key(wheels, path, words):
     assert_config_error({"wheels": wheels}, path, words)
+
+
+MOTOR = {"torque_constant": 0.02, "back_emf_constant": 0.02, "resistance": 1.0,
+         "gear_ratio": 50.0, "efficiency": 0.9, "rotor_inertia": 1e-6, "supply_voltage": 12.0}
+DIFFERENTIAL = {"layout": "differential", "half_track": 0.2, "wheel_radius": 0.05,
+                "wheel_inertia": 1e-3}
+
+
+def test_motor_inputs_in_a_scenario_are_the_motor_drive_of_the_api():
+    from wmrsim.physics.drivetrain import DCMotor
+    from wmrsim.physics.wheels import differential
+    from wmrsim.sim.models import DifferentialDrive, SimulationOptions
+    from wmrsim.sim.motors import MotorDrive
+
+    robot = {"mass": 10.0, "inertia": 0.3}
+    simulation = {"duration": 1.0, "dt": 1e-3, "method": "rk4"}
+    by_file = build({"robot": robot, "wheels": {**DIFFERENTIAL, "motor": MOTOR},
+                     "input": {"wheel_duty": [0.5, 0.25]}, "simulation": simulation}).simulate()
+    layout = differential(half_track=0.2, wheel_radius=0.05, wheel_inertia=1e-3)
+    model = DifferentialDrive(Robot(mass=10.0, inertia=0.3), layout,
+                              MotorDrive(layout, DCMotor(**MOTOR), voltages=[6.0, 3.0]))
+    by_api = model.simulate(options=SimulationOptions(**simulation))
+    np.testing.assert_allclose(by_file.zeta, by_api.zeta, rtol=0, atol=1e-14)
+    per_wheel = build({"robot": robot, "wheels": {**DIFFERENTIAL, "motor": [MOTOR, MOTOR]},
+                       "input": {"wheel_voltages": [6.0, 3.0]},
+                       "simulation": simulation}).simulate()
+    np.testing.assert_allclose(per_wheel.zeta, by_api.zeta, rtol=0, atol=1e-14)
+    tracked = build({"robot": robot, "friction": {"viscous": [0.5, 0.5, 0.1]},
+                     "wheels": {**DIFFERENTIAL, "motor": MOTOR, "speed_loop": {"kp": 2, "ki": 20}},
+                     "input": {"cmd_vel": [0.4, 0.5]},
+                     "simulation": {**simulation, "duration": 6.0}}).simulate()
+    np.testing.assert_allclose(tracked.zeta[-1], [0.4, 0.0, 0.5], atol=1e-6)
+    assert "phidot_ref_1" in tracked.extra
+
+
+def test_torque_inputs_with_a_motor_block_count_the_rotor_inertia():
+    """Torque mode: a current-controlled driver delivers the torques, the rotors still spin."""
+    plain = build({"wheels": DIFFERENTIAL, "input": {"wheel_torques": [0.2, 0.2]}})
+    geared = build({"wheels": {**DIFFERENTIAL, "motor": MOTOR},
+                    "input": {"wheel_torques": [0.2, 0.2]}})
+    extra = 2 * 50.0**2 * 1e-6 / 0.05**2  # 2 N^2 I_rotor / r_w^2, kg
+    assert geared.model.robot.drive_inertia[0][0] == pytest.approx(
+        plain.model.robot.drive_inertia[0][0] + extra)
+
+
+@pytest.mark.parametrize(("data", "path", "words"), [
+    ({"wheels": DIFFERENTIAL, "input": {"wheel_voltages": [1, 1]}}, "wheels.motor",
+     "a motor block for input.wheel_voltages"),
+    ({"wheels": {**DIFFERENTIAL, "motor": MOTOR},
+      "input": {"wheel_voltages": [1, 1], "wheel_torques": [1, 1]}}, "input.wheel_voltages",
+     "one wheel input"),
+    ({"wheels": {**DIFFERENTIAL, "motor": [MOTOR]}, "input": {"wheel_voltages": [1, 1]}},
+     "wheels.motor", "a list of 2"),
+    ({"wheels": {**DIFFERENTIAL, "motor": {**MOTOR, "resistance": -1}},
+      "input": {"wheel_voltages": [1, 1]}}, "wheels.motor.resistance", "positive"),
+    ({"wheels": {**DIFFERENTIAL, "motor": [MOTOR, {**MOTOR, "efficiency": 2}]},
+      "input": {"wheel_voltages": [1, 1]}}, "wheels.motor[1].efficiency", "(0, 1]"),
+    ({"wheels": {**DIFFERENTIAL, "motor": {**MOTOR, "colour": "red"}},
+      "input": {"wheel_voltages": [1, 1]}}, "wheels.motor.colour", "no such key"),
+    ({"wheels": {**DIFFERENTIAL, "motor": {"resistance": 1}},
+      "input": {"wheel_voltages": [1, 1]}}, "wheels.motor.torque_constant", "missing"),
+    ({"wheels": {**DIFFERENTIAL, "motor": MOTOR}, "input": {"wheel_duty": [1.5, 0]}},
+     "input.wheel_duty", "[-1, 1]"),
+    ({"wheels": {**DIFFERENTIAL, "motor": MOTOR},
+      "input": {"wheel_duty": {"type": "sine", "offset": [0.5, 0.5], "amplitude": [0.8, 0],
+                               "omega": [1, 1], "phase": [0, 0]}}}, "input.wheel_duty", "1.3"),
+    ({"wheels": {**DIFFERENTIAL, "motor": {**MOTOR, "supply_voltage": None}},
+      "input": {"wheel_duty": [0.5, 0.5]}}, "wheels.motor.supply_voltage", "supply"),
+    ({"wheels": {**DIFFERENTIAL, "motor": MOTOR, "speed_loop": {"kp": 1}},
+      "input": {"wheel_voltages": [1, 1]}}, "wheels.speed_loop", "no speed loop"),
+    ({"wheels": {**DIFFERENTIAL, "motor": MOTOR, "speed_loop": {"kp": -1}},
+      "input": {"cmd_vel": [1, 0]}}, "wheels.speed_loop.kp", "gain"),
+    ({"wheels": {**DIFFERENTIAL, "motor": MOTOR}, "input": {"cmd_vel": [1, 0, 0]}},
+     "input.cmd_vel", "2 finite numbers (m/s, rad/s: v_x, omega)"),
+    ({"wheels": {**DIFFERENTIAL, "motor": MOTOR}, "input": {"wheel_speeds": [1, 2, 3]}},
+     "input.wheel_speeds", "2 finite numbers (rad/s"),
+    ({"input": {"wheel_voltages": [1, 1]}}, "input.wheel_voltages", "a wheels block"),
+    ({"wheels": {"layout": "mecanum-4", "motor": MOTOR}, "reference": {"type": "circle",
+      "radius": 1, "rate": 0.5}, "controller": {"type": "computed-torque"},
+      "input": {"wheel_voltages": [1, 1, 1, 1]}}, "input.wheel_voltages", "controller"),
+])
+def test_bad_motor_blocks_name_the_key(data, path, words):
+    assert_config_error(data, path, words)
+
+
+def test_motor_constants_that_differ_warn_with_the_key():
+    with pytest.warns(WmrsimWarning, match=r"wheels.motor: .*k_t = k_e"):
+        build({"wheels": {**DIFFERENTIAL, "motor": {**MOTOR, "back_emf_constant": 0.2}},
+               "input": {"wheel_voltages": [1, 1]}})
+
+
+@pytest.mark.parametrize("example", sorted((Path(__file__).parents[1] / "examples")
+                                           .glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_example_closes_its_energy_balance(example):
+    """Works integrated with the run: the residual is the integrator's, not a quadrature's."""
+    from wmrsim.io.scenario import prepare_run
+    from wmrsim.sim.summary import run_summary
+
+    energy = run_summary(prepare_run(example)[1].simulate())["energy"]
+    scale = max(abs(value) for key, value in energy.items()
+                if key.startswith(("work", "kinetic", "electrical_in")))
+    assert energy["integrated"]
+    assert abs(energy["residual"]) < 1e-6 * scale, energy
+    if "electrical_residual" in energy:
+        assert abs(energy["electrical_residual"]) < 1e-6 * scale, energy

@@ -82,7 +82,15 @@ def _print_summary(outcome: RunOutcome) -> None:
                   f"{energy['kinetic_start']:.6g} -> {energy['kinetic_end']:.6g}")
     table.add_row("work in, friction work (J)",
                   f"{energy['work_in']:.6g}, {energy['work_friction']:.6g}")
+    if "work_tyres" in energy:
+        table.add_row("tyre dissipation (J)", f"{energy['work_tyres']:.6g}")
+    if "electrical_in" in energy:
+        table.add_row("electrical in, copper, gearbox loss (J)",
+                      f"{energy['electrical_in']:.6g}, {energy['copper_loss']:.6g}, "
+                      f"{energy['gearbox_loss']:.6g}")
     table.add_row("energy residual (J)", f"{energy['residual']:.3g}")
+    if "electrical_residual" in energy:
+        table.add_row("electrical energy residual (J)", f"{energy['electrical_residual']:.3g}")
     if "tracking" in summary:
         for key in ("max", "rms"):
             values = ", ".join(f"{v:.3g}" for v in summary["tracking"][key])

@@ -20,7 +20,9 @@ The schema (every key optional; defaults are the lecture's)::
       # or {type: sine, offset: [..3], amplitude: [..3], omega: [..3], phase: [..3]}
       # or {type: table, file: inputs.csv}   (columns t,Fx,Fy,Mz; path relative to the file)
       wheel_torques: ...           # with a wheels block: the same forms, one channel per wheel
-    wheels: ...                    # a wheel layout (docs/wheels.md)
+      # or wheel_voltages (V), wheel_duty ([-1, 1]), wheel_speeds (rad/s) or
+      # cmd_vel ([v_x m/s, omega rad/s]; [v_x, v_y, omega] for omni/mecanum): with wheels.motor
+    wheels: ...                    # a wheel layout, its inertia and motors (docs/wheels.md)
     reference: ...                 # a desired trajectory, controller: ... (docs/tracking.md)
     simulation:
       duration: 10.0               # s
@@ -44,6 +46,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -60,7 +63,7 @@ from pydantic import (
 )
 
 from wmrsim.control.references import Reference
-from wmrsim.errors import MISSING, ConfigError, ConfigErrors, Text, quote
+from wmrsim.errors import MISSING, ConfigError, ConfigErrors, Text, WmrsimWarning, quote
 from wmrsim.io.formats import existing_file, read_document, read_input_table
 from wmrsim.io.scenario_blocks import (
     ControllerSpec,
@@ -83,9 +86,11 @@ from wmrsim.io.scenario_types import (
     Velocity,
     Viscous,
 )
+from wmrsim.physics.drivetrain import DCMotor, motors_for
 from wmrsim.physics.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
 from wmrsim.physics.skid_steer import SkidFriction, check_skid_steer_layout
 from wmrsim.physics.wheels import MAX_WHEELS, WheelLayout, layout_from, preset, wheel_columns
+from wmrsim.sim.drives import Torques, TorqueSource
 from wmrsim.sim.inputs import WRENCH_CHANNELS, WRENCH_UNITS, Schedule, ScheduledWrench
 from wmrsim.sim.models import (
     DifferentialDrive,
@@ -95,6 +100,7 @@ from wmrsim.sim.models import (
     SimulationOptions,
     SkidSteer,
 )
+from wmrsim.sim.motors import MotorDrive, SpeedLoop, body_speed_setpoints
 from wmrsim.sim.trajectory import Trajectory
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
@@ -174,12 +180,52 @@ InputSpec = Annotated[
 ]
 #: Tags of the schema's tagged unions: they appear in pydantic's locations, not in the file.
 _TAGS = {"constant", "piecewise", "sine", "table", "line", "circle", "figure-eight", "quintic",
-         "waypoints", "rule", "profile"}
+         "waypoints", "rule", "profile", "motor block", "motor list"}
 
 
 class InputSection(_Section):
     wrench: InputSpec = [0.0, 0.0, 0.0]
     wheel_torques: InputSpec | None = None
+    wheel_voltages: InputSpec | None = None
+    wheel_duty: InputSpec | None = None
+    wheel_speeds: InputSpec | None = None
+    cmd_vel: InputSpec | None = None
+
+
+#: The inputs that drive a wheels block, one at a time; all but the first need a motor.
+WHEEL_INPUTS = ("wheel_torques", "wheel_voltages", "wheel_duty", "wheel_speeds", "cmd_vel")
+
+
+class MotorSpec(_Section):
+    """A DC motor and its gearbox (:class:`~wmrsim.physics.drivetrain.DCMotor`), SI units."""
+
+    torque_constant: Number
+    back_emf_constant: Number
+    resistance: Number
+    inductance: Number = 0.0
+    gear_ratio: Number = 1.0
+    efficiency: Number = 1.0
+    rotor_inertia: Number = 0.0
+    current_limit: Number | None = None
+    voltage_limit: Number | None = None
+    supply_voltage: Number | None = None
+
+
+#: One motor block for every wheel, or a list of one per wheel.
+MotorBlock = Annotated[
+    Annotated[MotorSpec, Tag("motor block")] | Annotated[list[MotorSpec], Tag("motor list")],
+    Discriminator(lambda value: "motor list" if isinstance(value, list) else "motor block",
+                  custom_error_type="motor_block",
+                  custom_error_message="expected a motor mapping or a list of them"),
+]
+
+
+class SpeedLoopSpec(_Section):
+    """The per-wheel PI speed loop of ``wheel_speeds`` and ``cmd_vel`` inputs."""
+
+    kp: Number = 2.0
+    ki: Number = 20.0
+    feedforward: StrictBool = True
 
 
 class WheelSpec(_Section):
@@ -215,6 +261,8 @@ class WheelsSection(_Section):
     rolling: Number = 0.02
     smoothing: Number = 0.01
     stop_on_slip: StrictBool = False
+    motor: MotorBlock | None = None
+    speed_loop: SpeedLoopSpec | None = None
 
 
 class SimulationSection(_Section):
@@ -503,26 +551,23 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
     section = scenario.wheels
     layout = _layout(section)
     kind = _model_kind(layout)
-    for key in sorted(set(WheelsSection.model_fields) - {"layout", "wheels", *_LAYOUT_KEYS}):
+    for key in sorted(set(WheelsSection.model_fields) - {"layout", "wheels", "motor",
+                                                          "speed_loop", *_LAYOUT_KEYS}):
         if key in section.model_fields_set and key not in MODEL_KEYS[kind]:
             takers = [name for name, keys in MODEL_KEYS.items() if key in keys]
             raise ConfigError(f"wheels.{key}", getattr(section, key),
                               f"no {key} key for layout: {section.layout}, a {kind} drive "
                               f"({key} applies to the {' and '.join(takers)} models)")
-    spec = scenario.input.wheel_torques
-    try:
-        torques: Any = (schedule_from(spec, len(layout), base, WHEEL_TORQUE_UNITS,
-                                      tuple(wheel_columns("tau_w", len(layout))))
-                        if spec is not None else np.zeros(len(layout)))
-    except ConfigError as error:
-        raise error.under("input.wheel_torques") from None
+    motors = _motors(section, layout)
+    torques: Any = _wheel_input(scenario, layout, base, motors)
     if scenario.controller is not None:
         if kind != "holonomic":
             raise ConfigError("controller", scenario.controller.type,
                               "an omni or mecanum wheels layout, whose wheels can deliver any "
                               "wrench the controller asks (through allocation)")
         controller = law
-        torques = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
+        allocated = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
+        torques = Torques(layout, allocated, motors)
     try:
         if kind == "holonomic":
             return HolonomicDrive(robot, layout, torques)
@@ -534,6 +579,91 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
                                  stop_on_slip=section.stop_on_slip)
     except ConfigError as error:  # the robot's own parameters (com) keep their block
         raise error.under("robot" if error.path in ROBOT_KEYS else "wheels") from None
+
+
+#: Units and table columns of each wheel input (``k`` = 1..n wheels).
+_WHEEL_INPUT_UNITS = {"wheel_torques": (WHEEL_TORQUE_UNITS, "tau_w"),
+                      "wheel_voltages": ("V, one per wheel", "V"),
+                      "wheel_duty": ("duty cycles in [-1, 1], one per wheel", "duty"),
+                      "wheel_speeds": ("rad/s, one per wheel", "phidot_ref")}
+
+
+def _motors(section: WheelsSection, layout: WheelLayout) -> tuple[DCMotor, ...] | None:
+    """The ``wheels.motor`` block (one motor for every wheel, or a list of one per wheel)."""
+    spec = section.motor
+    if spec is None:
+        return None
+    specs = spec if isinstance(spec, list) else [spec]
+    if isinstance(spec, list) and len(spec) != len(layout):
+        raise ConfigError("wheels.motor", Text(f"a list of {len(spec)} motors"),
+                          f"one motor block for every wheel, or a list of {len(layout)} (one "
+                          "per wheel)")
+    built = []
+    for index, item in enumerate(specs):
+        where = "wheels.motor" + (f"[{index}]" if isinstance(spec, list) else "")
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", WmrsimWarning)
+                built.append(DCMotor(**item.model_dump()))
+        except ConfigError as error:
+            raise error.under(where) from None
+        for warning in caught:
+            warnings.warn(f"{where}: {warning.message}", WmrsimWarning, stacklevel=4)
+    return motors_for(layout, built if isinstance(spec, list) else built[0])
+
+
+def _wheel_input(scenario: Scenario, layout: WheelLayout, base: Path,
+                 motors: tuple[DCMotor, ...] | None) -> TorqueSource:
+    """The torque source of a wheels block: wheel torques (torque mode, with or without
+    motors), or motors driven by voltages, duty cycles, wheel speeds or a body velocity."""
+    given = [key for key in WHEEL_INPUTS if getattr(scenario.input, key) is not None]
+    section, n = scenario.wheels, len(layout)
+    if len(given) > 1:
+        raise ConfigError(f"input.{given[1]}", scenario.input.model_dump()[given[1]],
+                          f"one wheel input, not both input.{given[0]} and input.{given[1]} "
+                          f"(one of {', '.join(WHEEL_INPUTS)})")
+    if given and given[0] != "wheel_torques" and scenario.controller is not None:
+        raise ConfigError(f"input.{given[0]}", scenario.input.model_dump()[given[0]],
+                          "no wheel input when a controller drives the robot")
+    key = given[0] if given else "wheel_torques"
+    if key != "wheel_torques" and motors is None:
+        raise ConfigError("wheels.motor", MISSING, f"a motor block for input.{key} (its "
+                          "torque_constant, back_emf_constant and resistance at least)")
+    loop = key in ("wheel_speeds", "cmd_vel")
+    if section.speed_loop is not None and not loop:
+        raise ConfigError("wheels.speed_loop", section.speed_loop.model_dump(),
+                          "no speed loop without input.wheel_speeds or input.cmd_vel")
+    spec = getattr(scenario.input, key)
+    try:
+        if key == "cmd_vel":
+            width = 3 if layout.holonomic else 2
+            channels = ("v_x", "v_y", "omega") if width == 3 else ("v_x", "omega")
+            unit = ("m/s, m/s, rad/s" if width == 3 else "m/s, rad/s") + ": " + \
+                ", ".join(channels)
+            command: Any = schedule_from(spec, width, base, unit, channels)
+        elif spec is None:
+            command = np.zeros(n)
+        else:
+            unit, column = _WHEEL_INPUT_UNITS[key]
+            command = schedule_from(spec, n, base, unit, tuple(wheel_columns(column, n)))
+    except ConfigError as error:
+        raise error.under(f"input.{key}") from None
+    try:
+        if key == "wheel_torques":
+            return Torques(layout, command, motors)
+        if key == "wheel_voltages":
+            return MotorDrive(layout, motors, voltages=command)
+        if key == "wheel_duty":
+            return MotorDrive(layout, motors, duty=command)
+        gains = SpeedLoop(**(section.speed_loop or SpeedLoopSpec()).model_dump())
+        speeds = body_speed_setpoints(layout, command) if key == "cmd_vel" else command
+        return MotorDrive(layout, motors, speeds=speeds, loop=gains)
+    except ConfigError as error:
+        if error.path in ("voltages", "duty", "speeds", "cmd_vel"):
+            raise ConfigError(f"input.{key}", error.value, error.expected) from None
+        if error.path in ("kp", "ki", "feedforward"):
+            raise error.under("wheels.speed_loop") from None
+        raise error.under("wheels.motor") from None
 
 
 def build_robot(scenario: Scenario) -> Robot:
@@ -590,10 +720,11 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
             raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
                               "input.wheel_torques instead: a wheels block drives the robot")
         model = _wheeled_model(scenario, base, robot, law)
-    elif scenario.input.wheel_torques is not None:
-        raise ConfigError("input.wheel_torques", scenario.input.model_dump()["wheel_torques"],
-                          "a wheels block for them to drive (docs/wheels.md)")
     else:
+        for key in WHEEL_INPUTS:
+            if getattr(scenario.input, key) is not None:
+                raise ConfigError(f"input.{key}", scenario.input.model_dump()[key],
+                                  "a wheels block for it to drive (docs/wheels.md)")
         model = RigidBody(robot, law)
     try:
         eta0, zeta0 = model.check(eta0, zeta0, options)

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
+from wmrsim.physics.drivetrain import motors_for
 from wmrsim.physics.robot import Robot
 from wmrsim.physics.skid_steer import (
     SkidFriction,
@@ -68,9 +69,16 @@ class TorqueSource:
     state_names: tuple[str, ...] = ()
     motors: tuple[Any, ...] | None = None
     breakpoints: tuple[float, ...] = ()
+    #: Names of the work channels :meth:`evaluate` gives the powers of (motors: electrical).
+    power_names: tuple[str, ...] = ()
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray,
                  s: np.ndarray = NO_STATE) -> np.ndarray:
+        return self.evaluate(t, eta, zeta, s)[0]
+
+    def evaluate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """The wheel torques (N m) and the powers (W) of :attr:`power_names` at one state."""
         raise NotImplementedError
 
     def initial(self) -> np.ndarray:
@@ -97,11 +105,18 @@ class TorqueSource:
 
 class Torques(TorqueSource):
     """Wheel torques given directly: a constant, a schedule or a callable ``(t, eta, zeta)``,
-    checked and clipped to each wheel's limit."""
+    checked and clipped to each wheel's limit.
 
-    def __init__(self, layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike]
-                 ) -> None:
+    ``motors`` (optional) are the motors that deliver them in torque (current)
+    mode: their rotors add to the drive train's inertia; their back-EMF is the
+    driver's business.
+    """
+
+    def __init__(self, layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike],
+                 motors: Any = None) -> None:
         self.layout = layout = as_layout(layout)
+        if motors is not None:
+            self.motors = motors_for(layout, motors)
         n, self._limits = len(layout), layout.torque_limits
         if callable(torques):
             self._source = torques
@@ -117,6 +132,10 @@ class Torques(TorqueSource):
         raw = call_user("wheel_torques", self._source, t, eta, zeta, expected=self._expected)
         return np.clip(user_vector("wheel_torques", raw, len(self.layout), t, self._expected),
                        -self._limits, self._limits)
+
+    def evaluate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        return self(t, eta, zeta, s), NO_STATE
 
 
 def torque_law(layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike] | TorqueSource
@@ -184,6 +203,19 @@ class WheelDrive(Wrench):
                  s: np.ndarray = NO_STATE) -> np.ndarray:
         return self._h_t @ self.wheel_torques(t, eta, zeta, s)
 
+    @property
+    def power_names(self) -> tuple[str, ...]:
+        """The work channels of :meth:`evaluate`: the wheels' work, then the motors'."""
+        return ("W_input", *self.wheel_torques.power_names)
+
+    def evaluate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """The body wrench and the powers (W) of :attr:`power_names`: the wheels' work
+        ``sum tau_w phidot`` first."""
+        torques, electrical = self.wheel_torques.evaluate(t, eta, zeta, s)
+        return self._h_t @ torques, np.concatenate([[torques @ (self._h_t.T @ zeta)],
+                                                    electrical])
+
     def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray,
                 states: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Wheel spin rates and torques at the stored states (:func:`wheel_signals`)."""
@@ -217,6 +249,25 @@ class SkidSteerDrive(Wrench):
                  s: np.ndarray = NO_STATE) -> np.ndarray:
         _, longitudinal, lateral = self._forces(t, eta, zeta, s)
         return wheel_wrench(self.layout, longitudinal, lateral)
+
+    @property
+    def power_names(self) -> tuple[str, ...]:
+        """The work channels of :meth:`evaluate`: the wheels' (motors') work, the tyres'
+        dissipation, then the motors' electrical flows."""
+        return ("W_input", "W_tyres", *self.wheel_torques.power_names)
+
+    def evaluate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """The contact wrench and the powers (W): the wheels' work ``sum tau_w phidot``
+        (no longitudinal slip: ``phidot = v_long / r_w``), the tyres' ``tau . zeta`` minus it
+        (rolling resistance and lateral skidding, <= 0), the motors' electrical flows."""
+        torques, electrical = self.wheel_torques.evaluate(t, eta, zeta, s)
+        longitudinal, lateral = contact_forces(self.layout, self.loads, self.friction, zeta,
+                                               torques)
+        wrench = wheel_wrench(self.layout, longitudinal, lateral)
+        v_long, _ = contact_velocities(self.layout, zeta)
+        traction = torques @ (v_long / self.layout.radii)
+        return wrench, np.concatenate([[traction, wrench @ zeta - traction], electrical])
 
     def powers(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
                ) -> tuple[float, float]:

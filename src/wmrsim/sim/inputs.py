@@ -184,6 +184,13 @@ class Schedule:
         """Times (s) at which the schedule jumps: a piecewise schedule's switch times."""
         return tuple(self.times.tolist()) if self.kind == PIECEWISE else ()
 
+    def bound(self) -> float:
+        """The largest magnitude any channel reaches at any time (``|offset| + |amplitude|``
+        for a sine; a table's rows, between which it interpolates)."""
+        if self.kind == SINE:
+            return float(np.max(np.abs(self.values[0]) + np.abs(self.values[1])))
+        return float(np.max(np.abs(self.values)))
+
     @property
     def is_zero(self) -> bool:
         """True when every channel is zero at all times."""

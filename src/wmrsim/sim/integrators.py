@@ -43,6 +43,14 @@ class OdeProblem:
     position_rate: Callable[[np.ndarray], np.ndarray]
     stiff_matrix: np.ndarray | None = None
     state_names: tuple[str, ...] = ()
+    #: The last ``n_work`` components accumulate works (J): integrated like the rest, but a
+    #: large work is not a blow-up (only a non-finite one is).
+    n_work: int = 0
+
+    def limited(self, x: np.ndarray) -> np.ndarray:
+        """The components the blow-up limit applies to (all but the works), of a state or a
+        stack of states."""
+        return x[..., :x.shape[-1] - self.n_work]
 
     def component(self, index: int) -> str:
         """The name of state component ``index`` (``x[index]`` when unnamed)."""

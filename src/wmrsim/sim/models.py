@@ -307,71 +307,100 @@ class RigidBody(Model):
     # -- the equations as first-order problems
 
     def body_frame_problem(self) -> OdeProblem:
-        """State ``x = [eta, zeta]``; ``x_dot = [J(psi) zeta, D^-1 (tau - n - B zeta)]``.
+        """State ``x = [eta, zeta, s, W]``; ``x_dot = [J(psi) zeta, D^-1 (tau - n - B zeta),
+        s_dot, P]``.
 
-        The friction ``-D^-1 B zeta`` is the constant stiff part offered to the
-        implicit Euler variants.
+        ``s`` are the drive's own states (motor currents, speed-loop integrators;
+        none for a plain wrench), ``W`` the work channels of :meth:`work_names`
+        (J), integrated with the motion so the energy balance holds to the
+        integrator's accuracy. The friction ``-D^-1 B zeta`` is the constant
+        stiff part offered to the implicit Euler variants.
         """
-        robot, wrench, source = self.robot, self.wrench, self.states()
-        p = parameter_vector(robot)
+        robot, source = self.robot, self.states()
+        evaluate, _ = self._evaluator()
+        p, b = parameter_vector(robot), robot.viscous
+        k = 0 if source is None else source.size
 
         def position_rate(x: np.ndarray) -> np.ndarray:
             return body_to_inertial(x[2], x[3:6])
 
-        if source is None:
-            def rhs(t: float, x: np.ndarray) -> np.ndarray:
-                tau = wrench(t, x[:3], x[3:])
-                _, _, psi, u, v, r = x.tolist()
-                return np.array(equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
-                                                     float(tau[0]), float(tau[1]),
-                                                     float(tau[2])))
-        else:  # the drive's own states (motor currents, speed-loop integrators) follow
-            def rhs(t: float, x: np.ndarray) -> np.ndarray:
-                eta, zeta, s = x[:3], x[3:6], x[6:]
-                tau = wrench(t, eta, zeta, s)
-                _, _, psi, u, v, r = x[:6].tolist()
-                body = equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
-                                            float(tau[0]), float(tau[1]), float(tau[2]))
-                return np.concatenate([body, source.rate(t, eta, zeta, s)])
+        def rhs(t: float, x: np.ndarray) -> np.ndarray:
+            eta, zeta, s = x[:3], x[3:6], x[6:6 + k]
+            tau, powers = evaluate(t, eta, zeta, s)
+            _, _, psi, u, v, r = x[:6].tolist()
+            body = equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
+                                        float(tau[0]), float(tau[1]), float(tau[2]))
+            viscous = -(b[0] * u * u + b[1] * v * v + b[2] * r * r)
+            own = source.rate(t, eta, zeta, s) if k else NO_STATE
+            return np.concatenate([body, own, powers[:1], [viscous], powers[1:]])
 
         return OdeProblem(rhs, 3, position_rate, self._stiff(self.friction_block()),
-                          self._state_names(BODY_STATES))
+                          self._state_names(BODY_STATES), len(self.work_names()))
 
     def states(self) -> TorqueSource | None:
         """The wheel-torque source behind the wrench when it has states of its own, else None."""
         source = _wheel_source(self.wrench)
         return source if source is not None and source.size else None
 
+    def _evaluator(self) -> tuple[Callable[..., tuple[np.ndarray, np.ndarray]],
+                                  tuple[str, ...]]:
+        """``evaluate(t, eta, zeta, s) -> (tau, powers)`` and the powers' work names: a wheel
+        drive's own, or for any other wrench its power ``tau . zeta``."""
+        wrench = self.wrench
+        if isinstance(wrench, WheelDrive | SkidSteerDrive):
+            return wrench.evaluate, wrench.power_names
+
+        def evaluate(t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+            tau = wrench(t, eta, zeta)
+            return tau, np.array([tau[0] * zeta[0] + tau[1] * zeta[1] + tau[2] * zeta[2]])
+
+        return evaluate, ("W_input",)
+
+    def work_names(self) -> tuple[str, ...]:
+        """The work channels a run integrates (J): ``W_input`` (the wrench's or the wheels'
+        work), ``W_viscous`` (<= 0), then the drive's own (``W_tyres``; the motors'
+        ``W_electrical``, ``W_copper``, ``W_gearbox``)."""
+        names = self._evaluator()[1]
+        return (names[0], "W_viscous", *names[1:])
+
     def _stiff(self, block: np.ndarray) -> np.ndarray:
-        """The stiff matrix of ``[eta, velocities, s]``: ``block`` for the velocities, the
-        source's own linear part for its states."""
+        """The stiff matrix of ``[eta, velocities, s, W]``: ``block`` for the velocities, the
+        source's own linear part for its states, none for the works."""
         source = self.states()
         k = 0 if source is None else source.size
-        stiff = np.zeros((6 + k, 6 + k))
+        size = 6 + k + len(self.work_names())
+        stiff = np.zeros((size, size))
         stiff[3:6, 3:6] = block
         if k:
-            stiff[6:, 6:] = source.state_stiffness()
+            stiff[6:6 + k, 6:6 + k] = source.state_stiffness()
         return stiff
 
     def _state_names(self, names: tuple[str, ...]) -> tuple[str, ...]:
         source = self.states()
-        return names if source is None else (*names, *source.state_names)
+        own = () if source is None else source.state_names
+        return (*names, *own, *(f"{name} (work, J)" for name in self.work_names()))
 
     def inertial_frame_problem(self) -> OdeProblem:
-        """State ``[eta, eta_dot]``; ``x_dot = [eta_dot, D_eta^-1 (tau_eta - n_eta + J tau_f)]``."""
-        robot, wrench, source = self.robot, self.wrench, self.states()
+        """State ``[eta, eta_dot, s, W]``; ``x_dot = [eta_dot, D_eta^-1 (tau_eta - n_eta +
+        J tau_f), s_dot, P]`` (``s`` and ``W`` as in :meth:`body_frame_problem`)."""
+        robot, source = self.robot, self.states()
+        evaluate, _ = self._evaluator()
+        b = np.asarray(robot.viscous)
+        k = 0 if source is None else source.size
 
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
-            eta, eta_dot, s = x[:3], x[3:6], x[6:]
+            eta, eta_dot, s = x[:3], x[3:6], x[6:6 + k]
             zeta = inertial_to_body(eta[2], eta_dot)
-            tau = wrench(t, eta, zeta) if source is None else wrench(t, eta, zeta, s)
+            tau, powers = evaluate(t, eta, zeta, s)
             eta_ddot = inertial_forward_dynamics(robot, eta, eta_dot,
                                                  inertial_wrench(eta[2], tau))
-            if source is None:
-                return np.concatenate([eta_dot, eta_ddot])
-            return np.concatenate([eta_dot, eta_ddot, source.rate(t, eta, zeta, s)])
+            own = source.rate(t, eta, zeta, s) if k else NO_STATE
+            return np.concatenate([eta_dot, eta_ddot, own, powers[:1], [-(b @ zeta**2)],
+                                   powers[1:]])
 
-        return OdeProblem(rhs, 3, lambda x: x[3:6], None, self._state_names(INERTIAL_STATES))
+        return OdeProblem(rhs, 3, lambda x: x[3:6], None, self._state_names(INERTIAL_STATES),
+                          len(self.work_names()))
 
     def friction_block(self) -> np.ndarray:
         """``-D^-1 B`` (1/s): the linear friction part of ``zeta_dot`` (with motors, ``B``
@@ -434,7 +463,8 @@ class RigidBody(Model):
                                   robot=self.robot, **meta, **more)
         else:
             source = self.states()
-            start = NO_STATE if source is None else source.initial()
+            start = np.concatenate([NO_STATE if source is None else source.initial(),
+                                    np.zeros(len(self.work_names()))])
             if options.frame == "body":
                 problem, x0 = self.body_frame_problem(), np.concatenate([eta0, zeta0, start])
             else:
@@ -451,7 +481,8 @@ class RigidBody(Model):
             raise failure.error(build(warnings=tuple(notes)))
         trajectory = build(message=message)
         if hasattr(self.wrench, "signals"):  # inputs with signals of their own: wheel speeds
-            own = None if self.states() is None else run.states[:, 6:]
+            source = self.states()
+            own = None if source is None else run.states[:, 6:6 + source.size]
             trajectory = replace(trajectory, extra=self.wrench.signals(
                 trajectory.t, trajectory.eta, trajectory.zeta, own))
         energy_notes = self._energy_notes(trajectory)
@@ -462,9 +493,12 @@ class RigidBody(Model):
     def _trajectory(self, times: np.ndarray, states: np.ndarray, frame: str, **meta: object
                     ) -> Trajectory:
         """Rebuild body velocities, wrenches and accelerations at the stored states."""
-        eta, velocity, own = states[:, :3], states[:, 3:6], states[:, 6:]
+        source = self.states()
+        k = 0 if source is None else source.size
+        eta, velocity, own = states[:, :3], states[:, 3:6], states[:, 6:6 + k]
+        works = dict(zip(self.work_names(), states[:, 6 + k:].T, strict=True))
         zeta = velocity if frame == "body" else inertial_to_body(eta[:, 2], velocity)
-        if self.states() is None:
+        if source is None:
             tau = np.array([self.wrench(t, e, z) for t, e, z in zip(times, eta, zeta,
                                                                     strict=True)])
         else:
@@ -472,7 +506,8 @@ class RigidBody(Model):
                                                                           strict=True)])
         tau = tau.reshape(len(times), 3)
         zeta_dot = forward_dynamics(self.robot, zeta, tau)
-        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=self.robot, frame=frame, **meta)
+        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=self.robot, frame=frame,
+                          work=works, **meta)
 
     def _energy_notes(self, trajectory: Trajectory) -> list[str]:
         if not self.wrench.is_zero or self.robot.has_friction or len(trajectory) < 2:
@@ -620,28 +655,39 @@ class DifferentialDrive(Model):
         robot, torques, h_t, alpha = self.robot, self.wheel_torques, self._h_t, self.alpha
         k, extra = torques.size, torques.body_damping()
         reduced = self.form == "reduced"
-        width = 2 if reduced else 3
+        width, b = (2 if reduced else 3), np.asarray(robot.viscous)
+        works = self.work_names()
 
         def velocity(x: np.ndarray) -> np.ndarray:
             return np.array([x[3], 0.0, x[4]]) if reduced else x[3:6]
 
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
-            eta, zeta, s = x[:3], velocity(x), x[3 + width:]
-            tau = h_t @ torques(t, eta, zeta, s)
+            eta, zeta, s = x[:3], velocity(x), x[3 + width:3 + width + k]
+            tau_w, electrical = torques.evaluate(t, eta, zeta, s)
+            tau = h_t @ tau_w
             if reduced:
                 accel = reduced_acceleration(robot, zeta[0], zeta[2], tau[0], tau[2])
             else:
                 accel, _ = constrained_acceleration(robot, alpha, zeta, tau)
-            rates = [body_to_inertial(x[2], zeta), accel]
-            return np.concatenate(rates + [torques.rate(t, eta, zeta, s)] if k else rates)
+            own = torques.rate(t, eta, zeta, s) if k else NO_STATE
+            return np.concatenate([body_to_inertial(x[2], zeta), accel, own,
+                                   [tau_w @ (h_t.T @ zeta), -(b @ zeta**2)], electrical])
 
-        stiff = np.zeros((3 + width + k, 3 + width + k))
+        size = 3 + width + k + len(works)
+        stiff = np.zeros((size, size))
         stiff[3:3 + width, 3:3 + width] = (reduced_damping(robot, extra) if reduced
                                            else constrained_damping(robot, alpha, extra))
         if k:
-            stiff[3 + width:, 3 + width:] = torques.state_stiffness()
-        names = (*(REDUCED_STATES if reduced else BODY_STATES), *torques.state_names)
-        return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], velocity(x)), stiff, names)
+            stiff[3 + width:3 + width + k, 3 + width:3 + width + k] = torques.state_stiffness()
+        names = (*(REDUCED_STATES if reduced else BODY_STATES), *torques.state_names,
+                 *(f"{name} (work, J)" for name in works))
+        return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], velocity(x)), stiff, names,
+                          len(works))
+
+    def work_names(self) -> tuple[str, ...]:
+        """The work channels a run integrates (J): the wheels' work ``W_input``,
+        ``W_viscous``, then the motors' (``W_electrical``, ``W_copper``, ``W_gearbox``)."""
+        return ("W_input", "W_viscous", *self.wheel_torques.power_names)
 
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
@@ -651,7 +697,8 @@ class DifferentialDrive(Model):
                                  "the model's fastest decay rate")
         _warn(notes)
         velocity = zeta0[[0, 2]] if self.form == "reduced" else zeta0
-        start = np.concatenate([eta0, velocity, self.wheel_torques.initial()])
+        start = np.concatenate([eta0, velocity, self.wheel_torques.initial(),
+                                np.zeros(len(self.work_names()))])
         run = integrate_problem(problem, options.method, start, grid,
                                 implicit=options.implicit_damping, rtol=options.rtol,
                                 atol=options.atol)
@@ -670,11 +717,13 @@ class DifferentialDrive(Model):
         """Body velocities, wrenches, accelerations and wheel signals at the stored states."""
         robot, layout = self.robot, self.layout
         eta = states[:, :3]
+        k, first = self.wheel_torques.size, 5 if self.form == "reduced" else 6
         if self.form == "reduced":
             zeta = np.column_stack([states[:, 3], np.zeros(len(times)), states[:, 4]])
-            own = states[:, 5:]
         else:
-            zeta, own = states[:, 3:6], states[:, 6:]
+            zeta = states[:, 3:6]
+        own = states[:, first:first + k]
+        work = dict(zip(self.work_names(), states[:, first + k:].T, strict=True))
         tau_w = np.array([self.wheel_torques(t, e, z, s) for t, e, z, s in
                           zip(times, eta, zeta, own, strict=True)]).reshape(-1, 2)
         tau = layout.wrench(tau_w)
@@ -692,7 +741,8 @@ class DifferentialDrive(Model):
         extra.update(self.wheel_torques.signals(times, eta, zeta, own))
         if self.form == "multiplier":
             extra["drift"] = np.abs(zeta[:, 1])
-        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=robot, extra=extra, **meta)
+        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=robot, extra=extra, work=work,
+                          **meta)
 
     def _slip_note(self, trajectory: Trajectory) -> str | None:
         """Warn (and return the text) or raise when ``|F_lat| > mu m g``; None when it holds."""

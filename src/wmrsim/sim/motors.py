@@ -38,11 +38,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.physics import equations
 from wmrsim.physics.drivetrain import DCMotor, back_emf_damping, motors_for
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
 from wmrsim.sim.drives import NO_STATE, TorqueSource
+from wmrsim.sim.inputs import Schedule
 from wmrsim.validation import call_user, finite_vector, positive_number, user_vector
 
 #: The commands a motor drive takes, by name.
@@ -172,8 +173,11 @@ class MotorDrive(TorqueSource):
             self._command = _command_law("voltages", voltages, n, "V")
         elif self.command == "duty":
             self._command = _command_law("duty", duty, n, "duty cycles in [-1, 1]")
-            if not callable(duty) and np.any(np.abs(self._command(0.0, None, None)) > 1.0):
-                raise ConfigError("duty", np.asarray(duty).tolist(), "duty cycles in [-1, 1]")
+            reach = duty.bound() if isinstance(duty, Schedule) else None if callable(duty) \
+                else float(np.max(np.abs(self._command(0.0, None, None))))
+            if reach is not None and reach > 1.0:
+                raise ConfigError("duty", Text(f"a duty cycle reaching {reach:g}"),
+                                  "duty cycles in [-1, 1] (a fraction of the supply voltage)")
         else:
             self._command = _command_law("speeds", speeds, n, "wheel speeds, rad/s")
         self.breakpoints = self._command.breakpoints
@@ -203,59 +207,76 @@ class MotorDrive(TorqueSource):
 
     # -- the motor equations at one state
 
-    def _voltage(self, t: float, eta: np.ndarray, zeta: np.ndarray, phidot: np.ndarray,
-                 s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Terminal voltages (V), with the set-points and errors of a speed loop (rad/s)."""
+    def _command_voltage(self, t: float, eta: np.ndarray, zeta: np.ndarray, phidot: np.ndarray,
+                         s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The commanded terminal voltages (V), the command itself, and a speed loop's
+        ``(error, unclipped voltage)`` (rad/s, V)."""
         command = self._command(t, eta, zeta)
         if self.command == "voltages":
             return np.clip(command, -self._voltage_limit, self._voltage_limit), command, None
         if self.command == "duty":
             return np.clip(command, -1.0, 1.0) * self._supply, command, None
         error = command - phidot
-        integral = s[-len(self.layout):]
-        raw = self.loop.kp * error + self.loop.ki * integral
+        raw = self.loop.kp * error + self.loop.ki * s[-len(self.layout):]
         if self.loop.feedforward:
             raw = raw + self._k["back_emf_constant"] * self._k["gear_ratio"] * command
         return np.clip(raw, -self._voltage_limit, self._voltage_limit), command, \
             np.stack([error, raw])
 
-    def _current(self, voltage: np.ndarray, phidot: np.ndarray, s: np.ndarray) -> np.ndarray:
-        k = self._k
-        if self._dynamic:
-            current = s[:len(self.layout)]
-        else:
-            current = equations.quasi_static_current(voltage, phidot, k["resistance"],
-                                                     k["back_emf_constant"], k["gear_ratio"])
-        return np.clip(current, -self._current_limit, self._current_limit)
-
-    def _torques(self, current: np.ndarray, phidot: np.ndarray) -> np.ndarray:
-        k = self._k
-        torques = equations.gearbox_torque(current, phidot, k["torque_constant"],
-                                           k["gear_ratio"], k["efficiency"])
-        return np.clip(torques, -self._torque_limit, self._torque_limit)
-
-    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray,
-                 s: np.ndarray = NO_STATE) -> np.ndarray:
+    def _operating_point(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray
+                         ) -> dict[str, Any]:
+        """Everything of the motors at one state: spin rates, the terminal voltage they see
+        (the command's, or the lower one a driver holding its current limit applies), the
+        currents, their rates (with inductance) and the wheel torques."""
+        k, n = self._k, len(self.layout)
         phidot = self._h @ zeta
-        voltage, _, _ = self._voltage(t, eta, zeta, phidot, s)
-        return self._torques(self._current(voltage, phidot, s), phidot)
+        voltage, command, loop = self._command_voltage(t, eta, zeta, phidot, s)
+        emf = k["back_emf_constant"] * k["gear_ratio"] * phidot
+        if self._dynamic:
+            current = s[:n]
+            rate = equations.motor_current_rate(voltage, current, phidot, k["resistance"],
+                                                k["inductance"], k["back_emf_constant"],
+                                                k["gear_ratio"])
+            held = (np.abs(current) >= self._current_limit) & (rate * current > 0)
+            rate = np.where(held, 0.0, rate)  # the driver holds the current at its limit
+        else:
+            raw = equations.quasi_static_current(voltage, phidot, k["resistance"],
+                                                 k["back_emf_constant"], k["gear_ratio"])
+            current, rate = np.clip(raw, -self._current_limit, self._current_limit), None
+            held = current != raw
+        # a driver that holds the current applies the voltage that keeps it: R i + e
+        voltage = np.where(held, k["resistance"] * current + emf, voltage)
+        torques = np.clip(equations.gearbox_torque(current, phidot, k["torque_constant"],
+                                                   k["gear_ratio"], k["efficiency"]),
+                          -self._torque_limit, self._torque_limit)
+        return {"phidot": phidot, "voltage": voltage, "current": current, "rate": rate,
+                "torques": torques, "command": command, "loop": loop}
+
+    #: The electrical work channels: supplied, lost in the windings, lost in the gearbox (J).
+    power_names = ("W_electrical", "W_copper", "W_gearbox")
+
+    def evaluate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray = NO_STATE
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Wheel torques (N m) and the powers (W) of :attr:`power_names`: ``sum V i``,
+        ``-sum R i^2`` and ``-sum (N k_t i - tau_w) phidot`` (losses as negative work)."""
+        point = self._operating_point(t, eta, zeta, s)
+        return point["torques"], self._powers(point)[:3] * np.array([1.0, -1.0, -1.0])
+
+    def _powers(self, point: dict[str, Any]) -> np.ndarray:
+        """``[sum V i, sum R i^2, gearbox loss, sum L i^2 / 2]`` (W, W, W, J) at a point."""
+        k, current, phidot = self._k, point["current"], point["phidot"]
+        shaft = k["gear_ratio"] * k["torque_constant"] * current
+        return np.array([point["voltage"] @ current, k["resistance"] @ current**2,
+                         (shaft - point["torques"]) @ phidot, 0.5 * k["inductance"] @ current**2])
 
     def initial(self) -> np.ndarray:
         return np.zeros(self.size)
 
     def rate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray) -> np.ndarray:
-        phidot = self._h @ zeta
-        voltage, _, loop = self._voltage(t, eta, zeta, phidot, s)
-        rates = []
-        if self._dynamic:
-            k, current = self._k, s[:len(self.layout)]
-            di = equations.motor_current_rate(voltage, current, phidot, k["resistance"],
-                                              k["inductance"], k["back_emf_constant"],
-                                              k["gear_ratio"])
-            held = (np.abs(current) >= self._current_limit) & (di * current > 0)
-            rates.append(np.where(held, 0.0, di))  # the driver holds the current at its limit
-        if loop is not None:
-            error, raw = loop
+        point = self._operating_point(t, eta, zeta, s)
+        rates = [] if point["rate"] is None else [point["rate"]]
+        if point["loop"] is not None:
+            error, raw = point["loop"]
             clipped = np.abs(raw) > self._voltage_limit
             rates.append(np.where(clipped & (error * raw > 0), 0.0, error))  # anti-windup
         return np.concatenate(rates)
@@ -275,20 +296,15 @@ class MotorDrive(TorqueSource):
 
     def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray, states: np.ndarray
                 ) -> dict[str, np.ndarray]:
-        n, k = len(self.layout), self._k
+        n = len(self.layout)
         rows = []
         for ti, e, z, s in zip(t, eta, zeta, states, strict=True):
-            phidot = self._h @ z
-            voltage, command, loop = self._voltage(ti, e, z, phidot, s)
-            current = self._current(voltage, phidot, s)
-            torques = self._torques(current, phidot)
-            shaft = k["gear_ratio"] * k["torque_constant"] * current
+            point = self._operating_point(ti, e, z, s)
+            loop = point["loop"] is not None
             rows.append(np.concatenate([
-                voltage, current,
-                [voltage @ current, k["resistance"] @ current**2, (shaft - torques) @ phidot,
-                 0.5 * k["inductance"] @ current**2],
-                command - phidot if loop is not None else [],
-                command if loop is not None else []]))
+                point["voltage"], point["current"], self._powers(point),
+                point["command"] - point["phidot"] if loop else [],
+                point["command"] if loop else []]))
         table = np.array(rows).reshape(len(t), -1)
         out = dict(zip(wheel_columns("V", n), table[:, :n].T, strict=True))
         out.update(zip(wheel_columns("i", n), table[:, n:2 * n].T, strict=True))

@@ -252,9 +252,12 @@ class Integration:
     message: str
 
 
-def first_bad(x: np.ndarray) -> int | None:
-    """Index of the first non-finite component of ``x`` or one beyond the limit, else None."""
+def first_bad(x: np.ndarray, n_work: int = 0) -> int | None:
+    """Index of the first non-finite component of ``x`` or one beyond the limit, else None
+    (the last ``n_work`` components, works, count only when not finite)."""
     bad = ~(np.abs(x) <= DIVERGENCE_LIMIT)
+    if n_work:
+        bad[x.size - n_work:] = ~np.isfinite(x[x.size - n_work:])
     return int(np.argmax(bad)) if bad.any() else None
 
 
@@ -285,7 +288,7 @@ def _integrate_fixed(problem: OdeProblem, method: str, x0: np.ndarray, grid: Tim
                 if isinstance(error, ConfigError):
                     raise
                 x_next = np.full_like(x, np.nan)
-            bad = first_bad(x_next)
+            bad = first_bad(x_next, problem.n_work)
             if bad is not None:
                 if not grid.stored(i):
                     times[row], states[row] = t, x
@@ -323,7 +326,7 @@ def _integrate_adaptive(problem: OdeProblem, method: str, x0: np.ndarray, grid: 
     beyond: list[np.ndarray] = []  # the first state the solver reached beyond the limit
 
     def blow_up(t: float, x: np.ndarray) -> float:
-        margin = DIVERGENCE_LIMIT - float(np.max(np.abs(x)))
+        margin = DIVERGENCE_LIMIT - float(np.max(np.abs(problem.limited(x))))
         if not margin >= 0 and not beyond:
             beyond.append(np.array(x))
         return margin
@@ -372,16 +375,18 @@ def _integrate_adaptive(problem: OdeProblem, method: str, x0: np.ndarray, grid: 
         return Integration(times[:1], x0[None], failure, f"{method}: failed")
     states = np.asarray(solution.y, dtype=float).reshape(x0.size, -1).T
     message = f"{method}: {solution.message} ({solution.nfev} right-hand-side evaluations)"
-    if solution.status == 0 and np.all(np.abs(states) <= DIVERGENCE_LIMIT):
+    within = np.abs(problem.limited(states)) <= DIVERGENCE_LIMIT
+    if solution.status == 0 and np.all(within):
         return Integration(times, states, None, message)
-    good = np.all(np.abs(states) <= DIVERGENCE_LIMIT, axis=1)
+    good = np.all(within, axis=1)
     keep = int(np.argmin(good)) if not good.all() else states.shape[0]
     spent_budget = solution.t_events[1].size > 0 and evaluations[0] > MAX_EVALUATIONS
     if solution.t_events[0].size or (beyond and not spent_budget):  # blew up: where it did
         at = float(solution.t_events[0][-1]) if solution.t_events[0].size else (
             float(solution.t[keep - 1]) if keep else 0.0)
         state = beyond[0] if beyond else solution.y_events[0][-1]
-        index = int(np.argmax(np.where(np.isfinite(state), np.abs(state), np.inf)))
+        limited = problem.limited(state)
+        index = int(np.argmax(np.where(np.isfinite(limited), np.abs(limited), np.inf)))
         failure = Divergence(keep, at, problem.component(index), float(state[index]))
     else:
         reason = solution.message if not spent_budget else (

@@ -37,8 +37,11 @@ def run_summary(trajectory: Trajectory, wrench: ArrayLike | None = None) -> dict
     ``wrench`` (N, N, N m) with friction on every component, the balance
     ``tau = n(zeta) + B zeta``, its distance from the final velocity and the
     path radius ``|(u, v)| / |r|`` when r != 0; else None) and ``energy``
-    (kinetic energy at both ends, work of the input and of friction, and the
-    residual ``T_end - T_0 - W_in - W_friction``, all in J).
+    (kinetic energy at both ends, the work of the input — the wheels' for a
+    wheel drive — and of viscous friction, a drive's tyre dissipation and
+    motor energies, and the residual ``T_end - T_0 - W_in - W_friction -
+    W_tyres``, all in J; ``integrated`` says whether the works were integrated
+    with the run or are trapezoids of the stored rows).
     """
     final = {
         "t": float(trajectory.t[-1]),
@@ -56,19 +59,30 @@ def run_summary(trajectory: Trajectory, wrench: ArrayLike | None = None) -> dict
                 "radius": speed / abs(zeta_ss[2]) if abs(zeta_ss[2]) > 1e-12 else None,
             }
     energy = trajectory.kinetic_energy
-    work_in = trajectory.cumulative_work(trajectory.input_power)[-1]
-    work_friction = trajectory.cumulative_work(trajectory.friction_power)[-1]
-    return {
-        "final": final,
-        "steady_state": balance,
-        "energy": {
-            "kinetic_start": float(energy[0]),
-            "kinetic_end": float(energy[-1]),
-            "work_in": float(work_in),
-            "work_friction": float(work_friction),
-            "residual": float(energy[-1] - energy[0] - work_in - work_friction),
-        },
+    works = {name: float(values[-1]) for name, values in trajectory.works().items()}
+    summary = {
+        "kinetic_start": float(energy[0]),
+        "kinetic_end": float(energy[-1]),
+        "work_in": works["W_input"],
+        "work_friction": works["W_viscous"],
     }
+    for name, key in ENERGY_KEYS.items():
+        if name in works:
+            summary[key] = works[name]
+    summary["residual"] = float(trajectory.energy_residual[-1])
+    if "W_electrical" in works and "E_magnetic" in trajectory.extra:
+        magnetic = trajectory.extra["E_magnetic"]
+        summary["magnetic_end"] = float(magnetic[-1])
+        summary["electrical_residual"] = float(  # W_el + W_cu + W_gear - dE_mag - W_in
+            works["W_electrical"] + works["W_copper"] + works["W_gearbox"]
+            - (magnetic[-1] - magnetic[0]) - works["W_input"])
+    summary["integrated"] = bool(trajectory.work)
+    return {"final": final, "steady_state": balance, "energy": summary}
+
+
+#: Summary keys of the drive's own work channels (J; losses negative).
+ENERGY_KEYS = {"W_tyres": "work_tyres", "W_electrical": "electrical_in",
+               "W_copper": "copper_loss", "W_gearbox": "gearbox_loss"}
 
 
 @dataclass(frozen=True)

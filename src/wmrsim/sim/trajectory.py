@@ -21,6 +21,8 @@ from wmrsim.validation import floats
 
 #: Names of a trajectory's standard columns (the header of ``trajectory.csv``), SI units.
 CSV_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "u_dot", "v_dot", "r_dot", "Fx", "Fy", "Mz")
+#: The works that change the kinetic energy: ``dT = dW_input + dW_viscous + dW_tyres``.
+MECHANICAL_WORKS = ("W_input", "W_viscous", "W_tyres")
 #: Units of the CSV columns, in the same order.
 CSV_UNITS = (
     "s", "m", "m", "rad", "m/s", "m/s", "rad/s", "m/s^2", "m/s^2", "rad/s^2", "N", "N", "N m"
@@ -58,6 +60,12 @@ class Trajectory:
         Further signals of the run, e.g. wheel speeds or the lateral ground
         force of a no-slip model; written as extra CSV columns after the
         standard ones.
+    work : dict of str to ndarray (N,)
+        Works integrated with the run (J, from 0 at the start): ``W_input``
+        (the wrench's or the wheels' work), ``W_viscous``, and a drive's own
+        (``W_tyres``, ``W_electrical``, ``W_copper``, ``W_gearbox``); see
+        :meth:`works`. Empty for runs that do not integrate them (the compiled
+        kernels, files read back).
     """
 
     t: np.ndarray
@@ -73,21 +81,23 @@ class Trajectory:
     warnings: tuple[str, ...] = ()
     name: str = ""
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    work: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
         for key in ("eta", "zeta", "zeta_dot", "tau"):
             if np.shape(getattr(self, key)) != (n, 3):
                 raise ConfigError(key, f"shape {np.shape(getattr(self, key))}", f"shape ({n}, 3)")
-        extra = {}
-        for key, values in dict(self.extra).items():
-            column = np.array(floats(f"extra[{key!r}]", values, "numbers"))
-            if column.shape != (n,) or key in CSV_COLUMNS or "," in key:
-                raise ConfigError(f"extra[{key!r}]", f"shape {column.shape}",
-                                  f"shape ({n},) and a name not among the standard columns")
-            column.setflags(write=False)
-            extra[key] = column
-        object.__setattr__(self, "extra", extra)
+        for name in ("extra", "work"):
+            columns = {}
+            for key, values in dict(getattr(self, name)).items():
+                column = np.array(floats(f"{name}[{key!r}]", values, "numbers"))
+                if column.shape != (n,) or key in CSV_COLUMNS or "," in key:
+                    raise ConfigError(f"{name}[{key!r}]", f"shape {column.shape}",
+                                      f"shape ({n},) and a name not among the standard columns")
+                column.setflags(write=False)
+                columns[key] = column
+            object.__setattr__(self, name, columns)
         for key in ("t", "eta", "zeta", "zeta_dot", "tau"):
             array = getattr(self, key)
             if not (isinstance(array, np.ndarray) and array.dtype == float
@@ -102,6 +112,7 @@ class Trajectory:
         return replace(self, t=self.t[:rows], eta=self.eta[:rows], zeta=self.zeta[:rows],
                        zeta_dot=self.zeta_dot[:rows], tau=self.tau[:rows],
                        extra={key: values[:rows] for key, values in self.extra.items()},
+                       work={key: values[:rows] for key, values in self.work.items()},
                        **changes)
 
     def __len__(self) -> int:
@@ -142,15 +153,23 @@ class Trajectory:
         steps = 0.5 * (power_samples[1:] + power_samples[:-1]) * np.diff(self.t)
         return np.concatenate([[0.0], np.cumsum(steps)])
 
+    def works(self) -> dict[str, np.ndarray]:
+        """Cumulative works (J) at the stored rows: :attr:`work` when the run integrated
+        them, else trapezoids of the stored powers (``W_input`` of ``tau . zeta``,
+        ``W_viscous`` of ``-zeta^T B zeta``), which carry the output spacing's
+        quadrature error."""
+        if self.work:
+            return dict(self.work)
+        return {"W_input": self.cumulative_work(self.input_power),
+                "W_viscous": self.cumulative_work(self.friction_power)}
+
     @property
     def energy_residual(self) -> np.ndarray:
-        """``T(t) - T(0) - W_in(t) - W_friction(t)`` (J): zero for exact dynamics.
-
-        The works are trapezoidal integrals over the stored samples, so the
-        residual also carries the quadrature error of the output spacing.
-        """
-        work = self.cumulative_work(self.input_power + self.friction_power)
-        return self.kinetic_energy - self.kinetic_energy[0] - work
+        """``T(t) - T(0) - W_input(t) - W_viscous(t) - W_tyres(t)`` (J): zero for exact
+        dynamics (see :meth:`works` for how the works are integrated)."""
+        works = self.works()
+        mechanical = sum(works.get(key, 0.0) for key in MECHANICAL_WORKS)
+        return self.kinetic_energy - self.kinetic_energy[0] - mechanical
 
     @property
     def columns(self) -> tuple[str, ...]:

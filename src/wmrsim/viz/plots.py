@@ -228,18 +228,34 @@ def plot_inputs(trajectory: Trajectory) -> Figure:
     return figure
 
 
+#: How the energy figure labels each work channel (J), with its colour.
+WORK_LABELS = {
+    "W_input": ("work of the input (the wheels' work for a wheel drive)", "tab:blue"),
+    "W_viscous": ("work of viscous friction", "tab:red"),
+    "W_tyres": ("tyre dissipation (rolling, skidding)", "tab:orange"),
+    "W_electrical": ("electrical energy supplied", "tab:green"),
+    "W_copper": ("copper loss (-R i^2)", "tab:brown"),
+    "W_gearbox": ("gearbox loss", "tab:pink"),
+}
+
+
 @lean_ticks
 def plot_energy(trajectory: Trajectory) -> Figure:
-    """Kinetic energy, work of the input, friction work and the balance residual (J)."""
+    """Kinetic energy, each work channel and the balance residual (J).
+
+    The works are those the run integrated (:meth:`Trajectory.works`): the
+    input's (or the wheels'), viscous friction, and for drives the tyres' and
+    the motors' electrical energy and losses.
+    """
     figure = Figure(figsize=(10, 4.5))
     figure.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.88, wspace=0.25)
     balance, residual = figure.subplots(1, 2)
     energy = trajectory.kinetic_energy
-    work_in = trajectory.cumulative_work(trajectory.input_power)
-    friction = trajectory.cumulative_work(trajectory.friction_power)
-    balance.plot(trajectory.t, energy - energy[0], color="black", label="T(t) - T(0)")
-    balance.plot(trajectory.t, work_in, color="tab:blue", label="work of the input")
-    balance.plot(trajectory.t, friction, color="tab:red", label="work of viscous friction")
+    balance.plot(trajectory.t, energy - energy[0], color="black",
+                 label="T(t) - T(0) (with the wheels' spin)")
+    for name, values in trajectory.works().items():
+        label, colour = WORK_LABELS.get(name, (name, None))
+        balance.plot(trajectory.t, values, color=colour, label=label)
     balance.set_ylabel("energy (J)")
     residual.plot(trajectory.t, trajectory.energy_residual, color="tab:purple")
     residual.set_ylabel("residual T - T0 - W_in - W_friction (J)")

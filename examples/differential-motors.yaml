@@ -1,0 +1,30 @@
+# A differential robot driven by its DC motors: terminal voltages, not torques.
+# Wheels and rotors spin (the rotor's inertia reflected through the 30:1 gearbox
+# counts 30^2 times), the back-EMF brakes like friction, and the run records each
+# motor's voltage V_k, current i_k and the electrical power flows (docs/wheels.md).
+name: differential-motors
+robot: {mass: 8.0, inertia: 0.15, com: [0.05, 0.0]}
+friction: {viscous: [0.3, 0.3, 0.05]}
+wheels:
+  layout: differential
+  half_track: 0.15
+  wheel_radius: 0.05
+  wheel_inertia: 2.0e-4              # kg m^2, each wheel about its axle
+  motor:
+    torque_constant: 0.03            # N m/A
+    back_emf_constant: 0.03          # V s/rad (= k_t in SI)
+    resistance: 1.2                  # ohm
+    inductance: 1.0e-3               # H: the current is a state
+    gear_ratio: 30.0
+    efficiency: 0.85                 # gearbox, in the direction power flows
+    rotor_inertia: 5.0e-6            # kg m^2 (x 30^2 at the wheel)
+    current_limit: 4.0               # A, the driver's limit
+    voltage_limit: 12.0              # V
+input:
+  wheel_voltages:                    # V, left and right: go, turn left, coast on shorted motors
+    type: piecewise
+    times: [0.0, 3.0, 6.0]
+    values: [[6.0, 6.0], [3.0, 9.0], [0.0, 0.0]]
+# radau: the current (L / R = 0.8 ms) is stiff beside the motion; an implicit adaptive method
+# integrates both to 1e-10 of the energy in 2 s (rk4 needs dt = 2.5e-4 s for 1e-6)
+simulation: {duration: 9.0, dt: 1.0e-3, method: radau, output_dt: 0.01}
