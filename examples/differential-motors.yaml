@@ -1,7 +1,7 @@
 # A differential robot driven by its DC motors: terminal voltages, not torques.
-# Wheels and rotors spin (the rotor's inertia reflected through the 30:1 gearbox
-# counts 30^2 times), the back-EMF brakes like friction, and the run records each
-# motor's voltage V_k, current i_k and the electrical power flows (docs/wheels.md).
+# Wheels and rotors spin (the rotor's inertia reflected through the 15:1 gearbox
+# counts 15^2 times), the back-EMF brakes like friction, and the run records each
+# motor's voltage_k, current_k and the electrical power flows (docs/wheels.md).
 name: differential-motors
 robot: {mass: 8.0, inertia: 0.15, com: [0.05, 0.0]}
 friction: {viscous: [0.3, 0.3, 0.05]}
@@ -15,10 +15,10 @@ wheels:
     back_emf_constant: 0.03          # V s/rad (= k_t in SI)
     resistance: 1.2                  # ohm
     inductance: 1.0e-3               # H: the current is a state
-    gear_ratio: 30.0
+    gear_ratio: 15.0
     efficiency: 0.85                 # gearbox, in the direction power flows
-    rotor_inertia: 5.0e-6            # kg m^2 (x 30^2 at the wheel)
-    current_limit: 4.0               # A, the driver's limit
+    rotor_inertia: 2.0e-5            # kg m^2 (x 15^2 at the wheel)
+    current_limit: 3.0               # A, the driver's limit: held at the start
     voltage_limit: 12.0              # V
 input:
   wheel_voltages:                    # V, left and right: go, turn left, coast on shorted motors

@@ -48,7 +48,7 @@ def test_equal_voltages_reach_the_closed_form_speed_along_the_closed_form_curve(
     np.testing.assert_allclose(trajectory.zeta[:, 0], expected, atol=1e-8)
     np.testing.assert_allclose(trajectory.zeta[:, 2], 0.0, atol=1e-12)
     current = (volts - K * N * trajectory.extra["phidot_1"]) / R  # quasi-static, L = 0
-    np.testing.assert_allclose(trajectory.extra["i_1"], current, rtol=1e-12)
+    np.testing.assert_allclose(trajectory.extra["current_1"], current, rtol=1e-12)
 
 
 def test_a_frictionless_unloaded_wheel_runs_at_the_no_load_speed():
@@ -59,7 +59,7 @@ def test_a_frictionless_unloaded_wheel_runs_at_the_no_load_speed():
     trajectory = run(MotorDrive(LAYOUT, MOTOR, voltages=[volts, volts]), duration=2.0,
                      robot=free)
     np.testing.assert_allclose(trajectory.extra["phidot_1"][-1], volts / (K * N), rtol=1e-9)
-    np.testing.assert_allclose(trajectory.extra["i_1"][-1], 0.0, atol=1e-8)
+    np.testing.assert_allclose(trajectory.extra["current_1"][-1], 0.0, atol=1e-8)
 
 
 def test_shorted_terminals_brake_with_the_back_driven_efficiency():
@@ -69,12 +69,13 @@ def test_shorted_terminals_brake_with_the_back_driven_efficiency():
     braking = B_U + 2 * N**2 * K * K / (ETA * R * R_W**2)  # back-driven: 1 / eta
     np.testing.assert_allclose(trajectory.zeta[:, 0], u0 * np.exp(-braking * trajectory.t / MASS),
                                rtol=0, atol=1e-7)
-    assert np.all(trajectory.extra["P_elec"] <= 1e-12)  # shorted: no power drawn
-    assert np.all(trajectory.extra["P_gearbox"] >= -1e-12)  # never an energy source
+    assert np.all(trajectory.extra["power_electrical"] <= 1e-12)  # shorted: no power drawn
+    assert np.all(trajectory.extra["power_gearbox"] >= -1e-12)  # never an energy source
 
 
 def electrical_balance(trajectory, robot, layout):
-    """Both sides of integral P_elec = integral (P_copper + P_gearbox) + Delta E_mag
+    """Both sides of integral power_electrical = integral (power_copper + power_gearbox)
+    + Delta energy_magnetic
     + Delta T + integral zeta^T B zeta."""
     x = trajectory.t
     extra = trajectory.extra
@@ -84,9 +85,9 @@ def electrical_balance(trajectory, robot, layout):
     friction = simpson(np.einsum("ni,i,ni->n", trajectory.zeta, np.array(robot.viscous),
                                  trajectory.zeta), x=x)
     energy = trajectory.kinetic_energy
-    supplied = simpson(extra["P_elec"], x=x)
-    lost = simpson(extra["P_copper"] + extra["P_gearbox"], x=x)
-    magnetic = extra["E_magnetic"][-1] - extra["E_magnetic"][0]
+    supplied = simpson(extra["power_electrical"], x=x)
+    lost = simpson(extra["power_copper"] + extra["power_gearbox"], x=x)
+    magnetic = extra["energy_magnetic"][-1] - extra["energy_magnetic"][0]
     return supplied, lost + magnetic + mechanical, mechanical, energy[-1] - energy[0] + friction
 
 
@@ -101,9 +102,9 @@ def test_the_electrical_energy_balance_closes(inductance):
     assert supplied > 0.5
     np.testing.assert_allclose(accounted, supplied, rtol=1e-6)
     np.testing.assert_allclose(body, mechanical, rtol=1e-6, atol=1e-8)
-    gearbox = trajectory.extra["P_gearbox"]
+    gearbox = trajectory.extra["power_gearbox"]
     assert gearbox.min() >= -1e-12 and gearbox.max() > 0.01  # both ways, never a source
-    back_driven = trajectory.extra["i_1"] * trajectory.extra["phidot_1"] < 0
+    back_driven = trajectory.extra["current_1"] * trajectory.extra["phidot_1"] < 0
     assert back_driven.any() and (~back_driven).any()
 
 
@@ -119,10 +120,10 @@ def test_the_integrated_works_close_both_balances_with_the_current_limit_held(in
     trajectory = model.simulate(options=SimulationOptions(duration=3.0, dt=1e-3,
                                                           method="radau", output_dt=0.05))
     work, extra = trajectory.work, trajectory.extra
-    assert np.abs(extra["i_1"]).max() == pytest.approx(2.0)  # the limit was reached
-    held = np.abs(extra["i_1"]) >= 2.0 - 1e-9
-    np.testing.assert_array_less(extra["V_1"][held], 9.0)  # ... and the driver lowered V
-    magnetic = extra["E_magnetic"] - extra["E_magnetic"][0]
+    assert np.abs(extra["current_1"]).max() == pytest.approx(2.0)  # the limit was reached
+    held = np.abs(extra["current_1"]) >= 2.0 - 1e-9
+    np.testing.assert_array_less(extra["voltage_1"][held], 9.0)  # ... and the driver lowered V
+    magnetic = extra["energy_magnetic"] - extra["energy_magnetic"][0]
     electrical = (work["W_electrical"] + work["W_copper"] + work["W_gearbox"] - magnetic
                   - work["W_input"])
     mechanical = trajectory.kinetic_energy - trajectory.kinetic_energy[0] - (
@@ -151,7 +152,7 @@ def test_a_duty_cycle_is_a_fraction_of_the_supply():
     by_duty = run(MotorDrive(LAYOUT, motor, duty=[0.5, 0.25]), duration=1.0)
     by_volts = run(MotorDrive(LAYOUT, motor, voltages=[6.0, 3.0]), duration=1.0)
     np.testing.assert_allclose(by_duty.zeta, by_volts.zeta, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(by_duty.extra["V_1"], 6.0)
+    np.testing.assert_allclose(by_duty.extra["voltage_1"], 6.0)
 
 
 def test_the_speed_loop_settles_on_its_set_point_and_respects_the_voltage_limit():
@@ -161,9 +162,9 @@ def test_the_speed_loop_settles_on_its_set_point_and_respects_the_voltage_limit(
     drive = MotorDrive(LAYOUT, motor, speeds=command, loop=SpeedLoop(kp=2.0, ki=20.0))
     trajectory = run(drive, duration=6.0)
     np.testing.assert_allclose(trajectory.zeta[-1], [0.5, 0.0, 0.4], atol=1e-6)
-    np.testing.assert_allclose(trajectory.extra["phidot_err_1"][-1], 0.0, atol=1e-5)
-    np.testing.assert_allclose(trajectory.extra["phidot_ref_1"], (0.5 - HALF * 0.4) / R_W)
-    assert np.abs(trajectory.extra["V_1"]).max() <= 12.0 + 1e-12
+    np.testing.assert_allclose(trajectory.extra["e_phidot_1"][-1], 0.0, atol=1e-5)
+    np.testing.assert_allclose(trajectory.extra["phidot_d_1"], (0.5 - HALF * 0.4) / R_W)
+    assert np.abs(trajectory.extra["voltage_1"]).max() <= 12.0 + 1e-12
 
 
 def test_anti_windup_keeps_a_saturated_loop_from_overshooting():
@@ -176,7 +177,7 @@ def test_anti_windup_keeps_a_saturated_loop_from_overshooting():
                                 "wheel speeds")
     trajectory = run(MotorDrive(LAYOUT, motor, speeds=speeds), duration=5.0)
     after = trajectory.t > 2.0
-    assert np.abs(trajectory.extra["V_1"][~after]).max() == pytest.approx(6.0)
+    assert np.abs(trajectory.extra["voltage_1"][~after]).max() == pytest.approx(6.0)
     assert trajectory.extra["phidot_1"][after].max() < 1.2 * 6.0 / (K * N)
     np.testing.assert_allclose(trajectory.extra["phidot_1"][-1], reachable, rtol=1e-5)
 

@@ -217,7 +217,7 @@ def test_motor_inputs_in_a_scenario_are_the_motor_drive_of_the_api():
                      "input": {"cmd_vel": [0.4, 0.5]},
                      "simulation": {**simulation, "duration": 6.0}}).simulate()
     np.testing.assert_allclose(tracked.zeta[-1], [0.4, 0.0, 0.5], atol=1e-6)
-    assert "phidot_ref_1" in tracked.extra
+    assert "phidot_d_1" in tracked.extra
 
 
 def test_torque_inputs_with_a_motor_block_count_the_rotor_inertia():

@@ -583,9 +583,9 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
 
 #: Units and table columns of each wheel input (``k`` = 1..n wheels).
 _WHEEL_INPUT_UNITS = {"wheel_torques": (WHEEL_TORQUE_UNITS, "tau_w"),
-                      "wheel_voltages": ("V, one per wheel", "V"),
+                      "wheel_voltages": ("V, one per wheel", "voltage"),
                       "wheel_duty": ("duty cycles in [-1, 1], one per wheel", "duty"),
-                      "wheel_speeds": ("rad/s, one per wheel", "phidot_ref")}
+                      "wheel_speeds": ("rad/s, one per wheel", "phidot_d")}
 
 
 def _motors(section: WheelsSection, layout: WheelLayout) -> tuple[DCMotor, ...] | None:

@@ -20,13 +20,16 @@ Each is a constant, a :class:`~wmrsim.sim.inputs.Schedule` or a callable
 with inductance carries its current as a state, a speed loop its integrators;
 the wheel models integrate them with the body (:class:`~wmrsim.sim.drives.TorqueSource`).
 
-Trajectory columns (``k`` = 1..n in the layout's order): ``V_k`` (V),
-``i_k`` (A), and the totals ``P_elec`` (W, ``sum V i``), ``P_copper`` (W,
-``sum R i^2``), ``P_gearbox`` (W, the gearbox loss ``sum (N k_t i - tau_w)
-phidot``) and ``E_magnetic`` (J, ``sum L i^2 / 2``); a speed loop adds
-``phidot_ref_k`` and ``phidot_err_k`` (rad/s). With ``k_t = k_e`` (SI) the
-electrical balance is ``integral P_elec = integral (P_copper + P_gearbox +
-tau_w . phidot) + E_magnetic(t) - E_magnetic(0)``.
+Trajectory columns (``k`` = 1..n in the layout's order; docs/scenario-files.md,
+"Column names"): ``voltage_k`` (V, at the terminals), ``current_k`` (A), and the
+totals ``power_electrical`` (W, ``sum V i``), ``power_copper`` (W, ``sum R i^2``),
+``power_gearbox`` (W, the gearbox loss ``sum (N k_t i - tau_w) phidot``) and
+``energy_magnetic`` (J, ``sum L i^2 / 2``); a speed loop adds ``phidot_d_k``
+(the set-point) and ``e_phidot_k`` (set-point minus spin rate), rad/s. With
+``k_t = k_e`` (SI) the electrical balance is ``integral power_electrical =
+integral (power_copper + power_gearbox + tau_w . phidot) + energy_magnetic(t) -
+energy_magnetic(0)``; the runs integrate it (``W_electrical``, ``W_copper``,
+``W_gearbox`` in :attr:`~wmrsim.sim.trajectory.Trajectory.work`).
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ COMMANDS = ("voltages", "duty", "speeds")
 class SpeedLoop:
     """A per-wheel PI speed loop on the motor voltage.
 
-    ``V = k_e N phidot_ref + kp e + ki integral(e)`` with ``e = phidot_ref -
+    ``V = k_e N phidot_d + kp e + ki integral(e)`` with ``e = phidot_d -
     phidot`` (rad/s), clipped to the motor's voltage limit (the smaller of
     ``voltage_limit`` and ``supply_voltage``, if given); while clipped, the
     integrator stops where integrating would push further into the limit.
@@ -66,7 +69,7 @@ class SpeedLoop:
     ki : float
         Integral gain, V per rad, >= 0.
     feedforward : bool
-        Add the back-EMF ``k_e N phidot_ref`` of the set-point.
+        Add the back-EMF ``k_e N phidot_d`` of the set-point.
     """
 
     kp: float = 2.0
@@ -100,7 +103,7 @@ def _command_law(path: str, command: Any, n: int, unit: str) -> Callable[..., np
 
 
 def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.ndarray]:
-    """Wheel-speed set-points ``phidot_ref = H zeta_ref`` (rad/s) of a body velocity command.
+    """Wheel-speed set-points ``phidot_d = H zeta_ref`` (rad/s) of a body velocity command.
 
     ``cmd_vel`` gives ``[v_x m/s, omega rad/s]`` (2 channels: the robot's
     forward speed and yaw rate, ``v_y = 0``) or ``[v_x, v_y, omega]``
@@ -306,12 +309,12 @@ class MotorDrive(TorqueSource):
                 point["command"] - point["phidot"] if loop else [],
                 point["command"] if loop else []]))
         table = np.array(rows).reshape(len(t), -1)
-        out = dict(zip(wheel_columns("V", n), table[:, :n].T, strict=True))
-        out.update(zip(wheel_columns("i", n), table[:, n:2 * n].T, strict=True))
-        out.update(zip(("P_elec", "P_copper", "P_gearbox", "E_magnetic"),
+        out = dict(zip(wheel_columns("voltage", n), table[:, :n].T, strict=True))
+        out.update(zip(wheel_columns("current", n), table[:, n:2 * n].T, strict=True))
+        out.update(zip(("power_electrical", "power_copper", "power_gearbox", "energy_magnetic"),
                        table[:, 2 * n:2 * n + 4].T, strict=True))
         if self.loop is not None:
-            out.update(zip(wheel_columns("phidot_err", n), table[:, 2 * n + 4:3 * n + 4].T,
+            out.update(zip(wheel_columns("e_phidot", n), table[:, 2 * n + 4:3 * n + 4].T,
                            strict=True))
-            out.update(zip(wheel_columns("phidot_ref", n), table[:, 3 * n + 4:].T, strict=True))
+            out.update(zip(wheel_columns("phidot_d", n), table[:, 3 * n + 4:].T, strict=True))
         return out

@@ -70,8 +70,8 @@ def run_summary(trajectory: Trajectory, wrench: ArrayLike | None = None) -> dict
         if name in works:
             summary[key] = works[name]
     summary["residual"] = float(trajectory.energy_residual[-1])
-    if "W_electrical" in works and "E_magnetic" in trajectory.extra:
-        magnetic = trajectory.extra["E_magnetic"]
+    if "W_electrical" in works and "energy_magnetic" in trajectory.extra:
+        magnetic = trajectory.extra["energy_magnetic"]
         summary["magnetic_end"] = float(magnetic[-1])
         summary["electrical_residual"] = float(  # W_el + W_cu + W_gear - dE_mag - W_in
             works["W_electrical"] + works["W_copper"] + works["W_gearbox"]

@@ -206,23 +206,31 @@ def plot_comparison(runs: list[Trajectory]) -> Figure:
     return figure
 
 
+#: Per-wheel signals the inputs figure draws when a run has them: prefix, axis label, unit.
+WHEEL_PANELS = (("tau_w_", "wheel torques", "N m"), ("voltage_", "motor voltages", "V"),
+                ("current_", "motor currents", "A"))
+
+
 @lean_ticks
 def plot_inputs(trajectory: Trajectory) -> Figure:
-    """The applied wrench in body axes against time, and wheel torques when the run has them."""
-    wheel_keys = [key for key in trajectory.extra if key.startswith("tau_w_")]
-    rows = 2 if wheel_keys else 1
+    """The applied wrench in body axes against time; wheel torques, and for motors their
+    voltages and currents, when the run has them."""
+    panels = [(label, unit, [key for key in trajectory.extra if key.startswith(prefix)])
+              for prefix, label, unit in WHEEL_PANELS]
+    panels = [panel for panel in panels if panel[2]]
+    rows = 1 + len(panels)
     figure = Figure(figsize=(10, 3.2 * rows + 0.6))
     figure.subplots_adjust(left=0.08, right=0.98, bottom=0.12 if rows == 1 else 0.08,
                            top=0.88 if rows == 1 else 0.92, hspace=0.25)
     axes = np.atleast_1d(figure.subplots(rows, 1, sharex=True))
     plot_components(axes[0], trajectory.t, trajectory.tau, WRENCH_LABELS,
                     "wrench at B, body axes")
-    for key in wheel_keys:
-        axes[1].plot(trajectory.t, trajectory.extra[key], label=f"{key} (N m)")
-    if wheel_keys:
-        axes[1].set_ylabel("wheel torques")
-        axes[1].grid(True, alpha=0.3)
-        axes[1].legend(loc="best", fontsize="small")
+    for ax, (label, unit, keys) in zip(axes[1:], panels, strict=True):
+        for key in keys:
+            ax.plot(trajectory.t, trajectory.extra[key], label=f"{key} ({unit})")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("t (s)")
     figure.suptitle(f"{trajectory.name or 'run'}: inputs")
     return figure
