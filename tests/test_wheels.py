@@ -173,3 +173,68 @@ def test_wheel_forces_add_up_to_the_body_force():
     moments = (positions[None, :, 0] * forces[:, :, 1] - positions[None, :, 1] * forces[:, :, 0])
     np.testing.assert_allclose(moments.sum(axis=1), run.tau[:, 2], atol=1e-12)
     assert layout.wheel_forces({}) is None
+
+
+def brute_force_fraction(layout, tau, limit, points=801):
+    """The largest alpha with H^T x = alpha tau, |x_i| <= limit, by a grid over the box.
+
+    H^T x parallel to tau is two linear equations: x_1 .. x_{n-2} on a grid, the last
+    two solved for; kept when inside the box. Independent of the LP and of pinv."""
+    h_t = layout.spin_matrix.T
+    tau = np.asarray(tau, dtype=float)
+    across = np.linalg.svd(tau[None, :])[2][1:]  # 2 x 3, orthonormal, perpendicular to tau
+    free, solved = across @ h_t[:, :-2], across @ h_t[:, -2:]
+    grid = np.linspace(-limit, limit, points)
+    axes = np.meshgrid(*[grid] * (len(layout) - 2), indexing="ij")
+    x_free = np.stack([a.ravel() for a in axes])
+    x_last = np.linalg.solve(solved, -free @ x_free)
+    x = np.vstack([x_free, x_last])
+    inside = np.all(np.abs(x_last) <= limit, axis=0)
+    alpha = tau @ (h_t @ x) / (tau @ tau)
+    keep = inside & (alpha >= 0)
+    best = int(np.argmax(np.where(keep, alpha, -np.inf)))
+    return float(min(alpha[best], 1.0)), x[:, best]
+
+
+@pytest.mark.parametrize("tau", [[20.0, 5.0, 1.0], [5.0, -8.0, 2.0], [0.5, 0.2, 9.0],
+                                 [-30.0, 30.0, -3.0]])
+@pytest.mark.parametrize("name", ["mecanum-4", "omni-3"])
+def test_saturated_allocation_delivers_the_most_the_limits_allow(name, tau):
+    limit = 0.2
+    layout = preset(name, torque_limit=limit)
+    allocation = layout.allocate(tau)
+    best, _ = brute_force_fraction(layout, tau, limit, points=801 if name == "mecanum-4"
+                                   else 200001)
+    uniform = 1.0 / np.max(np.abs(np.linalg.pinv(layout.spin_matrix.T) @ tau) / limit)
+    assert allocation.saturated == (best < 1.0)
+    assert allocation.fraction >= best - 1e-9  # at least as good as any grid point
+    assert allocation.fraction <= best + 2e-3 * best  # and the grid comes within its spacing
+    assert allocation.fraction >= uniform - 1e-12
+    np.testing.assert_allclose(allocation.delivered, allocation.fraction * np.array(tau),
+                               atol=1e-9)
+    assert np.abs(allocation.torques).max() <= limit * (1 + 1e-12)
+
+
+def test_the_best_allocation_takes_the_least_norm_among_the_optimal_torques():
+    """mecanum-4: one redundant wheel. Along the null-space direction the optimal torques
+    form an interval; the chosen ones are its point of least norm (checked on a fine
+    scan of that interval)."""
+    from scipy.linalg import null_space
+
+    layout = mecanum_4(torque_limit=0.2)
+    tau = np.array([20.0, 5.0, 1.0])
+    allocation = layout.allocate(tau)
+    assert allocation.fraction > 0.63  # the uniform scaling gives 0.588
+    column = null_space(layout.spin_matrix.T)[:, 0]
+    scan = allocation.torques[:, None] + np.linspace(-0.5, 0.5, 100001)[None, :] * column[:, None]
+    feasible = np.all(np.abs(scan) <= 0.2 + 1e-12, axis=0)
+    norms = np.linalg.norm(scan[:, feasible], axis=0)
+    assert np.linalg.norm(allocation.torques) <= norms.min() + 1e-12
+
+
+def test_a_layout_without_limits_or_within_them_keeps_the_least_norm_torques():
+    layout = mecanum_4()
+    allocation = layout.allocate([20.0, 5.0, 1.0])
+    assert allocation.fraction == 1.0 and not allocation.saturated
+    np.testing.assert_allclose(allocation.torques,
+                               np.linalg.pinv(layout.spin_matrix.T) @ [20.0, 5.0, 1.0])

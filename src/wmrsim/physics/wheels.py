@@ -141,13 +141,18 @@ class Allocation:
     shortfall : ndarray (3,)
         ``requested - delivered``: what the layout or the limits could not give.
     saturated : bool
-        True when a torque limit scaled the allocation down.
+        True when the torque limits kept part of the request back (``fraction < 1``).
+    fraction : float
+        The share of the request delivered along its direction (1 when nothing
+        saturates; for a layout that cannot produce every wrench, of the part
+        it can produce).
     """
 
     torques: np.ndarray
     delivered: np.ndarray
     shortfall: np.ndarray
     saturated: bool
+    fraction: float = 1.0
 
 
 #: Most wheels of one layout (real robots have 2 to 8; the maps and drawings scale with n).
@@ -253,30 +258,89 @@ class WheelLayout:
         return torques @ self.spin_matrix
 
     def allocate(self, tau: ArrayLike, exact: bool = False) -> Allocation:
-        """Least-norm wheel torques for a wrench: ``tau_w = pinv(H^T) tau``, within the limits.
+        """Wheel torques for a wrench, within the torque limits.
 
-        When a torque passes its limit, the whole allocation is scaled down
-        (keeping the wrench's direction) and ``saturated`` is set. With
-        ``exact=True`` a wrench the layout cannot produce at all (outside the
-        range of ``H^T``, e.g. a sideways force on a differential drive) is an
-        error naming the component.
+        Within the limits, the least-norm torques ``tau_w = pinv(H^T) tau``.
+        When a limit is hit, a layout that can produce every wrench (rank 3:
+        omni, mecanum) delivers the largest fraction of the request along its
+        direction that the limits allow (:func:`best_fraction`, a linear
+        programme), with the least-norm torques among those that do; other
+        layouts scale the least-norm torques down uniformly. ``saturated`` is
+        set and ``fraction`` says how much was delivered. With ``exact=True`` a
+        wrench the layout cannot produce at all (outside the range of ``H^T``,
+        e.g. a sideways force on a differential drive) is an error naming the
+        component.
         """
         tau = finite_vector("tau", tau, 3, "[F_x N, F_y N, M_z N m]")
-        torques = np.linalg.pinv(self.spin_matrix.T) @ tau
-        reachable = self.spin_matrix.T @ torques
-        missing = tau - reachable
+        h = self.spin_matrix
+        torques = np.linalg.pinv(h.T) @ tau
+        missing = tau - h.T @ torques
         scale = 1e-9 * (1.0 + np.abs(tau).max())
         if exact and np.abs(missing).max() > scale:
             component = ("F_x", "F_y", "M_z")[int(np.argmax(np.abs(missing)))]
             raise ConfigError("tau", tau.tolist(),
                               f"a wrench this {self.name} layout can produce: its {component} "
                               f"is out of reach by {np.abs(missing).max():.3g}")
-        ratio = np.max(np.abs(torques) / self.torque_limits)
-        saturated = bool(ratio > 1.0)
-        if saturated:
-            torques = torques / ratio
-        delivered = self.spin_matrix.T @ torques
-        return Allocation(torques, delivered, tau - delivered, saturated)
+        limits = self.torque_limits
+        ratio = float(np.max(np.abs(torques) / limits))
+        if ratio <= 1.0:
+            return Allocation(torques, h.T @ torques, tau - h.T @ torques, False, 1.0)
+        if self.rank == 3:
+            torques, fraction = best_fraction(h, tau, limits)
+        else:
+            torques, fraction = torques / ratio, 1.0 / ratio
+        delivered = h.T @ torques
+        return Allocation(torques, delivered, tau - delivered, fraction < 1.0 - 1e-12,
+                          min(fraction, 1.0))
+
+
+def best_fraction(spin_matrix: np.ndarray, tau: np.ndarray, limits: np.ndarray
+                  ) -> tuple[np.ndarray, float]:
+    """The most of ``tau`` (N, N, N m) the wheels can push along its direction, and how.
+
+    A linear programme (:func:`scipy.optimize.linprog`, HiGHS): maximise
+    ``alpha`` in [0, 1] subject to ``H^T tau_w = alpha tau`` and
+    ``|tau_w,i| <= limit_i``. Among the torques that deliver ``alpha* tau``,
+    the least-norm ones: with ``tau_w = alpha* pinv(H^T) tau + N z`` (``N`` an
+    orthonormal basis of the null space of ``H^T``, orthogonal to the first
+    term) the norm is smallest for the ``z`` nearest 0 inside the limits: the
+    interval's point nearest 0 for one redundant wheel (mecanum-4, four omni
+    wheels), a small QP (SLSQP from the programme's solution) for more. Returns
+    the torques (N m, n) and ``alpha*``.
+    """
+    from scipy.linalg import null_space
+    from scipy.optimize import linprog, minimize
+
+    n = spin_matrix.shape[0]
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    equality = np.column_stack([spin_matrix.T, -tau])
+    bounds = [(-limit, limit) for limit in limits] + [(0.0, 1.0)]
+    solution = linprog(cost, A_eq=equality, b_eq=np.zeros(3), bounds=bounds, method="highs")
+    if solution.status != 0:  # pragma: no cover - alpha = 0, tau_w = 0 is always feasible
+        raise ConfigError("tau", tau.tolist(), f"a wrench the wheels can push towards "
+                          f"({solution.message})")
+    alpha = float(solution.x[-1])
+    base = alpha * (np.linalg.pinv(spin_matrix.T) @ tau)
+    basis = null_space(spin_matrix.T)
+    if basis.shape[1] == 0:
+        return np.clip(base, -limits, limits), alpha
+    if basis.shape[1] == 1:
+        column = basis[:, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ends = np.stack([(-limits - base) / column, (limits - base) / column])
+        moving = np.abs(column) > 1e-14
+        low = float(np.max(np.min(ends[:, moving], axis=0)))
+        high = float(np.min(np.max(ends[:, moving], axis=0)))
+        z = min(max(0.0, low), high) if low <= high else 0.5 * (low + high)
+        return np.clip(base + z * column, -limits, limits), alpha
+    start = basis.T @ (solution.x[:n] - base)
+    margin = [{"type": "ineq", "fun": lambda z: limits - (base + basis @ z)},
+              {"type": "ineq", "fun": lambda z: limits + (base + basis @ z)}]
+    nearest = minimize(lambda z: z @ z, start, jac=lambda z: 2.0 * z, constraints=margin,
+                       method="SLSQP")
+    z = nearest.x if nearest.success else start
+    return np.clip(base + basis @ z, -limits, limits), alpha
 
 
 def as_layout(layout: Any) -> WheelLayout:
