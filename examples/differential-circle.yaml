@@ -1,5 +1,6 @@
 # Differential drive (wheel 1 left, 2 right) with its centre of mass 10 cm ahead of the
-# axle: unequal torques settle on a circle; no lateral slip, lateral force reported.
+# axle: unequal torques drive it towards a steady circle (8.0 m/s on 332 m, reached
+# well after the 60 s shown); no lateral slip, lateral force reported.
 name: differential-circle
 robot: {mass: 10.0, inertia: 0.2, com: [0.1, 0.0]}
 friction: {viscous: [0.5, 0.5, 0.3]}

@@ -290,3 +290,46 @@ def test_every_example_closes_its_energy_balance(example):
     assert abs(energy["residual"]) < 1e-6 * scale, energy
     if "electrical_residual" in energy:
         assert abs(energy["electrical_residual"]) < 1e-6 * scale, energy
+
+
+def test_the_steady_state_of_a_wheel_driven_run_comes_from_its_wheel_inputs():
+    """differential-circle: the reduced balance b_u u - m x_bc r^2 = (tau_L + tau_R)/r_w and
+    b_r r + m x_bc u r = b (tau_R - tau_L)/r_w, solved here by SciPy (8.0 m/s, a 332 m
+    circle); a motor drive under equal voltages: u = F_V / c; varying inputs: none."""
+    from scipy.optimize import fsolve
+
+    from wmrsim.io.scenario import prepare_run
+
+    _, run = prepare_run(str(Path(__file__).parents[1] / "examples" / "differential-circle.yaml"))
+    zeta, reason = run.model.steady_state(np.zeros(3))
+    m, x_bc, b_u, b_r, r_w, b = 10.0, 0.1, 0.5, 0.3, 0.1, 0.2
+    tau_l, tau_r = 0.15, 0.25
+    u, r = fsolve(lambda z: [b_u * z[0] - m * x_bc * z[1]**2 - (tau_l + tau_r) / r_w,
+                             b_r * z[1] + m * x_bc * z[0] * z[1] - b * (tau_r - tau_l) / r_w],
+                  [1.0, 0.1], xtol=1e-14)
+    assert reason == ""
+    np.testing.assert_allclose(zeta, [u, 0.0, r], rtol=1e-9)
+    assert abs(u - 8.0) < 0.01 and abs(u / r - 332.1) < 0.5
+    volts = build({"robot": {"mass": 10.0, "inertia": 0.3}, "friction": {"viscous": 0.5},
+                   "wheels": {**DIFFERENTIAL, "motor": MOTOR},
+                   "input": {"wheel_voltages": [6.0, 6.0]}})
+    force = 2 * 0.9 * 50 * 0.02 * 6.0 / (1.0 * 0.05)
+    damping = 0.5 + 2 * 0.9 * 50**2 * 0.02**2 / (1.0 * 0.05**2)
+    np.testing.assert_allclose(volts.model.steady_state(np.zeros(3))[0], [force / damping, 0, 0],
+                               rtol=1e-9, atol=1e-12)
+    varying = build({"wheels": DIFFERENTIAL, "input": {"wheel_torques": {
+        "type": "piecewise", "times": [0, 1], "values": [[1, 1], [0, 0]]}}})
+    assert varying.model.steady_state(np.zeros(3)) == (None, "none: the input varies")
+
+
+@pytest.mark.slow
+def test_a_skid_steer_run_settles_on_the_steady_state_its_summary_names():
+    from wmrsim.io.scenario import prepare_run
+
+    example = str(Path(__file__).parents[1] / "examples" / "skid-steer-turn.yaml")
+    _, run = prepare_run(example)  # 12 s: close to, not at, the steady state
+    near = run.simulate().zeta[-1]
+    zeta, reason = run.model.steady_state(near)
+    assert reason == "" and np.abs(near - zeta).max() > 1e-5
+    _, longer = prepare_run(example, duration=40.0)
+    np.testing.assert_allclose(longer.simulate().zeta[-1], zeta, atol=1e-6)

@@ -72,7 +72,9 @@ def _print_summary(outcome: RunOutcome) -> None:
     table.add_row("final velocity u, v (m/s), r (rad/s)",
                   ", ".join(f"{v:.6g}" for v in final["zeta"]))
     steady = summary["steady_state"]
-    if steady is not None:
+    if steady is not None and "none" in steady:
+        table.add_row("steady state", steady["none"])
+    elif steady is not None:
         table.add_row("steady state u, v, r", ", ".join(f"{v:.6g}" for v in steady["zeta"]))
         table.add_row("distance from steady state", f"{steady['distance']:.3g}")
         if steady["radius"] is not None:

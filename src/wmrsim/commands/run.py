@@ -284,7 +284,7 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
     simulated = time.perf_counter()
     if failure is not None:
         outputs = OutputOptions(outputs.figure_format, None, outputs.video_format)
-    summary = run_summary(trajectory, run.model.constant_wrench())
+    summary = run_summary(trajectory, steady=run.model.steady_state(trajectory.zeta[-1]))
     tracking = None
     if run.reference is not None:
         tracking = tracking_table(run.reference, trajectory.t, trajectory.eta)

@@ -22,6 +22,7 @@ N m at B in body axes. All functions are pure and accept one state (shape
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
@@ -282,6 +283,35 @@ def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -
         jacobian = coriolis_jacobian(robot, zeta) + robot.damping_matrix
         try:
             zeta = zeta - np.linalg.solve(jacobian, residual)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(zeta)):
+            return None
+    return None
+
+
+def balance_velocity(residual: Callable[[np.ndarray], np.ndarray], guess: ArrayLike,
+                     scale: float = 1.0) -> np.ndarray | None:
+    """A velocity where ``residual(zeta) = 0`` (a wrench balance), by Newton's method.
+
+    The Jacobian by central differences; for models whose input depends on the
+    velocity (wheel torques of motors, tyre forces) where :func:`steady_state`'s
+    closed-form Jacobian does not apply. ``scale`` (N) sets the tolerance
+    ``1e-11 scale``. Returns None when the iteration does not converge.
+    """
+    zeta = np.array(guess, dtype=float)
+    for _ in range(60):
+        value = residual(zeta)
+        if not np.all(np.isfinite(value)):
+            return None
+        if np.abs(value).max() <= 1e-11 * scale:
+            return zeta
+        steps = 1e-7 * (1.0 + np.abs(zeta))
+        jacobian = np.column_stack([
+            (residual(zeta + step * e) - residual(zeta - step * e)) / (2.0 * step)
+            for step, e in zip(steps, np.eye(zeta.size), strict=True)])
+        try:
+            zeta = zeta - np.linalg.solve(jacobian, value)
         except np.linalg.LinAlgError:
             return None
         if not np.all(np.isfinite(zeta)):

@@ -33,7 +33,7 @@ from wmrsim.physics.skid_steer import (
     wheel_wrench,
 )
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
-from wmrsim.sim.inputs import Wrench
+from wmrsim.sim.inputs import CONSTANT, Schedule, Wrench
 from wmrsim.validation import call_user, finite_vector, user_vector
 
 #: Wheel torques as a function of time and state: ``(t, eta, zeta) -> (n,)`` in N m.
@@ -89,6 +89,19 @@ class TorqueSource:
         """``s_dot`` (the internal states' time derivative)."""
         return NO_STATE
 
+    #: True when the command does not change with time (a constant or a constant schedule).
+    is_constant: bool = False
+
+    def steady_torques(self, zeta: np.ndarray) -> np.ndarray:
+        """The wheel torques (N m) at a steady body velocity ``zeta`` under a constant
+        command (the internal states at rest: a motor's current quasi-static)."""
+        return self(0.0, np.zeros(3), zeta, self.initial())
+
+    def steady_velocity(self) -> np.ndarray | None:
+        """A steady body velocity the source imposes by itself (a speed loop's set-points),
+        or None when the body's balance decides it."""
+        return None
+
     def state_stiffness(self) -> np.ndarray:
         """The linear part of :meth:`rate` in ``s`` (size x size, 1/s), for implicit steps."""
         return np.zeros((self.size, self.size))
@@ -123,6 +136,8 @@ class Torques(TorqueSource):
         else:
             constant = finite_vector("wheel_torques", torques, n, "wheel torques, N m")
             self._source = lambda t, eta, zeta: constant
+        self.is_constant = not callable(torques) or (isinstance(torques, Schedule)
+                                                  and torques.kind == CONSTANT)
         self._expected = (f"a callable torques(t, eta, zeta) returning {n} finite torques, one "
                           "per wheel (N m)")
         self.breakpoints = tuple(getattr(torques, "breakpoints", ()))
@@ -203,6 +218,10 @@ class WheelDrive(Wrench):
                  s: np.ndarray = NO_STATE) -> np.ndarray:
         return self._h_t @ self.wheel_torques(t, eta, zeta, s)
 
+    def steady_wrench(self, zeta: np.ndarray) -> np.ndarray:
+        """The body wrench at a steady ``zeta`` under a constant command (N, N, N m)."""
+        return self._h_t @ self.wheel_torques.steady_torques(zeta)
+
     @property
     def power_names(self) -> tuple[str, ...]:
         """The work channels of :meth:`evaluate`: the wheels' work, then the motors'."""
@@ -249,6 +268,12 @@ class SkidSteerDrive(Wrench):
                  s: np.ndarray = NO_STATE) -> np.ndarray:
         _, longitudinal, lateral = self._forces(t, eta, zeta, s)
         return wheel_wrench(self.layout, longitudinal, lateral)
+
+    def steady_wrench(self, zeta: np.ndarray) -> np.ndarray:
+        """The contact wrench at a steady ``zeta`` under a constant command (N, N, N m)."""
+        torques = self.wheel_torques.steady_torques(zeta)
+        return wheel_wrench(self.layout, *contact_forces(self.layout, self.loads, self.friction,
+                                                          zeta, torques))
 
     @property
     def power_names(self) -> tuple[str, ...]:

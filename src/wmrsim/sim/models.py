@@ -42,12 +42,16 @@ from wmrsim.physics.differential import (
 )
 from wmrsim.physics.drivetrain import with_drive_train
 from wmrsim.physics.dynamics import (
+    balance_velocity,
+    coriolis_vector,
     forward_dynamics,
+    friction_wrench,
     inertial_forward_dynamics,
     inertial_wrench,
     inverse_mass_matrix,
     kinetic_energy,
     parameter_vector,
+    steady_state,
 )
 from wmrsim.physics.equations import BODY_STATES
 from wmrsim.physics.kinematics import body_to_inertial, inertial_to_body
@@ -264,6 +268,25 @@ class Model(ABC):
     def constant_wrench(self) -> np.ndarray | None:
         """The body wrench when it is a known constant (N, N, N m), else None."""
         return None
+
+    def steady_state(self, guess: ArrayLike) -> tuple[np.ndarray | None, str]:
+        """The body velocity the run tends to under a constant input, and why when none.
+
+        Returns ``(zeta, "")`` (m/s, m/s, rad/s) or ``(None, reason)``: the input
+        varies, or no balance exists (a friction-free component).
+        """
+        return None, "none: the input varies"
+
+    def _balance(self, residual: Callable[[np.ndarray], np.ndarray], guess: np.ndarray
+                 ) -> tuple[np.ndarray | None, str]:
+        if not np.all(np.asarray(self.robot.viscous) > 0) and self._frictionless_balance():
+            return None, "none: no friction on every component, so no balance in general"
+        zeta = balance_velocity(residual, guess, 1.0 + float(np.abs(residual(guess)).max()))
+        return (zeta, "") if zeta is not None else (None, "none: no balance found")
+
+    def _frictionless_balance(self) -> bool:
+        """True when a missing viscous component leaves the balance undetermined."""
+        return True
 
     def check_storage(self, options: SimulationOptions) -> None:
         """Refuse, before anything is allocated, a run whose stored rows would not fit.
@@ -527,6 +550,34 @@ class RigidBody(Model):
         wrench = self.wrench
         return np.array(wrench.value) if isinstance(wrench, ConstantWrench) else None
 
+    def steady_state(self, guess: ArrayLike) -> tuple[np.ndarray | None, str]:
+        """The balance ``tau(zeta) = n(zeta) + B zeta`` of a constant input: a constant
+        wrench, or a wheel drive under a constant command (its wrench depends on the
+        velocity: motors' back-EMF, tyre forces); a speed loop's set-points."""
+        guess = np.asarray(guess, dtype=float)
+        tau = self.constant_wrench()
+        if tau is not None:
+            zeta = steady_state(self.robot, tau, guess=guess)
+            return (zeta, "") if zeta is not None else (
+                None, "none: no friction on every component, so no balance in general")
+        source = _wheel_source(self.wrench)
+        if source is None or not source.is_constant:
+            return None, "none: the input varies"
+        fixed = source.steady_velocity()
+        if fixed is not None:
+            return fixed, ""
+        robot, wrench = self.robot, self.wrench
+
+        def residual(zeta: np.ndarray) -> np.ndarray:
+            return (coriolis_vector(robot, zeta) - friction_wrench(robot, zeta)
+                    - wrench.steady_wrench(zeta))
+
+        return self._balance(residual, guess)
+
+    def _frictionless_balance(self) -> bool:
+        return not isinstance(self.wrench, SkidSteerDrive) and not np.any(
+            _wheel_source(self.wrench).body_damping())  # tyres or back-EMF damp it
+
 
 def _wheel_source(wrench: Wrench) -> TorqueSource | None:
     """The wheel-torque source of a wheel drive's wrench; None for other wrenches."""
@@ -683,6 +734,31 @@ class DifferentialDrive(Model):
                  *(f"{name} (work, J)" for name in works))
         return OdeProblem(rhs, 3, lambda x: body_to_inertial(x[2], velocity(x)), stiff, names,
                           len(works))
+
+    def steady_state(self, guess: ArrayLike) -> tuple[np.ndarray | None, str]:
+        """The balance of the reduced model on ``v = 0`` under a constant command:
+        ``S^T (n(S nu) + B S nu - H^T tau_w(S nu)) = 0`` for ``nu = (u, r)``; a speed loop's
+        set-points."""
+        source = self.wheel_torques
+        if not source.is_constant:
+            return None, "none: the input varies"
+        fixed = source.steady_velocity()
+        if fixed is not None:
+            return fixed, ""
+        robot, h_t = self.robot, self._h_t
+
+        def residual(nu: np.ndarray) -> np.ndarray:
+            zeta = ALLOWED_VELOCITIES @ nu
+            balance = (coriolis_vector(robot, zeta) - friction_wrench(robot, zeta)
+                       - h_t @ source.steady_torques(zeta))
+            return ALLOWED_VELOCITIES.T @ balance
+
+        nu, reason = self._balance(residual, np.asarray(guess, dtype=float)[[0, 2]])
+        return (None, reason) if nu is None else (ALLOWED_VELOCITIES @ nu, "")
+
+    def _frictionless_balance(self) -> bool:
+        viscous = np.asarray(self.robot.viscous)[[0, 2]]
+        return bool(np.any(viscous <= 0)) and not np.any(self.wheel_torques.body_damping())
 
     def work_names(self) -> tuple[str, ...]:
         """The work channels a run integrates (J): the wheels' work ``W_input``,

@@ -46,7 +46,7 @@ from wmrsim.physics import equations
 from wmrsim.physics.drivetrain import DCMotor, back_emf_damping, motors_for
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
 from wmrsim.sim.drives import NO_STATE, TorqueSource
-from wmrsim.sim.inputs import Schedule
+from wmrsim.sim.inputs import CONSTANT, Schedule
 from wmrsim.validation import call_user, finite_vector, positive_number, user_vector
 
 #: The commands a motor drive takes, by name.
@@ -127,6 +127,8 @@ def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.
         return h[:, columns] @ command(t, eta, zeta)
 
     setpoints.breakpoints = command.breakpoints  # type: ignore[attr-defined]
+    setpoints.is_constant = not callable(cmd_vel) or (  # type: ignore[attr-defined]
+        isinstance(cmd_vel, Schedule) and cmd_vel.kind == CONSTANT)
     return setpoints
 
 
@@ -184,6 +186,11 @@ class MotorDrive(TorqueSource):
         else:
             self._command = _command_law("speeds", speeds, n, "wheel speeds, rad/s")
         self.breakpoints = self._command.breakpoints
+        given_command = {"voltages": voltages, "duty": duty, "speeds": speeds}[self.command]
+        self.is_constant = getattr(given_command, "is_constant", None)
+        if self.is_constant is None:
+            self.is_constant = not callable(given_command) or (
+                isinstance(given_command, Schedule) and given_command.kind == CONSTANT)
         inductances = np.array([m.inductance for m in self.motors])
         if np.any(inductances > 0) and not np.all(inductances > 0):
             raise ConfigError("inductance", inductances.tolist(), "every motor's inductance "
@@ -274,6 +281,25 @@ class MotorDrive(TorqueSource):
 
     def initial(self) -> np.ndarray:
         return np.zeros(self.size)
+
+    def steady_torques(self, zeta: np.ndarray) -> np.ndarray:
+        """Wheel torques at a steady ``zeta``: the currents quasi-static (``di/dt = 0``)."""
+        k = self._k
+        phidot = self._h @ zeta
+        voltage, _, _ = self._command_voltage(0.0, np.zeros(3), zeta, phidot, self.initial())
+        current = np.clip(equations.quasi_static_current(voltage, phidot, k["resistance"],
+                                                         k["back_emf_constant"],
+                                                         k["gear_ratio"]),
+                          -self._current_limit, self._current_limit)
+        return np.clip(equations.gearbox_torque(current, phidot, k["torque_constant"],
+                                                k["gear_ratio"], k["efficiency"]),
+                       -self._torque_limit, self._torque_limit)
+
+    def steady_velocity(self) -> np.ndarray | None:
+        """A speed loop's set-points as a body velocity (odometry), when constant."""
+        if self.loop is None or not self.is_constant:
+            return None
+        return self.layout.odometry(self._command(0.0, np.zeros(3), np.zeros(3)))
 
     def rate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray) -> np.ndarray:
         point = self._operating_point(t, eta, zeta, s)

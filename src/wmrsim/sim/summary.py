@@ -30,31 +30,42 @@ def peak_and_rms(values: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return np.abs(values).max(axis=0), np.sqrt(np.mean(values**2, axis=0))
 
 
-def run_summary(trajectory: Trajectory, wrench: ArrayLike | None = None) -> dict[str, Any]:
+def run_summary(trajectory: Trajectory, wrench: ArrayLike | None = None, *,
+                steady: tuple[np.ndarray | None, str] | None = None) -> dict[str, Any]:
     """A JSON-ready summary of a run.
 
-    Keys: ``final`` (t, eta, zeta), ``steady_state`` (for a constant body
-    ``wrench`` (N, N, N m) with friction on every component, the balance
-    ``tau = n(zeta) + B zeta``, its distance from the final velocity and the
-    path radius ``|(u, v)| / |r|`` when r != 0; else None) and ``energy``
-    (kinetic energy at both ends, the work of the input — the wheels' for a
-    wheel drive — and of viscous friction, a drive's tyre dissipation and
-    motor energies, and the residual ``T_end - T_0 - W_in - W_friction -
-    W_tyres``, all in J; ``integrated`` says whether the works were integrated
-    with the run or are trapezoids of the stored rows).
+    Keys: ``final`` (t, eta, zeta), ``steady_state`` and ``energy``.
+    ``steady_state`` is what the run tends to: ``steady`` as a model's
+    :meth:`~wmrsim.sim.models.Model.steady_state` gives it (the balance of a
+    constant input, wheel drives included), or for a constant body ``wrench``
+    (N, N, N m) the balance ``tau = n(zeta) + B zeta``; then ``zeta``, its
+    ``distance`` from the final velocity and the path ``radius``
+    ``|(u, v)| / |r|`` when r != 0 — or ``{"none": reason}`` (the input varies,
+    no balance), or None when neither was given. ``energy``: kinetic energy at
+    both ends, the work of the input — the wheels' for a wheel drive — and of
+    viscous friction, a drive's tyre dissipation and motor energies, and the
+    residual ``T_end - T_0 - W_in - W_friction - W_tyres``, all in J;
+    ``integrated`` says whether the works were integrated with the run or are
+    trapezoids of the stored rows.
     """
     final = {
         "t": float(trajectory.t[-1]),
         "eta": trajectory.eta[-1].tolist(),
         "zeta": trajectory.zeta[-1].tolist(),
     }
-    balance = None
-    if wrench is not None:
+    if steady is None and wrench is not None:
         zeta_ss = steady_state(trajectory.robot, wrench, guess=trajectory.zeta[-1])
-        if zeta_ss is not None:
+        steady = (zeta_ss, "") if zeta_ss is not None else (
+            None, "none: no friction on every component, so no balance in general")
+    balance: dict[str, Any] | None = None
+    if steady is not None:
+        zeta_ss, reason = steady
+        if zeta_ss is None:
+            balance = {"none": reason}
+        else:
             speed = float(np.hypot(zeta_ss[0], zeta_ss[1]))
             balance = {
-                "zeta": zeta_ss.tolist(),
+                "zeta": np.asarray(zeta_ss, dtype=float).tolist(),
                 "distance": float(np.max(np.abs(trajectory.zeta[-1] - zeta_ss))),
                 "radius": speed / abs(zeta_ss[2]) if abs(zeta_ss[2]) > 1e-12 else None,
             }
