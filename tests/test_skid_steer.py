@@ -121,3 +121,70 @@ def test_a_fixed_step_too_long_for_the_tyres_is_reported():
     quiet = model.simulate(options=SimulationOptions(duration=0.1, dt=0.8 * limit,
                                                      method="rk4"))
     assert quiet.warnings == ()
+
+
+def skid_reference():
+    from wmrsim.control.references import FigureEight, Reference
+
+    return Reference(FigureEight((0.0, 0.0), 2.0, 0.3), "tangent")
+
+
+def test_inverse_through_the_tyres_round_trips_u_and_r():
+    """The torques of the skid-steer inverse, fed to the forward model, reproduce the
+    reference's u and r (and the inverse's own v and path) to the integrator's accuracy."""
+    from wmrsim.control.inverse import skid_steer_inverse
+    from wmrsim.physics.kinematics import inertial_to_body
+
+    robot = Robot(mass=20.0, inertia=0.8, com=(0.05, 0.0), viscous=0.5)
+    layout = skid_steer_4(half_wheelbase=0.2, half_track=0.25, wheel_radius=0.1)
+    friction = SkidFriction(mu=0.6, rolling=0.02, smoothing=0.05)
+    reference = skid_reference()
+    inverse = skid_steer_inverse(robot, layout, friction, reference, np.linspace(0, 6, 151))
+    eta0, zeta0 = reference.initial_state()
+    run = SkidSteer(robot, layout, inverse.torque, friction).simulate(
+        eta0, zeta0, SimulationOptions(duration=6.0, dt=0.01, method="dop853", rtol=1e-11,
+                                       atol=1e-12, output_dt=0.04))
+    eta_d, eta_dot_d, _ = reference.sample(run.t)
+    zeta_d = inertial_to_body(eta_d[:, 2], eta_dot_d)
+    np.testing.assert_allclose(run.zeta[:, [0, 2]], zeta_d[:, [0, 2]], atol=1e-8)
+    np.testing.assert_allclose(run.zeta[:, 1], inverse.v, atol=1e-8)
+    np.testing.assert_allclose(run.eta, inverse.eta, atol=1e-8)
+    assert np.abs(inverse.v).max() > 0.05  # the tyres really make it slide
+    assert inverse.summary()["peak_path_deviation_m"] > 0.05
+    torques = inverse.torques
+    np.testing.assert_allclose(torques[:, 0], torques[:, 3])  # equal on each side
+    np.testing.assert_allclose(torques[:, 1], torques[:, 2])
+
+
+def test_the_frictionless_allocation_would_have_missed_the_turn():
+    """What wmrsim inverse gave before: the wrench's allocation ignores the skidding, so
+    fed back through the tyres the robot barely turns; the friction inverse turns it."""
+    from wmrsim.control.inverse import required_wrench, skid_steer_inverse
+
+    robot = Robot(mass=20.0, inertia=0.8, viscous=0.5)
+    layout = skid_steer_4(half_wheelbase=0.2, half_track=0.25, wheel_radius=0.1)
+    friction = SkidFriction(mu=0.6, rolling=0.02, smoothing=0.05)
+    reference = skid_reference()
+    t = np.linspace(0.0, 10.0, 251)
+    need = required_wrench(robot, reference, t)
+    naive = np.array([layout.allocate(tau).torques for tau in need.tau])
+    exact = skid_steer_inverse(robot, layout, friction, reference, t)
+    assert np.abs(exact.torques).max() > 2 * np.abs(naive).max()
+
+
+def test_a_reference_beyond_the_grip_is_refused_naming_the_wheel_and_time():
+    """A long, narrow skid-steer needs more traction to skid-turn than its tyres hold."""
+    from wmrsim.control.inverse import skid_steer_inverse
+    from wmrsim.control.references import Circle, Reference
+
+    robot = Robot(mass=20.0, inertia=0.8, viscous=0.5)
+    long_narrow = skid_steer_4(half_wheelbase=0.5, half_track=0.1, wheel_radius=0.1)
+    friction = SkidFriction(mu=0.8, rolling=0.02, smoothing=0.05)
+    reference = Reference(Circle((0.0, 0.0), 1.0, 0.5), "tangent")
+    with pytest.raises(ConfigError, match=r"reference: got a traction of .* wheel at t = .* "
+                                          r"beyond its grip"):
+        skid_steer_inverse(robot, long_narrow, friction, reference, np.linspace(0, 5, 51))
+    limited = skid_steer_4(half_wheelbase=0.2, half_track=0.25, wheel_radius=0.1,
+                           torque_limit=0.05)
+    with pytest.raises(ConfigError, match="beyond its limit of 0.05 N m"):
+        skid_steer_inverse(robot, limited, friction, skid_reference(), np.linspace(0, 5, 51))

@@ -333,3 +333,35 @@ def test_a_skid_steer_run_settles_on_the_steady_state_its_summary_names():
     assert reason == "" and np.abs(near - zeta).max() > 1e-5
     _, longer = prepare_run(example, duration=40.0)
     np.testing.assert_allclose(longer.simulate().zeta[-1], zeta, atol=1e-6)
+
+
+def test_inverse_of_a_skid_steer_goes_through_its_tyres_and_its_torques_run_it(tmp_path):
+    """wmrsim inverse writes the torques that skid the robot along u(t), r(t); run with them
+    as a table input, the forward model follows u and r (to the table's interpolation)."""
+    data = {"name": "skid-inverse", "robot": {"mass": 20.0, "inertia": 0.8},
+            "friction": {"viscous": 0.5},
+            "wheels": {"layout": "skid-steer-4", "half_wheelbase": 0.2, "half_track": 0.25,
+                       "mu": 0.6, "smoothing": 0.05},
+            "reference": {"type": "figure-eight", "size": 2.0, "rate": 0.3},
+            "simulation": {"duration": 6.0, "dt": 0.002, "method": "rk4", "output_dt": 0.01}}
+    path = tmp_path / "skid.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = invoke("inverse", str(path), "--out", str(tmp_path / "inv"), "--quiet")
+    assert result.exit_code == 0, result.output
+    header = (tmp_path / "inv" / "wheel_torques.csv").read_text().splitlines()[0]
+    assert header.endswith("saturated,v,e_x,e_y,e_psi")
+    record = json.loads((tmp_path / "inv" / "inverse.json").read_text())
+    assert record["wheels"]["skid_steer"]["peak_lateral_velocity"] > 0.05
+    table = np.loadtxt(tmp_path / "inv" / "wheel_torques.csv", delimiter=",", skiprows=1)
+    torques = tmp_path / "torques.csv"
+    torques.write_text("t,tau_w_1,tau_w_2,tau_w_3,tau_w_4\n" + "\n".join(
+        ",".join(f"{value:.17g}" for value in row[:5]) for row in table) + "\n")
+    forward = {**data, "input": {"wheel_torques": {"type": "table", "file": str(torques)}}}
+    run = build(forward, base=tmp_path).simulate()
+    from wmrsim.physics.kinematics import inertial_to_body
+
+    reference = build(forward, base=tmp_path).reference
+    eta_d, eta_dot_d, _ = reference.sample(run.t)
+    zeta_d = inertial_to_body(eta_d[:, 2], eta_dot_d)
+    np.testing.assert_allclose(run.zeta[:, [0, 2]], zeta_d[:, [0, 2]], atol=2e-4)
+    np.testing.assert_allclose(run.zeta[:, 1], table[:, 9], atol=2e-4)

@@ -2,7 +2,11 @@
 
 Writes ``required_wrench.csv`` (t, desired pose, body and inertial wrench,
 power), ``required_wrench.png``, ``wheel_torques.csv`` when the scenario has
-wheels, and ``inverse.json`` (peak and RMS of each component).
+wheels, and ``inverse.json`` (peak and RMS of each component). For a skid-steer
+the wheel torques come from inverting its tyre friction
+(:func:`~wmrsim.control.inverse.skid_steer_inverse`): they reproduce the
+reference's ``u`` and ``r``, and the file adds the lateral velocity the tyres
+set and the followed path's deviation from the reference.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from wmrsim.control.inverse import (
     WheelTorques,
     allocate_to_wheels,
     required_wrench,
+    skid_steer_inverse,
+    skid_steer_torques,
 )
 from wmrsim.errors import MISSING, ConfigError, OutputError
 from wmrsim.io.formats import (
@@ -31,6 +37,7 @@ from wmrsim.io.formats import (
     write_table,
 )
 from wmrsim.io.scenario import prepare_run
+from wmrsim.sim.models import SkidSteer
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,8 +73,15 @@ def inverse_scenario(source: str | Path | dict[str, Any], *, out: str | Path | N
     scenario, run = prepare_run(source)
     if run.reference is None:
         raise ConfigError("reference", MISSING, "a reference block to invert (docs/tracking.md)")
-    need = required_wrench(run.robot, run.reference, run.options.grid().output_times())
-    wheels = None if run.layout is None else allocate_to_wheels(run.layout, need)
+    times = run.options.grid().output_times()
+    need = required_wrench(run.robot, run.reference, times)
+    wheels = None
+    if isinstance(run.model, SkidSteer):  # its tyres set v: invert through them
+        drive = run.model.wrench
+        wheels = skid_steer_torques(skid_steer_inverse(run.robot, run.layout, drive.friction,
+                                                       run.reference, times), run.layout)
+    elif run.layout is not None:
+        wheels = allocate_to_wheels(run.layout, need)
     folder = output_path(out, default_folder(source, scenario.name, "-inverse"))
     check_output_folder(folder, INVERSE_FILES, INVERSE_RECORD)
     outputs = ["required_wrench.csv", "required_wrench.png", INVERSE_RECORD]
