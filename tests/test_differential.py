@@ -108,3 +108,41 @@ def test_outputs_carry_the_wheel_signals(tmp_path):
 def test_bad_differential_input(call, match):
     with pytest.raises(ConfigError, match=match):
         call()
+
+
+def test_a_sliding_differential_approaches_the_no_slip_model_as_its_tyres_stiffen():
+    """contact: friction at low demand: the lateral Coulomb force -mu N tanh(v / eps) holds
+    v near 0 more tightly as eps shrinks; the run converges to the no-slip one, to first
+    order in eps."""
+    from wmrsim.physics.skid_steer import SkidFriction
+    from wmrsim.sim.models import DifferentialDrive, SimulationOptions, SlidingDifferential
+
+    robot = Robot(mass=10.0, inertia=0.2, com=(0.08, 0.0), viscous=(0.3, 0.3, 0.05))
+    torques = [0.1, 0.16]
+    options = SimulationOptions(duration=3.0, dt=0.01, method="radau", rtol=1e-10,
+                                atol=1e-12, output_dt=0.05)
+    no_slip = DifferentialDrive(robot, LAYOUT, torques).simulate(options=options)
+    gaps = []
+    for eps in (1e-2, 1e-3, 1e-4):
+        friction = SkidFriction(mu=0.8, rolling=0.0, smoothing=eps)
+        sliding = SlidingDifferential(robot, LAYOUT, torques, friction).simulate(options=options)
+        gaps.append(np.abs(sliding.zeta - no_slip.zeta).max())
+    assert gaps[0] > gaps[1] > gaps[2]
+    np.testing.assert_allclose(gaps[1] / gaps[0], 0.1, rtol=0.3)
+    assert gaps[2] < 1e-4 * np.abs(no_slip.zeta).max()
+
+
+def test_a_sliding_differential_slides_where_the_no_slip_model_only_warns():
+    from wmrsim.physics.skid_steer import SkidFriction
+    from wmrsim.sim.models import SimulationOptions, SlidingDifferential
+
+    robot = Robot(mass=10.0, inertia=0.2, viscous=(0.2, 0.2, 0.05))
+    with pytest.warns(WmrsimWarning, match="contact: friction"):
+        simulate_differential(robot, LAYOUT, [0.2, 1.0], velocity0=[2.0, 0.0], duration=10.0,
+                              dt=0.01, mu=0.05)
+    sliding = SlidingDifferential(robot, LAYOUT, [0.2, 1.0],
+                                  SkidFriction(mu=0.05, rolling=0.0, smoothing=0.01)).simulate(
+        zeta0=[2.0, 0.0, 0.0], options=SimulationOptions(duration=10.0, dt=0.002, method="rk4"))
+    assert np.abs(sliding.zeta[:, 1]).max() > 0.1  # it slides sideways
+    lateral = sum(sliding.extra[f"F_lat_{k}"] for k in (1, 2))
+    assert np.abs(lateral).max() <= 0.05 * 10.0 * 9.81 * (1 + 1e-9)  # never past the grip

@@ -13,7 +13,7 @@ from wmrsim.physics.skid_steer import (
     contact_damping,
     wheel_loads,
 )
-from wmrsim.physics.wheels import differential, skid_steer_4
+from wmrsim.physics.wheels import differential, omni_3, skid_steer_4
 from wmrsim.sim.drives import SkidSteerDrive
 from wmrsim.sim.models import SimulationOptions, SkidSteer
 
@@ -84,7 +84,8 @@ def test_energy_dissipated_equals_the_friction_work():
 @pytest.mark.parametrize(
     ("call", "match"),
     [
-        (lambda: SkidSteerDrive(ROBOT, differential(), [1, 1]), "skid-steer layout"),
+        (lambda: SkidSteerDrive(ROBOT, omni_3(), [1, 1, 1]), "skid-steer layout"),
+        (lambda: SkidSteerDrive(Robot(com=(0, 0.3)), differential(), [1, 1]), "lift off"),
         (lambda: SkidSteerDrive(ROBOT, LAYOUT, [1, 1]), "wheel_torques"),
         (lambda: SkidSteerDrive(Robot(com=(0.5, 0.0)), LAYOUT, [1, 1, 1, 1]), "lift off"),
         (lambda: SkidFriction(mu=0.0), "mu"),

@@ -365,3 +365,42 @@ def test_inverse_of_a_skid_steer_goes_through_its_tyres_and_its_torques_run_it(t
     zeta_d = inertial_to_body(eta_d[:, 2], eta_dot_d)
     np.testing.assert_allclose(run.zeta[:, [0, 2]], zeta_d[:, [0, 2]], atol=2e-4)
     np.testing.assert_allclose(run.zeta[:, 1], table[:, 9], atol=2e-4)
+
+
+def test_contact_friction_lets_a_differential_drive_slide_in_a_scenario(tmp_path):
+    from wmrsim.sim.models import SlidingDifferential
+
+    data = {"robot": {"mass": 10.0, "inertia": 0.2},
+            "friction": {"viscous": [0.2, 0.2, 0.05]},
+            "wheels": {"layout": "differential", "contact": "friction", "mu": 0.05,
+                       "rolling": 0.0, "smoothing": 0.01},
+            "initial": {"velocity": [2.0, 0.0, 0.0]},
+            "input": {"wheel_torques": [0.2, 1.0]},
+            "simulation": {"duration": 5.0, "dt": 0.002, "method": "rk4", "output_dt": 0.05}}
+    run = build(data)
+    assert isinstance(run.model, SlidingDifferential)
+    trajectory = run.simulate()
+    assert np.abs(trajectory.zeta[:, 1]).max() > 0.1
+    assert "F_lat_1" in trajectory.extra and "W_tyres" in trajectory.work
+    tracked = {**data, "initial": {}, "input": {},
+               "wheels": {**data["wheels"], "mu": 0.8},
+               "reference": {"type": "circle", "radius": 1.5, "rate": 0.4}}
+    path = tmp_path / "sliding.yaml"
+    path.write_text(yaml.safe_dump(tracked))
+    result = invoke("inverse", str(path), "--out", str(tmp_path / "inv"), "--quiet")
+    assert result.exit_code == 0, result.output
+    header = (tmp_path / "inv" / "wheel_torques.csv").read_text().splitlines()[0]
+    assert header == "t,tau_w_1,tau_w_2,short_Fx,short_Fy,short_Mz,saturated,v,e_x,e_y,e_psi"
+
+
+@pytest.mark.parametrize(("wheels", "path", "words"), [
+    ({"layout": "differential", "contact": "friction", "model": "multiplier"}, "wheels.model",
+     "contact: friction"),
+    ({"layout": "differential", "contact": "friction", "stop_on_slip": True},
+     "wheels.stop_on_slip", "contact: friction"),
+    ({"layout": "differential", "smoothing": 0.02}, "wheels.smoothing", "contact: friction"),
+    ({"layout": "skid-steer-4", "contact": "friction"}, "wheels.contact", "differential"),
+    ({"layout": "differential", "contact": "slippery"}, "wheels.contact", "no-slip"),
+])
+def test_bad_contact_keys_name_the_key(wheels, path, words):
+    assert_config_error({"wheels": wheels}, path, words)

@@ -41,12 +41,15 @@ _PUBLIC: dict[str, str] = {
     **dict.fromkeys(("Wheel", "WheelLayout", "differential", "mecanum_4", "omni_3", "preset",
                      "skid_steer_4"), "wmrsim.physics.wheels"),
     "SkidFriction": "wmrsim.physics.skid_steer",
+    **dict.fromkeys(("DCMotor", "drive_inertia", "with_drive_train"),
+                    "wmrsim.physics.drivetrain"),
+    **dict.fromkeys(("MotorDrive", "SpeedLoop", "body_speed_setpoints"), "wmrsim.sim.motors"),
     **dict.fromkeys(("ConstantWrench", "PiecewiseWrench", "Schedule", "SineWrench",
                      "TableWrench", "Wrench"), "wmrsim.sim.inputs"),
     "METHODS": "wmrsim.sim.integrators",
     **dict.fromkeys(("SkidSteerDrive", "WheelDrive"), "wmrsim.sim.drives"),
     **dict.fromkeys(("DifferentialDrive", "HolonomicDrive", "RigidBody", "SimulationOptions",
-                     "SkidSteer"), "wmrsim.sim.models"),
+                     "SkidSteer", "SlidingDifferential"), "wmrsim.sim.models"),
     **dict.fromkeys(("PosePath", "simulate", "simulate_differential", "simulate_kinematics"),
                     "wmrsim.sim.simulate"),
     "Trajectory": "wmrsim.sim.trajectory",
@@ -95,6 +98,7 @@ if TYPE_CHECKING:  # the same names for type checkers and editors
     )
     from wmrsim.errors import ConfigError, OutputError, SimulationError, WmrsimWarning
     from wmrsim.io.scenario import simulate_scenario
+    from wmrsim.physics.drivetrain import DCMotor, drive_inertia, with_drive_train
     from wmrsim.physics.dynamics import (
         body_wrench,
         coriolis_vector,
@@ -146,6 +150,8 @@ if TYPE_CHECKING:  # the same names for type checkers and editors
         RigidBody,
         SimulationOptions,
         SkidSteer,
+        SlidingDifferential,
     )
+    from wmrsim.sim.motors import MotorDrive, SpeedLoop, body_speed_setpoints
     from wmrsim.sim.simulate import PosePath, simulate, simulate_differential, simulate_kinematics
     from wmrsim.sim.trajectory import Trajectory

@@ -244,15 +244,16 @@ class SkidSteerInverse:
     ----------
     t : ndarray (N,)
         s.
-    torques : ndarray (N, 4)
-        ``[tau_FL, tau_FR, tau_RR, tau_RL]`` (N m), equal on each side.
+    torques : ndarray (N, n)
+        Wheel torques (N m) in the layout's order, equal on each side
+        (``[tau_FL, tau_FR, tau_RR, tau_RL]`` for skid-steer-4).
     v : ndarray (N,)
         The lateral velocity the tyres give, m/s.
     eta : ndarray (N, 3)
         The pose followed (m, m, rad), against the reference's ``eta_d``.
     eta_d : ndarray (N, 3)
     torque : callable
-        ``torque(t) -> (4,)``: the torques at any time (dense output of the solve).
+        ``torque(t) -> (n,)``: the torques at any time (dense output of the solve).
     """
 
     t: np.ndarray
@@ -283,7 +284,8 @@ class SkidSteerInverse:
 
 def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, reference: Reference,
                        times: ArrayLike) -> SkidSteerInverse:
-    """Inverse dynamics of a skid-steer through its tyre friction (SPEC, "Wheels").
+    """Inverse dynamics of a skid-steer (or a sliding differential drive) through its tyre
+    friction (SPEC, "Wheels").
 
     With ``zeta = (u_d, v, r_d)`` the three rows of
     ``D zeta_dot + n(zeta) + B zeta = G P s + f(zeta)`` (``G P s`` the traction
@@ -305,15 +307,17 @@ def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, referen
 
     from wmrsim.physics.dynamics import coriolis_vector, friction_wrench, mass_matrix
     from wmrsim.physics.kinematics import body_to_inertial
-    from wmrsim.physics.skid_steer import contact_forces, wheel_loads, wheel_wrench
+    from wmrsim.physics.skid_steer import contact_forces, contact_loads, wheel_wrench
 
     if not isinstance(reference, Reference):
         raise ConfigError("reference", type(reference).__name__, "a wmrsim Reference")
     t = strictly_increasing_times("times", times, minimum=1)
-    loads = wheel_loads(robot, layout)
-    sides = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [1.0, 0.0]])  # FL, FR, RR, RL
-    traction = np.column_stack([wheel_wrench(layout, column, np.zeros(4))
-                                for column in (np.eye(4) / layout.radii[:, None]).T])
+    loads = contact_loads(robot, layout)
+    n = len(layout)
+    left = np.array([wheel.position[1] > 0 for wheel in layout.wheels])
+    sides = np.column_stack([left, ~left]).astype(float)  # each wheel's side: left, right
+    traction = np.column_stack([wheel_wrench(layout, column, np.zeros(n))
+                                for column in (np.eye(n) / layout.radii[:, None]).T])
     d = mass_matrix(robot)
     system = np.column_stack([traction @ sides, -d[:, 1]])
     solve = np.linalg.inv(system)
@@ -330,7 +334,7 @@ def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, referen
         """``(tau_L, tau_R, v_dot)`` and the body velocity at ``time`` for lateral ``v``."""
         zeta_d, zeta_dot_d = body(time)
         zeta = np.array([zeta_d[0], v, zeta_d[2]])
-        longitudinal, lateral = contact_forces(layout, loads, friction, zeta, np.zeros(4))
+        longitudinal, lateral = contact_forces(layout, loads, friction, zeta, np.zeros(n))
         passive = wheel_wrench(layout, longitudinal, lateral)
         need = (d[:, 0] * zeta_dot_d[0] + d[:, 2] * zeta_dot_d[2] + coriolis_vector(robot, zeta)
                 - friction_wrench(robot, zeta) - passive)
@@ -369,7 +373,8 @@ def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, referen
 def _check_skid_reachable(layout: WheelLayout, loads: np.ndarray, friction: Any, t: np.ndarray,
                           torques: np.ndarray) -> None:
     """Refuse torques beyond the wheels' limits or tractions beyond ``mu N_i``, naming when."""
-    names = ("front-left", "front-right", "rear-right", "rear-left")
+    names = ("front-left", "front-right", "rear-right", "rear-left") if len(layout) == 4 \
+        else ("left", "right")
     over = np.abs(torques) > layout.torque_limits * (1 + 1e-12)
     if over.any():
         row, wheel = np.argwhere(over)[0]

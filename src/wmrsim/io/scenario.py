@@ -99,6 +99,7 @@ from wmrsim.sim.models import (
     RigidBody,
     SimulationOptions,
     SkidSteer,
+    SlidingDifferential,
 )
 from wmrsim.sim.motors import MotorDrive, SpeedLoop, body_speed_setpoints
 from wmrsim.sim.trajectory import Trajectory
@@ -261,6 +262,7 @@ class WheelsSection(_Section):
     rolling: Number = 0.02
     smoothing: Number = 0.01
     stop_on_slip: StrictBool = False
+    contact: Literal["no-slip", "friction"] = "no-slip"
     motor: MotorBlock | None = None
     speed_loop: SpeedLoopSpec | None = None
 
@@ -499,7 +501,8 @@ def schedule_from(spec: Any, width: int, base: Path, what: str,
 
 #: Keys of a wheels block that belong to one model only; the layout's dimensions are
 #: those of its preset (:func:`wmrsim.physics.wheels.preset_dimensions`).
-MODEL_KEYS = {"differential": ("model", "mu", "stop_on_slip"),
+MODEL_KEYS = {"differential": ("model", "mu", "stop_on_slip", "contact", "rolling",
+                              "smoothing"),
               "skid-steer": ("mu", "rolling", "smoothing"), "holonomic": ()}
 _LAYOUT_KEYS = ("half_track", "half_wheelbase", "radius", "wheel_radius", "torque_limit",
                 "wheel_inertia")
@@ -575,6 +578,21 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
             friction = SkidFriction(0.6 if section.mu is None else section.mu, section.rolling,
                                     section.smoothing)
             return SkidSteer(robot, layout, torques, friction)
+        given = section.model_fields_set
+        if section.contact == "friction":
+            for key in ("model", "stop_on_slip"):
+                if key in given:
+                    raise ConfigError(key, getattr(section, key),
+                                      f"no {key} with contact: friction (it applies to the "
+                                      "no-slip model; the friction model lets the wheels slide)")
+            friction = SkidFriction(0.6 if section.mu is None else section.mu, section.rolling,
+                                    section.smoothing)
+            return SlidingDifferential(robot, layout, torques, friction)
+        for key in ("rolling", "smoothing"):
+            if key in given:
+                raise ConfigError(key, getattr(section, key),
+                                  f"no {key} for the no-slip differential drive (it applies "
+                                  "with contact: friction)")
         return DifferentialDrive(robot, layout, torques, form=section.model, mu=section.mu,
                                  stop_on_slip=section.stop_on_slip)
     except ConfigError as error:  # the robot's own parameters (com) keep their block

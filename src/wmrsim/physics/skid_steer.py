@@ -1,5 +1,8 @@
 """Skid-steer: standard wheels that must skid sideways to turn, as a friction model.
 
+The same tyre model lets a differential drive slide (``contact: friction``):
+its two wheels on the axle, loaded by :func:`contact_loads`.
+
 A skid-steer robot has no exact no-slip constraint: turning needs lateral
 skidding. It is simulated in the full 3-DOF equations with the wheel contact
 forces on the right-hand side (SPEC, "Wheels")::
@@ -85,6 +88,27 @@ def wheel_loads(robot: Robot, layout: WheelLayout) -> np.ndarray:
     if np.any(loads <= 0):
         raise ConfigError("com", list(robot.com), "a centre of mass inside the wheel rectangle "
                           "(a wheel would lift off)")
+    return loads
+
+
+def contact_loads(robot: Robot, layout: WheelLayout) -> np.ndarray:
+    """Static normal loads ``N_i`` (N) of the wheels of a friction-contact model.
+
+    A skid-steer's four corners (:func:`wheel_loads`), or a differential
+    drive's two wheels on the axle: ``N_L,R = (m g / 2)(1 +- y_bc / b)``, the
+    whole weight on the drive wheels (casters, if any, are taken as unloaded
+    and frictionless).
+    """
+    from wmrsim.physics.differential import check_differential_layout
+
+    if len(layout) != 2:
+        return wheel_loads(robot, layout)
+    check_differential_layout(layout)
+    b = layout.wheels[0].position[1]
+    loads = 0.5 * robot.mass * GRAVITY * (1 + robot.y_bc * np.array([1.0, -1.0]) / b)
+    if np.any(loads <= 0):
+        raise ConfigError("com", list(robot.com), "a centre of mass between the two wheels "
+                          "(|y_bc| < b: a wheel would lift off)")
     return loads
 
 

@@ -28,8 +28,8 @@ from wmrsim.physics.robot import Robot
 from wmrsim.physics.skid_steer import (
     SkidFriction,
     contact_forces,
+    contact_loads,
     contact_velocities,
-    wheel_loads,
     wheel_wrench,
 )
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
@@ -244,6 +244,9 @@ class WheelDrive(Wrench):
 class SkidSteerDrive(Wrench):
     """The wheels' contact forces as the input ``tau(t, eta, zeta)`` of the 3-DOF model.
 
+    For a skid-steer's four wheels, or a differential drive's two that may slide
+    (:func:`~wmrsim.physics.skid_steer.contact_loads`).
+
     ``torques`` are ``[tau_FL, tau_FR, tau_RR, tau_RL]`` (N m), constant or a
     callable ``(t, eta, zeta)``, clipped to the wheels' limits; ``friction``
     the tyre model (default :class:`~wmrsim.physics.skid_steer.SkidFriction`).
@@ -251,7 +254,7 @@ class SkidSteerDrive(Wrench):
 
     def __init__(self, robot: Robot, layout: WheelLayout, torques: ArrayLike | Callable,
                  friction: SkidFriction | None = None) -> None:
-        self.loads = wheel_loads(robot, layout)  # checks the layout and the centre of mass
+        self.loads = contact_loads(robot, layout)  # checks the layout and the centre of mass
         self.layout = layout
         self.friction = friction or SkidFriction()
         self.wheel_torques = torque_law(layout, torques)

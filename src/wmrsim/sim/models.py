@@ -631,6 +631,19 @@ class SkidSteer(RigidBody):
                                 "a larger wheels.smoothing, or method radau")
 
 
+class SlidingDifferential(SkidSteer):
+    """A differential drive whose tyres may slide: the skid-steer's friction model on its
+    two wheels (:class:`SkidSteerDrive`, loads from
+    :func:`~wmrsim.physics.skid_steer.contact_loads`), in the full 3-DOF equations.
+
+    The alternative to the no-slip :class:`DifferentialDrive` once its lateral
+    force passes ``mu m g``; as the tyres' stiffness ``mu N / smoothing`` grows,
+    a gentle run approaches the no-slip one.
+    """
+
+    label = "the differential drive on tyre friction"
+
+
 #: A start's sideways speed within this fraction of (1 m/s + |u|) counts as none (round-off).
 NO_SLIP_TOLERANCE = 1e-9
 
@@ -829,7 +842,8 @@ class DifferentialDrive(Model):
         first = over[0]
         text = (f"no-slip assumption broken at t = {trajectory.t[first]:.4g} s: the lateral "
                 f"force {trajectory.extra['F_lat'][first]:.4g} N exceeds mu m g = {grip:.4g} N; "
-                "the wheels would skid (slow down, turn wider, or model skidding)")
+                "the wheels would skid (slow down, turn wider, or let them slide: "
+                "wheels.contact: friction, SlidingDifferential)")
         if self.stop_on_slip:  # the run ends at the first row that slips
             kept = trajectory.head(first + 1, status="failed", message=text)
             raise SimulationError(text, time=float(trajectory.t[first]), step=int(first),
