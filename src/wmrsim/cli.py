@@ -82,7 +82,7 @@ def _print_summary(outcome: RunOutcome) -> None:
     energy = summary["energy"]
     table.add_row("kinetic energy start -> end (J)",
                   f"{energy['kinetic_start']:.6g} -> {energy['kinetic_end']:.6g}")
-    table.add_row("work in, friction work (J)",
+    table.add_row("work in (the wheels' for a wheel drive), viscous friction (J)",
                   f"{energy['work_in']:.6g}, {energy['work_friction']:.6g}")
     if "work_tyres" in energy:
         table.add_row("tyre dissipation (J)", f"{energy['work_tyres']:.6g}")
