@@ -347,15 +347,27 @@ class RigidBody(Model):
         def position_rate(x: np.ndarray) -> np.ndarray:
             return body_to_inertial(x[2], x[3:6])
 
-        def rhs(t: float, x: np.ndarray) -> np.ndarray:
-            eta, zeta, s = x[:3], x[3:6], x[6:6 + k]
-            tau, powers = evaluate(t, eta, zeta, s)
-            _, _, psi, u, v, r = x[:6].tolist()
-            body = equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
-                                        float(tau[0]), float(tau[1]), float(tau[2]))
-            viscous = -(b[0] * u * u + b[1] * v * v + b[2] * r * r)
-            own = source.rate(t, eta, zeta, s) if k else NO_STATE
-            return np.concatenate([body, own, powers[:1], [viscous], powers[1:]])
+        if _wheel_source(self.wrench) is None:  # a plain wrench: one array of floats
+            wrench = self.wrench
+
+            def rhs(t: float, x: np.ndarray) -> np.ndarray:
+                tau = wrench(t, x[:3], x[3:6])
+                _, _, psi, u, v, r = x[:6].tolist()
+                f_x, f_y, m_z = float(tau[0]), float(tau[1]), float(tau[2])
+                return np.array((*equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
+                                                       f_x, f_y, m_z),
+                                 f_x * u + f_y * v + m_z * r,
+                                 -(b[0] * u * u + b[1] * v * v + b[2] * r * r)))
+        else:
+            def rhs(t: float, x: np.ndarray) -> np.ndarray:
+                eta, zeta, s = x[:3], x[3:6], x[6:6 + k]
+                tau, powers = evaluate(t, eta, zeta, s)
+                _, _, psi, u, v, r = x[:6].tolist()
+                body = equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
+                                            float(tau[0]), float(tau[1]), float(tau[2]))
+                viscous = -(b[0] * u * u + b[1] * v * v + b[2] * r * r)
+                own = source.rate(t, eta, zeta, s) if k else NO_STATE
+                return np.concatenate([body, own, powers[:1], [viscous], powers[1:]])
 
         return OdeProblem(rhs, 3, position_rate, self._stiff(self.friction_block()),
                           self._state_names(BODY_STATES), len(self.work_names()))
