@@ -171,10 +171,15 @@ EXAMPLES = sorted(str(p) for p in (Path(__file__).parents[1] / "examples").glob(
 @pytest.mark.parametrize("name", sorted(BUILTIN) + EXAMPLES)
 def test_a_resolved_scenario_reads_back_to_the_same_scenario(name):
     """What a run record stores passes the scenario checks and means the same scenario."""
-    scenario, _ = load_scenario(name)
+    scenario, base = load_scenario(name)
     again = parse_scenario(scenario.resolved())
     assert again == scenario
     assert again.resolved() == scenario.resolved()
+    recorded, first = prepare_run(name)  # what run.json holds, and it builds the same run
+    rebuilt = build_run(parse_scenario(recorded.resolved()), base)
+    assert type(rebuilt.model) is type(first.model)
+    np.testing.assert_array_equal(rebuilt.eta0, first.eta0)
+    np.testing.assert_array_equal(rebuilt.zeta0, first.zeta0)
 
 
 def test_a_recorded_tracking_run_reruns_from_the_same_start():

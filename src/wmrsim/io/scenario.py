@@ -257,12 +257,14 @@ class WheelsSection(_Section):
     torque_limit: Number | None = None
     wheel_inertia: PerWheel = None
     wheels: Annotated[list[WheelSpec], BeforeValidator(wheel_count)] | None = None
-    model: Literal["reduced", "multiplier"] = "reduced"
+    # the model's own keys: None means "not given" (each model's default applies), so a
+    # record of the scenario (resolved()) holds only the keys its model takes
+    model: Literal["reduced", "multiplier"] | None = None
     mu: Number | None = None
-    rolling: Number = 0.02
-    smoothing: Number = 0.01
-    stop_on_slip: StrictBool = False
-    contact: Literal["no-slip", "friction"] = "no-slip"
+    rolling: Number | None = None
+    smoothing: Number | None = None
+    stop_on_slip: StrictBool | None = None
+    contact: Literal["no-slip", "friction"] | None = None
     motor: MotorBlock | None = None
     speed_loop: SpeedLoopSpec | None = None
 
@@ -369,6 +371,11 @@ def parse_scenario(data: Any, *, source: str = "scenario") -> Scenario:
     """
     if not isinstance(data, dict):
         raise ConfigError(source, type(data).__name__, "a mapping of scenario keys")
+    if isinstance(data.get("scenario"), dict) and "wmrsim_version" in data:
+        raise ConfigError(source, Text("a run record (run.json) written by 'wmrsim run'"),
+                          "a scenario file: the record's scenario is its 'scenario' key, e.g. "
+                          "python -c \"import json, yaml; print(yaml.safe_dump(json.load(open("
+                          "'run.json'))['scenario']))\" > rerun.yaml")
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as error:
@@ -556,7 +563,7 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
     kind = _model_kind(layout)
     for key in sorted(set(WheelsSection.model_fields) - {"layout", "wheels", "motor",
                                                           "speed_loop", *_LAYOUT_KEYS}):
-        if key in section.model_fields_set and key not in MODEL_KEYS[kind]:
+        if getattr(section, key) is not None and key not in MODEL_KEYS[kind]:
             takers = [name for name, keys in MODEL_KEYS.items() if key in keys]
             raise ConfigError(f"wheels.{key}", getattr(section, key),
                               f"no {key} key for layout: {section.layout}, a {kind} drive "
@@ -575,28 +582,30 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
         if kind == "holonomic":
             return HolonomicDrive(robot, layout, torques)
         if kind == "skid-steer":
-            friction = SkidFriction(0.6 if section.mu is None else section.mu, section.rolling,
-                                    section.smoothing)
-            return SkidSteer(robot, layout, torques, friction)
-        given = section.model_fields_set
+            return SkidSteer(robot, layout, torques, _tyres(section))
         if section.contact == "friction":
             for key in ("model", "stop_on_slip"):
-                if key in given:
+                if getattr(section, key) is not None:
                     raise ConfigError(key, getattr(section, key),
                                       f"no {key} with contact: friction (it applies to the "
                                       "no-slip model; the friction model lets the wheels slide)")
-            friction = SkidFriction(0.6 if section.mu is None else section.mu, section.rolling,
-                                    section.smoothing)
-            return SlidingDifferential(robot, layout, torques, friction)
+            return SlidingDifferential(robot, layout, torques, _tyres(section))
         for key in ("rolling", "smoothing"):
-            if key in given:
+            if getattr(section, key) is not None:
                 raise ConfigError(key, getattr(section, key),
                                   f"no {key} for the no-slip differential drive (it applies "
                                   "with contact: friction)")
-        return DifferentialDrive(robot, layout, torques, form=section.model, mu=section.mu,
-                                 stop_on_slip=section.stop_on_slip)
+        return DifferentialDrive(robot, layout, torques, form=section.model or "reduced",
+                                 mu=section.mu, stop_on_slip=bool(section.stop_on_slip))
     except ConfigError as error:  # the robot's own parameters (com) keep their block
         raise error.under("robot" if error.path in ROBOT_KEYS else "wheels") from None
+
+
+def _tyres(section: WheelsSection) -> SkidFriction:
+    """The tyre model of a wheels block, SkidFriction's defaults for keys not given."""
+    given = {key: getattr(section, key) for key in ("mu", "rolling", "smoothing")
+             if getattr(section, key) is not None}
+    return SkidFriction(**given)
 
 
 #: Units and table columns of each wheel input (``k`` = 1..n wheels).
