@@ -154,4 +154,6 @@ Viscous = Annotated[Any, BeforeValidator(number_or_numbers(
 Gain = Annotated[Any, BeforeValidator(gain)]
 #: Saturation limits: one for every component or ``[F_x N, F_y N, M_z N m]``.
 PerWheel = Annotated[Any, BeforeValidator(number_or_list("one for every wheel or one per wheel"))]
-Limits = Annotated[Any, BeforeValidator(number_or_numbers(3, "[F_x N, F_y N, M_z N m]"))]
+Limits = Annotated[Any, BeforeValidator(
+    lambda value: None if value is None else number_or_numbers(
+        3, "[F_x N, F_y N, M_z N m] (or null for none)")(value))]
