@@ -305,17 +305,21 @@ def write_table(path: str | Path, table: np.ndarray, columns: Sequence[str]) -> 
     return path
 
 
+#: A table cell as NumPy reads it: a plain decimal number (no quotes, no ``1_000``).
+_NUMBER_CELL = re.compile(r"\s*[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)\s*",
+                          re.IGNORECASE)
+
+
 def _bad_row(path: Path, text: str, header: tuple[str, ...]) -> ConfigError:
-    """The error for the first data row that is not ``len(header)`` numbers."""
-    lines = [row for row in csv.reader(io.StringIO(text)) if any(c.strip() for c in row)]
-    for number, row in enumerate(lines[1:], start=1):
-        try:
-            if len(row) != len(header):
-                raise ValueError
-            [float(cell) for cell in row]
-        except ValueError:
-            return ConfigError("file", f"{path}, data row {number}: {','.join(row)!r}",
-                               f"{len(header)} numbers per row ({','.join(header)})")
+    """The error for the first data row that is not ``len(header)`` plain numbers, cells
+    split at commas as the reader splits them (a quoted or ``1_0`` cell is named too)."""
+    rows = [line for line in text.splitlines() if line.strip()]
+    for number, line in enumerate(rows[1:], start=1):
+        cells = line.split(",")
+        if len(cells) != len(header) or not all(_NUMBER_CELL.fullmatch(c) for c in cells):
+            return ConfigError("file", f"{path}, data row {number}: {line!r}",
+                               f"{len(header)} plain numbers per row ({','.join(header)}), "
+                               "without quotes or digit separators")
     return ConfigError("file", str(path), f"rows of {len(header)} numbers below the header")
 
 
