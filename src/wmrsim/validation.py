@@ -19,8 +19,9 @@ from wmrsim.errors import ConfigError, Text, quote
 
 
 def finite_number(path: str, value: Any, expected: str = "a finite number") -> float:
-    """Return ``value`` as a float, or raise if it is not a finite real number."""
-    if isinstance(value, bool):
+    """Return ``value`` as a float, or raise if it is not a finite real number (text such as
+    ``"0.6"`` and booleans are refused: they are numbers only by accident)."""
+    if isinstance(value, bool | str | bytes) or np.ndim(value) != 0:
         raise ConfigError(path, value, expected)
     try:
         number = float(value)

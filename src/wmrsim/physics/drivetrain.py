@@ -44,10 +44,33 @@ from wmrsim.errors import ConfigError, WmrsimWarning
 from wmrsim.physics import equations
 from wmrsim.physics.robot import Robot
 from wmrsim.physics.wheels import WheelLayout, as_layout
-from wmrsim.validation import nonnegative_number, positive_number
+from wmrsim.validation import finite_number
 
 #: Relative difference of ``k_t`` and ``k_e`` above which a motor is not SI-consistent.
 CONSTANT_MISMATCH = 0.02
+#: The range of each motor value (SI): wider than any real motor's, narrow enough that the
+#: motor's equations stay finite (a gear ratio of 1e200 squares to infinity).
+MOTOR_RANGES = {
+    "torque_constant": (1e-6, 1e3, "N m/A"), "back_emf_constant": (1e-6, 1e3, "V s/rad"),
+    "resistance": (1e-6, 1e6, "ohm"), "inductance": (1e-9, 1e3, "H, or 0"),
+    "gear_ratio": (1e-3, 1e5, "motor turns per wheel turn"),
+    "efficiency": (0.01, 1.0, "a fraction: a gearbox cannot deliver more than it takes"),
+    "rotor_inertia": (0.0, 1e3, "kg m^2"), "current_limit": (1e-6, 1e6, "A"),
+    "voltage_limit": (1e-6, 1e6, "V"), "supply_voltage": (1e-6, 1e6, "V"),
+}
+#: Largest entry of the drive train's H^T diag(J) H (kg, kg m, kg m^2).
+MAX_DRIVE_INERTIA = 1e12
+
+
+def _in_range(key: str, value: object) -> float:
+    low, high, unit = MOTOR_RANGES[key]
+    expected = f"a number from {low:g} to {high:g} ({unit})"
+    number = finite_number(key, value, expected)
+    if key in ("inductance", "rotor_inertia") and number == 0.0:
+        return 0.0
+    if not low <= number <= high:
+        raise ConfigError(key, value, expected)
+    return number
 
 
 @dataclass(frozen=True)
@@ -93,26 +116,10 @@ class DCMotor:
     supply_voltage: float | None = None
 
     def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        set_(self, "torque_constant", positive_number("torque_constant", self.torque_constant,
-                                                      "N m/A"))
-        set_(self, "back_emf_constant", positive_number(
-            "back_emf_constant", self.back_emf_constant, "V s/rad"))
-        set_(self, "resistance", positive_number("resistance", self.resistance, "ohm"))
-        set_(self, "inductance", nonnegative_number("inductance", self.inductance, "H"))
-        set_(self, "gear_ratio", positive_number("gear_ratio", self.gear_ratio,
-                                                 "motor turns per wheel turn"))
-        efficiency = positive_number("efficiency", self.efficiency, "a fraction in (0, 1]")
-        if efficiency > 1.0:
-            raise ConfigError("efficiency", efficiency, "a fraction in (0, 1]: a gearbox "
-                              "cannot deliver more power than it takes")
-        set_(self, "efficiency", efficiency)
-        set_(self, "rotor_inertia", nonnegative_number("rotor_inertia", self.rotor_inertia,
-                                                       "kg m^2"))
-        for key, unit in (("current_limit", "A"), ("voltage_limit", "V"),
-                          ("supply_voltage", "V")):
-            if getattr(self, key) is not None:
-                set_(self, key, positive_number(key, getattr(self, key), unit))
+        for key in MOTOR_RANGES:
+            if getattr(self, key) is not None or key in ("torque_constant", "back_emf_constant",
+                                                         "resistance"):
+                object.__setattr__(self, key, _in_range(key, getattr(self, key)))
         k_t, k_e = self.torque_constant, self.back_emf_constant
         if abs(k_t - k_e) > CONSTANT_MISMATCH * max(k_t, k_e):
             warnings.warn(f"torque_constant {k_t:g} N m/A and back_emf_constant {k_e:g} V s/rad "
@@ -162,8 +169,9 @@ def spin_inertias(layout: WheelLayout, motors: Sequence[DCMotor] | None = None) 
 def drive_inertia(layout: WheelLayout, motors: Sequence[DCMotor] | None = None) -> np.ndarray:
     """``H^T diag(J) H`` (3 x 3; kg, kg m, kg m^2): the drive train's share of the mass matrix."""
     layout = as_layout(layout)
-    return np.array(equations.drive_inertia_rows(layout.spin_matrix,
-                                                 spin_inertias(layout, motors)))
+    with np.errstate(all="ignore"):  # an overflow is refused by with_drive_train, by name
+        return np.array(equations.drive_inertia_rows(layout.spin_matrix,
+                                                     spin_inertias(layout, motors)))
 
 
 def with_drive_train(robot: Robot, layout: WheelLayout,
@@ -176,6 +184,10 @@ def with_drive_train(robot: Robot, layout: WheelLayout,
     if not isinstance(robot, Robot):
         raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
     added = drive_inertia(layout, motors)
+    if not np.all(np.abs(added) <= MAX_DRIVE_INERTIA):
+        raise ConfigError("wheel_inertia", spin_inertias(layout, motors).tolist(),
+                          f"spin inertias and wheel radii whose share of the mass matrix, "
+                          f"J / r^2 and J (x / r)^2, stays within {MAX_DRIVE_INERTIA:g} (SI)")
     if not np.any(added):
         return robot
     own = np.zeros((3, 3)) if robot.drive_inertia is None else np.array(robot.drive_inertia)

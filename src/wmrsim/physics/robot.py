@@ -139,8 +139,8 @@ def _drive_inertia(value: object) -> tuple[tuple[float, float, float], ...] | No
     expected = ("a symmetric positive semi-definite 3 x 3 matrix H^T diag(J) H (kg, kg m, "
                 "kg m^2), or None")
     matrix = floats("drive_inertia", value, expected)
-    if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
-        raise ConfigError("drive_inertia", value, expected)
+    if matrix.shape != (3, 3) or not np.all(np.abs(matrix) <= 1e12):
+        raise ConfigError("drive_inertia", value, f"{expected}, entries within 1e12")
     scale = float(np.abs(matrix).max())
     if scale == 0.0:
         return None

@@ -48,7 +48,6 @@ from wmrsim.validation import (
     finite_vector,
     floats,
     nonnegative_number,
-    nonnegative_numbers,
     positive_number,
     three_vectors,
 )
@@ -116,8 +115,11 @@ class Wheel:
         if self.torque_limit is not None:
             object.__setattr__(self, "torque_limit",
                                positive_number("torque_limit", self.torque_limit, "N m"))
-        object.__setattr__(self, "inertia", nonnegative_number("inertia", self.inertia,
-                                                               "kg m^2"))
+        inertia = nonnegative_number("inertia", self.inertia, "kg m^2")
+        if inertia > MAX_WHEEL_INERTIA:
+            raise ConfigError("inertia", inertia, f"at most {MAX_WHEEL_INERTIA:g} kg m^2 (a "
+                              "wheel's spin inertia)")
+        object.__setattr__(self, "inertia", inertia)
 
     def row(self) -> np.ndarray:
         """``h_i``: spin rate per unit body velocity (rad/s per m/s, m/s, rad/s)."""
@@ -155,6 +157,8 @@ class Allocation:
     fraction: float = 1.0
 
 
+#: Largest spin inertia of one wheel, kg m^2 (a mining truck's tyre is about 1e4).
+MAX_WHEEL_INERTIA = 1e6
 #: Most wheels of one layout (real robots have 2 to 8; the maps and drawings scale with n).
 MAX_WHEELS = 32
 
@@ -368,12 +372,21 @@ def wheel_inertias(value: float | Sequence[float], count: int) -> list[float]:
     """``wheel_inertia`` as ``count`` spin inertias (kg m^2): one number for every wheel, or
     one per wheel in the layout's order."""
     expected = f"a spin inertia in kg m^2 >= 0, or {count} of them (one per wheel)"
+    if value is None or isinstance(value, bool | str | bytes):
+        raise ConfigError("wheel_inertia", value, expected)
     array = floats("wheel_inertia", value, expected)
     if array.ndim == 0:
-        return [nonnegative_number("wheel_inertia", float(array), "kg m^2")] * count
-    if array.shape != (count,):
+        array = np.full(count, float(array))
+        single = True
+    else:
+        single = False
+    if array.shape != (count,) or not np.all(np.isfinite(array)):
         raise ConfigError("wheel_inertia", value, expected)
-    return nonnegative_numbers("wheel_inertia", array, "kg m^2").tolist()
+    for index, inertia in enumerate(array):
+        if not 0.0 <= inertia <= MAX_WHEEL_INERTIA:
+            raise ConfigError("wheel_inertia" + ("" if single else f"[{index}]"), float(inertia),
+                              f"a spin inertia from 0 to {MAX_WHEEL_INERTIA:g} kg m^2")
+    return array.tolist()
 
 
 def differential(half_track: float = 0.2, wheel_radius: float = 0.1,

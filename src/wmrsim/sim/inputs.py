@@ -188,7 +188,8 @@ class Schedule:
         """The largest magnitude any channel reaches at any time (``|offset| + |amplitude|``
         for a sine; a table's rows, between which it interpolates)."""
         if self.kind == SINE:
-            return float(np.max(np.abs(self.values[0]) + np.abs(self.values[1])))
+            with np.errstate(over="ignore"):  # 1e308 + 1e308 is beyond any bound: inf
+                return float(np.max(np.abs(self.values[0]) + np.abs(self.values[1])))
         return float(np.max(np.abs(self.values)))
 
     @property

@@ -69,6 +69,7 @@ from wmrsim.sim.drives import (
 from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
 from wmrsim.sim.integrators import FIXED_STEP, SCHEME_CODES, OdeProblem, check_method
 from wmrsim.sim.stepping import (
+    MAX_EVALUATIONS,
     TimeGrid,
     check_memory,
     check_start,
@@ -165,10 +166,29 @@ def _fastest_decay(stiff: np.ndarray) -> float:
 def _stability_notes(options: SimulationOptions, stiff: np.ndarray | None, what: str,
                      remedy: str = "implicit_damping=True") -> list[str]:
     """A note when an explicit fixed-step scheme's dt is large for the model's damping
-    ``stiff`` (``zeta_dot = stiff zeta + ...``, 1/s); ``remedy`` besides a smaller dt."""
-    if options.method not in FIXED_STEP or stiff is None or not np.any(stiff) \
+    ``stiff`` (``zeta_dot = stiff zeta + ...``, 1/s); ``remedy`` besides a smaller dt.
+
+    An explicit adaptive method (rk45, rk23, dop853) on a problem so stiff that its
+    stability alone would spend the evaluation budget is refused up front, naming
+    ``method`` (it would run for minutes and then fail).
+    """
+    if stiff is None or not np.any(stiff):
+        return []
+    if options.method in EXPLICIT_ADAPTIVE:
+        rate = _fastest_decay(stiff)
+        needed = 6.0 * rate * options.duration / 3.0  # stages x steps at the stability limit
+        if needed > MAX_EVALUATIONS:
+            raise ConfigError("method", options.method, f"an implicit method (radau or bdf) "
+                              f"for this stiff problem: {options.method} would need about "
+                              f"{needed:.2g} right-hand-side evaluations (its fastest decay is "
+                              f"{rate:.3g} 1/s over {options.duration:g} s; the limit is "
+                              f"{MAX_EVALUATIONS:.0e})")
+        return []
+    if options.method not in FIXED_STEP \
             or (options.implicit_damping and remedy == "implicit_damping=True"):
         return []
+    if remedy == "implicit_damping=True" and not FIXED_STEP[options.method].supports_implicit:
+        remedy = "method radau (implicit, adaptive)"
     rate = _fastest_decay(stiff)
     stiffness, limit = options.dt * rate, FIXED_STEP[options.method].decay_limit
     if stiffness < limit:
@@ -180,11 +200,37 @@ def _stability_notes(options: SimulationOptions, stiff: np.ndarray | None, what:
     ]
 
 
+#: Explicit adaptive methods: their step is bounded by stability on a stiff problem.
+EXPLICIT_ADAPTIVE = ("rk45", "rk23", "dop853")
+#: A run whose energy balance misses by more than this fraction of its largest energy flow
+#: is warned about: the integration, not the physics, made the difference (the lecture's
+#: semi-implicit Euler at dt = 0.1 s misses by up to 1 %, first order in dt).
+BALANCE_WARNING = 0.05
+
+
+def _balance_notes(trajectory: Trajectory) -> list[str]:
+    """A note when the works integrated with the run do not close the energy balance."""
+    if not trajectory.work or len(trajectory) < 2:
+        return []
+    energy = trajectory.kinetic_energy
+    scale = max([float(np.abs(values).max()) for values in trajectory.work.values()]
+                + [float(np.abs(energy).max())])
+    miss = float(np.abs(trajectory.energy_residual).max())
+    if not np.isfinite(miss) or miss <= BALANCE_WARNING * scale + 1e-12:
+        return []
+    return [f"the energy balance misses by {miss:.3g} J, {100 * miss / scale:.3g} % of the "
+            f"largest energy flow: the integration is inaccurate ({trajectory.method} at this "
+            "dt); a smaller dt, or an implicit or adaptive method"]
+
+
 def _warn(notes: list[str]) -> None:
     for note in notes:
         warnings.warn(note, WmrsimWarning, stacklevel=4)
 
 
+#: Why a run under a speed loop names no steady state.
+SPEED_LOOP_STEADY = ("none: a speed loop decides it (its set-point, where the voltage limit "
+                     "allows it and ki > 0)")
 #: Exceptions of the numerics that a run reports as a failed run, never as a traceback.
 NUMERICAL_ERRORS = (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError)
 
@@ -256,9 +302,13 @@ class Model(ABC):
         eta0, zeta0 = self.check(eta0, zeta0, options)
         try:
             with np.errstate(all="ignore"):  # a blow-up is reported, not warned about
-                return self._simulate(eta0, zeta0, options, name)
+                trajectory = self._simulate(eta0, zeta0, options, name)
         except NUMERICAL_ERRORS as error:
             raise numerical_failure(error, self.robot, eta0, zeta0, options.method) from None
+        notes = _balance_notes(trajectory)
+        _warn(notes)
+        return replace(trajectory, warnings=(*trajectory.warnings, *notes)) if notes \
+            else trajectory
 
     @abstractmethod
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
@@ -575,6 +625,8 @@ class RigidBody(Model):
         source = _wheel_source(self.wrench)
         if source is None or not source.is_constant:
             return None, "none: the input varies"
+        if getattr(source, "loop", None) is not None:
+            return None, SPEED_LOOP_STEADY
         fixed = source.steady_velocity()
         if fixed is not None:
             return fixed, ""
@@ -767,6 +819,8 @@ class DifferentialDrive(Model):
         source = self.wheel_torques
         if not source.is_constant:
             return None, "none: the input varies"
+        if getattr(source, "loop", None) is not None:
+            return None, SPEED_LOOP_STEADY
         fixed = source.steady_velocity()
         if fixed is not None:
             return fixed, ""

@@ -47,10 +47,14 @@ from wmrsim.physics.drivetrain import DCMotor, back_emf_damping, motors_for
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
 from wmrsim.sim.drives import NO_STATE, TorqueSource
 from wmrsim.sim.inputs import CONSTANT, Schedule
-from wmrsim.validation import call_user, finite_vector, positive_number, user_vector
+from wmrsim.validation import call_user, finite_vector, nonnegative_number, user_vector
 
 #: The commands a motor drive takes, by name.
 COMMANDS = ("voltages", "duty", "speeds")
+#: The largest magnitude of a command: volts, rad/s, m/s (a real drive's are far below).
+MAX_COMMAND = 1e6
+#: The largest speed-loop gain (V per rad/s, V per rad).
+MAX_GAIN = 1e6
 
 
 @dataclass(frozen=True)
@@ -77,17 +81,27 @@ class SpeedLoop:
     feedforward: bool = True
 
     def __post_init__(self) -> None:
-        for key in ("kp", "ki"):
-            value = getattr(self, key)
-            if value != 0:
-                positive_number(key, value, "a gain >= 0")
-        if not isinstance(self.feedforward, bool):
+        for key, unit in (("kp", "V per rad/s"), ("ki", "V per rad")):
+            gain = nonnegative_number(key, getattr(self, key), f"a gain, {unit}")
+            if gain > MAX_GAIN:
+                raise ConfigError(key, gain, f"a gain from 0 to {MAX_GAIN:g} ({unit})")
+            object.__setattr__(self, key, gain)
+        if not isinstance(self.feedforward, bool | np.bool_):
             raise ConfigError("feedforward", self.feedforward, "True or False")
+        object.__setattr__(self, "feedforward", bool(self.feedforward))
 
 
 def _command_law(path: str, command: Any, n: int, unit: str) -> Callable[..., np.ndarray]:
-    """A command as a checked ``(t, eta, zeta) -> (n,)``: constant, schedule or callable."""
+    """A command as a checked ``(t, eta, zeta) -> (n,)``: constant, schedule or callable;
+    a constant or schedule reaching beyond :data:`MAX_COMMAND` is refused."""
     expected = f"{n} finite numbers, one per wheel ({unit})"
+    if isinstance(command, Schedule):
+        if command.width != n:
+            raise ConfigError(path, Text(f"a schedule of {command.width} channels"), expected)
+        reach = command.bound()
+        if not reach <= MAX_COMMAND:
+            raise ConfigError(path, Text(f"a command reaching {reach:g}"),
+                              f"values within {MAX_COMMAND:g} ({unit})")
     if callable(command):
         def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
             raw = call_user(path, command, t, eta, zeta,
@@ -97,6 +111,8 @@ def _command_law(path: str, command: Any, n: int, unit: str) -> Callable[..., np
         law.breakpoints = tuple(getattr(command, "breakpoints", ()))  # type: ignore[attr-defined]
         return law
     constant = finite_vector(path, command, n, unit)
+    if np.abs(constant).max() > MAX_COMMAND:
+        raise ConfigError(path, constant.tolist(), f"values within {MAX_COMMAND:g} ({unit})")
     law = lambda t, eta, zeta: constant  # noqa: E731
     law.breakpoints = ()  # type: ignore[attr-defined]
     return law
@@ -107,11 +123,12 @@ def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.
 
     ``cmd_vel`` gives ``[v_x m/s, omega rad/s]`` (2 channels: the robot's
     forward speed and yaw rate, ``v_y = 0``) or ``[v_x, v_y, omega]``
-    (3 channels, for holonomic layouts), constant, a schedule or a callable.
+    (3 channels, for holonomic layouts), constant, a schedule or a callable
+    (returning 3 numbers for a holonomic layout, else 2).
     """
     layout = as_layout(layout)
-    width = getattr(cmd_vel, "width", None) or (np.size(cmd_vel) if not callable(cmd_vel)
-                                                 else None)
+    width = getattr(cmd_vel, "width", None) or (
+        (3 if layout.holonomic else 2) if callable(cmd_vel) else np.size(cmd_vel))
     if width not in (2, 3):
         raise ConfigError("cmd_vel", cmd_vel, "[v_x m/s, omega rad/s] or [v_x m/s, v_y m/s, "
                           "omega rad/s]")
@@ -296,10 +313,9 @@ class MotorDrive(TorqueSource):
                        -self._torque_limit, self._torque_limit)
 
     def steady_velocity(self) -> np.ndarray | None:
-        """A speed loop's set-points as a body velocity (odometry), when constant."""
-        if self.loop is None or not self.is_constant:
-            return None
-        return self.layout.odometry(self._command(0.0, np.zeros(3), np.zeros(3)))
+        """None: a speed loop's steady state is its set-point only when the voltage limit
+        allows it and the integrator acts, which the balance alone cannot tell."""
+        return None
 
     def rate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray) -> np.ndarray:
         point = self._operating_point(t, eta, zeta, s)
@@ -319,9 +335,18 @@ class MotorDrive(TorqueSource):
         return stiff
 
     def body_damping(self) -> np.ndarray:
-        """The quasi-static back-EMF as viscous friction at B (none with inductance: then the
-        current is a state)."""
-        return np.zeros((3, 3)) if self._dynamic else back_emf_damping(self.layout, self.motors)
+        """The quasi-static back-EMF as viscous friction at B, with a speed loop's
+        proportional gain: ``H^T diag(eta N k_t (k_e N + kp) / R) H`` (none with inductance:
+        then the current is a state)."""
+        if self._dynamic:
+            return np.zeros((3, 3))
+        damping = back_emf_damping(self.layout, self.motors)
+        if self.loop is not None and self.loop.kp:
+            k = self._k
+            gains = k["efficiency"] * k["gear_ratio"] * k["torque_constant"] * self.loop.kp \
+                / k["resistance"]
+            damping = damping + np.array(equations.drive_inertia_rows(self._h, gains))
+        return damping
 
     def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray, states: np.ndarray
                 ) -> dict[str, np.ndarray]:
