@@ -22,15 +22,22 @@ from conftest import invoke
 from wmrsim import (
     Circle,
     ConfigError,
+    DCMotor,
+    DifferentialDrive,
     Line,
+    MotorDrive,
     PiecewiseWrench,
     Reference,
     Robot,
     RobotBatch,
     SimulationOptions,
     SineWrench,
+    SkidFriction,
+    SlidingDifferential,
+    SpeedLoop,
     TableWrench,
     WheelLayout,
+    body_speed_setpoints,
     body_to_inertial,
     forward_dynamics,
     kinetic_energy,
@@ -43,10 +50,12 @@ from wmrsim import (
     simulate_scenario,
     steady_state,
     tracking_error,
+    with_drive_train,
 )
+from wmrsim.control.inverse import skid_steer_inverse
 from wmrsim.control.references import waypoints
 from wmrsim.io.builtin import BUILTIN
-from wmrsim.physics.wheels import differential, mecanum_4
+from wmrsim.physics.wheels import differential, mecanum_4, omni_3, skid_steer_4
 from wmrsim.viz.animation import AnimationOptions
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
@@ -376,6 +385,24 @@ CHECK_CASES = [
     ("key-true", "robot: {true: 1}\n", [], 2, ["robot.?", "not text"]),
     ("duplicate-key-not-wrapped", "robot: {mass: 1, mass: 2}\n", [], 2,
      ["robot.mass", "twice"]),
+    ("stiff-motor-explicit-adaptive", "wheels: {layout: differential, motor: "
+     "{torque_constant: 0.03, back_emf_constant: 0.03, resistance: 1.2, inductance: 1.0e-9}}\n"
+     "input: {wheel_voltages: [6, 6]}\nsimulation: {method: rk45, duration: 2}\n", [], 2,
+     ["simulation.method", "radau or bdf"]),
+    ("motor-huge-cmd-vel", "wheels: {layout: differential, motor: {torque_constant: 0.03, "
+     "back_emf_constant: 0.03, resistance: 1.2}}\ninput: {cmd_vel: [1.0e+300, 0.5]}\n", [], 2,
+     ["input.cmd_vel", "1e+06"]),
+    ("motor-sine-overflow", "wheels: {layout: differential, motor: {torque_constant: 0.03, "
+     "back_emf_constant: 0.03, resistance: 1.2}}\ninput: {wheel_voltages: {type: sine, "
+     "offset: [1.0e+308, 1.0e+308], amplitude: [1.0e+308, 1.0e+308], omega: [1, 1], "
+     "phase: [0, 0]}}\n", [], 2, ["input.wheel_voltages", "reaching inf"]),
+    ("motor-gear-ratio-overflow", "wheels: {layout: differential, motor: {torque_constant: "
+     "0.03, back_emf_constant: 0.03, resistance: 1.2, gear_ratio: 1.0e+160}}\n"
+     "input: {wheel_voltages: [6, 6]}\n", [], 2, ["wheels.motor.gear_ratio"]),
+    ("torque-mode-supply", "wheels: {layout: differential, motor: {torque_constant: 0.03, "
+     "back_emf_constant: 0.03, resistance: 1.2, supply_voltage: 12}}\n"
+     "input: {wheel_torques: [0.1, 0.1]}\n", [], 2, ["wheels.motor.supply_voltage",
+                                                     "torque mode"]),
     ("reverse-and-back", "reference: {type: waypoints, points: [[0, 0], [1, 0], [0, 0]], "
      "speed: 0.5}\n" + CTRL + "wheels: {layout: mecanum-4}\nsimulation: {duration: 6}\n", [], 0,
      ["ok"]),
@@ -743,6 +770,45 @@ API_CASES = [
      ["zeta0[0][0]", "1e+10"]),
     ("batch-start-ragged", lambda: simulate_batch(Robot(), n=2, duration=1,
                                                   eta0=[[0, 0, 0], [1, 1]]), ["eta0", "(2, 3)"]),
+    # third hostile pass: the drive train
+    ("speed-loop-array", lambda: SpeedLoop(kp=np.array([1.0, 2.0])), ["kp"]),
+    ("speed-loop-text", lambda: SpeedLoop(kp="2"), ["kp", "'2'"]),
+    ("speed-loop-negative", lambda: SpeedLoop(ki=-1), ["ki", ">= 0"]),
+    ("skid-friction-text", lambda: SkidFriction("0.6", 0.02, 0.01), ["mu", "'0.6'"]),
+    ("wheel-inertia-text", lambda: mecanum_4(wheel_inertia="0.1"), ["wheel_inertia"]),
+    ("wheel-inertia-bool", lambda: skid_steer_4(wheel_inertia=True), ["wheel_inertia"]),
+    ("wheel-inertia-none", lambda: omni_3(wheel_inertia=None), ["wheel_inertia", "None"]),
+    ("wheel-inertia-huge", lambda: mecanum_4(wheel_inertia=1e300), ["wheel_inertia", "1e+06"]),
+    ("drive-inertia-huge", lambda: Robot(drive_inertia=[[1e308, 0, 0], [0, 1e308, 0],
+                                                        [0, 0, 1e308]]), ["drive_inertia"]),
+    ("drive-inertia-skew", lambda: Robot(drive_inertia=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]),
+     ["drive_inertia", "symmetric"]),
+    ("motor-gear-huge", lambda: DCMotor(0.03, 0.03, 1.0, gear_ratio=1e200), ["gear_ratio"]),
+    ("motor-inductance-tiny", lambda: DCMotor(0.03, 0.03, 1.0, inductance=1e-30),
+     ["inductance"]),
+    ("motor-efficiency-tiny", lambda: DCMotor(0.03, 0.03, 1.0, efficiency=1e-300),
+     ["efficiency"]),
+    ("motor-resistance-text", lambda: DCMotor(0.03, 0.03, "1"), ["resistance"]),
+    ("motor-drive-no-command", lambda: MotorDrive(differential(), DCMotor(0.03, 0.03, 1.0)),
+     ["command"]),
+    ("motor-drive-huge-voltage", lambda: MotorDrive(differential(), DCMotor(0.03, 0.03, 1.0),
+                                                    voltages=[1e300, 0]), ["voltages", "1e+06"]),
+    ("motor-drive-wrong-motor", lambda: MotorDrive(differential(), "motor", voltages=[1, 1]),
+     ["motor"]),
+    ("cmd-vel-wide", lambda: body_speed_setpoints(differential(), [1, 0, 0]), ["cmd_vel"]),
+    ("steady-state-none", lambda: DifferentialDrive(Robot(), differential(),
+                                                    [1, 1]).steady_state(None), ["guess"]),
+    ("sliding-robot-none", lambda: SlidingDifferential(None, differential(), [0.1, 0.1]),
+     ["robot"]),
+    ("sliding-friction-text", lambda: SlidingDifferential(Robot(), differential(), [0.1, 0.1],
+                                                          "coulomb"), ["friction"]),
+    ("skid-inverse-friction-none", lambda: skid_steer_inverse(
+        Robot(), skid_steer_4(), None, Reference(Circle((0, 0), 1.0, 1.0)), [0, 1]),
+     ["friction"]),
+    ("skid-inverse-layout-none", lambda: skid_steer_inverse(
+        Robot(), None, SkidFriction(), Reference(Circle((0, 0), 1.0, 1.0)), [0, 1]), ["layout"]),
+    ("with-drive-train-overflow", lambda: with_drive_train(
+        Robot(), differential(wheel_radius=1e-200, wheel_inertia=1e-3)), ["wheel_inertia"]),
 ]
 
 

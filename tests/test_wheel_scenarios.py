@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from conftest import assert_config_error, build, invoke, run_file
-from wmrsim import Robot, WmrsimWarning
+from wmrsim import ConfigError, Robot, WmrsimWarning
 from wmrsim.io.scenario import build_run
 
 
@@ -226,11 +226,26 @@ def test_motor_inputs_in_a_scenario_are_the_motor_drive_of_the_api():
 def test_torque_inputs_with_a_motor_block_count_the_rotor_inertia():
     """Torque mode: a current-controlled driver delivers the torques, the rotors still spin."""
     plain = build({"wheels": DIFFERENTIAL, "input": {"wheel_torques": [0.2, 0.2]}})
-    geared = build({"wheels": {**DIFFERENTIAL, "motor": MOTOR},
+    torque_mode = {key: value for key, value in MOTOR.items() if key != "supply_voltage"}
+    geared = build({"wheels": {**DIFFERENTIAL, "motor": torque_mode},
                     "input": {"wheel_torques": [0.2, 0.2]}})
     extra = 2 * 50.0**2 * 1e-6 / 0.05**2  # 2 N^2 I_rotor / r_w^2, kg
     assert geared.model.robot.drive_inertia[0][0] == pytest.approx(
         plain.model.robot.drive_inertia[0][0] + extra)
+    limited = build({"wheels": {**DIFFERENTIAL, "motor": {**torque_mode, "current_limit": 0.1}},
+                     "input": {"wheel_torques": [0.2, 0.2]},
+                     "simulation": {"duration": 0.5}}).simulate()
+    np.testing.assert_allclose(limited.extra["tau_w_1"], 0.9 * 50 * 0.02 * 0.1)  # eta N k_t i
+    with pytest.raises(ConfigError, match=r"wheels.motor.supply_voltage: .*torque mode"):
+        build({"wheels": {**DIFFERENTIAL, "motor": MOTOR}, "input": {"wheel_torques": [0, 0]}})
+
+
+def test_a_motor_warning_at_load_time_reaches_the_run_notes():
+    mismatched = {**MOTOR, "back_emf_constant": 0.3}
+    with pytest.warns(WmrsimWarning, match="k_t = k_e"):
+        run = build({"wheels": {**DIFFERENTIAL, "motor": mismatched},
+                     "input": {"wheel_voltages": [1, 1]}})
+    assert any("wheels.motor" in note and "k_t = k_e" in note for note in run.notes)
 
 
 @pytest.mark.parametrize(("data", "path", "words"), [

@@ -262,8 +262,9 @@ def report(
         path = write_report(run_dir, out)
     except ConfigError as error:
         raise _fail_config(error) from None
-    except OSError as error:
-        raise _fail_write(OutputError(Path(run_dir), error)) from None
+    except OSError as error:  # name the page that could not be written
+        target = Path(run_dir) / "report.html" if out is None else Path(out)
+        raise _fail_write(OutputError(target, error)) from None
     console.print(f"report: {escape(str(path))}", highlight=False)
 
 

@@ -307,10 +307,16 @@ def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, referen
 
     from wmrsim.physics.dynamics import coriolis_vector, friction_wrench, mass_matrix
     from wmrsim.physics.kinematics import body_to_inertial
-    from wmrsim.physics.skid_steer import contact_forces, contact_loads, wheel_wrench
+    from wmrsim.physics.skid_steer import SkidFriction, contact_forces, contact_loads, wheel_wrench
+    from wmrsim.physics.wheels import as_layout
 
     if not isinstance(reference, Reference):
         raise ConfigError("reference", type(reference).__name__, "a wmrsim Reference")
+    if not isinstance(robot, Robot):
+        raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
+    if not isinstance(friction, SkidFriction):
+        raise ConfigError("friction", type(friction).__name__, "a wmrsim.SkidFriction")
+    layout = as_layout(layout)
     t = strictly_increasing_times("times", times, minimum=1)
     loads = contact_loads(robot, layout)
     n = len(layout)
@@ -340,22 +346,35 @@ def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, referen
                 - friction_wrench(robot, zeta) - passive)
         return solve @ need, zeta
 
+    evaluations = [0]
+
     def rhs(time: float, state: np.ndarray) -> np.ndarray:
+        evaluations[0] += 1
+        if evaluations[0] > INVERSE_EVALUATIONS:
+            raise _Spent
         x, zeta = unknowns(time, state[3])
         return np.concatenate([body_to_inertial(state[2], zeta), [x[2]]])
 
     eta0, zeta0 = reference.initial_state()
-    with np.errstate(all="ignore"):
-        solution = solve_ivp(rhs, (float(t[0]), float(t[-1])), [*eta0, zeta0[1]],
-                             method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True,
-                             t_eval=t) if t.size > 1 else None
+    _check_skid_reachable(layout, loads, friction, t[:1],  # the start, before any solving
+                          (sides @ unknowns(float(t[0]), float(zeta0[1]))[0][:2])[None])
+    try:  # LSODA: the tyres make v stiff (mu N / smoothing), and it switches to BDF for that
+        with np.errstate(all="ignore"):
+            solution = solve_ivp(rhs, (float(t[0]), float(t[-1])), [*eta0, zeta0[1]],
+                                 method="LSODA", rtol=1e-10, atol=1e-12, dense_output=True,
+                                 t_eval=t) if t.size > 1 else None
+    except _Spent:
+        raise ConfigError("reference", Text(f"a motion this tyre model makes too stiff to "
+                                            f"invert in {INVERSE_EVALUATIONS:.0e} evaluations"),
+                          "a larger wheels.smoothing or a shorter duration") from None
     states = np.array([[*eta0, zeta0[1]]]) if solution is None else solution.y.T
     if solution is not None and (solution.status != 0 or states.shape[0] != t.size
                                  or not np.all(np.isfinite(states))
                                  or np.abs(states[:, 3]).max() > 1e3):
         raise ConfigError("reference", Text("a motion whose lateral velocity the tyres cannot "
                                             "settle (it runs away)"),
-                          "a reference this skid-steer can follow: slower turns or speeds")
+                          "a reference this robot can follow on its tyres: slower turns or "
+                          "speeds")
     sides_at = np.array([unknowns(time, v)[0][:2] for time, v in zip(t, states[:, 3],
                                                                      strict=True)])
     torques = sides_at @ sides.T
@@ -368,6 +387,14 @@ def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, referen
 
     eta_d = reference.checked_sample(t)[0]
     return SkidSteerInverse(t, torques, states[:, 3], states[:, :3], eta_d, torque)
+
+
+#: Most right-hand-side evaluations of one tyre-friction inverse (about a minute of Python).
+INVERSE_EVALUATIONS = 300_000
+
+
+class _Spent(Exception):
+    """The inverse's evaluation budget ran out."""
 
 
 def _check_skid_reachable(layout: WheelLayout, loads: np.ndarray, friction: Any, t: np.ndarray,

@@ -675,6 +675,16 @@ def _wheel_input(scenario: Scenario, layout: WheelLayout, base: Path,
             command = schedule_from(spec, n, base, unit, tuple(wheel_columns(column, n)))
     except ConfigError as error:
         raise error.under(f"input.{key}") from None
+    if key == "wheel_torques" and motors is not None:  # torque mode: the driver's own loop
+        for index, motor in enumerate(motors):
+            for name in ("inductance", "voltage_limit", "supply_voltage"):
+                if getattr(motor, name):
+                    where = "" if not isinstance(section.motor, list) else f"[{index}]"
+                    raise ConfigError(f"wheels.motor{where}.{name}", getattr(motor, name),
+                                      f"no {name} with input.wheel_torques (torque mode: a "
+                                      "current-controlled driver delivers the torques; give "
+                                      "wheel_voltages, wheel_duty, wheel_speeds or cmd_vel "
+                                      "to drive the motor by voltage)")
     try:
         if key == "wheel_torques":
             return Torques(layout, command, motors)
@@ -746,7 +756,13 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
         if not wrench.is_zero:
             raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
                               "input.wheel_torques instead: a wheels block drives the robot")
-        model = _wheeled_model(scenario, base, robot, law)
+        with warnings.catch_warnings(record=True) as caught:  # load-time warnings (a motor's
+            warnings.simplefilter("always", WmrsimWarning)      # k_t != k_e) become notes
+            model = _wheeled_model(scenario, base, robot, law)
+        said = tuple(str(w.message) for w in caught if issubclass(w.category, WmrsimWarning))
+        for note in said:
+            warnings.warn(note, WmrsimWarning, stacklevel=2)
+        notes = (*notes, *said)
     else:
         for key in WHEEL_INPUTS:
             if getattr(scenario.input, key) is not None:

@@ -289,13 +289,15 @@ class WheelLayout:
         ratio = float(np.max(np.abs(torques) / limits))
         if ratio <= 1.0:
             return Allocation(torques, h.T @ torques, tau - h.T @ torques, False, 1.0)
-        if self.rank == 3:
-            torques, fraction = best_fraction(h, tau, limits)
+        if self.rank == 3:  # the programme in units of the request: any magnitude solves
+            size = float(np.abs(tau).max())
+            torques, fraction = best_fraction(h, tau / size, limits / size)
+            torques = torques * size
         else:
             torques, fraction = torques / ratio, 1.0 / ratio
         delivered = h.T @ torques
         return Allocation(torques, delivered, tau - delivered, fraction < 1.0 - 1e-12,
-                          min(fraction, 1.0))
+                          min(max(fraction, 0.0), 1.0))
 
 
 def best_fraction(spin_matrix: np.ndarray, tau: np.ndarray, limits: np.ndarray

@@ -121,16 +121,21 @@ class Torques(TorqueSource):
     checked and clipped to each wheel's limit.
 
     ``motors`` (optional) are the motors that deliver them in torque (current)
-    mode: their rotors add to the drive train's inertia; their back-EMF is the
-    driver's business.
+    mode: their rotors add to the drive train's inertia, their current limits
+    bound the torques (``eta N k_t i_max``); their back-EMF is the driver's
+    business.
     """
 
     def __init__(self, layout: WheelLayout, torques: ArrayLike | Callable[..., ArrayLike],
                  motors: Any = None) -> None:
         self.layout = layout = as_layout(layout)
-        if motors is not None:
-            self.motors = motors_for(layout, motors)
         n, self._limits = len(layout), layout.torque_limits
+        if motors is not None:  # a motor's current limit bounds its torque: eta N k_t i_max
+            self.motors = motors_for(layout, motors)
+            self._limits = np.minimum(self._limits, [
+                np.inf if m.current_limit is None
+                else m.efficiency * m.gear_ratio * m.torque_constant * m.current_limit
+                for m in self.motors])
         if callable(torques):
             self._source = torques
         else:
@@ -254,6 +259,12 @@ class SkidSteerDrive(Wrench):
 
     def __init__(self, robot: Robot, layout: WheelLayout, torques: ArrayLike | Callable,
                  friction: SkidFriction | None = None) -> None:
+        if not isinstance(robot, Robot):
+            raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot")
+        if friction is not None and not isinstance(friction, SkidFriction):
+            raise ConfigError("friction", type(friction).__name__, "a wmrsim.SkidFriction, e.g. "
+                              "SkidFriction(mu=0.6, rolling=0.02, smoothing=0.01)")
+        layout = as_layout(layout)
         self.loads = contact_loads(robot, layout)  # checks the layout and the centre of mass
         self.layout = layout
         self.friction = friction or SkidFriction()

@@ -517,6 +517,7 @@ class RigidBody(Model):
                 "the body frame with a built-in input (constant, piecewise, sine or table)",
             )
         self.check_storage(options)
+        self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
         return _initial_state(eta0, zeta0)
 
     def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
@@ -616,7 +617,7 @@ class RigidBody(Model):
         """The balance ``tau(zeta) = n(zeta) + B zeta`` of a constant input: a constant
         wrench, or a wheel drive under a constant command (its wrench depends on the
         velocity: motors' back-EMF, tyre forces); a speed loop's set-points."""
-        guess = np.asarray(guess, dtype=float)
+        guess = finite_vector("guess", guess, 3, "[u m/s, v m/s, r rad/s]")
         tau = self.constant_wrench()
         if tau is not None:
             zeta = steady_state(self.robot, tau, guess=guess)
@@ -770,6 +771,7 @@ class DifferentialDrive(Model):
             raise self._refuse("engine", options.engine, "'auto' or 'python': no compiled "
                                "kernel exists")
         self.check_storage(options)
+        self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
         eta0, zeta0 = _initial_state(eta0, zeta0)
         if abs(zeta0[1]) > NO_SLIP_TOLERANCE * (1.0 + abs(zeta0[0])):
             raise ConfigError("zeta0[1]", float(zeta0[1]),
@@ -832,12 +834,21 @@ class DifferentialDrive(Model):
                        - h_t @ source.steady_torques(zeta))
             return ALLOWED_VELOCITIES.T @ balance
 
-        nu, reason = self._balance(residual, np.asarray(guess, dtype=float)[[0, 2]])
+        guess = finite_vector("guess", guess, 3, "[u m/s, v m/s, r rad/s]")
+        nu, reason = self._balance(residual, guess[[0, 2]])
         return (None, reason) if nu is None else (ALLOWED_VELOCITIES @ nu, "")
 
     def _frictionless_balance(self) -> bool:
         viscous = np.asarray(self.robot.viscous)[[0, 2]]
         return bool(np.any(viscous <= 0)) and not np.any(self.wheel_torques.body_damping())
+
+    def stability_notes(self, options: SimulationOptions, problem: OdeProblem | None = None
+                        ) -> list[str]:
+        """What a fixed-step run at ``options.dt`` should know about the model's damping
+        (friction, back-EMF, Baumgarte term, a motor's ``R / L``)."""
+        problem = self._problem() if problem is None else problem
+        return _stability_notes(options, problem.stiff_matrix[3:, 3:],
+                                "the model's fastest decay rate")
 
     def work_names(self) -> tuple[str, ...]:
         """The work channels a run integrates (J): the wheels' work ``W_input``,
@@ -848,8 +859,7 @@ class DifferentialDrive(Model):
                   name: str) -> Trajectory:
         grid = options.grid(getattr(self.wheel_torques, "breakpoints", ()))
         problem = self._problem()
-        notes = _stability_notes(options, problem.stiff_matrix[3:, 3:],
-                                 "the model's fastest decay rate")
+        notes = self.stability_notes(options, problem)
         _warn(notes)
         velocity = zeta0[[0, 2]] if self.form == "reduced" else zeta0
         start = np.concatenate([eta0, velocity, self.wheel_torques.initial(),
