@@ -807,6 +807,8 @@ API_CASES = [
      ["friction"]),
     ("skid-inverse-layout-none", lambda: skid_steer_inverse(
         Robot(), None, SkidFriction(), Reference(Circle((0, 0), 1.0, 1.0)), [0, 1]), ["layout"]),
+    ("skid-friction-smoothing-tiny", lambda: SkidFriction(smoothing=1e-300), ["smoothing"]),
+    ("skid-friction-mu-huge", lambda: SkidFriction(mu=1e6), ["mu", "up to 10"]),
     ("with-drive-train-overflow", lambda: with_drive_train(
         Robot(), differential(wheel_radius=1e-200, wheel_inertia=1e-3)), ["wheel_inertia"]),
 ]

@@ -367,7 +367,8 @@ def skid_steer_inverse(robot: Robot, layout: WheelLayout, friction: Any, referen
         raise ConfigError("reference", Text(f"a motion this tyre model makes too stiff to "
                                             f"invert in {INVERSE_EVALUATIONS:.0e} evaluations"),
                           "a larger wheels.smoothing or a shorter duration") from None
-    states = np.array([[*eta0, zeta0[1]]]) if solution is None else solution.y.T
+    states = np.array([[*eta0, zeta0[1]]]) if solution is None else \
+        np.asarray(solution.y, dtype=float).reshape(4, -1).T
     if solution is not None and (solution.status != 0 or states.shape[0] != t.size
                                  or not np.all(np.isfinite(states))
                                  or np.abs(states[:, 3]).max() > 1e3):

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from wmrsim.errors import ConfigError
 from wmrsim.physics.robot import GRAVITY, Robot
 from wmrsim.physics.wheels import WheelLayout, as_layout
-from wmrsim.validation import positive_number
+from wmrsim.validation import finite_number, positive_number
 
 
 @dataclass(frozen=True)
@@ -55,10 +55,20 @@ class SkidFriction:
     smoothing: float = 0.01
 
     def __post_init__(self) -> None:
-        positive_number("mu", self.mu, "a friction coefficient")
-        if not 0.0 <= self.rolling < 1.0:
+        mu = positive_number("mu", self.mu, "a friction coefficient")
+        if mu > 10.0:
+            raise ConfigError("mu", mu, "a friction coefficient up to 10 (tyres on dry "
+                              "asphalt are about 1)")
+        rolling = finite_number("rolling", self.rolling, "a rolling coefficient in [0, 1)")
+        if not 0.0 <= rolling < 1.0:
             raise ConfigError("rolling", self.rolling, "a rolling coefficient in [0, 1)")
-        positive_number("smoothing", self.smoothing, "m/s")
+        smoothing = positive_number("smoothing", self.smoothing, "m/s")
+        if not 1e-6 <= smoothing <= 10.0:
+            raise ConfigError("smoothing", smoothing, "a velocity scale from 1e-06 to 10 m/s "
+                              "(the smooth sign tanh(v / smoothing); below 1e-6 m/s the tyres "
+                              "are stiffer than any step can follow)")
+        for key, value in (("mu", mu), ("rolling", rolling), ("smoothing", smoothing)):
+            object.__setattr__(self, key, value)
 
 
 def check_skid_steer_layout(layout: WheelLayout) -> WheelLayout:
