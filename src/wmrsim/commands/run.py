@@ -124,7 +124,24 @@ def _can_fork() -> bool:
             and "fork" in multiprocessing.get_all_start_methods())
 
 
-def _child(jobs: list[Callable[[], str]], send: Any) -> None:
+def _die_with_parent(parent: int) -> None:
+    """Ask Linux to kill this process when its parent dies (``PR_SET_PDEATHSIG``): a run
+    killed mid-way must not leave its drawing process writing into the staging folder."""
+    import ctypes
+    import os
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not glibc/musl Linux
+        return
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+
+
+def _child(jobs: list[Callable[[], str]], send: Any, parent: int = 0) -> None:
+    if parent:
+        _die_with_parent(parent)
     try:
         send.send(("ok", [job() for job in jobs]))
     except BaseException as error:  # handed to the parent, which raises it
@@ -157,8 +174,10 @@ def run_shared(jobs: list[tuple[float, Callable[[], Any]]], keep: int | None = N
 
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_child, args=([jobs[i][1] for i in there], send),
-                            daemon=True)
+    import os
+
+    child = context.Process(target=_child, args=([jobs[i][1] for i in there], send,
+                                                 os.getpid()), daemon=True)
     child.start()
     send.close()
     names: dict[int, str] = {}
