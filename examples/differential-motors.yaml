@@ -18,13 +18,14 @@ wheels:
     gear_ratio: 15.0
     efficiency: 0.85                 # gearbox, in the direction power flows
     rotor_inertia: 2.0e-5            # kg m^2 (x 15^2 at the wheel)
-    current_limit: 3.0               # A, the driver's limit: held at the start
+    current_limit: 3.0               # A, the driver's limit: held at the start and braking
     voltage_limit: 12.0              # V
 input:
-  wheel_voltages:                    # V, left and right: go, turn left, coast on shorted motors
+  wheel_voltages:                    # V, left and right: go, turn left, brake on shorted motors
     type: piecewise
     times: [0.0, 3.0, 6.0]
     values: [[6.0, 6.0], [3.0, 9.0], [0.0, 0.0]]
 # radau: the current (L / R = 0.8 ms) is stiff beside the motion; an implicit adaptive method
-# integrates both to 1e-10 of the energy in 2 s (rk4 needs dt = 2.5e-4 s for 1e-6)
+# integrates both to 1e-10 of the energy in a few seconds (rk4 at dt = 1e-4 s still
+# differs by 0.6 % in the electrical energy supplied)
 simulation: {duration: 9.0, dt: 1.0e-3, method: radau, output_dt: 0.01}

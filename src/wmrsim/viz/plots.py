@@ -266,7 +266,7 @@ def plot_energy(trajectory: Trajectory) -> Figure:
         balance.plot(trajectory.t, values, color=colour, label=label)
     balance.set_ylabel("energy (J)")
     residual.plot(trajectory.t, trajectory.energy_residual, color="tab:purple")
-    residual.set_ylabel("residual T - T0 - W_in - W_friction (J)")
+    residual.set_ylabel("residual T - T0 - W_input - W_viscous - W_tyres (J)")
     for ax in (balance, residual):
         ax.set_xlabel("t (s)")
         ax.grid(True, alpha=0.3)
