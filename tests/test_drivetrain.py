@@ -230,3 +230,29 @@ def test_a_robot_with_a_drive_train_runs_the_same_on_every_path():
     np.testing.assert_allclose(batch.trajectory(0).zeta, body.zeta, rtol=0, atol=1e-12)
     assert np.abs(body.zeta - python.zeta).max() > 1e-2
     assert batch.robots.robot(1) == robot
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler", "semi-implicit-euler"])
+@pytest.mark.parametrize("kind", ["constant", "piecewise", "table"])
+def test_holonomic_torque_schedules_run_compiled_with_the_wheels_inertia(kind, method):
+    """tau = H^T tau_w maps a constant, piecewise or table schedule row by row, and
+    D + H^T diag(J) H is the robot's mass matrix: the compiled kernel equals the reference
+    path to 1e-12; a sine, or torques beyond the limits (clipped), stays on the reference."""
+    from wmrsim.sim.drives import WheelDrive
+
+    rows = [[0.1, 0.2, -0.1, 0.05], [0.0, 0.0, 0.3, 0.1], [-0.2, 0.1, 0.0, 0.0]]
+    torques = {"constant": rows[0],
+               "piecewise": Schedule.piecewise([0.0, 1.0, 2.0], rows, 4, "N m"),
+               "table": Schedule.table([0.0, 1.0, 3.0], rows, 4, "N m")}[kind]
+    model = HolonomicDrive(BODY, mecanum_4(wheel_inertia=0.01), torques)
+    python = model.simulate(options=SimulationOptions(duration=3.0, dt=1e-3, method=method,
+                                                      engine="python"))
+    compiled = model.simulate(options=SimulationOptions(duration=3.0, dt=1e-3, method=method,
+                                                        engine="compiled"))
+    assert "compiled" in compiled.message
+    np.testing.assert_allclose(compiled.eta, python.eta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled.zeta, python.zeta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled.extra["tau_w_3"], python.extra["tau_w_3"], atol=1e-15)
+    sine = Schedule.sine([0.1] * 4, [0.1] * 4, [1.0] * 4, [0.0] * 4, 4, "N m")
+    assert WheelDrive(mecanum_4(), sine).kernel_form() is None
+    assert WheelDrive(mecanum_4(torque_limit=0.15), rows[0]).kernel_form() is None

@@ -29,7 +29,7 @@ MODELS = {
 }
 #: Options a model refuses, by model: option -> value.
 REFUSED = {"differential": {"frame": "inertial", "engine": "compiled"},
-           "holonomic": {"engine": "compiled"}, "skid-steer": {"engine": "compiled"}}
+           "skid-steer": {"engine": "compiled"}}  # holonomic torque schedules run compiled
 OPTIONS = [{"method": method} for method in METHODS] + [
     {"frame": "inertial", "method": "rk4"},
     {"implicit_damping": True, "method": "semi-implicit-euler"},

@@ -33,7 +33,7 @@ from wmrsim.physics.skid_steer import (
     wheel_wrench,
 )
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
-from wmrsim.sim.inputs import CONSTANT, Schedule, Wrench
+from wmrsim.sim.inputs import CONSTANT, SINE, Schedule, Wrench
 from wmrsim.validation import call_user, finite_vector, user_vector
 
 #: Wheel torques as a function of time and state: ``(t, eta, zeta) -> (n,)`` in N m.
@@ -136,11 +136,14 @@ class Torques(TorqueSource):
                 np.inf if m.current_limit is None
                 else m.efficiency * m.gear_ratio * m.torque_constant * m.current_limit
                 for m in self.motors])
+        #: The built-in schedule the torques come from (None for any other callable).
+        self.schedule = torques if isinstance(torques, Schedule) else None
         if callable(torques):
             self._source = torques
         else:
             constant = finite_vector("wheel_torques", torques, n, "wheel torques, N m")
             self._source = lambda t, eta, zeta: constant
+            self.schedule = Schedule(CONSTANT, np.zeros(0), constant[None, :])
         self.is_constant = not callable(torques) or (isinstance(torques, Schedule)
                                                   and torques.kind == CONSTANT)
         self._expected = (f"a callable torques(t, eta, zeta) returning {n} finite torques, one "
@@ -226,6 +229,19 @@ class WheelDrive(Wrench):
     def steady_wrench(self, zeta: np.ndarray) -> np.ndarray:
         """The body wrench at a steady ``zeta`` under a constant command (N, N, N m)."""
         return self._h_t @ self.wheel_torques.steady_torques(zeta)
+
+    def kernel_form(self) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """The body wrench as a built-in schedule for the compiled kernels, when it is one:
+        wheel torques given as a constant, piecewise or table schedule within the wheels'
+        limits map to ``tau = H^T tau_w`` row by row (linear, so it commutes with the
+        schedule's interpolation). None for sines, callables, motors or clipped torques."""
+        source = self.wheel_torques
+        schedule = getattr(source, "schedule", None)
+        if not isinstance(source, Torques) or schedule is None or schedule.kind == SINE:
+            return None
+        if np.any(np.abs(schedule.values).max(axis=0) > source._limits):
+            return None  # clipping is not linear: the reference path takes it
+        return schedule.kind, schedule.times, schedule.values @ self._h_t.T
 
     @property
     def power_names(self) -> tuple[str, ...]:

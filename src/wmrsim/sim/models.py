@@ -661,7 +661,9 @@ class HolonomicDrive(RigidBody):
     """The rigid body driven by omni or mecanum wheels: ``tau = H^T tau_w`` (:class:`WheelDrive`).
 
     ``torques``: constant wheel torques (N m, one per wheel) or a callable /
-    schedule ``(t, eta, zeta) -> (n,)``, clipped to the wheels' limits.
+    schedule ``(t, eta, zeta) -> (n,)``, clipped to the wheels' limits. A
+    constant, piecewise or table schedule within the limits also runs on the
+    compiled kernels (``engine="compiled"``, or ``auto`` from 20 000 steps).
     """
 
     label = "the holonomic wheel drive"
@@ -670,6 +672,14 @@ class HolonomicDrive(RigidBody):
                  torques: ArrayLike | Callable[..., ArrayLike]) -> None:
         drive = WheelDrive(layout, torques)
         super().__init__(_with_wheels(robot, layout, drive.wheel_torques), drive)
+
+    def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
+        """Torque schedules run compiled when asked or long (>= COMPILED_MIN_STEPS steps);
+        shorter runs stay on the reference path, whose integrated works close the energy
+        balance exactly, whatever this process compiled before."""
+        if options.engine == "python" or not self._compiled_eligible(options):
+            return False
+        return options.engine == "compiled" or n_steps >= COMPILED_MIN_STEPS
 
 
 class SkidSteer(RigidBody):
