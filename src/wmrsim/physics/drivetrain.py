@@ -128,20 +128,10 @@ class DCMotor:
                           stacklevel=3)
 
     @property
-    def reflected_inertia(self) -> float:
-        """``N^2 I_rotor``: the rotor's inertia as the wheel feels it, kg m^2."""
-        return equations.spin_inertia(0.0, self.gear_ratio, self.rotor_inertia)
-
-    @property
     def damping(self) -> float:
         """``eta N^2 k_t k_e / R``: the back-EMF's viscous coefficient at the wheel, N m s/rad."""
         return (self.efficiency * self.gear_ratio**2 * self.torque_constant
                 * self.back_emf_constant / self.resistance)
-
-    @property
-    def stall_torque(self) -> float:
-        """Wheel torque per volt at stall, ``eta N k_t / R`` (N m/V)."""
-        return self.efficiency * self.gear_ratio * self.torque_constant / self.resistance
 
 
 def motors_for(layout: WheelLayout, motors: DCMotor | Sequence[DCMotor]) -> tuple[DCMotor, ...]:

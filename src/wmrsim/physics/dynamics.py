@@ -275,43 +275,39 @@ def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -
         return None
     zeta = tau / viscous if guess is None else finite_vector(
         "guess", guess, 3, "[u m/s, v m/s, r rad/s]").copy()
-    scale = 1.0 + float(np.abs(tau).max())
-    for _ in range(50):
-        residual = coriolis_vector(robot, zeta) - friction_wrench(robot, zeta) - tau
-        if np.abs(residual).max() <= 1e-13 * scale:
-            return zeta
-        jacobian = coriolis_jacobian(robot, zeta) + robot.damping_matrix
-        try:
-            zeta = zeta - np.linalg.solve(jacobian, residual)
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(zeta)):
-            return None
-    return None
+    return balance_velocity(
+        lambda z: coriolis_vector(robot, z) - friction_wrench(robot, z) - tau, zeta,
+        1.0 + float(np.abs(tau).max()),
+        jacobian=lambda z: coriolis_jacobian(robot, z) + robot.damping_matrix, tolerance=1e-13)
 
 
 def balance_velocity(residual: Callable[[np.ndarray], np.ndarray], guess: ArrayLike,
-                     scale: float = 1.0) -> np.ndarray | None:
+                     scale: float = 1.0, *,
+                     jacobian: Callable[[np.ndarray], np.ndarray] | None = None,
+                     tolerance: float = 1e-11) -> np.ndarray | None:
     """A velocity where ``residual(zeta) = 0`` (a wrench balance), by Newton's method.
 
-    The Jacobian by central differences; for models whose input depends on the
-    velocity (wheel torques of motors, tyre forces) where :func:`steady_state`'s
-    closed-form Jacobian does not apply. ``scale`` (N) sets the tolerance
-    ``1e-11 scale``. Returns None when the iteration does not converge.
+    With ``jacobian`` its exact derivative (:func:`steady_state`); without, by
+    central differences, for models whose input depends on the velocity (wheel
+    torques of motors, tyre forces). Converged when ``|residual| <= tolerance
+    scale`` (``scale`` in N). Returns None when the iteration does not converge.
     """
     zeta = np.array(guess, dtype=float)
     for _ in range(60):
         value = residual(zeta)
         if not np.all(np.isfinite(value)):
             return None
-        if np.abs(value).max() <= 1e-11 * scale:
+        if np.abs(value).max() <= tolerance * scale:
             return zeta
-        steps = 1e-7 * (1.0 + np.abs(zeta))
-        jacobian = np.column_stack([
-            (residual(zeta + step * e) - residual(zeta - step * e)) / (2.0 * step)
-            for step, e in zip(steps, np.eye(zeta.size), strict=True)])
+        if jacobian is not None:
+            slope = jacobian(zeta)
+        else:
+            steps = 1e-7 * (1.0 + np.abs(zeta))
+            slope = np.column_stack([
+                (residual(zeta + step * e) - residual(zeta - step * e)) / (2.0 * step)
+                for step, e in zip(steps, np.eye(zeta.size), strict=True)])
         try:
-            zeta = zeta - np.linalg.solve(jacobian, value)
+            zeta = zeta - np.linalg.solve(slope, value)
         except np.linalg.LinAlgError:
             return None
         if not np.all(np.isfinite(zeta)):

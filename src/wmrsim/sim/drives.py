@@ -97,11 +97,6 @@ class TorqueSource:
         command (the internal states at rest: a motor's current quasi-static)."""
         return self(0.0, np.zeros(3), zeta, self.initial())
 
-    def steady_velocity(self) -> np.ndarray | None:
-        """A steady body velocity the source imposes by itself (a speed loop's set-points),
-        or None when the body's balance decides it."""
-        return None
-
     def state_stiffness(self) -> np.ndarray:
         """The linear part of :meth:`rate` in ``s`` (size x size, 1/s), for implicit steps."""
         return np.zeros((self.size, self.size))

@@ -616,7 +616,7 @@ class RigidBody(Model):
     def steady_state(self, guess: ArrayLike) -> tuple[np.ndarray | None, str]:
         """The balance ``tau(zeta) = n(zeta) + B zeta`` of a constant input: a constant
         wrench, or a wheel drive under a constant command (its wrench depends on the
-        velocity: motors' back-EMF, tyre forces); a speed loop's set-points."""
+        velocity: motors' back-EMF, tyre forces)."""
         guess = finite_vector("guess", guess, 3, "[u m/s, v m/s, r rad/s]")
         tau = self.constant_wrench()
         if tau is not None:
@@ -624,13 +624,9 @@ class RigidBody(Model):
             return (zeta, "") if zeta is not None else (
                 None, "none: no friction on every component, so no balance in general")
         source = _wheel_source(self.wrench)
-        if source is None or not source.is_constant:
-            return None, "none: the input varies"
-        if getattr(source, "loop", None) is not None:
-            return None, SPEED_LOOP_STEADY
-        fixed = source.steady_velocity()
-        if fixed is not None:
-            return fixed, ""
+        reason = _no_steady_state(source)
+        if reason:
+            return None, reason
         robot, wrench = self.robot, self.wrench
 
         def residual(zeta: np.ndarray) -> np.ndarray:
@@ -642,6 +638,15 @@ class RigidBody(Model):
     def _frictionless_balance(self) -> bool:
         return not isinstance(self.wrench, SkidSteerDrive) and not np.any(
             _wheel_source(self.wrench).body_damping())  # tyres or back-EMF damp it
+
+
+def _no_steady_state(source: TorqueSource | None) -> str:
+    """Why a wheel-driven run has no steady state to name ("" when its balance decides it):
+    an input that varies, or a speed loop (whose set-point is reached only where the voltage
+    limit allows it and its integrator acts)."""
+    if source is None or not source.is_constant:
+        return "none: the input varies"
+    return SPEED_LOOP_STEADY if getattr(source, "loop", None) is not None else ""
 
 
 def _wheel_source(wrench: Wrench) -> TorqueSource | None:
@@ -826,16 +831,11 @@ class DifferentialDrive(Model):
 
     def steady_state(self, guess: ArrayLike) -> tuple[np.ndarray | None, str]:
         """The balance of the reduced model on ``v = 0`` under a constant command:
-        ``S^T (n(S nu) + B S nu - H^T tau_w(S nu)) = 0`` for ``nu = (u, r)``; a speed loop's
-        set-points."""
+        ``S^T (n(S nu) + B S nu - H^T tau_w(S nu)) = 0`` for ``nu = (u, r)``."""
         source = self.wheel_torques
-        if not source.is_constant:
-            return None, "none: the input varies"
-        if getattr(source, "loop", None) is not None:
-            return None, SPEED_LOOP_STEADY
-        fixed = source.steady_velocity()
-        if fixed is not None:
-            return fixed, ""
+        reason = _no_steady_state(source)
+        if reason:
+            return None, reason
         robot, h_t = self.robot, self._h_t
 
         def residual(nu: np.ndarray) -> np.ndarray:

@@ -312,10 +312,6 @@ class MotorDrive(TorqueSource):
                                                 k["gear_ratio"], k["efficiency"]),
                        -self._torque_limit, self._torque_limit)
 
-    def steady_velocity(self) -> np.ndarray | None:
-        """None: a speed loop's steady state is its set-point only when the voltage limit
-        allows it and the integrator acts, which the balance alone cannot tell."""
-        return None
 
     def rate(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray) -> np.ndarray:
         point = self._operating_point(t, eta, zeta, s)
