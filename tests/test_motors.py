@@ -242,3 +242,23 @@ def test_bad_motor_values_name_the_field(call, path):
     with pytest.raises(ConfigError) as caught:
         call()
     assert caught.value.path == path
+
+
+@pytest.mark.parametrize("loop", [None, SpeedLoop(kp=3.0, ki=0.0, feedforward=False)])
+def test_the_damping_the_dt_check_takes_is_the_slope_of_the_motor_wrench(loop):
+    """body_damping against central differences of -d(H^T tau_w)/d(zeta) while motoring:
+    an independent path to eta N k_t (k_e N + kp) / R on each wheel."""
+    layout = mecanum_4()
+    command = {"speeds": [40.0, 30.0, 35.0, 45.0]} if loop else {"voltages": [6.0, 5.0, 7.0, 4.0]}
+    drive = MotorDrive(layout, MOTOR, loop=loop, **command)
+    zeta, h = np.array([0.02, 0.005, 0.03]), 1e-6  # slow: every motor drives its wheel
+    currents = drive.signals(np.zeros(1), np.zeros((1, 3)), zeta[None], drive.initial()[None])
+    spins = layout.spin_matrix @ zeta
+    assert all(currents[f"current_{k + 1}"][0] * spins[k] > 0 for k in range(4))
+
+    def wrench(z):
+        return layout.spin_matrix.T @ drive(0.0, np.zeros(3), z, drive.initial())
+
+    slope = np.column_stack([(wrench(zeta + h * e) - wrench(zeta - h * e)) / (2 * h)
+                             for e in np.eye(3)])
+    np.testing.assert_allclose(drive.body_damping(), -slope, rtol=1e-6, atol=1e-6)

@@ -127,11 +127,12 @@ class DCMotor:
                           "datasheet's units, e.g. rpm/V or oz in/A)", WmrsimWarning,
                           stacklevel=3)
 
-    @property
-    def damping(self) -> float:
-        """``eta N^2 k_t k_e / R``: the back-EMF's viscous coefficient at the wheel, N m s/rad."""
-        return (self.efficiency * self.gear_ratio**2 * self.torque_constant
-                * self.back_emf_constant / self.resistance)
+    def damping(self, kp: float = 0.0) -> float:
+        """``eta N k_t (k_e N + kp) / R`` (N m s/rad): the back-EMF's viscous coefficient at
+        the wheel, with a speed loop's proportional gain ``kp`` (V s/rad)
+        (:func:`~wmrsim.physics.equations.motor_damping`)."""
+        return equations.motor_damping(self.efficiency, self.gear_ratio, self.torque_constant,
+                                       self.back_emf_constant, self.resistance, kp)
 
 
 def motors_for(layout: WheelLayout, motors: DCMotor | Sequence[DCMotor]) -> tuple[DCMotor, ...]:
@@ -184,12 +185,14 @@ def with_drive_train(robot: Robot, layout: WheelLayout,
     return replace(robot, drive_inertia=own + added)
 
 
-def back_emf_damping(layout: WheelLayout, motors: Sequence[DCMotor]) -> np.ndarray:
-    """``H^T diag(eta N^2 k_t k_e / R) H`` (3 x 3, SI): the back-EMF as viscous friction at B.
+def back_emf_damping(layout: WheelLayout, motors: Sequence[DCMotor], kp: float = 0.0
+                     ) -> np.ndarray:
+    """``H^T diag(eta N k_t (k_e N + kp) / R) H`` (3 x 3, SI): the back-EMF (and a speed
+    loop's gain ``kp``, V s/rad) as viscous friction at B.
 
     Exact for motoring, quasi-static motors below their limits; the part the
     dt warning and the implicit-damping schemes take.
     """
     layout = as_layout(layout)
-    coefficients = np.array([m.damping for m in motors_for(layout, motors)])
+    coefficients = np.array([m.damping(kp) for m in motors_for(layout, motors)])
     return np.array(equations.drive_inertia_rows(layout.spin_matrix, coefficients))

@@ -113,6 +113,14 @@ def quasi_static_current(voltage, phidot, resistance, back_emf, gear_ratio):
 
 
 @jitable
+def motor_damping(efficiency, gear_ratio, torque_constant, back_emf, resistance, kp):
+    """``eta N k_t (k_e N + kp) / R`` (N m s/rad): how a quasi-static motor's wheel torque falls
+    per unit of spin rate, from its back-EMF and a speed loop's proportional gain ``kp``
+    (V s/rad; 0 without a loop), while it drives the wheel."""
+    return efficiency * gear_ratio * torque_constant * (back_emf * gear_ratio + kp) / resistance
+
+
+@jitable
 def gearbox_torque(current, phidot, torque_constant, gear_ratio, efficiency):
     """The wheel torque of a motor current through its gearbox (N m).
 

@@ -336,13 +336,8 @@ class MotorDrive(TorqueSource):
         then the current is a state)."""
         if self._dynamic:
             return np.zeros((3, 3))
-        damping = back_emf_damping(self.layout, self.motors)
-        if self.loop is not None and self.loop.kp:
-            k = self._k
-            gains = k["efficiency"] * k["gear_ratio"] * k["torque_constant"] * self.loop.kp \
-                / k["resistance"]
-            damping = damping + np.array(equations.drive_inertia_rows(self._h, gains))
-        return damping
+        return back_emf_damping(self.layout, self.motors,
+                                0.0 if self.loop is None else self.loop.kp)
 
     def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray, states: np.ndarray
                 ) -> dict[str, np.ndarray]:
