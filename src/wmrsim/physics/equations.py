@@ -166,22 +166,62 @@ def body_rates(p, c, s, u, v, r, f_x, f_y, m_z):
     return (c * u - s * v, s * u + c * v, r, u_dot, v_dot, r_dot)
 
 
+#: Increments up to this size (rad) take the short series of :func:`increment_series`.
+SERIES_ANGLE = 0.125
+
+
+@jitable
+def increment_series(angle):
+    """``(sin angle, cos angle)`` from their Taylor series to degree 9 and 10.
+
+    For ``|angle| <= SERIES_ANGLE`` (0.125 rad) the first omitted terms,
+    ``angle^11 / 11!`` and ``angle^12 / 12!``, are below 3e-18: the series is
+    exact to round-off. Pure multiply-adds with constant coefficients (no
+    division), so it costs a fifth of a library call and vectorises.
+    """
+    a2 = angle * angle
+    sin_a = angle * (1.0 - a2 * (1.0 / 6.0) * (1.0 - a2 * (1.0 / 20.0) * (
+        1.0 - a2 * (1.0 / 42.0) * (1.0 - a2 * (1.0 / 72.0)))))
+    cos_a = 1.0 - a2 * 0.5 * (1.0 - a2 * (1.0 / 12.0) * (1.0 - a2 * (1.0 / 30.0) * (
+        1.0 - a2 * (1.0 / 56.0) * (1.0 - a2 * (1.0 / 90.0)))))
+    return sin_a, cos_a
+
+
+@jitable
+def rotate_by_series(c, s, angle):
+    """``(cos(psi + angle), sin(psi + angle))`` for ``|angle| <= SERIES_ANGLE``, branch-free."""
+    sin_a, cos_a = increment_series(angle)
+    return c * cos_a - s * sin_a, s * cos_a + c * sin_a
+
+
+@jitable
+def renormalised(c, s):
+    """``(c, s)`` scaled so that ``c^2 + s^2 = 1`` to first order (one Newton step)."""
+    scale = 1.5 - 0.5 * (c * c + s * s)
+    return c * scale, s * scale
+
+
 @jitable
 def rotate_by(c, s, angle):
     """``(cos(psi + angle), sin(psi + angle))`` from ``c = cos psi``, ``s = sin psi``.
 
-    For ``|angle| <= 0.5`` rad the sine and cosine of the increment come from
-    their Taylor series to degree 13 and 14 (truncation below 1e-17), which is
-    pure arithmetic; larger increments use :func:`math.sin` and :func:`math.cos`.
+    Increments up to :data:`SERIES_ANGLE` take :func:`increment_series`; up
+    to ``|angle| <= 0.5`` rad their Taylor series to degree 13 and 14
+    (truncation below 1e-17), which is pure arithmetic; larger increments use
+    :func:`math.sin` and :func:`math.cos`.
     """
-    if abs(angle) > POLYNOMIAL_ANGLE:
+    if abs(angle) <= SERIES_ANGLE:
+        sin_a, cos_a = increment_series(angle)
+    elif abs(angle) > POLYNOMIAL_ANGLE:
         sin_a, cos_a = math.sin(angle), math.cos(angle)
     else:
         a2 = angle * angle
-        sin_a = angle * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (
-            1.0 - a2 / 72.0 * (1.0 - a2 / 110.0 * (1.0 - a2 / 156.0))))))
-        cos_a = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0 * (
-            1.0 - a2 / 90.0 * (1.0 - a2 / 132.0 * (1.0 - a2 / 182.0))))))
+        sin_a = angle * (1.0 - a2 * (1.0 / 6.0) * (1.0 - a2 * (1.0 / 20.0) * (
+            1.0 - a2 * (1.0 / 42.0) * (1.0 - a2 * (1.0 / 72.0) * (
+                1.0 - a2 * (1.0 / 110.0) * (1.0 - a2 * (1.0 / 156.0)))))))
+        cos_a = 1.0 - a2 * 0.5 * (1.0 - a2 * (1.0 / 12.0) * (1.0 - a2 * (1.0 / 30.0) * (
+            1.0 - a2 * (1.0 / 56.0) * (1.0 - a2 * (1.0 / 90.0) * (
+                1.0 - a2 * (1.0 / 132.0) * (1.0 - a2 * (1.0 / 182.0)))))))
     return c * cos_a - s * sin_a, s * cos_a + c * sin_a
 
 
@@ -207,17 +247,14 @@ def rotate_by_polynomial(c, s, angle):
         1.0 - a2 * (1.0 / 56.0) * (1.0 - a2 * (1.0 / 90.0) * (1.0 - a2 * (1.0 / 132.0))))))
     for _ in range(3):
         sin_a, cos_a = 2.0 * sin_a * cos_a, 1.0 - 2.0 * sin_a * sin_a
-    c_new = c * cos_a - s * sin_a
-    s_new = s * cos_a + c * sin_a
-    scale = 1.5 - 0.5 * (c_new * c_new + s_new * s_new)
-    return c_new * scale, s_new * scale
+    return renormalised(c * cos_a - s * sin_a, s * cos_a + c * sin_a)
 
 
 @jitable
 def matrix_vector(a, x0, x1, x2):
-    """``a @ [x0, x1, x2]`` for a 3 x 3 array ``a``, as a tuple."""
+    """``a @ [x0, x1, x2]`` for a 3 x 3 array or tuple of rows ``a``, as a tuple."""
     return (
-        a[0, 0] * x0 + a[0, 1] * x1 + a[0, 2] * x2,
-        a[1, 0] * x0 + a[1, 1] * x1 + a[1, 2] * x2,
-        a[2, 0] * x0 + a[2, 1] * x1 + a[2, 2] * x2,
+        a[0][0] * x0 + a[0][1] * x1 + a[0][2] * x2,
+        a[1][0] * x0 + a[1][1] * x1 + a[1][2] * x2,
+        a[2][0] * x0 + a[2][1] * x1 + a[2][2] * x2,
     )

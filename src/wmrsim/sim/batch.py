@@ -338,6 +338,42 @@ class BatchResult:
                           method=self.method, status=status, name=f"robot-{index}")
 
 
+def _vector_passes(kernels: Any, scheme: int, params: np.ndarray, inputs: _Inputs,
+                   x0: np.ndarray, grid: TimeGrid, save_every: bool, channels: np.ndarray,
+                   outputs: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Run a shared input on the vectorised kernel; return which robots the scalar one must redo.
+
+    The first pass rotates the heading by the short series (increments up to
+    0.125 rad a stage); robots that spun faster, or blew up, are run again
+    with the wide rotation (4 rad), and what still fails is left to the
+    scalar kernel. ``outputs`` are ``(states, final, low, high)``, filled in place.
+    """
+    kind, shared_times, shared_values = inputs.shared
+    times, values = np.ascontiguousarray(shared_times), np.ascontiguousarray(shared_values)
+
+    def run(wide: bool, index: np.ndarray | None, into: tuple[np.ndarray, ...]) -> np.ndarray:
+        pick = slice(None) if index is None else index
+        ok = np.empty(len(into[1]), dtype=np.bool_)
+        kernels.interruptible(
+            kernels.integrate_batch_vector, scheme, wide, np.ascontiguousarray(params[pick].T),
+            np.ascontiguousarray(inputs.base[:, pick]), kind, times, values,
+            np.ascontiguousarray(x0[pick].T), *kernels.kernel_grid(grid), grid.stride,
+            save_every, channels, *into, ok,
+        )
+        return ok
+
+    index = np.flatnonzero(~run(False, None, outputs))  # in place: no copy of the states
+    if index.size:
+        part = tuple(array[index] for array in outputs)
+        ok = run(True, index, part)
+        for array, values_part in zip(outputs, part, strict=True):
+            array[index[ok]] = values_part[ok]
+        index = index[~ok]
+    redo = np.zeros(len(x0), dtype=bool)
+    redo[index] = True
+    return redo
+
+
 def simulate_batch(
     robots: RobotBatch | Sequence[Robot] | Robot,
     eta0: ArrayLike = (0.0, 0.0, 0.0),
@@ -439,16 +475,8 @@ def simulate_batch(
     params, stiff = batch.parameter_rows(), batch.friction_blocks()
     redo = np.ones(count, dtype=bool)
     if inputs.shared is not None and not implicit_damping:
-        kind, shared_times, shared_values = inputs.shared
-        ok = np.empty(count, dtype=np.bool_)
-        kernels.interruptible(
-            kernels.integrate_batch_vector, SCHEME_CODES[method], np.ascontiguousarray(params.T),
-            inputs.base, kind,
-            np.ascontiguousarray(shared_times), np.ascontiguousarray(shared_values),
-            np.ascontiguousarray(x0.T), *kernels.kernel_grid(grid), grid.stride, save == "every",
-            channel_codes, states, final, low, high, ok,
-        )
-        redo = ~ok
+        redo = _vector_passes(kernels, SCHEME_CODES[method], params, inputs, x0, grid,
+                              save == "every", channel_codes, (states, final, low, high))
     if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
         index = np.flatnonzero(redo)
         last = kernels.last_step(grid)

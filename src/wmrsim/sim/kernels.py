@@ -27,6 +27,7 @@ every ``stride``-th step or only the final state and running reductions.
 from __future__ import annotations
 
 import math
+import os
 import threading
 from pathlib import Path
 
@@ -39,21 +40,64 @@ from wmrsim.physics.equations import (
     BODY_STATES,
     N_PARAMETERS,
     POLYNOMIAL_RANGE,
+    SERIES_ANGLE,
     body_acceleration,
     body_rates,
     matrix_vector,
+    renormalised,
     rotate_by,
     rotate_by_polynomial,
+    rotate_by_series,
 )
 from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, KernelForm, wrench_at
 from wmrsim.sim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER, implicit_inverse
 from wmrsim.sim.integrators import RK4_CODE as RK4
 from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid, step_time
 
+#: ``WMRSIM_VECTOR_WIDTH=256`` keeps LLVM's own choice of vector width (see :func:`wide_vectors`).
+VECTOR_WIDTH_VARIABLE = "WMRSIM_VECTOR_WIDTH"
+
+
+def wide_vectors() -> bool:
+    """Let LLVM use 512-bit vectors on a CPU with AVX-512; return whether the kernels get them.
+
+    LLVM's tuning for Intel's AVX-512 CPUs prefers 256-bit vectors (the first
+    such parts lowered their clock under 512-bit code); the vectorised batch
+    kernel runs faster with 512-bit ones on the CPUs measured
+    (``benchmarks/bench_performance.py``). The choice is made once, when this
+    module loads, through numba's process-wide target features
+    (``numba.config.CPU_FEATURES``: the host's features and
+    ``-prefer-256-bit``), so other numba code in the process gets the same
+    preference. It is left alone when the user set ``NUMBA_CPU_NAME`` or
+    ``NUMBA_CPU_FEATURES``, set ``WMRSIM_VECTOR_WIDTH=256``, or numba compiled
+    something before this module loaded. Results are equal to 1e-12 whatever
+    the width; bit-identical only on the same kind of CPU with the same setting.
+    """
+    from numba.core import config, registry
+    from numba.core.codegen import get_host_cpu_features
+
+    features = get_host_cpu_features()
+    if "+avx512f" not in features.split(","):
+        return False
+    if config.CPU_FEATURES is not None or config.CPU_NAME is not None:
+        return "-prefer-256-bit" in (config.CPU_FEATURES or "")
+    started = "_toplevel_target_context" in vars(registry.cpu_target)  # codegen made already
+    if os.environ.get(VECTOR_WIDTH_VARIABLE, "").strip() == "256" or started:
+        return False
+    config.CPU_FEATURES = features + ",-prefer-256-bit"
+    return True
+
+
+#: Whether the kernels were compiled for 512-bit vectors (:func:`wide_vectors`).
+WIDE_VECTORS = wide_vectors()
+
 for _function in JITABLE:  # the equations and inputs become callable from kernels
     register_jitable(_function)
 #: Steps between resynchronising the carried cos psi, sin psi with the library functions.
 RESYNC = 64
+#: The same for the vectorised batch, whose carried pair is renormalised every step: only
+#: its phase can drift (by round-off, ~1e-16 a step), so it is resynchronised less often.
+VECTOR_RESYNC = 1024
 #: The kernels look at their ``cancel`` flag every ``CANCEL_MASK + 1`` steps (a power of two).
 CANCEL_MASK = 65535
 #: ``bad_step`` of :func:`integrate_body` when the run was cancelled (Ctrl-C).
@@ -61,35 +105,77 @@ CANCELLED = -2
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
-          x, y, psi, u, v, r, c, s):
-    """One step of ``scheme`` from ``(t, state)`` with ``c, s = cos psi, sin psi``.
+def _rotate(c, s, angle):
+    """:func:`rotate_by` with its common case, the short series, inlined into the caller.
 
-    Returns one tuple: the new state (6), the new ``c, s`` (rotated by the
-    step's turn), and the wrench and ``zeta_dot`` at the *start* state (3 + 3),
-    which a caller storing that state reuses instead of evaluating them again.
+    Called out of line for every stage, :func:`rotate_by` made the compiler
+    save every live value around the call; only increments beyond
+    :data:`SERIES_ANGLE` now pay for it.
     """
-    f_x, f_y, m_z = wrench_at(kind, in_times, in_values, t)
-    k1 = body_rates(p, c, s, u, v, r, f_x, f_y, m_z)
+    if abs(angle) <= SERIES_ANGLE:
+        return rotate_by_series(c, s, angle)
+    return rotate_by(c, s, angle)
+
+
+@njit(cache=True, inline="always")
+def _values(p):
+    """The parameter vector as a tuple: a kernel's loop then holds no array reference.
+
+    numba counts references to every array handed to an inlined function
+    (an atomic increment and decrement, which took half the time of an rk4
+    step), so the loops pass tuples of scalars to the step instead.
+    """
+    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12],
+            p[13], p[14])
+
+
+@njit(cache=True, inline="always")
+def _rows(a):
+    """A 3 x 3 array as a tuple of rows (see :func:`_values`)."""
+    return ((a[0, 0], a[0, 1], a[0, 2]), (a[1, 0], a[1, 1], a[1, 2]), (a[2, 0], a[2, 1], a[2, 2]))
+
+
+@njit(cache=True, inline="always")
+def _stage_wrenches(scheme, kind, in_times, in_values, t, h):
+    """The input at a step's start, middle and end (its left limit there: see integrators.RK4).
+
+    Only a piecewise input jumps, so only it needs the extra library call for
+    the left limit; Euler schemes use the start value alone.
+    """
+    f1 = wrench_at(kind, in_times, in_values, t)
+    if scheme != RK4:
+        return f1, f1, f1
+    f2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
+    t_end = np.nextafter(t + h, t) if kind == PIECEWISE else t + h
+    return f1, f2, wrench_at(kind, in_times, in_values, t_end)
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4):
+    """One step of ``scheme`` from a state with ``c, s = cos psi, sin psi``.
+
+    ``p`` is the parameter tuple (:func:`_values`), ``solve`` and ``stiff``
+    the implicit-damping rows (:func:`_rows`), ``f1, f2, f4`` the input at
+    the step's start, middle and end (:func:`_stage_wrenches`). Returns one
+    tuple: the new state (6), the new ``c, s`` (rotated by the step's turn),
+    and ``zeta_dot`` at the *start* state (3), which a caller storing that
+    state reuses instead of evaluating it again.
+    """
+    k1 = body_rates(p, c, s, u, v, r, f1[0], f1[1], f1[2])
     if scheme == RK4:
         half = 0.5 * h
-        t_mid = t + half
-        g_x, g_y, g_z = wrench_at(kind, in_times, in_values, t_mid)
-        c2, s2 = rotate_by(c, s, half * k1[2])
+        c2, s2 = _rotate(c, s, half * k1[2])
         k2 = body_rates(p, c2, s2, u + half * k1[3], v + half * k1[4], r + half * k1[5],
-                        g_x, g_y, g_z)
-        c3, s3 = rotate_by(c, s, half * k2[2])
+                        f2[0], f2[1], f2[2])
+        c3, s3 = _rotate(c, s, half * k2[2])
         k3 = body_rates(p, c3, s3, u + half * k2[3], v + half * k2[4], r + half * k2[5],
-                        g_x, g_y, g_z)
-        # the last stage takes the input's left limit at the step end (see integrators.RK4);
-        # only a piecewise input jumps, so only it needs the extra library call
-        t_end = np.nextafter(t + h, t) if kind == PIECEWISE else t + h
-        e_x, e_y, e_z = wrench_at(kind, in_times, in_values, t_end)
-        c4, s4 = rotate_by(c, s, h * k3[2])
-        k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5], e_x, e_y, e_z)
+                        f2[0], f2[1], f2[2])
+        c4, s4 = _rotate(c, s, h * k3[2])
+        k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5],
+                        f4[0], f4[1], f4[2])
         w = h / 6.0
         turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-        nc, ns = rotate_by(c, s, turn)
+        nc, ns = _rotate(c, s, turn)
         return (
             x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
             y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
@@ -97,7 +183,7 @@ def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
             u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
             v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
             r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-            nc, ns, f_x, f_y, m_z, k1[3], k1[4], k1[5],
+            nc, ns, k1[3], k1[4], k1[5],
         )
     if implicit:
         a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
@@ -106,13 +192,13 @@ def _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
     else:
         u1, v1, r1 = u + h * k1[3], v + h * k1[4], r + h * k1[5]
     if scheme == EULER:
-        nc, ns = rotate_by(c, s, h * k1[2])
+        nc, ns = _rotate(c, s, h * k1[2])
         return (x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1, nc, ns,
-                f_x, f_y, m_z, k1[3], k1[4], k1[5])
+                k1[3], k1[4], k1[5])
     # semi-implicit Euler: the pose moves with the updated velocity, J(psi_i) zeta_{i+1}
-    nc, ns = rotate_by(c, s, h * r1)
+    nc, ns = _rotate(c, s, h * r1)
     return (x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1, nc, ns,
-            f_x, f_y, m_z, k1[3], k1[4], k1[5])
+            k1[3], k1[4], k1[5])
 
 
 @njit(cache=True, inline="always")
@@ -127,28 +213,15 @@ def _first_bad(x, y, psi, u, v, r):
     return -1
 
 
-@njit(cache=True, inline="always")
-def _keep(states, row, x, y, psi, u, v, r):
-    states[row, 0] = x
-    states[row, 1] = y
-    states[row, 2] = psi
-    states[row, 3] = u
-    states[row, 4] = v
-    states[row, 5] = r
-
-
-@njit(cache=True, inline="always")
-def _store(states, taus, accels, row, p, kind, in_times, in_values, t, x, y, psi, u, v, r):
-    """Keep a state with the wrench and ``zeta_dot`` evaluated at it."""
-    _keep(states, row, x, y, psi, u, v, r)
-    f_x, f_y, m_z = wrench_at(kind, in_times, in_values, t)
-    taus[row, 0] = f_x
-    taus[row, 1] = f_y
-    taus[row, 2] = m_z
-    a = body_acceleration(p, u, v, r, f_x, f_y, m_z)
-    accels[row, 0] = a[0]
-    accels[row, 1] = a[1]
-    accels[row, 2] = a[2]
+@njit(cache=True)
+def _store(states, taus, accels, row, p, f, x, y, psi, u, v, r):
+    """Keep a state with the wrench ``f`` and the ``zeta_dot`` evaluated at it (a plain call:
+    only the last row and a blow-up's need it)."""
+    states[row, 0], states[row, 1], states[row, 2] = x, y, psi
+    states[row, 3], states[row, 4], states[row, 5] = u, v, r
+    taus[row, 0], taus[row, 1], taus[row, 2] = f[0], f[1], f[2]
+    a = body_acceleration(p, u, v, r, f[0], f[1], f[2])
+    accels[row, 0], accels[row, 1], accels[row, 2] = a[0], a[1], a[2]
 
 
 def _body_integrator(kind):
@@ -159,13 +232,18 @@ def _body_integrator(kind):
     """
 
     @njit(cache=True, nogil=True, fastmath={"contract"})
-    def integrate(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values, x0,
-                  dt, duration, n, snap_steps, snap_times, stride, states, taus, accels, cancel):
+    def integrate(scheme, implicit, p_array, solve_array, solve_last_array, stiff_array,
+                  in_times, in_values, x0, dt, duration, n, snap_steps, snap_times, stride,
+                  states, taus, accels, cancel):
         """The loop of :func:`integrate_body` for this input kind."""
+        p, stiff = _values(p_array), _rows(stiff_array)
+        solve, solve_last = _rows(solve_array), _rows(solve_last_array)
+        f0 = wrench_at(kind, in_times, in_values, 0.0)
         t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         c, s = math.cos(psi), math.sin(psi)
-        _keep(states, 0, x, y, psi, u, v, r)
+        states[0, 0], states[0, 1], states[0, 2] = x, y, psi
+        states[0, 3], states[0, 4], states[0, 5] = u, v, r
         pending = 0  # stored row whose wrench and acceleration the next step provides
         row = 1
         countdown = stride  # steps to the next stored row (a counter: no division per step)
@@ -183,37 +261,37 @@ def _body_integrator(kind):
             else:
                 t_next = min((i + 1) * dt, duration)
             h = t_next - t
-            if implicit and i == n - 1:
-                out = _step(scheme, implicit, p, solve_last, stiff, kind, in_times, in_values,
-                            t, h, x, y, psi, u, v, r, c, s)
+            if kind == CONSTANT:  # a constant of this copy: the branch is compiled away
+                f1 = f2 = f4 = f0
             else:
-                out = _step(scheme, implicit, p, solve, stiff, kind, in_times, in_values, t, h,
-                            x, y, psi, u, v, r, c, s)
+                f1, f2, f4 = _stage_wrenches(scheme, kind, in_times, in_values, t, h)
+            m = solve_last if implicit and i == n - 1 else solve
+            out = _step(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4)
             nx, ny, npsi, nu, nv, nr, c, s = out[:8]
             if pending >= 0:
-                taus[pending, 0], taus[pending, 1], taus[pending, 2] = out[8], out[9], out[10]
-                accels[pending, 0], accels[pending, 1] = out[11], out[12]
-                accels[pending, 2] = out[13]
+                taus[pending, 0], taus[pending, 1], taus[pending, 2] = f1[0], f1[1], f1[2]
+                accels[pending, 0], accels[pending, 1] = out[8], out[9]
+                accels[pending, 2] = out[10]
                 pending = -1
             if (i + 1) % RESYNC == 0:
                 c, s = math.cos(npsi), math.sin(npsi)
             bad = _first_bad(nx, ny, npsi, nu, nv, nr)
             if bad >= 0:
                 if i % stride != 0:
-                    _store(states, taus, accels, row, p, kind, in_times, in_values, t,
-                           x, y, psi, u, v, r)
+                    _store(states, taus, accels, row, p, f1, x, y, psi, u, v, r)
                     row += 1
                 return row, i + 1, bad, (nx, ny, npsi, nu, nv, nr)[bad]
             x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
             countdown -= 1
             if countdown == 0 or i + 1 == n:
                 countdown = stride
-                _keep(states, row, x, y, psi, u, v, r)
+                states[row, 0], states[row, 1], states[row, 2] = x, y, psi
+                states[row, 3], states[row, 4], states[row, 5] = u, v, r
                 pending = row
                 row += 1
         if pending >= 0:  # the final state: no next step to provide them
-            _store(states, taus, accels, pending, p, kind, in_times, in_values, duration,
-                   x, y, psi, u, v, r)
+            _store(states, taus, accels, pending, p,
+                   wrench_at(kind, in_times, in_values, duration), x, y, psi, u, v, r)
         return row, -1, -1, 0.0
 
     return integrate
@@ -317,7 +395,8 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     n_robots = x0.shape[0]
     n_channels = channels.shape[0]
     for i in prange(n_robots):
-        p = params[i]
+        p = _values(params[i])
+        m, m_last, stiff_i = _rows(solve[i]), _rows(solve_last[i]), _rows(stiff[i])
         kind = kinds[i]
         count = in_counts[i]
         tt = in_times[i, :count]
@@ -348,9 +427,10 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
             else:
                 t_next = min((step + 1) * dt, duration)
             h = t_next - t
-            m = solve_last[i] if step == n - 1 else solve[i]
-            nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p, m, stiff[i], kind, tt,
-                                                   vv, t, h, x, y, psi, u, v, r, c, s)[:8]
+            f1, f2, f4 = _stage_wrenches(scheme, kind, tt, vv, t, h)
+            nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p,
+                                                   m_last if step == n - 1 else m, stiff_i, h,
+                                                   x, y, psi, u, v, r, c, s, f1, f2, f4)[:8]
             if (step + 1) % RESYNC == 0:
                 c, s = math.cos(npsi), math.sin(npsi)
             bad = _first_bad(nx, ny, npsi, nu, nv, nr)
@@ -386,29 +466,41 @@ _ROWS = _BASE + 3
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _vector_step(scheme, p, c, s, x, y, psi, u, v, r, f1, f2, f4, h):
+def _turned(wide, c, s, angle):
+    """``c, s`` rotated by a stage's ``angle``: the short series, or with ``wide`` the
+    polynomial that reaches 4 rad (a compile-time constant of each block stepper)."""
+    if wide:
+        return rotate_by_polynomial(c, s, angle)
+    return rotate_by_series(c, s, angle)
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _vector_step(scheme, wide, p, c, s, x, y, psi, u, v, r, f1, f2, f4, h):
     """One step with ``cos psi, sin psi`` carried in ``c, s``; returns the state, c, s, ok.
 
     The same stages as :func:`_step` (without implicit damping), with every
-    heading rotation done by :func:`rotate_by_polynomial`, so the loop over
-    robots has no library calls and compiles to SIMD code. ``ok`` is False
-    when a value is not finite or the sum of magnitudes passes the limit, or
-    a heading increment passes the polynomial's range; such robots are rerun
-    by the scalar kernel, which applies the exact rules.
+    heading rotation done by :func:`rotate_by_series` (increments up to
+    :data:`SERIES_ANGLE`) or, with ``wide``, :func:`rotate_by_polynomial` (up
+    to :data:`POLYNOMIAL_RANGE`), so the loop over robots has no library calls
+    and compiles to SIMD code; the carried ``c, s`` are renormalised every
+    step. ``ok`` is False when a value is not finite or the sum of magnitudes
+    passes the limit, or a heading increment passes the rotation's range;
+    such robots are rerun (a fast spinner by the wide variant, the rest by
+    the scalar kernel, which applies the exact rules).
     """
     k1 = body_rates(p, c, s, u, v, r, f1[0], f1[1], f1[2])
     if scheme == RK4:
         half = 0.5 * h
         a1 = half * k1[2]
-        c2, s2 = rotate_by_polynomial(c, s, a1)
+        c2, s2 = _turned(wide, c, s, a1)
         k2 = body_rates(p, c2, s2, u + half * k1[3], v + half * k1[4], r + half * k1[5],
                         f2[0], f2[1], f2[2])
         a2 = half * k2[2]
-        c3, s3 = rotate_by_polynomial(c, s, a2)
+        c3, s3 = _turned(wide, c, s, a2)
         k3 = body_rates(p, c3, s3, u + half * k2[3], v + half * k2[4], r + half * k2[5],
                         f2[0], f2[1], f2[2])
         a3 = h * k3[2]
-        c4, s4 = rotate_by_polynomial(c, s, a3)
+        c4, s4 = _turned(wide, c, s, a3)
         k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5],
                         f4[0], f4[1], f4[2])
         w = h / 6.0
@@ -418,7 +510,7 @@ def _vector_step(scheme, p, c, s, x, y, psi, u, v, r, f1, f2, f4, h):
         nu = u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
         nv = v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
         nr = r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
-        widest = abs(a1) + abs(a2) + abs(a3) + abs(turn)
+        widest = max(max(abs(a1), abs(a2)), max(abs(a3), abs(turn)))
     else:
         nu, nv, nr = u + h * k1[3], v + h * k1[4], r + h * k1[5]
         if scheme == EULER:
@@ -427,18 +519,25 @@ def _vector_step(scheme, p, c, s, x, y, psi, u, v, r, f1, f2, f4, h):
             nx, ny, turn = x + h * (c * nu - s * nv), y + h * (s * nu + c * nv), h * nr
         widest = abs(turn)
     npsi = psi + turn
-    nc, ns = rotate_by_polynomial(c, s, turn)
+    if wide:
+        nc, ns = rotate_by_polynomial(c, s, turn)  # renormalises itself
+        reach = POLYNOMIAL_RANGE
+    else:
+        nc, ns = rotate_by_series(c, s, turn)
+        nc, ns = renormalised(nc, ns)
+        reach = SERIES_ANGLE
     total = abs(nx) + abs(ny) + abs(npsi) + abs(nu) + abs(nv) + abs(nr)
-    ok = (total <= DIVERGENCE_LIMIT) & (widest <= POLYNOMIAL_RANGE)
+    ok = (total <= DIVERGENCE_LIMIT) & (widest <= reach)
     return nx, ny, npsi, nu, nv, nr, nc, ns, ok
 
 
-def _block_stepper(scheme):
+def _block_stepper(scheme, wide):
     """Compile the SIMD loop that advances a whole block by one step of ``scheme``.
 
     All of a block lives in one 1-D array at offsets ``k * BLOCK + j``, which
     lets the compiler prove the rows disjoint and vectorise across robots;
-    ``scheme`` is a constant of each compiled copy, so the loop has no branch.
+    ``scheme`` and ``wide`` (the rotation, see :func:`_vector_step`) are
+    constants of each compiled copy, so the loop has no branch.
     """
 
     @njit(cache=True, fastmath={"contract"})
@@ -451,8 +550,9 @@ def _block_stepper(scheme):
                  blk[q + 10 * b], blk[q + 11 * b], blk[q + 12 * b], blk[q + 13 * b],
                  blk[q + 14 * b])
             b0, b1, b2 = blk[_BASE * b + j], blk[(_BASE + 1) * b + j], blk[(_BASE + 2) * b + j]
-            out = _vector_step(scheme, p, blk[_COS * b + j], blk[_SIN * b + j], blk[j], blk[b + j],
-                               blk[2 * b + j], blk[3 * b + j], blk[4 * b + j], blk[5 * b + j],
+            out = _vector_step(scheme, wide, p, blk[_COS * b + j], blk[_SIN * b + j], blk[j],
+                               blk[b + j], blk[2 * b + j], blk[3 * b + j], blk[4 * b + j],
+                               blk[5 * b + j],
                                (b0 + g1[0], b1 + g1[1], b2 + g1[2]),
                                (b0 + g2[0], b1 + g2[1], b2 + g2[2]),
                                (b0 + g4[0], b1 + g4[1], b2 + g4[2]), h)
@@ -469,21 +569,26 @@ def _block_stepper(scheme):
     return advance
 
 
-_advance_rk4 = _block_stepper(RK4)
-_advance_euler = _block_stepper(EULER)
-_advance_semi_implicit = _block_stepper(SEMI_IMPLICIT_EULER)
+_advance_rk4 = _block_stepper(RK4, False)
+_advance_euler = _block_stepper(EULER, False)
+_advance_semi_implicit = _block_stepper(SEMI_IMPLICIT_EULER, False)
+_advance_rk4_wide = _block_stepper(RK4, True)
+_advance_euler_wide = _block_stepper(EULER, True)
+_advance_semi_implicit_wide = _block_stepper(SEMI_IMPLICIT_EULER, True)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, dt, duration, n,
-                           snap_steps, snap_times, stride, save_every, channels, states, final,
-                           low, high, ok, cancel):
+def integrate_batch_vector(scheme, wide, params, base, kind, in_times, in_values, x0, dt,
+                           duration, n, snap_steps, snap_times, stride, save_every, channels,
+                           states, final, low, high, ok, cancel):
     """Vectorised batch for a shared input: blocks of robots in parallel, SIMD within a block.
 
     Structure of arrays: ``params`` (15, N), ``base`` (3, N) a per-robot
     constant wrench added to the shared input ``(kind, in_times, in_values)``
     (N, N, N m), ``x0`` (6, N). Outputs as :func:`integrate_batch`, plus
-    ``ok[i]`` False for a robot the scalar kernel must redo.
+    ``ok[i]`` False for a robot that must be redone: by this kernel with
+    ``wide`` (rotations of up to 4 rad a stage) when it spun too fast for the
+    short series, else by the scalar kernel.
     """
     n_robots = x0.shape[1]
     n_channels = channels.shape[0]
@@ -524,13 +629,20 @@ def integrate_batch_vector(scheme, params, base, kind, in_times, in_values, x0, 
             g1 = wrench_at(kind, in_times, in_values, t)
             g2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
             g4 = wrench_at(kind, in_times, in_values, np.nextafter(t + h, t))
-            if scheme == RK4:
+            if wide:
+                if scheme == RK4:
+                    _advance_rk4_wide(blk, g1, g2, g4, h)
+                elif scheme == EULER:
+                    _advance_euler_wide(blk, g1, g2, g4, h)
+                else:
+                    _advance_semi_implicit_wide(blk, g1, g2, g4, h)
+            elif scheme == RK4:
                 _advance_rk4(blk, g1, g2, g4, h)
             elif scheme == EULER:
                 _advance_euler(blk, g1, g2, g4, h)
             else:
                 _advance_semi_implicit(blk, g1, g2, g4, h)
-            if (step + 1) % RESYNC == 0:
+            if (step + 1) % VECTOR_RESYNC == 0:
                 for j in range(b):
                     blk[_COS * b + j] = math.cos(blk[2 * b + j])
                     blk[_SIN * b + j] = math.sin(blk[2 * b + j])
