@@ -215,11 +215,13 @@ def _first_bad(x, y, psi, u, v, r):
 
 @njit(cache=True)
 def _store(states, taus, accels, row, p, f, x, y, psi, u, v, r):
-    """Keep a state with the wrench ``f`` and the ``zeta_dot`` evaluated at it (a plain call:
-    only the last row and a blow-up's need it)."""
+    """Keep a state with the wrench ``f`` (unless ``taus`` has no rows: a constant input)
+    and the ``zeta_dot`` evaluated at it (a plain call: only the last row and a blow-up's
+    need it)."""
     states[row, 0], states[row, 1], states[row, 2] = x, y, psi
     states[row, 3], states[row, 4], states[row, 5] = u, v, r
-    taus[row, 0], taus[row, 1], taus[row, 2] = f[0], f[1], f[2]
+    if taus.shape[0]:
+        taus[row, 0], taus[row, 1], taus[row, 2] = f[0], f[1], f[2]
     a = body_acceleration(p, u, v, r, f[0], f[1], f[2])
     accels[row, 0], accels[row, 1], accels[row, 2] = a[0], a[1], a[2]
 
@@ -269,7 +271,8 @@ def _body_integrator(kind):
             out = _step(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4)
             nx, ny, npsi, nu, nv, nr, c, s = out[:8]
             if pending >= 0:
-                taus[pending, 0], taus[pending, 1], taus[pending, 2] = f1[0], f1[1], f1[2]
+                if kind != CONSTANT:  # a constant input's wrench is not stored row by row
+                    taus[pending, 0], taus[pending, 1], taus[pending, 2] = f1[0], f1[1], f1[2]
                 accels[pending, 0], accels[pending, 1] = out[8], out[9]
                 accels[pending, 2] = out[10]
                 pending = -1
@@ -317,7 +320,7 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
 
     Fills ``states`` (rows, 6) with ``[x, y, psi, u, v, r]``, ``taus`` and
     ``accels`` (rows, 3) with the wrench and ``zeta_dot`` at each stored
-    state; the final step is always stored. Returns ``(rows, bad_step,
+    state (for a constant input ``taus`` has no rows and is left alone); the final step is always stored. Returns ``(rows, bad_step,
     bad_index, bad_value)``: on a blow-up the step and component that went
     bad (the last good state is stored too), :data:`CANCELLED` when
     ``cancel[0]`` was set (looked at every ``CANCEL_MASK + 1`` steps), else
@@ -341,15 +344,18 @@ def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, im
     blow-up the last row holds the last good state, stored or not.
     """
     stored = grid.stored_steps()
-    states = np.empty((stored.size, 6))
-    taus, accels = np.empty((stored.size, 3)), np.empty((stored.size, 3))
     kind, in_times, in_values = form
+    states, accels = np.empty((stored.size, 6)), np.empty((stored.size, 3))
+    # a constant input's wrench is one row seen at every stored step: no bytes per step
+    taus = np.empty((0 if kind == CONSTANT else stored.size, 3))
     rows, bad_step, bad_index, bad_value = interruptible(
         integrate_body, SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
         implicit_inverse(stiff, last_step(grid)), stiff, kind, np.ascontiguousarray(in_times),
         np.ascontiguousarray(in_values), x0, kernel_grid(grid), grid.stride, states, taus,
         accels,
     )
+    if kind == CONSTANT:
+        taus = np.broadcast_to(np.asarray(in_values[0], dtype=float), (stored.size, 3))
     for array in (states, taus, accels):
         array.setflags(write=False)
     times = grid.times_of(stored[:rows])

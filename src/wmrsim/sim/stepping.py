@@ -139,9 +139,12 @@ class TimeGrid:
     def times_of(self, steps: np.ndarray) -> np.ndarray:
         """Times (s) of the steps ``steps`` (sorted indices), as :func:`step_time` gives them."""
         steps = np.asarray(steps, dtype=np.int64)
-        times = np.minimum(steps * self.dt, self.duration)
-        times[steps >= self.n_steps] = self.duration
+        times = steps * self.dt
+        np.minimum(times, self.duration, out=times)
+        times[np.searchsorted(steps, self.n_steps):] = self.duration  # sorted: only a tail
         snap_steps, snap_times = self.snaps
+        if not snap_steps.size:  # no breakpoint on the grid: nothing to move
+            return times
         where = np.searchsorted(snap_steps, steps)
         hit = where < snap_steps.size
         hit[hit] = snap_steps[where[hit]] == steps[hit]
