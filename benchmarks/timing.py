@@ -1,4 +1,4 @@
-"""Timing helper shared by the benchmark scripts."""
+"""Timing helpers shared by the benchmark scripts."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import time
 from collections.abc import Callable
 
 
-def median_seconds(function: Callable[[], object], repeats: int = 5) -> float:
-    """Median wall time (s) of ``function()`` over ``repeats`` calls, after one warm-up call.
+def timings(function: Callable[[], object], repeats: int = 5) -> list[float]:
+    """Wall times (s) of ``repeats`` calls of ``function()``, after one warm-up call.
 
-    The warm-up takes compilation and first-touch memory out of the figure.
+    The warm-up takes compilation and first-touch memory out of the figures.
     """
     function()
     samples = []
@@ -18,4 +18,19 @@ def median_seconds(function: Callable[[], object], repeats: int = 5) -> float:
         start = time.perf_counter()
         function()
         samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
+    return samples
+
+
+def median_seconds(function: Callable[[], object], repeats: int = 5) -> float:
+    """Median wall time (s) of ``function()`` over ``repeats`` calls (see :func:`timings`)."""
+    return statistics.median(timings(function, repeats))
+
+
+def best_seconds(function: Callable[[], object], repeats: int = 7) -> float:
+    """Fastest wall time (s) of ``function()`` over ``repeats`` calls (see :func:`timings`).
+
+    For compute kernels on a shared machine: other tenants only ever slow a
+    run down, so the fastest repeat estimates what the code does on the
+    machine, as ``timeit`` recommends; the medians go into the JSON beside it.
+    """
+    return min(timings(function, repeats))

@@ -158,3 +158,33 @@ def test_blocks_partial_blocks_and_fast_spinners_match_single_runs():
         single = simulate(batch.robot(i), result.states[i, 0, :3], zeta0[i], INPUTS["table"],
                           duration=3.0, dt=0.1, method="rk4", engine="python")
         assert_same(result.trajectory(i), single)
+
+
+def test_spinners_take_the_wide_rotation_and_only_blow_ups_reach_the_scalar_kernel(monkeypatch):
+    """Three tiers: increments up to 0.125 rad the short series, up to 4 rad the wide
+    polynomial (still vectorised), anything else (here a blow-up) the scalar kernel."""
+    from wmrsim.sim import kernels
+
+    scalar_robots = []
+    scalar = kernels.integrate_batch
+
+    def spy(*args):
+        scalar_robots.append(len(args[2]))  # params of the robots handed over
+        return scalar(*args)
+
+    monkeypatch.setattr(kernels, "integrate_batch", spy)
+    n = 40
+    rng = np.random.default_rng(5)
+    batch = random_fleet(n, rng)
+    zeta0 = rng.uniform(-0.5, 0.5, (n, 3))
+    zeta0[3, 2] = 12.0  # r dt = 1.2 rad a step: the wide rotation
+    zeta0[9, :] = [1e9, 1e9, 0.0]  # passes 1e10 within a few steps: the scalar kernel
+    with pytest.warns(WmrsimWarning, match="1 of 40 robots blew up"):
+        result = simulate_batch(batch, zeta0=zeta0, wrench=INPUTS["piecewise"], duration=2.0,
+                                dt=0.1, method="rk4")
+    assert scalar_robots == [1]
+    assert result.failed.tolist() == [i == 9 for i in range(n)]
+    for i in (0, 3, 39):
+        single = simulate(batch.robot(i), zeta0=zeta0[i], wrench=INPUTS["piecewise"],
+                          duration=2.0, dt=0.1, method="rk4", engine="python")
+        assert_same(result.trajectory(i), single)

@@ -101,3 +101,44 @@ def test_engine_choice_is_validated():
         simulate(OFFSET_ROBOT, method="dop853", engine="compiled")
     auto = simulate(OFFSET_ROBOT, wrench=lambda t, eta, zeta: [1, 0, 0], duration=1.0)
     assert "compiled" not in auto.message
+
+
+def test_the_short_rotation_series_is_the_library_sine_and_cosine_to_round_off():
+    """Taylor series to degree 9 / 10 over |a| <= 0.125 rad against math.sin / math.cos,
+    and the three tiers of rotate_by (series, degree 13 / 14, library) agree."""
+    import math
+
+    from wmrsim.physics.equations import SERIES_ANGLE, increment_series, rotate_by
+
+    for angle in np.linspace(-SERIES_ANGLE, SERIES_ANGLE, 2001):
+        sin_a, cos_a = increment_series(angle)
+        assert abs(sin_a - math.sin(angle)) <= 2e-17 + 1e-16 * abs(angle)
+        assert abs(cos_a - math.cos(angle)) <= 1.2e-16
+    c, s = math.cos(0.7), math.sin(0.7)
+    for angle in (0.1, -0.12, 0.2, -0.45, 0.8, -3.0):
+        assert np.allclose(rotate_by(c, s, angle), (math.cos(0.7 + angle), math.sin(0.7 + angle)),
+                           rtol=0, atol=3e-16)
+
+
+def test_the_vector_width_follows_the_cpu_and_the_opt_out(tmp_path):
+    """512-bit vectors only where the CPU has AVX-512, and never with WMRSIM_VECTOR_WIDTH=256
+    or a user's own NUMBA_CPU_FEATURES."""
+    import os
+    import subprocess
+    import sys
+
+    import llvmlite.binding as llvm
+
+    has_avx512 = bool(llvm.get_host_cpu_features().get("avx512f", False))
+    probe = "from wmrsim.sim import kernels; print(kernels.WIDE_VECTORS)"
+    base = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_CPU", "WMRSIM_"))}
+    base["NUMBA_CACHE_DIR"] = str(tmp_path)
+
+    def wide(**env):
+        out = subprocess.run([sys.executable, "-c", probe], env={**base, **env}, check=True,
+                             capture_output=True, text=True).stdout.strip()
+        return out == "True"
+
+    assert wide() == has_avx512
+    assert not wide(WMRSIM_VECTOR_WIDTH="256")
+    assert not wide(NUMBA_CPU_NAME="generic")

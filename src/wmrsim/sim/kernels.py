@@ -320,8 +320,9 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
 
     Fills ``states`` (rows, 6) with ``[x, y, psi, u, v, r]``, ``taus`` and
     ``accels`` (rows, 3) with the wrench and ``zeta_dot`` at each stored
-    state (for a constant input ``taus`` has no rows and is left alone); the final step is always stored. Returns ``(rows, bad_step,
-    bad_index, bad_value)``: on a blow-up the step and component that went
+    state (for a constant input ``taus`` has no rows and is left alone); the
+    final step is always stored. Returns ``(rows, bad_step, bad_index,
+    bad_value)``: on a blow-up the step and component that went
     bad (the last good state is stored too), :data:`CANCELLED` when
     ``cancel[0]`` was set (looked at every ``CANCEL_MASK + 1`` steps), else
     ``bad_step = -1``.
@@ -575,6 +576,8 @@ def _block_stepper(scheme, wide):
     return advance
 
 
+
+
 _advance_rk4 = _block_stepper(RK4, False)
 _advance_euler = _block_stepper(EULER, False)
 _advance_semi_implicit = _block_stepper(SEMI_IMPLICIT_EULER, False)
@@ -583,7 +586,94 @@ _advance_euler_wide = _block_stepper(EULER, True)
 _advance_semi_implicit_wide = _block_stepper(SEMI_IMPLICIT_EULER, True)
 
 
-@njit(cache=True, nogil=True, parallel=True)
+def _batch_vector(wide):
+    """Compile :func:`integrate_batch_vector` for one rotation (``wide``: see
+    :func:`_vector_step`), a constant of each copy: numba prunes the other branch, so the
+    common, narrow copy never compiles the wide steppers. (The steppers are module
+    globals, not closure cells: numba's disk cache keys a closure on its cells' pickles.)"""
+
+    @njit(cache=True, nogil=True, parallel=True)
+    def integrate(scheme, params, base, kind, in_times, in_values, x0, dt, duration, n,
+                  snap_steps, snap_times, stride, save_every, channels, states, final, low, high,
+                  ok, cancel):
+        """The loop of :func:`integrate_batch_vector` for this rotation."""
+        n_robots = x0.shape[1]
+        n_channels = channels.shape[0]
+        n_blocks = (n_robots + BLOCK - 1) // BLOCK
+        b = BLOCK
+        for block in prange(n_blocks):
+            lo = block * b
+            m = min(b, n_robots - lo)
+            blk = np.empty(_ROWS * b)
+            for j in range(b):
+                i = lo + min(j, m - 1)  # a partial block repeats its last robot
+                for k in range(6):
+                    blk[k * b + j] = x0[k, i]
+                blk[_COS * b + j] = math.cos(x0[2, i])
+                blk[_SIN * b + j] = math.sin(x0[2, i])
+                blk[_OK * b + j] = 1.0
+                for k in range(N_PARAMETERS):
+                    blk[(_PARAMS + k) * b + j] = params[k, i]
+                for k in range(3):
+                    blk[(_BASE + k) * b + j] = base[k, i]
+            for j in range(m):
+                for k in range(n_channels):
+                    low[lo + j, k] = blk[channels[k] * b + j]
+                    high[lo + j, k] = blk[channels[k] * b + j]
+            row = 0
+            if save_every:
+                for j in range(m):
+                    for k in range(6):
+                        states[lo + j, 0, k] = blk[k * b + j]
+                row = 1
+            t_next, snap = 0.0, 0
+            for step in range(n):
+                if (step & CANCEL_MASK) == 0 and cancel[0] != 0:
+                    break
+                t = t_next
+                t_next, snap = step_time(step + 1, dt, duration, n, snap_steps, snap_times, snap)
+                h = t_next - t
+                g1 = wrench_at(kind, in_times, in_values, t)
+                g2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
+                g4 = wrench_at(kind, in_times, in_values, np.nextafter(t + h, t))
+                if wide:
+                    if scheme == RK4:
+                        _advance_rk4_wide(blk, g1, g2, g4, h)
+                    elif scheme == EULER:
+                        _advance_euler_wide(blk, g1, g2, g4, h)
+                    else:
+                        _advance_semi_implicit_wide(blk, g1, g2, g4, h)
+                elif scheme == RK4:
+                    _advance_rk4(blk, g1, g2, g4, h)
+                elif scheme == EULER:
+                    _advance_euler(blk, g1, g2, g4, h)
+                else:
+                    _advance_semi_implicit(blk, g1, g2, g4, h)
+                if (step + 1) % VECTOR_RESYNC == 0:
+                    for j in range(b):
+                        blk[_COS * b + j] = math.cos(blk[2 * b + j])
+                        blk[_SIN * b + j] = math.sin(blk[2 * b + j])
+                for k in range(n_channels):
+                    offset = channels[k] * b
+                    for j in range(m):
+                        low[lo + j, k] = min(low[lo + j, k], blk[offset + j])
+                        high[lo + j, k] = max(high[lo + j, k], blk[offset + j])
+                if save_every and ((step + 1) % stride == 0 or step + 1 == n):
+                    for j in range(m):
+                        for k in range(6):
+                            states[lo + j, row, k] = blk[k * b + j]
+                    row += 1
+            for j in range(m):
+                ok[lo + j] = blk[_OK * b + j] == 1.0
+                for k in range(6):
+                    final[lo + j, k] = blk[k * b + j]
+
+    return integrate
+
+
+_VECTOR_INTEGRATORS = {False: _batch_vector(False), True: _batch_vector(True)}
+
+
 def integrate_batch_vector(scheme, wide, params, base, kind, in_times, in_values, x0, dt,
                            duration, n, snap_steps, snap_times, stride, save_every, channels,
                            states, final, low, high, ok, cancel):
@@ -596,76 +686,10 @@ def integrate_batch_vector(scheme, wide, params, base, kind, in_times, in_values
     ``wide`` (rotations of up to 4 rad a stage) when it spun too fast for the
     short series, else by the scalar kernel.
     """
-    n_robots = x0.shape[1]
-    n_channels = channels.shape[0]
-    n_blocks = (n_robots + BLOCK - 1) // BLOCK
-    b = BLOCK
-    for block in prange(n_blocks):
-        lo = block * b
-        m = min(b, n_robots - lo)
-        blk = np.empty(_ROWS * b)
-        for j in range(b):
-            i = lo + min(j, m - 1)  # a partial block repeats its last robot
-            for k in range(6):
-                blk[k * b + j] = x0[k, i]
-            blk[_COS * b + j] = math.cos(x0[2, i])
-            blk[_SIN * b + j] = math.sin(x0[2, i])
-            blk[_OK * b + j] = 1.0
-            for k in range(N_PARAMETERS):
-                blk[(_PARAMS + k) * b + j] = params[k, i]
-            for k in range(3):
-                blk[(_BASE + k) * b + j] = base[k, i]
-        for j in range(m):
-            for k in range(n_channels):
-                low[lo + j, k] = blk[channels[k] * b + j]
-                high[lo + j, k] = blk[channels[k] * b + j]
-        row = 0
-        if save_every:
-            for j in range(m):
-                for k in range(6):
-                    states[lo + j, 0, k] = blk[k * b + j]
-            row = 1
-        t_next, snap = 0.0, 0
-        for step in range(n):
-            if (step & CANCEL_MASK) == 0 and cancel[0] != 0:
-                break
-            t = t_next
-            t_next, snap = step_time(step + 1, dt, duration, n, snap_steps, snap_times, snap)
-            h = t_next - t
-            g1 = wrench_at(kind, in_times, in_values, t)
-            g2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
-            g4 = wrench_at(kind, in_times, in_values, np.nextafter(t + h, t))
-            if wide:
-                if scheme == RK4:
-                    _advance_rk4_wide(blk, g1, g2, g4, h)
-                elif scheme == EULER:
-                    _advance_euler_wide(blk, g1, g2, g4, h)
-                else:
-                    _advance_semi_implicit_wide(blk, g1, g2, g4, h)
-            elif scheme == RK4:
-                _advance_rk4(blk, g1, g2, g4, h)
-            elif scheme == EULER:
-                _advance_euler(blk, g1, g2, g4, h)
-            else:
-                _advance_semi_implicit(blk, g1, g2, g4, h)
-            if (step + 1) % VECTOR_RESYNC == 0:
-                for j in range(b):
-                    blk[_COS * b + j] = math.cos(blk[2 * b + j])
-                    blk[_SIN * b + j] = math.sin(blk[2 * b + j])
-            for k in range(n_channels):
-                offset = channels[k] * b
-                for j in range(m):
-                    low[lo + j, k] = min(low[lo + j, k], blk[offset + j])
-                    high[lo + j, k] = max(high[lo + j, k], blk[offset + j])
-            if save_every and ((step + 1) % stride == 0 or step + 1 == n):
-                for j in range(m):
-                    for k in range(6):
-                        states[lo + j, row, k] = blk[k * b + j]
-                row += 1
-        for j in range(m):
-            ok[lo + j] = blk[_OK * b + j] == 1.0
-            for k in range(6):
-                final[lo + j, k] = blk[k * b + j]
+    return _VECTOR_INTEGRATORS[wide](scheme, params, base, kind, in_times, in_values, x0, dt,
+                                     duration, n, snap_steps, snap_times, stride, save_every,
+                                     channels, states, final, low, high, ok, cancel)
+
 
 def interruptible(kernel, *args):
     """Call ``kernel(*args, cancel)`` so that Ctrl-C stops it within a fraction of a second.
