@@ -1,9 +1,12 @@
 """Performance benchmark: wmrsim's compiled paths against a naive loop and MuJoCo, same model.
 
 Run with ``make bench`` (installs the optional ``bench`` extra, i.e. mujoco).
-Prints a table and writes ``benchmarks/results/performance.json``. Every
-figure is the median of several repeats; timings depend on the machine, so
-they are reported here and in the README, never asserted by tests.
+Prints a table and writes ``benchmarks/results/performance.json``; the
+README's performance table is generated from that file
+(``benchmarks/readme_table.py``). Kernel figures, wmrsim's and MuJoCo's
+alike, are the fastest of seven repeats (a shared machine only ever slows a
+run down); timings depend on the machine, so they are reported here and in
+the README, never asserted by tests.
 
 The MuJoCo model is the same planar body, written by :func:`wmrsim.io.export.to_mjcf`:
 joints slide-x, slide-y, hinge-z in that order, the inertia about the centre of
@@ -34,7 +37,8 @@ from wmrsim.io.export import to_mjcf
 from wmrsim.sim.batch import RobotBatch, simulate_batch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from timing import median_seconds  # noqa: E402
+import roofline  # noqa: E402  (imports the kernels first: they choose the vector width)
+from timing import best_seconds, median_seconds  # noqa: E402
 
 RESULTS = Path(__file__).with_name("results")
 REPEATS = 5
@@ -91,7 +95,7 @@ def bench_mujoco(dt: float, steps: int, batch_sizes: list[int]) -> dict:
             mujoco.mj_step(model, data)
         return np.concatenate([data.qpos, data.qvel])
 
-    single = steps / median_seconds(loop)
+    single = steps / best_seconds(loop)
     final = loop()
     batches = {}
     for n in batch_sizes:
@@ -103,8 +107,8 @@ def bench_mujoco(dt: float, steps: int, batch_sizes: list[int]) -> dict:
         control = np.tile(WRENCH, (n, 1, 1))
         nstep = max(10, 2_000_000 // n)
         datas = [mujoco.MjData(model) for _ in range(os.cpu_count() or 1)]
-        seconds = median_seconds(partial(rollout.rollout, model, datas, initial, control,
-                                         nstep=nstep), repeats=3)
+        seconds = best_seconds(partial(rollout.rollout, model, datas, initial, control,
+                                       nstep=nstep))
         batches[str(n)] = n * nstep / seconds
     return {"available": True, "version": mujoco.__version__, "steps_per_s_rk4": single,
             "rollout_robot_steps_per_s_rk4": batches, "final_state": final.tolist()}
@@ -113,7 +117,7 @@ def bench_mujoco(dt: float, steps: int, batch_sizes: list[int]) -> dict:
 def bench_single(dt: float, steps: int) -> dict:
     rates = {}
     for method in ("rk4", "semi-implicit-euler", "euler"):
-        seconds = median_seconds(lambda m=method: wmrsim.simulate(
+        seconds = best_seconds(lambda m=method: wmrsim.simulate(
             ROBOT, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt, method=m))
         rates[method] = steps / seconds
     run = wmrsim.simulate(ROBOT, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
@@ -132,16 +136,47 @@ def bench_batch(dt: float, sizes: list[int]) -> dict:
                                        viscous=rng.uniform(0.1, 1.0, (n, 3)))
         steps = max(1_000, 20_000_000 // n)
         for method in ("rk4", "semi-implicit-euler"):
-            seconds = median_seconds(partial(
+            seconds = best_seconds(partial(
                 simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
-                method=method, save="final"), repeats=3)
+                method=method, save="final"))
             results.setdefault(method, {})[f"{n} final"] = n * steps / seconds
         if n == 10_000:
-            seconds = median_seconds(partial(
+            seconds = best_seconds(partial(
                 simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
-                method="rk4", output_dt=10 * dt), repeats=3)
+                method="rk4", output_dt=10 * dt))
             results["rk4"][f"{n} every 10th"] = n * steps / seconds
     return results
+
+
+def bench_roofline() -> dict:
+    """The machine's FMA peak in this process, and the flops of one robot-step."""
+    return {"vector_bits": roofline.vector_width(),
+            "fma_peak_flop_per_s": roofline.machine_peak(numba.get_num_threads()),
+            "flops_per_robot_step": roofline.flops_per_robot_step()}
+
+
+def bench_models(dt: float, steps: int = 200_000) -> dict:
+    """Each model that runs on the compiled kernels, rk4, every step stored (steps/s)."""
+    from wmrsim.physics.wheels import differential, mecanum_4
+    from wmrsim.sim.inputs import PiecewiseWrench, Schedule
+    from wmrsim.sim.models import DifferentialDrive, HolonomicDrive, RigidBody, SimulationOptions
+
+    options = SimulationOptions(duration=steps * dt, dt=dt, method="rk4", engine="compiled")
+    schedule = Schedule.piecewise([0.0, 50.0, 120.0], [[0.4, 0.4], [0.6, 0.2], [0.1, 0.5]], 2,
+                                  "wheel torques, N m")
+    models = {
+        "rigid body, piecewise wrench": RigidBody(ROBOT, PiecewiseWrench(
+            [0.0, 50.0], [[1.0, 0.5, 0.1], [-0.5, 0.2, 0.3]])),
+        "mecanum, constant torques, wheel inertia": HolonomicDrive(
+            ROBOT, mecanum_4(wheel_inertia=0.002), [0.3, -0.1, 0.2, 0.1]),
+        "differential, piecewise torques, wheel inertia": DifferentialDrive(
+            ROBOT, differential(0.25, 0.05, wheel_inertia=0.002), schedule),
+    }
+    rates = {}
+    for name, model in models.items():
+        rates[name] = steps / best_seconds(
+            lambda m=model: m.simulate(zeta0=[0.2, 0.0, 0.3], options=options))
+    return rates
 
 
 def bench_cli() -> dict:
@@ -177,6 +212,9 @@ def main() -> None:
         "single": bench_single(dt, steps),
         "batch_robot_steps_per_s": bench_batch(dt, [1_000, 10_000, 100_000]),
         "mujoco": bench_mujoco(dt, 200_000, [1_000, 10_000]),
+        "models_steps_per_s": bench_models(dt),
+        "roofline": bench_roofline(),
+        "first_call_s": roofline.first_call_seconds(),
         "cli": bench_cli(),
     }
     single = results["single"]["steps_per_s"]
@@ -193,6 +231,15 @@ def main() -> None:
         ours = np.concatenate([run.eta[-1], run.eta_dot[-1]])  # MuJoCo's qvel is inertial
         ratios["max_state_difference_vs_mujoco_after_200s"] = float(
             np.abs(ours - np.array(mj["final_state"])).max())
+    top = results["roofline"]
+    batch_rk4 = results["batch_robot_steps_per_s"]["rk4"]["10000 final"]
+    top["batch_rk4_10000_flop_per_s"] = batch_rk4 * top["flops_per_robot_step"]["rk4"]
+    top["batch_rk4_10000_fraction_of_peak"] = (top["batch_rk4_10000_flop_per_s"]
+                                               / top["fma_peak_flop_per_s"])
+    semi = results["batch_robot_steps_per_s"]["semi-implicit-euler"]["10000 final"]
+    ratios["semi_implicit_vs_rk4_batch_10000"] = semi / batch_rk4
+    ratios["rk4_batch_100000_vs_10000"] = (results["batch_robot_steps_per_s"]["rk4"]
+                                           ["100000 final"] / batch_rk4)
     results["ratios"] = ratios
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "performance.json").write_text(json.dumps(results, indent=2))
@@ -214,6 +261,19 @@ def main() -> None:
         print("MuJoCo: not installed (pip install 'wmrsim[bench]')")
     for key, value in ratios.items():
         print(f"{'ratio ' + key:<58} {value:.3g}")
+    for key, value in results["models_steps_per_s"].items():
+        print(f"{'simulate(), rk4, ' + key + ', steps/s':<58} {value:.3g}")
+    top = results["roofline"]
+    print(f"{'machine FMA peak, ' + str(top['vector_bits']) + '-bit vectors, GFLOP/s':<58} "
+          f"{top['fma_peak_flop_per_s'] / 1e9:.3g}")
+    print(f"{'flops per robot-step, rk4 / semi-implicit-euler':<58} "
+          f"{top['flops_per_robot_step']['rk4']} / "
+          f"{top['flops_per_robot_step']['semi-implicit-euler']}")
+    print(f"{'batch rk4, N = 10000: GFLOP/s, fraction of the peak':<58} "
+          f"{top['batch_rk4_10000_flop_per_s'] / 1e9:.3g}, "
+          f"{top['batch_rk4_10000_fraction_of_peak']:.2f}")
+    for key, value in results["first_call_s"].items():
+        print(f"{'first call, ' + key:<58} {value:.3g}")
     for key, value in results["cli"].items():
         print(f"{'wmrsim run (default scenario), ' + key:<58} {value:.3g}")
     print(f"written to {RESULTS / 'performance.json'}")

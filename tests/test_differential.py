@@ -146,3 +146,73 @@ def test_a_sliding_differential_slides_where_the_no_slip_model_only_warns():
     assert np.abs(sliding.zeta[:, 1]).max() > 0.1  # it slides sideways
     lateral = sum(sliding.extra[f"F_lat_{k}"] for k in (1, 2))
     assert np.abs(lateral).max() <= 0.05 * 10.0 * 9.81 * (1 + 1e-9)  # never past the grip
+
+
+DIFF_ROBOT = Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02), viscous=(0.5, 0.5, 0.1))
+TORQUE_SCHEDULES = {
+    "constant": [0.3, 0.5],
+    "piecewise": "piecewise",
+    "table": "table",
+}
+
+
+def _torques(kind):
+    from wmrsim.sim.inputs import Schedule
+
+    times, values = [0.0, 1.0, 2.2], [[0.4, 0.4], [0.6, -0.2], [0.1, 0.5]]
+    if kind == "piecewise":
+        return Schedule.piecewise(times, values, 2, "wheel torques, N m")
+    if kind == "table":
+        return Schedule.table(times, values, 2, "wheel torques, N m")
+    return TORQUE_SCHEDULES[kind]
+
+
+@pytest.mark.parametrize(("method", "implicit"), [
+    ("rk4", False), ("euler", False), ("euler", True), ("semi-implicit-euler", False),
+    ("semi-implicit-euler", True)])
+@pytest.mark.parametrize("kind", sorted(TORQUE_SCHEDULES))
+def test_the_reduced_model_on_the_compiled_kernels_equals_its_reference_path(kind, method,
+                                                                              implicit):
+    """The rigid body's kernels with S (S^T D S)^-1 S^T for D^-1 are the reduced model:
+    states, accelerations, wrench and every wheel signal to 1e-12 (wheel inertia, offset
+    centre of mass on both axes, a last step shorter than dt)."""
+    from conftest import assert_same
+    from wmrsim import DifferentialDrive, SimulationOptions
+
+    model = DifferentialDrive(DIFF_ROBOT, differential(0.25, 0.05, wheel_inertia=0.002),
+                              _torques(kind))
+    runs = [model.simulate(eta0=[0.3, -0.2, 0.7], zeta0=[0.2, 0.0, 0.4],
+                           options=SimulationOptions(duration=3.05, dt=0.01, method=method,
+                                                     engine=engine, implicit_damping=implicit))
+            for engine in ("compiled", "python")]
+    fast, reference = runs
+    assert "compiled" in fast.message and "compiled" not in reference.message
+    assert_same(fast, reference)
+    assert np.all(fast.zeta[:, 1] == 0.0)
+    assert sorted(fast.extra) == sorted(reference.extra)
+    for key, values in reference.extra.items():
+        scale = np.abs(values).max() + 1e-300
+        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * scale, key
+    # the works: trapezoid integrals of the stored powers against rk4's integrated ones (a
+    # jump costs the trapezoid O(dt), and so does an Euler scheme's own work integral)
+    for key in ("W_input", "W_viscous") if kind != "piecewise" and method == "rk4" else ():
+        np.testing.assert_allclose(fast.works()[key], reference.works()[key], rtol=0,
+                                   atol=1e-3 * np.abs(reference.works()[key]).max())
+
+
+def test_the_compiled_differential_refuses_what_it_cannot_run():
+    from wmrsim import DifferentialDrive, SimulationOptions
+    from wmrsim.sim.inputs import Schedule
+
+    options = SimulationOptions(duration=1.0, dt=0.01, method="rk4", engine="compiled")
+    sine = Schedule.sine([0.1, 0.1], [0.2, 0.1], [1.0, 2.0], [0.0, 0.0], 2, "N m") \
+        if hasattr(Schedule, "sine") else (lambda t, eta, zeta: [0.1, 0.2])
+    for model in (DifferentialDrive(DIFF_ROBOT, LAYOUT, [0.2, 0.3], form="multiplier"),
+                  DifferentialDrive(DIFF_ROBOT, LAYOUT, sine),
+                  DifferentialDrive(DIFF_ROBOT, differential(B, R_W, torque_limit=0.1),
+                                    [0.2, 0.3])):
+        with pytest.raises(ConfigError, match="engine.*the compiled path covers the reduced"):
+            model.simulate(options=options)
+    long_run = DifferentialDrive(DIFF_ROBOT, LAYOUT, [0.2, 0.3]).simulate(
+        options=SimulationOptions(duration=25.0, dt=1e-3, method="rk4"))
+    assert "compiled" in long_run.message  # auto: 25 000 steps run compiled

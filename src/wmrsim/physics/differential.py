@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
-from wmrsim.physics.dynamics import coriolis_vector, friction_wrench, mass_matrix
+from wmrsim.physics.dynamics import coriolis_vector, friction_wrench, mass_matrix, parameter_rows
 from wmrsim.physics.robot import Robot
 from wmrsim.physics.wheels import WheelLayout, as_layout
 
@@ -73,6 +73,30 @@ def reduced_acceleration(robot: Robot, u: float, r: float, f_x: float, m_z: floa
     zeta = np.array([u, 0.0, r])
     rhs = np.array([f_x, 0.0, m_z]) + friction_wrench(robot, zeta) - coriolis_vector(robot, zeta)
     return np.linalg.solve(reduced_mass_matrix(robot), _S.T @ rhs)
+
+
+@lru_cache(maxsize=256)
+def constrained_inverse(robot: Robot) -> np.ndarray:
+    """``S (S^T D S)^-1 S^T`` (3 x 3, read-only): ``D^-1`` with the no-slip constraint built in.
+
+    ``zeta_dot = S (S^T D S)^-1 S^T (tau + tau_f - n(zeta))`` is the reduced
+    model's ``(u_dot, 0, r_dot)``: put in the place of ``D^-1``, it makes the
+    rigid body's equations (and their compiled kernels) the reduced model,
+    with ``v`` kept at exactly 0 (its row and column are zero).
+    """
+    inverse = _S @ np.linalg.inv(reduced_mass_matrix(robot)) @ _S.T
+    inverse.setflags(write=False)
+    return inverse
+
+
+@lru_cache(maxsize=256)
+def reduced_parameter_vector(robot: Robot) -> np.ndarray:
+    """The kernels' parameter vector (:func:`wmrsim.physics.dynamics.parameter_vector`) of
+    the reduced model: :func:`constrained_inverse` in the place of ``D^-1`` (read-only)."""
+    p = parameter_rows(np.array([robot.mass]), np.array([robot.com]), np.array([robot.viscous]),
+                       constrained_inverse(robot)[None])[0]
+    p.setflags(write=False)
+    return p
 
 
 def reduced_damping(robot: Robot, extra: np.ndarray | None = None) -> np.ndarray:

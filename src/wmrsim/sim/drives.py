@@ -192,6 +192,23 @@ def wheel_signals(layout: WheelLayout, law: TorqueSource, t: np.ndarray, eta: np
     return out
 
 
+def schedule_wrench_form(source: TorqueSource, h_t: np.ndarray
+                         ) -> tuple[int, np.ndarray, np.ndarray] | None:
+    """Wheel torques as a body-wrench schedule ``(kind, times, values)`` for the kernels.
+
+    Torques given as a constant, piecewise or table schedule within the
+    wheels' limits map to ``tau = H^T tau_w`` row by row (linear, so it
+    commutes with the schedule's interpolation). None for sines, callables,
+    motors or torques the limits would clip (clipping is not linear).
+    """
+    schedule = getattr(source, "schedule", None)
+    if not isinstance(source, Torques) or schedule is None or schedule.kind == SINE:
+        return None
+    if np.any(np.abs(schedule.values).max(axis=0) > source._limits):
+        return None
+    return schedule.kind, schedule.times, schedule.values @ h_t.T
+
+
 class WheelDrive(Wrench):
     """Wheel torques as the input of the 3-DOF model: ``tau = H^T tau_w(t, eta, zeta)``.
 
@@ -226,17 +243,9 @@ class WheelDrive(Wrench):
         return self._h_t @ self.wheel_torques.steady_torques(zeta)
 
     def kernel_form(self) -> tuple[int, np.ndarray, np.ndarray] | None:
-        """The body wrench as a built-in schedule for the compiled kernels, when it is one:
-        wheel torques given as a constant, piecewise or table schedule within the wheels'
-        limits map to ``tau = H^T tau_w`` row by row (linear, so it commutes with the
-        schedule's interpolation). None for sines, callables, motors or clipped torques."""
-        source = self.wheel_torques
-        schedule = getattr(source, "schedule", None)
-        if not isinstance(source, Torques) or schedule is None or schedule.kind == SINE:
-            return None
-        if np.any(np.abs(schedule.values).max(axis=0) > source._limits):
-            return None  # clipping is not linear: the reference path takes it
-        return schedule.kind, schedule.times, schedule.values @ self._h_t.T
+        """The body wrench as a built-in schedule for the compiled kernels, when it is one
+        (:func:`schedule_wrench_form`)."""
+        return schedule_wrench_form(self.wheel_torques, self._h_t)
 
     @property
     def power_names(self) -> tuple[str, ...]:

@@ -39,6 +39,7 @@ from wmrsim.physics.differential import (
     lateral_force,
     reduced_acceleration,
     reduced_damping,
+    reduced_parameter_vector,
 )
 from wmrsim.physics.drivetrain import with_drive_train
 from wmrsim.physics.dynamics import (
@@ -64,6 +65,7 @@ from wmrsim.sim.drives import (
     TorqueLaw,
     TorqueSource,
     WheelDrive,
+    schedule_wrench_form,
     torque_law,
 )
 from wmrsim.sim.inputs import ConstantWrench, Wrench, WrenchFunction, as_wrench
@@ -751,8 +753,13 @@ class DifferentialDrive(Model):
 
     Runs carry the extras ``F_lat`` (N), ``phidot_1``, ``phidot_2`` (rad/s),
     ``tau_w_1``, ``tau_w_2`` (N m), and ``drift`` (``|v|``, m/s) for the
-    multiplier form. Only the body frame and the reference path exist for this
-    model: ``frame: inertial`` and ``engine: compiled`` are refused.
+    multiplier form. Only the body frame exists for this model (``frame:
+    inertial`` is refused). The reduced form with torques given as a constant,
+    piecewise or table schedule within the wheels' limits also runs on the
+    compiled kernels (``engine="compiled"``, or ``auto`` from 20 000 steps):
+    the rigid body's kernels with ``S (S^T D S)^-1 S^T`` in the place of
+    ``D^-1`` (:func:`~wmrsim.physics.differential.constrained_inverse`); its
+    works are then the trapezoid integrals of the stored powers.
     """
 
     label = "the differential drive"
@@ -782,9 +789,11 @@ class DifferentialDrive(Model):
         if options.frame != "body":
             raise self._refuse("frame", options.frame, "'body': the no-slip constraint is "
                                "written in body axes")
-        if options.engine == "compiled":
-            raise self._refuse("engine", options.engine, "'auto' or 'python': no compiled "
-                               "kernel exists")
+        if options.engine == "compiled" and not self._compiled_eligible(options):
+            raise self._refuse("engine", options.engine, "'auto' or 'python' here: the compiled "
+                               "path covers the reduced form with a fixed-step method and "
+                               "wheel torques given as a constant, piecewise or table schedule "
+                               "within the wheels' limits")
         self.check_storage(options)
         self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
         eta0, zeta0 = _initial_state(eta0, zeta0)
@@ -865,12 +874,47 @@ class DifferentialDrive(Model):
         ``W_viscous``, then the motors' (``W_electrical``, ``W_copper``, ``W_gearbox``)."""
         return ("W_input", "W_viscous", *self.wheel_torques.power_names)
 
+    def _compiled_eligible(self, options: SimulationOptions) -> bool:
+        return (self.form == "reduced" and options.method in SCHEME_CODES
+                and schedule_wrench_form(self.wheel_torques, self._h_t) is not None)
+
+    def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
+        """As :meth:`HolonomicDrive._use_compiled`: asked for, or long and eligible."""
+        if options.engine == "python" or not self._compiled_eligible(options):
+            return False
+        return options.engine == "compiled" or n_steps >= COMPILED_MIN_STEPS
+
+    def _run_compiled(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
+                      grid: TimeGrid, notes: list[str], name: str) -> Trajectory:
+        """The reduced model on the rigid body's kernels (see the class docstring)."""
+        from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
+
+        stiff = ALLOWED_VELOCITIES @ reduced_damping(self.robot) @ ALLOWED_VELOCITIES.T
+        times, states, taus, accels, failure = kernels.run_body(
+            reduced_parameter_vector(self.robot), stiff,
+            schedule_wrench_form(self.wheel_torques, self._h_t), options.method,
+            options.implicit_damping, np.concatenate([eta0, zeta0]), grid)
+        # tau = H^T tau_w has rank 2 (F_y = 0): the wheel torques from (F_x, M_z) exactly
+        tau_w = np.linalg.solve(self._h_t[[0, 2]], taus[:, [0, 2]].T).T
+        message = (f"reduced model, {options.method} (compiled): {grid.n_steps} steps of "
+                   f"dt = {grid.dt} s")
+        trajectory = self._with_signals(
+            times, states[:, :3], states[:, 3:], accels, taus, tau_w,
+            np.zeros((len(times), 0)), {}, method=options.method, name=name,
+            message=message, warnings=tuple(notes))
+        if failure is not None:
+            raise failure.error(trajectory)
+        return trajectory
+
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
         grid = options.grid(getattr(self.wheel_torques, "breakpoints", ()))
         problem = self._problem()
         notes = self.stability_notes(options, problem)
         _warn(notes)
+        if self._use_compiled(options, grid.n_steps):
+            trajectory = self._run_compiled(eta0, zeta0, options, grid, notes, name)
+            return self._checked_slip(trajectory)
         velocity = zeta0[[0, 2]] if self.form == "reduced" else zeta0
         start = np.concatenate([eta0, velocity, self.wheel_torques.initial(),
                                 np.zeros(len(self.work_names()))])
@@ -882,6 +926,10 @@ class DifferentialDrive(Model):
                                     warnings=tuple(notes))
         if run.failure is not None:
             raise run.failure.error(trajectory)
+        return self._checked_slip(trajectory)
+
+    def _checked_slip(self, trajectory: Trajectory) -> Trajectory:
+        """The run with the slip note added when ``mu`` is given and ``|F_lat| > mu m g``."""
         if self.mu is not None:
             note = self._slip_note(trajectory)
             if note is not None:
@@ -909,15 +957,22 @@ class DifferentialDrive(Model):
         else:
             zeta_dot = np.array([constrained_acceleration(robot, self.alpha, z, f)[0]
                                  for z, f in zip(zeta, tau, strict=True)]).reshape(-1, 3)
-        spins = layout.spin_rates(zeta)
-        extra = {"F_lat": lateral_force(robot, zeta, zeta_dot, tau)}
+        return self._with_signals(times, eta, zeta, zeta_dot, tau, tau_w, own, work, **meta)
+
+    def _with_signals(self, times: np.ndarray, eta: np.ndarray, zeta: np.ndarray,
+                      zeta_dot: np.ndarray, tau: np.ndarray, tau_w: np.ndarray, own: np.ndarray,
+                      work: dict[str, np.ndarray], **meta: object) -> Trajectory:
+        """The trajectory with the wheel signals: ``F_lat``, spin rates, wheel torques, the
+        torque source's own signals and (multiplier form) the drift ``|v|``."""
+        spins = self.layout.spin_rates(zeta)
+        extra = {"F_lat": lateral_force(self.robot, zeta, zeta_dot, tau)}
         extra.update(zip(wheel_columns("phidot", 2), spins.T, strict=True))
         extra.update(zip(wheel_columns("tau_w", 2), tau_w.T, strict=True))
         extra.update(self.wheel_torques.signals(times, eta, zeta, own))
         if self.form == "multiplier":
             extra["drift"] = np.abs(zeta[:, 1])
-        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=robot, extra=extra, work=work,
-                          **meta)
+        return Trajectory(times, eta, zeta, zeta_dot, tau, robot=self.robot, extra=extra,
+                          work=work, **meta)
 
     def _slip_note(self, trajectory: Trajectory) -> str | None:
         """Warn (and return the text) or raise when ``|F_lat| > mu m g``; None when it holds."""
