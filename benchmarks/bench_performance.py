@@ -38,7 +38,7 @@ from wmrsim.sim.batch import RobotBatch, simulate_batch
 
 sys.path.insert(0, str(Path(__file__).parent))
 import roofline  # noqa: E402  (imports the kernels first: they choose the vector width)
-from timing import best_seconds, median_seconds  # noqa: E402
+from timing import best_seconds, interleaved_best, median_seconds  # noqa: E402
 
 RESULTS = Path(__file__).with_name("results")
 REPEATS = 5
@@ -127,24 +127,28 @@ def bench_single(dt: float, steps: int) -> dict:
 
 
 def bench_batch(dt: float, sizes: list[int]) -> dict:
+    """Robot-steps/s of simulate_batch: every size and method timed in turn (see
+    :func:`timing.interleaved_best`), so the sizes' ratios are measured side by side."""
     rng = np.random.default_rng(0)
-    results: dict[str, dict[str, float]] = {}
+    cases, work = {}, {}
     for n in sizes:
         batch = RobotBatch.from_arrays(n, mass=rng.uniform(5, 15, n),
                                        inertia=rng.uniform(0.05, 0.5, n),
                                        com=rng.uniform(-0.1, 0.1, (n, 2)),
                                        viscous=rng.uniform(0.1, 1.0, (n, 3)))
         steps = max(1_000, 20_000_000 // n)
+        run = partial(simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt,
+                      dt=dt)
         for method in ("rk4", "semi-implicit-euler"):
-            seconds = best_seconds(partial(
-                simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
-                method=method, save="final"))
-            results.setdefault(method, {})[f"{n} final"] = n * steps / seconds
+            cases[(method, f"{n} final")] = partial(run, method=method, save="final")
+            work[(method, f"{n} final")] = n * steps
         if n == 10_000:
-            seconds = best_seconds(partial(
-                simulate_batch, batch, zeta0=ZETA0, wrench=WRENCH, duration=steps * dt, dt=dt,
-                method="rk4", output_dt=10 * dt))
-            results["rk4"][f"{n} every 10th"] = n * steps / seconds
+            cases[("rk4", f"{n} every 10th")] = partial(run, method="rk4", output_dt=10 * dt)
+            work[("rk4", f"{n} every 10th")] = n * steps
+    best = interleaved_best(cases)
+    results: dict[str, dict[str, float]] = {}
+    for (method, key), seconds in best.items():
+        results.setdefault(method, {})[key] = work[(method, key)] / seconds
     return results
 
 

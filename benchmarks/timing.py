@@ -34,3 +34,18 @@ def best_seconds(function: Callable[[], object], repeats: int = 7) -> float:
     machine, as ``timeit`` recommends; the medians go into the JSON beside it.
     """
     return min(timings(function, repeats))
+
+
+def interleaved_best(functions: dict[str, Callable[[], object]], repeats: int = 7
+                     ) -> dict[str, float]:
+    """Fastest wall time (s) of each function, the repeats taken in turn (one of each, then
+    the next round), so that a slow spell of a shared machine touches every case alike."""
+    for function in functions.values():
+        function()  # warm-up: compilation and first-touch memory
+    best = dict.fromkeys(functions, float("inf"))
+    for _ in range(repeats):
+        for key, function in functions.items():
+            start = time.perf_counter()
+            function()
+            best[key] = min(best[key], time.perf_counter() - start)
+    return best

@@ -169,3 +169,19 @@ def test_a_sine_schedule_is_zero_only_without_offset_and_amplitude():
     assert not Schedule.sine([0, 0], [0, 0.1], [1, 2], [0, 1], 2, "N m").is_zero
     piecewise = Schedule.piecewise([1.0, 2.5], [[1, 2], [0, 0]], 2, "N m")
     assert piecewise.breakpoints == (1.0, 2.5) and piecewise.width == 2
+
+
+def test_a_schedule_sampled_at_many_times_equals_one_call_per_time():
+    """Schedule.sample (the signals of long runs) against __call__, every kind, times before,
+    on and between the switch times and past the end."""
+    from wmrsim.sim.inputs import Schedule
+
+    rng = np.random.default_rng(1)
+    times = np.concatenate([rng.uniform(-1, 5, 300), [0.0, 1.0, 2.2, 3.0, -0.5, 10.0]])
+    rows = [[0.4, 0.4], [0.6, -0.2], [0.1, 0.5]]
+    for schedule in (Schedule.constant([1.0, 2.0], 2, "N m"),
+                     Schedule.piecewise([0.0, 1.0, 2.2], rows, 2, "N m"),
+                     Schedule.table([0.0, 1.0, 3.0], rows, 2, "N m"),
+                     Schedule.sine([0.1, 0.2], [0.3, 0.1], [2.0, 3.0], [0.5, 0.0], 2, "N m")):
+        one_by_one = np.array([schedule(float(t)) for t in times])
+        np.testing.assert_allclose(schedule.sample(times), one_by_one, rtol=0, atol=1e-15)

@@ -242,7 +242,7 @@ def _pack_inputs(wrench: Any, n: int) -> _Inputs:
         if len(wrenches) != n:
             raise ConfigError("wrench", f"{len(wrenches)} inputs", f"one input per robot ({n})")
     else:
-        wrenches = [as_wrench(wrench)] * n
+        wrenches = [as_wrench(wrench)]  # one input for every robot: no list of N
     distinct = {id(w): w for w in wrenches}
     forms = {key: w.kernel_form() for key, w in distinct.items()}
     if any(form is None for form in forms.values()):
@@ -472,7 +472,7 @@ def simulate_batch(
     bad_steps = np.full(count, -1, dtype=np.int64)
     bad_indices = np.full(count, -1, dtype=np.int64)
     channel_codes = np.array(channels, dtype=np.int64)
-    params, stiff = batch.parameter_rows(), batch.friction_blocks()
+    params = batch.parameter_rows()
     redo = np.ones(count, dtype=bool)
     if inputs.shared is not None and not implicit_damping:
         redo = _vector_passes(kernels, SCHEME_CODES[method], params, inputs, x0, grid,
@@ -480,12 +480,13 @@ def simulate_batch(
     if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
         index = np.flatnonzero(redo)
         last = kernels.last_step(grid)
+        stiff = batch.friction_blocks()[index]  # only the scalar kernel takes them
         sub = (states[index], final[index], low[index], high[index], bad_steps[index],
                bad_indices[index])
         kernels.interruptible(
             kernels.integrate_batch, SCHEME_CODES[method], implicit_damping, params[index],
-            implicit_inverse(stiff[index], grid.dt), implicit_inverse(stiff[index], last),
-            stiff[index], inputs.kinds[index], inputs.times[index], inputs.counts[index],
+            implicit_inverse(stiff, grid.dt), implicit_inverse(stiff, last),
+            stiff, inputs.kinds[index], inputs.times[index], inputs.counts[index],
             inputs.values[index], x0[index], *kernels.kernel_grid(grid), grid.stride,
             save == "every",
             channel_codes, *sub,

@@ -184,8 +184,12 @@ def wheel_signals(layout: WheelLayout, law: TorqueSource, t: np.ndarray, eta: np
     columns (motor currents, voltages, powers) at stored states."""
     s = source_states(law, states, len(t))
     spins = layout.spin_rates(zeta)
-    torques = np.array([law(ti, e, z, si) for ti, e, z, si in zip(t, eta, zeta, s, strict=True)])
-    torques = torques.reshape(len(t), len(layout))
+    schedule = getattr(law, "schedule", None) if isinstance(law, Torques) else None
+    if schedule is not None:  # a built-in schedule: every row at once, clipped as __call__ does
+        torques = np.clip(schedule.sample(t), -law._limits, law._limits)
+    else:
+        torques = np.array([law(ti, e, z, si) for ti, e, z, si in
+                            zip(t, eta, zeta, s, strict=True)]).reshape(len(t), len(layout))
     out = dict(zip(wheel_columns("phidot", len(layout)), spins.T, strict=True))
     out.update(zip(wheel_columns("tau_w", len(layout)), torques.T, strict=True))
     out.update(law.signals(t, eta, zeta, s))

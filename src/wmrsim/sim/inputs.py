@@ -199,6 +199,27 @@ class Schedule:
             return not np.any(self.values[:2])
         return not np.any(self.values)
 
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        """The channels at each of ``times`` (s, sorted or not), shape ``(len(times), width)``.
+
+        What :meth:`__call__` gives at each time (the same formulas, to
+        round-off), evaluated for all of them at once: for the signals of a
+        long run, where one call per stored row would cost more than the run.
+        """
+        t = np.asarray(times, dtype=float).reshape(-1)
+        if self.kind == CONSTANT:
+            return np.broadcast_to(self.values[0], (t.size, self.width))
+        if self.kind == SINE:
+            offset, amplitude, omega, phase = self.values
+            return offset + amplitude * np.sin(np.outer(t, omega) + phase)
+        k = np.searchsorted(self.times, t, side="right") - 1
+        if self.kind == PIECEWISE:
+            return np.where((k >= 0)[:, None], self.values[np.maximum(k, 0)], 0.0)
+        k = np.clip(k, 0, self.times.size - 2)  # a table: the row at or before t, clamped
+        start, step = self.times[k], self.times[k + 1] - self.times[k]
+        w = np.clip((t - start) / step, 0.0, 1.0)[:, None]
+        return self.values[k] + w * (self.values[k + 1] - self.values[k])
+
     def __call__(self, t: float, eta: np.ndarray | None = None,
                  zeta: np.ndarray | None = None) -> np.ndarray:
         if type(t) is not float and np.ndim(t) != 0:  # the common case costs one type check
