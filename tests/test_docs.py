@@ -91,3 +91,18 @@ def test_readme_figure_eight_numbers_are_what_the_example_gives():
     np.testing.assert_allclose(peak, [6.0, 9.6, 1.2], atol=0.05)
     text = README.read_text()
     assert "1.6 cm in x, 3.0 cm in y and 0.035 rad" in text and "6.0 N, 9.6 N and 1.2 N m" in text
+
+
+def test_the_readme_performance_table_is_the_one_the_benchmark_json_gives():
+    """Every figure in the README's table comes from benchmarks/results/performance.json."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import readme_table
+    finally:
+        sys.path.pop(0)
+    import json
+
+    results = json.loads(readme_table.RESULTS.read_text())
+    text = README.read_text()
+    assert readme_table.updated(text, results) == text, (
+        "run python benchmarks/readme_table.py after the benchmark")
