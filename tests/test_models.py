@@ -28,8 +28,7 @@ MODELS = {
     "differential": lambda: DifferentialDrive(OFFSET_ROBOT, differential(), [0.2, 0.3]),
 }
 #: Options a model refuses, by model: option -> value.
-REFUSED = {"differential": {"frame": "inertial"},
-           "skid-steer": {"engine": "compiled"}}  # wheel torque schedules run compiled
+REFUSED = {"differential": {"frame": "inertial"}}  # wheel torque schedules run compiled
 OPTIONS = [{"method": method} for method in METHODS] + [
     {"frame": "inertial", "method": "rk4"},
     {"implicit_damping": True, "method": "semi-implicit-euler"},

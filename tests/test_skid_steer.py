@@ -189,3 +189,47 @@ def test_a_reference_beyond_the_grip_is_refused_naming_the_wheel_and_time():
                            torque_limit=0.05)
     with pytest.raises(ConfigError, match="beyond its limit of 0.05 N m"):
         skid_steer_inverse(robot, limited, friction, skid_reference(), np.linspace(0, 5, 51))
+
+
+def _schedule(kind, wheels):
+    from wmrsim.sim.inputs import Schedule
+
+    times = [0.0, 0.4, 1.1]
+    rows = [[0.4, 0.6, 0.6, 0.4], [0.6, -0.2, -0.2, 0.6], [0.1, 0.5, 0.5, 0.1]]
+    rows = [row[:wheels] for row in rows]
+    if kind == "constant":
+        return rows[0]
+    return getattr(Schedule, kind)(times, rows, wheels, "wheel torques, N m")
+
+
+@pytest.mark.parametrize(("method", "implicit"), [
+    ("rk4", False), ("euler", False), ("semi-implicit-euler", False),
+    ("semi-implicit-euler", True)])
+@pytest.mark.parametrize("kind", ["constant", "piecewise", "table"])
+@pytest.mark.parametrize("sliding", [False, True], ids=["skid-steer", "sliding-differential"])
+def test_tyre_friction_on_the_compiled_kernels_equals_the_reference_path(kind, method, implicit,
+                                                                         sliding):
+    """H^T tau_w plus the tyres' tanh friction at every stage: states, contact wrench, the
+    wheels' lateral forces and spins to 1e-12 (offset centre of mass, wheel inertia)."""
+    from conftest import assert_same
+    from wmrsim.sim.models import SlidingDifferential
+
+    robot = Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02), viscous=(0.5, 0.5, 0.1))
+    friction = SkidFriction(mu=0.6, rolling=0.02, smoothing=0.05)
+    model = (SlidingDifferential(robot, differential(0.25, 0.05), _schedule(kind, 2), friction)
+             if sliding else
+             SkidSteer(robot, skid_steer_4(wheel_inertia=0.001), _schedule(kind, 4), friction))
+    fast, reference = (model.simulate(eta0=[0.1, 0.2, -0.4], zeta0=[0.2, 0.05, 0.3],
+                                      options=SimulationOptions(
+                                          duration=1.5, dt=2e-3, method=method, engine=engine,
+                                          implicit_damping=implicit))
+                       for engine in ("compiled", "python"))
+    assert "compiled" in fast.message and "compiled" not in reference.message
+    assert_same(fast, reference)
+    assert sorted(fast.extra) == sorted(reference.extra)
+    for key, values in reference.extra.items():
+        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * (np.abs(values).max() + 1e-300)
+    if method == "rk4" and kind != "piecewise":  # trapezoids of the powers against rk4's works
+        for key, work in reference.works().items():  # (the start's fast tyre transient: 2e-3)
+            np.testing.assert_allclose(fast.works()[key], work, rtol=0,
+                                       atol=2e-3 * np.abs(work).max() + 1e-12)

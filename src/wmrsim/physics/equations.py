@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from wmrsim._jit import jitable
 
 #: Entries of the parameter vector ``p``: mass (kg), centre-of-mass offset (m), viscous
@@ -138,6 +140,42 @@ def gearbox_torque(current, phidot, torque_constant, gear_ratio, efficiency):
 def coriolis(m, x_bc, y_bc, u, v, r):
     """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""
     return (-m * r * (v + x_bc * r), m * r * (u - y_bc * r), m * r * (x_bc * u + y_bc * v))
+
+
+@jitable
+def tyre_forces(k_long, k_lat, x_i, y_i, inv_smoothing, u, v, r):
+    """Rolling resistance and lateral friction of a tyre at ``(x_i, y_i)`` (N, body axes).
+
+    ``(-k_long tanh((u - r y_i) / eps), -k_lat tanh((v + r x_i) / eps))`` with
+    ``k_long = c_rr N_i``, ``k_lat = mu N_i`` (N) and ``inv_smoothing = 1 / eps``
+    (s/m): the smooth-sign Coulomb laws of the skid-steer model (SPEC,
+    "Wheels"), elementwise for arrays of wheels or of states.
+    """
+    return (-k_long * np.tanh((u - r * y_i) * inv_smoothing),
+            -k_lat * np.tanh((v + r * x_i) * inv_smoothing))
+
+
+#: Tyre slots of :func:`tyre_wrench`: a skid-steer's four (a sliding differential uses two).
+TYRE_SLOTS = 4
+
+
+@jitable
+def tyre_wrench(tyres, u, v, r):
+    """The tyres' friction as a body wrench: ``sum_i [F_long, F_lat, x F_lat - y F_long]_i``.
+
+    ``tyres = (1 / eps, x_1, y_1, k_long_1, k_lat_1, x_2, ...)`` for
+    :data:`TYRE_SLOTS` tyres (:func:`tyre_forces`; an unused slot has zero
+    coefficients). The traction ``tau_i / r_i`` is not in it: that is the
+    input ``H^T tau_w``.
+    """
+    f_x = f_y = m_z = 0.0
+    for i in range(TYRE_SLOTS):
+        x_i, y_i = tyres[1 + 4 * i], tyres[2 + 4 * i]
+        lon, lat = tyre_forces(tyres[3 + 4 * i], tyres[4 + 4 * i], x_i, y_i, tyres[0], u, v, r)
+        f_x += lon
+        f_y += lat
+        m_z += x_i * lat - y_i * lon
+    return f_x, f_y, m_z
 
 
 @jitable

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
+from wmrsim.physics.equations import TYRE_SLOTS, tyre_forces
 from wmrsim.physics.robot import GRAVITY, Robot
 from wmrsim.physics.wheels import WheelLayout, as_layout
 from wmrsim.validation import finite_number, positive_number
@@ -123,21 +124,47 @@ def contact_loads(robot: Robot, layout: WheelLayout) -> np.ndarray:
 
 
 def contact_velocities(layout: WheelLayout, zeta: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity of each contact point along body x and y: ``(u - r y_i, v + r x_i)`` (m/s)."""
+    """Velocity of each contact point along body x and y: ``(u - r y_i, v + r x_i)`` (m/s).
+
+    ``zeta`` (3,) gives arrays (wheels,); ``zeta`` (N, 3) gives (N, wheels).
+    """
     positions = np.array([w.position for w in layout.wheels])
-    u, v, r = np.asarray(zeta, dtype=float)
+    zeta = np.asarray(zeta, dtype=float)
+    u, v, r = zeta[..., 0, None], zeta[..., 1, None], zeta[..., 2, None]
     return u - r * positions[:, 1], v + r * positions[:, 0]
+
+
+def tyre_coefficients(loads: np.ndarray, friction: SkidFriction) -> tuple[np.ndarray, np.ndarray]:
+    """``(c_rr N_i, mu N_i)`` (N): the tyres' rolling and lateral coefficients."""
+    return friction.rolling * loads, friction.mu * loads
 
 
 def contact_forces(layout: WheelLayout, loads: np.ndarray, friction: SkidFriction,
                    zeta: ArrayLike, torques: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """Longitudinal and lateral force of each wheel (N), from its load and contact velocity."""
-    v_long, v_lat = contact_velocities(layout, zeta)
-    eps = friction.smoothing
-    longitudinal = (np.asarray(torques, dtype=float) / layout.radii
-                    - friction.rolling * loads * np.tanh(v_long / eps))
-    lateral = -friction.mu * loads * np.tanh(v_lat / eps)
-    return longitudinal, lateral
+    """Longitudinal and lateral force of each wheel (N), from its load and contact velocity.
+
+    The traction ``tau_i / r_i`` plus :func:`wmrsim.physics.equations.tyre_forces`;
+    ``zeta`` (3,) or (N, 3) with ``torques`` (wheels,) or (N, wheels).
+    """
+    positions = np.array([w.position for w in layout.wheels])
+    zeta = np.asarray(zeta, dtype=float)
+    k_long, k_lat = tyre_coefficients(loads, friction)
+    rolling, lateral = tyre_forces(k_long, k_lat, positions[:, 0], positions[:, 1],
+                                   1.0 / friction.smoothing, zeta[..., 0, None],
+                                   zeta[..., 1, None], zeta[..., 2, None])
+    return np.asarray(torques, dtype=float) / layout.radii + rolling, lateral
+
+
+def kernel_tyres(layout: WheelLayout, loads: np.ndarray, friction: SkidFriction
+                 ) -> tuple[float, ...]:
+    """The ``tyres`` tuple of :func:`wmrsim.physics.equations.tyre_wrench` for the kernels."""
+    if len(layout) > TYRE_SLOTS:
+        raise ConfigError("layout", layout.name, f"at most {TYRE_SLOTS} tyres")
+    k_long, k_lat = tyre_coefficients(loads, friction)
+    slots = [0.0] * (4 * TYRE_SLOTS)
+    for i, wheel in enumerate(layout.wheels):
+        slots[4 * i:4 * i + 4] = [wheel.position[0], wheel.position[1], k_long[i], k_lat[i]]
+    return (1.0 / friction.smoothing, *map(float, slots))
 
 
 def contact_damping(layout: WheelLayout, loads: np.ndarray, friction: SkidFriction

@@ -30,6 +30,7 @@ from wmrsim.physics.skid_steer import (
     contact_forces,
     contact_loads,
     contact_velocities,
+    kernel_tyres,
     wheel_wrench,
 )
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
@@ -307,6 +308,15 @@ class SkidSteerDrive(Wrench):
         _, longitudinal, lateral = self._forces(t, eta, zeta, s)
         return wheel_wrench(self.layout, longitudinal, lateral)
 
+    def kernel_form(self) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """The traction ``H^T tau_w`` as a built-in schedule (:func:`schedule_wrench_form`);
+        the kernels add the tyres' friction (:meth:`kernel_tyres`) to it."""
+        return schedule_wrench_form(self.wheel_torques, self.layout.spin_matrix.T)
+
+    def kernel_tyres(self) -> tuple[float, ...]:
+        """The tyres' friction for the kernels (:func:`~wmrsim.physics.skid_steer.kernel_tyres`)."""
+        return kernel_tyres(self.layout, self.loads, self.friction)
+
     def steady_wrench(self, zeta: np.ndarray) -> np.ndarray:
         """The contact wrench at a steady ``zeta`` under a constant command (N, N, N m)."""
         torques = self.wheel_torques.steady_torques(zeta)
@@ -345,8 +355,8 @@ class SkidSteerDrive(Wrench):
                 states: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Spin rates and torques of the wheels, and each wheel's lateral force ``F_lat_i`` (N)."""
         out = wheel_signals(self.layout, self.wheel_torques, t, eta, zeta, states)
-        s = source_states(self.wheel_torques, states, len(t))
-        lateral = np.array([self._forces(ti, e, z, si)[2] for ti, e, z, si in
-                            zip(t, eta, zeta, s, strict=True)]).reshape(len(t), len(self.layout))
+        no_torques = np.zeros(len(self.layout))  # the lateral force does not depend on them
+        _, lateral = contact_forces(self.layout, self.loads, self.friction,
+                                    np.reshape(zeta, (len(t), 3)), no_torques)
         out.update(zip(wheel_columns("F_lat", len(self.layout)), lateral.T, strict=True))
         return out

@@ -242,6 +242,11 @@ class Wrench:
         """The ``(kind, times, values)`` of :func:`wrench_at`, or None if not built in."""
         return None
 
+    def kernel_tyres(self) -> tuple[float, ...] | None:
+        """Tyre friction the kernels add to :meth:`kernel_form`
+        (:func:`wmrsim.physics.equations.tyre_wrench`'s tuple), or None."""
+        return None
+
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 

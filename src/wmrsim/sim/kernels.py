@@ -41,6 +41,7 @@ from wmrsim.physics.equations import (
     N_PARAMETERS,
     POLYNOMIAL_RANGE,
     SERIES_ANGLE,
+    TYRE_SLOTS,
     body_acceleration,
     body_rates,
     matrix_vector,
@@ -48,6 +49,7 @@ from wmrsim.physics.equations import (
     rotate_by,
     rotate_by_polynomial,
     rotate_by_series,
+    tyre_wrench,
 )
 from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, KernelForm, wrench_at
 from wmrsim.sim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER, implicit_inverse
@@ -150,29 +152,49 @@ def _stage_wrenches(scheme, kind, in_times, in_values, t, h):
     return f1, f2, wrench_at(kind, in_times, in_values, t_end)
 
 
+#: The ``tyres`` argument of a kernel without tyre friction (never read: ``tyred`` is False).
+NO_TYRES = (1.0,) + (0.0,) * (4 * TYRE_SLOTS)
+
+
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4):
+def _plus_tyres(tyred, tyres, f, u, v, r):
+    """The input ``f`` plus, with ``tyred`` (a constant of each compiled copy), the tyres'
+    friction at ``(u, v, r)`` (:func:`tyre_wrench`): the skid-steer's contact wrench."""
+    if tyred:
+        t_x, t_y, t_z = tyre_wrench(tyres, u, v, r)
+        return (f[0] + t_x, f[1] + t_y, f[2] + t_z)
+    return f
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
+          tyres):
     """One step of ``scheme`` from a state with ``c, s = cos psi, sin psi``.
 
     ``p`` is the parameter tuple (:func:`_values`), ``solve`` and ``stiff``
     the implicit-damping rows (:func:`_rows`), ``f1, f2, f4`` the input at
-    the step's start, middle and end (:func:`_stage_wrenches`). Returns one
-    tuple: the new state (6), the new ``c, s`` (rotated by the step's turn),
-    and ``zeta_dot`` at the *start* state (3), which a caller storing that
-    state reuses instead of evaluating it again.
+    the step's start, middle and end (:func:`_stage_wrenches`), to which
+    ``tyred`` adds the tyres' friction at each stage (:func:`_plus_tyres`).
+    Returns one tuple: the new state (6), the new ``c, s`` (rotated by the
+    step's turn), and ``zeta_dot`` and the wrench at the *start* state (3 +
+    3), which a caller storing that state reuses instead of evaluating them again.
     """
-    k1 = body_rates(p, c, s, u, v, r, f1[0], f1[1], f1[2])
+    w1 = _plus_tyres(tyred, tyres, f1, u, v, r)
+    k1 = body_rates(p, c, s, u, v, r, w1[0], w1[1], w1[2])
     if scheme == RK4:
         half = 0.5 * h
         c2, s2 = _rotate(c, s, half * k1[2])
-        k2 = body_rates(p, c2, s2, u + half * k1[3], v + half * k1[4], r + half * k1[5],
-                        f2[0], f2[1], f2[2])
+        u2, v2, r2 = u + half * k1[3], v + half * k1[4], r + half * k1[5]
+        w2 = _plus_tyres(tyred, tyres, f2, u2, v2, r2)
+        k2 = body_rates(p, c2, s2, u2, v2, r2, w2[0], w2[1], w2[2])
         c3, s3 = _rotate(c, s, half * k2[2])
-        k3 = body_rates(p, c3, s3, u + half * k2[3], v + half * k2[4], r + half * k2[5],
-                        f2[0], f2[1], f2[2])
+        u3, v3, r3 = u + half * k2[3], v + half * k2[4], r + half * k2[5]
+        w3 = _plus_tyres(tyred, tyres, f2, u3, v3, r3)
+        k3 = body_rates(p, c3, s3, u3, v3, r3, w3[0], w3[1], w3[2])
         c4, s4 = _rotate(c, s, h * k3[2])
-        k4 = body_rates(p, c4, s4, u + h * k3[3], v + h * k3[4], r + h * k3[5],
-                        f4[0], f4[1], f4[2])
+        u4, v4, r4 = u + h * k3[3], v + h * k3[4], r + h * k3[5]
+        w4 = _plus_tyres(tyred, tyres, f4, u4, v4, r4)
+        k4 = body_rates(p, c4, s4, u4, v4, r4, w4[0], w4[1], w4[2])
         w = h / 6.0
         turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
         nc, ns = _rotate(c, s, turn)
@@ -183,7 +205,7 @@ def _step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2
             u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
             v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
             r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-            nc, ns, k1[3], k1[4], k1[5],
+            nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2],
         )
     if implicit:
         a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
@@ -194,11 +216,11 @@ def _step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2
     if scheme == EULER:
         nc, ns = _rotate(c, s, h * k1[2])
         return (x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1, nc, ns,
-                k1[3], k1[4], k1[5])
+                k1[3], k1[4], k1[5], w1[0], w1[1], w1[2])
     # semi-implicit Euler: the pose moves with the updated velocity, J(psi_i) zeta_{i+1}
     nc, ns = _rotate(c, s, h * r1)
     return (x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1, nc, ns,
-            k1[3], k1[4], k1[5])
+            k1[3], k1[4], k1[5], w1[0], w1[1], w1[2])
 
 
 @njit(cache=True, inline="always")
@@ -226,8 +248,9 @@ def _store(states, taus, accels, row, p, f, x, y, psi, u, v, r):
     accels[row, 0], accels[row, 1], accels[row, 2] = a[0], a[1], a[2]
 
 
-def _body_integrator(kind):
-    """Compile :func:`integrate_body` for one input ``kind`` (a constant of the copy).
+def _body_integrator(kind, tyred):
+    """Compile :func:`integrate_body` for one input ``kind`` with or without tyre friction
+    (constants of the copy).
 
     Knowing the kind at compile time lets the input evaluation inline into
     the step, which about doubles the speed of the loop.
@@ -235,8 +258,8 @@ def _body_integrator(kind):
 
     @njit(cache=True, nogil=True, fastmath={"contract"})
     def integrate(scheme, implicit, p_array, solve_array, solve_last_array, stiff_array,
-                  in_times, in_values, x0, dt, duration, n, snap_steps, snap_times, stride,
-                  states, taus, accels, cancel):
+                  in_times, in_values, tyres, x0, dt, duration, n, snap_steps, snap_times,
+                  stride, states, taus, accels, cancel):
         """The loop of :func:`integrate_body` for this input kind."""
         p, stiff = _values(p_array), _rows(stiff_array)
         solve, solve_last = _rows(solve_array), _rows(solve_last_array)
@@ -268,11 +291,13 @@ def _body_integrator(kind):
             else:
                 f1, f2, f4 = _stage_wrenches(scheme, kind, in_times, in_values, t, h)
             m = solve_last if implicit and i == n - 1 else solve
-            out = _step(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4)
+            out = _step(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4,
+                        tyred, tyres)
             nx, ny, npsi, nu, nv, nr, c, s = out[:8]
             if pending >= 0:
-                if kind != CONSTANT:  # a constant input's wrench is not stored row by row
-                    taus[pending, 0], taus[pending, 1], taus[pending, 2] = f1[0], f1[1], f1[2]
+                if kind != CONSTANT or tyred:  # a constant wrench is not stored row by row
+                    taus[pending, 0], taus[pending, 1], taus[pending, 2] = out[11], out[12], \
+                        out[13]
                 accels[pending, 0], accels[pending, 1] = out[8], out[9]
                 accels[pending, 2] = out[10]
                 pending = -1
@@ -281,7 +306,8 @@ def _body_integrator(kind):
             bad = _first_bad(nx, ny, npsi, nu, nv, nr)
             if bad >= 0:
                 if i % stride != 0:
-                    _store(states, taus, accels, row, p, f1, x, y, psi, u, v, r)
+                    _store(states, taus, accels, row, p, (out[11], out[12], out[13]),
+                           x, y, psi, u, v, r)
                     row += 1
                 return row, i + 1, bad, (nx, ny, npsi, nu, nv, nr)[bad]
             x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
@@ -293,24 +319,26 @@ def _body_integrator(kind):
                 pending = row
                 row += 1
         if pending >= 0:  # the final state: no next step to provide them
-            _store(states, taus, accels, pending, p,
-                   wrench_at(kind, in_times, in_values, duration), x, y, psi, u, v, r)
+            f = _plus_tyres(tyred, tyres, wrench_at(kind, in_times, in_values, duration), u, v, r)
+            _store(states, taus, accels, pending, p, f, x, y, psi, u, v, r)
         return row, -1, -1, 0.0
 
     return integrate
 
 
-#: :func:`integrate_body` compiled for each input kind (see :mod:`wmrsim.sim.inputs`).
-_BODY_INTEGRATORS = {kind: _body_integrator(kind) for kind in (CONSTANT, PIECEWISE, SINE, TABLE)}
+#: :func:`integrate_body` compiled for each input kind (see :mod:`wmrsim.sim.inputs`), without
+#: and with tyre friction.
+_BODY_INTEGRATORS = {(kind, tyred): _body_integrator(kind, tyred)
+                     for kind in (CONSTANT, PIECEWISE, SINE, TABLE) for tyred in (False, True)}
 
 
-def is_loaded(kind: int) -> bool:
+def is_loaded(kind: int, tyred: bool = False) -> bool:
     """Whether the single-robot kernel for input ``kind`` is compiled in this process."""
-    return bool(_BODY_INTEGRATORS[kind].signatures)
+    return bool(_BODY_INTEGRATORS[kind, tyred].signatures)
 
 
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
-                   grid, stride, states, taus, accels, cancel):
+                   grid, stride, states, taus, accels, tyres, cancel):
     """Integrate one robot over a time grid, storing every ``stride``-th step.
 
     ``grid`` is ``(dt, duration, n_steps, snap_steps, snap_times)`` (s, s, -,
@@ -328,19 +356,24 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
     ``bad_step = -1``.
     ``solve`` is ``(I - dt A)^-1`` for the regular step and ``solve_last``
     the same for the last step, which is shorter when the duration is not a
-    multiple of dt. Dispatches to the copy compiled for the input ``kind``.
+    multiple of dt. ``tyres`` (:func:`tyre_wrench`'s tuple, or None) adds the
+    tyres' friction to the input. Dispatches to the copy compiled for the
+    input ``kind`` and the tyres.
     """
-    return _BODY_INTEGRATORS[kind](scheme, implicit, p, solve, solve_last, stiff, in_times,
-                                   in_values, x0, *grid, stride, states, taus, accels, cancel)
+    tyred = tyres is not None
+    return _BODY_INTEGRATORS[kind, tyred](scheme, implicit, p, solve, solve_last, stiff, in_times,
+                                          in_values, NO_TYRES if tyres is None else tyres, x0,
+                                          *grid, stride, states, taus, accels, cancel)
 
 
 def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, implicit: bool,
-             x0: np.ndarray, grid: TimeGrid
+             x0: np.ndarray, grid: TimeGrid, tyres: tuple[float, ...] | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Divergence | None]:
     """One robot on :func:`integrate_body`: stored times, states, wrenches, accelerations, blow-up.
 
     ``p`` is the robot's parameter vector, ``stiff`` its friction block
-    ``-D^-1 B`` (1/s), ``form`` its input's ``(kind, times, values)``. The
+    ``-D^-1 B`` (1/s), ``form`` its input's ``(kind, times, values)``,
+    ``tyres`` the tyre friction added to it (:func:`tyre_wrench`), if any. The
     arrays are read-only (handed to a Trajectory without a copy); on a
     blow-up the last row holds the last good state, stored or not.
     """
@@ -348,14 +381,15 @@ def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, im
     kind, in_times, in_values = form
     states, accels = np.empty((stored.size, 6)), np.empty((stored.size, 3))
     # a constant input's wrench is one row seen at every stored step: no bytes per step
-    taus = np.empty((0 if kind == CONSTANT else stored.size, 3))
+    constant = kind == CONSTANT and tyres is None
+    taus = np.empty((0 if constant else stored.size, 3))
     rows, bad_step, bad_index, bad_value = interruptible(
         integrate_body, SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
         implicit_inverse(stiff, last_step(grid)), stiff, kind, np.ascontiguousarray(in_times),
         np.ascontiguousarray(in_values), x0, kernel_grid(grid), grid.stride, states, taus,
-        accels,
+        accels, tyres,
     )
-    if kind == CONSTANT:
+    if constant:
         taus = np.broadcast_to(np.asarray(in_values[0], dtype=float), (stored.size, 3))
     for array in (states, taus, accels):
         array.setflags(write=False)
@@ -437,7 +471,8 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
             f1, f2, f4 = _stage_wrenches(scheme, kind, tt, vv, t, h)
             nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p,
                                                    m_last if step == n - 1 else m, stiff_i, h,
-                                                   x, y, psi, u, v, r, c, s, f1, f2, f4)[:8]
+                                                   x, y, psi, u, v, r, c, s, f1, f2, f4, False,
+                                                   NO_TYRES)[:8]
             if (step + 1) % RESYNC == 0:
                 c, s = math.cos(npsi), math.sin(npsi)
             bad = _first_bad(nx, ny, npsi, nu, nv, nr)

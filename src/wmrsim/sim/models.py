@@ -543,7 +543,7 @@ class RigidBody(Model):
             x0 = np.concatenate([eta0, zeta0])
             times, states, taus, accels, failure = kernels.run_body(
                 parameter_vector(self.robot), self.friction_block(), self.wrench.kernel_form(),
-                options.method, options.implicit_damping, x0, grid)
+                options.method, options.implicit_damping, x0, grid, self.wrench.kernel_tyres())
             message = f"{options.method} (compiled): {grid.n_steps} steps of dt = {grid.dt} s"
 
             def build(**more: object) -> Trajectory:
@@ -693,6 +693,10 @@ class SkidSteer(RigidBody):
     """The rigid body with the tyre contact forces of a skid-steer robot (:class:`SkidSteerDrive`).
 
     ``torques`` as for :class:`HolonomicDrive`; ``friction`` the tyre model.
+    Torques given as a constant, piecewise or table schedule within the limits
+    also run on the compiled kernels (``engine="compiled"``, or ``auto`` from
+    20 000 steps), which add the tyres' friction
+    (:func:`~wmrsim.physics.equations.tyre_wrench`) to ``H^T tau_w`` at every stage.
     """
 
     label = "the skid-steer drive"
@@ -702,6 +706,8 @@ class SkidSteer(RigidBody):
                  friction: SkidFriction | None = None) -> None:
         drive = SkidSteerDrive(robot, layout, torques, friction)
         super().__init__(_with_wheels(robot, layout, drive.wheel_torques), drive)
+
+    _use_compiled = HolonomicDrive._use_compiled
 
     def stability_notes(self, options: SimulationOptions) -> list[str]:
         """The tyres' damping at zero slip (:func:`contact_damping`) joins the body's."""

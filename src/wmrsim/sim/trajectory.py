@@ -157,11 +157,19 @@ class Trajectory:
         """Cumulative works (J) at the stored rows: :attr:`work` when the run integrated
         them, else trapezoids of the stored powers (``W_input`` of ``tau . zeta``,
         ``W_viscous`` of ``-zeta^T B zeta``), which carry the output spacing's
-        quadrature error."""
+        quadrature error. Runs with tyre friction (per-wheel ``F_lat_i``
+        columns) split the contact wrench's work: ``W_input`` of the wheels'
+        ``sum tau_w_i phidot_i``, ``W_tyres`` of the rest (<= 0)."""
         if self.work:
             return dict(self.work)
-        return {"W_input": self.cumulative_work(self.input_power),
-                "W_viscous": self.cumulative_work(self.friction_power)}
+        works = {"W_input": self.cumulative_work(self.input_power),
+                 "W_viscous": self.cumulative_work(self.friction_power)}
+        if "F_lat_1" in self.extra:  # tyres with friction: the wheels' work and the tyres' apart
+            wheels = [key[len("tau_w_"):] for key in self.extra if key.startswith("tau_w_")]
+            traction = sum(self.extra[f"tau_w_{i}"] * self.extra[f"phidot_{i}"] for i in wheels)
+            works["W_input"] = self.cumulative_work(traction)
+            works["W_tyres"] = self.cumulative_work(self.input_power - traction)
+        return works
 
     @property
     def energy_residual(self) -> np.ndarray:
