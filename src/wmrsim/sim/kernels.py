@@ -30,6 +30,7 @@ import math
 import os
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit, prange
@@ -51,7 +52,7 @@ from wmrsim.physics.equations import (
     rotate_by_series,
     tyre_wrench,
 )
-from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, KernelForm, wrench_at
+from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, wrench_at
 from wmrsim.sim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER, implicit_inverse
 from wmrsim.sim.integrators import RK4_CODE as RK4
 from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid, step_time
@@ -92,6 +93,9 @@ def wide_vectors() -> bool:
 
 #: Whether the kernels were compiled for 512-bit vectors (:func:`wide_vectors`).
 WIDE_VECTORS = wide_vectors()
+
+if TYPE_CHECKING:
+    from wmrsim.sim.models import KernelSpec
 
 for _function in JITABLE:  # the equations and inputs become callable from kernels
     register_jitable(_function)
@@ -366,19 +370,20 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
                                           *grid, stride, states, taus, accels, cancel)
 
 
-def run_body(p: np.ndarray, stiff: np.ndarray, form: KernelForm, method: str, implicit: bool,
-             x0: np.ndarray, grid: TimeGrid, tyres: tuple[float, ...] | None = None
+def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid: TimeGrid
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Divergence | None]:
     """One robot on :func:`integrate_body`: stored times, states, wrenches, accelerations, blow-up.
 
-    ``p`` is the robot's parameter vector, ``stiff`` its friction block
-    ``-D^-1 B`` (1/s), ``form`` its input's ``(kind, times, values)``,
-    ``tyres`` the tyre friction added to it (:func:`tyre_wrench`), if any. The
+    ``spec`` is the model as the kernels take it
+    (:class:`~wmrsim.sim.models.KernelSpec`: the parameter vector, the
+    friction block ``-D^-1 B`` (1/s), the input's ``(kind, times, values)``
+    and the tyre friction added to it (:func:`tyre_wrench`), if any). The
     arrays are read-only (handed to a Trajectory without a copy); on a
     blow-up the last row holds the last good state, stored or not.
     """
     stored = grid.stored_steps()
-    kind, in_times, in_values = form
+    p, stiff, (kind, in_times, in_values), tyres = spec.parameters, spec.stiff, spec.form, \
+        spec.tyres
     states, accels = np.empty((stored.size, 6)), np.empty((stored.size, 3))
     # a constant input's wrench is one row seen at every stored step: no bytes per step
     constant = kind == CONSTANT and tyres is None

@@ -258,6 +258,30 @@ def _initial_state(eta0: ArrayLike, zeta0: ArrayLike) -> tuple[np.ndarray, np.nd
     return eta0, zeta0
 
 
+@dataclass(frozen=True)
+class KernelSpec:
+    """What the compiled kernels take of a model (:mod:`wmrsim.sim.kernels`).
+
+    Attributes
+    ----------
+    parameters : ndarray (15,)
+        The parameter vector of :mod:`wmrsim.physics.equations` (its ``D^-1``
+        entries the model's: a differential drive's carry the constraint).
+    stiff : ndarray (3, 3)
+        The linear friction part of ``zeta_dot`` (1/s), for implicit damping.
+    form : tuple
+        The input as ``(kind, times, values)`` of :func:`wmrsim.sim.inputs.wrench_at`.
+    tyres : tuple of float or None
+        Tyre friction added to the input at every stage
+        (:func:`wmrsim.physics.equations.tyre_wrench`), if any.
+    """
+
+    parameters: np.ndarray
+    stiff: np.ndarray
+    form: tuple[int, np.ndarray, np.ndarray]
+    tyres: tuple[float, ...] | None = None
+
+
 class Model(ABC):
     """A robot model with one way to run it: :meth:`simulate`.
 
@@ -352,6 +376,17 @@ class Model(ABC):
                      f"storing {rows:,} rows of {columns} columns",
                      "store fewer rows: a larger output_dt (a multiple of dt) or a shorter "
                      "duration")
+
+    def kernel_spec(self) -> KernelSpec | None:
+        """The model as the compiled kernels run it, or None when they cannot (then only
+        the reference path runs it, and batches refuse it)."""
+        return None
+
+    def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
+                            accels: np.ndarray, **meta: object) -> Trajectory:
+        """A trajectory from the kernels' stored rows (``states`` (rows, 6), the wrench
+        and ``zeta_dot`` at each), with the model's own signals."""
+        raise NotImplementedError  # pragma: no cover - models with a kernel_spec override it
 
     def _refuse(self, option: str, value: object, expected: str) -> ConfigError:
         return ConfigError(option, value, f"{expected} for {self.label}")
@@ -508,7 +543,23 @@ class RigidBody(Model):
 
     def _compiled_eligible(self, options: SimulationOptions) -> bool:
         return (options.method in SCHEME_CODES and options.frame == "body"
-                and self.wrench.kernel_form() is not None)
+                and self.kernel_spec() is not None)
+
+    def kernel_spec(self) -> KernelSpec | None:
+        form = self.wrench.kernel_form()
+        if form is None:
+            return None
+        return KernelSpec(parameter_vector(self.robot), self.friction_block(), form,
+                          self.wrench.kernel_tyres())
+
+    def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
+                            accels: np.ndarray, **meta: object) -> Trajectory:
+        trajectory = Trajectory(times, states[:, :3], states[:, 3:], accels, taus,
+                                robot=self.robot, **meta)
+        if hasattr(self.wrench, "signals"):  # wheel drives: spin rates, torques, tyre forces
+            trajectory = replace(trajectory, extra=self.wrench.signals(
+                trajectory.t, trajectory.eta, trajectory.zeta, None))
+        return trajectory
 
     def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -537,18 +588,17 @@ class RigidBody(Model):
         notes = self.stability_notes(options)
         _warn(notes)
         meta = {"method": options.method, "name": name, "frame": options.frame}
-        if self._use_compiled(options, grid.n_steps):
+        compiled = self._use_compiled(options, grid.n_steps)
+        if compiled:
             from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
 
-            x0 = np.concatenate([eta0, zeta0])
             times, states, taus, accels, failure = kernels.run_body(
-                parameter_vector(self.robot), self.friction_block(), self.wrench.kernel_form(),
-                options.method, options.implicit_damping, x0, grid, self.wrench.kernel_tyres())
+                self.kernel_spec(), options.method, options.implicit_damping,
+                np.concatenate([eta0, zeta0]), grid)
             message = f"{options.method} (compiled): {grid.n_steps} steps of dt = {grid.dt} s"
 
             def build(**more: object) -> Trajectory:
-                return Trajectory(times, states[:, :3], states[:, 3:], accels, taus,
-                                  robot=self.robot, **meta, **more)
+                return self.compiled_trajectory(times, states, taus, accels, **meta, **more)
         else:
             source = self.states()
             start = np.concatenate([NO_STATE if source is None else source.initial(),
@@ -568,7 +618,7 @@ class RigidBody(Model):
         if failure is not None:
             raise failure.error(build(warnings=tuple(notes)))
         trajectory = build(message=message)
-        if hasattr(self.wrench, "signals"):  # inputs with signals of their own: wheel speeds
+        if not compiled and hasattr(self.wrench, "signals"):  # wheel speeds, torques, ...
             source = self.states()
             own = None if source is None else run.states[:, 6:6 + source.size]
             trajectory = replace(trajectory, extra=self.wrench.signals(
@@ -881,8 +931,23 @@ class DifferentialDrive(Model):
         return ("W_input", "W_viscous", *self.wheel_torques.power_names)
 
     def _compiled_eligible(self, options: SimulationOptions) -> bool:
-        return (self.form == "reduced" and options.method in SCHEME_CODES
-                and schedule_wrench_form(self.wheel_torques, self._h_t) is not None)
+        return options.method in SCHEME_CODES and self.kernel_spec() is not None
+
+    def kernel_spec(self) -> KernelSpec | None:
+        """The reduced model as the rigid body's kernels run it: ``S (S^T D S)^-1 S^T`` in
+        the place of ``D^-1``, torque schedules within the limits as ``H^T tau_w``."""
+        form = schedule_wrench_form(self.wheel_torques, self._h_t)
+        if self.form != "reduced" or form is None:
+            return None
+        stiff = ALLOWED_VELOCITIES @ reduced_damping(self.robot) @ ALLOWED_VELOCITIES.T
+        return KernelSpec(reduced_parameter_vector(self.robot), stiff, form)
+
+    def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
+                            accels: np.ndarray, **meta: object) -> Trajectory:
+        # tau = H^T tau_w has rank 2 (F_y = 0): the wheel torques from (F_x, M_z) exactly
+        tau_w = np.linalg.solve(self._h_t[[0, 2]], taus[:, [0, 2]].T).T
+        return self._with_signals(times, states[:, :3], states[:, 3:], accels, taus, tau_w,
+                                  np.zeros((len(times), 0)), {}, **meta)
 
     def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
         """As :meth:`HolonomicDrive._use_compiled`: asked for, or long and eligible."""
@@ -892,22 +957,17 @@ class DifferentialDrive(Model):
 
     def _run_compiled(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                       grid: TimeGrid, notes: list[str], name: str) -> Trajectory:
-        """The reduced model on the rigid body's kernels (see the class docstring)."""
+        """The reduced model on the rigid body's kernels (:meth:`kernel_spec`)."""
         from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
 
-        stiff = ALLOWED_VELOCITIES @ reduced_damping(self.robot) @ ALLOWED_VELOCITIES.T
         times, states, taus, accels, failure = kernels.run_body(
-            reduced_parameter_vector(self.robot), stiff,
-            schedule_wrench_form(self.wheel_torques, self._h_t), options.method,
-            options.implicit_damping, np.concatenate([eta0, zeta0]), grid)
-        # tau = H^T tau_w has rank 2 (F_y = 0): the wheel torques from (F_x, M_z) exactly
-        tau_w = np.linalg.solve(self._h_t[[0, 2]], taus[:, [0, 2]].T).T
+            self.kernel_spec(), options.method, options.implicit_damping,
+            np.concatenate([eta0, zeta0]), grid)
         message = (f"reduced model, {options.method} (compiled): {grid.n_steps} steps of "
                    f"dt = {grid.dt} s")
-        trajectory = self._with_signals(
-            times, states[:, :3], states[:, 3:], accels, taus, tau_w,
-            np.zeros((len(times), 0)), {}, method=options.method, name=name,
-            message=message, warnings=tuple(notes))
+        trajectory = self.compiled_trajectory(times, states, taus, accels,
+                                              method=options.method, name=name,
+                                              message=message, warnings=tuple(notes))
         if failure is not None:
             raise failure.error(trajectory)
         return trajectory
