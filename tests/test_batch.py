@@ -188,3 +188,88 @@ def test_spinners_take_the_wide_rotation_and_only_blow_ups_reach_the_scalar_kern
         single = simulate(batch.robot(i), zeta0=zeta0[i], wrench=INPUTS["piecewise"],
                           duration=2.0, dt=0.1, method="rk4", engine="python")
         assert_same(result.trajectory(i), single)
+
+
+def _extras_agree(fast, reference):
+    assert sorted(fast.extra) == sorted(reference.extra)
+    for key, values in reference.extra.items():
+        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * (np.abs(values).max() + 1e-300)
+
+
+def test_a_fleet_of_differential_drives_sharing_a_schedule_runs_vectorised(monkeypatch):
+    """300 reduced differential drives, each its own robot, one torque schedule: the SIMD
+    kernel (the scalar one never called), each robot its reference run to 1e-12."""
+    from wmrsim import DifferentialDrive, SimulationOptions, differential
+    from wmrsim.sim import kernels
+    from wmrsim.sim.inputs import Schedule
+
+    monkeypatch.setattr(kernels, "integrate_batch", None)  # would fail if called
+    rng = np.random.default_rng(3)
+    schedule = Schedule.piecewise([0.0, 0.5, 1.2], [[0.4, 0.4], [0.6, 0.2], [0.1, 0.5]], 2,
+                                  "wheel torques, N m")
+    layout = differential(0.25, 0.05, wheel_inertia=0.001)
+    fleet = [DifferentialDrive(Robot(mass=rng.uniform(5, 15), inertia=rng.uniform(0.1, 0.5),
+                                     com=tuple(rng.uniform(-0.05, 0.05, 2)),
+                                     viscous=tuple(rng.uniform(0.1, 1, 3))), layout, schedule)
+             for _ in range(300)]
+    result = simulate_batch(fleet, zeta0=[0.2, 0.0, 0.3], duration=2.0, dt=0.01, method="rk4")
+    assert result.models is not None and len(result.final) == 300
+    for i in (0, 128, 299):
+        reference = fleet[i].simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+            duration=2.0, dt=0.01, method="rk4", engine="python"))
+        fast = result.trajectory(i)
+        assert_same(fast, reference)
+        _extras_agree(fast, reference)
+
+
+@pytest.mark.parametrize("method", ["rk4", "semi-implicit-euler"])
+def test_a_mixed_fleet_of_wheel_models_equals_each_model_s_reference_run(method):
+    """Skid-steer and sliding differential (tyre friction), mecanum, rigid body and
+    differential in one batch: the scalar kernel with each robot's own input and tyres."""
+    from wmrsim import (
+        DifferentialDrive,
+        HolonomicDrive,
+        SimulationOptions,
+        SkidFriction,
+        SkidSteer,
+        differential,
+        mecanum_4,
+        skid_steer_4,
+    )
+    from wmrsim.sim.models import RigidBody, SlidingDifferential
+
+    friction = SkidFriction(mu=0.6, rolling=0.02, smoothing=0.05)
+    fleet = [SkidSteer(ROBOTS[1], skid_steer_4(), [0.3, 0.5, 0.5, 0.3], friction),
+             SlidingDifferential(ROBOTS[0], differential(0.25, 0.05), [0.2, 0.4], friction),
+             HolonomicDrive(ROBOTS[3], mecanum_4(wheel_inertia=0.002), [0.1, 0.2, 0.1, 0.0]),
+             RigidBody(ROBOTS[2], INPUTS["table"]),
+             DifferentialDrive(ROBOTS[0], differential(), [0.2, 0.3])]
+    result = simulate_batch(fleet, zeta0=[0.2, 0.0, 0.3], duration=1.0, dt=0.001,
+                            method=method)
+    for i, model in enumerate(fleet):
+        reference = model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+            duration=1.0, dt=0.001, method=method, engine="python"))
+        assert_same(result.trajectory(i), reference)
+        _extras_agree(result.trajectory(i), reference)
+
+
+def test_batches_of_models_refuse_what_they_cannot_run_by_name():
+    from wmrsim import DCMotor, DifferentialDrive, MotorDrive, differential
+
+    layout = differential()
+    plain = DifferentialDrive(OFFSET_ROBOT, layout, [0.2, 0.3])
+    motors = DifferentialDrive(OFFSET_ROBOT, layout, MotorDrive(
+        layout, DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                        gear_ratio=50.0), voltages=[6.0, 6.0]))
+    cases = [
+        (lambda: simulate_batch([plain, OFFSET_ROBOT]), "robots.*mixing Robots and Models"),
+        (lambda: simulate_batch([plain], wrench=[1.0, 0.0, 0.0]), "wrench.*each model"),
+        (lambda: simulate_batch([plain, motors], method="rk4"), r"robots\[1\].*compiled kernels"),
+        (lambda: simulate_batch([DifferentialDrive(OFFSET_ROBOT, layout, [0.2, 0.3],
+                                                   form="multiplier")]), r"robots\[0\]"),
+        (lambda: simulate_batch([plain, plain], zeta0=[[0, 0, 0], [0.1, 0.2, 0.0]]),
+         r"zeta0\[1\]\[1\].*do not slide sideways"),
+    ]
+    for call, match in cases:
+        with pytest.raises(ConfigError, match=match):
+            call()

@@ -79,9 +79,11 @@ def test_an_edit_of_the_equations_drops_the_stale_compiled_kernels(tmp_path):
 
 def test_the_fingerprint_covers_every_module_the_kernels_import_from():
     tree = ast.parse(Path(kernels.__file__).read_text())
+    typing_only = {id(node) for block in ast.walk(tree) if isinstance(block, ast.If)
+                   and ast.unparse(block.test) == "TYPE_CHECKING" for node in ast.walk(block)}
     imported = {node.module for node in ast.walk(tree)
                 if isinstance(node, ast.ImportFrom) and node.module
-                and node.module.startswith("wmrsim")}
+                and node.module.startswith("wmrsim") and id(node) not in typing_only}
     imported.discard("wmrsim._jit")  # the registry of jitable functions, no physics
     assert imported <= set(kernels.INLINED_MODULES), imported - set(kernels.INLINED_MODULES)
 

@@ -27,7 +27,7 @@ from wmrsim.physics.robot import (
     Robot,
     check_mass_matrix,
 )
-from wmrsim.sim.inputs import CONSTANT, Wrench, as_wrench, wrench_at
+from wmrsim.sim.inputs import CONSTANT, PIECEWISE, Wrench, as_wrench, wrench_at
 from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
 from wmrsim.sim.stepping import TimeGrid, check_memory, check_start
 from wmrsim.sim.trajectory import Trajectory
@@ -248,24 +248,64 @@ def _pack_inputs(wrench: Any, n: int) -> _Inputs:
     if any(form is None for form in forms.values()):
         raise ConfigError("wrench", "a callable", "a built-in input (constant, piecewise, sine, "
                           "table) or per-robot constants: batches run compiled")
-    if len(distinct) == 1:  # one input for all: views, not N copies
-        kind, t, v = next(iter(forms.values()))
+    breakpoints = tuple(sorted({b for w in distinct.values() for b in w.breakpoints}))
+    return _inputs_of([forms[id(w)] for w in wrenches], n, breakpoints)
+
+
+def _inputs_of(forms: list[tuple[int, np.ndarray, np.ndarray]], n: int,
+               breakpoints: tuple[float, ...]) -> _Inputs:
+    """Pack the kernels' input forms, one per robot or one for all (a shorter list); a
+    single distinct form (equal by value) is shared: views, not N copies."""
+    distinct = {(kind, t.tobytes(), v.tobytes(), v.shape): (kind, t, v) for kind, t, v in forms}
+    if len(distinct) == 1:
+        kind, t, v = next(iter(distinct.values()))
         return _Inputs(np.full(n, kind, dtype=np.int64), np.broadcast_to(t, (n, *t.shape)),
                        np.full(n, v.shape[0], dtype=np.int64), np.broadcast_to(v, (n, *v.shape)),
-                       tuple(next(iter(distinct.values())).breakpoints), (kind, t, v),
-                       np.zeros((3, n)))
-    width = max(max(form[1].shape[0], form[2].shape[0]) for form in forms.values())
+                       breakpoints, (kind, t, v), np.zeros((3, n)))
+    width = max(max(form[1].shape[0], form[2].shape[0]) for form in forms)
     kinds = np.empty(n, dtype=np.int64)
     counts = np.empty(n, dtype=np.int64)
     times = np.zeros((n, width))
     values = np.zeros((n, width, 3))
-    for i, w in enumerate(wrenches):
-        kind, t, v = forms[id(w)]
+    for i, (kind, t, v) in enumerate(forms):
         kinds[i], counts[i] = kind, v.shape[0]
         times[i, : t.shape[0]] = t
         values[i, : v.shape[0]] = v
-    breakpoints = tuple(sorted({b for w in distinct.values() for b in w.breakpoints}))
     return _Inputs(kinds, times, counts, values, breakpoints, None, None)
+
+
+def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
+        RobotBatch, np.ndarray, np.ndarray, _Inputs, np.ndarray | None]:
+    """The kernels' view of a list of models: their robots, parameter rows, friction blocks,
+    inputs and tyres (None when no model has any); a model the kernels cannot run, or a
+    differential drive started sideways, is an error naming it."""
+    from wmrsim.sim.kernels import NO_TYRES
+    from wmrsim.sim.models import NO_SLIP_TOLERANCE, DifferentialDrive
+
+    specs = []
+    for i, model in enumerate(models):
+        spec = model.kernel_spec()
+        if spec is None:
+            raise ConfigError(f"robots[{i}]", Text(type(model).__name__),
+                              "a model the compiled kernels run: a rigid body with a built-in "
+                              "input, or a wheel drive with torques given as a constant, "
+                              "piecewise or table schedule within the limits (no motors, "
+                              "no sine; a differential drive in its reduced form)")
+        if isinstance(model, DifferentialDrive):
+            if abs(zeta0[i, 1]) > NO_SLIP_TOLERANCE * (1.0 + abs(zeta0[i, 0])):
+                raise ConfigError(f"zeta0[{i}][1]", float(zeta0[i, 1]),
+                                  "0: the wheels of a differential drive do not slide sideways")
+            zeta0[i, 1] = 0.0
+        specs.append(spec)
+    breakpoints = tuple(sorted({float(b) for spec in specs if spec.form[0] == PIECEWISE
+                                for b in spec.form[1]}))
+    inputs = _inputs_of([spec.form for spec in specs], len(models), breakpoints)
+    tyred = [spec.tyres is not None for spec in specs]
+    tyres = (np.array([spec.tyres if spec.tyres is not None else NO_TYRES for spec in specs])
+             if any(tyred) else None)
+    return (RobotBatch.from_robots([model.robot for model in models]),
+            np.array([spec.parameters for spec in specs]), np.array([spec.stiff for spec in specs]),
+            inputs, tyres)
 
 
 @dataclass(frozen=True, eq=False)
@@ -285,6 +325,8 @@ class BatchResult:
         ``{channel: {"min": (N,), "max": (N,)}}`` over every step.
     failed_step : ndarray (N,) of int
         Step at which a robot blew up, -1 where it did not.
+    models : tuple of Model or None
+        The models simulated, when :func:`simulate_batch` was given models.
     """
 
     t: np.ndarray
@@ -296,6 +338,7 @@ class BatchResult:
     robots: RobotBatch
     method: str
     wrenches: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    models: tuple[Any, ...] | None = None
 
     @property
     def failed(self) -> np.ndarray:
@@ -331,11 +374,19 @@ class BatchResult:
         t = self.t[good]
         tau = np.array([wrench_at(kinds[index], times[index, :count], values[index, :count],
                                   float(ti)) for ti in t]).reshape(-1, 3)
+        status = "failed" if self.failed[index] else "success"
+        meta = {"method": self.method, "status": status, "name": f"robot-{index}"}
+        if self.models is not None:  # the model's own equations and signals
+            spec = self.models[index].kernel_spec()
+            u, v, r = states[:, 3], states[:, 4], states[:, 5]
+            if spec.tyres is not None:
+                tau = tau + np.column_stack(equations.tyre_wrench(spec.tyres, u, v, r))
+            zeta_dot = np.column_stack(equations.body_acceleration(
+                spec.parameters, u, v, r, tau[:, 0], tau[:, 1], tau[:, 2]))
+            return self.models[index].compiled_trajectory(t, states, tau, zeta_dot, **meta)
         robot = self.robots.robot(index)
         zeta_dot = forward_dynamics(robot, states[:, 3:], tau)
-        status = "failed" if self.failed[index] else "success"
-        return Trajectory(t, states[:, :3], states[:, 3:], zeta_dot, tau, robot=robot,
-                          method=self.method, status=status, name=f"robot-{index}")
+        return Trajectory(t, states[:, :3], states[:, 3:], zeta_dot, tau, robot=robot, **meta)
 
 
 def _vector_passes(kernels: Any, scheme: int, params: np.ndarray, inputs: _Inputs,
@@ -374,6 +425,23 @@ def _vector_passes(kernels: Any, scheme: int, params: np.ndarray, inputs: _Input
     return redo
 
 
+def _warn_stability(models: tuple[Any, ...], duration: float, dt: float, method: str,
+                    implicit: bool) -> None:
+    """Each distinct stability note of the models' single runs, once, with how many models
+    it concerns (a fleet would otherwise repeat it N times)."""
+    from wmrsim.sim.models import SimulationOptions
+
+    options = SimulationOptions(duration=duration, dt=dt, method=method,
+                                implicit_damping=implicit)
+    concerned: dict[str, list[int]] = {}
+    for i, model in enumerate(models):
+        for note in model.stability_notes(options):
+            concerned.setdefault(note, []).append(i)
+    for note, which in concerned.items():
+        warnings.warn(f"{len(which)} of {len(models)} models (first: robots[{which[0]}]): "
+                      f"{note}", WmrsimWarning, stacklevel=3)
+
+
 def simulate_batch(
     robots: RobotBatch | Sequence[Robot] | Robot,
     eta0: ArrayLike = (0.0, 0.0, 0.0),
@@ -394,8 +462,15 @@ def simulate_batch(
 
     Parameters
     ----------
-    robots : RobotBatch, list of Robot, or Robot
+    robots : RobotBatch, list of Robot, Robot, list of Model, or Model
         The robots; one :class:`~wmrsim.physics.robot.Robot` with ``n`` copies it.
+        Or models (:mod:`wmrsim.sim.models`), each with its own input
+        (``wrench`` None): rigid bodies with built-in inputs, and omni,
+        mecanum, reduced differential, skid-steer and sliding-differential
+        drives with wheel torques given as a constant, piecewise or table
+        schedule within the limits; a robot's trajectory then carries its
+        model's wheel signals, and models that share one input (equal by
+        value) and have no tyres run on the vectorised kernel.
     eta0, zeta0 : array (3,) or (N, 3)
         Initial poses (m, m, rad) and body velocities (m/s, m/s, rad/s),
         shared or per robot.
@@ -435,11 +510,25 @@ def simulate_batch(
         raise ConfigError("n", n, "a whole number of robots >= 1, or None")
     if max_memory is not None:
         max_memory = positive_number("max_memory", max_memory, "bytes")
-    if isinstance(robots, Robot):
+    from wmrsim.sim.models import Model
+
+    if isinstance(robots, Robot | Model):
         robots = [robots] * (1 if n is None else int(n))
     if not isinstance(robots, RobotBatch | list | tuple):
-        raise ConfigError("robots", robots, "a Robot (with n), a list of Robots or a RobotBatch")
-    batch = robots if isinstance(robots, RobotBatch) else RobotBatch.from_robots(list(robots))
+        raise ConfigError("robots", robots, "a Robot or Model (with n), a list of Robots or "
+                          "Models, or a RobotBatch")
+    models = None
+    if not isinstance(robots, RobotBatch) and any(isinstance(m, Model) for m in robots):
+        if not all(isinstance(m, Model) for m in robots):
+            raise ConfigError("robots", Text("a list mixing Robots and Models"),
+                              "all Robots (with wrench=...) or all Models (each with its input)")
+        if wrench is not None:
+            raise ConfigError("wrench", Text("a wrench beside Models"),
+                              "None: each model carries its own input")
+        models = tuple(robots)
+        batch = RobotBatch.from_robots([m.robot for m in models])
+    else:
+        batch = robots if isinstance(robots, RobotBatch) else RobotBatch.from_robots(list(robots))
     count = len(batch)
     if n is not None and n != count:
         raise ConfigError("n", n, f"the number of robots given ({count}) or nothing")
@@ -456,7 +545,12 @@ def simulate_batch(
     for name, start in starts.items():
         check_start(name, start)
     x0 = np.column_stack(list(starts.values()))
-    inputs = _pack_inputs(wrench, count)
+    if models is None:
+        inputs, tyres = _pack_inputs(wrench, count), None
+        params = batch.parameter_rows()
+    else:  # x0's velocities: a differential drive's v is set to exactly 0
+        batch, params, model_stiff, inputs, tyres = _model_batch(list(models), x0[:, 3:])
+        _warn_stability(models, duration, dt, method, implicit_damping)
     grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
                           inputs.breakpoints)
     rows = grid.rows if save == "every" else 0
@@ -472,22 +566,23 @@ def simulate_batch(
     bad_steps = np.full(count, -1, dtype=np.int64)
     bad_indices = np.full(count, -1, dtype=np.int64)
     channel_codes = np.array(channels, dtype=np.int64)
-    params = batch.parameter_rows()
     redo = np.ones(count, dtype=bool)
-    if inputs.shared is not None and not implicit_damping:
+    if inputs.shared is not None and not implicit_damping and tyres is None:
         redo = _vector_passes(kernels, SCHEME_CODES[method], params, inputs, x0, grid,
                               save == "every", channel_codes, (states, final, low, high))
     if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
         index = np.flatnonzero(redo)
         last = kernels.last_step(grid)
-        stiff = batch.friction_blocks()[index]  # only the scalar kernel takes them
+        # the friction blocks: only the scalar kernel takes them
+        stiff = (batch.friction_blocks() if models is None else model_stiff)[index]
         sub = (states[index], final[index], low[index], high[index], bad_steps[index],
                bad_indices[index])
         kernels.interruptible(
             kernels.integrate_batch, SCHEME_CODES[method], implicit_damping, params[index],
             implicit_inverse(stiff, grid.dt), implicit_inverse(stiff, last),
             stiff, inputs.kinds[index], inputs.times[index], inputs.counts[index],
-            inputs.values[index], x0[index], *kernels.kernel_grid(grid), grid.stride,
+            inputs.values[index], None if tyres is None else tyres[index], x0[index],
+            *kernels.kernel_grid(grid), grid.stride,
             save == "every",
             channel_codes, *sub,
         )
@@ -506,5 +601,5 @@ def simulate_batch(
         t=grid.times_of(stored),
         states=states if save == "every" else None, final=final, reductions=reductions,
         failed_step=bad_steps, failed_component=bad_indices, robots=batch, method=method,
-        wrenches=(inputs.kinds, inputs.times, inputs.counts, inputs.values),
+        wrenches=(inputs.kinds, inputs.times, inputs.counts, inputs.values), models=models,
     )

@@ -419,17 +419,105 @@ def last_step(grid: TimeGrid) -> float:
     return float(end - before)
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, inline="always")
+def _tyre_values(row):
+    """A kernel's ``tyres`` tuple from a row of an array (see :func:`_values`)."""
+    return (row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8], row[9],
+            row[10], row[11], row[12], row[13], row[14], row[15], row[16])
+
+
+def _batch_integrator(tyred):
+    """Compile :func:`integrate_batch` without or with tyre friction (a constant of the copy)."""
+
+    @njit(cache=True, nogil=True, parallel=True)
+    def integrate(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
+                  in_counts, in_values, tyre_rows, x0, dt, duration, n, snap_steps, snap_times,
+                  stride, save_every, channels, states, final, low, high, bad_steps,
+                  bad_indices, cancel):
+        """The loop of :func:`integrate_batch` for this tyre option."""
+        n_robots = x0.shape[0]
+        n_channels = channels.shape[0]
+        for i in prange(n_robots):
+            p = _values(params[i])
+            tyres = _tyre_values(tyre_rows[i]) if tyred else NO_TYRES
+            m, m_last, stiff_i = _rows(solve[i]), _rows(solve_last[i]), _rows(stiff[i])
+            kind = kinds[i]
+            count = in_counts[i]
+            tt = in_times[i, :count]
+            vv = in_values[i, :count]
+            x, y, psi, u, v, r = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5]
+            c, s = math.cos(psi), math.sin(psi)
+            for k in range(n_channels):
+                value = (x, y, psi, u, v, r)[channels[k]]
+                low[i, k] = value
+                high[i, k] = value
+            row = 0
+            if save_every:
+                for j in range(6):
+                    states[i, 0, j] = (x, y, psi, u, v, r)[j]
+                row = 1
+            bad_steps[i] = -1
+            bad_indices[i] = -1
+            t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
+            for step in range(n):
+                if (step & CANCEL_MASK) == 0 and cancel[0] != 0:
+                    break
+                t = t_next
+                if step + 1 == n:  # the next step's time, written out as in integrate_body
+                    t_next = duration
+                elif snap < n_snaps and snap_steps[snap] == step + 1:
+                    t_next = snap_times[snap]
+                    snap += 1
+                else:
+                    t_next = min((step + 1) * dt, duration)
+                h = t_next - t
+                f1, f2, f4 = _stage_wrenches(scheme, kind, tt, vv, t, h)
+                nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p,
+                                                       m_last if step == n - 1 else m, stiff_i, h,
+                                                       x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
+                                                       tyres)[:8]
+                if (step + 1) % RESYNC == 0:
+                    c, s = math.cos(npsi), math.sin(npsi)
+                bad = _first_bad(nx, ny, npsi, nu, nv, nr)
+                if bad >= 0:
+                    bad_steps[i] = step + 1
+                    bad_indices[i] = bad
+                    break
+                x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
+                for k in range(n_channels):
+                    value = (x, y, psi, u, v, r)[channels[k]]
+                    low[i, k] = min(low[i, k], value)
+                    high[i, k] = max(high[i, k], value)
+                if save_every and ((step + 1) % stride == 0 or step + 1 == n):
+                    for j in range(6):
+                        states[i, row, j] = (x, y, psi, u, v, r)[j]
+                    row += 1
+            final[i, 0], final[i, 1], final[i, 2] = x, y, psi
+            final[i, 3], final[i, 4], final[i, 5] = u, v, r
+            if save_every:
+                for later in range(row, states.shape[1]):
+                    for j in range(6):
+                        states[i, later, j] = np.nan
+
+    return integrate
+
+
+#: :func:`integrate_batch` compiled without and with tyre friction.
+_BATCH_INTEGRATORS = {False: _batch_integrator(False), True: _batch_integrator(True)}
+
+
 def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
-                    in_counts, in_values, x0, dt, duration, n, snap_steps, snap_times, stride,
-                    save_every, channels, states, final, low, high, bad_steps, bad_indices,
-                    cancel):
+                    in_counts, in_values, tyre_rows, x0, dt, duration, n, snap_steps, snap_times,
+                    stride, save_every, channels, states, final, low, high, bad_steps,
+                    bad_indices, cancel):
     """Integrate N robots in parallel over a shared time grid (:func:`kernel_grid`).
 
     Robot ``i`` has its parameter row ``params[i]`` (the layout of
     :mod:`wmrsim.physics.equations`), implicit-damping matrices ``solve[i]``,
     ``solve_last[i]``, ``stiff[i]``, and its own input: ``kinds[i]`` with the
-    first ``in_counts[i]`` rows of ``in_times[i]`` and ``in_values[i]``.
+    first ``in_counts[i]`` rows of ``in_times[i]`` and ``in_values[i]``, to
+    which ``tyre_rows[i]`` (None, or an (N, 17) array of :func:`tyre_wrench`'s
+    tuples) adds tyre friction.
     With ``save_every`` the state is written to ``states[i, row]`` every
     ``stride``-th step and at the end; always, ``final[i]`` gets the last good
     state and ``low[i, k]`` / ``high[i, k]`` the running minimum and maximum
@@ -438,68 +526,11 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     the component; its later rows are NaN. A robot stops early when
     ``cancel[0]`` is set (looked at every ``CANCEL_MASK + 1`` steps).
     """
-    n_robots = x0.shape[0]
-    n_channels = channels.shape[0]
-    for i in prange(n_robots):
-        p = _values(params[i])
-        m, m_last, stiff_i = _rows(solve[i]), _rows(solve_last[i]), _rows(stiff[i])
-        kind = kinds[i]
-        count = in_counts[i]
-        tt = in_times[i, :count]
-        vv = in_values[i, :count]
-        x, y, psi, u, v, r = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5]
-        c, s = math.cos(psi), math.sin(psi)
-        for k in range(n_channels):
-            value = (x, y, psi, u, v, r)[channels[k]]
-            low[i, k] = value
-            high[i, k] = value
-        row = 0
-        if save_every:
-            for j in range(6):
-                states[i, 0, j] = (x, y, psi, u, v, r)[j]
-            row = 1
-        bad_steps[i] = -1
-        bad_indices[i] = -1
-        t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
-        for step in range(n):
-            if (step & CANCEL_MASK) == 0 and cancel[0] != 0:
-                break
-            t = t_next
-            if step + 1 == n:  # the next step's time, written out as in integrate_body
-                t_next = duration
-            elif snap < n_snaps and snap_steps[snap] == step + 1:
-                t_next = snap_times[snap]
-                snap += 1
-            else:
-                t_next = min((step + 1) * dt, duration)
-            h = t_next - t
-            f1, f2, f4 = _stage_wrenches(scheme, kind, tt, vv, t, h)
-            nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p,
-                                                   m_last if step == n - 1 else m, stiff_i, h,
-                                                   x, y, psi, u, v, r, c, s, f1, f2, f4, False,
-                                                   NO_TYRES)[:8]
-            if (step + 1) % RESYNC == 0:
-                c, s = math.cos(npsi), math.sin(npsi)
-            bad = _first_bad(nx, ny, npsi, nu, nv, nr)
-            if bad >= 0:
-                bad_steps[i] = step + 1
-                bad_indices[i] = bad
-                break
-            x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
-            for k in range(n_channels):
-                value = (x, y, psi, u, v, r)[channels[k]]
-                low[i, k] = min(low[i, k], value)
-                high[i, k] = max(high[i, k], value)
-            if save_every and ((step + 1) % stride == 0 or step + 1 == n):
-                for j in range(6):
-                    states[i, row, j] = (x, y, psi, u, v, r)[j]
-                row += 1
-        final[i, 0], final[i, 1], final[i, 2] = x, y, psi
-        final[i, 3], final[i, 4], final[i, 5] = u, v, r
-        if save_every:
-            for later in range(row, states.shape[1]):
-                for j in range(6):
-                    states[i, later, j] = np.nan
+    return _BATCH_INTEGRATORS[tyre_rows is not None](
+        scheme, implicit, params, solve, solve_last, stiff, kinds, in_times, in_counts,
+        in_values, np.zeros((len(x0), 17)) if tyre_rows is None else tyre_rows, x0, dt,
+        duration, n, snap_steps, snap_times, stride, save_every, channels, states, final, low,
+        high, bad_steps, bad_indices, cancel)
 
 
 
@@ -793,7 +824,7 @@ def cache_folder() -> Path | None:
     since numba 0.49); every kernel of this module shares the one folder.
     """
     try:
-        return Path(integrate_batch._cache._cache_path)
+        return Path(_advance_rk4._cache._cache_path)
     except AttributeError:  # pragma: no cover - a numba without that attribute
         return None
 
