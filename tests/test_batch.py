@@ -264,7 +264,7 @@ def test_batches_of_models_refuse_what_they_cannot_run_by_name():
     cases = [
         (lambda: simulate_batch([plain, OFFSET_ROBOT]), "robots.*mixing Robots and Models"),
         (lambda: simulate_batch([plain], wrench=[1.0, 0.0, 0.0]), "wrench.*each model"),
-        (lambda: simulate_batch([plain, motors], method="rk4"), r"robots\[1\].*compiled kernels"),
+        (lambda: simulate_batch([plain, motors], method="rk4"), r"robots\[1\].*DC motors"),
         (lambda: simulate_batch([DifferentialDrive(OFFSET_ROBOT, layout, [0.2, 0.3],
                                                    form="multiplier")]), r"robots\[0\]"),
         (lambda: simulate_batch([plain, plain], zeta0=[[0, 0, 0], [0.1, 0.2, 0.0]]),

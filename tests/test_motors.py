@@ -262,3 +262,74 @@ def test_the_damping_the_dt_check_takes_is_the_slope_of_the_motor_wrench(loop):
     slope = np.column_stack([(wrench(zeta + h * e) - wrench(zeta - h * e)) / (2 * h)
                              for e in np.eye(3)])
     np.testing.assert_allclose(drive.body_damping(), -slope, rtol=1e-6, atol=1e-6)
+
+
+LIMITED = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                  efficiency=0.8, rotor_inertia=ROTOR, current_limit=3.0, supply_voltage=12.0)
+COMMANDS = {
+    "constant volts": {"voltages": [6.0, 7.0]},
+    "piecewise volts": {"voltages": Schedule.piecewise([0.0, 0.4, 0.9], [[6.0, 7.0], [-3.0, 8.0],
+                                                        [12.0, -12.0]], 2, "V")},
+    "table volts": {"voltages": Schedule.table([0.0, 0.5, 1.0], [[0.0, 2.0], [9.0, -4.0],
+                                                [3.0, 3.0]], 2, "V")},
+    "sine volts": {"voltages": Schedule.sine([4.0, 5.0], [6.0, 2.0], [7.0, 3.0], [0.0, 1.0], 2,
+                                             "V")},
+    "duty": {"duty": [0.5, -0.3]},
+}
+
+
+@pytest.mark.parametrize(("method", "implicit"), [("rk4", False), ("semi-implicit-euler", False),
+                                                  ("euler", True)])
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_quasi_static_motors_on_the_compiled_kernels_equal_the_reference_path(command, method,
+                                                                              implicit):
+    """Current limit, back-driven gearbox (eta = 0.8), voltage clipping at the supply and
+    every command kind: states, wrench, voltages, currents and powers to 1e-12."""
+    from conftest import assert_same
+
+    model = DifferentialDrive(Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02),
+                                    viscous=(0.5, 0.5, 0.1)), LAYOUT,
+                              MotorDrive(LAYOUT, LIMITED, **COMMANDS[command]))
+    fast, reference = (model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+        duration=1.2, dt=1e-3, method=method, engine=engine, implicit_damping=implicit))
+        for engine in ("compiled", "python"))
+    assert "compiled" in fast.message and "compiled" not in reference.message
+    assert_same(fast, reference)
+    assert sorted(fast.extra) == sorted(reference.extra)
+    for key, values in reference.extra.items():
+        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * (np.abs(values).max() + 1e-300)
+    if method == "rk4" and command in ("constant volts", "duty"):
+        for key in ("W_electrical", "W_copper", "W_gearbox", "W_input"):  # trapezoids vs rk4
+            work = reference.works()[key]  # (the current limit's kink at the start: 1e-3)
+            np.testing.assert_allclose(fast.works()[key], work, rtol=0,
+                                       atol=1e-3 * np.abs(work).max())
+
+
+def test_motors_on_omni_and_skid_steer_layouts_run_compiled_too():
+    from conftest import assert_same
+    from wmrsim.physics.skid_steer import SkidFriction
+    from wmrsim.physics.wheels import skid_steer_4
+    from wmrsim.sim.models import SkidSteer
+
+    robot = Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02), viscous=(0.5, 0.5, 0.1))
+    holonomic = mecanum_4(wheel_inertia=1e-3)
+    skid = skid_steer_4()
+    for model in (HolonomicDrive(robot, holonomic, MotorDrive(holonomic, LIMITED,
+                                                              voltages=[6, 5, 4, 3])),
+                  SkidSteer(robot, skid, MotorDrive(skid, LIMITED, voltages=[6, 8, 8, 6]),
+                            SkidFriction(0.6, 0.02, 0.05))):
+        fast, reference = (model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+            duration=1.0, dt=1e-3, method="rk4", engine=engine))
+            for engine in ("compiled", "python"))
+        assert_same(fast, reference)
+
+
+def test_motors_with_state_stay_on_the_reference_path_by_name():
+    inductive = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, inductance=1e-3,
+                        gear_ratio=N)
+    options = SimulationOptions(duration=0.5, dt=1e-3, method="rk4", engine="compiled")
+    for drive in (MotorDrive(LAYOUT, inductive, voltages=[6.0, 6.0]),
+                  MotorDrive(LAYOUT, MOTOR, speeds=[10.0, 12.0]),
+                  MotorDrive(LAYOUT, MOTOR, voltages=lambda t, eta, zeta: [6.0, 6.0])):
+        with pytest.raises(ConfigError, match="engine"):
+            DifferentialDrive(ROBOT, LAYOUT, drive).simulate(options=options)

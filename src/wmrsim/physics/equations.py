@@ -136,6 +136,41 @@ def gearbox_torque(current, phidot, torque_constant, gear_ratio, efficiency):
         efficiency + back_driven * (1.0 / efficiency - efficiency))
 
 
+#: Motor slots of :func:`motor_wrench` (one per wheel, up to four), and numbers per slot.
+MOTOR_SLOTS, MOTOR_FIELDS = 4, 12
+
+
+@jitable
+def motor_wrench(motors, c0, c1, c2, c3, u, v, r):
+    """Body wrench ``H^T tau_w`` of quasi-static DC motors commanded ``c0 .. c3`` (N, N, N m).
+
+    ``motors`` holds :data:`MOTOR_FIELDS` numbers per slot: the wheel's row of
+    ``H`` (3), ``k_t``, ``k_e``, ``R``, ``N``, ``eta``, the current limit, the
+    command's scale (1 for volts, the supply voltage for duty cycles), the
+    voltage limit and the wheel's torque limit (an unused slot has zero
+    ``H``). Each wheel: ``phidot = H_i zeta``, ``V = clip(scale c, +-V_max)``,
+    :func:`quasi_static_current` clipped to the current limit,
+    :func:`gearbox_torque` clipped to the torque limit (SPEC, "Drive train").
+    """
+    commands = (c0, c1, c2, c3)
+    f_x = f_y = m_z = 0.0
+    for i in range(MOTOR_SLOTS):
+        o = MOTOR_FIELDS * i
+        h0, h1, h2 = motors[o], motors[o + 1], motors[o + 2]
+        phidot = h0 * u + h1 * v + h2 * r
+        v_max, i_max, t_max = motors[o + 10], motors[o + 8], motors[o + 11]
+        voltage = min(max(motors[o + 9] * commands[i], -v_max), v_max)
+        current = quasi_static_current(voltage, phidot, motors[o + 5], motors[o + 4],
+                                       motors[o + 6])
+        current = min(max(current, -i_max), i_max)
+        torque = gearbox_torque(current, phidot, motors[o + 3], motors[o + 6], motors[o + 7])
+        torque = min(max(torque, -t_max), t_max)
+        f_x += h0 * torque
+        f_y += h1 * torque
+        m_z += h2 * torque
+    return f_x, f_y, m_z
+
+
 @jitable
 def coriolis(m, x_bc, y_bc, u, v, r):
     """``n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]`` (N, N, N m)."""

@@ -291,6 +291,10 @@ def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
                               "input, or a wheel drive with torques given as a constant, "
                               "piecewise or table schedule within the limits (no motors, "
                               "no sine; a differential drive in its reduced form)")
+        if spec.motors is not None:
+            raise ConfigError(f"robots[{i}]", Text(f"{type(model).__name__} with DC motors"),
+                              "wheel torques (motors run compiled one robot at a time: "
+                              "model.simulate(options) with engine='compiled')")
         if isinstance(model, DifferentialDrive):
             if abs(zeta0[i, 1]) > NO_SLIP_TOLERANCE * (1.0 + abs(zeta0[i, 0])):
                 raise ConfigError(f"zeta0[{i}][1]", float(zeta0[i, 1]),

@@ -188,6 +188,8 @@ def wheel_signals(layout: WheelLayout, law: TorqueSource, t: np.ndarray, eta: np
     schedule = getattr(law, "schedule", None) if isinstance(law, Torques) else None
     if schedule is not None:  # a built-in schedule: every row at once, clipped as __call__ does
         torques = np.clip(schedule.sample(t), -law._limits, law._limits)
+    elif hasattr(law, "torques_at"):  # motors: their equations over every row at once
+        torques = law.torques_at(t, eta, zeta, s)
     else:
         torques = np.array([law(ti, e, z, si) for ti, e, z, si in
                             zip(t, eta, zeta, s, strict=True)]).reshape(len(t), len(layout))
@@ -252,6 +254,11 @@ class WheelDrive(Wrench):
         (:func:`schedule_wrench_form`)."""
         return schedule_wrench_form(self.wheel_torques, self._h_t)
 
+    def kernel_motors(self) -> tuple[tuple[int, np.ndarray, np.ndarray], tuple[float, ...]] | None:
+        """The wheels' motors for the kernels (see ``MotorDrive.kernel_motors``)."""
+        source = self.wheel_torques
+        return source.kernel_motors() if hasattr(source, "kernel_motors") else None
+
     @property
     def power_names(self) -> tuple[str, ...]:
         """The work channels of :meth:`evaluate`: the wheels' work, then the motors'."""
@@ -312,6 +319,8 @@ class SkidSteerDrive(Wrench):
         """The traction ``H^T tau_w`` as a built-in schedule (:func:`schedule_wrench_form`);
         the kernels add the tyres' friction (:meth:`kernel_tyres`) to it."""
         return schedule_wrench_form(self.wheel_torques, self.layout.spin_matrix.T)
+
+    kernel_motors = WheelDrive.kernel_motors
 
     def kernel_tyres(self) -> tuple[float, ...]:
         """The tyres' friction for the kernels (:func:`~wmrsim.physics.skid_steer.kernel_tyres`)."""

@@ -101,6 +101,18 @@ def wrench_at(kind, times, values, t):
             channel_at(kind, values, k, w, t, 2))
 
 
+@jitable
+def input_at(kind, times, values, t):
+    """The first four channels of a built-in input at time ``t`` (s), zero past its width:
+    the kernels' common form of a wrench (3 channels) and of motor commands (one per wheel)."""
+    k, w = segment(kind, times, t)
+    width = values.shape[1]
+    return (channel_at(kind, values, k, w, t, 0),
+            channel_at(kind, values, k, w, t, 1) if width > 1 else 0.0,
+            channel_at(kind, values, k, w, t, 2) if width > 2 else 0.0,
+            channel_at(kind, values, k, w, t, 3) if width > 3 else 0.0)
+
+
 def values_at(kind: int, times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
     """Every channel of a built-in input at time ``t`` (s), as an array of shape ``(width,)``."""
     k, w = segment(kind, times, t)
@@ -245,6 +257,11 @@ class Wrench:
     def kernel_tyres(self) -> tuple[float, ...] | None:
         """Tyre friction the kernels add to :meth:`kernel_form`
         (:func:`wmrsim.physics.equations.tyre_wrench`'s tuple), or None."""
+        return None
+
+    def kernel_motors(self) -> tuple[KernelForm, tuple[float, ...]] | None:
+        """Motors the kernels run instead of :meth:`kernel_form`: their commands as a
+        built-in schedule and :func:`wmrsim.physics.equations.motor_wrench`'s tuple, or None."""
         return None
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:

@@ -39,6 +39,8 @@ from numba.extending import register_jitable
 from wmrsim._jit import JITABLE
 from wmrsim.physics.equations import (
     BODY_STATES,
+    MOTOR_FIELDS,
+    MOTOR_SLOTS,
     N_PARAMETERS,
     POLYNOMIAL_RANGE,
     SERIES_ANGLE,
@@ -46,13 +48,14 @@ from wmrsim.physics.equations import (
     body_acceleration,
     body_rates,
     matrix_vector,
+    motor_wrench,
     renormalised,
     rotate_by,
     rotate_by_polynomial,
     rotate_by_series,
     tyre_wrench,
 )
-from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, wrench_at
+from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, input_at, wrench_at
 from wmrsim.sim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER, implicit_inverse
 from wmrsim.sim.integrators import RK4_CODE as RK4
 from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid, step_time
@@ -143,61 +146,74 @@ def _rows(a):
 
 @njit(cache=True, inline="always")
 def _stage_wrenches(scheme, kind, in_times, in_values, t, h):
-    """The input at a step's start, middle and end (its left limit there: see integrators.RK4).
+    """The input at a step's start, middle and end (its left limit there: see integrators.RK4),
+    four channels each (:func:`input_at`: a wrench, or motor commands).
 
     Only a piecewise input jumps, so only it needs the extra library call for
     the left limit; Euler schemes use the start value alone.
     """
-    f1 = wrench_at(kind, in_times, in_values, t)
+    f1 = input_at(kind, in_times, in_values, t)
     if scheme != RK4:
         return f1, f1, f1
-    f2 = wrench_at(kind, in_times, in_values, t + 0.5 * h)
+    f2 = input_at(kind, in_times, in_values, t + 0.5 * h)
     t_end = np.nextafter(t + h, t) if kind == PIECEWISE else t + h
-    return f1, f2, wrench_at(kind, in_times, in_values, t_end)
+    return f1, f2, input_at(kind, in_times, in_values, t_end)
 
 
 #: The ``tyres`` argument of a kernel without tyre friction (never read: ``tyred`` is False).
 NO_TYRES = (1.0,) + (0.0,) * (4 * TYRE_SLOTS)
+#: The ``motors`` argument of a kernel without motors (never read: ``motored`` is False).
+NO_MOTORS = (0.0,) * (MOTOR_FIELDS * MOTOR_SLOTS)
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _plus_tyres(tyred, tyres, f, u, v, r):
-    """The input ``f`` plus, with ``tyred`` (a constant of each compiled copy), the tyres'
-    friction at ``(u, v, r)`` (:func:`tyre_wrench`): the skid-steer's contact wrench."""
+def _stage_input(tyred, tyres, motored, motors, f, u, v, r):
+    """The wrench of one stage from its input ``f`` (four channels) at ``(u, v, r)``.
+
+    ``tyred`` and ``motored`` are constants of each compiled copy: with
+    ``motored`` the input is the motors' commands and the wrench their
+    ``H^T tau_w`` (:func:`motor_wrench`), else the input is the wrench;
+    ``tyred`` adds the tyres' friction (:func:`tyre_wrench`). (Passed one by
+    one: a tuple of them unpacked here trips numba's parallel array analysis.)
+    """
+    if motored:
+        w_x, w_y, w_z = motor_wrench(motors, f[0], f[1], f[2], f[3], u, v, r)
+    else:
+        w_x, w_y, w_z = f[0], f[1], f[2]
     if tyred:
         t_x, t_y, t_z = tyre_wrench(tyres, u, v, r)
-        return (f[0] + t_x, f[1] + t_y, f[2] + t_z)
-    return f
+        return (w_x + t_x, w_y + t_y, w_z + t_z)
+    return (w_x, w_y, w_z)
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
 def _step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
-          tyres):
+          tyres, motored, motors):
     """One step of ``scheme`` from a state with ``c, s = cos psi, sin psi``.
 
     ``p`` is the parameter tuple (:func:`_values`), ``solve`` and ``stiff``
     the implicit-damping rows (:func:`_rows`), ``f1, f2, f4`` the input at
-    the step's start, middle and end (:func:`_stage_wrenches`), to which
-    ``tyred`` adds the tyres' friction at each stage (:func:`_plus_tyres`).
+    the step's start, middle and end (:func:`_stage_wrenches`), made the
+    stage's wrench by the motors and tyres, if any (:func:`_stage_input`).
     Returns one tuple: the new state (6), the new ``c, s`` (rotated by the
     step's turn), and ``zeta_dot`` and the wrench at the *start* state (3 +
     3), which a caller storing that state reuses instead of evaluating them again.
     """
-    w1 = _plus_tyres(tyred, tyres, f1, u, v, r)
+    w1 = _stage_input(tyred, tyres, motored, motors, f1, u, v, r)
     k1 = body_rates(p, c, s, u, v, r, w1[0], w1[1], w1[2])
     if scheme == RK4:
         half = 0.5 * h
         c2, s2 = _rotate(c, s, half * k1[2])
         u2, v2, r2 = u + half * k1[3], v + half * k1[4], r + half * k1[5]
-        w2 = _plus_tyres(tyred, tyres, f2, u2, v2, r2)
+        w2 = _stage_input(tyred, tyres, motored, motors, f2, u2, v2, r2)
         k2 = body_rates(p, c2, s2, u2, v2, r2, w2[0], w2[1], w2[2])
         c3, s3 = _rotate(c, s, half * k2[2])
         u3, v3, r3 = u + half * k2[3], v + half * k2[4], r + half * k2[5]
-        w3 = _plus_tyres(tyred, tyres, f2, u3, v3, r3)
+        w3 = _stage_input(tyred, tyres, motored, motors, f2, u3, v3, r3)
         k3 = body_rates(p, c3, s3, u3, v3, r3, w3[0], w3[1], w3[2])
         c4, s4 = _rotate(c, s, h * k3[2])
         u4, v4, r4 = u + h * k3[3], v + h * k3[4], r + h * k3[5]
-        w4 = _plus_tyres(tyred, tyres, f4, u4, v4, r4)
+        w4 = _stage_input(tyred, tyres, motored, motors, f4, u4, v4, r4)
         k4 = body_rates(p, c4, s4, u4, v4, r4, w4[0], w4[1], w4[2])
         w = h / 6.0
         turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
@@ -252,9 +268,9 @@ def _store(states, taus, accels, row, p, f, x, y, psi, u, v, r):
     accels[row, 0], accels[row, 1], accels[row, 2] = a[0], a[1], a[2]
 
 
-def _body_integrator(kind, tyred):
-    """Compile :func:`integrate_body` for one input ``kind`` with or without tyre friction
-    (constants of the copy).
+def _body_integrator(kind, tyred, motored):
+    """Compile :func:`integrate_body` for one input ``kind``, with or without tyre friction
+    and motors (constants of the copy).
 
     Knowing the kind at compile time lets the input evaluation inline into
     the step, which about doubles the speed of the loop.
@@ -262,12 +278,12 @@ def _body_integrator(kind, tyred):
 
     @njit(cache=True, nogil=True, fastmath={"contract"})
     def integrate(scheme, implicit, p_array, solve_array, solve_last_array, stiff_array,
-                  in_times, in_values, tyres, x0, dt, duration, n, snap_steps, snap_times,
-                  stride, states, taus, accels, cancel):
+                  in_times, in_values, tyres, motors, x0, dt, duration, n, snap_steps,
+                  snap_times, stride, states, taus, accels, cancel):
         """The loop of :func:`integrate_body` for this input kind."""
         p, stiff = _values(p_array), _rows(stiff_array)
         solve, solve_last = _rows(solve_array), _rows(solve_last_array)
-        f0 = wrench_at(kind, in_times, in_values, 0.0)
+        f0 = input_at(kind, in_times, in_values, 0.0)
         t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         c, s = math.cos(psi), math.sin(psi)
@@ -296,10 +312,10 @@ def _body_integrator(kind, tyred):
                 f1, f2, f4 = _stage_wrenches(scheme, kind, in_times, in_values, t, h)
             m = solve_last if implicit and i == n - 1 else solve
             out = _step(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4,
-                        tyred, tyres)
+                        tyred, tyres, motored, motors)
             nx, ny, npsi, nu, nv, nr, c, s = out[:8]
             if pending >= 0:
-                if kind != CONSTANT or tyred:  # a constant wrench is not stored row by row
+                if kind != CONSTANT or tyred or motored:  # a constant wrench: not row by row
                     taus[pending, 0], taus[pending, 1], taus[pending, 2] = out[11], out[12], \
                         out[13]
                 accels[pending, 0], accels[pending, 1] = out[8], out[9]
@@ -323,7 +339,8 @@ def _body_integrator(kind, tyred):
                 pending = row
                 row += 1
         if pending >= 0:  # the final state: no next step to provide them
-            f = _plus_tyres(tyred, tyres, wrench_at(kind, in_times, in_values, duration), u, v, r)
+            f = _stage_input(tyred, tyres, motored, motors,
+                             input_at(kind, in_times, in_values, duration), u, v, r)
             _store(states, taus, accels, pending, p, f, x, y, psi, u, v, r)
         return row, -1, -1, 0.0
 
@@ -331,18 +348,19 @@ def _body_integrator(kind, tyred):
 
 
 #: :func:`integrate_body` compiled for each input kind (see :mod:`wmrsim.sim.inputs`), without
-#: and with tyre friction.
-_BODY_INTEGRATORS = {(kind, tyred): _body_integrator(kind, tyred)
-                     for kind in (CONSTANT, PIECEWISE, SINE, TABLE) for tyred in (False, True)}
+#: and with tyre friction, without and with motors (each copy compiles when first run).
+_BODY_INTEGRATORS = {(kind, tyred, motored): _body_integrator(kind, tyred, motored)
+                     for kind in (CONSTANT, PIECEWISE, SINE, TABLE) for tyred in (False, True)
+                     for motored in (False, True)}
 
 
-def is_loaded(kind: int, tyred: bool = False) -> bool:
+def is_loaded(kind: int, tyred: bool = False, motored: bool = False) -> bool:
     """Whether the single-robot kernel for input ``kind`` is compiled in this process."""
-    return bool(_BODY_INTEGRATORS[kind, tyred].signatures)
+    return bool(_BODY_INTEGRATORS[kind, tyred, motored].signatures)
 
 
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
-                   grid, stride, states, taus, accels, tyres, cancel):
+                   grid, stride, states, taus, accels, tyres, motors, cancel):
     """Integrate one robot over a time grid, storing every ``stride``-th step.
 
     ``grid`` is ``(dt, duration, n_steps, snap_steps, snap_times)`` (s, s, -,
@@ -361,13 +379,14 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
     ``solve`` is ``(I - dt A)^-1`` for the regular step and ``solve_last``
     the same for the last step, which is shorter when the duration is not a
     multiple of dt. ``tyres`` (:func:`tyre_wrench`'s tuple, or None) adds the
-    tyres' friction to the input. Dispatches to the copy compiled for the
-    input ``kind`` and the tyres.
+    tyres' friction to the input; with ``motors`` (:func:`motor_wrench`'s
+    tuple, or None) the input is the motors' commands. Dispatches to the copy
+    compiled for the input ``kind``, the tyres and the motors.
     """
-    tyred = tyres is not None
-    return _BODY_INTEGRATORS[kind, tyred](scheme, implicit, p, solve, solve_last, stiff, in_times,
-                                          in_values, NO_TYRES if tyres is None else tyres, x0,
-                                          *grid, stride, states, taus, accels, cancel)
+    kernel = _BODY_INTEGRATORS[kind, tyres is not None, motors is not None]
+    return kernel(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values,
+                  NO_TYRES if tyres is None else tyres, NO_MOTORS if motors is None else motors,
+                  x0, *grid, stride, states, taus, accels, cancel)
 
 
 def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid: TimeGrid
@@ -382,17 +401,16 @@ def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid
     blow-up the last row holds the last good state, stored or not.
     """
     stored = grid.stored_steps()
-    p, stiff, (kind, in_times, in_values), tyres = spec.parameters, spec.stiff, spec.form, \
-        spec.tyres
+    p, stiff, (kind, in_times, in_values) = spec.parameters, spec.stiff, spec.form
     states, accels = np.empty((stored.size, 6)), np.empty((stored.size, 3))
     # a constant input's wrench is one row seen at every stored step: no bytes per step
-    constant = kind == CONSTANT and tyres is None
+    constant = kind == CONSTANT and spec.tyres is None and spec.motors is None
     taus = np.empty((0 if constant else stored.size, 3))
     rows, bad_step, bad_index, bad_value = interruptible(
         integrate_body, SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
         implicit_inverse(stiff, last_step(grid)), stiff, kind, np.ascontiguousarray(in_times),
         np.ascontiguousarray(in_values), x0, kernel_grid(grid), grid.stride, states, taus,
-        accels, tyres,
+        accels, spec.tyres, spec.motors,
     )
     if constant:
         taus = np.broadcast_to(np.asarray(in_values[0], dtype=float), (stored.size, 3))
@@ -474,8 +492,8 @@ def _batch_integrator(tyred):
                 f1, f2, f4 = _stage_wrenches(scheme, kind, tt, vv, t, h)
                 nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p,
                                                        m_last if step == n - 1 else m, stiff_i, h,
-                                                       x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
-                                                       tyres)[:8]
+                                                       x, y, psi, u, v, r, c, s, f1, f2, f4,
+                                                       tyred, tyres, False, NO_MOTORS)[:8]
                 if (step + 1) % RESYNC == 0:
                     c, s = math.cos(npsi), math.sin(npsi)
                 bad = _first_bad(nx, ny, npsi, nu, nv, nr)

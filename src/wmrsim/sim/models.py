@@ -274,12 +274,17 @@ class KernelSpec:
     tyres : tuple of float or None
         Tyre friction added to the input at every stage
         (:func:`wmrsim.physics.equations.tyre_wrench`), if any.
+    motors : tuple of float or None
+        Quasi-static DC motors (:func:`wmrsim.physics.equations.motor_wrench`):
+        then ``form`` is their commands (volts or duty cycles, one channel
+        per wheel), not a wrench.
     """
 
     parameters: np.ndarray
     stiff: np.ndarray
     form: tuple[int, np.ndarray, np.ndarray]
     tyres: tuple[float, ...] | None = None
+    motors: tuple[float, ...] | None = None
 
 
 class Model(ABC):
@@ -546,11 +551,12 @@ class RigidBody(Model):
                 and self.kernel_spec() is not None)
 
     def kernel_spec(self) -> KernelSpec | None:
-        form = self.wrench.kernel_form()
+        motors = self.wrench.kernel_motors()
+        form = self.wrench.kernel_form() if motors is None else motors[0]
         if form is None:
             return None
         return KernelSpec(parameter_vector(self.robot), self.friction_block(), form,
-                          self.wrench.kernel_tyres())
+                          self.wrench.kernel_tyres(), None if motors is None else motors[1])
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
                             accels: np.ndarray, **meta: object) -> Trajectory:
@@ -936,11 +942,15 @@ class DifferentialDrive(Model):
     def kernel_spec(self) -> KernelSpec | None:
         """The reduced model as the rigid body's kernels run it: ``S (S^T D S)^-1 S^T`` in
         the place of ``D^-1``, torque schedules within the limits as ``H^T tau_w``."""
-        form = schedule_wrench_form(self.wheel_torques, self._h_t)
+        source = self.wheel_torques
+        motors = source.kernel_motors() if hasattr(source, "kernel_motors") else None
+        form = schedule_wrench_form(source, self._h_t) if motors is None else motors[0]
         if self.form != "reduced" or form is None:
             return None
-        stiff = ALLOWED_VELOCITIES @ reduced_damping(self.robot) @ ALLOWED_VELOCITIES.T
-        return KernelSpec(reduced_parameter_vector(self.robot), stiff, form)
+        stiff = (ALLOWED_VELOCITIES @ reduced_damping(self.robot, source.body_damping())
+                 @ ALLOWED_VELOCITIES.T)
+        return KernelSpec(reduced_parameter_vector(self.robot), stiff, form,
+                          motors=None if motors is None else motors[1])
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
                             accels: np.ndarray, **meta: object) -> Trajectory:

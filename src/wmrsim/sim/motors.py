@@ -204,6 +204,10 @@ class MotorDrive(TorqueSource):
             self._command = _command_law("speeds", speeds, n, "wheel speeds, rad/s")
         self.breakpoints = self._command.breakpoints
         given_command = {"voltages": voltages, "duty": duty, "speeds": speeds}[self.command]
+        #: The command as a built-in schedule (None for a callable): what the kernels read.
+        self.schedule = given_command if isinstance(given_command, Schedule) else (
+            None if callable(given_command) else Schedule(
+                CONSTANT, np.zeros(1), self._command(0.0, None, None)[None, :]))
         self.is_constant = getattr(given_command, "is_constant", None)
         if self.is_constant is None:
             self.is_constant = not callable(given_command) or (
@@ -234,33 +238,46 @@ class MotorDrive(TorqueSource):
 
     # -- the motor equations at one state
 
-    def _command_voltage(self, t: float, eta: np.ndarray, zeta: np.ndarray, phidot: np.ndarray,
-                         s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    def _command_at(self, t: float | np.ndarray, eta: np.ndarray, zeta: np.ndarray
+                    ) -> np.ndarray:
+        """The command at one time, or at every row of ``t`` (N,) with ``eta``, ``zeta`` (N, 3):
+        a schedule sampled in one call, a callable once per row."""
+        if np.ndim(t) == 0:
+            return self._command(t, eta, zeta)
+        if self.schedule is not None:
+            return self.schedule.sample(t)
+        return np.array([self._command(ti, e, z) for ti, e, z in zip(t, eta, zeta, strict=True)]
+                        ).reshape(len(t), len(self.layout))
+
+    def _command_voltage(self, t: float | np.ndarray, eta: np.ndarray, zeta: np.ndarray,
+                         phidot: np.ndarray, s: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The commanded terminal voltages (V), the command itself, and a speed loop's
-        ``(error, unclipped voltage)`` (rad/s, V)."""
-        command = self._command(t, eta, zeta)
+        ``(error, unclipped voltage)`` (rad/s, V); one state or rows of them."""
+        command = self._command_at(t, eta, zeta)
         if self.command == "voltages":
             return np.clip(command, -self._voltage_limit, self._voltage_limit), command, None
         if self.command == "duty":
             return np.clip(command, -1.0, 1.0) * self._supply, command, None
         error = command - phidot
-        raw = self.loop.kp * error + self.loop.ki * s[-len(self.layout):]
+        raw = self.loop.kp * error + self.loop.ki * s[..., -len(self.layout):]
         if self.loop.feedforward:
             raw = raw + self._k["back_emf_constant"] * self._k["gear_ratio"] * command
         return np.clip(raw, -self._voltage_limit, self._voltage_limit), command, \
             np.stack([error, raw])
 
-    def _operating_point(self, t: float, eta: np.ndarray, zeta: np.ndarray, s: np.ndarray
-                         ) -> dict[str, Any]:
-        """Everything of the motors at one state: spin rates, the terminal voltage they see
-        (the command's, or the lower one a driver holding its current limit applies), the
-        currents, their rates (with inductance) and the wheel torques."""
+    def _operating_point(self, t: float | np.ndarray, eta: np.ndarray, zeta: np.ndarray,
+                         s: np.ndarray) -> dict[str, Any]:
+        """Everything of the motors at one state (or at rows of states: ``t`` (N,), ``zeta``
+        (N, 3), ``s`` (N, size)): spin rates, the terminal voltage they see (the command's, or
+        the lower one a driver holding its current limit applies), the currents, their rates
+        (with inductance) and the wheel torques."""
         k, n = self._k, len(self.layout)
-        phidot = self._h @ zeta
+        phidot = np.asarray(zeta) @ self._h.T
         voltage, command, loop = self._command_voltage(t, eta, zeta, phidot, s)
         emf = k["back_emf_constant"] * k["gear_ratio"] * phidot
         if self._dynamic:
-            current = s[:n]
+            current = s[..., :n]
             rate = equations.motor_current_rate(voltage, current, phidot, k["resistance"],
                                                 k["inductance"], k["back_emf_constant"],
                                                 k["gear_ratio"])
@@ -295,6 +312,37 @@ class MotorDrive(TorqueSource):
         shaft = k["gear_ratio"] * k["torque_constant"] * current
         return np.array([point["voltage"] @ current, k["resistance"] @ current**2,
                          (shaft - point["torques"]) @ phidot, 0.5 * k["inductance"] @ current**2])
+
+    def _rows_powers(self, point: dict[str, Any]) -> np.ndarray:
+        """:meth:`_powers` at rows of states: shape (N, 4)."""
+        k, current, phidot = self._k, point["current"], point["phidot"]
+        shaft = k["gear_ratio"] * k["torque_constant"] * current
+        return np.column_stack([(point["voltage"] * current).sum(axis=-1),
+                                current**2 @ k["resistance"],
+                                ((shaft - point["torques"]) * phidot).sum(axis=-1),
+                                0.5 * current**2 @ k["inductance"]])
+
+    def kernel_motors(self) -> tuple[tuple[int, np.ndarray, np.ndarray], tuple[float, ...]] | None:
+        """The motors for the compiled kernels: the command schedule ``(kind, times, values)``
+        and :func:`~wmrsim.physics.equations.motor_wrench`'s tuple. None (the reference path
+        runs them) with inductance, a speed loop, a callable command or over four wheels."""
+        n = len(self.layout)
+        if self._dynamic or self.loop is not None or self.schedule is None \
+                or n > equations.MOTOR_SLOTS:
+            return None
+        k, duty = self._k, self.command == "duty"
+        slots = []
+        for i in range(n):
+            slots += [*self._h[i], k["torque_constant"][i], k["back_emf_constant"][i],
+                      k["resistance"][i], k["gear_ratio"][i], k["efficiency"][i],
+                      self._current_limit[i], self._supply[i] if duty else 1.0,
+                      self._supply[i] if duty else self._voltage_limit[i],
+                      self._torque_limit[i]]
+        # an unused slot: no spin, no command, unit resistance (so its current is 0, not 0/0)
+        slots += [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0] * (
+            equations.MOTOR_SLOTS - n)
+        schedule = self.schedule
+        return (schedule.kind, schedule.times, schedule.values), tuple(map(float, slots))
 
     def initial(self) -> np.ndarray:
         return np.zeros(self.size)
@@ -341,22 +389,27 @@ class MotorDrive(TorqueSource):
 
     def signals(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray, states: np.ndarray
                 ) -> dict[str, np.ndarray]:
-        n = len(self.layout)
-        rows = []
-        for ti, e, z, s in zip(t, eta, zeta, states, strict=True):
-            point = self._operating_point(ti, e, z, s)
-            loop = point["loop"] is not None
-            rows.append(np.concatenate([
-                point["voltage"], point["current"], self._powers(point),
-                point["command"] - point["phidot"] if loop else [],
-                point["command"] if loop else []]))
-        table = np.array(rows).reshape(len(t), -1)
-        out = dict(zip(wheel_columns("voltage", n), table[:, :n].T, strict=True))
-        out.update(zip(wheel_columns("current", n), table[:, n:2 * n].T, strict=True))
+        """Voltages, currents, powers and (with a loop) set-points at rows of states, in one
+        evaluation of the motor equations over all rows."""
+        n, rows = len(self.layout), len(t)
+        point = self._operating_point(np.asarray(t, dtype=float), np.reshape(eta, (rows, 3)),
+                                      np.reshape(zeta, (rows, 3)),
+                                      np.reshape(states, (rows, self.size)))
+        powers = self._rows_powers(point)
+        out = dict(zip(wheel_columns("voltage", n), point["voltage"].T, strict=True))
+        out.update(zip(wheel_columns("current", n), point["current"].T, strict=True))
         out.update(zip(("power_electrical", "power_copper", "power_gearbox", "energy_magnetic"),
-                       table[:, 2 * n:2 * n + 4].T, strict=True))
+                       powers.T, strict=True))
         if self.loop is not None:
-            out.update(zip(wheel_columns("e_phidot", n), table[:, 2 * n + 4:3 * n + 4].T,
+            out.update(zip(wheel_columns("e_phidot", n), (point["command"] - point["phidot"]).T,
                            strict=True))
-            out.update(zip(wheel_columns("phidot_d", n), table[:, 3 * n + 4:].T, strict=True))
+            out.update(zip(wheel_columns("phidot_d", n), point["command"].T, strict=True))
         return out
+
+    def torques_at(self, t: np.ndarray, eta: np.ndarray, zeta: np.ndarray, states: np.ndarray
+                   ) -> np.ndarray:
+        """Wheel torques (N m) at rows of states, shape (N, wheels), in one evaluation."""
+        rows = len(t)
+        return self._operating_point(np.asarray(t, dtype=float), np.reshape(eta, (rows, 3)),
+                                     np.reshape(zeta, (rows, 3)),
+                                     np.reshape(states, (rows, self.size)))["torques"]

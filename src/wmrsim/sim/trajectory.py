@@ -159,7 +159,9 @@ class Trajectory:
         ``W_viscous`` of ``-zeta^T B zeta``), which carry the output spacing's
         quadrature error. Runs with tyre friction (per-wheel ``F_lat_i``
         columns) split the contact wrench's work: ``W_input`` of the wheels'
-        ``sum tau_w_i phidot_i``, ``W_tyres`` of the rest (<= 0)."""
+        ``sum tau_w_i phidot_i``, ``W_tyres`` of the rest (<= 0); runs with
+        motors (``power_*`` columns) add ``W_electrical``, ``W_copper`` and
+        ``W_gearbox`` (losses negative)."""
         if self.work:
             return dict(self.work)
         works = {"W_input": self.cumulative_work(self.input_power),
@@ -169,6 +171,10 @@ class Trajectory:
             traction = sum(self.extra[f"tau_w_{i}"] * self.extra[f"phidot_{i}"] for i in wheels)
             works["W_input"] = self.cumulative_work(traction)
             works["W_tyres"] = self.cumulative_work(self.input_power - traction)
+        if "power_electrical" in self.extra:  # motors: supplied, lost in windings and gearbox
+            works["W_electrical"] = self.cumulative_work(self.extra["power_electrical"])
+            works["W_copper"] = -self.cumulative_work(self.extra["power_copper"])
+            works["W_gearbox"] = -self.cumulative_work(self.extra["power_gearbox"])
         return works
 
     @property
