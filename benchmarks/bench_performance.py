@@ -161,9 +161,22 @@ def bench_roofline() -> dict:
 
 def bench_models(dt: float, steps: int = 200_000) -> dict:
     """Each model that runs on the compiled kernels, rk4, every step stored (steps/s)."""
-    from wmrsim.physics.wheels import differential, mecanum_4
+    from wmrsim.physics.drivetrain import DCMotor
+    from wmrsim.physics.skid_steer import SkidFriction
+    from wmrsim.physics.wheels import differential, mecanum_4, skid_steer_4
     from wmrsim.sim.inputs import PiecewiseWrench, Schedule
-    from wmrsim.sim.models import DifferentialDrive, HolonomicDrive, RigidBody, SimulationOptions
+    from wmrsim.sim.models import (
+        DifferentialDrive,
+        HolonomicDrive,
+        RigidBody,
+        SimulationOptions,
+        SkidSteer,
+    )
+    from wmrsim.sim.motors import MotorDrive
+
+    motor = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                    gear_ratio=50.0, efficiency=0.9, rotor_inertia=1e-6)
+    motor_layout = differential(0.25, 0.05, wheel_inertia=0.002)
 
     options = SimulationOptions(duration=steps * dt, dt=dt, method="rk4", engine="compiled")
     schedule = Schedule.piecewise([0.0, 50.0, 120.0], [[0.4, 0.4], [0.6, 0.2], [0.1, 0.5]], 2,
@@ -175,6 +188,10 @@ def bench_models(dt: float, steps: int = 200_000) -> dict:
             ROBOT, mecanum_4(wheel_inertia=0.002), [0.3, -0.1, 0.2, 0.1]),
         "differential, piecewise torques, wheel inertia": DifferentialDrive(
             ROBOT, differential(0.25, 0.05, wheel_inertia=0.002), schedule),
+        "skid-steer, constant torques, tyre friction": SkidSteer(
+            ROBOT, skid_steer_4(), [0.3, 0.5, 0.5, 0.3], SkidFriction(smoothing=0.05)),
+        "differential, quasi-static DC motors (volts)": DifferentialDrive(
+            ROBOT, motor_layout, MotorDrive(motor_layout, motor, voltages=[6.0, 7.0])),
     }
     rates = {}
     for name, model in models.items():
