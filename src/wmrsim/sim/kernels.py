@@ -1,27 +1,41 @@
 """Compiled fixed-step integration of the body-frame model (numba, cached on disk).
 
 The kernels step the same equations as the reference path — they call the
-functions of :mod:`wmrsim.physics.equations` and :func:`wmrsim.sim.inputs.wrench_at` —
-with the state held in scalars, so a step allocates nothing. Three things
-differ from the reference path only at round-off level (tests hold them to
-1e-12):
+functions of :mod:`wmrsim.physics.equations` and :func:`wmrsim.sim.inputs.input_at` —
+with the state held in scalars, so a step allocates nothing. Every model the
+kernels run is the rigid body's equations with its own parameter vector (a
+differential drive's ``D^-1`` carries its constraint), its own input (a
+wrench schedule, or DC motors' commands through
+:func:`~wmrsim.physics.equations.motor_wrench`) and, for skid-steer tyres,
+:func:`~wmrsim.physics.equations.tyre_wrench` added at every stage
+(:class:`wmrsim.sim.models.KernelSpec`). Three things differ from the
+reference path only at round-off level (tests hold them to 1e-12):
 
 - ``cos psi, sin psi`` are carried from step to step and rotated by each
-  stage's heading increment (:func:`wmrsim.physics.equations.rotate_by`, or the
-  branch-free :func:`~wmrsim.physics.equations.rotate_by_polynomial` in the SIMD
-  batch), and resynchronised with the library functions every
-  :data:`RESYNC` steps, instead of calling the trigonometric functions at
-  every stage;
+  stage's heading increment — the short series
+  :func:`~wmrsim.physics.equations.rotate_by_series` up to 0.125 rad, beyond
+  it :func:`~wmrsim.physics.equations.rotate_by` (single robots) or the wide
+  :func:`~wmrsim.physics.equations.rotate_by_polynomial` (the SIMD batch) —
+  and resynchronised with the library functions every :data:`RESYNC` steps
+  (:data:`VECTOR_RESYNC` in the SIMD batch, which renormalises every step),
+  instead of calling the trigonometric functions at every stage;
 - sums are evaluated in a fixed order rather than by BLAS, and multiply-adds
   may be fused (FMA);
 - the wrench and acceleration stored with a state come from the next step's
   first stage, which evaluates exactly them.
 
-:func:`integrate_body` runs one robot (compiled once per input kind);
-:func:`integrate_batch` runs many in parallel (``prange`` over robots), each
-with its own parameters, state and input; :func:`integrate_batch_vector`
-vectorises a shared input across robots in cache-sized blocks. Both store
-every ``stride``-th step or only the final state and running reductions.
+Results are equal to 1e-12 on every machine; bit-identical only on the same
+kind of CPU with the same vector width (:func:`wide_vectors` picks 512-bit
+vectors where the CPU has AVX-512, unless ``WMRSIM_VECTOR_WIDTH=256``).
+
+:func:`integrate_body` runs one robot (compiled once per input kind, tyres
+and motors, each copy when first used); :func:`integrate_batch` runs many in
+parallel (``prange`` over robots), each with its own parameters, state,
+input and tyres; :func:`integrate_batch_vector` vectorises a shared input
+across robots in cache-sized blocks. Both store every ``stride``-th step or
+only the final state and running reductions. The loops hand tuples of
+scalars to the inlined step, never arrays: numba counts references to every
+array passed to an inlined function, which cost half of an rk4 step.
 """
 
 from __future__ import annotations
