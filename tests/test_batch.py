@@ -264,7 +264,8 @@ def test_batches_of_models_refuse_what_they_cannot_run_by_name():
     cases = [
         (lambda: simulate_batch([plain, OFFSET_ROBOT]), "robots.*mixing Robots and Models"),
         (lambda: simulate_batch([plain], wrench=[1.0, 0.0, 0.0]), "wrench.*each model"),
-        (lambda: simulate_batch([plain, motors], method="rk4"), r"robots\[1\].*DC motors"),
+        (lambda: simulate_batch([plain, motors], method="rk4"),
+         r"robots\[1\].*all with DC motors or all without"),
         (lambda: simulate_batch([DifferentialDrive(OFFSET_ROBOT, layout, [0.2, 0.3],
                                                    form="multiplier")]), r"robots\[0\]"),
         (lambda: simulate_batch([plain, plain], zeta0=[[0, 0, 0], [0.1, 0.2, 0.0]]),
@@ -273,3 +274,41 @@ def test_batches_of_models_refuse_what_they_cannot_run_by_name():
     for call, match in cases:
         with pytest.raises(ConfigError, match=match):
             call()
+
+
+def test_a_fleet_driven_by_dc_motors_equals_each_model_s_reference_run():
+    """Quasi-static motors (current limit, back-driven gearbox, supply clipping) on a
+    differential, a mecanum and a skid-steer robot, commanded by volts and duty cycles."""
+    from wmrsim import (
+        DCMotor,
+        DifferentialDrive,
+        HolonomicDrive,
+        MotorDrive,
+        SimulationOptions,
+        SkidFriction,
+        SkidSteer,
+        differential,
+        mecanum_4,
+        skid_steer_4,
+    )
+    from wmrsim.sim.inputs import Schedule
+
+    motor = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                    gear_ratio=50.0, efficiency=0.8, rotor_inertia=1e-6, current_limit=3.0,
+                    supply_voltage=12.0)
+    pair, holonomic, skid = differential(0.2, 0.05, wheel_inertia=1e-3), mecanum_4(), \
+        skid_steer_4()
+    volts = Schedule.piecewise([0.0, 0.3, 0.6], [[6.0, 7.0], [-3.0, 8.0], [12.0, -12.0]], 2,
+                               "V")
+    fleet = [DifferentialDrive(ROBOTS[0], pair, MotorDrive(pair, motor, voltages=volts)),
+             DifferentialDrive(ROBOTS[1], pair, MotorDrive(pair, motor, duty=[0.5, -0.3])),
+             HolonomicDrive(ROBOTS[3], holonomic, MotorDrive(holonomic, motor,
+                                                             voltages=[6, 5, 4, 3])),
+             SkidSteer(ROBOTS[1], skid, MotorDrive(skid, motor, voltages=[6, 8, 8, 6]),
+                       SkidFriction(0.6, 0.02, 0.05))]
+    result = simulate_batch(fleet, zeta0=[0.2, 0.0, 0.3], duration=1.0, dt=1e-3, method="rk4")
+    for i, model in enumerate(fleet):
+        reference = model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+            duration=1.0, dt=1e-3, method="rk4", engine="python"))
+        assert_same(result.trajectory(i), reference)
+        _extras_agree(result.trajectory(i), reference)

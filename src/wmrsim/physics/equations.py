@@ -159,12 +159,12 @@ def motor_wrench(motors, c0, c1, c2, c3, u, v, r):
         h0, h1, h2 = motors[o], motors[o + 1], motors[o + 2]
         phidot = h0 * u + h1 * v + h2 * r
         v_max, i_max, t_max = motors[o + 10], motors[o + 8], motors[o + 11]
-        voltage = min(max(motors[o + 9] * commands[i], -v_max), v_max)
+        voltage = np.minimum(np.maximum(motors[o + 9] * commands[i], -v_max), v_max)
         current = quasi_static_current(voltage, phidot, motors[o + 5], motors[o + 4],
                                        motors[o + 6])
-        current = min(max(current, -i_max), i_max)
+        current = np.minimum(np.maximum(current, -i_max), i_max)
         torque = gearbox_torque(current, phidot, motors[o + 3], motors[o + 6], motors[o + 7])
-        torque = min(max(torque, -t_max), t_max)
+        torque = np.minimum(np.maximum(torque, -t_max), t_max)
         f_x += h0 * torque
         f_y += h1 * torque
         m_z += h2 * torque

@@ -27,7 +27,7 @@ from wmrsim.physics.robot import (
     Robot,
     check_mass_matrix,
 )
-from wmrsim.sim.inputs import CONSTANT, PIECEWISE, Wrench, as_wrench, wrench_at
+from wmrsim.sim.inputs import CONSTANT, PIECEWISE, Wrench, as_wrench, input_at, wrench_at
 from wmrsim.sim.integrators import SCHEME_CODES, check_method, implicit_inverse
 from wmrsim.sim.stepping import TimeGrid, check_memory, check_start
 from wmrsim.sim.trajectory import Trajectory
@@ -263,22 +263,23 @@ def _inputs_of(forms: list[tuple[int, np.ndarray, np.ndarray]], n: int,
                        np.full(n, v.shape[0], dtype=np.int64), np.broadcast_to(v, (n, *v.shape)),
                        breakpoints, (kind, t, v), np.zeros((3, n)))
     width = max(max(form[1].shape[0], form[2].shape[0]) for form in forms)
+    channels = max(form[2].shape[1] for form in forms)  # 3 for wrenches, 1 per motor
     kinds = np.empty(n, dtype=np.int64)
     counts = np.empty(n, dtype=np.int64)
     times = np.zeros((n, width))
-    values = np.zeros((n, width, 3))
+    values = np.zeros((n, width, max(channels, 3)))
     for i, (kind, t, v) in enumerate(forms):
         kinds[i], counts[i] = kind, v.shape[0]
         times[i, : t.shape[0]] = t
-        values[i, : v.shape[0]] = v
+        values[i, : v.shape[0], : v.shape[1]] = v
     return _Inputs(kinds, times, counts, values, breakpoints, None, None)
 
 
 def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
-        RobotBatch, np.ndarray, np.ndarray, _Inputs, np.ndarray | None]:
+        RobotBatch, np.ndarray, np.ndarray, _Inputs, np.ndarray | None, np.ndarray | None]:
     """The kernels' view of a list of models: their robots, parameter rows, friction blocks,
-    inputs and tyres (None when no model has any); a model the kernels cannot run, or a
-    differential drive started sideways, is an error naming it."""
+    inputs, tyres and motors (None when no model has any); a model the kernels cannot run,
+    or a differential drive started sideways, is an error naming it."""
     from wmrsim.sim.kernels import NO_TYRES
     from wmrsim.sim.models import NO_SLIP_TOLERANCE, DifferentialDrive
 
@@ -291,10 +292,6 @@ def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
                               "input, or a wheel drive with torques given as a constant, "
                               "piecewise or table schedule within the limits (no motors, "
                               "no sine; a differential drive in its reduced form)")
-        if spec.motors is not None:
-            raise ConfigError(f"robots[{i}]", Text(f"{type(model).__name__} with DC motors"),
-                              "wheel torques (motors run compiled one robot at a time: "
-                              "model.simulate(options) with engine='compiled')")
         if isinstance(model, DifferentialDrive):
             if abs(zeta0[i, 1]) > NO_SLIP_TOLERANCE * (1.0 + abs(zeta0[i, 0])):
                 raise ConfigError(f"zeta0[{i}][1]", float(zeta0[i, 1]),
@@ -304,12 +301,18 @@ def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
     breakpoints = tuple(sorted({float(b) for spec in specs if spec.form[0] == PIECEWISE
                                 for b in spec.form[1]}))
     inputs = _inputs_of([spec.form for spec in specs], len(models), breakpoints)
-    tyred = [spec.tyres is not None for spec in specs]
     tyres = (np.array([spec.tyres if spec.tyres is not None else NO_TYRES for spec in specs])
-             if any(tyred) else None)
+             if any(spec.tyres is not None for spec in specs) else None)
+    motored = [spec.motors is not None for spec in specs]
+    if any(motored) and not all(motored):
+        first = motored.index(not motored[0])
+        raise ConfigError(f"robots[{first}]", Text(type(models[first]).__name__),
+                          "models all with DC motors or all without (the inputs of one batch "
+                          "are all motor commands or all wrenches)")
+    motors = np.array([spec.motors for spec in specs]) if all(motored) else None
     return (RobotBatch.from_robots([model.robot for model in models]),
             np.array([spec.parameters for spec in specs]), np.array([spec.stiff for spec in specs]),
-            inputs, tyres)
+            inputs, tyres, motors)
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,6 +386,11 @@ class BatchResult:
         if self.models is not None:  # the model's own equations and signals
             spec = self.models[index].kernel_spec()
             u, v, r = states[:, 3], states[:, 4], states[:, 5]
+            if spec.motors is not None:  # the input is their commands: their wrench instead
+                kind, times, values = spec.form
+                commands = np.array([input_at(kind, times, values, float(ti))
+                                     for ti in t]).reshape(-1, 4)
+                tau = np.column_stack(equations.motor_wrench(spec.motors, *commands.T, u, v, r))
             if spec.tyres is not None:
                 tau = tau + np.column_stack(equations.tyre_wrench(spec.tyres, u, v, r))
             zeta_dot = np.column_stack(equations.body_acceleration(
@@ -472,9 +480,10 @@ def simulate_batch(
         (``wrench`` None): rigid bodies with built-in inputs, and omni,
         mecanum, reduced differential, skid-steer and sliding-differential
         drives with wheel torques given as a constant, piecewise or table
-        schedule within the limits; a robot's trajectory then carries its
+        schedule within the limits, or with quasi-static DC motors (all the
+        models of a batch or none); a robot's trajectory then carries its
         model's wheel signals, and models that share one input (equal by
-        value) and have no tyres run on the vectorised kernel.
+        value) with neither tyres nor motors run on the vectorised kernel.
     eta0, zeta0 : array (3,) or (N, 3)
         Initial poses (m, m, rad) and body velocities (m/s, m/s, rad/s),
         shared or per robot.
@@ -550,10 +559,11 @@ def simulate_batch(
         check_start(name, start)
     x0 = np.column_stack(list(starts.values()))
     if models is None:
-        inputs, tyres = _pack_inputs(wrench, count), None
+        inputs, tyres, motors = _pack_inputs(wrench, count), None, None
         params = batch.parameter_rows()
     else:  # x0's velocities: a differential drive's v is set to exactly 0
-        batch, params, model_stiff, inputs, tyres = _model_batch(list(models), x0[:, 3:])
+        batch, params, model_stiff, inputs, tyres, motors = _model_batch(list(models),
+                                                                          x0[:, 3:])
         _warn_stability(models, duration, dt, method, implicit_damping)
     grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
                           inputs.breakpoints)
@@ -571,7 +581,7 @@ def simulate_batch(
     bad_indices = np.full(count, -1, dtype=np.int64)
     channel_codes = np.array(channels, dtype=np.int64)
     redo = np.ones(count, dtype=bool)
-    if inputs.shared is not None and not implicit_damping and tyres is None:
+    if inputs.shared is not None and not implicit_damping and tyres is None and motors is None:
         redo = _vector_passes(kernels, SCHEME_CODES[method], params, inputs, x0, grid,
                               save == "every", channel_codes, (states, final, low, high))
     if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
@@ -585,7 +595,8 @@ def simulate_batch(
             kernels.integrate_batch, SCHEME_CODES[method], implicit_damping, params[index],
             implicit_inverse(stiff, grid.dt), implicit_inverse(stiff, last),
             stiff, inputs.kinds[index], inputs.times[index], inputs.counts[index],
-            inputs.values[index], None if tyres is None else tyres[index], x0[index],
+            inputs.values[index], None if tyres is None else tyres[index],
+            None if motors is None else motors[index], x0[index],
             *kernels.kernel_grid(grid), grid.stride,
             save == "every",
             channel_codes, *sub,

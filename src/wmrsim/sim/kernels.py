@@ -458,20 +458,33 @@ def _tyre_values(row):
             row[10], row[11], row[12], row[13], row[14], row[15], row[16])
 
 
-def _batch_integrator(tyred):
-    """Compile :func:`integrate_batch` without or with tyre friction (a constant of the copy)."""
+@njit(cache=True, inline="always")
+def _motor_values(row):
+    """A kernel's ``motors`` tuple from a row of an array (see :func:`_values`)."""
+    return (row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8], row[9],
+            row[10], row[11], row[12], row[13], row[14], row[15], row[16], row[17], row[18],
+            row[19], row[20], row[21], row[22], row[23], row[24], row[25], row[26], row[27],
+            row[28], row[29], row[30], row[31], row[32], row[33], row[34], row[35], row[36],
+            row[37], row[38], row[39], row[40], row[41], row[42], row[43], row[44], row[45],
+            row[46], row[47])
+
+
+def _batch_integrator(tyred, motored):
+    """Compile :func:`integrate_batch` without or with tyre friction and motors (constants
+    of the copy)."""
 
     @njit(cache=True, nogil=True, parallel=True)
     def integrate(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
-                  in_counts, in_values, tyre_rows, x0, dt, duration, n, snap_steps, snap_times,
-                  stride, save_every, channels, states, final, low, high, bad_steps,
+                  in_counts, in_values, tyre_rows, motor_rows, x0, dt, duration, n, snap_steps,
+                  snap_times, stride, save_every, channels, states, final, low, high, bad_steps,
                   bad_indices, cancel):
-        """The loop of :func:`integrate_batch` for this tyre option."""
+        """The loop of :func:`integrate_batch` for these options."""
         n_robots = x0.shape[0]
         n_channels = channels.shape[0]
         for i in prange(n_robots):
             p = _values(params[i])
             tyres = _tyre_values(tyre_rows[i]) if tyred else NO_TYRES
+            motors = _motor_values(motor_rows[i]) if motored else NO_MOTORS
             m, m_last, stiff_i = _rows(solve[i]), _rows(solve_last[i]), _rows(stiff[i])
             kind = kinds[i]
             count = in_counts[i]
@@ -507,7 +520,7 @@ def _batch_integrator(tyred):
                 nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p,
                                                        m_last if step == n - 1 else m, stiff_i, h,
                                                        x, y, psi, u, v, r, c, s, f1, f2, f4,
-                                                       tyred, tyres, False, NO_MOTORS)[:8]
+                                                       tyred, tyres, motored, motors)[:8]
                 if (step + 1) % RESYNC == 0:
                     c, s = math.cos(npsi), math.sin(npsi)
                 bad = _first_bad(nx, ny, npsi, nu, nv, nr)
@@ -535,13 +548,14 @@ def _batch_integrator(tyred):
 
 
 #: :func:`integrate_batch` compiled without and with tyre friction.
-_BATCH_INTEGRATORS = {False: _batch_integrator(False), True: _batch_integrator(True)}
+_BATCH_INTEGRATORS = {(tyred, motored): _batch_integrator(tyred, motored)
+                      for tyred in (False, True) for motored in (False, True)}
 
 
 def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
-                    in_counts, in_values, tyre_rows, x0, dt, duration, n, snap_steps, snap_times,
-                    stride, save_every, channels, states, final, low, high, bad_steps,
-                    bad_indices, cancel):
+                    in_counts, in_values, tyre_rows, motor_rows, x0, dt, duration, n, snap_steps,
+                    snap_times, stride, save_every, channels, states, final, low, high,
+                    bad_steps, bad_indices, cancel):
     """Integrate N robots in parallel over a shared time grid (:func:`kernel_grid`).
 
     Robot ``i`` has its parameter row ``params[i]`` (the layout of
@@ -549,7 +563,8 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     ``solve_last[i]``, ``stiff[i]``, and its own input: ``kinds[i]`` with the
     first ``in_counts[i]`` rows of ``in_times[i]`` and ``in_values[i]``, to
     which ``tyre_rows[i]`` (None, or an (N, 17) array of :func:`tyre_wrench`'s
-    tuples) adds tyre friction.
+    tuples) adds tyre friction; with ``motor_rows`` (None, or (N, 48) of
+    :func:`motor_wrench`'s tuples) the input is each robot's motor commands.
     With ``save_every`` the state is written to ``states[i, row]`` every
     ``stride``-th step and at the end; always, ``final[i]`` gets the last good
     state and ``low[i, k]`` / ``high[i, k]`` the running minimum and maximum
@@ -558,12 +573,13 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     the component; its later rows are NaN. A robot stops early when
     ``cancel[0]`` is set (looked at every ``CANCEL_MASK + 1`` steps).
     """
-    return _BATCH_INTEGRATORS[tyre_rows is not None](
+    count = len(x0)
+    return _BATCH_INTEGRATORS[tyre_rows is not None, motor_rows is not None](
         scheme, implicit, params, solve, solve_last, stiff, kinds, in_times, in_counts,
-        in_values, np.zeros((len(x0), 17)) if tyre_rows is None else tyre_rows, x0, dt,
-        duration, n, snap_steps, snap_times, stride, save_every, channels, states, final, low,
-        high, bad_steps, bad_indices, cancel)
-
+        in_values, np.zeros((count, 17)) if tyre_rows is None else tyre_rows,
+        np.zeros((count, MOTOR_FIELDS * MOTOR_SLOTS)) if motor_rows is None else motor_rows,
+        x0, dt, duration, n, snap_steps, snap_times, stride, save_every, channels, states,
+        final, low, high, bad_steps, bad_indices, cancel)
 
 
 #: Robots per block of the vectorised batch kernel: a block's state fits in the L1/L2 cache.
