@@ -312,3 +312,27 @@ def test_a_fleet_driven_by_dc_motors_equals_each_model_s_reference_run():
             duration=1.0, dt=1e-3, method="rk4", engine="python"))
         assert_same(result.trajectory(i), reference)
         _extras_agree(result.trajectory(i), reference)
+
+
+def test_a_fleet_sharing_one_motor_command_and_the_slip_check():
+    """One model repeated (the same voltages for all): trajectory(i) of the shared command;
+    a differential drive's mu is checked per trajectory, stop_on_slip refused by name."""
+    from wmrsim import DCMotor, DifferentialDrive, MotorDrive, SimulationOptions, differential
+
+    layout = differential()
+    motor = DCMotor(torque_constant=0.05, back_emf_constant=0.05, resistance=1.0,
+                    gear_ratio=20.0)
+    shared = DifferentialDrive(OFFSET_ROBOT, layout, MotorDrive(layout, motor,
+                                                                voltages=[6.0, 8.0]))
+    result = simulate_batch([shared, shared], duration=1.0, dt=0.01, method="rk4")
+    reference = shared.simulate(options=SimulationOptions(duration=1.0, dt=0.01, method="rk4",
+                                                          engine="python"))
+    assert_same(result.trajectory(1), reference)
+    slipping = DifferentialDrive(Robot(mass=10.0, inertia=0.3, com=(0.05, 0.0), viscous=0.5),
+                                 layout, [-0.5, 0.9], mu=0.05)
+    batch = simulate_batch([slipping], duration=3.0, dt=0.01, method="rk4")
+    with pytest.warns(WmrsimWarning, match="no-slip assumption broken"):
+        assert batch.trajectory(0).warnings
+    stopping = DifferentialDrive(OFFSET_ROBOT, layout, [-0.5, 0.9], mu=0.05, stop_on_slip=True)
+    with pytest.raises(ConfigError, match=r"robots\[0\].stop_on_slip"):
+        simulate_batch([stopping], duration=1.0, dt=0.01)

@@ -185,3 +185,13 @@ def test_a_schedule_sampled_at_many_times_equals_one_call_per_time():
                      Schedule.sine([0.1, 0.2], [0.3, 0.1], [2.0, 3.0], [0.5, 0.0], 2, "N m")):
         one_by_one = np.array([schedule(float(t)) for t in times])
         np.testing.assert_allclose(schedule.sample(times), one_by_one, rtol=0, atol=1e-15)
+
+
+def test_sampling_a_schedule_at_bad_times_names_times():
+    from wmrsim.sim.inputs import Schedule
+
+    schedule = Schedule.table([0.0, 1.0], [[0.0], [1.0]], 1, "N m")
+    assert schedule.sample([0.5]).flags.writeable
+    for bad in (None, "abc", [[0.1, 0.2]], [float("nan")], [1 + 2j]):
+        with pytest.raises(ConfigError, match="times"):
+            schedule.sample(bad)

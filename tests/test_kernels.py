@@ -142,3 +142,38 @@ def test_the_vector_width_follows_the_cpu_and_the_opt_out(tmp_path):
     assert wide() == has_avx512
     assert not wide(WMRSIM_VECTOR_WIDTH="256")
     assert not wide(NUMBA_CPU_NAME="generic")
+
+
+def test_refusals_of_the_compiled_path_say_what_it_cannot_run():
+    from wmrsim import DCMotor, DifferentialDrive, HolonomicDrive, MotorDrive, SimulationOptions
+    from wmrsim.physics.wheels import differential, mecanum_4
+    from wmrsim.sim.inputs import Schedule
+
+    options = SimulationOptions(duration=0.1, dt=0.01, method="rk4", engine="compiled")
+    sine = Schedule.sine([0.1] * 4, [0.1] * 4, [1.0] * 4, [0.0] * 4, 4, "N m")
+    limited = mecanum_4(torque_limit=0.05)
+    inductive = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                        inductance=1e-3, gear_ratio=50.0)
+    cases = [(HolonomicDrive(OFFSET_ROBOT, mecanum_4(), sine), "sine torque schedule"),
+             (HolonomicDrive(OFFSET_ROBOT, limited, [0.1, 0.0, 0.0, 0.0]),
+              "0.1 N m at wheel 1, beyond its limit 0.05"),
+             (DifferentialDrive(OFFSET_ROBOT, differential(), MotorDrive(
+                 differential(), inductive, voltages=[1.0, 1.0])), "inductance"),
+             (DifferentialDrive(OFFSET_ROBOT, differential(), [0.1, 0.1], form="multiplier"),
+              "multiplier form")]
+    for model, reason in cases:
+        with pytest.raises(ConfigError, match=reason):
+            model.simulate(options=options)
+    with pytest.raises(ConfigError, match="wheel_torques.*2 channels"):
+        DifferentialDrive(OFFSET_ROBOT, differential(), Schedule.constant([0.1] * 3, 3, "N m"))
+
+
+def test_an_unknown_vector_width_is_ignored_with_a_warning(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "WMRSIM_VECTOR_WIDTH": "128", "NUMBA_CACHE_DIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", "import wmrsim.sim.kernels"], env=env,
+                          capture_output=True, text=True, check=True)
+    assert "WMRSIM_VECTOR_WIDTH='128' is neither 256 nor 512" in done.stderr

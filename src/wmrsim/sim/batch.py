@@ -276,22 +276,29 @@ def _inputs_of(forms: list[tuple[int, np.ndarray, np.ndarray]], n: int,
 
 
 def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
-        RobotBatch, np.ndarray, np.ndarray, _Inputs, np.ndarray | None, np.ndarray | None]:
-    """The kernels' view of a list of models: their robots, parameter rows, friction blocks,
+        np.ndarray, np.ndarray, _Inputs, np.ndarray | None, np.ndarray | None]:
+    """The kernels' view of a list of models: their parameter rows, friction blocks,
     inputs, tyres and motors (None when no model has any); a model the kernels cannot run,
     or a differential drive started sideways, is an error naming it."""
     from wmrsim.sim.kernels import NO_TYRES
     from wmrsim.sim.models import NO_SLIP_TOLERANCE, DifferentialDrive
 
-    specs = []
+    specs, known = [], {}
     for i, model in enumerate(models):
-        spec = model.kernel_spec()
+        spec = known.get(id(model)) or model.kernel_spec()  # a fleet often repeats a model
+        known[id(model)] = spec
         if spec is None:
-            raise ConfigError(f"robots[{i}]", Text(type(model).__name__),
+            raise ConfigError(f"robots[{i}]", Text(f"{type(model).__name__} with "
+                                                   f"{model.kernel_refusal()}"),
                               "a model the compiled kernels run: a rigid body with a built-in "
                               "input, or a wheel drive with torques given as a constant, "
-                              "piecewise or table schedule within the limits (no motors, "
-                              "no sine; a differential drive in its reduced form)")
+                              "piecewise or table schedule within the limits or quasi-static "
+                              "motors (a differential drive in its reduced form)")
+        if getattr(model, "stop_on_slip", False):
+            raise ConfigError(f"robots[{i}].stop_on_slip", True,
+                              "False in a batch (a robot cannot stop alone at its first slip "
+                              "there); result.trajectory(i) warns where |F_lat| > mu m g, or "
+                              "run it alone with model.simulate")
         if isinstance(model, DifferentialDrive):
             if abs(zeta0[i, 1]) > NO_SLIP_TOLERANCE * (1.0 + abs(zeta0[i, 0])):
                 raise ConfigError(f"zeta0[{i}][1]", float(zeta0[i, 1]),
@@ -310,9 +317,8 @@ def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
                           "models all with DC motors or all without (the inputs of one batch "
                           "are all motor commands or all wrenches)")
     motors = np.array([spec.motors for spec in specs]) if all(motored) else None
-    return (RobotBatch.from_robots([model.robot for model in models]),
-            np.array([spec.parameters for spec in specs]), np.array([spec.stiff for spec in specs]),
-            inputs, tyres, motors)
+    return (np.array([spec.parameters for spec in specs]),
+            np.array([spec.stiff for spec in specs]), inputs, tyres, motors)
 
 
 @dataclass(frozen=True, eq=False)
@@ -362,6 +368,27 @@ class BatchResult:
         """Final body velocities (N, 3): m/s, m/s, rad/s."""
         return self.final[:, 3:]
 
+    @staticmethod
+    def _model_trajectory(model: Any, t: np.ndarray, states: np.ndarray, meta: dict
+                          ) -> Trajectory:
+        """A model's stored rows through its own equations and signals (and, for a
+        differential drive with ``mu``, its slip check)."""
+        spec = model.kernel_spec()
+        kind, times, values = spec.form
+        u, v, r = states[:, 3], states[:, 4], states[:, 5]
+        inputs = np.array([input_at(kind, times, values, float(ti)) for ti in t]).reshape(-1, 4)
+        if spec.motors is not None:  # the input is their commands: their wrench instead
+            tau = np.column_stack(equations.motor_wrench(spec.motors, *inputs.T, u, v, r))
+        else:
+            tau = inputs[:, :3]
+        if spec.tyres is not None:
+            tau = tau + np.column_stack(equations.tyre_wrench(spec.tyres, u, v, r))
+        zeta_dot = np.column_stack(equations.body_acceleration(
+            spec.parameters, u, v, r, tau[:, 0], tau[:, 1], tau[:, 2]))
+        trajectory = model.compiled_trajectory(t, states, tau, zeta_dot, **meta)
+        checked = getattr(model, "_checked_slip", None)
+        return trajectory if checked is None else checked(trajectory)
+
     def trajectory(self, index: int) -> Trajectory:
         """Robot ``index`` as a :class:`~wmrsim.sim.trajectory.Trajectory`.
 
@@ -379,23 +406,12 @@ class BatchResult:
         good = np.all(np.isfinite(self.states[index]), axis=1)
         states = self.states[index][good]
         t = self.t[good]
-        tau = np.array([wrench_at(kinds[index], times[index, :count], values[index, :count],
-                                  float(ti)) for ti in t]).reshape(-1, 3)
         status = "failed" if self.failed[index] else "success"
         meta = {"method": self.method, "status": status, "name": f"robot-{index}"}
-        if self.models is not None:  # the model's own equations and signals
-            spec = self.models[index].kernel_spec()
-            u, v, r = states[:, 3], states[:, 4], states[:, 5]
-            if spec.motors is not None:  # the input is their commands: their wrench instead
-                kind, times, values = spec.form
-                commands = np.array([input_at(kind, times, values, float(ti))
-                                     for ti in t]).reshape(-1, 4)
-                tau = np.column_stack(equations.motor_wrench(spec.motors, *commands.T, u, v, r))
-            if spec.tyres is not None:
-                tau = tau + np.column_stack(equations.tyre_wrench(spec.tyres, u, v, r))
-            zeta_dot = np.column_stack(equations.body_acceleration(
-                spec.parameters, u, v, r, tau[:, 0], tau[:, 1], tau[:, 2]))
-            return self.models[index].compiled_trajectory(t, states, tau, zeta_dot, **meta)
+        if self.models is not None:
+            return self._model_trajectory(self.models[index], t, states, meta)
+        tau = np.array([wrench_at(kinds[index], times[index, :count], values[index, :count],
+                                  float(ti)) for ti in t]).reshape(-1, 3)
         robot = self.robots.robot(index)
         zeta_dot = forward_dynamics(robot, states[:, 3:], tau)
         return Trajectory(t, states[:, :3], states[:, 3:], zeta_dot, tau, robot=robot, **meta)
@@ -446,8 +462,11 @@ def _warn_stability(models: tuple[Any, ...], duration: float, dt: float, method:
     options = SimulationOptions(duration=duration, dt=dt, method=method,
                                 implicit_damping=implicit)
     concerned: dict[str, list[int]] = {}
+    notes_of: dict[int, list[str]] = {}
     for i, model in enumerate(models):
-        for note in model.stability_notes(options):
+        if id(model) not in notes_of:
+            notes_of[id(model)] = model.stability_notes(options)
+        for note in notes_of[id(model)]:
             concerned.setdefault(note, []).append(i)
     for note, which in concerned.items():
         warnings.warn(f"{len(which)} of {len(models)} models (first: robots[{which[0]}]): "
@@ -562,8 +581,7 @@ def simulate_batch(
         inputs, tyres, motors = _pack_inputs(wrench, count), None, None
         params = batch.parameter_rows()
     else:  # x0's velocities: a differential drive's v is set to exactly 0
-        batch, params, model_stiff, inputs, tyres, motors = _model_batch(list(models),
-                                                                          x0[:, 3:])
+        params, model_stiff, inputs, tyres, motors = _model_batch(list(models), x0[:, 3:])
         _warn_stability(models, duration, dt, method, implicit_damping)
     grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
                           inputs.breakpoints)

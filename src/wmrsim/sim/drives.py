@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.physics.drivetrain import motors_for
 from wmrsim.physics.robot import Robot
 from wmrsim.physics.skid_steer import (
@@ -134,6 +134,10 @@ class Torques(TorqueSource):
                 for m in self.motors])
         #: The built-in schedule the torques come from (None for any other callable).
         self.schedule = torques if isinstance(torques, Schedule) else None
+        if self.schedule is not None and self.schedule.width != n:
+            raise ConfigError("wheel_torques", Text(f"a schedule of {self.schedule.width} "
+                                                    "channels"),
+                              f"{n} channels, one torque per wheel (N m) in the layout's order")
         if callable(torques):
             self._source = torques
         else:
@@ -199,6 +203,33 @@ def wheel_signals(layout: WheelLayout, law: TorqueSource, t: np.ndarray, eta: np
     return out
 
 
+def kernel_refusal(source: TorqueSource) -> str:
+    """Why the compiled kernels cannot run these wheel torques ("" when they can)."""
+    if hasattr(source, "kernel_motors"):  # a motor drive
+        if source.kernel_motors() is not None:
+            return ""
+        if getattr(source, "_dynamic", False):
+            return "motors with inductance (their currents are states of the run)"
+        if getattr(source, "loop", None) is not None:
+            return "a speed loop (its integrators are states of the run)"
+        if getattr(source, "schedule", None) is None:
+            return "a motor command given as a callable"
+        return f"motors on {len(source.layout)} wheels (the kernels take up to four)"
+    schedule = getattr(source, "schedule", None)
+    if not isinstance(source, Torques) or schedule is None:
+        return "wheel torques given as a callable (a control law or user function)"
+    if schedule.kind == SINE:
+        return ("a sine torque schedule (H^T of per-wheel sines is no built-in wrench; "
+                "give it as a table)")
+    reach = np.abs(schedule.values).max(axis=0)
+    over = np.flatnonzero(reach > source._limits)
+    if over.size:
+        i = int(over[0])
+        return (f"torques reaching {reach[i]:g} N m at wheel {i + 1}, beyond its limit "
+                f"{source._limits[i]:g} N m (clipping is not linear)")
+    return ""
+
+
 def schedule_wrench_form(source: TorqueSource, h_t: np.ndarray
                          ) -> tuple[int, np.ndarray, np.ndarray] | None:
     """Wheel torques as a body-wrench schedule ``(kind, times, values)`` for the kernels.
@@ -208,11 +239,9 @@ def schedule_wrench_form(source: TorqueSource, h_t: np.ndarray
     commutes with the schedule's interpolation). None for sines, callables,
     motors or torques the limits would clip (clipping is not linear).
     """
-    schedule = getattr(source, "schedule", None)
-    if not isinstance(source, Torques) or schedule is None or schedule.kind == SINE:
+    if not isinstance(source, Torques) or kernel_refusal(source):
         return None
-    if np.any(np.abs(schedule.values).max(axis=0) > source._limits):
-        return None
+    schedule = source.schedule
     return schedule.kind, schedule.times, schedule.values @ h_t.T
 
 

@@ -35,6 +35,7 @@ from wmrsim.errors import ConfigError, Text
 from wmrsim.validation import (
     call_user,
     finite_vector,
+    floats,
     plain,
     strictly_increasing_times,
     user_vector,
@@ -218,9 +219,12 @@ class Schedule:
         round-off), evaluated for all of them at once: for the signals of a
         long run, where one call per stored row would cost more than the run.
         """
-        t = np.asarray(times, dtype=float).reshape(-1)
+        t = floats("times", times, "a 1-D array of finite times, s")
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            what = f"an array of shape {t.shape}" if t.ndim != 1 else "a time that is not finite"
+            raise ConfigError("times", Text(what), "a 1-D array of finite times, s")
         if self.kind == CONSTANT:
-            return np.broadcast_to(self.values[0], (t.size, self.width))
+            return np.repeat(self.values[:1], t.size, axis=0)
         if self.kind == SINE:
             offset, amplitude, omega, phase = self.values
             return offset + amplitude * np.sin(np.outer(t, omega) + phase)

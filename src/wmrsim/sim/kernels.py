@@ -89,8 +89,10 @@ def wide_vectors() -> bool:
     (``numba.config.CPU_FEATURES``: the host's features and
     ``-prefer-256-bit``), so other numba code in the process gets the same
     preference. It is left alone when the user set ``NUMBA_CPU_NAME`` or
-    ``NUMBA_CPU_FEATURES``, set ``WMRSIM_VECTOR_WIDTH=256``, or numba compiled
-    something before this module loaded. Results are equal to 1e-12 whatever
+    ``NUMBA_CPU_FEATURES``, set ``WMRSIM_VECTOR_WIDTH=256`` (any value but
+    256, 512 or nothing is ignored with a warning), or numba's CPU target was
+    set up before this module loaded (by compiling, or even decorating, a
+    function). Results are equal to 1e-12 whatever
     the width; bit-identical only on the same kind of CPU with the same setting.
     """
     from numba.core import config, registry
@@ -102,7 +104,16 @@ def wide_vectors() -> bool:
     if config.CPU_FEATURES is not None or config.CPU_NAME is not None:
         return "-prefer-256-bit" in (config.CPU_FEATURES or "")
     started = "_toplevel_target_context" in vars(registry.cpu_target)  # codegen made already
-    if os.environ.get(VECTOR_WIDTH_VARIABLE, "").strip() == "256" or started:
+    asked = os.environ.get(VECTOR_WIDTH_VARIABLE, "").strip()
+    if asked not in ("", "256", "512"):
+        import warnings
+
+        from wmrsim.errors import WmrsimWarning
+
+        warnings.warn(f"{VECTOR_WIDTH_VARIABLE}={asked!r} is neither 256 nor 512: ignored "
+                      "(set 256 to keep LLVM's choice of vector width, 512 or nothing for "
+                      "512-bit vectors where the CPU has them)", WmrsimWarning, stacklevel=2)
+    if asked == "256" or started:
         return False
     config.CPU_FEATURES = features + ",-prefer-256-bit"
     return True

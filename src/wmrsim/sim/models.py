@@ -65,6 +65,7 @@ from wmrsim.sim.drives import (
     TorqueLaw,
     TorqueSource,
     WheelDrive,
+    kernel_refusal,
     schedule_wrench_form,
     torque_law,
 )
@@ -384,8 +385,12 @@ class Model(ABC):
 
     def kernel_spec(self) -> KernelSpec | None:
         """The model as the compiled kernels run it, or None when they cannot (then only
-        the reference path runs it, and batches refuse it)."""
+        the reference path runs it, and batches refuse it: :meth:`kernel_refusal` says why)."""
         return None
+
+    def kernel_refusal(self) -> str:
+        """Why the compiled kernels cannot run this model, "" when they can."""
+        return "" if self.kernel_spec() is not None else "a model without a compiled kernel"
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
                             accels: np.ndarray, **meta: object) -> Trajectory:
@@ -550,6 +555,14 @@ class RigidBody(Model):
         return (options.method in SCHEME_CODES and options.frame == "body"
                 and self.kernel_spec() is not None)
 
+    def kernel_refusal(self) -> str:
+        if self.kernel_spec() is not None:
+            return ""
+        source = _wheel_source(self.wrench)
+        if source is not None:
+            return kernel_refusal(source)
+        return "an input given as a callable"
+
     def kernel_spec(self) -> KernelSpec | None:
         motors = self.wrench.kernel_motors()
         form = self.wrench.kernel_form() if motors is None else motors[0]
@@ -570,10 +583,15 @@ class RigidBody(Model):
     def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
               ) -> tuple[np.ndarray, np.ndarray]:
         if options.engine == "compiled" and not self._compiled_eligible(options):
+            why = self.kernel_refusal() or (
+                f"method {options.method}" if options.method not in SCHEME_CODES
+                else f"frame {options.frame}")
             raise self._refuse(
                 "engine", options.engine,
-                "'auto' or 'python' here: the compiled path covers the fixed-step methods in "
-                "the body frame with a built-in input (constant, piecewise, sine or table)",
+                f"'auto' or 'python' here ({why}): the compiled path covers the fixed-step "
+                "methods in the body frame with a built-in input (a wrench: constant, "
+                "piecewise, sine or table; wheel torques: constant, piecewise or table within "
+                "the limits; quasi-static motors: volts or duty cycles)",
             )
         self.check_storage(options)
         self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
@@ -852,10 +870,11 @@ class DifferentialDrive(Model):
             raise self._refuse("frame", options.frame, "'body': the no-slip constraint is "
                                "written in body axes")
         if options.engine == "compiled" and not self._compiled_eligible(options):
-            raise self._refuse("engine", options.engine, "'auto' or 'python' here: the compiled "
-                               "path covers the reduced form with a fixed-step method and "
-                               "wheel torques given as a constant, piecewise or table schedule "
-                               "within the wheels' limits")
+            why = self.kernel_refusal() or f"method {options.method}"
+            raise self._refuse("engine", options.engine, f"'auto' or 'python' here ({why}): the "
+                               "compiled path covers the reduced form with a fixed-step method "
+                               "and wheel torques given as a constant, piecewise or table "
+                               "schedule within the wheels' limits, or quasi-static motors")
         self.check_storage(options)
         self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
         eta0, zeta0 = _initial_state(eta0, zeta0)
@@ -938,6 +957,11 @@ class DifferentialDrive(Model):
 
     def _compiled_eligible(self, options: SimulationOptions) -> bool:
         return options.method in SCHEME_CODES and self.kernel_spec() is not None
+
+    def kernel_refusal(self) -> str:
+        if self.form != "reduced":
+            return "the multiplier form (the kernels run the reduced form)"
+        return kernel_refusal(self.wheel_torques)
 
     def kernel_spec(self) -> KernelSpec | None:
         """The reduced model as the rigid body's kernels run it: ``S (S^T D S)^-1 S^T`` in
