@@ -85,6 +85,7 @@ def test_the_fingerprint_covers_every_module_the_kernels_import_from():
                 if isinstance(node, ast.ImportFrom) and node.module
                 and node.module.startswith("wmrsim") and id(node) not in typing_only}
     imported.discard("wmrsim._jit")  # the registry of jitable functions, no physics
+    imported.discard("wmrsim.errors")  # the warning class of the vector-width choice
     assert imported <= set(kernels.INLINED_MODULES), imported - set(kernels.INLINED_MODULES)
 
 
