@@ -203,7 +203,7 @@ def bench_models(dt: float, steps: int = 200_000) -> dict:
 def bench_cli() -> dict:
     """Wall time of `wmrsim run` (default scenario): cold (no compiled cache) and warm."""
     script = shutil.which("wmrsim") or str(Path(sys.executable).with_name("wmrsim"))
-    cache = Path(wmrsim.__file__).with_name("__pycache__")
+    cache = roofline.kernels.cache_folder() or Path(wmrsim.__file__).with_name("__pycache__")
     with tempfile.TemporaryDirectory() as folder:
         def run(*extra: str) -> float:
             start = time.perf_counter()

@@ -21,7 +21,7 @@ END = "<!-- end of performance-table -->"
 
 def _m(value: float) -> str:
     """A rate in millions (two significant digits below ten million)."""
-    return f"{value / 1e6:.2g} million" if value < 1e7 else f"{value / 1e6:.1f} million"
+    return f"{value / 1e6:#.2g} million" if value < 1e7 else f"{value / 1e6:.1f} million"
 
 
 def _e8(value: float) -> str:
@@ -36,12 +36,14 @@ def table(results: dict) -> str:
     top, first = results["roofline"], results["first_call_s"]
     rk4, semi = batch["rk4"], batch["semi-implicit-euler"]
     mj_single = (f"MuJoCo `mj_step` RK4: {mj['steps_per_s_rk4'] / 1e6:.2f} million "
-                 f"(×{ratios['rk4_single_vs_mj_step']:.0f})" if mj["available"] else "")
+                 f"(wmrsim {ratios['rk4_single_vs_mj_step']:.0f}× faster); "
+                 if mj["available"] else "")
     mj_batch = (f"`mujoco.rollout` RK4: {_m(mj['rollout_robot_steps_per_s_rk4']['10000'])} "
-                f"(×{ratios['rk4_batch_10000_vs_rollout']:.0f})" if mj["available"] else "")
+                f"(wmrsim {ratios['rk4_batch_10000_vs_rollout']:.0f}× faster)"
+                if mj["available"] else "")
     rows = [
         ("one trajectory, rk4, every step stored", f"{_m(single['rk4'])} steps/s",
-         f"{mj_single}; naive NumPy loop: "
+         f"{mj_single}naive NumPy loop: "
          f"{results['naive_python_lecture_loop_steps_per_s'] / 1e6:.2f} million"),
         ("one trajectory, semi-implicit-euler / euler",
          f"{single['semi-implicit-euler'] / 1e6:.1f} / {single['euler'] / 1e6:.1f} million "
@@ -54,7 +56,7 @@ def table(results: dict) -> str:
          f"{_e8(rk4['1000 final'])} / {_e8(rk4['100000 final'])}",
          f"N = 100 000 at {ratios['rk4_batch_100000_vs_10000']:.2f} of N = 10 000"),
         ("batch semi-implicit-euler, N = 10 000", f"{_e8(semi['10000 final'])} robot-steps/s",
-         f"×{ratios['semi_implicit_vs_rk4_batch_10000']:.1f} rk4"),
+         f"{ratios['semi_implicit_vs_rk4_batch_10000']:.1f}× the rk4 rate"),
         ("batch rk4 against the machine's peak",
          f"{top['batch_rk4_10000_flop_per_s'] / 1e9:.0f} GFLOP/s "
          f"({top['flops_per_robot_step']['rk4']} flops a robot-step)",
@@ -63,13 +65,18 @@ def table(results: dict) -> str:
          f"({top['batch_rk4_10000_fraction_of_peak']:.0%} of it)"),
     ]
     for name, rate in results["models_steps_per_s"].items():
-        rows.append((f"compiled model: {name}, rk4", f"{_m(rate)} steps/s", ""))
+        note = ("a piecewise input searches its switch times at each stage"
+                if "piecewise" in name else "")
+        rows.append((f"compiled model: {name}, rk4, every step stored", f"{_m(rate)} steps/s",
+                     note))
     rows.append(("first call: compile / load from cache",
                  f"{first['single_compile_s']:.1f} s / {first['single_cache_load_s']:.2f} s "
                  "(one trajectory)",
-                 f"batch: {first['batch_compile_s']:.1f} s / {first['batch_cache_load_s']:.2f} s "
-                 "more"))
-    lines = ["| measure (dt = 1 ms, m = 10 kg, offset centre of mass) | wmrsim | reference |",
+                 f"the first simulate_batch after it: {first['batch_compile_s']:.1f} s / "
+                 f"{first['batch_cache_load_s']:.2f} s more (both include importing numba)"))
+    lines = ["| measure (dt = 1 ms; one robot m = 10 kg with an offset centre of mass, batch "
+             "robots m 5–15 kg, I 0.05–0.5 kg m², random offsets and friction) | wmrsim | "
+             "reference |",
              "| --- | --- | --- |"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     return "\n".join(lines)

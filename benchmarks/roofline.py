@@ -101,7 +101,8 @@ print(json.dumps(out))
 
 def flops_per_robot_step() -> dict[str, int]:
     """Additions, subtractions, multiplications and divisions in one step of the vectorised
-    kernel (the per-step divergence and range checks are comparisons, not counted)."""
+    kernel (the divergence check's sum of magnitudes is counted; abs, max and the
+    comparisons are not)."""
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     out = subprocess.run([sys.executable, "-c", _COUNT_FLOPS], env=env, check=True,
                          capture_output=True, text=True).stdout
@@ -139,5 +140,6 @@ def first_call_seconds() -> dict[str, float]:
 
 
 def vector_width() -> int:
-    """Bits of the vectors LLVM was told to prefer for the kernels in this process."""
+    """Bits of the vectors LLVM was told to prefer for the kernels in this process (256 is
+    LLVM's own choice, which is 128 on a CPU without AVX)."""
     return 512 if kernels.WIDE_VECTORS else 256

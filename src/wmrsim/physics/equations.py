@@ -147,8 +147,9 @@ def motor_wrench(motors, c0, c1, c2, c3, u, v, r):
     ``motors`` holds :data:`MOTOR_FIELDS` numbers per slot: the wheel's row of
     ``H`` (3), ``k_t``, ``k_e``, ``R``, ``N``, ``eta``, the current limit, the
     command's scale (1 for volts, the supply voltage for duty cycles), the
-    voltage limit and the wheel's torque limit (an unused slot has zero
-    ``H``). Each wheel: ``phidot = H_i zeta``, ``V = clip(scale c, +-V_max)``,
+    voltage limit and the wheel's torque limit (48 numbers; an unused slot
+    has zero ``H``, scale and limits and a nonzero ``R``, so its current is
+    0 rather than 0/0). Each wheel: ``phidot = H_i zeta``, ``V = clip(scale c, +-V_max)``,
     :func:`quasi_static_current` clipped to the current limit,
     :func:`gearbox_torque` clipped to the torque limit (SPEC, "Drive train").
     """
@@ -198,8 +199,9 @@ TYRE_SLOTS = 4
 def tyre_wrench(tyres, u, v, r):
     """The tyres' friction as a body wrench: ``sum_i [F_long, F_lat, x F_lat - y F_long]_i``.
 
-    ``tyres = (1 / eps, x_1, y_1, k_long_1, k_lat_1, x_2, ...)`` for
-    :data:`TYRE_SLOTS` tyres (:func:`tyre_forces`; an unused slot has zero
+    ``tyres = (1 / eps, x_1, y_1, k_long_1, k_lat_1, x_2, ...)`` (17 numbers:
+    1/eps in s/m, positions in m, coefficients in N) for :data:`TYRE_SLOTS`
+    tyres (:func:`tyre_forces`; an unused slot has zero
     coefficients). The traction ``tau_i / r_i`` is not in it: that is the
     input ``H^T tau_w``.
     """

@@ -24,16 +24,19 @@ reference path only at round-off level (tests hold them to 1e-12):
 - the wrench and acceleration stored with a state come from the next step's
   first stage, which evaluates exactly them.
 
-Results are equal to 1e-12 on every machine; bit-identical only on the same
-kind of CPU with the same vector width (:func:`wide_vectors` picks 512-bit
-vectors where the CPU has AVX-512, unless ``WMRSIM_VECTOR_WIDTH=256``).
+Results are equal to 1e-12 relative to each quantity's scale on every
+machine (a heading wound up to |psi| = 1000 rad brings its own round-off,
+~5e-12); they may differ in the last bits between CPUs and vector widths
+(:func:`wide_vectors` picks 512-bit vectors where the CPU has AVX-512,
+unless ``WMRSIM_VECTOR_WIDTH=256``). The ``wide`` of the SIMD batch's steppers
+is unrelated: the rotation that reaches 4 rad.
 
-:func:`integrate_body` runs one robot (compiled once per input kind, tyres
-and motors, each copy when first used); :func:`integrate_batch` runs many in
+:func:`integrate_body` runs one robot (one compiled copy per input kind ×
+tyres × motors, each built on first use); :func:`integrate_batch` runs many in
 parallel (``prange`` over robots), each with its own parameters, state,
 input and tyres; :func:`integrate_batch_vector` vectorises a shared input
-across robots in cache-sized blocks. Both store every ``stride``-th step or
-only the final state and running reductions. The loops hand tuples of
+across robots in cache-sized blocks. The batch kernels store every
+``stride``-th step or only the final state and running reductions. The loops hand tuples of
 scalars to the inlined step, never arrays: numba counts references to every
 array passed to an inlined function, which cost half of an rk4 step.
 """

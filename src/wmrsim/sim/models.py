@@ -271,12 +271,13 @@ class KernelSpec:
     stiff : ndarray (3, 3)
         The linear friction part of ``zeta_dot`` (1/s), for implicit damping.
     form : tuple
-        The input as ``(kind, times, values)`` of :func:`wmrsim.sim.inputs.wrench_at`.
+        The input as ``(kind, times, values)``, read by
+        :func:`wmrsim.sim.inputs.input_at` (up to four channels).
     tyres : tuple of float or None
-        Tyre friction added to the input at every stage
-        (:func:`wmrsim.physics.equations.tyre_wrench`), if any.
+        Tyre friction added to the input at every stage (17 numbers,
+        :func:`wmrsim.physics.equations.tyre_wrench`), if any.
     motors : tuple of float or None
-        Quasi-static DC motors (:func:`wmrsim.physics.equations.motor_wrench`):
+        Quasi-static DC motors (48 numbers, :func:`wmrsim.physics.equations.motor_wrench`):
         then ``form`` is their commands (volts or duty cycles, one channel
         per wheel), not a wrench.
     """

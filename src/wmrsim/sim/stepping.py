@@ -187,10 +187,11 @@ def check_memory(needed: float, path: str, what: str, fix: str,
                  limit: float | None = None) -> None:
     """Refuse, before allocating, storage of ``needed`` bytes over ``limit`` (default: half
     the memory available now), naming the option ``path`` that fixes it."""
+    source = "half the memory available" if limit is None else "max_memory"
     limit = available_memory() / 2 if limit is None else limit
     if needed > limit:
         raise ConfigError(path, Text(f"{what}: {needed / 2**30:.3g} GiB"),
-                          f"less than {limit / 2**30:.3g} GiB (half the memory available); "
+                          f"less than {limit / 2**30:.3g} GiB ({source}); "
                           f"{fix}")
 
 
