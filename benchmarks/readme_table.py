@@ -65,10 +65,8 @@ def table(results: dict) -> str:
          f"({top['batch_rk4_10000_fraction_of_peak']:.0%} of it)"),
     ]
     for name, rate in results["models_steps_per_s"].items():
-        note = ("a piecewise input searches its switch times at each stage"
-                if "piecewise" in name else "")
         rows.append((f"compiled model: {name}, rk4, every step stored", f"{_m(rate)} steps/s",
-                     note))
+                     ""))
     rows.append(("first call: compile / load from cache",
                  f"{first['single_compile_s']:.1f} s / {first['single_cache_load_s']:.2f} s "
                  "(one trajectory)",

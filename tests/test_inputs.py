@@ -195,3 +195,19 @@ def test_sampling_a_schedule_at_bad_times_names_times():
     for bad in (None, "abc", [[0.1, 0.2]], [float("nan")], [1 + 2j]):
         with pytest.raises(ConfigError, match="times"):
             schedule.sample(bad)
+
+
+def test_stepping_forward_through_a_schedule_finds_the_rows_a_binary_search_does():
+    """segment_from (the kernels' forward scan over growing times) against segment (the
+    binary search), piecewise and table, before, on and between the times and past the end."""
+    from wmrsim.sim.inputs import PIECEWISE, TABLE, segment, segment_from
+
+    times = np.array([0.5, 1.0, 1.0 + 1e-9, 2.0, 3.5])
+    rng = np.random.default_rng(2)
+    queries = np.sort(np.concatenate([rng.uniform(-1.0, 5.0, 400), times, [-1.0, 9.0]]))
+    for kind in (PIECEWISE, TABLE):
+        row = -1
+        for t in queries:
+            found = segment_from(kind, times, float(t), row)
+            assert found == segment(kind, times, float(t)), (kind, t)
+            row = found[0]

@@ -103,15 +103,39 @@ def wrench_at(kind, times, values, t):
 
 
 @jitable
-def input_at(kind, times, values, t):
-    """The first four channels of a built-in input at time ``t`` (s), zero past its width:
-    the kernels' common form of a wrench (3 channels) and of motor commands (one per wheel)."""
-    k, w = segment(kind, times, t)
+def segment_from(kind, times, t, start):
+    """:func:`segment` for a time at or after the one whose row was ``start``: the row is
+    found by stepping forward from ``start`` instead of a binary search, which is what a
+    loop whose times only grow wants (the same ``(k, w)``; ``start = -1`` at first)."""
+    last = times.shape[0] - 1
+    k = start
+    while k < last and times[k + 1] <= t:
+        k += 1
+    if kind != TABLE:
+        return k, 0.0
+    if t <= times[0]:
+        return 0, 0.0
+    if t >= times[last]:
+        return last, 0.0
+    return k, (t - times[k]) / (times[k + 1] - times[k])
+
+
+@jitable
+def channels_of(kind, values, k, w, t):
+    """The first four channels at ``(k, w) = segment(kind, times, t)``, zero past the width."""
     width = values.shape[1]
     return (channel_at(kind, values, k, w, t, 0),
             channel_at(kind, values, k, w, t, 1) if width > 1 else 0.0,
             channel_at(kind, values, k, w, t, 2) if width > 2 else 0.0,
             channel_at(kind, values, k, w, t, 3) if width > 3 else 0.0)
+
+
+@jitable
+def input_at(kind, times, values, t):
+    """The first four channels of a built-in input at time ``t`` (s), zero past its width:
+    the kernels' common form of a wrench (3 channels) and of motor commands (one per wheel)."""
+    k, w = segment(kind, times, t)
+    return channels_of(kind, values, k, w, t)
 
 
 def values_at(kind: int, times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:

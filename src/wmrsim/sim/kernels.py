@@ -72,7 +72,16 @@ from wmrsim.physics.equations import (
     rotate_by_series,
     tyre_wrench,
 )
-from wmrsim.sim.inputs import CONSTANT, PIECEWISE, SINE, TABLE, input_at, wrench_at
+from wmrsim.sim.inputs import (
+    CONSTANT,
+    PIECEWISE,
+    SINE,
+    TABLE,
+    channels_of,
+    input_at,
+    segment_from,
+    wrench_at,
+)
 from wmrsim.sim.integrators import EULER, SCHEME_CODES, SEMI_IMPLICIT_EULER, implicit_inverse
 from wmrsim.sim.integrators import RK4_CODE as RK4
 from wmrsim.sim.stepping import DIVERGENCE_LIMIT, Divergence, TimeGrid, step_time
@@ -186,6 +195,24 @@ def _stage_wrenches(scheme, kind, in_times, in_values, t, h):
     f2 = input_at(kind, in_times, in_values, t + 0.5 * h)
     t_end = np.nextafter(t + h, t) if kind == PIECEWISE else t + h
     return f1, f2, input_at(kind, in_times, in_values, t_end)
+
+
+@njit(cache=True, inline="always")
+def _stage_inputs_from(scheme, kind, in_times, in_values, t, h, row):
+    """:func:`_stage_wrenches` for a piecewise or table input, whose row at the step's
+    start is at or after ``row`` (the step times only grow): the rows are found by
+    stepping forward (:func:`segment_from`), not by three binary searches a step.
+    Returns the three inputs and the start's row, the next step's ``row``."""
+    k1, w1 = segment_from(kind, in_times, t, row)
+    f1 = channels_of(kind, in_values, k1, w1, t)
+    if scheme != RK4:
+        return f1, f1, f1, k1
+    t_mid = t + 0.5 * h
+    k2, w2 = segment_from(kind, in_times, t_mid, k1)
+    t_end = np.nextafter(t + h, t) if kind == PIECEWISE else t + h
+    k4, w4 = segment_from(kind, in_times, t_end, k2)
+    return (f1, channels_of(kind, in_values, k2, w2, t_mid),
+            channels_of(kind, in_values, k4, w4, t_end), k1)
 
 
 #: The ``tyres`` argument of a kernel without tyre friction (never read: ``tyred`` is False).
@@ -312,6 +339,7 @@ def _body_integrator(kind, tyred, motored):
         p, stiff = _values(p_array), _rows(stiff_array)
         solve, solve_last = _rows(solve_array), _rows(solve_last_array)
         f0 = input_at(kind, in_times, in_values, 0.0)
+        row_in = -1  # the input's row at the current step (piecewise and table inputs)
         t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         c, s = math.cos(psi), math.sin(psi)
@@ -336,8 +364,11 @@ def _body_integrator(kind, tyred, motored):
             h = t_next - t
             if kind == CONSTANT:  # a constant of this copy: the branch is compiled away
                 f1 = f2 = f4 = f0
-            else:
+            elif kind == SINE:
                 f1, f2, f4 = _stage_wrenches(scheme, kind, in_times, in_values, t, h)
+            else:
+                f1, f2, f4, row_in = _stage_inputs_from(scheme, kind, in_times, in_values, t, h,
+                                                        row_in)
             m = solve_last if implicit and i == n - 1 else solve
             out = _step(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4,
                         tyred, tyres, motored, motors)
