@@ -193,9 +193,10 @@ def test_the_reduced_model_on_the_compiled_kernels_equals_its_reference_path(kin
     for key, values in reference.extra.items():
         scale = np.abs(values).max() + 1e-300
         assert np.abs(fast.extra[key] - values).max() <= 1e-12 * scale, key
-    # the works: trapezoid integrals of the stored powers against rk4's integrated ones (a
-    # jump costs the trapezoid O(dt), and so does an Euler scheme's own work integral)
-    for key in ("W_input", "W_viscous") if kind != "piecewise" and method == "rk4" else ():
+    # the works: trapezoid integrals of the stored powers against rk4's integrated ones (an
+    # Euler scheme's own work integral is first order; a piecewise schedule's jumps take the
+    # power's left limit, Trajectory.jumps)
+    for key in ("W_input", "W_viscous") if method == "rk4" else ():
         np.testing.assert_allclose(fast.works()[key], reference.works()[key], rtol=0,
                                    atol=1e-3 * np.abs(reference.works()[key]).max())
 

@@ -333,3 +333,22 @@ def test_motors_with_state_stay_on_the_reference_path_by_name():
                   MotorDrive(LAYOUT, MOTOR, voltages=lambda t, eta, zeta: [6.0, 6.0])):
         with pytest.raises(ConfigError, match="engine"):
             DifferentialDrive(ROBOT, LAYOUT, drive).simulate(options=options)
+
+
+def test_a_motor_wheel_drive_given_to_simulate_picks_its_engine_like_the_wheel_models():
+    """simulate(robot, wrench=WheelDrive(layout, MotorDrive(...))): a short run stays on the
+    reference path (integrated works) even with the kernels loaded; a compiled one agrees."""
+    from conftest import assert_same
+    from wmrsim import simulate
+    from wmrsim.sim import kernels  # noqa: F401 - loaded, as after any earlier compiled run
+    from wmrsim.sim.drives import WheelDrive
+
+    layout = mecanum_4()
+    drive = WheelDrive(layout, MotorDrive(layout, MOTOR, voltages=[1.0, 2.0, 3.0, 4.0]))
+    robot = Robot(mass=10.0, inertia=0.2)
+    short = simulate(robot, wrench=drive, duration=1.0, dt=1e-3, method="rk4")
+    assert "compiled" not in short.message and short.work
+    compiled = simulate(robot, wrench=drive, duration=1.0, dt=1e-3, method="rk4",
+                        engine="compiled")
+    assert "compiled" in compiled.message
+    assert_same(compiled, short)

@@ -68,3 +68,16 @@ def test_bad_trajectory_arrays_and_paths_are_rejected(tmp_path):
         Trajectory.load(tmp_path / "missing.npz")
 
 
+
+
+def test_the_work_trapezoid_takes_the_left_limit_at_an_input_jump():
+    """Power 1 W before t = 5 s and 3 W from it, rows every second: 20 J at t = 10 s exactly
+    when the jump is known (the plain trapezoid makes 21 J), linear powers stay exact."""
+    t = np.arange(11.0)
+    zeros = np.zeros((11, 3))
+    plain = Trajectory(t, zeros, zeros, zeros, zeros)
+    jumping = Trajectory(t, zeros, zeros, zeros, zeros, jumps=(5.0, 7.5))  # 7.5: no row
+    step = np.where(t < 5.0, 1.0, 3.0)
+    assert plain.cumulative_work(step)[-1] == pytest.approx(21.0)
+    assert jumping.cumulative_work(step)[-1] == pytest.approx(20.0)
+    np.testing.assert_allclose(jumping.cumulative_work(2.0 * t), t**2)

@@ -575,7 +575,7 @@ class RigidBody(Model):
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
                             accels: np.ndarray, **meta: object) -> Trajectory:
         trajectory = Trajectory(times, states[:, :3], states[:, 3:], accels, taus,
-                                robot=self.robot, **meta)
+                                robot=self.robot, jumps=tuple(self.wrench.breakpoints), **meta)
         if hasattr(self.wrench, "signals"):  # wheel drives: spin rates, torques, tyre forces
             trajectory = replace(trajectory, extra=self.wrench.signals(
                 trajectory.t, trajectory.eta, trajectory.zeta, None))
@@ -604,8 +604,12 @@ class RigidBody(Model):
             return False
         if options.engine == "compiled" or n_steps >= COMPILED_MIN_STEPS:
             return True
+        if _wheel_source(self.wrench) is not None:  # short wheel-drive runs keep their works
+            return False
         kernels = sys.modules.get("wmrsim.sim.kernels")  # loaded earlier in this process?
-        return kernels is not None and kernels.is_loaded(self.wrench.kernel_form()[0])
+        spec = self.kernel_spec()
+        return kernels is not None and kernels.is_loaded(spec.form[0], spec.tyres is not None,
+                                                         spec.motors is not None)
 
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
@@ -982,7 +986,9 @@ class DifferentialDrive(Model):
         # tau = H^T tau_w has rank 2 (F_y = 0): the wheel torques from (F_x, M_z) exactly
         tau_w = np.linalg.solve(self._h_t[[0, 2]], taus[:, [0, 2]].T).T
         return self._with_signals(times, states[:, :3], states[:, 3:], accels, taus, tau_w,
-                                  np.zeros((len(times), 0)), {}, **meta)
+                                  np.zeros((len(times), 0)), {},
+                                  jumps=tuple(getattr(self.wheel_torques, "breakpoints", ())),
+                                  **meta)
 
     def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
         """As :meth:`HolonomicDrive._use_compiled`: asked for, or long and eligible."""

@@ -66,6 +66,10 @@ class Trajectory:
         (``W_tyres``, ``W_electrical``, ``W_copper``, ``W_gearbox``); see
         :meth:`works`. Empty for runs that do not integrate them (the compiled
         kernels, files read back).
+    jumps : tuple of float
+        Times (s) at which the run's input jumps (a piecewise schedule's
+        switches, on stored rows): the trapezoids of :meth:`works` take the
+        power's left limit there instead of the value after the jump.
     """
 
     t: np.ndarray
@@ -82,6 +86,7 @@ class Trajectory:
     name: str = ""
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     work: dict[str, np.ndarray] = field(default_factory=dict)
+    jumps: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         n = np.shape(self.t)[0] if np.ndim(self.t) == 1 else -1
@@ -149,8 +154,26 @@ class Trajectory:
         return power(friction_wrench(self.robot, self.zeta), self.zeta)
 
     def cumulative_work(self, power_samples: np.ndarray) -> np.ndarray:
-        """Trapezoidal running integral of a power signal over :attr:`t` (J)."""
-        steps = 0.5 * (power_samples[1:] + power_samples[:-1]) * np.diff(self.t)
+        """Trapezoidal running integral of a power signal over :attr:`t` (J).
+
+        A stored row at one of :attr:`jumps` holds the power after the jump; the
+        interval that ends there takes the left limit instead, extrapolated
+        linearly from the two rows before (else the jump would cost the trapezoid
+        half a row spacing times its size).
+        """
+        power = np.asarray(power_samples, dtype=float)
+        right = power[1:].copy()
+        if self.jumps and len(self.t) > 2:
+            jumps = np.asarray(self.jumps, dtype=float)
+            rows = np.searchsorted(self.t, jumps)
+            keep = (rows >= 2) & (rows < len(self.t))
+            rows, jumps = rows[keep], jumps[keep]
+            rows = rows[self.t[rows] == jumps]  # a jump between stored rows stays a trapezoid
+            before, two_before = power[rows - 1], power[rows - 2]
+            dt_before = np.diff(self.t)[rows - 2]
+            slope = (before - two_before) / np.where(dt_before > 0, dt_before, 1.0)
+            right[rows - 1] = before + slope * (self.t[rows] - self.t[rows - 1])
+        steps = 0.5 * (right + power[:-1]) * np.diff(self.t)
         return np.concatenate([[0.0], np.cumsum(steps)])
 
     def works(self) -> dict[str, np.ndarray]:
