@@ -169,6 +169,16 @@ def assert_same(fast, reference, tolerance: float = 1e-12) -> None:
         assert np.all(np.abs(a - b) <= tolerance * scale), (key, np.abs(a - b).max())
 
 
+def assert_same_with_signals(fast, reference, tolerance: float = 1e-12) -> None:
+    """:func:`assert_same`, and the same extra columns (wheel signals) agreeing to
+    ``tolerance`` relative to each column's largest value."""
+    assert_same(fast, reference, tolerance)
+    assert sorted(fast.extra) == sorted(reference.extra)
+    for key, values in reference.extra.items():
+        scale = np.abs(values).max() + 1e-300
+        assert np.abs(fast.extra[key] - values).max() <= tolerance * scale, key
+
+
 def both(*args, **kwargs):
     """The same run on the compiled kernels and on the reference path."""
     return (simulate(*args, engine="compiled", **kwargs),

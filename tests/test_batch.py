@@ -6,9 +6,27 @@ import numba
 import numpy as np
 import pytest
 
-from conftest import INPUTS, OFFSET_ROBOT, assert_same
-from wmrsim import ConfigError, Robot, SineWrench, WmrsimWarning, simulate
+from conftest import INPUTS, OFFSET_ROBOT, assert_same, assert_same_with_signals
+from wmrsim import (
+    ConfigError,
+    DCMotor,
+    DifferentialDrive,
+    HolonomicDrive,
+    MotorDrive,
+    Robot,
+    SimulationOptions,
+    SineWrench,
+    SkidFriction,
+    SkidSteer,
+    WmrsimWarning,
+    differential,
+    mecanum_4,
+    simulate,
+    skid_steer_4,
+)
 from wmrsim.sim.batch import RobotBatch, simulate_batch
+from wmrsim.sim.inputs import Schedule
+from wmrsim.sim.models import RigidBody, SlidingDifferential
 
 ROBOTS = [
     OFFSET_ROBOT,
@@ -190,18 +208,10 @@ def test_spinners_take_the_wide_rotation_and_only_blow_ups_reach_the_scalar_kern
         assert_same(result.trajectory(i), single)
 
 
-def _extras_agree(fast, reference):
-    assert sorted(fast.extra) == sorted(reference.extra)
-    for key, values in reference.extra.items():
-        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * (np.abs(values).max() + 1e-300)
-
-
 def test_a_fleet_of_differential_drives_sharing_a_schedule_runs_vectorised(monkeypatch):
     """300 reduced differential drives, each its own robot, one torque schedule: the SIMD
     kernel (the scalar one never called), each robot its reference run to 1e-12."""
-    from wmrsim import DifferentialDrive, SimulationOptions, differential
     from wmrsim.sim import kernels
-    from wmrsim.sim.inputs import Schedule
 
     monkeypatch.setattr(kernels, "integrate_batch", None)  # would fail if called
     rng = np.random.default_rng(3)
@@ -217,26 +227,13 @@ def test_a_fleet_of_differential_drives_sharing_a_schedule_runs_vectorised(monke
     for i in (0, 128, 299):
         reference = fleet[i].simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
             duration=2.0, dt=0.01, method="rk4", engine="python"))
-        fast = result.trajectory(i)
-        assert_same(fast, reference)
-        _extras_agree(fast, reference)
+        assert_same_with_signals(result.trajectory(i), reference)
 
 
 @pytest.mark.parametrize("method", ["rk4", "semi-implicit-euler"])
 def test_a_mixed_fleet_of_wheel_models_equals_each_model_s_reference_run(method):
     """Skid-steer and sliding differential (tyre friction), mecanum, rigid body and
     differential in one batch: the scalar kernel with each robot's own input and tyres."""
-    from wmrsim import (
-        DifferentialDrive,
-        HolonomicDrive,
-        SimulationOptions,
-        SkidFriction,
-        SkidSteer,
-        differential,
-        mecanum_4,
-        skid_steer_4,
-    )
-    from wmrsim.sim.models import RigidBody, SlidingDifferential
 
     friction = SkidFriction(mu=0.6, rolling=0.02, smoothing=0.05)
     fleet = [SkidSteer(ROBOTS[1], skid_steer_4(), [0.3, 0.5, 0.5, 0.3], friction),
@@ -249,12 +246,10 @@ def test_a_mixed_fleet_of_wheel_models_equals_each_model_s_reference_run(method)
     for i, model in enumerate(fleet):
         reference = model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
             duration=1.0, dt=0.001, method=method, engine="python"))
-        assert_same(result.trajectory(i), reference)
-        _extras_agree(result.trajectory(i), reference)
+        assert_same_with_signals(result.trajectory(i), reference)
 
 
 def test_batches_of_models_refuse_what_they_cannot_run_by_name():
-    from wmrsim import DCMotor, DifferentialDrive, MotorDrive, differential
 
     layout = differential()
     plain = DifferentialDrive(OFFSET_ROBOT, layout, [0.2, 0.3])
@@ -279,19 +274,6 @@ def test_batches_of_models_refuse_what_they_cannot_run_by_name():
 def test_a_fleet_driven_by_dc_motors_equals_each_model_s_reference_run():
     """Quasi-static motors (current limit, back-driven gearbox, supply clipping) on a
     differential, a mecanum and a skid-steer robot, commanded by volts and duty cycles."""
-    from wmrsim import (
-        DCMotor,
-        DifferentialDrive,
-        HolonomicDrive,
-        MotorDrive,
-        SimulationOptions,
-        SkidFriction,
-        SkidSteer,
-        differential,
-        mecanum_4,
-        skid_steer_4,
-    )
-    from wmrsim.sim.inputs import Schedule
 
     motor = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
                     gear_ratio=50.0, efficiency=0.8, rotor_inertia=1e-6, current_limit=3.0,
@@ -310,14 +292,12 @@ def test_a_fleet_driven_by_dc_motors_equals_each_model_s_reference_run():
     for i, model in enumerate(fleet):
         reference = model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
             duration=1.0, dt=1e-3, method="rk4", engine="python"))
-        assert_same(result.trajectory(i), reference)
-        _extras_agree(result.trajectory(i), reference)
+        assert_same_with_signals(result.trajectory(i), reference)
 
 
 def test_a_fleet_sharing_one_motor_command_and_the_slip_check():
     """One model repeated (the same voltages for all): trajectory(i) of the shared command;
     a differential drive's mu is checked per trajectory, stop_on_slip refused by name."""
-    from wmrsim import DCMotor, DifferentialDrive, MotorDrive, SimulationOptions, differential
 
     layout = differential()
     motor = DCMotor(torque_constant=0.05, back_emf_constant=0.05, resistance=1.0,

@@ -176,7 +176,7 @@ def test_the_reduced_model_on_the_compiled_kernels_equals_its_reference_path(kin
     """The rigid body's kernels with S (S^T D S)^-1 S^T for D^-1 are the reduced model:
     states, accelerations, wrench and every wheel signal to 1e-12 (wheel inertia, offset
     centre of mass on both axes, a last step shorter than dt)."""
-    from conftest import assert_same
+    from conftest import assert_same_with_signals
     from wmrsim import DifferentialDrive, SimulationOptions
 
     model = DifferentialDrive(DIFF_ROBOT, differential(0.25, 0.05, wheel_inertia=0.002),
@@ -187,12 +187,8 @@ def test_the_reduced_model_on_the_compiled_kernels_equals_its_reference_path(kin
             for engine in ("compiled", "python")]
     fast, reference = runs
     assert "compiled" in fast.message and "compiled" not in reference.message
-    assert_same(fast, reference)
+    assert_same_with_signals(fast, reference)
     assert np.all(fast.zeta[:, 1] == 0.0)
-    assert sorted(fast.extra) == sorted(reference.extra)
-    for key, values in reference.extra.items():
-        scale = np.abs(values).max() + 1e-300
-        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * scale, key
     # the works: trapezoid integrals of the stored powers against rk4's integrated ones (an
     # Euler scheme's own work integral is first order; a piecewise schedule's jumps take the
     # power's left limit, Trajectory.jumps)

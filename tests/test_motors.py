@@ -285,7 +285,7 @@ def test_quasi_static_motors_on_the_compiled_kernels_equal_the_reference_path(co
                                                                               implicit):
     """Current limit, back-driven gearbox (eta = 0.8), voltage clipping at the supply and
     every command kind: states, wrench, voltages, currents and powers to 1e-12."""
-    from conftest import assert_same
+    from conftest import assert_same_with_signals
 
     model = DifferentialDrive(Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02),
                                     viscous=(0.5, 0.5, 0.1)), LAYOUT,
@@ -294,10 +294,7 @@ def test_quasi_static_motors_on_the_compiled_kernels_equal_the_reference_path(co
         duration=1.2, dt=1e-3, method=method, engine=engine, implicit_damping=implicit))
         for engine in ("compiled", "python"))
     assert "compiled" in fast.message and "compiled" not in reference.message
-    assert_same(fast, reference)
-    assert sorted(fast.extra) == sorted(reference.extra)
-    for key, values in reference.extra.items():
-        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * (np.abs(values).max() + 1e-300)
+    assert_same_with_signals(fast, reference)
     if method == "rk4" and command in ("constant volts", "duty"):
         for key in ("W_electrical", "W_copper", "W_gearbox", "W_input"):  # trapezoids vs rk4
             work = reference.works()[key]  # (the current limit's kink at the start: 1e-3)

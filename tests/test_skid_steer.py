@@ -211,7 +211,7 @@ def test_tyre_friction_on_the_compiled_kernels_equals_the_reference_path(kind, m
                                                                          sliding):
     """H^T tau_w plus the tyres' tanh friction at every stage: states, contact wrench, the
     wheels' lateral forces and spins to 1e-12 (offset centre of mass, wheel inertia)."""
-    from conftest import assert_same
+    from conftest import assert_same_with_signals
     from wmrsim.sim.models import SlidingDifferential
 
     robot = Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02), viscous=(0.5, 0.5, 0.1))
@@ -225,10 +225,7 @@ def test_tyre_friction_on_the_compiled_kernels_equals_the_reference_path(kind, m
                                           implicit_damping=implicit))
                        for engine in ("compiled", "python"))
     assert "compiled" in fast.message and "compiled" not in reference.message
-    assert_same(fast, reference)
-    assert sorted(fast.extra) == sorted(reference.extra)
-    for key, values in reference.extra.items():
-        assert np.abs(fast.extra[key] - values).max() <= 1e-12 * (np.abs(values).max() + 1e-300)
+    assert_same_with_signals(fast, reference)
     if method == "rk4" and kind != "piecewise":  # trapezoids of the powers against rk4's works
         for key, work in reference.works().items():  # (the start's fast tyre transient: 2e-3)
             np.testing.assert_allclose(fast.works()[key], work, rtol=0,

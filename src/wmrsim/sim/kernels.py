@@ -353,7 +353,8 @@ def _body_integrator(kind, tyred, motored):
                 return row, CANCELLED, -1, 0.0
             t = t_next
             # the time of the next step, as stepping.step_time gives it (written out here:
-            # called as a function, numba leaves a fifth of an rk4 step in the call)
+            # called as a function, numba counts references to its two arrays at every
+            # step, measured 13 % of an rk4 step)
             if i + 1 == n:
                 t_next = duration
             elif snap < n_snaps and snap_steps[snap] == i + 1:
