@@ -205,16 +205,8 @@ def wheel_signals(layout: WheelLayout, law: TorqueSource, t: np.ndarray, eta: np
 
 def kernel_refusal(source: TorqueSource) -> str:
     """Why the compiled kernels cannot run these wheel torques ("" when they can)."""
-    if hasattr(source, "kernel_motors"):  # a motor drive
-        if source.kernel_motors() is not None:
-            return ""
-        if getattr(source, "_dynamic", False):
-            return "motors with inductance (their currents are states of the run)"
-        if getattr(source, "loop", None) is not None:
-            return "a speed loop (its integrators are states of the run)"
-        if getattr(source, "schedule", None) is None:
-            return "a motor command given as a callable"
-        return f"motors on {len(source.layout)} wheels (the kernels take up to four)"
+    if hasattr(source, "kernel_refusal"):  # a source that says it itself (a motor drive)
+        return source.kernel_refusal()
     schedule = getattr(source, "schedule", None)
     if not isinstance(source, Torques) or schedule is None:
         return "wheel torques given as a callable (a control law or user function)"

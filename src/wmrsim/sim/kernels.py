@@ -622,8 +622,8 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     count = len(x0)
     return _BATCH_INTEGRATORS[tyre_rows is not None, motor_rows is not None](
         scheme, implicit, params, solve, solve_last, stiff, kinds, in_times, in_counts,
-        in_values, np.zeros((count, 17)) if tyre_rows is None else tyre_rows,
-        np.zeros((count, MOTOR_FIELDS * MOTOR_SLOTS)) if motor_rows is None else motor_rows,
+        in_values, np.zeros((count, len(NO_TYRES))) if tyre_rows is None else tyre_rows,
+        np.zeros((count, len(NO_MOTORS))) if motor_rows is None else motor_rows,
         x0, dt, duration, n, snap_steps, snap_times, stride, save_every, channels, states,
         final, low, high, bad_steps, bad_indices, cancel)
 

@@ -730,6 +730,15 @@ def _no_steady_state(source: TorqueSource | None) -> str:
     return SPEED_LOOP_STEADY if getattr(source, "loop", None) is not None else ""
 
 
+def _wheel_model_compiled(model: Model, options: SimulationOptions, n_steps: int) -> bool:
+    """Whether a wheel model runs compiled: when asked, or eligible and long (>=
+    COMPILED_MIN_STEPS steps); shorter runs stay on the reference path, whose integrated
+    works close the energy balance exactly, whatever this process compiled before."""
+    if options.engine == "python" or not model._compiled_eligible(options):
+        return False
+    return options.engine == "compiled" or n_steps >= COMPILED_MIN_STEPS
+
+
 def _wheel_source(wrench: Wrench) -> TorqueSource | None:
     """The wheel-torque source of a wheel drive's wrench; None for other wrenches."""
     source = getattr(wrench, "wheel_torques", None)
@@ -760,12 +769,7 @@ class HolonomicDrive(RigidBody):
         super().__init__(_with_wheels(robot, layout, drive.wheel_torques), drive)
 
     def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
-        """Torque schedules run compiled when asked or long (>= COMPILED_MIN_STEPS steps);
-        shorter runs stay on the reference path, whose integrated works close the energy
-        balance exactly, whatever this process compiled before."""
-        if options.engine == "python" or not self._compiled_eligible(options):
-            return False
-        return options.engine == "compiled" or n_steps >= COMPILED_MIN_STEPS
+        return _wheel_model_compiled(self, options, n_steps)
 
 
 class SkidSteer(RigidBody):
@@ -786,7 +790,8 @@ class SkidSteer(RigidBody):
         drive = SkidSteerDrive(robot, layout, torques, friction)
         super().__init__(_with_wheels(robot, layout, drive.wheel_torques), drive)
 
-    _use_compiled = HolonomicDrive._use_compiled
+    def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
+        return _wheel_model_compiled(self, options, n_steps)
 
     def stability_notes(self, options: SimulationOptions) -> list[str]:
         """The tyres' damping at zero slip (:func:`contact_damping`) joins the body's."""
@@ -991,10 +996,7 @@ class DifferentialDrive(Model):
                                   **meta)
 
     def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
-        """As :meth:`HolonomicDrive._use_compiled`: asked for, or long and eligible."""
-        if options.engine == "python" or not self._compiled_eligible(options):
-            return False
-        return options.engine == "compiled" or n_steps >= COMPILED_MIN_STEPS
+        return _wheel_model_compiled(self, options, n_steps)
 
     def _run_compiled(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                       grid: TimeGrid, notes: list[str], name: str) -> Trajectory:

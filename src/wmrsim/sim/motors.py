@@ -344,6 +344,18 @@ class MotorDrive(TorqueSource):
         schedule = self.schedule
         return (schedule.kind, schedule.times, schedule.values), tuple(map(float, slots))
 
+    def kernel_refusal(self) -> str:
+        """Why the compiled kernels cannot run these motors ("" when they can)."""
+        if self.kernel_motors() is not None:
+            return ""
+        if self._dynamic:
+            return "motors with inductance (their currents are states of the run)"
+        if self.loop is not None:
+            return "a speed loop (its integrators are states of the run)"
+        if self.schedule is None:
+            return "a motor command given as a callable"
+        return f"motors on {len(self.layout)} wheels (the kernels take up to four)"
+
     def initial(self) -> np.ndarray:
         return np.zeros(self.size)
 
