@@ -172,11 +172,15 @@ def bench_models(dt: float, steps: int = 200_000) -> dict:
         SimulationOptions,
         SkidSteer,
     )
-    from wmrsim.sim.motors import MotorDrive
+    from wmrsim.sim.motors import MotorDrive, body_speed_setpoints
 
     motor = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
                     gear_ratio=50.0, efficiency=0.9, rotor_inertia=1e-6)
+    coil = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                   gear_ratio=50.0, efficiency=0.9, rotor_inertia=1e-6, inductance=1e-3,
+                   current_limit=5.0, supply_voltage=12.0)
     motor_layout = differential(0.25, 0.05, wheel_inertia=0.002)
+    cmd_vel = Schedule.piecewise([0.0, 50.0], [[0.3, 0.2], [0.4, -0.3]], 2, "m/s, rad/s")
 
     options = SimulationOptions(duration=steps * dt, dt=dt, method="rk4", engine="compiled")
     schedule = Schedule.piecewise([0.0, 50.0, 120.0], [[0.4, 0.4], [0.6, 0.2], [0.1, 0.5]], 2,
@@ -192,6 +196,9 @@ def bench_models(dt: float, steps: int = 200_000) -> dict:
             ROBOT, skid_steer_4(), [0.3, 0.5, 0.5, 0.3], SkidFriction(smoothing=0.05)),
         "differential, quasi-static DC motors (volts)": DifferentialDrive(
             ROBOT, motor_layout, MotorDrive(motor_layout, motor, voltages=[6.0, 7.0])),
+        "differential, inductive DC motors, speed loop on cmd_vel": DifferentialDrive(
+            ROBOT, motor_layout, MotorDrive(motor_layout, coil, speeds=body_speed_setpoints(
+                motor_layout, cmd_vel))),
     }
     rates = {}
     for name, model in models.items():

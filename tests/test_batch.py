@@ -18,6 +18,7 @@ from wmrsim import (
     SineWrench,
     SkidFriction,
     SkidSteer,
+    SpeedLoop,
     WmrsimWarning,
     differential,
     mecanum_4,
@@ -293,6 +294,51 @@ def test_a_fleet_driven_by_dc_motors_equals_each_model_s_reference_run():
         reference = model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
             duration=1.0, dt=1e-3, method="rk4", engine="python"))
         assert_same_with_signals(result.trajectory(i), reference)
+
+
+@pytest.mark.parametrize(("method", "implicit"), [("rk4", False), ("euler", True)])
+def test_a_fleet_with_motor_states_equals_each_model_s_reference_run(method, implicit):
+    """Inductance currents and speed-loop integrals carried per robot (one fleet mixing
+    them with quasi-static motors): trajectory(i) with its voltages and currents equals the
+    reference path; the motors' states are kept in their kernel slots; a blow-up in a
+    current is reported as that component."""
+
+    limits = {"current_limit": 3.0, "supply_voltage": 12.0, "efficiency": 0.8,
+              "rotor_inertia": 1e-6}
+    coil = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                   gear_ratio=50.0, inductance=2e-3, **limits)
+    plain = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                    gear_ratio=50.0, **limits)
+    pair, holonomic = differential(0.2, 0.05, wheel_inertia=1e-3), mecanum_4()
+    speeds = Schedule.piecewise([0.0, 0.4], [[6.0, 7.0], [11.0, -11.0]], 2, "rad/s")
+    fleet = [DifferentialDrive(ROBOTS[0], pair, MotorDrive(pair, coil, voltages=[6.0, 7.0])),
+             DifferentialDrive(ROBOTS[1], pair, MotorDrive(pair, plain, speeds=speeds)),
+             DifferentialDrive(ROBOTS[2], pair, MotorDrive(pair, coil, speeds=speeds,
+                                                           loop=SpeedLoop(kp=0.5, ki=5.0))),
+             HolonomicDrive(ROBOTS[3], holonomic, MotorDrive(holonomic, coil,
+                                                             voltages=[6, 5, 4, 3])),
+             DifferentialDrive(ROBOTS[0], pair, MotorDrive(pair, plain, voltages=[6.0, 7.0]))]
+    result = simulate_batch(fleet, zeta0=[0.2, 0.0, 0.3], duration=1.0, dt=1e-3, method=method,
+                            implicit_damping=implicit)
+    assert result.motor_states.shape == (5, len(result.t), 8)
+    for i, model in enumerate(fleet):
+        reference = model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+            duration=1.0, dt=1e-3, method=method, engine="python", implicit_damping=implicit))
+        assert_same_with_signals(result.trajectory(i), reference)
+        if i == 0:  # an inductive motor's current is its state: kept as computed
+            np.testing.assert_allclose(result.motor_states[0, :, :2],
+                                       np.column_stack([reference.extra["current_1"],
+                                                        reference.extra["current_2"]]),
+                                       rtol=0, atol=1e-12 * 3.0)
+    assert not result.motor_states[1, :, :4].any() and result.motor_states[1, -1, 4:6].all()
+    assert not result.motor_states[4].any()  # quasi-static, no loop: no states at all
+    blown = DifferentialDrive(ROBOTS[0], pair, MotorDrive(pair, DCMotor(
+        torque_constant=0.02, back_emf_constant=0.02, resistance=1.0, gear_ratio=50.0,
+        inductance=1e-5), voltages=[6.0, 5.0]))
+    with pytest.warns(WmrsimWarning):
+        failed = simulate_batch([fleet[0], blown], duration=0.5, dt=1e-3, method="euler")
+    assert failed.failed.tolist() == [False, True] and failed.failed_component[1] == 6
+    assert np.isnan(failed.motor_states[1, -1]).all()
 
 
 def test_a_fleet_sharing_one_motor_command_and_the_slip_check():

@@ -152,13 +152,14 @@ def test_refusals_of_the_compiled_path_say_what_it_cannot_run():
     options = SimulationOptions(duration=0.1, dt=0.01, method="rk4", engine="compiled")
     sine = Schedule.sine([0.1] * 4, [0.1] * 4, [1.0] * 4, [0.0] * 4, 4, "N m")
     limited = mecanum_4(torque_limit=0.05)
-    inductive = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
-                        inductance=1e-3, gear_ratio=50.0)
+    motor = DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
+                    gear_ratio=50.0)
     cases = [(HolonomicDrive(OFFSET_ROBOT, mecanum_4(), sine), "sine torque schedule"),
              (HolonomicDrive(OFFSET_ROBOT, limited, [0.1, 0.0, 0.0, 0.0]),
               "0.1 N m at wheel 1, beyond its limit 0.05"),
              (DifferentialDrive(OFFSET_ROBOT, differential(), MotorDrive(
-                 differential(), inductive, voltages=[1.0, 1.0])), "inductance"),
+                 differential(), motor, voltages=lambda t, eta, zeta: [1.0, 1.0])),
+              "motor command given as a callable"),
              (DifferentialDrive(OFFSET_ROBOT, differential(), [0.1, 0.1], form="multiplier"),
               "multiplier form")]
     for model, reason in cases:

@@ -321,14 +321,96 @@ def test_motors_on_omni_and_skid_steer_layouts_run_compiled_too():
         assert_same(fast, reference)
 
 
-def test_motors_with_state_stay_on_the_reference_path_by_name():
-    inductive = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, inductance=1e-3,
-                        gear_ratio=N)
+INDUCTIVE = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                    efficiency=0.8, rotor_inertia=ROTOR, current_limit=3.0, supply_voltage=12.0,
+                    inductance=2e-3)
+SET_POINTS = Schedule.piecewise([0.0, 0.4, 0.9], [[6.0, 8.0], [-4.0, 9.0], [11.0, -11.0]], 2,
+                                "rad/s")  # the no-load speed at the 12 V supply: 12 rad/s
+STATEFUL = {  # the drive's own states: currents (inductance), integrals (a speed loop), both
+    "inductive volts": lambda: MotorDrive(LAYOUT, INDUCTIVE, **COMMANDS["piecewise volts"]),
+    "quasi-static loop": lambda: MotorDrive(LAYOUT, LIMITED, speeds=SET_POINTS),
+    "inductive loop": lambda: MotorDrive(LAYOUT, INDUCTIVE, speeds=SET_POINTS,
+                                         loop=SpeedLoop(kp=0.5, ki=5.0)),
+    "loop without feed-forward": lambda: MotorDrive(
+        LAYOUT, INDUCTIVE, speeds=Schedule.table([0.0, 0.6, 1.2], [[8.0, 0.0], [11.0, 4.0],
+                                                 [-2.0, 6.0]], 2, "rad/s"),
+        loop=SpeedLoop(feedforward=False)),
+}
+
+
+@pytest.mark.parametrize(("method", "implicit"), [("rk4", False), ("semi-implicit-euler", False),
+                                                  ("euler", True)])
+@pytest.mark.parametrize("drive", sorted(STATEFUL))
+def test_motors_with_states_on_the_compiled_kernels_equal_the_reference_path(drive, method,
+                                                                             implicit):
+    """Inductance currents (held at the current limit) and speed-loop integrals (stopped by
+    the anti-windup at the supply voltage) carried through the kernels' stages, implicit
+    in R / L with implicit damping: states, voltages, currents, powers, set-points to 1e-12."""
+    from conftest import assert_same_with_signals
+
+    model = DifferentialDrive(Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02),
+                                    viscous=(0.5, 0.5, 0.1)), LAYOUT, STATEFUL[drive]())
+    fast, reference = (model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+        duration=1.2, dt=1e-3, method=method, engine=engine, implicit_damping=implicit))
+        for engine in ("compiled", "python"))
+    assert "compiled" in fast.message and "compiled" not in reference.message
+    assert_same_with_signals(fast, reference)
+    current = np.abs(reference.extra["current_1"])
+    if "inductive" in drive:  # the held limit, reached and left: the rule was exercised
+        assert current.max() >= 3.0 and current.min() < 3.0  # (a step may overshoot it)
+    if "loop" in drive:  # the loop saturated (at the supply or the current limit) and left it
+        voltage = np.abs(reference.extra["voltage_1"])
+        assert voltage.max() >= 12.0 - 1e-9 or current.max() >= 3.0
+        assert np.mean(voltage < 11.0) > 0.2
+
+
+def test_a_stateful_drive_on_omni_wheels_and_a_cmd_vel_schedule_run_compiled():
+    """Four inductive motors behind mecanum wheels, speed-looped on a piecewise cmd_vel
+    (mapped to the wheels' set-points row by row): compiled equals the reference path."""
+    from conftest import assert_same_with_signals
+
+    holonomic = mecanum_4(wheel_inertia=1e-3)
+    command = Schedule.piecewise([0.0, 0.5], [[0.4, 0.1, 0.5], [-0.2, 0.3, -1.0]], 3,
+                                 "m/s, m/s, rad/s")
+    setpoints = body_speed_setpoints(holonomic, command)
+    assert isinstance(setpoints, Schedule) and setpoints.width == 4
+    np.testing.assert_allclose(setpoints(0.7), holonomic.spin_matrix @ [-0.2, 0.3, -1.0],
+                               rtol=1e-15)
+    model = HolonomicDrive(Robot(mass=10.0, inertia=0.3, com=(0.05, -0.02)), holonomic,
+                           MotorDrive(holonomic, INDUCTIVE, speeds=setpoints))
+    fast, reference = (model.simulate(zeta0=[0.2, 0.0, 0.3], options=SimulationOptions(
+        duration=1.0, dt=1e-3, method="rk4", engine=engine)) for engine in ("compiled", "python"))
+    assert "compiled" in fast.message
+    assert_same_with_signals(fast, reference)
+
+
+def test_a_blown_up_motor_current_is_named_like_the_reference_path():
+    """Explicit Euler far beyond a current's R / L: both engines stop at the same step and
+    name the same state, the current, with the same last good rows."""
+    fast_coil = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                        inductance=1e-5)
+    model = DifferentialDrive(ROBOT, LAYOUT, MotorDrive(LAYOUT, fast_coil, voltages=[6.0, 5.0]))
+    errors = []
+    for engine in ("compiled", "python"):
+        with pytest.warns(WmrsimWarning, match="fastest decay rate = 100"), \
+                pytest.raises(SimulationError) as caught:
+            model.simulate(options=SimulationOptions(duration=0.5, dt=1e-3, method="euler",
+                                                     engine=engine))
+        errors.append(caught.value)
+    fast, reference = errors
+    assert fast.component == reference.component == "current[0] (i_1)"
+    assert fast.step == reference.step and fast.time == reference.time
+    np.testing.assert_allclose(fast.trajectory.zeta, reference.trajectory.zeta, rtol=1e-12)
+
+
+def test_a_callable_motor_command_stays_on_the_reference_path_by_name():
     options = SimulationOptions(duration=0.5, dt=1e-3, method="rk4", engine="compiled")
-    for drive in (MotorDrive(LAYOUT, inductive, voltages=[6.0, 6.0]),
-                  MotorDrive(LAYOUT, MOTOR, speeds=[10.0, 12.0]),
-                  MotorDrive(LAYOUT, MOTOR, voltages=lambda t, eta, zeta: [6.0, 6.0])):
-        with pytest.raises(ConfigError, match="engine"):
+    sine = Schedule.sine([0.3, 0.0], [0.1, 0.4], [2.0, 3.0], [0.0, 0.0], 2, "m/s, rad/s")
+    for drive, why in ((MotorDrive(LAYOUT, MOTOR, voltages=lambda t, eta, zeta: [6.0, 6.0]),
+                        "callable"),
+                       (MotorDrive(LAYOUT, MOTOR, speeds=body_speed_setpoints(LAYOUT, sine)),
+                        "sine cmd_vel")):
+        with pytest.raises(ConfigError, match=f"engine.*{why}"):
             DifferentialDrive(ROBOT, LAYOUT, drive).simulate(options=options)
 
 

@@ -136,40 +136,83 @@ def gearbox_torque(current, phidot, torque_constant, gear_ratio, efficiency):
         efficiency + back_driven * (1.0 / efficiency - efficiency))
 
 
-#: Motor slots of :func:`motor_wrench` (one per wheel, up to four), and numbers per slot.
-MOTOR_SLOTS, MOTOR_FIELDS = 4, 12
+#: Motor slots of :func:`motor_drive` (one per wheel, up to four), and numbers per slot.
+MOTOR_SLOTS, MOTOR_FIELDS = 4, 16
+#: The motors' own states in :func:`motor_drive`: a current per slot (A), then a speed-loop
+#: integral per slot (rad).
+MOTOR_STATES = 2 * MOTOR_SLOTS
 
 
 @jitable
-def motor_wrench(motors, c0, c1, c2, c3, u, v, r):
-    """Body wrench ``H^T tau_w`` of quasi-static DC motors commanded ``c0 .. c3`` (N, N, N m).
+def motor_slot(motors, o, command, u, v, r, current, integral):
+    """One DC motor of :func:`motor_drive`, whose numbers start at ``motors[o]``.
+
+    Returns its wheel torque (N m), ``di/dt`` (A/s; 0 for a quasi-static
+    motor) and the rate of its speed-loop integral (rad/s; 0 without a
+    loop), from the command ``c``, the body velocity and the motor's own
+    states (SPEC, "Drive train"; :class:`wmrsim.sim.motors.MotorDrive`)::
+
+        phidot = H_i zeta,   e = c - phidot
+        V = clip(kp e + ki integral + feed c, +-V_max)
+        L > 0:  di/dt = (V - R i - k_e N phidot) / L, held at 0 while |i| >= i_max
+                pushes outward
+        L = 0:  i = clip((V - k_e N phidot) / R, +-i_max)
+        tau_w = clip(gearbox_torque(i), +-tau_max)
+        d integral/dt = loop e, stopped while V is clipped and e pushes further
+
+    ``feed`` is the command's scale (1 for volts, the supply voltage for duty
+    cycles, with ``kp = ki = 0``) or the loop's feed-forward ``k_e N`` (or 0).
+    Elementwise over arrays of states (NumPy) as over scalars (kernels).
+    """
+    h0, h1, h2 = motors[o], motors[o + 1], motors[o + 2]
+    phidot = h0 * u + h1 * v + h2 * r
+    k_t, k_e, resistance, ratio = motors[o + 3], motors[o + 4], motors[o + 5], motors[o + 6]
+    i_max, feed, v_max, t_max = motors[o + 8], motors[o + 9], motors[o + 10], motors[o + 11]
+    inductance = motors[o + 12]
+    error = command - phidot
+    raw = motors[o + 13] * error + motors[o + 14] * integral + feed * command
+    voltage = np.minimum(np.maximum(raw, -v_max), v_max)
+    if inductance > 0.0:
+        rate = motor_current_rate(voltage, current, phidot, resistance, inductance, k_e, ratio)
+        held = (np.abs(current) >= i_max) & (rate * current > 0.0)
+        rate = rate * (1.0 - held)  # the driver holds the current at its limit
+    else:
+        current = np.minimum(np.maximum(
+            quasi_static_current(voltage, phidot, resistance, k_e, ratio), -i_max), i_max)
+        rate = 0.0 * phidot
+    torque = gearbox_torque(current, phidot, k_t, ratio, motors[o + 7])
+    torque = np.minimum(np.maximum(torque, -t_max), t_max)
+    windup = (np.abs(raw) > v_max) & (error * raw > 0.0)
+    return torque, rate, motors[o + 15] * error * (1.0 - windup)
+
+
+@jitable
+def motor_drive(motors, c0, c1, c2, c3, u, v, r, q):
+    """Body wrench ``H^T tau_w`` of DC motors commanded ``c0 .. c3`` (N, N, N m) and the
+    rates of their own states ``q`` (:data:`MOTOR_STATES`: currents, then speed-loop
+    integrals), as ``(F_x, F_y, M_z, q_dot)``.
 
     ``motors`` holds :data:`MOTOR_FIELDS` numbers per slot: the wheel's row of
     ``H`` (3), ``k_t``, ``k_e``, ``R``, ``N``, ``eta``, the current limit, the
-    command's scale (1 for volts, the supply voltage for duty cycles), the
-    voltage limit and the wheel's torque limit (48 numbers; an unused slot
-    has zero ``H``, scale and limits and a nonzero ``R``, so its current is
-    0 rather than 0/0). Each wheel: ``phidot = H_i zeta``, ``V = clip(scale c, +-V_max)``,
-    :func:`quasi_static_current` clipped to the current limit,
-    :func:`gearbox_torque` clipped to the torque limit (SPEC, "Drive train").
+    command's feed (see :func:`motor_slot`), the voltage limit, the wheel's
+    torque limit, ``L`` (0: quasi-static), ``kp``, ``ki`` and the loop flag
+    (1 with a speed loop, else 0); 64 numbers. An unused slot has zero ``H``,
+    feed and limits and a nonzero ``R``, so its current is 0 rather than
+    0/0. A quasi-static motor's current and a loop-less motor's integral are
+    not states: their rates are 0 and their entries of ``q`` unread.
     """
-    commands = (c0, c1, c2, c3)
-    f_x = f_y = m_z = 0.0
-    for i in range(MOTOR_SLOTS):
-        o = MOTOR_FIELDS * i
-        h0, h1, h2 = motors[o], motors[o + 1], motors[o + 2]
-        phidot = h0 * u + h1 * v + h2 * r
-        v_max, i_max, t_max = motors[o + 10], motors[o + 8], motors[o + 11]
-        voltage = np.minimum(np.maximum(motors[o + 9] * commands[i], -v_max), v_max)
-        current = quasi_static_current(voltage, phidot, motors[o + 5], motors[o + 4],
-                                       motors[o + 6])
-        current = np.minimum(np.maximum(current, -i_max), i_max)
-        torque = gearbox_torque(current, phidot, motors[o + 3], motors[o + 6], motors[o + 7])
-        torque = np.minimum(np.maximum(torque, -t_max), t_max)
-        f_x += h0 * torque
-        f_y += h1 * torque
-        m_z += h2 * torque
-    return f_x, f_y, m_z
+    t0, a0, b0 = motor_slot(motors, 0, c0, u, v, r, q[0], q[4])
+    t1, a1, b1 = motor_slot(motors, MOTOR_FIELDS, c1, u, v, r, q[1], q[5])
+    t2, a2, b2 = motor_slot(motors, 2 * MOTOR_FIELDS, c2, u, v, r, q[2], q[6])
+    t3, a3, b3 = motor_slot(motors, 3 * MOTOR_FIELDS, c3, u, v, r, q[3], q[7])
+    f = 2 * MOTOR_FIELDS
+    g = 3 * MOTOR_FIELDS
+    return (motors[0] * t0 + motors[MOTOR_FIELDS] * t1 + motors[f] * t2 + motors[g] * t3,
+            motors[1] * t0 + motors[MOTOR_FIELDS + 1] * t1 + motors[f + 1] * t2
+            + motors[g + 1] * t3,
+            motors[2] * t0 + motors[MOTOR_FIELDS + 2] * t1 + motors[f + 2] * t2
+            + motors[g + 2] * t3,
+            (a0, a1, a2, a3, b0, b1, b2, b3))
 
 
 @jitable

@@ -276,10 +276,11 @@ def _inputs_of(forms: list[tuple[int, np.ndarray, np.ndarray]], n: int,
 
 
 def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
-        np.ndarray, np.ndarray, _Inputs, np.ndarray | None, np.ndarray | None]:
+        np.ndarray, np.ndarray, _Inputs, np.ndarray | None, np.ndarray | None, bool]:
     """The kernels' view of a list of models: their parameter rows, friction blocks,
-    inputs, tyres and motors (None when no model has any); a model the kernels cannot run,
-    or a differential drive started sideways, is an error naming it."""
+    inputs, tyres and motors (None when no model has any), and whether any motor has
+    states of its own; a model the kernels cannot run, or a differential drive started
+    sideways, is an error naming it."""
     from wmrsim.sim.kernels import NO_TYRES
     from wmrsim.sim.models import NO_SLIP_TOLERANCE, DifferentialDrive
 
@@ -292,8 +293,9 @@ def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
                                                    f"{model.kernel_refusal()}"),
                               "a model the compiled kernels run: a rigid body with a built-in "
                               "input, or a wheel drive with torques given as a constant, "
-                              "piecewise or table schedule within the limits or quasi-static "
-                              "motors (a differential drive in its reduced form)")
+                              "piecewise or table schedule within the limits or DC motors "
+                              "commanded by such a schedule (a differential drive in its "
+                              "reduced form)")
         if getattr(model, "stop_on_slip", False):
             raise ConfigError(f"robots[{i}].stop_on_slip", True,
                               "False in a batch (a robot cannot stop alone at its first slip "
@@ -318,7 +320,8 @@ def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
                           "are all motor commands or all wrenches)")
     motors = np.array([spec.motors for spec in specs]) if all(motored) else None
     return (np.array([spec.parameters for spec in specs]),
-            np.array([spec.stiff for spec in specs]), inputs, tyres, motors)
+            np.array([spec.stiff for spec in specs]), inputs, tyres, motors,
+            any(spec.drive_states for spec in specs))
 
 
 @dataclass(frozen=True, eq=False)
@@ -340,6 +343,12 @@ class BatchResult:
         Step at which a robot blew up, -1 where it did not.
     models : tuple of Model or None
         The models simulated, when :func:`simulate_batch` was given models.
+    motor_states : ndarray (N, rows, 8) or None
+        With ``save="every"`` and motors that have states of their own: each
+        robot's motor currents (A, columns 0-3, one per wheel slot) and
+        speed-loop integrals (rad, columns 4-7) at the stored times, zero
+        where a motor has no such state (a quasi-static current, no loop) or
+        a slot no wheel; NaN after a blow-up.
     """
 
     t: np.ndarray
@@ -352,6 +361,7 @@ class BatchResult:
     method: str
     wrenches: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     models: tuple[Any, ...] | None = None
+    motor_states: np.ndarray | None = None
 
     @property
     def failed(self) -> np.ndarray:
@@ -369,23 +379,26 @@ class BatchResult:
         return self.final[:, 3:]
 
     @staticmethod
-    def _model_trajectory(model: Any, t: np.ndarray, states: np.ndarray, meta: dict
-                          ) -> Trajectory:
-        """A model's stored rows through its own equations and signals (and, for a
-        differential drive with ``mu``, its slip check)."""
+    def _model_trajectory(model: Any, t: np.ndarray, states: np.ndarray,
+                          drive: np.ndarray | None, meta: dict) -> Trajectory:
+        """A model's stored rows (with its motors' states ``drive``, if it has any) through
+        its own equations and signals (and, for a differential drive with ``mu``, its slip
+        check)."""
         spec = model.kernel_spec()
         kind, times, values = spec.form
         u, v, r = states[:, 3], states[:, 4], states[:, 5]
         inputs = np.array([input_at(kind, times, values, float(ti)) for ti in t]).reshape(-1, 4)
         if spec.motors is not None:  # the input is their commands: their wrench instead
-            tau = np.column_stack(equations.motor_wrench(spec.motors, *inputs.T, u, v, r))
+            q = (0.0,) * equations.MOTOR_STATES if drive is None else tuple(drive.T)
+            tau = np.column_stack(equations.motor_drive(spec.motors, *inputs.T, u, v, r, q)[:3])
         else:
             tau = inputs[:, :3]
         if spec.tyres is not None:
             tau = tau + np.column_stack(equations.tyre_wrench(spec.tyres, u, v, r))
         zeta_dot = np.column_stack(equations.body_acceleration(
             spec.parameters, u, v, r, tau[:, 0], tau[:, 1], tau[:, 2]))
-        trajectory = model.compiled_trajectory(t, states, tau, zeta_dot, **meta)
+        own = spec.own_states(drive) if spec.drive_states else None
+        trajectory = model.compiled_trajectory(t, states, tau, zeta_dot, own, **meta)
         checked = getattr(model, "_checked_slip", None)
         return trajectory if checked is None else checked(trajectory)
 
@@ -409,7 +422,8 @@ class BatchResult:
         status = "failed" if self.failed[index] else "success"
         meta = {"method": self.method, "status": status, "name": f"robot-{index}"}
         if self.models is not None:
-            return self._model_trajectory(self.models[index], t, states, meta)
+            drive = None if self.motor_states is None else self.motor_states[index][good]
+            return self._model_trajectory(self.models[index], t, states, drive, meta)
         tau = np.array([wrench_at(kinds[index], times[index, :count], values[index, :count],
                                   float(ti)) for ti in t]).reshape(-1, 3)
         robot = self.robots.robot(index)
@@ -578,20 +592,23 @@ def simulate_batch(
         check_start(name, start)
     x0 = np.column_stack(list(starts.values()))
     if models is None:
-        inputs, tyres, motors = _pack_inputs(wrench, count), None, None
+        inputs, tyres, motors, stateful = _pack_inputs(wrench, count), None, None, False
         params = batch.parameter_rows()
     else:  # x0's velocities: a differential drive's v is set to exactly 0
-        params, model_stiff, inputs, tyres, motors = _model_batch(list(models), x0[:, 3:])
+        params, model_stiff, inputs, tyres, motors, stateful = _model_batch(list(models),
+                                                                            x0[:, 3:])
         _warn_stability(models, duration, dt, method, implicit_damping)
     grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
                           inputs.breakpoints)
     rows = grid.rows if save == "every" else 0
-    check_memory(count * rows * 6 * 8.0, "save",
-                 f"storing {count} robots x {rows} rows x 6 states",
+    width = 6 + (equations.MOTOR_STATES if stateful else 0)  # the body's states, the motors' own
+    check_memory(count * rows * width * 8.0, "save",
+                 f"storing {count} robots x {rows} rows x {width} states",
                  "use save='final' with reduce=[...], a larger output_dt, fewer robots, or "
                  "max_memory", max_memory)
     stored = grid.stored_steps() if save == "every" else np.array([grid.n_steps])
     states = np.empty((count, max(rows, 1), 6))
+    drive = np.empty((count, max(rows, 1) if stateful else 1, equations.MOTOR_STATES))
     final = np.empty((count, 6))
     low = np.empty((count, len(channels)))
     high = np.empty((count, len(channels)))
@@ -607,20 +624,20 @@ def simulate_batch(
         last = kernels.last_step(grid)
         # the friction blocks: only the scalar kernel takes them
         stiff = (batch.friction_blocks() if models is None else model_stiff)[index]
-        sub = (states[index], final[index], low[index], high[index], bad_steps[index],
-               bad_indices[index])
+        sub = (states[index], drive[index], final[index], low[index], high[index],
+               bad_steps[index], bad_indices[index])
         kernels.interruptible(
             kernels.integrate_batch, SCHEME_CODES[method], implicit_damping, params[index],
             implicit_inverse(stiff, grid.dt), implicit_inverse(stiff, last),
             stiff, inputs.kinds[index], inputs.times[index], inputs.counts[index],
             inputs.values[index], None if tyres is None else tyres[index],
-            None if motors is None else motors[index], x0[index],
+            None if motors is None else motors[index], stateful, x0[index],
             *kernels.kernel_grid(grid), grid.stride,
             save == "every",
             channel_codes, *sub,
         )
-        states[index], final[index], low[index], high[index] = sub[:4]
-        bad_steps[index], bad_indices[index] = sub[4:]
+        states[index], drive[index], final[index], low[index], high[index] = sub[:5]
+        bad_steps[index], bad_indices[index] = sub[5:]
     failed = np.flatnonzero(bad_steps >= 0)
     if failed.size:  # never silent: the count, the first robots, NaN where there is no result
         final[failed] = np.nan
@@ -635,4 +652,5 @@ def simulate_batch(
         states=states if save == "every" else None, final=final, reductions=reductions,
         failed_step=bad_steps, failed_component=bad_indices, robots=batch, method=method,
         wrenches=(inputs.kinds, inputs.times, inputs.counts, inputs.values), models=models,
+        motor_states=drive if stateful and save == "every" else None,
     )

@@ -34,7 +34,7 @@ from wmrsim.physics.skid_steer import (
     wheel_wrench,
 )
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
-from wmrsim.sim.inputs import CONSTANT, SINE, Schedule, Wrench
+from wmrsim.sim.inputs import CONSTANT, SINE, KernelMotors, Schedule, Wrench
 from wmrsim.validation import call_user, finite_vector, user_vector
 
 #: Wheel torques as a function of time and state: ``(t, eta, zeta) -> (n,)`` in N m.
@@ -275,7 +275,7 @@ class WheelDrive(Wrench):
         (:func:`schedule_wrench_form`)."""
         return schedule_wrench_form(self.wheel_torques, self._h_t)
 
-    def kernel_motors(self) -> tuple[tuple[int, np.ndarray, np.ndarray], tuple[float, ...]] | None:
+    def kernel_motors(self) -> KernelMotors | None:
         """The wheels' motors for the kernels (see ``MotorDrive.kernel_motors``)."""
         source = self.wheel_torques
         return source.kernel_motors() if hasattr(source, "kernel_motors") else None

@@ -54,6 +54,10 @@ WRENCH_UNITS = "F_x N, F_y N, M_z N m"
 TABLE_COLUMNS = ("t", *WRENCH_CHANNELS)
 #: ``(kind, times, values)``: the data :func:`wrench_at` reads.
 KernelForm = tuple[int, np.ndarray, np.ndarray]
+#: Motors as the kernels run them: their commands' form, the tuple of
+#: :func:`~wmrsim.physics.equations.motor_drive` and their own states as
+#: ``(slot in q, name)`` (see ``MotorDrive.kernel_motors``).
+KernelMotors = tuple[KernelForm, tuple[float, ...], tuple[tuple[int, str], ...]]
 _NO_TIMES = np.zeros(1)
 _NO_TIMES.setflags(write=False)
 
@@ -287,9 +291,10 @@ class Wrench:
         (:func:`wmrsim.physics.equations.tyre_wrench`'s tuple), or None."""
         return None
 
-    def kernel_motors(self) -> tuple[KernelForm, tuple[float, ...]] | None:
-        """Motors the kernels run instead of :meth:`kernel_form`: their commands as a
-        built-in schedule and :func:`wmrsim.physics.equations.motor_wrench`'s tuple, or None."""
+    def kernel_motors(self) -> KernelMotors | None:
+        """Motors the kernels run instead of :meth:`kernel_form` (:data:`KernelMotors`: their
+        commands as a built-in schedule, :func:`wmrsim.physics.equations.motor_drive`'s
+        tuple and their own states), or None."""
         return None
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:

@@ -6,7 +6,8 @@ with the state held in scalars, so a step allocates nothing. Every model the
 kernels run is the rigid body's equations with its own parameter vector (a
 differential drive's ``D^-1`` carries its constraint), its own input (a
 wrench schedule, or DC motors' commands through
-:func:`~wmrsim.physics.equations.motor_wrench`) and, for skid-steer tyres,
+:func:`~wmrsim.physics.equations.motor_drive`, whose currents and speed-loop
+integrals are carried as states) and, for skid-steer tyres,
 :func:`~wmrsim.physics.equations.tyre_wrench` added at every stage
 (:class:`wmrsim.sim.models.KernelSpec`). Three things differ from the
 reference path only at round-off level (tests hold them to 1e-12):
@@ -52,12 +53,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit, prange
 from numba.extending import register_jitable
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from wmrsim._jit import JITABLE
 from wmrsim.physics.equations import (
-    BODY_STATES,
     MOTOR_FIELDS,
     MOTOR_SLOTS,
+    MOTOR_STATES,
     N_PARAMETERS,
     POLYNOMIAL_RANGE,
     SERIES_ANGLE,
@@ -65,7 +67,7 @@ from wmrsim.physics.equations import (
     body_acceleration,
     body_rates,
     matrix_vector,
-    motor_wrench,
+    motor_drive,
     renormalised,
     rotate_by,
     rotate_by_polynomial,
@@ -217,85 +219,175 @@ def _stage_inputs_from(scheme, kind, in_times, in_values, t, h, row):
 
 #: The ``tyres`` argument of a kernel without tyre friction (never read: ``tyred`` is False).
 NO_TYRES = (1.0,) + (0.0,) * (4 * TYRE_SLOTS)
-#: The ``motors`` argument of a kernel without motors (never read: ``motored`` is False).
+#: The ``motors`` argument of a kernel without motors (never read: ``motored`` is NONE).
 NO_MOTORS = (0.0,) * (MOTOR_FIELDS * MOTOR_SLOTS)
+#: The motors' own states (:data:`~wmrsim.physics.equations.MOTOR_STATES`) where there are none.
+NO_DRIVE = (0.0,) * MOTOR_STATES
+#: ``motored`` of a kernel copy: no motors (the input is the wrench), quasi-static motors
+#: (the input is their commands), or motors with states of their own (inductance currents,
+#: speed-loop integrals) carried through every stage with the body.
+NONE, QUASI_STATIC, STATEFUL = 0, 1, 2
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
-def _stage_input(tyred, tyres, motored, motors, f, u, v, r):
-    """The wrench of one stage from its input ``f`` (four channels) at ``(u, v, r)``.
+def _stage_input_for(motored):
+    """The stage input of the kernel copies with ``motored`` (NONE, QUASI_STATIC, STATEFUL)
+    motors: ``stage(tyred, tyres, motors, f, u, v, r, q)`` returns the wrench of one
+    stage from its input ``f`` (four channels) at ``(u, v, r)`` and the motors' states
+    ``q``, with the rates of those states: ``(F_x, F_y, M_z, q_dot)``.
 
-    ``tyred`` and ``motored`` are constants of each compiled copy: with
-    ``motored`` the input is the motors' commands and the wrench their
-    ``H^T tau_w`` (:func:`motor_wrench`), else the input is the wrench;
-    ``tyred`` adds the tyres' friction (:func:`tyre_wrench`). (Passed one by
-    one: a tuple of them unpacked here trips numba's parallel array analysis.)
+    With motors the input is their commands and the wrench their ``H^T tau_w``
+    (:func:`motor_drive`; ``q_dot`` is zero unless they are ``STATEFUL``), else
+    the input is the wrench; ``tyred`` adds the tyres' friction
+    (:func:`tyre_wrench`). ``motored`` is a constant of the closure, so numba
+    prunes the other branches before compiling (an argument's branches would
+    all be compiled into every copy, then discarded by LLVM: seconds of a
+    first compile). (The arguments come one by one: a tuple of them unpacked
+    here trips numba's parallel array analysis.)
     """
-    if motored:
-        w_x, w_y, w_z = motor_wrench(motors, f[0], f[1], f[2], f[3], u, v, r)
-    else:
-        w_x, w_y, w_z = f[0], f[1], f[2]
-    if tyred:
-        t_x, t_y, t_z = tyre_wrench(tyres, u, v, r)
-        return (w_x + t_x, w_y + t_y, w_z + t_z)
-    return (w_x, w_y, w_z)
+
+    @njit(inline="always", fastmath={"contract"})
+    def stage(tyred, tyres, motors, f, u, v, r, q):
+        if motored == STATEFUL:
+            w_x, w_y, w_z, rates = motor_drive(motors, f[0], f[1], f[2], f[3], u, v, r, q)
+        elif motored == QUASI_STATIC:
+            w_x, w_y, w_z, _ = motor_drive(motors, f[0], f[1], f[2], f[3], u, v, r, q)
+            rates = NO_DRIVE
+        else:
+            w_x, w_y, w_z, rates = f[0], f[1], f[2], NO_DRIVE
+        if tyred:
+            t_x, t_y, t_z = tyre_wrench(tyres, u, v, r)
+            return (w_x + t_x, w_y + t_y, w_z + t_z, rates)
+        return (w_x, w_y, w_z, rates)
+
+    return stage
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
-          tyres, motored, motors):
-    """One step of ``scheme`` from a state with ``c, s = cos psi, sin psi``.
+def _moved(q, a, d):
+    """``q + a d`` for the motors' states (tuples of :data:`MOTOR_STATES`)."""
+    return (q[0] + a * d[0], q[1] + a * d[1], q[2] + a * d[2], q[3] + a * d[3],
+            q[4] + a * d[4], q[5] + a * d[5], q[6] + a * d[6], q[7] + a * d[7])
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _rk4_moved(q, w, d1, d2, d3, d4):
+    """``q + w (d1 + 2 d2 + 2 d3 + d4)``: rk4's update of the motors' states."""
+    return _moved(q, w, (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0],
+                         d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1],
+                         d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2],
+                         d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3],
+                         d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4],
+                         d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5],
+                         d1[6] + 2.0 * d2[6] + 2.0 * d3[6] + d4[6],
+                         d1[7] + 2.0 * d2[7] + 2.0 * d3[7] + d4[7]))
+
+
+@njit(cache=True, inline="always")
+def _current_decay(motors, k):
+    """``R / L`` of motor slot ``k`` (1/s), the stiff part of its current; 0 when quasi-static."""
+    o = MOTOR_FIELDS * k
+    return motors[o + 5] / motors[o + 12] if motors[o + 12] > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _implicit_moved(motors, h, q, d):
+    """The motors' states after a linearly-implicit Euler step: each current's decay
+    ``-R/L i`` taken at the new step, ``(i + h (di/dt + R/L i)) / (1 + h R/L)`` (the
+    reference path's ``(I - h A)^-1`` on its diagonal block), the integrals explicit."""
+    g0, g1 = _current_decay(motors, 0), _current_decay(motors, 1)
+    g2, g3 = _current_decay(motors, 2), _current_decay(motors, 3)
+    return ((q[0] + h * (d[0] + g0 * q[0])) / (1.0 + h * g0),
+            (q[1] + h * (d[1] + g1 * q[1])) / (1.0 + h * g1),
+            (q[2] + h * (d[2] + g2 * q[2])) / (1.0 + h * g2),
+            (q[3] + h * (d[3] + g3 * q[3])) / (1.0 + h * g3),
+            q[4] + h * d[4], q[5] + h * d[5], q[6] + h * d[6], q[7] + h * d[7])
+
+
+def _stepper(motored, _stage_input):
+    """The step of the kernel copies with ``motored`` motors (a constant of the closure, whose
+    branches numba prunes: see :func:`_stage_input_for`):
+    ``step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
+    tyres, motors, q)`` is one step of ``scheme`` from a state with ``c, s = cos psi, sin psi``.
 
     ``p`` is the parameter tuple (:func:`_values`), ``solve`` and ``stiff``
     the implicit-damping rows (:func:`_rows`), ``f1, f2, f4`` the input at
     the step's start, middle and end (:func:`_stage_wrenches`), made the
-    stage's wrench by the motors and tyres, if any (:func:`_stage_input`).
-    Returns one tuple: the new state (6), the new ``c, s`` (rotated by the
-    step's turn), and ``zeta_dot`` and the wrench at the *start* state (3 +
-    3), which a caller storing that state reuses instead of evaluating them again.
+    stage's wrench by the motors and tyres, if any (:func:`_stage_input_for`);
+    ``q`` the motors' own states, stepped with the body when they are
+    ``STATEFUL`` (the semi-implicit scheme updates them with the velocities).
+    ``step`` returns one tuple: the new state (6), the new ``c, s`` (rotated
+    by the step's turn), ``zeta_dot`` and the wrench at the *start* state (3
+    + 3), which a caller storing that state reuses instead of evaluating them
+    again, and the new ``q``. ``_stage_input`` is :func:`_stage_input_for`'s for ``motored``.
     """
-    w1 = _stage_input(tyred, tyres, motored, motors, f1, u, v, r)
-    k1 = body_rates(p, c, s, u, v, r, w1[0], w1[1], w1[2])
-    if scheme == RK4:
-        half = 0.5 * h
-        c2, s2 = _rotate(c, s, half * k1[2])
-        u2, v2, r2 = u + half * k1[3], v + half * k1[4], r + half * k1[5]
-        w2 = _stage_input(tyred, tyres, motored, motors, f2, u2, v2, r2)
-        k2 = body_rates(p, c2, s2, u2, v2, r2, w2[0], w2[1], w2[2])
-        c3, s3 = _rotate(c, s, half * k2[2])
-        u3, v3, r3 = u + half * k2[3], v + half * k2[4], r + half * k2[5]
-        w3 = _stage_input(tyred, tyres, motored, motors, f2, u3, v3, r3)
-        k3 = body_rates(p, c3, s3, u3, v3, r3, w3[0], w3[1], w3[2])
-        c4, s4 = _rotate(c, s, h * k3[2])
-        u4, v4, r4 = u + h * k3[3], v + h * k3[4], r + h * k3[5]
-        w4 = _stage_input(tyred, tyres, motored, motors, f4, u4, v4, r4)
-        k4 = body_rates(p, c4, s4, u4, v4, r4, w4[0], w4[1], w4[2])
-        w = h / 6.0
-        turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-        nc, ns = _rotate(c, s, turn)
-        return (
-            x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-            y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-            psi + turn,
-            u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-            v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-            r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-            nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2],
-        )
-    if implicit:
-        a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
-        u1, v1, r1 = matrix_vector(solve, u + h * (k1[3] - a_u), v + h * (k1[4] - a_v),
-                                   r + h * (k1[5] - a_r))
-    else:
-        u1, v1, r1 = u + h * k1[3], v + h * k1[4], r + h * k1[5]
-    if scheme == EULER:
-        nc, ns = _rotate(c, s, h * k1[2])
-        return (x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1, nc, ns,
-                k1[3], k1[4], k1[5], w1[0], w1[1], w1[2])
-    # semi-implicit Euler: the pose moves with the updated velocity, J(psi_i) zeta_{i+1}
-    nc, ns = _rotate(c, s, h * r1)
-    return (x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1, nc, ns,
-            k1[3], k1[4], k1[5], w1[0], w1[1], w1[2])
+
+    @njit(inline="always", fastmath={"contract"})
+    def step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
+             tyres, motors, q):
+        w1 = _stage_input(tyred, tyres, motors, f1, u, v, r, q)
+        k1 = body_rates(p, c, s, u, v, r, w1[0], w1[1], w1[2])
+        if scheme == RK4:
+            half = 0.5 * h
+            c2, s2 = _rotate(c, s, half * k1[2])
+            u2, v2, r2 = u + half * k1[3], v + half * k1[4], r + half * k1[5]
+            q2 = _moved(q, half, w1[3]) if motored == STATEFUL else q
+            w2 = _stage_input(tyred, tyres, motors, f2, u2, v2, r2, q2)
+            k2 = body_rates(p, c2, s2, u2, v2, r2, w2[0], w2[1], w2[2])
+            c3, s3 = _rotate(c, s, half * k2[2])
+            u3, v3, r3 = u + half * k2[3], v + half * k2[4], r + half * k2[5]
+            q3 = _moved(q, half, w2[3]) if motored == STATEFUL else q
+            w3 = _stage_input(tyred, tyres, motors, f2, u3, v3, r3, q3)
+            k3 = body_rates(p, c3, s3, u3, v3, r3, w3[0], w3[1], w3[2])
+            c4, s4 = _rotate(c, s, h * k3[2])
+            u4, v4, r4 = u + h * k3[3], v + h * k3[4], r + h * k3[5]
+            q4 = _moved(q, h, w3[3]) if motored == STATEFUL else q
+            w4 = _stage_input(tyred, tyres, motors, f4, u4, v4, r4, q4)
+            k4 = body_rates(p, c4, s4, u4, v4, r4, w4[0], w4[1], w4[2])
+            w = h / 6.0
+            turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+            nc, ns = _rotate(c, s, turn)
+            nq = _rk4_moved(q, w, w1[3], w2[3], w3[3], w4[3]) if motored == STATEFUL else q
+            return (
+                x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+                y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+                psi + turn,
+                u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+                v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+                r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+                nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq,
+            )
+        if motored != STATEFUL:
+            nq = q
+        elif implicit:
+            nq = _implicit_moved(motors, h, q, w1[3])
+        else:
+            nq = _moved(q, h, w1[3])
+        if implicit:
+            a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
+            u1, v1, r1 = matrix_vector(solve, u + h * (k1[3] - a_u), v + h * (k1[4] - a_v),
+                                       r + h * (k1[5] - a_r))
+        else:
+            u1, v1, r1 = u + h * k1[3], v + h * k1[4], r + h * k1[5]
+        if scheme == EULER:
+            nc, ns = _rotate(c, s, h * k1[2])
+            return (x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1, nc, ns,
+                    k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq)
+        # semi-implicit Euler: the pose moves with the updated velocity, J(psi_i) zeta_{i+1}
+        nc, ns = _rotate(c, s, h * r1)
+        return (x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1,
+                nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq)
+
+    return step
+
+
+#: The stage input and the step of each ``motored`` (module globals, not closure cells: see
+#: :func:`_batch_vector`), inlined where a kernel copy's branch for its ``motored`` names them.
+_stage_plain, _stage_quasi_static, _stage_stateful = (
+    _stage_input_for(NONE), _stage_input_for(QUASI_STATIC), _stage_input_for(STATEFUL))
+_step_plain, _step_quasi_static, _step_stateful = (
+    _stepper(NONE, _stage_plain), _stepper(QUASI_STATIC, _stage_quasi_static),
+    _stepper(STATEFUL, _stage_stateful))
+
 
 
 @njit(cache=True, inline="always")
@@ -308,6 +400,25 @@ def _first_bad(x, y, psi, u, v, r):
         if not abs(values[j]) <= DIVERGENCE_LIMIT:
             return j
     return -1
+
+
+@njit(cache=True, inline="always")
+def _first_bad_drive(q):
+    """Index of the first of the motors' states beyond the limit or not finite, else -1."""
+    if (abs(q[0]) + abs(q[1]) + abs(q[2]) + abs(q[3]) + abs(q[4]) + abs(q[5]) + abs(q[6])
+            + abs(q[7]) <= DIVERGENCE_LIMIT):
+        return -1
+    for j in range(MOTOR_STATES):
+        if not abs(q[j]) <= DIVERGENCE_LIMIT:
+            return j
+    return -1
+
+
+@njit(cache=True, inline="always")
+def _store_drive(drive, row, q):
+    """Keep the motors' states ``q`` in row ``row`` of ``drive`` (rows, MOTOR_STATES)."""
+    for j in range(MOTOR_STATES):
+        drive[row, j] = q[j]
 
 
 @njit(cache=True)
@@ -324,8 +435,8 @@ def _store(states, taus, accels, row, p, f, x, y, psi, u, v, r):
 
 
 def _body_integrator(kind, tyred, motored):
-    """Compile :func:`integrate_body` for one input ``kind``, with or without tyre friction
-    and motors (constants of the copy).
+    """Compile :func:`integrate_body` for one input ``kind``, with or without tyre friction,
+    and with no, quasi-static or stateful motors (``motored``; constants of the copy).
 
     Knowing the kind at compile time lets the input evaluation inline into
     the step, which about doubles the speed of the loop.
@@ -334,7 +445,7 @@ def _body_integrator(kind, tyred, motored):
     @njit(cache=True, nogil=True, fastmath={"contract"})
     def integrate(scheme, implicit, p_array, solve_array, solve_last_array, stiff_array,
                   in_times, in_values, tyres, motors, x0, dt, duration, n, snap_steps,
-                  snap_times, stride, states, taus, accels, cancel):
+                  snap_times, stride, states, taus, accels, drive, cancel):
         """The loop of :func:`integrate_body` for this input kind."""
         p, stiff = _values(p_array), _rows(stiff_array)
         solve, solve_last = _rows(solve_array), _rows(solve_last_array)
@@ -343,8 +454,11 @@ def _body_integrator(kind, tyred, motored):
         t_next, snap, n_snaps = 0.0, 0, snap_steps.shape[0]
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         c, s = math.cos(psi), math.sin(psi)
+        q = NO_DRIVE  # the motors' states start at zero (MotorDrive.initial)
         states[0, 0], states[0, 1], states[0, 2] = x, y, psi
         states[0, 3], states[0, 4], states[0, 5] = u, v, r
+        if motored == STATEFUL:
+            _store_drive(drive, 0, q)
         pending = 0  # stored row whose wrench and acceleration the next step provides
         row = 1
         countdown = stride  # steps to the next stored row (a counter: no division per step)
@@ -371,9 +485,17 @@ def _body_integrator(kind, tyred, motored):
                 f1, f2, f4, row_in = _stage_inputs_from(scheme, kind, in_times, in_values, t, h,
                                                         row_in)
             m = solve_last if implicit and i == n - 1 else solve
-            out = _step(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4,
-                        tyred, tyres, motored, motors)
+            if motored == STATEFUL:  # a constant of the copy: numba keeps one branch
+                out = _step_stateful(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s,
+                    f1, f2, f4, tyred, tyres, motors, q)
+            elif motored == QUASI_STATIC:
+                out = _step_quasi_static(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c,
+                    s, f1, f2, f4, tyred, tyres, motors, q)
+            else:
+                out = _step_plain(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1,
+                    f2, f4, tyred, tyres, motors, q)
             nx, ny, npsi, nu, nv, nr, c, s = out[:8]
+            nq = out[14]
             if pending >= 0:
                 if kind != CONSTANT or tyred or motored:  # a constant wrench: not row by row
                     taus[pending, 0], taus[pending, 1], taus[pending, 2] = out[11], out[12], \
@@ -384,43 +506,62 @@ def _body_integrator(kind, tyred, motored):
             if (i + 1) % RESYNC == 0:
                 c, s = math.cos(npsi), math.sin(npsi)
             bad = _first_bad(nx, ny, npsi, nu, nv, nr)
+            if motored == STATEFUL and bad < 0:
+                bad = _first_bad_drive(nq)
+                bad = bad + 6 if bad >= 0 else bad
             if bad >= 0:
+                value = (nx, ny, npsi, nu, nv, nr)[bad] if bad < 6 else nq[bad - 6]
                 if i % stride != 0:
                     _store(states, taus, accels, row, p, (out[11], out[12], out[13]),
                            x, y, psi, u, v, r)
+                    if motored == STATEFUL:
+                        _store_drive(drive, row, q)
                     row += 1
-                return row, i + 1, bad, (nx, ny, npsi, nu, nv, nr)[bad]
-            x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
+                return row, i + 1, bad, value
+            x, y, psi, u, v, r, q = nx, ny, npsi, nu, nv, nr, nq
             countdown -= 1
             if countdown == 0 or i + 1 == n:
                 countdown = stride
                 states[row, 0], states[row, 1], states[row, 2] = x, y, psi
                 states[row, 3], states[row, 4], states[row, 5] = u, v, r
+                if motored == STATEFUL:
+                    _store_drive(drive, row, q)
                 pending = row
                 row += 1
         if pending >= 0:  # the final state: no next step to provide them
-            f = _stage_input(tyred, tyres, motored, motors,
-                             input_at(kind, in_times, in_values, duration), u, v, r)
-            _store(states, taus, accels, pending, p, f, x, y, psi, u, v, r)
+            f = input_at(kind, in_times, in_values, duration)
+            if motored == STATEFUL:  # a constant of the copy: numba keeps one branch
+                w = _stage_stateful(tyred, tyres, motors, f, u, v, r, q)
+            elif motored == QUASI_STATIC:
+                w = _stage_quasi_static(tyred, tyres, motors, f, u, v, r, q)
+            else:
+                w = _stage_plain(tyred, tyres, motors, f, u, v, r, q)
+            _store(states, taus, accels, pending, p, w, x, y, psi, u, v, r)
         return row, -1, -1, 0.0
 
     return integrate
 
 
 #: :func:`integrate_body` compiled for each input kind (see :mod:`wmrsim.sim.inputs`), without
-#: and with tyre friction, without and with motors (each copy compiles when first run).
+#: and with tyre friction, with no, quasi-static or stateful motors (each copy compiles when
+#: first run).
 _BODY_INTEGRATORS = {(kind, tyred, motored): _body_integrator(kind, tyred, motored)
                      for kind in (CONSTANT, PIECEWISE, SINE, TABLE) for tyred in (False, True)
-                     for motored in (False, True)}
+                     for motored in (NONE, QUASI_STATIC, STATEFUL)}
 
 
-def is_loaded(kind: int, tyred: bool = False, motored: bool = False) -> bool:
+def motor_mode(motors: tuple[float, ...] | None, stateful: bool) -> int:
+    """``motored`` of the kernel copy for a spec's motors: NONE, QUASI_STATIC or STATEFUL."""
+    return NONE if motors is None else STATEFUL if stateful else QUASI_STATIC
+
+
+def is_loaded(kind: int, tyred: bool = False, motored: int = NONE) -> bool:
     """Whether the single-robot kernel for input ``kind`` is compiled in this process."""
     return bool(_BODY_INTEGRATORS[kind, tyred, motored].signatures)
 
 
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
-                   grid, stride, states, taus, accels, tyres, motors, cancel):
+                   grid, stride, states, taus, accels, drive, tyres, motors, motored, cancel):
     """Integrate one robot over a time grid, storing every ``stride``-th step.
 
     ``grid`` is ``(dt, duration, n_steps, snap_steps, snap_times)`` (s, s, -,
@@ -430,35 +571,44 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
 
     Fills ``states`` (rows, 6) with ``[x, y, psi, u, v, r]``, ``taus`` and
     ``accels`` (rows, 3) with the wrench and ``zeta_dot`` at each stored
-    state (for a constant input ``taus`` has no rows and is left alone); the
+    state (for a constant input ``taus`` has no rows and is left alone), and
+    with ``STATEFUL`` motors ``drive`` (rows, MOTOR_STATES) with their states
+    (:func:`motor_drive`'s ``q``, zero at the start); the
     final step is always stored. Returns ``(rows, bad_step, bad_index,
-    bad_value)``: on a blow-up the step and component that went
-    bad (the last good state is stored too), :data:`CANCELLED` when
+    bad_value)``: on a blow-up the step and component that went bad (0-5
+    the body's state, 6 + j the motors' ``q[j]``; the last good state is
+    stored too), :data:`CANCELLED` when
     ``cancel[0]`` was set (looked at every ``CANCEL_MASK + 1`` steps), else
     ``bad_step = -1``.
     ``solve`` is ``(I - dt A)^-1`` for the regular step and ``solve_last``
     the same for the last step, which is shorter when the duration is not a
     multiple of dt. ``tyres`` (:func:`tyre_wrench`'s tuple, or None) adds the
-    tyres' friction to the input; with ``motors`` (:func:`motor_wrench`'s
-    tuple, or None) the input is the motors' commands. Dispatches to the copy
+    tyres' friction to the input; with ``motors`` (:func:`motor_drive`'s
+    tuple, or None) the input is the motors' commands, ``motored`` saying
+    whether they have states (:func:`motor_mode`). Dispatches to the copy
     compiled for the input ``kind``, the tyres and the motors.
     """
-    kernel = _BODY_INTEGRATORS[kind, tyres is not None, motors is not None]
+    kernel = _BODY_INTEGRATORS[kind, tyres is not None, motored]
     return kernel(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values,
                   NO_TYRES if tyres is None else tyres, NO_MOTORS if motors is None else motors,
-                  x0, *grid, stride, states, taus, accels, cancel)
+                  x0, *grid, stride, states, taus, accels, drive, cancel)
 
 
 def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid: TimeGrid
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Divergence | None]:
-    """One robot on :func:`integrate_body`: stored times, states, wrenches, accelerations, blow-up.
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
+                        Divergence | None]:
+    """One robot on :func:`integrate_body`: stored times, states, wrenches, accelerations,
+    the drive's own states, blow-up.
 
     ``spec`` is the model as the kernels take it
     (:class:`~wmrsim.sim.models.KernelSpec`: the parameter vector, the
-    friction block ``-D^-1 B`` (1/s), the input's ``(kind, times, values)``
-    and the tyre friction added to it (:func:`tyre_wrench`), if any). The
-    arrays are read-only (handed to a Trajectory without a copy); on a
-    blow-up the last row holds the last good state, stored or not.
+    friction block ``-D^-1 B`` (1/s), the input's ``(kind, times, values)``,
+    the tyre friction added to it (:func:`tyre_wrench`) and the motors, if
+    any). The drive's own states (motor currents, speed-loop integrals) come
+    as the reference path's columns (:meth:`~wmrsim.sim.models.KernelSpec.own_states`),
+    None without them. The arrays are read-only (handed to a Trajectory
+    without a copy); on a blow-up the last row holds the last good state,
+    stored or not.
     """
     stored = grid.stored_steps()
     p, stiff, (kind, in_times, in_values) = spec.parameters, spec.stiff, spec.form
@@ -466,24 +616,27 @@ def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid
     # a constant input's wrench is one row seen at every stored step: no bytes per step
     constant = kind == CONSTANT and spec.tyres is None and spec.motors is None
     taus = np.empty((0 if constant else stored.size, 3))
+    stateful = bool(spec.drive_states)
+    drive = np.empty((stored.size if stateful else 0, MOTOR_STATES))
     rows, bad_step, bad_index, bad_value = interruptible(
         integrate_body, SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
         implicit_inverse(stiff, last_step(grid)), stiff, kind, np.ascontiguousarray(in_times),
         np.ascontiguousarray(in_values), x0, kernel_grid(grid), grid.stride, states, taus,
-        accels, spec.tyres, spec.motors,
+        accels, drive, spec.tyres, spec.motors, motor_mode(spec.motors, stateful),
     )
     if constant:
         taus = np.broadcast_to(np.asarray(in_values[0], dtype=float), (stored.size, 3))
-    for array in (states, taus, accels):
+    own = spec.own_states(drive[:rows]) if stateful else None
+    for array in (states, taus, accels) if own is None else (states, taus, accels, own):
         array.setflags(write=False)
     times = grid.times_of(stored[:rows])
     failure = None
     if bad_step >= 0:
         bad_time, last_good = grid.times_of([bad_step, bad_step - 1])
-        failure = Divergence(int(bad_step), float(bad_time), BODY_STATES[bad_index],
+        failure = Divergence(int(bad_step), float(bad_time), spec.state_name(int(bad_index)),
                              float(bad_value))
         times = np.append(times[: rows - 1], last_good)
-    return times, states[:rows], taus[:rows], accels[:rows], failure
+    return times, states[:rows], taus[:rows], accels[:rows], own, failure
 
 
 def kernel_grid(grid: TimeGrid) -> tuple[float, float, int, np.ndarray, np.ndarray]:
@@ -504,33 +657,32 @@ def _tyre_values(row):
             row[10], row[11], row[12], row[13], row[14], row[15], row[16])
 
 
+#: Numbers of a kernel's ``motors`` tuple (a global: ``to_fixed_tuple`` needs a constant).
+_MOTOR_NUMBERS = MOTOR_FIELDS * MOTOR_SLOTS
+
+
 @njit(cache=True, inline="always")
 def _motor_values(row):
     """A kernel's ``motors`` tuple from a row of an array (see :func:`_values`)."""
-    return (row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8], row[9],
-            row[10], row[11], row[12], row[13], row[14], row[15], row[16], row[17], row[18],
-            row[19], row[20], row[21], row[22], row[23], row[24], row[25], row[26], row[27],
-            row[28], row[29], row[30], row[31], row[32], row[33], row[34], row[35], row[36],
-            row[37], row[38], row[39], row[40], row[41], row[42], row[43], row[44], row[45],
-            row[46], row[47])
+    return to_fixed_tuple(row, _MOTOR_NUMBERS)
 
 
 def _batch_integrator(tyred, motored):
-    """Compile :func:`integrate_batch` without or with tyre friction and motors (constants
-    of the copy)."""
+    """Compile :func:`integrate_batch` without or with tyre friction, with no, quasi-static or
+    stateful motors (constants of the copy)."""
 
     @njit(cache=True, nogil=True, parallel=True)
     def integrate(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
                   in_counts, in_values, tyre_rows, motor_rows, x0, dt, duration, n, snap_steps,
-                  snap_times, stride, save_every, channels, states, final, low, high, bad_steps,
-                  bad_indices, cancel):
+                  snap_times, stride, save_every, channels, states, drive, final, low, high,
+                  bad_steps, bad_indices, cancel):
         """The loop of :func:`integrate_batch` for these options."""
         n_robots = x0.shape[0]
         n_channels = channels.shape[0]
         for i in prange(n_robots):
             p = _values(params[i])
             tyres = _tyre_values(tyre_rows[i]) if tyred else NO_TYRES
-            motors = _motor_values(motor_rows[i]) if motored else NO_MOTORS
+            motors = _motor_values(motor_rows[i]) if motored != NONE else NO_MOTORS
             m, m_last, stiff_i = _rows(solve[i]), _rows(solve_last[i]), _rows(stiff[i])
             kind = kinds[i]
             count = in_counts[i]
@@ -538,6 +690,7 @@ def _batch_integrator(tyred, motored):
             vv = in_values[i, :count]
             x, y, psi, u, v, r = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5]
             c, s = math.cos(psi), math.sin(psi)
+            q = NO_DRIVE
             for k in range(n_channels):
                 value = (x, y, psi, u, v, r)[channels[k]]
                 low[i, k] = value
@@ -546,6 +699,9 @@ def _batch_integrator(tyred, motored):
             if save_every:
                 for j in range(6):
                     states[i, 0, j] = (x, y, psi, u, v, r)[j]
+                if motored == STATEFUL:
+                    for j in range(MOTOR_STATES):
+                        drive[i, 0, j] = 0.0
                 row = 1
             bad_steps[i] = -1
             bad_indices[i] = -1
@@ -563,18 +719,28 @@ def _batch_integrator(tyred, motored):
                     t_next = min((step + 1) * dt, duration)
                 h = t_next - t
                 f1, f2, f4 = _stage_wrenches(scheme, kind, tt, vv, t, h)
-                nx, ny, npsi, nu, nv, nr, c, s = _step(scheme, implicit, p,
-                                                       m_last if step == n - 1 else m, stiff_i, h,
-                                                       x, y, psi, u, v, r, c, s, f1, f2, f4,
-                                                       tyred, tyres, motored, motors)[:8]
+                if motored == STATEFUL:  # a constant of the copy: numba keeps one branch
+                    out = _step_stateful(scheme, implicit, p, m_last if step == n - 1 else m,
+                        stiff_i, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred, tyres, motors, q)
+                elif motored == QUASI_STATIC:
+                    out = _step_quasi_static(scheme, implicit, p, m_last if step == n - 1 else m,
+                        stiff_i, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred, tyres, motors, q)
+                else:
+                    out = _step_plain(scheme, implicit, p, m_last if step == n - 1 else m, stiff_i,
+                        h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred, tyres, motors, q)
+                nx, ny, npsi, nu, nv, nr, c, s = out[:8]
+                nq = out[14]
                 if (step + 1) % RESYNC == 0:
                     c, s = math.cos(npsi), math.sin(npsi)
                 bad = _first_bad(nx, ny, npsi, nu, nv, nr)
+                if motored == STATEFUL and bad < 0:
+                    bad = _first_bad_drive(nq)
+                    bad = bad + 6 if bad >= 0 else bad
                 if bad >= 0:
                     bad_steps[i] = step + 1
                     bad_indices[i] = bad
                     break
-                x, y, psi, u, v, r = nx, ny, npsi, nu, nv, nr
+                x, y, psi, u, v, r, q = nx, ny, npsi, nu, nv, nr, nq
                 for k in range(n_channels):
                     value = (x, y, psi, u, v, r)[channels[k]]
                     low[i, k] = min(low[i, k], value)
@@ -582,6 +748,9 @@ def _batch_integrator(tyred, motored):
                 if save_every and ((step + 1) % stride == 0 or step + 1 == n):
                     for j in range(6):
                         states[i, row, j] = (x, y, psi, u, v, r)[j]
+                    if motored == STATEFUL:
+                        for j in range(MOTOR_STATES):
+                            drive[i, row, j] = q[j]
                     row += 1
             final[i, 0], final[i, 1], final[i, 2] = x, y, psi
             final[i, 3], final[i, 4], final[i, 5] = u, v, r
@@ -589,19 +758,22 @@ def _batch_integrator(tyred, motored):
                 for later in range(row, states.shape[1]):
                     for j in range(6):
                         states[i, later, j] = np.nan
+                    if motored == STATEFUL:
+                        for j in range(MOTOR_STATES):
+                            drive[i, later, j] = np.nan
 
     return integrate
 
 
-#: :func:`integrate_batch` compiled without and with tyre friction.
+#: :func:`integrate_batch` compiled without and with tyre friction, for each ``motored``.
 _BATCH_INTEGRATORS = {(tyred, motored): _batch_integrator(tyred, motored)
-                      for tyred in (False, True) for motored in (False, True)}
+                      for tyred in (False, True) for motored in (NONE, QUASI_STATIC, STATEFUL)}
 
 
 def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
-                    in_counts, in_values, tyre_rows, motor_rows, x0, dt, duration, n, snap_steps,
-                    snap_times, stride, save_every, channels, states, final, low, high,
-                    bad_steps, bad_indices, cancel):
+                    in_counts, in_values, tyre_rows, motor_rows, stateful, x0, dt, duration, n,
+                    snap_steps, snap_times, stride, save_every, channels, states, drive, final,
+                    low, high, bad_steps, bad_indices, cancel):
     """Integrate N robots in parallel over a shared time grid (:func:`kernel_grid`).
 
     Robot ``i`` has its parameter row ``params[i]`` (the layout of
@@ -609,23 +781,25 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     ``solve_last[i]``, ``stiff[i]``, and its own input: ``kinds[i]`` with the
     first ``in_counts[i]`` rows of ``in_times[i]`` and ``in_values[i]``, to
     which ``tyre_rows[i]`` (None, or an (N, 17) array of :func:`tyre_wrench`'s
-    tuples) adds tyre friction; with ``motor_rows`` (None, or (N, 48) of
-    :func:`motor_wrench`'s tuples) the input is each robot's motor commands.
+    tuples) adds tyre friction; with ``motor_rows`` (None, or (N, 64) of
+    :func:`motor_drive`'s tuples) the input is each robot's motor commands,
+    and with ``stateful`` their states are carried (zero at the start).
     With ``save_every`` the state is written to ``states[i, row]`` every
-    ``stride``-th step and at the end; always, ``final[i]`` gets the last good
+    ``stride``-th step and at the end (with ``stateful`` the motors' states to
+    ``drive[i, row]``, (N, rows, MOTOR_STATES)); always, ``final[i]`` gets the last good
     state and ``low[i, k]`` / ``high[i, k]`` the running minimum and maximum
     of state component ``channels[k]`` over every step. A robot that blows up
     stops there: ``bad_steps[i]`` is the step (else -1) and ``bad_indices[i]``
-    the component; its later rows are NaN. A robot stops early when
+    the component (6 + j: the motors' ``q[j]``); its later rows are NaN. A robot stops early when
     ``cancel[0]`` is set (looked at every ``CANCEL_MASK + 1`` steps).
     """
     count = len(x0)
-    return _BATCH_INTEGRATORS[tyre_rows is not None, motor_rows is not None](
+    return _BATCH_INTEGRATORS[tyre_rows is not None, motor_mode(motor_rows, stateful)](
         scheme, implicit, params, solve, solve_last, stiff, kinds, in_times, in_counts,
         in_values, np.zeros((count, len(NO_TYRES))) if tyre_rows is None else tyre_rows,
         np.zeros((count, len(NO_MOTORS))) if motor_rows is None else motor_rows,
         x0, dt, duration, n, snap_steps, snap_times, stride, save_every, channels, states,
-        final, low, high, bad_steps, bad_indices, cancel)
+        drive, final, low, high, bad_steps, bad_indices, cancel)
 
 
 #: Robots per block of the vectorised batch kernel: a block's state fits in the L1/L2 cache.

@@ -277,9 +277,14 @@ class KernelSpec:
         Tyre friction added to the input at every stage (17 numbers,
         :func:`wmrsim.physics.equations.tyre_wrench`), if any.
     motors : tuple of float or None
-        Quasi-static DC motors (48 numbers, :func:`wmrsim.physics.equations.motor_wrench`):
-        then ``form`` is their commands (volts or duty cycles, one channel
-        per wheel), not a wrench.
+        DC motors (64 numbers, :func:`wmrsim.physics.equations.motor_drive`):
+        then ``form`` is their commands (volts, duty cycles or wheel-speed
+        set-points, one channel per wheel), not a wrench.
+    drive_states : tuple of (int, str)
+        The motors' own states (inductance currents, speed-loop integrals) in
+        the reference path's order: each one's slot in the kernels' ``q``
+        (:data:`~wmrsim.physics.equations.MOTOR_STATES`) and its name. Empty
+        for motors without states (the kernels then carry none).
     """
 
     parameters: np.ndarray
@@ -287,6 +292,19 @@ class KernelSpec:
     form: tuple[int, np.ndarray, np.ndarray]
     tyres: tuple[float, ...] | None = None
     motors: tuple[float, ...] | None = None
+    drive_states: tuple[tuple[int, str], ...] = ()
+
+    def own_states(self, drive: np.ndarray) -> np.ndarray:
+        """The drive's own states as the reference path holds them, from the kernels' rows
+        ``drive`` (..., MOTOR_STATES): shape (..., len(drive_states))."""
+        return drive[..., [slot for slot, _ in self.drive_states]]
+
+    def state_name(self, index: int) -> str:
+        """The name of the kernels' state component ``index``: 0-5 the body's
+        ``[x, y, psi, u, v, r]``, 6 + j the motors' ``q[j]``."""
+        if index < 6:
+            return BODY_STATES[index]
+        return next(name for slot, name in self.drive_states if slot == index - 6)
 
 
 class Model(ABC):
@@ -394,9 +412,12 @@ class Model(ABC):
         return "" if self.kernel_spec() is not None else "a model without a compiled kernel"
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
-                            accels: np.ndarray, **meta: object) -> Trajectory:
+                            accels: np.ndarray, own: np.ndarray | None = None, **meta: object
+                            ) -> Trajectory:
         """A trajectory from the kernels' stored rows (``states`` (rows, 6), the wrench
-        and ``zeta_dot`` at each), with the model's own signals."""
+        and ``zeta_dot`` at each, and ``own``, the drive's own states as
+        :meth:`KernelSpec.own_states` gives them, if it has any), with the model's own
+        signals."""
         raise NotImplementedError  # pragma: no cover - models with a kernel_spec override it
 
     def _refuse(self, option: str, value: object, expected: str) -> ConfigError:
@@ -566,19 +587,23 @@ class RigidBody(Model):
 
     def kernel_spec(self) -> KernelSpec | None:
         motors = self.wrench.kernel_motors()
-        form = self.wrench.kernel_form() if motors is None else motors[0]
-        if form is None:
-            return None
+        if motors is None:
+            form = self.wrench.kernel_form()
+            return None if form is None else KernelSpec(
+                parameter_vector(self.robot), self.friction_block(), form,
+                self.wrench.kernel_tyres())
+        form, values, drive_states = motors
         return KernelSpec(parameter_vector(self.robot), self.friction_block(), form,
-                          self.wrench.kernel_tyres(), None if motors is None else motors[1])
+                          self.wrench.kernel_tyres(), values, drive_states)
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
-                            accels: np.ndarray, **meta: object) -> Trajectory:
+                            accels: np.ndarray, own: np.ndarray | None = None, **meta: object
+                            ) -> Trajectory:
         trajectory = Trajectory(times, states[:, :3], states[:, 3:], accels, taus,
                                 robot=self.robot, jumps=tuple(self.wrench.breakpoints), **meta)
         if hasattr(self.wrench, "signals"):  # wheel drives: spin rates, torques, tyre forces
             trajectory = replace(trajectory, extra=self.wrench.signals(
-                trajectory.t, trajectory.eta, trajectory.zeta, None))
+                trajectory.t, trajectory.eta, trajectory.zeta, own))
         return trajectory
 
     def check(self, eta0: ArrayLike, zeta0: ArrayLike, options: SimulationOptions
@@ -608,8 +633,7 @@ class RigidBody(Model):
             return False
         kernels = sys.modules.get("wmrsim.sim.kernels")  # loaded earlier in this process?
         spec = self.kernel_spec()
-        return kernels is not None and kernels.is_loaded(spec.form[0], spec.tyres is not None,
-                                                         spec.motors is not None)
+        return kernels is not None and kernels.is_loaded(spec.form[0], spec.tyres is not None)
 
     def _simulate(self, eta0: np.ndarray, zeta0: np.ndarray, options: SimulationOptions,
                   name: str) -> Trajectory:
@@ -621,13 +645,14 @@ class RigidBody(Model):
         if compiled:
             from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
 
-            times, states, taus, accels, failure = kernels.run_body(
+            times, states, taus, accels, own, failure = kernels.run_body(
                 self.kernel_spec(), options.method, options.implicit_damping,
                 np.concatenate([eta0, zeta0]), grid)
             message = f"{options.method} (compiled): {grid.n_steps} steps of dt = {grid.dt} s"
 
             def build(**more: object) -> Trajectory:
-                return self.compiled_trajectory(times, states, taus, accels, **meta, **more)
+                return self.compiled_trajectory(times, states, taus, accels, own, **meta,
+                                                **more)
         else:
             source = self.states()
             start = np.concatenate([NO_STATE if source is None else source.initial(),
@@ -978,20 +1003,22 @@ class DifferentialDrive(Model):
         the place of ``D^-1``, torque schedules within the limits as ``H^T tau_w``."""
         source = self.wheel_torques
         motors = source.kernel_motors() if hasattr(source, "kernel_motors") else None
-        form = schedule_wrench_form(source, self._h_t) if motors is None else motors[0]
+        form, values, drive_states = (schedule_wrench_form(source, self._h_t), None, ()) \
+            if motors is None else motors
         if self.form != "reduced" or form is None:
             return None
         stiff = (ALLOWED_VELOCITIES @ reduced_damping(self.robot, source.body_damping())
                  @ ALLOWED_VELOCITIES.T)
-        return KernelSpec(reduced_parameter_vector(self.robot), stiff, form,
-                          motors=None if motors is None else motors[1])
+        return KernelSpec(reduced_parameter_vector(self.robot), stiff, form, motors=values,
+                          drive_states=drive_states)
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
-                            accels: np.ndarray, **meta: object) -> Trajectory:
+                            accels: np.ndarray, own: np.ndarray | None = None, **meta: object
+                            ) -> Trajectory:
         # tau = H^T tau_w has rank 2 (F_y = 0): the wheel torques from (F_x, M_z) exactly
         tau_w = np.linalg.solve(self._h_t[[0, 2]], taus[:, [0, 2]].T).T
         return self._with_signals(times, states[:, :3], states[:, 3:], accels, taus, tau_w,
-                                  np.zeros((len(times), 0)), {},
+                                  np.zeros((len(times), 0)) if own is None else own, {},
                                   jumps=tuple(getattr(self.wheel_torques, "breakpoints", ())),
                                   **meta)
 
@@ -1003,12 +1030,12 @@ class DifferentialDrive(Model):
         """The reduced model on the rigid body's kernels (:meth:`kernel_spec`)."""
         from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
 
-        times, states, taus, accels, failure = kernels.run_body(
+        times, states, taus, accels, own, failure = kernels.run_body(
             self.kernel_spec(), options.method, options.implicit_damping,
             np.concatenate([eta0, zeta0]), grid)
         message = (f"reduced model, {options.method} (compiled): {grid.n_steps} steps of "
                    f"dt = {grid.dt} s")
-        trajectory = self.compiled_trajectory(times, states, taus, accels,
+        trajectory = self.compiled_trajectory(times, states, taus, accels, own,
                                               method=options.method, name=name,
                                               message=message, warnings=tuple(notes))
         if failure is not None:

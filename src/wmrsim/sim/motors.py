@@ -46,7 +46,7 @@ from wmrsim.physics import equations
 from wmrsim.physics.drivetrain import DCMotor, back_emf_damping, motors_for
 from wmrsim.physics.wheels import WheelLayout, as_layout, wheel_columns
 from wmrsim.sim.drives import NO_STATE, TorqueSource
-from wmrsim.sim.inputs import CONSTANT, Schedule
+from wmrsim.sim.inputs import CONSTANT, SINE, KernelMotors, Schedule
 from wmrsim.validation import call_user, finite_vector, nonnegative_number, user_vector
 
 #: The commands a motor drive takes, by name.
@@ -124,7 +124,10 @@ def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.
     ``cmd_vel`` gives ``[v_x m/s, omega rad/s]`` (2 channels: the robot's
     forward speed and yaw rate, ``v_y = 0``) or ``[v_x, v_y, omega]``
     (3 channels, for holonomic layouts), constant, a schedule or a callable
-    (returning 3 numbers for a holonomic layout, else 2).
+    (returning 3 numbers for a holonomic layout, else 2). A constant,
+    piecewise or table command gives a :class:`~wmrsim.sim.inputs.Schedule` of
+    the set-points (one channel per wheel, which the compiled kernels run); a
+    sine or a callable gives a callable ``(t, eta, zeta) -> (n,)``.
     """
     layout = as_layout(layout)
     width = getattr(cmd_vel, "width", None) or (
@@ -139,13 +142,22 @@ def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.
     command = _command_law("cmd_vel", cmd_vel, width, unit)
     h = layout.spin_matrix
     columns = [0, 2] if width == 2 else [0, 1, 2]
+    if not callable(cmd_vel) or (isinstance(cmd_vel, Schedule) and cmd_vel.kind != SINE):
+        # a constant, piecewise or table command maps row by row (H is linear, so it
+        # commutes with the interpolation): the set-points are a schedule the kernels run
+        schedule = cmd_vel if isinstance(cmd_vel, Schedule) else Schedule(
+            CONSTANT, np.zeros(1), command(0.0, None, None)[None, :])
+        return Schedule(schedule.kind, schedule.times, schedule.values @ h[:, columns].T)
 
     def setpoints(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         return h[:, columns] @ command(t, eta, zeta)
 
+    if isinstance(cmd_vel, Schedule):  # a sine: H mixes sines of different channels
+        why = ("a sine cmd_vel (its wheels' set-points mix sines of different channels, no "
+               "built-in schedule: give it as a table)")
+        setpoints.kernel_refusal = why  # type: ignore[attr-defined]
+
     setpoints.breakpoints = command.breakpoints  # type: ignore[attr-defined]
-    setpoints.is_constant = not callable(cmd_vel) or (  # type: ignore[attr-defined]
-        isinstance(cmd_vel, Schedule) and cmd_vel.kind == CONSTANT)
     return setpoints
 
 
@@ -203,15 +215,13 @@ class MotorDrive(TorqueSource):
         else:
             self._command = _command_law("speeds", speeds, n, "wheel speeds, rad/s")
         self.breakpoints = self._command.breakpoints
-        given_command = {"voltages": voltages, "duty": duty, "speeds": speeds}[self.command]
+        self._given = given_command = {"voltages": voltages, "duty": duty,
+                                       "speeds": speeds}[self.command]
         #: The command as a built-in schedule (None for a callable): what the kernels read.
         self.schedule = given_command if isinstance(given_command, Schedule) else (
             None if callable(given_command) else Schedule(
                 CONSTANT, np.zeros(1), self._command(0.0, None, None)[None, :]))
-        self.is_constant = getattr(given_command, "is_constant", None)
-        if self.is_constant is None:
-            self.is_constant = not callable(given_command) or (
-                isinstance(given_command, Schedule) and given_command.kind == CONSTANT)
+        self.is_constant = self.schedule is not None and self.schedule.kind == CONSTANT
         inductances = np.array([m.inductance for m in self.motors])
         if np.any(inductances > 0) and not np.all(inductances > 0):
             raise ConfigError("inductance", inductances.tolist(), "every motor's inductance "
@@ -322,38 +332,46 @@ class MotorDrive(TorqueSource):
                                 ((shaft - point["torques"]) * phidot).sum(axis=-1),
                                 0.5 * current**2 @ k["inductance"]])
 
-    def kernel_motors(self) -> tuple[tuple[int, np.ndarray, np.ndarray], tuple[float, ...]] | None:
-        """The motors for the compiled kernels: the command schedule ``(kind, times, values)``
-        and :func:`~wmrsim.physics.equations.motor_wrench`'s tuple. None (the reference path
-        runs them) with inductance, a speed loop, a callable command or over four wheels."""
+    def kernel_motors(self) -> KernelMotors | None:
+        """The motors for the compiled kernels: the command schedule ``(kind, times, values)``,
+        :func:`~wmrsim.physics.equations.motor_drive`'s tuple and the motors' own states as
+        ``(slot in q, name)`` in :attr:`state_names`' order (the currents are ``q[0:4]``, the
+        integrals ``q[4:8]``). None (the reference path runs them) for a callable command
+        or over four wheels."""
         n = len(self.layout)
-        if self._dynamic or self.loop is not None or self.schedule is None \
-                or n > equations.MOTOR_SLOTS:
+        if self.schedule is None or n > equations.MOTOR_SLOTS:
             return None
-        k, duty = self._k, self.command == "duty"
+        k, loop = self._k, self.loop
         slots = []
         for i in range(n):
+            if loop is not None:  # V = kp e + ki integral + k_e N phidot_d (feed-forward)
+                feed = k["back_emf_constant"][i] * k["gear_ratio"][i] if loop.feedforward \
+                    else 0.0
+                gains = (loop.kp, loop.ki, 1.0)
+            else:  # V = scale * command: volts, or duty cycles of the supply
+                feed = self._supply[i] if self.command == "duty" else 1.0
+                gains = (0.0, 0.0, 0.0)
             slots += [*self._h[i], k["torque_constant"][i], k["back_emf_constant"][i],
                       k["resistance"][i], k["gear_ratio"][i], k["efficiency"][i],
-                      self._current_limit[i], self._supply[i] if duty else 1.0,
-                      self._supply[i] if duty else self._voltage_limit[i],
-                      self._torque_limit[i]]
+                      self._current_limit[i], feed,
+                      self._supply[i] if self.command == "duty" else self._voltage_limit[i],
+                      self._torque_limit[i], k["inductance"][i] if self._dynamic else 0.0,
+                      *gains]
         # an unused slot: no spin, no command, unit resistance (so its current is 0, not 0/0)
-        slots += [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0] * (
-            equations.MOTOR_SLOTS - n)
+        slots += [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                  0.0] * (equations.MOTOR_SLOTS - n)
+        own = ([*range(n)] if self._dynamic else []) + (
+            [equations.MOTOR_SLOTS + i for i in range(n)] if loop is not None else [])
         schedule = self.schedule
-        return (schedule.kind, schedule.times, schedule.values), tuple(map(float, slots))
+        return ((schedule.kind, schedule.times, schedule.values), tuple(map(float, slots)),
+                tuple(zip(own, self.state_names, strict=True)))
 
     def kernel_refusal(self) -> str:
         """Why the compiled kernels cannot run these motors ("" when they can)."""
         if self.kernel_motors() is not None:
             return ""
-        if self._dynamic:
-            return "motors with inductance (their currents are states of the run)"
-        if self.loop is not None:
-            return "a speed loop (its integrators are states of the run)"
         if self.schedule is None:
-            return "a motor command given as a callable"
+            return getattr(self._given, "kernel_refusal", "a motor command given as a callable")
         return f"motors on {len(self.layout)} wheels (the kernels take up to four)"
 
     def initial(self) -> np.ndarray:
