@@ -170,13 +170,19 @@ def assert_same(fast, reference, tolerance: float = 1e-12) -> None:
 
 
 def assert_same_with_signals(fast, reference, tolerance: float = 1e-12) -> None:
-    """:func:`assert_same`, and the same extra columns (wheel signals) agreeing to
-    ``tolerance`` relative to each column's largest value."""
+    """:func:`assert_same`, and the same extra columns (wheel signals) and, where ``fast``
+    kept them, the same integrated works agreeing to ``tolerance`` relative to each
+    column's largest value."""
     assert_same(fast, reference, tolerance)
     assert sorted(fast.extra) == sorted(reference.extra)
     for key, values in reference.extra.items():
         scale = np.abs(values).max() + 1e-300
         assert np.abs(fast.extra[key] - values).max() <= tolerance * scale, key
+    if fast.work:  # works the kernels integrated (with tyres or motors): the same integrals
+        assert sorted(fast.work) == sorted(reference.work)
+        for key, values in reference.work.items():
+            scale = np.abs(values).max() + 1e-300
+            assert np.abs(fast.work[key] - values).max() <= tolerance * scale, key
 
 
 def both(*args, **kwargs):

@@ -294,12 +294,8 @@ def test_quasi_static_motors_on_the_compiled_kernels_equal_the_reference_path(co
         duration=1.2, dt=1e-3, method=method, engine=engine, implicit_damping=implicit))
         for engine in ("compiled", "python"))
     assert "compiled" in fast.message and "compiled" not in reference.message
+    assert sorted(fast.work) == sorted(reference.work)  # integrated by the kernels too
     assert_same_with_signals(fast, reference)
-    if method == "rk4" and command in ("constant volts", "duty"):
-        for key in ("W_electrical", "W_copper", "W_gearbox", "W_input"):  # trapezoids vs rk4
-            work = reference.works()[key]  # (the current limit's kink at the start: 1e-3)
-            np.testing.assert_allclose(fast.works()[key], work, rtol=0,
-                                       atol=1e-3 * np.abs(work).max())
 
 
 def test_motors_on_omni_and_skid_steer_layouts_run_compiled_too():
@@ -354,6 +350,7 @@ def test_motors_with_states_on_the_compiled_kernels_equal_the_reference_path(dri
         duration=1.2, dt=1e-3, method=method, engine=engine, implicit_damping=implicit))
         for engine in ("compiled", "python"))
     assert "compiled" in fast.message and "compiled" not in reference.message
+    assert fast.work  # integrated by the kernels: their transients between rows included
     assert_same_with_signals(fast, reference)
     current = np.abs(reference.extra["current_1"])
     if "inductive" in drive:  # the held limit, reached and left: the rule was exercised

@@ -227,7 +227,10 @@ def kinetic_energy(robot: Robot, zeta: ArrayLike) -> np.ndarray:
     """Kinetic energy ``T = 1/2 zeta^T D zeta`` in J (with a drive train, ``D`` includes
     ``H^T diag(J) H``: the wheels' and rotors' spin energy ``1/2 sum J_i phidot_i^2``)."""
     zeta = three_vectors("zeta", zeta, _ZETA)
-    return 0.5 * np.einsum("...i,ij,...j->...", zeta, mass_matrix(robot), zeta)
+    # (zeta D) . zeta by columns: a matrix product, several times faster than an einsum
+    # over a long run's rows
+    a = zeta @ mass_matrix(robot)
+    return 0.5 * (a[..., 0] * zeta[..., 0] + a[..., 1] * zeta[..., 1] + a[..., 2] * zeta[..., 2])
 
 
 def power(tau: ArrayLike, zeta: ArrayLike) -> np.ndarray:

@@ -148,9 +148,12 @@ def motor_slot(motors, o, command, u, v, r, current, integral):
     """One DC motor of :func:`motor_drive`, whose numbers start at ``motors[o]``.
 
     Returns its wheel torque (N m), ``di/dt`` (A/s; 0 for a quasi-static
-    motor) and the rate of its speed-loop integral (rad/s; 0 without a
-    loop), from the command ``c``, the body velocity and the motor's own
-    states (SPEC, "Drive train"; :class:`wmrsim.sim.motors.MotorDrive`)::
+    motor), the rate of its speed-loop integral (rad/s; 0 without a loop)
+    and its powers (W): supplied ``V i`` (``V`` the applied voltage: ``R i +
+    k_e N phidot`` while the driver holds the current at its limit), lost in
+    the winding ``R i^2`` and in the gearbox ``(N k_t i - tau_w) phidot``; from
+    the command ``c``, the body velocity and the motor's own states (SPEC,
+    "Drive train"; :class:`wmrsim.sim.motors.MotorDrive`)::
 
         phidot = H_i zeta,   e = c - phidot
         V = clip(kp e + ki integral + feed c, +-V_max)
@@ -177,20 +180,25 @@ def motor_slot(motors, o, command, u, v, r, current, integral):
         held = (np.abs(current) >= i_max) & (rate * current > 0.0)
         rate = rate * (1.0 - held)  # the driver holds the current at its limit
     else:
-        current = np.minimum(np.maximum(
-            quasi_static_current(voltage, phidot, resistance, k_e, ratio), -i_max), i_max)
+        free = quasi_static_current(voltage, phidot, resistance, k_e, ratio)
+        current = np.minimum(np.maximum(free, -i_max), i_max)
+        held = current != free
         rate = 0.0 * phidot
     torque = gearbox_torque(current, phidot, k_t, ratio, motors[o + 7])
     torque = np.minimum(np.maximum(torque, -t_max), t_max)
     windup = (np.abs(raw) > v_max) & (error * raw > 0.0)
-    return torque, rate, motors[o + 15] * error * (1.0 - windup)
+    holding = resistance * current + k_e * ratio * phidot  # the voltage that holds the current
+    applied = voltage + held * (holding - voltage)  # (branch-free: scalars and arrays alike)
+    return (torque, rate, motors[o + 15] * error * (1.0 - windup), applied * current,
+            resistance * current * current, (ratio * k_t * current - torque) * phidot)
 
 
 @jitable
 def motor_drive(motors, c0, c1, c2, c3, u, v, r, q):
-    """Body wrench ``H^T tau_w`` of DC motors commanded ``c0 .. c3`` (N, N, N m) and the
+    """Body wrench ``H^T tau_w`` of DC motors commanded ``c0 .. c3`` (N, N, N m), the
     rates of their own states ``q`` (:data:`MOTOR_STATES`: currents, then speed-loop
-    integrals), as ``(F_x, F_y, M_z, q_dot)``.
+    integrals) and their total powers (W: supplied, copper loss, gearbox loss), as
+    ``(F_x, F_y, M_z, q_dot, (P_electrical, P_copper, P_gearbox))``.
 
     ``motors`` holds :data:`MOTOR_FIELDS` numbers per slot: the wheel's row of
     ``H`` (3), ``k_t``, ``k_e``, ``R``, ``N``, ``eta``, the current limit, the
@@ -201,10 +209,10 @@ def motor_drive(motors, c0, c1, c2, c3, u, v, r, q):
     0/0. A quasi-static motor's current and a loop-less motor's integral are
     not states: their rates are 0 and their entries of ``q`` unread.
     """
-    t0, a0, b0 = motor_slot(motors, 0, c0, u, v, r, q[0], q[4])
-    t1, a1, b1 = motor_slot(motors, MOTOR_FIELDS, c1, u, v, r, q[1], q[5])
-    t2, a2, b2 = motor_slot(motors, 2 * MOTOR_FIELDS, c2, u, v, r, q[2], q[6])
-    t3, a3, b3 = motor_slot(motors, 3 * MOTOR_FIELDS, c3, u, v, r, q[3], q[7])
+    t0, a0, b0, e0, c_0, g0 = motor_slot(motors, 0, c0, u, v, r, q[0], q[4])
+    t1, a1, b1, e1, c_1, g1 = motor_slot(motors, MOTOR_FIELDS, c1, u, v, r, q[1], q[5])
+    t2, a2, b2, e2, c_2, g2 = motor_slot(motors, 2 * MOTOR_FIELDS, c2, u, v, r, q[2], q[6])
+    t3, a3, b3, e3, c_3, g3 = motor_slot(motors, 3 * MOTOR_FIELDS, c3, u, v, r, q[3], q[7])
     f = 2 * MOTOR_FIELDS
     g = 3 * MOTOR_FIELDS
     return (motors[0] * t0 + motors[MOTOR_FIELDS] * t1 + motors[f] * t2 + motors[g] * t3,
@@ -212,7 +220,8 @@ def motor_drive(motors, c0, c1, c2, c3, u, v, r, q):
             + motors[g + 1] * t3,
             motors[2] * t0 + motors[MOTOR_FIELDS + 2] * t1 + motors[f + 2] * t2
             + motors[g + 2] * t3,
-            (a0, a1, a2, a3, b0, b1, b2, b3))
+            (a0, a1, a2, a3, b0, b1, b2, b3),
+            (e0 + e1 + e2 + e3, c_0 + c_1 + c_2 + c_3, g0 + g1 + g2 + g3))
 
 
 @jitable

@@ -227,18 +227,26 @@ NO_DRIVE = (0.0,) * MOTOR_STATES
 #: (the input is their commands), or motors with states of their own (inductance currents,
 #: speed-loop integrals) carried through every stage with the body.
 NONE, QUASI_STATIC, STATEFUL = 0, 1, 2
+#: The work channels the kernels integrate with the motion (J), in this order; a model takes
+#: those of its ``work_names``.
+KERNEL_WORKS = ("W_input", "W_viscous", "W_tyres", "W_electrical", "W_copper", "W_gearbox")
+#: The works at the start of a run.
+NO_WORK = (0.0,) * len(KERNEL_WORKS)
 
 
-def _stage_input_for(motored):
+def _stage_input_for(motored, tracked=True):
     """The stage input of the kernel copies with ``motored`` (NONE, QUASI_STATIC, STATEFUL)
     motors: ``stage(tyred, tyres, motors, f, u, v, r, q)`` returns the wrench of one
     stage from its input ``f`` (four channels) at ``(u, v, r)`` and the motors' states
-    ``q``, with the rates of those states: ``(F_x, F_y, M_z, q_dot)``.
+    ``q``, with the rates of those states and the powers (W) of the input (the wheels'
+    traction ``(H^T tau_w) . zeta``, or the wrench's ``tau . zeta``), of the tyres and of
+    the motors (supplied, minus the copper and gearbox losses): ``(F_x, F_y, M_z, q_dot,
+    (P_input, P_tyres, P_electrical, -P_copper, -P_gearbox))`` (zeros unless ``tracked``).
 
     With motors the input is their commands and the wrench their ``H^T tau_w``
     (:func:`motor_drive`; ``q_dot`` is zero unless they are ``STATEFUL``), else
     the input is the wrench; ``tyred`` adds the tyres' friction
-    (:func:`tyre_wrench`). ``motored`` is a constant of the closure, so numba
+    (:func:`tyre_wrench`). ``motored`` and ``tracked`` are constants of the closure, so numba
     prunes the other branches before compiling (an argument's branches would
     all be compiled into every copy, then discarded by LLVM: seconds of a
     first compile). (The arguments come one by one: a tuple of them unpacked
@@ -248,16 +256,20 @@ def _stage_input_for(motored):
     @njit(inline="always", fastmath={"contract"})
     def stage(tyred, tyres, motors, f, u, v, r, q):
         if motored == STATEFUL:
-            w_x, w_y, w_z, rates = motor_drive(motors, f[0], f[1], f[2], f[3], u, v, r, q)
+            w_x, w_y, w_z, rates, flows = motor_drive(motors, f[0], f[1], f[2], f[3], u, v, r,
+                                                      q)
         elif motored == QUASI_STATIC:
-            w_x, w_y, w_z, _ = motor_drive(motors, f[0], f[1], f[2], f[3], u, v, r, q)
+            w_x, w_y, w_z, _, flows = motor_drive(motors, f[0], f[1], f[2], f[3], u, v, r, q)
             rates = NO_DRIVE
         else:
-            w_x, w_y, w_z, rates = f[0], f[1], f[2], NO_DRIVE
+            w_x, w_y, w_z, rates, flows = f[0], f[1], f[2], NO_DRIVE, (0.0, 0.0, 0.0)
+        traction = w_x * u + w_y * v + w_z * r if tracked else 0.0
         if tyred:
             t_x, t_y, t_z = tyre_wrench(tyres, u, v, r)
-            return (w_x + t_x, w_y + t_y, w_z + t_z, rates)
-        return (w_x, w_y, w_z, rates)
+            friction = t_x * u + t_y * v + t_z * r if tracked else 0.0
+            return (w_x + t_x, w_y + t_y, w_z + t_z, rates,
+                    (traction, friction, flows[0], -flows[1], -flows[2]))
+        return (w_x, w_y, w_z, rates, (traction, 0.0, flows[0], -flows[1], -flows[2]))
 
     return stage
 
@@ -282,6 +294,33 @@ def _rk4_moved(q, w, d1, d2, d3, d4):
                          d1[7] + 2.0 * d2[7] + 2.0 * d3[7] + d4[7]))
 
 
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _stage_powers(p, u, v, r, stage):
+    """The powers of :data:`KERNEL_WORKS` at a stage (W): the stage input's (see
+    :func:`_stage_input_for`) with the viscous friction's ``-(b_u u^2 + b_v v^2 + b_r r^2)``."""
+    flows = stage[4]
+    return (flows[0], -(p[3] * u * u + p[4] * v * v + p[5] * r * r), flows[1], flows[2],
+            flows[3], flows[4])
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _works_moved(w, a, d):
+    """``w + a d`` for the works (tuples of ``len(KERNEL_WORKS)``)."""
+    return (w[0] + a * d[0], w[1] + a * d[1], w[2] + a * d[2], w[3] + a * d[3],
+            w[4] + a * d[4], w[5] + a * d[5])
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _works_rk4(w, a, d1, d2, d3, d4):
+    """``w + a (d1 + 2 d2 + 2 d3 + d4)``: rk4's update of the works."""
+    return _works_moved(w, a, (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0],
+                               d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1],
+                               d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2],
+                               d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3],
+                               d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4],
+                               d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5]))
+
+
 @njit(cache=True, inline="always")
 def _current_decay(motors, k):
     """``R / L`` of motor slot ``k`` (1/s), the stiff part of its current; 0 when quasi-static."""
@@ -303,29 +342,35 @@ def _implicit_moved(motors, h, q, d):
             q[4] + h * d[4], q[5] + h * d[5], q[6] + h * d[6], q[7] + h * d[7])
 
 
-def _stepper(motored, _stage_input):
+def _stepper(motored, _stage_input, tracked=True):
     """The step of the kernel copies with ``motored`` motors (a constant of the closure, whose
     branches numba prunes: see :func:`_stage_input_for`):
     ``step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
-    tyres, motors, q)`` is one step of ``scheme`` from a state with ``c, s = cos psi, sin psi``.
+    tyres, motors, q, works)`` is one step of ``scheme`` from a state with ``c, s = cos psi,
+    sin psi``.
 
     ``p`` is the parameter tuple (:func:`_values`), ``solve`` and ``stiff``
     the implicit-damping rows (:func:`_rows`), ``f1, f2, f4`` the input at
     the step's start, middle and end (:func:`_stage_wrenches`), made the
     stage's wrench by the motors and tyres, if any (:func:`_stage_input_for`);
     ``q`` the motors' own states, stepped with the body when they are
-    ``STATEFUL`` (the semi-implicit scheme updates them with the velocities).
-    ``step`` returns one tuple: the new state (6), the new ``c, s`` (rotated
-    by the step's turn), ``zeta_dot`` and the wrench at the *start* state (3
-    + 3), which a caller storing that state reuses instead of evaluating them
-    again, and the new ``q``. ``_stage_input`` is :func:`_stage_input_for`'s for ``motored``.
+    ``STATEFUL`` (the semi-implicit scheme updates them with the velocities),
+    and ``works`` those of :data:`KERNEL_WORKS` (J), integrated by the same
+    scheme as the reference path integrates them. ``step`` returns one
+    tuple: the new state (6), the new ``c, s`` (rotated by the step's turn),
+    ``zeta_dot`` and the wrench at the *start* state (3 + 3), which a caller
+    storing that state reuses instead of evaluating them again, the new
+    ``q`` and the new works. ``_stage_input`` is :func:`_stage_input_for`'s for
+    ``motored`` and ``tracked``: without ``tracked`` the works are not integrated
+    (``works`` comes back as given).
     """
 
     @njit(inline="always", fastmath={"contract"})
     def step(scheme, implicit, p, solve, stiff, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred,
-             tyres, motors, q):
+             tyres, motors, q, works):
         w1 = _stage_input(tyred, tyres, motors, f1, u, v, r, q)
         k1 = body_rates(p, c, s, u, v, r, w1[0], w1[1], w1[2])
+        p1 = _stage_powers(p, u, v, r, w1) if tracked else NO_WORK
         if scheme == RK4:
             half = 0.5 * h
             c2, s2 = _rotate(c, s, half * k1[2])
@@ -347,6 +392,9 @@ def _stepper(motored, _stage_input):
             turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
             nc, ns = _rotate(c, s, turn)
             nq = _rk4_moved(q, w, w1[3], w2[3], w3[3], w4[3]) if motored == STATEFUL else q
+            nw = _works_rk4(works, w, p1, _stage_powers(p, u2, v2, r2, w2),
+                            _stage_powers(p, u3, v3, r3, w3),
+                            _stage_powers(p, u4, v4, r4, w4)) if tracked else works
             return (
                 x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
                 y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
@@ -354,7 +402,7 @@ def _stepper(motored, _stage_input):
                 u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
                 v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
                 r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-                nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq,
+                nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq, nw,
             )
         if motored != STATEFUL:
             nq = q
@@ -362,6 +410,8 @@ def _stepper(motored, _stage_input):
             nq = _implicit_moved(motors, h, q, w1[3])
         else:
             nq = _moved(q, h, w1[3])
+        # with the velocities: from the step's start
+        nw = _works_moved(works, h, p1) if tracked else works
         if implicit:
             a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
             u1, v1, r1 = matrix_vector(solve, u + h * (k1[3] - a_u), v + h * (k1[4] - a_v),
@@ -371,11 +421,11 @@ def _stepper(motored, _stage_input):
         if scheme == EULER:
             nc, ns = _rotate(c, s, h * k1[2])
             return (x + h * k1[0], y + h * k1[1], psi + h * k1[2], u1, v1, r1, nc, ns,
-                    k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq)
+                    k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq, nw)
         # semi-implicit Euler: the pose moves with the updated velocity, J(psi_i) zeta_{i+1}
         nc, ns = _rotate(c, s, h * r1)
         return (x + h * (c * u1 - s * v1), y + h * (s * u1 + c * v1), psi + h * r1, u1, v1, r1,
-                nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq)
+                nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq, nw)
 
     return step
 
@@ -383,10 +433,13 @@ def _stepper(motored, _stage_input):
 #: The stage input and the step of each ``motored`` (module globals, not closure cells: see
 #: :func:`_batch_vector`), inlined where a kernel copy's branch for its ``motored`` names them.
 _stage_plain, _stage_quasi_static, _stage_stateful = (
-    _stage_input_for(NONE), _stage_input_for(QUASI_STATIC), _stage_input_for(STATEFUL))
+    _stage_input_for(NONE, False), _stage_input_for(QUASI_STATIC),
+    _stage_input_for(STATEFUL))
 _step_plain, _step_quasi_static, _step_stateful = (
-    _stepper(NONE, _stage_plain), _stepper(QUASI_STATIC, _stage_quasi_static),
+    _stepper(NONE, _stage_plain, False), _stepper(QUASI_STATIC, _stage_quasi_static),
     _stepper(STATEFUL, _stage_stateful))
+#: The step of tyres without motors, which integrates the works (the plain step does not).
+_step_tracked = _stepper(NONE, _stage_input_for(NONE), True)
 
 
 
@@ -421,6 +474,13 @@ def _store_drive(drive, row, q):
         drive[row, j] = q[j]
 
 
+@njit(cache=True, inline="always")
+def _store_works(work, row, works):
+    """Keep the works of :data:`KERNEL_WORKS` in row ``row`` of ``work`` (rows, 6)."""
+    for j in range(len(KERNEL_WORKS)):
+        work[row, j] = works[j]
+
+
 @njit(cache=True)
 def _store(states, taus, accels, row, p, f, x, y, psi, u, v, r):
     """Keep a state with the wrench ``f`` (unless ``taus`` has no rows: a constant input)
@@ -439,13 +499,18 @@ def _body_integrator(kind, tyred, motored):
     and with no, quasi-static or stateful motors (``motored``; constants of the copy).
 
     Knowing the kind at compile time lets the input evaluation inline into
-    the step, which about doubles the speed of the loop.
+    the step, which about doubles the speed of the loop. A copy with tyres or
+    motors also keeps the works of :data:`KERNEL_WORKS` at every stored row,
+    integrated with the motion (their fast transients, a motor's current
+    rising in a millisecond, fall between the stored rows, where trapezoids
+    would miss them).
     """
+    tracked = tyred or motored != NONE
 
     @njit(cache=True, nogil=True, fastmath={"contract"})
     def integrate(scheme, implicit, p_array, solve_array, solve_last_array, stiff_array,
                   in_times, in_values, tyres, motors, x0, dt, duration, n, snap_steps,
-                  snap_times, stride, states, taus, accels, drive, cancel):
+                  snap_times, stride, states, taus, accels, drive, work, cancel):
         """The loop of :func:`integrate_body` for this input kind."""
         p, stiff = _values(p_array), _rows(stiff_array)
         solve, solve_last = _rows(solve_array), _rows(solve_last_array)
@@ -455,10 +520,13 @@ def _body_integrator(kind, tyred, motored):
         x, y, psi, u, v, r = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         c, s = math.cos(psi), math.sin(psi)
         q = NO_DRIVE  # the motors' states start at zero (MotorDrive.initial)
+        works = NO_WORK
         states[0, 0], states[0, 1], states[0, 2] = x, y, psi
         states[0, 3], states[0, 4], states[0, 5] = u, v, r
         if motored == STATEFUL:
             _store_drive(drive, 0, q)
+        if tracked:
+            _store_works(work, 0, works)
         pending = 0  # stored row whose wrench and acceleration the next step provides
         row = 1
         countdown = stride  # steps to the next stored row (a counter: no division per step)
@@ -487,13 +555,16 @@ def _body_integrator(kind, tyred, motored):
             m = solve_last if implicit and i == n - 1 else solve
             if motored == STATEFUL:  # a constant of the copy: numba keeps one branch
                 out = _step_stateful(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s,
-                    f1, f2, f4, tyred, tyres, motors, q)
+                                     f1, f2, f4, tyred, tyres, motors, q, works)
             elif motored == QUASI_STATIC:
-                out = _step_quasi_static(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c,
-                    s, f1, f2, f4, tyred, tyres, motors, q)
+                out = _step_quasi_static(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r,
+                                         c, s, f1, f2, f4, tyred, tyres, motors, q, works)
+            elif tracked:
+                out = _step_tracked(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s,
+                                    f1, f2, f4, tyred, tyres, motors, q, works)
             else:
                 out = _step_plain(scheme, implicit, p, m, stiff, h, x, y, psi, u, v, r, c, s, f1,
-                    f2, f4, tyred, tyres, motors, q)
+                                  f2, f4, tyred, tyres, motors, q, works)
             nx, ny, npsi, nu, nv, nr, c, s = out[:8]
             nq = out[14]
             if pending >= 0:
@@ -516,9 +587,13 @@ def _body_integrator(kind, tyred, motored):
                            x, y, psi, u, v, r)
                     if motored == STATEFUL:
                         _store_drive(drive, row, q)
+                    if tracked:
+                        _store_works(work, row, works)
                     row += 1
                 return row, i + 1, bad, value
             x, y, psi, u, v, r, q = nx, ny, npsi, nu, nv, nr, nq
+            if tracked:
+                works = out[15]
             countdown -= 1
             if countdown == 0 or i + 1 == n:
                 countdown = stride
@@ -526,6 +601,8 @@ def _body_integrator(kind, tyred, motored):
                 states[row, 3], states[row, 4], states[row, 5] = u, v, r
                 if motored == STATEFUL:
                     _store_drive(drive, row, q)
+                if tracked:
+                    _store_works(work, row, works)
                 pending = row
                 row += 1
         if pending >= 0:  # the final state: no next step to provide them
@@ -561,7 +638,8 @@ def is_loaded(kind: int, tyred: bool = False, motored: int = NONE) -> bool:
 
 
 def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times, in_values, x0,
-                   grid, stride, states, taus, accels, drive, tyres, motors, motored, cancel):
+                   grid, stride, states, taus, accels, drive, work, tyres, motors, motored,
+                   cancel):
     """Integrate one robot over a time grid, storing every ``stride``-th step.
 
     ``grid`` is ``(dt, duration, n_steps, snap_steps, snap_times)`` (s, s, -,
@@ -573,7 +651,8 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
     ``accels`` (rows, 3) with the wrench and ``zeta_dot`` at each stored
     state (for a constant input ``taus`` has no rows and is left alone), and
     with ``STATEFUL`` motors ``drive`` (rows, MOTOR_STATES) with their states
-    (:func:`motor_drive`'s ``q``, zero at the start); the
+    (:func:`motor_drive`'s ``q``, zero at the start), and with tyres or
+    motors ``work`` (rows, 6) with the works of :data:`KERNEL_WORKS` (J); the
     final step is always stored. Returns ``(rows, bad_step, bad_index,
     bad_value)``: on a blow-up the step and component that went bad (0-5
     the body's state, 6 + j the motors' ``q[j]``; the last good state is
@@ -591,14 +670,14 @@ def integrate_body(scheme, implicit, p, solve, solve_last, stiff, kind, in_times
     kernel = _BODY_INTEGRATORS[kind, tyres is not None, motored]
     return kernel(scheme, implicit, p, solve, solve_last, stiff, in_times, in_values,
                   NO_TYRES if tyres is None else tyres, NO_MOTORS if motors is None else motors,
-                  x0, *grid, stride, states, taus, accels, drive, cancel)
+                  x0, *grid, stride, states, taus, accels, drive, work, cancel)
 
 
 def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid: TimeGrid
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
-                        Divergence | None]:
+                        dict[str, np.ndarray] | None, Divergence | None]:
     """One robot on :func:`integrate_body`: stored times, states, wrenches, accelerations,
-    the drive's own states, blow-up.
+    the drive's own states, the works, blow-up.
 
     ``spec`` is the model as the kernels take it
     (:class:`~wmrsim.sim.models.KernelSpec`: the parameter vector, the
@@ -606,9 +685,10 @@ def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid
     the tyre friction added to it (:func:`tyre_wrench`) and the motors, if
     any). The drive's own states (motor currents, speed-loop integrals) come
     as the reference path's columns (:meth:`~wmrsim.sim.models.KernelSpec.own_states`),
-    None without them. The arrays are read-only (handed to a Trajectory
-    without a copy); on a blow-up the last row holds the last good state,
-    stored or not.
+    None without them; the works of :data:`KERNEL_WORKS` (J, integrated with
+    the run) by name for a model with tyres or motors, else None. The arrays
+    are read-only (handed to a Trajectory without a copy); on a blow-up the
+    last row holds the last good state, stored or not.
     """
     stored = grid.stored_steps()
     p, stiff, (kind, in_times, in_values) = spec.parameters, spec.stiff, spec.form
@@ -618,16 +698,19 @@ def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid
     taus = np.empty((0 if constant else stored.size, 3))
     stateful = bool(spec.drive_states)
     drive = np.empty((stored.size if stateful else 0, MOTOR_STATES))
+    tracked = spec.tyres is not None or spec.motors is not None
+    work = np.empty((stored.size if tracked else 0, len(KERNEL_WORKS)))
     rows, bad_step, bad_index, bad_value = interruptible(
         integrate_body, SCHEME_CODES[method], implicit, p, implicit_inverse(stiff, grid.dt),
         implicit_inverse(stiff, last_step(grid)), stiff, kind, np.ascontiguousarray(in_times),
         np.ascontiguousarray(in_values), x0, kernel_grid(grid), grid.stride, states, taus,
-        accels, drive, spec.tyres, spec.motors, motor_mode(spec.motors, stateful),
+        accels, drive, work, spec.tyres, spec.motors, motor_mode(spec.motors, stateful),
     )
     if constant:
         taus = np.broadcast_to(np.asarray(in_values[0], dtype=float), (stored.size, 3))
     own = spec.own_states(drive[:rows]) if stateful else None
-    for array in (states, taus, accels) if own is None else (states, taus, accels, own):
+    works = dict(zip(KERNEL_WORKS, work[:rows].T, strict=True)) if tracked else None
+    for array in (states, taus, accels, *(() if own is None else (own,)), work):
         array.setflags(write=False)
     times = grid.times_of(stored[:rows])
     failure = None
@@ -636,7 +719,7 @@ def run_body(spec: KernelSpec, method: str, implicit: bool, x0: np.ndarray, grid
         failure = Divergence(int(bad_step), float(bad_time), spec.state_name(int(bad_index)),
                              float(bad_value))
         times = np.append(times[: rows - 1], last_good)
-    return times, states[:rows], taus[:rows], accels[:rows], own, failure
+    return times, states[:rows], taus[:rows], accels[:rows], own, works, failure
 
 
 def kernel_grid(grid: TimeGrid) -> tuple[float, float, int, np.ndarray, np.ndarray]:
@@ -719,15 +802,17 @@ def _batch_integrator(tyred, motored):
                     t_next = min((step + 1) * dt, duration)
                 h = t_next - t
                 f1, f2, f4 = _stage_wrenches(scheme, kind, tt, vv, t, h)
+                mm = m_last if step == n - 1 else m
                 if motored == STATEFUL:  # a constant of the copy: numba keeps one branch
-                    out = _step_stateful(scheme, implicit, p, m_last if step == n - 1 else m,
-                        stiff_i, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred, tyres, motors, q)
+                    out = _step_stateful(scheme, implicit, p, mm, stiff_i, h, x, y, psi, u, v, r,
+                                         c, s, f1, f2, f4, tyred, tyres, motors, q, NO_WORK)
                 elif motored == QUASI_STATIC:
-                    out = _step_quasi_static(scheme, implicit, p, m_last if step == n - 1 else m,
-                        stiff_i, h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred, tyres, motors, q)
-                else:
-                    out = _step_plain(scheme, implicit, p, m_last if step == n - 1 else m, stiff_i,
-                        h, x, y, psi, u, v, r, c, s, f1, f2, f4, tyred, tyres, motors, q)
+                    out = _step_quasi_static(scheme, implicit, p, mm, stiff_i, h, x, y, psi, u,
+                                             v, r, c, s, f1, f2, f4, tyred, tyres, motors, q,
+                                             NO_WORK)
+                else:  # (the batch keeps no works: LLVM drops their arithmetic)
+                    out = _step_plain(scheme, implicit, p, mm, stiff_i, h, x, y, psi, u, v, r, c,
+                                      s, f1, f2, f4, tyred, tyres, motors, q, NO_WORK)
                 nx, ny, npsi, nu, nv, nr, c, s = out[:8]
                 nq = out[14]
                 if (step + 1) % RESYNC == 0:

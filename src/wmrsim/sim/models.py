@@ -412,13 +412,20 @@ class Model(ABC):
         return "" if self.kernel_spec() is not None else "a model without a compiled kernel"
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
-                            accels: np.ndarray, own: np.ndarray | None = None, **meta: object
+                            accels: np.ndarray, own: np.ndarray | None = None,
+                            work: dict[str, np.ndarray] | None = None, **meta: object
                             ) -> Trajectory:
         """A trajectory from the kernels' stored rows (``states`` (rows, 6), the wrench
-        and ``zeta_dot`` at each, and ``own``, the drive's own states as
-        :meth:`KernelSpec.own_states` gives them, if it has any), with the model's own
-        signals."""
+        and ``zeta_dot`` at each, ``own``, the drive's own states as
+        :meth:`KernelSpec.own_states` gives them, if it has any, and the works the
+        kernels integrated, by name, if they kept them), with the model's own signals."""
         raise NotImplementedError  # pragma: no cover - models with a kernel_spec override it
+
+    def _named_works(self, works: dict[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        """The kernels' works (:data:`~wmrsim.sim.kernels.KERNEL_WORKS`) under this model's
+        :meth:`work_names`; none when the kernels kept none (the trajectory then integrates
+        its stored rows by the trapezoid rule)."""
+        return {} if works is None else {name: works[name] for name in self.work_names()}
 
     def _refuse(self, option: str, value: object, expected: str) -> ConfigError:
         return ConfigError(option, value, f"{expected} for {self.label}")
@@ -597,10 +604,12 @@ class RigidBody(Model):
                           self.wrench.kernel_tyres(), values, drive_states)
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
-                            accels: np.ndarray, own: np.ndarray | None = None, **meta: object
+                            accels: np.ndarray, own: np.ndarray | None = None,
+                            work: dict[str, np.ndarray] | None = None, **meta: object
                             ) -> Trajectory:
         trajectory = Trajectory(times, states[:, :3], states[:, 3:], accels, taus,
-                                robot=self.robot, jumps=tuple(self.wrench.breakpoints), **meta)
+                                robot=self.robot, jumps=tuple(self.wrench.breakpoints),
+                                work=work or {}, **meta)
         if hasattr(self.wrench, "signals"):  # wheel drives: spin rates, torques, tyre forces
             trajectory = replace(trajectory, extra=self.wrench.signals(
                 trajectory.t, trajectory.eta, trajectory.zeta, own))
@@ -645,14 +654,14 @@ class RigidBody(Model):
         if compiled:
             from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
 
-            times, states, taus, accels, own, failure = kernels.run_body(
+            times, states, taus, accels, own, works, failure = kernels.run_body(
                 self.kernel_spec(), options.method, options.implicit_damping,
                 np.concatenate([eta0, zeta0]), grid)
             message = f"{options.method} (compiled): {grid.n_steps} steps of dt = {grid.dt} s"
 
             def build(**more: object) -> Trajectory:
-                return self.compiled_trajectory(times, states, taus, accels, own, **meta,
-                                                **more)
+                return self.compiled_trajectory(times, states, taus, accels, own,
+                                                work=self._named_works(works), **meta, **more)
         else:
             source = self.states()
             start = np.concatenate([NO_STATE if source is None else source.initial(),
@@ -1013,12 +1022,14 @@ class DifferentialDrive(Model):
                           drive_states=drive_states)
 
     def compiled_trajectory(self, times: np.ndarray, states: np.ndarray, taus: np.ndarray,
-                            accels: np.ndarray, own: np.ndarray | None = None, **meta: object
+                            accels: np.ndarray, own: np.ndarray | None = None,
+                            work: dict[str, np.ndarray] | None = None, **meta: object
                             ) -> Trajectory:
         # tau = H^T tau_w has rank 2 (F_y = 0): the wheel torques from (F_x, M_z) exactly
         tau_w = np.linalg.solve(self._h_t[[0, 2]], taus[:, [0, 2]].T).T
         return self._with_signals(times, states[:, :3], states[:, 3:], accels, taus, tau_w,
-                                  np.zeros((len(times), 0)) if own is None else own, {},
+                                  np.zeros((len(times), 0)) if own is None else own,
+                                  work or {},
                                   jumps=tuple(getattr(self.wheel_torques, "breakpoints", ())),
                                   **meta)
 
@@ -1030,12 +1041,13 @@ class DifferentialDrive(Model):
         """The reduced model on the rigid body's kernels (:meth:`kernel_spec`)."""
         from wmrsim.sim import kernels  # imports numba: only runs that use the kernels pay
 
-        times, states, taus, accels, own, failure = kernels.run_body(
+        times, states, taus, accels, own, works, failure = kernels.run_body(
             self.kernel_spec(), options.method, options.implicit_damping,
             np.concatenate([eta0, zeta0]), grid)
         message = (f"reduced model, {options.method} (compiled): {grid.n_steps} steps of "
                    f"dt = {grid.dt} s")
         trajectory = self.compiled_trajectory(times, states, taus, accels, own,
+                                              work=self._named_works(works),
                                               method=options.method, name=name,
                                               message=message, warnings=tuple(notes))
         if failure is not None:
