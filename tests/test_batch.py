@@ -258,7 +258,7 @@ def test_batches_of_models_refuse_what_they_cannot_run_by_name():
         layout, DCMotor(torque_constant=0.02, back_emf_constant=0.02, resistance=1.0,
                         gear_ratio=50.0), voltages=[6.0, 6.0]))
     cases = [
-        (lambda: simulate_batch([plain, OFFSET_ROBOT]), "robots.*mixing Robots and Models"),
+        (lambda: simulate_batch([plain, OFFSET_ROBOT]), r"robots\[1\].*a Robot among Models"),
         (lambda: simulate_batch([plain], wrench=[1.0, 0.0, 0.0]), "wrench.*each model"),
         (lambda: simulate_batch([plain, motors], method="rk4"),
          r"robots\[1\].*all with DC motors or all without"),

@@ -134,6 +134,27 @@ def test_the_integrated_works_close_both_balances_with_the_current_limit_held(in
     np.testing.assert_allclose(trajectory.energy_residual, mechanical, atol=1e-15)
 
 
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_an_inductive_current_approaches_its_limit_with_l_over_r_and_never_passes_it(method):
+    """A stalled motor (a body of 1e6 kg: phidot ~ 0) under 12 V with a 3 A limit: the driver
+    applies V = R i_max, so i(t) = i_max (1 - exp(-R t / L)) exactly, on both engines, and
+    no step (explicit Euler at dt = L / (2 R) included) carries it past the limit."""
+    coil = DCMotor(torque_constant=K, back_emf_constant=K, resistance=R, gear_ratio=N,
+                   inductance=2e-3, current_limit=3.0, voltage_limit=12.0)
+    stalled = Robot(mass=1e6, inertia=1e5)
+    model = DifferentialDrive(stalled, LAYOUT, MotorDrive(LAYOUT, coil, voltages=[12.0, 12.0]))
+    dt = 1e-5 if method == "rk4" else 1e-3
+    for engine in ("compiled", "python"):
+        run = model.simulate(options=SimulationOptions(duration=0.02, dt=dt, method=method,
+                                                       engine=engine))
+        current = run.extra["current_1"]
+        assert current.max() <= 3.0
+        if method == "rk4":
+            np.testing.assert_allclose(current, 3.0 * (1 - np.exp(-R * run.t / 2e-3)),
+                                       rtol=0, atol=1e-6)
+            np.testing.assert_allclose(run.extra["voltage_1"][1:], R * 3.0, rtol=1e-4)
+
+
 def test_a_small_inductance_approaches_the_quasi_static_motor():
     voltages = Schedule.sine([2.0, 1.0], [4.0, 5.0], [3.0, 2.0], [0.0, 1.0], 2, "V")
     base = run(MotorDrive(LAYOUT, MOTOR, voltages=voltages), duration=0.3, dt=1e-4)
@@ -353,11 +374,11 @@ def test_motors_with_states_on_the_compiled_kernels_equal_the_reference_path(dri
     assert fast.work  # integrated by the kernels: their transients between rows included
     assert_same_with_signals(fast, reference)
     current = np.abs(reference.extra["current_1"])
-    if "inductive" in drive:  # the held limit, reached and left: the rule was exercised
-        assert current.max() >= 3.0 and current.min() < 3.0  # (a step may overshoot it)
+    if "inductive" in drive:  # the current limit reached, never passed, and left
+        assert 3.0 - 1e-6 <= current.max() <= 3.0 + 1e-12 and current.min() < 3.0
     if "loop" in drive:  # the loop saturated (at the supply or the current limit) and left it
         voltage = np.abs(reference.extra["voltage_1"])
-        assert voltage.max() >= 12.0 - 1e-9 or current.max() >= 3.0
+        assert voltage.max() >= 12.0 - 1e-9 or current.max() >= 0.99 * 3.0
         assert np.mean(voltage < 11.0) > 0.2
 
 

@@ -149,17 +149,19 @@ def motor_slot(motors, o, command, u, v, r, current, integral):
 
     Returns its wheel torque (N m), ``di/dt`` (A/s; 0 for a quasi-static
     motor), the rate of its speed-loop integral (rad/s; 0 without a loop)
-    and its powers (W): supplied ``V i`` (``V`` the applied voltage: ``R i +
-    k_e N phidot`` while the driver holds the current at its limit), lost in
+    and its powers (W): supplied ``V_a i`` (``V_a`` the applied voltage, lower
+    than the command's while the driver limits the current), lost in
     the winding ``R i^2`` and in the gearbox ``(N k_t i - tau_w) phidot``; from
     the command ``c``, the body velocity and the motor's own states (SPEC,
     "Drive train"; :class:`wmrsim.sim.motors.MotorDrive`)::
 
         phidot = H_i zeta,   e = c - phidot
         V = clip(kp e + ki integral + feed c, +-V_max)
-        L > 0:  di/dt = (V - R i - k_e N phidot) / L, held at 0 while |i| >= i_max
-                pushes outward
-        L = 0:  i = clip((V - k_e N phidot) / R, +-i_max)
+        L > 0:  di/dt = (V_a - R i - k_e N phidot) / L with the driver's current limit
+                V_a = clip(V, k_e N phidot +- R i_max): the voltage at which the
+                limit current would flow, so i approaches i_max with the time
+                constant L / R and never passes it
+        L = 0:  i = clip((V - k_e N phidot) / R, +-i_max), V_a = R i + k_e N phidot
         tau_w = clip(gearbox_torque(i), +-tau_max)
         d integral/dt = loop e, stopped while V is clipped and e pushes further
 
@@ -175,20 +177,20 @@ def motor_slot(motors, o, command, u, v, r, current, integral):
     error = command - phidot
     raw = motors[o + 13] * error + motors[o + 14] * integral + feed * command
     voltage = np.minimum(np.maximum(raw, -v_max), v_max)
+    emf = k_e * ratio * phidot
     if inductance > 0.0:
-        rate = motor_current_rate(voltage, current, phidot, resistance, inductance, k_e, ratio)
-        held = (np.abs(current) >= i_max) & (rate * current > 0.0)
-        rate = rate * (1.0 - held)  # the driver holds the current at its limit
+        margin = resistance * i_max  # the driver's current limit, as a voltage window
+        applied = np.minimum(np.maximum(voltage, emf - margin), emf + margin)
+        rate = motor_current_rate(applied, current, phidot, resistance, inductance, k_e, ratio)
     else:
         free = quasi_static_current(voltage, phidot, resistance, k_e, ratio)
         current = np.minimum(np.maximum(free, -i_max), i_max)
-        held = current != free
+        held = current != free  # then the driver applies the voltage of the held current
+        applied = voltage + held * (resistance * current + emf - voltage)  # (branch-free)
         rate = 0.0 * phidot
     torque = gearbox_torque(current, phidot, k_t, ratio, motors[o + 7])
     torque = np.minimum(np.maximum(torque, -t_max), t_max)
     windup = (np.abs(raw) > v_max) & (error * raw > 0.0)
-    holding = resistance * current + k_e * ratio * phidot  # the voltage that holds the current
-    applied = voltage + held * (holding - voltage)  # (branch-free: scalars and arrays alike)
     return (torque, rate, motors[o + 15] * error * (1.0 - windup), applied * current,
             resistance * current * current, (ratio * k_t * current - torque) * phidot)
 

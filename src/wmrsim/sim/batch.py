@@ -315,9 +315,11 @@ def _model_batch(models: list[Any], zeta0: np.ndarray) -> tuple[
     motored = [spec.motors is not None for spec in specs]
     if any(motored) and not all(motored):
         first = motored.index(not motored[0])
-        raise ConfigError(f"robots[{first}]", Text(type(models[first]).__name__),
-                          "models all with DC motors or all without (the inputs of one batch "
-                          "are all motor commands or all wrenches)")
+        which = "with" if motored[first] else "without"
+        raise ConfigError(f"robots[{first}]", Text(f"{type(models[first]).__name__} {which} "
+                                                   "DC motors"),
+                          "models all with DC motors or all without, like robots[0] (the "
+                          "inputs of one batch are all motor commands or all wrenches)")
     motors = np.array([spec.motors for spec in specs]) if all(motored) else None
     return (np.array([spec.parameters for spec in specs]),
             np.array([spec.stiff for spec in specs]), inputs, tyres, motors,
@@ -341,6 +343,10 @@ class BatchResult:
         ``{channel: {"min": (N,), "max": (N,)}}`` over every step.
     failed_step : ndarray (N,) of int
         Step at which a robot blew up, -1 where it did not.
+    failed_component : ndarray (N,) of int
+        The state component that went bad (0-5: ``x, y, psi, u, v, r``; 6-13: a
+        motor's current, 6-9, or speed-loop integral, 10-13, by wheel slot), -1
+        where none did.
     models : tuple of Model or None
         The models simulated, when :func:`simulate_batch` was given models.
     motor_states : ndarray (N, rows, 8) or None
@@ -349,6 +355,13 @@ class BatchResult:
         speed-loop integrals (rad, columns 4-7) at the stored times, zero
         where a motor has no such state (a quasi-static current, no loop) or
         a slot no wheel; NaN after a blow-up.
+    work : ndarray (N, rows, 6) or None
+        With ``save="every"`` and models with tyres or motors: the works
+        integrated with each robot's motion (J), ``W_input``, ``W_viscous``,
+        ``W_tyres``, ``W_electrical``, ``W_copper``, ``W_gearbox``
+        (:data:`wmrsim.sim.kernels.KERNEL_WORKS`; zero where a model has no
+        such flow), which :meth:`trajectory` hands on as the trajectory's
+        ``work``; NaN after a blow-up.
     """
 
     t: np.ndarray
@@ -362,6 +375,7 @@ class BatchResult:
     wrenches: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     models: tuple[Any, ...] | None = None
     motor_states: np.ndarray | None = None
+    work: np.ndarray | None = None
 
     @property
     def failed(self) -> np.ndarray:
@@ -380,10 +394,13 @@ class BatchResult:
 
     @staticmethod
     def _model_trajectory(model: Any, t: np.ndarray, states: np.ndarray,
-                          drive: np.ndarray | None, meta: dict) -> Trajectory:
-        """A model's stored rows (with its motors' states ``drive``, if it has any) through
-        its own equations and signals (and, for a differential drive with ``mu``, its slip
-        check)."""
+                          drive: np.ndarray | None, work: np.ndarray | None, meta: dict
+                          ) -> Trajectory:
+        """A model's stored rows (with its motors' states ``drive`` and its works ``work``,
+        if it has them) through its own equations and signals (and, for a differential
+        drive with ``mu``, its slip check)."""
+        from wmrsim.sim.kernels import KERNEL_WORKS
+
         spec = model.kernel_spec()
         kind, times, values = spec.form
         u, v, r = states[:, 3], states[:, 4], states[:, 5]
@@ -398,7 +415,9 @@ class BatchResult:
         zeta_dot = np.column_stack(equations.body_acceleration(
             spec.parameters, u, v, r, tau[:, 0], tau[:, 1], tau[:, 2]))
         own = spec.own_states(drive) if spec.drive_states else None
-        trajectory = model.compiled_trajectory(t, states, tau, zeta_dot, own, **meta)
+        works = None if work is None else dict(zip(KERNEL_WORKS, work.T, strict=True))
+        trajectory = model.compiled_trajectory(t, states, tau, zeta_dot, own,
+                                               work=model._named_works(works), **meta)
         checked = getattr(model, "_checked_slip", None)
         return trajectory if checked is None else checked(trajectory)
 
@@ -423,7 +442,8 @@ class BatchResult:
         meta = {"method": self.method, "status": status, "name": f"robot-{index}"}
         if self.models is not None:
             drive = None if self.motor_states is None else self.motor_states[index][good]
-            return self._model_trajectory(self.models[index], t, states, drive, meta)
+            work = None if self.work is None else self.work[index][good]
+            return self._model_trajectory(self.models[index], t, states, drive, work, meta)
         tau = np.array([wrench_at(kinds[index], times[index, :count], values[index, :count],
                                   float(ti)) for ti in t]).reshape(-1, 3)
         robot = self.robots.robot(index)
@@ -513,8 +533,9 @@ def simulate_batch(
         (``wrench`` None): rigid bodies with built-in inputs, and omni,
         mecanum, reduced differential, skid-steer and sliding-differential
         drives with wheel torques given as a constant, piecewise or table
-        schedule within the limits, or with quasi-static DC motors (all the
-        models of a batch or none); a robot's trajectory then carries its
+        schedule within the limits, or with DC motors commanded by a
+        schedule, inductance and speed loops included (all the models of a
+        batch or none); a robot's trajectory then carries its
         model's wheel signals, and models that share one input (equal by
         value) with neither tyres nor motors run on the vectorised kernel.
     eta0, zeta0 : array (3,) or (N, 3)
@@ -566,7 +587,9 @@ def simulate_batch(
     models = None
     if not isinstance(robots, RobotBatch) and any(isinstance(m, Model) for m in robots):
         if not all(isinstance(m, Model) for m in robots):
-            raise ConfigError("robots", Text("a list mixing Robots and Models"),
+            first = next(i for i, m in enumerate(robots) if not isinstance(m, Model))
+            raise ConfigError(f"robots[{first}]",
+                              Text(f"a {type(robots[first]).__name__} among Models"),
                               "all Robots (with wrench=...) or all Models (each with its input)")
         if wrench is not None:
             raise ConfigError("wrench", Text("a wrench beside Models"),
@@ -601,7 +624,10 @@ def simulate_batch(
     grid = TimeGrid.build(duration, dt, output_dt if save == "every" else None,
                           inputs.breakpoints)
     rows = grid.rows if save == "every" else 0
-    width = 6 + (equations.MOTOR_STATES if stateful else 0)  # the body's states, the motors' own
+    tracked = tyres is not None or motors is not None  # works integrated with the motion
+    width = (6 + (equations.MOTOR_STATES if stateful else 0)  # the body's, the motors' own,
+             + (len(kernels.KERNEL_WORKS) if tracked else 0))  # the works
+
     check_memory(count * rows * width * 8.0, "save",
                  f"storing {count} robots x {rows} rows x {width} states",
                  "use save='final' with reduce=[...], a larger output_dt, fewer robots, or "
@@ -609,6 +635,7 @@ def simulate_batch(
     stored = grid.stored_steps() if save == "every" else np.array([grid.n_steps])
     states = np.empty((count, max(rows, 1), 6))
     drive = np.empty((count, max(rows, 1) if stateful else 1, equations.MOTOR_STATES))
+    work = np.empty((count, max(rows, 1) if tracked else 1, len(kernels.KERNEL_WORKS)))
     final = np.empty((count, 6))
     low = np.empty((count, len(channels)))
     high = np.empty((count, len(channels)))
@@ -624,8 +651,11 @@ def simulate_batch(
         last = kernels.last_step(grid)
         # the friction blocks: only the scalar kernel takes them
         stiff = (batch.friction_blocks() if models is None else model_stiff)[index]
-        sub = (states[index], drive[index], final[index], low[index], high[index],
-               bad_steps[index], bad_indices[index])
+        # the outputs in place when every robot runs here (a copy of the stored states would
+        # double their memory), else those robots' rows, copied out and back
+        rows_of = slice(None) if index.size == count else index
+        sub = (states[rows_of], drive[rows_of], work[rows_of], final[rows_of], low[rows_of],
+               high[rows_of], bad_steps[rows_of], bad_indices[rows_of])
         kernels.interruptible(
             kernels.integrate_batch, SCHEME_CODES[method], implicit_damping, params[index],
             implicit_inverse(stiff, grid.dt), implicit_inverse(stiff, last),
@@ -636,8 +666,9 @@ def simulate_batch(
             save == "every",
             channel_codes, *sub,
         )
-        states[index], drive[index], final[index], low[index], high[index] = sub[:5]
-        bad_steps[index], bad_indices[index] = sub[5:]
+        if index.size < count:
+            states[index], drive[index], work[index] = sub[:3]
+            final[index], low[index], high[index], bad_steps[index], bad_indices[index] = sub[3:]
     failed = np.flatnonzero(bad_steps >= 0)
     if failed.size:  # never silent: the count, the first robots, NaN where there is no result
         final[failed] = np.nan
@@ -653,4 +684,5 @@ def simulate_batch(
         failed_step=bad_steps, failed_component=bad_indices, robots=batch, method=method,
         wrenches=(inputs.kinds, inputs.times, inputs.counts, inputs.values), models=models,
         motor_states=drive if stateful and save == "every" else None,
+        work=work if tracked and save == "every" else None,
     )

@@ -215,6 +215,10 @@ class Schedule:
         times = strictly_increasing_times("times", times, minimum=2)
         return cls(TABLE, times, channel_rows("values", values, times.size, width, what))
 
+    def __repr__(self) -> str:
+        kind = ("constant", "piecewise", "sine", "table")[self.kind]
+        return f"<Schedule: {kind}, {self.values.shape[0]} rows of {self.width} channels>"
+
     @property
     def width(self) -> int:
         """Number of channels."""

@@ -752,13 +752,14 @@ def _motor_values(row):
 
 def _batch_integrator(tyred, motored):
     """Compile :func:`integrate_batch` without or with tyre friction, with no, quasi-static or
-    stateful motors (constants of the copy)."""
+    stateful motors (constants of the copy); with tyres or motors it keeps the works."""
+    tracked = tyred or motored != NONE
 
     @njit(cache=True, nogil=True, parallel=True)
     def integrate(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
                   in_counts, in_values, tyre_rows, motor_rows, x0, dt, duration, n, snap_steps,
-                  snap_times, stride, save_every, channels, states, drive, final, low, high,
-                  bad_steps, bad_indices, cancel):
+                  snap_times, stride, save_every, channels, states, drive, work, final, low,
+                  high, bad_steps, bad_indices, cancel):
         """The loop of :func:`integrate_batch` for these options."""
         n_robots = x0.shape[0]
         n_channels = channels.shape[0]
@@ -773,7 +774,7 @@ def _batch_integrator(tyred, motored):
             vv = in_values[i, :count]
             x, y, psi, u, v, r = x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5]
             c, s = math.cos(psi), math.sin(psi)
-            q = NO_DRIVE
+            q, works = NO_DRIVE, NO_WORK
             for k in range(n_channels):
                 value = (x, y, psi, u, v, r)[channels[k]]
                 low[i, k] = value
@@ -785,6 +786,8 @@ def _batch_integrator(tyred, motored):
                 if motored == STATEFUL:
                     for j in range(MOTOR_STATES):
                         drive[i, 0, j] = 0.0
+                if tracked:
+                    _store_works(work[i], 0, works)
                 row = 1
             bad_steps[i] = -1
             bad_indices[i] = -1
@@ -805,14 +808,17 @@ def _batch_integrator(tyred, motored):
                 mm = m_last if step == n - 1 else m
                 if motored == STATEFUL:  # a constant of the copy: numba keeps one branch
                     out = _step_stateful(scheme, implicit, p, mm, stiff_i, h, x, y, psi, u, v, r,
-                                         c, s, f1, f2, f4, tyred, tyres, motors, q, NO_WORK)
+                                         c, s, f1, f2, f4, tyred, tyres, motors, q, works)
                 elif motored == QUASI_STATIC:
                     out = _step_quasi_static(scheme, implicit, p, mm, stiff_i, h, x, y, psi, u,
                                              v, r, c, s, f1, f2, f4, tyred, tyres, motors, q,
-                                             NO_WORK)
-                else:  # (the batch keeps no works: LLVM drops their arithmetic)
+                                             works)
+                elif tracked:
+                    out = _step_tracked(scheme, implicit, p, mm, stiff_i, h, x, y, psi, u, v, r,
+                                        c, s, f1, f2, f4, tyred, tyres, motors, q, works)
+                else:
                     out = _step_plain(scheme, implicit, p, mm, stiff_i, h, x, y, psi, u, v, r, c,
-                                      s, f1, f2, f4, tyred, tyres, motors, q, NO_WORK)
+                                      s, f1, f2, f4, tyred, tyres, motors, q, works)
                 nx, ny, npsi, nu, nv, nr, c, s = out[:8]
                 nq = out[14]
                 if (step + 1) % RESYNC == 0:
@@ -826,6 +832,8 @@ def _batch_integrator(tyred, motored):
                     bad_indices[i] = bad
                     break
                 x, y, psi, u, v, r, q = nx, ny, npsi, nu, nv, nr, nq
+                if tracked:
+                    works = out[15]
                 for k in range(n_channels):
                     value = (x, y, psi, u, v, r)[channels[k]]
                     low[i, k] = min(low[i, k], value)
@@ -836,6 +844,8 @@ def _batch_integrator(tyred, motored):
                     if motored == STATEFUL:
                         for j in range(MOTOR_STATES):
                             drive[i, row, j] = q[j]
+                    if tracked:
+                        _store_works(work[i], row, works)
                     row += 1
             final[i, 0], final[i, 1], final[i, 2] = x, y, psi
             final[i, 3], final[i, 4], final[i, 5] = u, v, r
@@ -846,6 +856,9 @@ def _batch_integrator(tyred, motored):
                     if motored == STATEFUL:
                         for j in range(MOTOR_STATES):
                             drive[i, later, j] = np.nan
+                    if tracked:
+                        for j in range(len(KERNEL_WORKS)):
+                            work[i, later, j] = np.nan
 
     return integrate
 
@@ -857,8 +870,8 @@ _BATCH_INTEGRATORS = {(tyred, motored): _batch_integrator(tyred, motored)
 
 def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
                     in_counts, in_values, tyre_rows, motor_rows, stateful, x0, dt, duration, n,
-                    snap_steps, snap_times, stride, save_every, channels, states, drive, final,
-                    low, high, bad_steps, bad_indices, cancel):
+                    snap_steps, snap_times, stride, save_every, channels, states, drive, work,
+                    final, low, high, bad_steps, bad_indices, cancel):
     """Integrate N robots in parallel over a shared time grid (:func:`kernel_grid`).
 
     Robot ``i`` has its parameter row ``params[i]`` (the layout of
@@ -871,9 +884,11 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     and with ``stateful`` their states are carried (zero at the start).
     With ``save_every`` the state is written to ``states[i, row]`` every
     ``stride``-th step and at the end (with ``stateful`` the motors' states to
-    ``drive[i, row]``, (N, rows, MOTOR_STATES)); always, ``final[i]`` gets the last good
-    state and ``low[i, k]`` / ``high[i, k]`` the running minimum and maximum
-    of state component ``channels[k]`` over every step. A robot that blows up
+    ``drive[i, row]``, (N, rows, MOTOR_STATES), and with tyres or motors the
+    works of :data:`KERNEL_WORKS` to ``work[i, row]``, (N, rows, 6)); always,
+    ``final[i]`` gets the last good state and ``low[i, k]`` / ``high[i, k]``
+    the running minimum and maximum of state component ``channels[k]`` over
+    every step. A robot that blows up
     stops there: ``bad_steps[i]`` is the step (else -1) and ``bad_indices[i]``
     the component (6 + j: the motors' ``q[j]``); its later rows are NaN. A robot stops early when
     ``cancel[0]`` is set (looked at every ``CANCEL_MASK + 1`` steps).
@@ -884,7 +899,7 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
         in_values, np.zeros((count, len(NO_TYRES))) if tyre_rows is None else tyre_rows,
         np.zeros((count, len(NO_MOTORS))) if motor_rows is None else motor_rows,
         x0, dt, duration, n, snap_steps, snap_times, stride, save_every, channels, states,
-        drive, final, low, high, bad_steps, bad_indices, cancel)
+        drive, work, final, low, high, bad_steps, bad_indices, cancel)
 
 
 #: Robots per block of the vectorised batch kernel: a block's state fits in the L1/L2 cache.

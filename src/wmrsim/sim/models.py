@@ -626,7 +626,8 @@ class RigidBody(Model):
                 f"'auto' or 'python' here ({why}): the compiled path covers the fixed-step "
                 "methods in the body frame with a built-in input (a wrench: constant, "
                 "piecewise, sine or table; wheel torques: constant, piecewise or table within "
-                "the limits; quasi-static motors: volts or duty cycles)",
+                "the limits; DC motors commanded by volts, duty cycles or wheel speeds given "
+                "as such a schedule)",
             )
         self.check_storage(options)
         self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
@@ -790,9 +791,11 @@ class HolonomicDrive(RigidBody):
     """The rigid body driven by omni or mecanum wheels: ``tau = H^T tau_w`` (:class:`WheelDrive`).
 
     ``torques``: constant wheel torques (N m, one per wheel) or a callable /
-    schedule ``(t, eta, zeta) -> (n,)``, clipped to the wheels' limits. A
-    constant, piecewise or table schedule within the limits also runs on the
-    compiled kernels (``engine="compiled"``, or ``auto`` from 20 000 steps).
+    schedule ``(t, eta, zeta) -> (n,)``, clipped to the wheels' limits, or a
+    :class:`~wmrsim.sim.motors.MotorDrive`. A constant, piecewise or table
+    schedule within the limits, and motors commanded by a schedule, also run
+    on the compiled kernels (``engine="compiled"``, or ``auto`` from 20 000
+    steps).
     """
 
     label = "the holonomic wheel drive"
@@ -810,10 +813,11 @@ class SkidSteer(RigidBody):
     """The rigid body with the tyre contact forces of a skid-steer robot (:class:`SkidSteerDrive`).
 
     ``torques`` as for :class:`HolonomicDrive`; ``friction`` the tyre model.
-    Torques given as a constant, piecewise or table schedule within the limits
-    also run on the compiled kernels (``engine="compiled"``, or ``auto`` from
-    20 000 steps), which add the tyres' friction
-    (:func:`~wmrsim.physics.equations.tyre_wrench`) to ``H^T tau_w`` at every stage.
+    Torques given as a constant, piecewise or table schedule within the
+    limits, and motors commanded by a schedule, also run on the compiled
+    kernels (``engine="compiled"``, or ``auto`` from 20 000 steps), which add
+    the tyres' friction (:func:`~wmrsim.physics.equations.tyre_wrench`) to
+    ``H^T tau_w`` at every stage and integrate the works with the motion.
     """
 
     label = "the skid-steer drive"
@@ -879,11 +883,13 @@ class DifferentialDrive(Model):
     ``tau_w_1``, ``tau_w_2`` (N m), and ``drift`` (``|v|``, m/s) for the
     multiplier form. Only the body frame exists for this model (``frame:
     inertial`` is refused). The reduced form with torques given as a constant,
-    piecewise or table schedule within the wheels' limits also runs on the
-    compiled kernels (``engine="compiled"``, or ``auto`` from 20 000 steps):
-    the rigid body's kernels with ``S (S^T D S)^-1 S^T`` in the place of
-    ``D^-1`` (:func:`~wmrsim.physics.differential.constrained_inverse`); its
-    works are then the trapezoid integrals of the stored powers.
+    piecewise or table schedule within the wheels' limits, or with DC motors
+    commanded by such a schedule, also runs on the compiled kernels
+    (``engine="compiled"``, or ``auto`` from 20 000 steps): the rigid body's
+    kernels with ``S (S^T D S)^-1 S^T`` in the place of ``D^-1``
+    (:func:`~wmrsim.physics.differential.constrained_inverse`); the works of
+    a motor run are integrated with it, those of a torque schedule are then
+    the trapezoid integrals of the stored powers.
     """
 
     label = "the differential drive"
@@ -918,7 +924,8 @@ class DifferentialDrive(Model):
             raise self._refuse("engine", options.engine, f"'auto' or 'python' here ({why}): the "
                                "compiled path covers the reduced form with a fixed-step method "
                                "and wheel torques given as a constant, piecewise or table "
-                               "schedule within the wheels' limits, or quasi-static motors")
+                               "schedule within the wheels' limits, or DC motors commanded by "
+                               "such a schedule")
         self.check_storage(options)
         self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
         eta0, zeta0 = _initial_state(eta0, zeta0)

@@ -8,15 +8,18 @@
 The command is one of
 
 - ``voltages``: terminal voltages (V, one per wheel), clipped to each motor's
-  ``voltage_limit``;
-- ``duty``: PWM duty cycles in [-1, 1], ``V = duty * supply_voltage``;
+  ``voltage_limit`` and ``supply_voltage`` (the smaller, where given);
+- ``duty``: PWM duty cycles in [-1, 1], ``V = duty * supply_voltage`` (within
+  ``voltage_limit``, where given);
 - ``speeds``: wheel-speed set-points (rad/s) tracked by a per-wheel PI loop on
   the voltage (:class:`SpeedLoop`), with the back-EMF as feed-forward and
   conditional integration as anti-windup; :func:`body_speed_setpoints` makes
   them from a body velocity command (``cmd_vel``).
 
 Each is a constant, a :class:`~wmrsim.sim.inputs.Schedule` or a callable
-``(t, eta, zeta)``. Currents beyond ``current_limit`` are held at it. A motor
+``(t, eta, zeta)``. Currents beyond ``current_limit`` are held at it (with
+inductance, the driver keeps the voltage within ``k_e N phidot +- R i_max``,
+so the current approaches the limit and never passes it). A motor
 with inductance carries its current as a state, a speed loop its integrators;
 the wheel models integrate them with the body (:class:`~wmrsim.sim.drives.TorqueSource`).
 
@@ -91,10 +94,15 @@ class SpeedLoop:
         object.__setattr__(self, "feedforward", bool(self.feedforward))
 
 
-def _command_law(path: str, command: Any, n: int, unit: str) -> Callable[..., np.ndarray]:
+def _command_law(path: str, command: Any, n: int, unit: str, limit: float = MAX_COMMAND,
+                 per: str = "one per wheel") -> Callable[..., np.ndarray]:
     """A command as a checked ``(t, eta, zeta) -> (n,)``: constant, schedule or callable;
-    a constant or schedule reaching beyond :data:`MAX_COMMAND` is refused."""
-    expected = f"{n} finite numbers, one per wheel ({unit})"
+    a constant or schedule reaching beyond :data:`MAX_COMMAND` is refused, and so is a
+    callable's value beyond ``limit`` (at the time it returns it). A law this module made
+    (``checked``) is taken as it is."""
+    if getattr(command, "checked", False):
+        return command
+    expected = f"{n} finite numbers, {per} ({unit})"
     if isinstance(command, Schedule):
         if command.width != n:
             raise ConfigError(path, Text(f"a schedule of {command.width} channels"), expected)
@@ -106,7 +114,12 @@ def _command_law(path: str, command: Any, n: int, unit: str) -> Callable[..., np
         def law(t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
             raw = call_user(path, command, t, eta, zeta,
                             expected=f"a callable (t, eta, zeta) returning {expected}")
-            return user_vector(path, raw, n, t, f"a callable returning {expected}")
+            value = user_vector(path, raw, n, t, f"a callable returning {expected}")
+            if np.abs(value).max() > limit:
+                raise ConfigError(path, Text(f"a callable that returned {value.tolist()} at "
+                                             f"t = {t:g} s"),
+                                  f"values within {limit:g} ({unit})")
+            return value
 
         law.breakpoints = tuple(getattr(command, "breakpoints", ()))  # type: ignore[attr-defined]
         return law
@@ -139,7 +152,7 @@ def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.
         raise ConfigError("cmd_vel", cmd_vel, f"2 channels [v_x m/s, omega rad/s] for this "
                           f"{layout.name} layout (its wheels cannot drive sideways)")
     unit = "v_x m/s, omega rad/s" if width == 2 else "v_x m/s, v_y m/s, omega rad/s"
-    command = _command_law("cmd_vel", cmd_vel, width, unit)
+    command = _command_law("cmd_vel", cmd_vel, width, unit, per="the body's velocity")
     h = layout.spin_matrix
     columns = [0, 2] if width == 2 else [0, 1, 2]
     if not callable(cmd_vel) or (isinstance(cmd_vel, Schedule) and cmd_vel.kind != SINE):
@@ -158,6 +171,7 @@ def body_speed_setpoints(layout: WheelLayout, cmd_vel: Any) -> Callable[..., np.
         setpoints.kernel_refusal = why  # type: ignore[attr-defined]
 
     setpoints.breakpoints = command.breakpoints  # type: ignore[attr-defined]
+    setpoints.checked = True  # type: ignore[attr-defined]  # cmd_vel's law checks each value
     return setpoints
 
 
@@ -206,7 +220,7 @@ class MotorDrive(TorqueSource):
         if self.command == "voltages":
             self._command = _command_law("voltages", voltages, n, "V")
         elif self.command == "duty":
-            self._command = _command_law("duty", duty, n, "duty cycles in [-1, 1]")
+            self._command = _command_law("duty", duty, n, "duty cycles in [-1, 1]", limit=1.0)
             reach = duty.bound() if isinstance(duty, Schedule) else None if callable(duty) \
                 else float(np.max(np.abs(self._command(0.0, None, None))))
             if reach is not None and reach > 1.0:
@@ -267,8 +281,9 @@ class MotorDrive(TorqueSource):
         command = self._command_at(t, eta, zeta)
         if self.command == "voltages":
             return np.clip(command, -self._voltage_limit, self._voltage_limit), command, None
-        if self.command == "duty":
-            return np.clip(command, -1.0, 1.0) * self._supply, command, None
+        if self.command == "duty":  # within the voltage limit too, if it is below the supply
+            return np.clip(np.clip(command, -1.0, 1.0) * self._supply, -self._voltage_limit,
+                           self._voltage_limit), command, None
         error = command - phidot
         raw = self.loop.kp * error + self.loop.ki * s[..., -len(self.layout):]
         if self.loop.feedforward:
@@ -287,19 +302,20 @@ class MotorDrive(TorqueSource):
         voltage, command, loop = self._command_voltage(t, eta, zeta, phidot, s)
         emf = k["back_emf_constant"] * k["gear_ratio"] * phidot
         if self._dynamic:
+            # the driver limits the current by the voltage: within e +- R i_max, at which
+            # the limit current would flow (i then approaches it, never passes it)
+            margin = k["resistance"] * self._current_limit
+            voltage = np.clip(voltage, emf - margin, emf + margin)
             current = s[..., :n]
             rate = equations.motor_current_rate(voltage, current, phidot, k["resistance"],
                                                 k["inductance"], k["back_emf_constant"],
                                                 k["gear_ratio"])
-            held = (np.abs(current) >= self._current_limit) & (rate * current > 0)
-            rate = np.where(held, 0.0, rate)  # the driver holds the current at its limit
         else:
             raw = equations.quasi_static_current(voltage, phidot, k["resistance"],
                                                  k["back_emf_constant"], k["gear_ratio"])
             current, rate = np.clip(raw, -self._current_limit, self._current_limit), None
-            held = current != raw
-        # a driver that holds the current applies the voltage that keeps it: R i + e
-        voltage = np.where(held, k["resistance"] * current + emf, voltage)
+            # a driver that holds the current applies the voltage that keeps it: R i + e
+            voltage = np.where(current != raw, k["resistance"] * current + emf, voltage)
         torques = np.clip(equations.gearbox_torque(current, phidot, k["torque_constant"],
                                                    k["gear_ratio"], k["efficiency"]),
                           -self._torque_limit, self._torque_limit)
@@ -353,8 +369,7 @@ class MotorDrive(TorqueSource):
                 gains = (0.0, 0.0, 0.0)
             slots += [*self._h[i], k["torque_constant"][i], k["back_emf_constant"][i],
                       k["resistance"][i], k["gear_ratio"][i], k["efficiency"][i],
-                      self._current_limit[i], feed,
-                      self._supply[i] if self.command == "duty" else self._voltage_limit[i],
+                      self._current_limit[i], feed, self._voltage_limit[i],
                       self._torque_limit[i], k["inductance"][i] if self._dynamic else 0.0,
                       *gains]
         # an unused slot: no spin, no command, unit resistance (so its current is 0, not 0/0)
