@@ -393,10 +393,15 @@ class Model(ABC):
         """Refuse, before anything is allocated, a run whose stored rows would not fit.
 
         The estimate counts the trajectory's 13 columns, up to three signals per
-        wheel, and two more copies on the way to a file.
+        wheel, a motor drive's signals (four per wheel, four totals), its own
+        states and the six works, and two more copies on the way to a file.
         """
         rows = options.grid().rows
         columns = 13 + (0 if self.layout is None else 3 * len(self.layout))
+        source = _wheel_source(getattr(self, "wrench", None)) or getattr(self, "wheel_torques",
+                                                                         None)
+        if hasattr(source, "kernel_motors"):  # a motor drive
+            columns += 4 * len(self.layout) + 4 + source.size + 6
         check_memory(3.0 * 8 * rows * columns, "output_dt",
                      f"storing {rows:,} rows of {columns} columns",
                      "store fewer rows: a larger output_dt (a multiple of dt) or a shorter "
