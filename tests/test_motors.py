@@ -419,6 +419,17 @@ def test_a_blown_up_motor_current_is_named_like_the_reference_path():
     assert fast.component == reference.component == "current[0] (i_1)"
     assert fast.step == reference.step and fast.time == reference.time
     np.testing.assert_allclose(fast.trajectory.zeta, reference.trajectory.zeta, rtol=1e-12)
+    holonomic = mecanum_4()  # a failed run keeps its wheel signals on both engines
+    drive = MotorDrive(holonomic, fast_coil, voltages=[6.0, 5.0, 4.0, 3.0])
+    extras = []
+    for engine in ("compiled", "python"):
+        with pytest.warns(WmrsimWarning, match="= 100 >= 1"), \
+                pytest.raises(SimulationError) as caught:
+            HolonomicDrive(ROBOT, holonomic, drive).simulate(options=SimulationOptions(
+                duration=0.5, dt=1e-3, method="euler", engine=engine))
+        extras.append(caught.value.trajectory.extra)
+    assert sorted(extras[0]) == sorted(extras[1]) and "current_4" in extras[0]
+    np.testing.assert_allclose(extras[0]["current_1"], extras[1]["current_1"], rtol=1e-12)
 
 
 def test_a_callable_motor_command_stays_on_the_reference_path_by_name():

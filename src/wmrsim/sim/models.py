@@ -683,15 +683,16 @@ class RigidBody(Model):
             failure, message = run.failure, run.message
 
             def build(**more: object) -> Trajectory:
-                return self._trajectory(run.times, run.states, **meta, **more)
+                trajectory = self._trajectory(run.times, run.states, **meta, **more)
+                if not hasattr(self.wrench, "signals"):
+                    return trajectory
+                source = self.states()  # wheel speeds, torques, ... (a failed run's too)
+                own = None if source is None else run.states[:, 6:6 + source.size]
+                return replace(trajectory, extra=self.wrench.signals(
+                    trajectory.t, trajectory.eta, trajectory.zeta, own))
         if failure is not None:
             raise failure.error(build(warnings=tuple(notes)))
         trajectory = build(message=message)
-        if not compiled and hasattr(self.wrench, "signals"):  # wheel speeds, torques, ...
-            source = self.states()
-            own = None if source is None else run.states[:, 6:6 + source.size]
-            trajectory = replace(trajectory, extra=self.wrench.signals(
-                trajectory.t, trajectory.eta, trajectory.zeta, own))
         energy_notes = self._energy_notes(trajectory)
         _warn(energy_notes)
         notes += energy_notes
