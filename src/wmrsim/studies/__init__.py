@@ -1,0 +1,1 @@
+"""Parameter studies: designs of experiments over a scenario's parameters (``designs``)."""
