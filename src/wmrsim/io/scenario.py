@@ -353,7 +353,7 @@ def _expected(item: dict[str, Any]) -> str:
     return message[:1].lower() + message[1:]
 
 
-def _config_errors(error: ValidationError, prefix: str = "") -> ConfigErrors:
+def config_errors(error: ValidationError, prefix: str = "") -> ConfigErrors:
     errors = [ConfigError(_key_path(item["loc"]),
                           MISSING if item["type"] == "missing" else item.get("input"),
                           _expected(item))
@@ -379,7 +379,7 @@ def parse_scenario(data: Any, *, source: str = "scenario") -> Scenario:
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as error:
-        raise _config_errors(error) from None
+        raise config_errors(error) from None
     if not valid_name(scenario.name):
         raise ConfigError("name", scenario.name, f"letters, digits, '.', '_' or '-', starting "
                           f"with a letter or digit, at most {MAX_NAME} characters (a folder name)")
@@ -423,7 +423,7 @@ def with_overrides(scenario: Scenario, **simulation: Any) -> Scenario:
     try:
         updated = SimulationSection.model_validate(section)
     except ValidationError as error:
-        raise _config_errors(error, "simulation") from None
+        raise config_errors(error, "simulation") from None
     return scenario.model_copy(update={"simulation": updated})
 
 

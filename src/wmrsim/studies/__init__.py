@@ -1,1 +1,2 @@
-"""Parameter studies: designs of experiments over a scenario's parameters (``designs``)."""
+"""Parameter studies: designs of experiments over a scenario's parameters (``designs``) and
+the sweep files that describe them (``spec``)."""
