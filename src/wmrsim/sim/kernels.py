@@ -241,7 +241,8 @@ def _stage_input_for(motored, tracked=True):
     ``q``, with the rates of those states and the powers (W) of the input (the wheels'
     traction ``(H^T tau_w) . zeta``, or the wrench's ``tau . zeta``), of the tyres and of
     the motors (supplied, minus the copper and gearbox losses): ``(F_x, F_y, M_z, q_dot,
-    (P_input, P_tyres, P_electrical, -P_copper, -P_gearbox))`` (zeros unless ``tracked``).
+    (P_input, P_tyres, P_electrical, -P_copper, -P_gearbox))`` (zeros unless ``tracked``;
+    an untracked stage is that of a copy without tyres: ``tyred`` is not read).
 
     With motors the input is their commands and the wrench their ``H^T tau_w``
     (:func:`motor_drive`; ``q_dot`` is zero unless they are ``STATEFUL``), else
@@ -263,12 +264,13 @@ def _stage_input_for(motored, tracked=True):
             rates = NO_DRIVE
         else:
             w_x, w_y, w_z, rates, flows = f[0], f[1], f[2], NO_DRIVE, (0.0, 0.0, 0.0)
-        traction = w_x * u + w_y * v + w_z * r if tracked else 0.0
+        if not tracked:  # no works, and no tyres: a copy with tyres keeps its works
+            return (w_x, w_y, w_z, rates, (0.0, 0.0, flows[0], -flows[1], -flows[2]))
+        traction = w_x * u + w_y * v + w_z * r
         if tyred:
             t_x, t_y, t_z = tyre_wrench(tyres, u, v, r)
-            friction = t_x * u + t_y * v + t_z * r if tracked else 0.0
             return (w_x + t_x, w_y + t_y, w_z + t_z, rates,
-                    (traction, friction, flows[0], -flows[1], -flows[2]))
+                    (traction, t_x * u + t_y * v + t_z * r, flows[0], -flows[1], -flows[2]))
         return (w_x, w_y, w_z, rates, (traction, 0.0, flows[0], -flows[1], -flows[2]))
 
     return stage
@@ -438,8 +440,10 @@ _stage_plain, _stage_quasi_static, _stage_stateful = (
 _step_plain, _step_quasi_static, _step_stateful = (
     _stepper(NONE, _stage_plain, False), _stepper(QUASI_STATIC, _stage_quasi_static),
     _stepper(STATEFUL, _stage_stateful))
-#: The step of tyres without motors, which integrates the works (the plain step does not).
-_step_tracked = _stepper(NONE, _stage_input_for(NONE), True)
+#: The stage and step of tyres without motors, which integrate the works (the plain ones
+#: neither integrate them nor read tyres).
+_stage_tracked = _stage_input_for(NONE, True)
+_step_tracked = _stepper(NONE, _stage_tracked, True)
 
 
 
@@ -611,6 +615,8 @@ def _body_integrator(kind, tyred, motored):
                 w = _stage_stateful(tyred, tyres, motors, f, u, v, r, q)
             elif motored == QUASI_STATIC:
                 w = _stage_quasi_static(tyred, tyres, motors, f, u, v, r, q)
+            elif tracked:
+                w = _stage_tracked(tyred, tyres, motors, f, u, v, r, q)
             else:
                 w = _stage_plain(tyred, tyres, motors, f, u, v, r, q)
             _store(states, taus, accels, pending, p, w, x, y, psi, u, v, r)
