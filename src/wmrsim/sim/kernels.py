@@ -277,26 +277,6 @@ def _stage_input_for(motored, tracked=True):
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _moved(q, a, d):
-    """``q + a d`` for the motors' states (tuples of :data:`MOTOR_STATES`)."""
-    return (q[0] + a * d[0], q[1] + a * d[1], q[2] + a * d[2], q[3] + a * d[3],
-            q[4] + a * d[4], q[5] + a * d[5], q[6] + a * d[6], q[7] + a * d[7])
-
-
-@njit(cache=True, inline="always", fastmath={"contract"})
-def _rk4_moved(q, w, d1, d2, d3, d4):
-    """``q + w (d1 + 2 d2 + 2 d3 + d4)``: rk4's update of the motors' states."""
-    return _moved(q, w, (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0],
-                         d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1],
-                         d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2],
-                         d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3],
-                         d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4],
-                         d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5],
-                         d1[6] + 2.0 * d2[6] + 2.0 * d3[6] + d4[6],
-                         d1[7] + 2.0 * d2[7] + 2.0 * d3[7] + d4[7]))
-
-
-@njit(cache=True, inline="always", fastmath={"contract"})
 def _stage_powers(p, u, v, r, stage):
     """The powers of :data:`KERNEL_WORKS` at a stage (W): the stage input's (see
     :func:`_stage_input_for`) with the viscous friction's ``-(b_u u^2 + b_v v^2 + b_r r^2)``."""
@@ -305,22 +285,25 @@ def _stage_powers(p, u, v, r, stage):
             flows[3], flows[4])
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
-def _works_moved(w, a, d):
-    """``w + a d`` for the works (tuples of ``len(KERNEL_WORKS)``)."""
-    return (w[0] + a * d[0], w[1] + a * d[1], w[2] + a * d[2], w[3] + a * d[3],
-            w[4] + a * d[4], w[5] + a * d[5])
+#: The states the kernels carry beside the body's: the motors' ``q``
+#: (:data:`~wmrsim.physics.equations.MOTOR_STATES`), then the works of :data:`KERNEL_WORKS`;
+#: the step moves them as one tuple (``q + works``, rates ``q_dot + powers``).
+OWN_STATES = MOTOR_STATES + len(KERNEL_WORKS)
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _works_rk4(w, a, d1, d2, d3, d4):
-    """``w + a (d1 + 2 d2 + 2 d3 + d4)``: rk4's update of the works."""
-    return _works_moved(w, a, (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0],
-                               d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1],
-                               d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2],
-                               d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3],
-                               d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4],
-                               d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5]))
+def _moved(x, a, d):
+    """``x + a d`` for the carried states (tuples of :data:`OWN_STATES`)."""
+    return (x[0] + a * d[0], x[1] + a * d[1], x[2] + a * d[2], x[3] + a * d[3],
+            x[4] + a * d[4], x[5] + a * d[5], x[6] + a * d[6], x[7] + a * d[7],
+            x[8] + a * d[8], x[9] + a * d[9], x[10] + a * d[10], x[11] + a * d[11],
+            x[12] + a * d[12], x[13] + a * d[13])
+
+
+@njit(cache=True, inline="always", fastmath={"contract"})
+def _rk4_moved(x, w, d1, d2, d3, d4):
+    """``x + w (d1 + 2 d2 + 2 d3 + d4)``: rk4's update of the carried states."""
+    return _moved(x, w, _moved(_moved(_moved(d1, 2.0, d2), 2.0, d3), 1.0, d4))
 
 
 @njit(cache=True, inline="always")
@@ -331,17 +314,16 @@ def _current_decay(motors, k):
 
 
 @njit(cache=True, inline="always", fastmath={"contract"})
-def _implicit_moved(motors, h, q, d):
-    """The motors' states after a linearly-implicit Euler step: each current's decay
+def _implicit_moved(motors, h, x, d):
+    """The carried states after a linearly-implicit Euler step: each motor current's decay
     ``-R/L i`` taken at the new step, ``(i + h (di/dt + R/L i)) / (1 + h R/L)`` (the
-    reference path's ``(I - h A)^-1`` on its diagonal block), the integrals explicit."""
+    reference path's ``(I - h A)^-1`` on its diagonal block), the rest explicit."""
     g0, g1 = _current_decay(motors, 0), _current_decay(motors, 1)
     g2, g3 = _current_decay(motors, 2), _current_decay(motors, 3)
-    return ((q[0] + h * (d[0] + g0 * q[0])) / (1.0 + h * g0),
-            (q[1] + h * (d[1] + g1 * q[1])) / (1.0 + h * g1),
-            (q[2] + h * (d[2] + g2 * q[2])) / (1.0 + h * g2),
-            (q[3] + h * (d[3] + g3 * q[3])) / (1.0 + h * g3),
-            q[4] + h * d[4], q[5] + h * d[5], q[6] + h * d[6], q[7] + h * d[7])
+    n = _moved(x, h, d)
+    return (n[0] + h * g0 * x[0]) / (1.0 + h * g0), (n[1] + h * g1 * x[1]) / (1.0 + h * g1), \
+        (n[2] + h * g2 * x[2]) / (1.0 + h * g2), (n[3] + h * g3 * x[3]) / (1.0 + h * g3), \
+        n[4], n[5], n[6], n[7], n[8], n[9], n[10], n[11], n[12], n[13]
 
 
 def _stepper(motored, _stage_input, tracked=True):
@@ -377,26 +359,33 @@ def _stepper(motored, _stage_input, tracked=True):
             half = 0.5 * h
             c2, s2 = _rotate(c, s, half * k1[2])
             u2, v2, r2 = u + half * k1[3], v + half * k1[4], r + half * k1[5]
-            q2 = _moved(q, half, w1[3]) if motored == STATEFUL else q
+            own = q + works  # the carried states and their rates (one by one: a tuple
+            d1 = w1[3] + p1  # unpacked trips numba's parallel array analysis)
+            q2 = _moved(own, half, d1)[:8] if motored == STATEFUL else q
             w2 = _stage_input(tyred, tyres, motors, f2, u2, v2, r2, q2)
             k2 = body_rates(p, c2, s2, u2, v2, r2, w2[0], w2[1], w2[2])
             c3, s3 = _rotate(c, s, half * k2[2])
             u3, v3, r3 = u + half * k2[3], v + half * k2[4], r + half * k2[5]
-            q3 = _moved(q, half, w2[3]) if motored == STATEFUL else q
+            p2 = _stage_powers(p, u2, v2, r2, w2) if tracked else NO_WORK
+            d2 = w2[3] + p2
+            q3 = _moved(own, half, d2)[:8] if motored == STATEFUL else q
             w3 = _stage_input(tyred, tyres, motors, f2, u3, v3, r3, q3)
             k3 = body_rates(p, c3, s3, u3, v3, r3, w3[0], w3[1], w3[2])
             c4, s4 = _rotate(c, s, h * k3[2])
             u4, v4, r4 = u + h * k3[3], v + h * k3[4], r + h * k3[5]
-            q4 = _moved(q, h, w3[3]) if motored == STATEFUL else q
+            p3 = _stage_powers(p, u3, v3, r3, w3) if tracked else NO_WORK
+            d3 = w3[3] + p3
+            q4 = _moved(own, h, d3)[:8] if motored == STATEFUL else q
             w4 = _stage_input(tyred, tyres, motors, f4, u4, v4, r4, q4)
             k4 = body_rates(p, c4, s4, u4, v4, r4, w4[0], w4[1], w4[2])
             w = h / 6.0
             turn = w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
             nc, ns = _rotate(c, s, turn)
-            nq = _rk4_moved(q, w, w1[3], w2[3], w3[3], w4[3]) if motored == STATEFUL else q
-            nw = _works_rk4(works, w, p1, _stage_powers(p, u2, v2, r2, w2),
-                            _stage_powers(p, u3, v3, r3, w3),
-                            _stage_powers(p, u4, v4, r4, w4)) if tracked else works
+            if tracked:  # (the only copies with motors or tyres; q_dot is 0 unless STATEFUL)
+                p4 = _stage_powers(p, u4, v4, r4, w4)
+                own = _rk4_moved(own, w, d1, d2, d3, w4[3] + p4)
+            nq = own[:8] if tracked else q
+            nw = own[8:] if tracked else works
             return (
                 x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
                 y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
@@ -406,14 +395,12 @@ def _stepper(motored, _stage_input, tracked=True):
                 r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
                 nc, ns, k1[3], k1[4], k1[5], w1[0], w1[1], w1[2], nq, nw,
             )
-        if motored != STATEFUL:
-            nq = q
-        elif implicit:
-            nq = _implicit_moved(motors, h, q, w1[3])
-        else:
-            nq = _moved(q, h, w1[3])
-        # with the velocities: from the step's start
-        nw = _works_moved(works, h, p1) if tracked else works
+        if tracked:  # with the velocities: from the step's start
+            own = q + works
+            d1 = w1[3] + p1
+            own = _implicit_moved(motors, h, own, d1) if implicit else _moved(own, h, d1)
+        nq = own[:8] if tracked else q
+        nw = own[8:] if tracked else works
         if implicit:
             a_u, a_v, a_r = matrix_vector(stiff, u, v, r)
             u1, v1, r1 = matrix_vector(solve, u + h * (k1[3] - a_u), v + h * (k1[4] - a_v),
