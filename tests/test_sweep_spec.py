@@ -107,6 +107,8 @@ def test_bad_sweeps_are_refused_by_key(tmp_path):
         (with_(parameters={"robot.mass": {"uniform": [1.0, 5.0], "normal": [3.0, 1.0]}}),
          "one key"),
         (with_(parameters={}), "at least one"),
+        (with_(parameters={f"robot.com[{i}]": {"uniform": [0.0, 0.1]} for i in range(300)}),
+         r"parameters.*300 key paths.*at most 256"),
         (with_(base="no-such-file.yaml"), "base"),
         (with_(chunk=0), "chunk"),
         (["base", "circle"], "sweep"),

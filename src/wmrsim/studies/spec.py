@@ -45,6 +45,8 @@ from wmrsim.studies.designs import DESIGNS, DISTRIBUTIONS, Distribution, Levels,
 #: What an unknown key of a sweep file is told.
 SWEEP_KEYS = ("no such key here (a sweep file has base, design {type, samples, seed}, "
               "parameters and chunk)")
+#: The most parameters a sweep varies (each is tried on the scenario when the file loads).
+MAX_PARAMETERS = 256
 #: The most samples per task.
 MAX_CHUNK = 10**7
 #: One segment of a key path: a name, then any number of ``[index]``.
@@ -241,6 +243,9 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
     grid = spec.design.type == "grid"
     if not spec.parameters:
         raise ConfigError("parameters", {}, "at least one scenario key path to vary")
+    if len(spec.parameters) > MAX_PARAMETERS:
+        raise ConfigError("parameters", Text(f"{len(spec.parameters)} key paths"),
+                          f"at most {MAX_PARAMETERS} parameters to vary")
     paths = tuple(spec.parameters)
     keys = tuple(key_path(path) for path in paths)
     parameters = tuple(_parameter(path, spec.parameters[path], grid) for path in paths)
