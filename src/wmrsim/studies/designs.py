@@ -20,6 +20,18 @@ table of one uninterrupted run, and no chunk needs the whole table:
   parameter) and the position within each stratum drawn by block as for
   ``random``.
 
+- ``saltelli``: Saltelli's extension of a scrambled Sobol' sequence of ``2D``
+  dimensions (as ``SALib.sample.sobol.sample``, which the tests compare it
+  with): each of the ``N`` base rows gives a block of ``D + 2`` rows (``A``,
+  ``A`` with column ``i`` from ``B`` for each ``i``, ``B``), or ``2D + 2``
+  with second-order indices (``B`` with column ``i`` from ``A`` too), in which
+  Sobol' indices are estimated (``N`` a power of two);
+- ``morris``: ``N`` trajectories of ``D + 1`` rows on a grid of ``levels``
+  levels of each parameter's probability, each moving one parameter at a time
+  by ``levels / (2 (levels - 1))`` of its range, in a random order and
+  direction drawn from ``SeedSequence(seed, spawn_key=(3, trajectory))``
+  (bounded distributions only: the grid reaches probabilities 0 and 1).
+
 Values are in the parameter's own units; uniforms are kept inside ``(0, 1)``
 so that a normal or lognormal never maps to an infinite value.
 """
@@ -43,7 +55,9 @@ from wmrsim.validation import finite_number
 #: its block's index and its place in the block, never on how the table is chunked.
 BLOCK = 4096
 #: The design types of this module.
-DESIGNS = ("grid", "random", "lhs", "sobol")
+DESIGNS = ("grid", "random", "lhs", "sobol", "saltelli", "morris")
+#: Designs whose rows feed a sensitivity analysis, not a table alone.
+SENSITIVITY_DESIGNS = ("saltelli", "morris")
 #: Distributions by name, with their parameters (in the parameter's units, except the
 #: lognormal's, which are those of its logarithm).
 DISTRIBUTIONS = {
@@ -281,8 +295,90 @@ def lhs_points(distributions: Sequence[Distribution], seed: int, start: int, cou
     return _mapped(distributions, np.clip((strata + jitter) / total, TINY, 1.0 - TINY))
 
 
+def saltelli_size(base: int, width: int, second_order: bool = False) -> int:
+    """Rows of a Saltelli design of ``base`` base rows and ``width`` parameters."""
+    return base * ((2 if second_order else 1) * width + 2)
+
+
+def saltelli_points(distributions: Sequence[Distribution], seed: int, start: int, count: int,
+                    base: int, second_order: bool = False) -> np.ndarray:
+    """Rows of a Saltelli design of ``base`` base rows (a power of two), (count, D)."""
+    from scipy.stats import qmc
+
+    _check_total(base, "saltelli")
+    if base & (base - 1):
+        below = 1 << (int(base).bit_length() - 1)
+        raise ConfigError("design.samples", base, f"a power of two for a saltelli design (its "
+                          f"Sobol' sequence is balanced only then): {below} or {2 * below}")
+    seed = _checked_seed(seed)
+    width = len(distributions)
+    block = saltelli_size(1, width, second_order)
+    _rows("saltelli", start, count, base * block)
+    first, last = start // block, (start + count - 1) // block
+    engine = qmc.Sobol(2 * width, scramble=True, seed=seed)  # as SALib seeds it
+    if first:
+        engine.fast_forward(first)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "The balance properties", UserWarning)
+        ab = engine.random(last - first + 1)
+    a, b = ab[:, :width], ab[:, width:]
+    rows = np.arange(start, start + count)
+    which, within = rows // block - first, rows % block
+    u = a[which].copy()
+    crossed = (within >= 1) & (within <= width)  # A with column i from B
+    u[crossed, within[crossed] - 1] = b[which[crossed], within[crossed] - 1]
+    if second_order:  # B with column i from A
+        back = (within > width) & (within <= 2 * width)
+        u[back] = b[which[back]]
+        u[back, within[back] - width - 1] = a[which[back], within[back] - width - 1]
+    u[within == block - 1] = b[which[within == block - 1]]
+    return _mapped(distributions, np.clip(u, TINY, 1.0 - TINY))
+
+
+def morris_unit_points(width: int, seed: int, start: int, count: int, trajectories: int,
+                       levels: int) -> np.ndarray:
+    """Rows of a Morris design on the unit cube (probabilities in [0, 1]), (count, D)."""
+    _check_total(trajectories, "morris")
+    seed = _checked_seed(seed)
+    if isinstance(levels, bool) or not isinstance(levels, int) or levels < 2 or levels % 2 \
+            or levels > 1000:
+        raise ConfigError("design.levels", levels, "an even number of levels from 2 to 1000 "
+                          "(4 is usual)")
+    _rows("morris", start, count, trajectories * (width + 1))
+    delta = levels / (2.0 * (levels - 1))
+    out = np.empty((count, width))
+    rows = np.arange(start, start + count)
+    for trajectory in np.unique(rows // (width + 1)):
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3, int(trajectory))))
+        low = rng.integers(0, levels // 2, width) / (levels - 1)  # x + delta stays <= 1
+        up = rng.random(width) < 0.5  # moving up from low, or down from low + delta
+        order = rng.permutation(width)
+        path = np.empty((width + 1, width))
+        path[0] = np.where(up, low, low + delta)
+        for step, j in enumerate(order):
+            path[step + 1] = path[step]
+            path[step + 1, j] += delta if up[j] else -delta
+        take = rows // (width + 1) == trajectory
+        out[take] = path[rows[take] % (width + 1)]
+    return out
+
+
+def morris_points(distributions: Sequence[Distribution], seed: int, start: int, count: int,
+                  trajectories: int, levels: int = 4) -> np.ndarray:
+    """Rows of a Morris design of ``trajectories`` trajectories, in the parameters' units."""
+    for distribution in distributions:
+        if not all(math.isfinite(x) for x in distribution.support()):
+            raise ConfigError(distribution.path, Text(f"{distribution.kind} "
+                                                      f"{list(distribution.args)}"),
+                              "a bounded distribution (uniform or truncnormal) for a morris "
+                              "design: its levels reach both ends of the range")
+    u = morris_unit_points(len(distributions), seed, start, count, trajectories, levels)
+    return _mapped(distributions, u)
+
+
 def design_points(design: str, parameters: Sequence[Distribution | Levels], seed: int,
-                  total: int | None, start: int, count: int) -> np.ndarray:
+                  total: int | None, start: int, count: int, *, second_order: bool = False,
+                  levels: int = 4) -> np.ndarray:
     """Rows ``start .. start + count - 1`` of a design (see the module's docstring), (count, D).
 
     ``parameters`` are :class:`Levels` for a ``grid`` (whose size is their product:
@@ -314,5 +410,15 @@ def design_points(design: str, parameters: Sequence[Distribution | Levels], seed
         return grid_points(parameters, start, count)
     if total is None:
         raise ConfigError("design.samples", None, f"a number of samples for a {design} design")
+    if design == "saltelli":  # total: the table's rows, N (D + 2) or N (2 D + 2)
+        block = saltelli_size(1, len(parameters), second_order)
+        if total % block:
+            raise ConfigError("design.samples", total, f"a multiple of {block} rows")
+        return saltelli_points(parameters, seed, start, count, total // block, second_order)
+    if design == "morris":  # total: trajectories x (D + 1) rows
+        if total % (len(parameters) + 1):
+            raise ConfigError("design.samples", total, f"a multiple of {len(parameters) + 1}")
+        return morris_points(parameters, seed, start, count, total // (len(parameters) + 1),
+                             levels)
     points = {"random": random_points, "sobol": sobol_points, "lhs": lhs_points}[design]
     return points(parameters, seed, start, count, total)

@@ -8,6 +8,7 @@ The schema (YAML or JSON, unknown keys refused with their path)::
       robot.mass: {uniform: [5.0, 15.0]}              # kg
       robot.com[0]: {uniform: [-0.1, 0.1]}            # m
       friction.viscous: {normal: [0.5, 0.05]}         # N s/m
+    metrics: [final.u, final.r, max.r, energy.input]  # wmrsim.studies.metrics.METRICS
     chunk: 20000                  # samples per task
 
 A ``grid`` design takes ``values: [...]`` or ``linspace: [start, stop, count]``
@@ -31,20 +32,22 @@ import hashlib
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError
 
 from wmrsim.errors import ConfigError, ConfigErrors, Text
 from wmrsim.io.formats import existing_file, read_document
 from wmrsim.io.scenario import Scenario, build_run, config_errors, parse_scenario
 from wmrsim.studies.designs import DESIGNS, DISTRIBUTIONS, Distribution, Levels, design_points
+from wmrsim.studies.execute import probe_metrics
+from wmrsim.studies.metrics import DEFAULT_METRICS, check_metrics
 
 #: What an unknown key of a sweep file is told.
 SWEEP_KEYS = ("no such key here (a sweep file has base, design {type, samples, seed}, "
-              "parameters and chunk)")
+              "parameters, metrics and chunk)")
 #: The most parameters a sweep varies (each is tried on the scenario when the file loads).
 MAX_PARAMETERS = 256
 #: The most samples per task.
@@ -60,9 +63,11 @@ class _Spec(BaseModel):
 class DesignSpec(_Spec):
     """``design:``: the type, the number of samples (none for a grid) and the seed."""
 
-    type: Literal["grid", "random", "lhs", "sobol"]
+    type: Literal["grid", "random", "lhs", "sobol", "saltelli", "morris"]
     samples: Annotated[StrictInt, Field(ge=1, le=2**50)] | None = None
     seed: Annotated[StrictInt, Field(ge=0)] = 0
+    second_order: StrictBool = False
+    levels: Annotated[StrictInt, Field(ge=2, le=1000)] = 4
 
 
 class SweepSpec(_Spec):
@@ -71,6 +76,7 @@ class SweepSpec(_Spec):
     base: str
     design: DesignSpec
     parameters: dict[str, dict[str, Any]]
+    metrics: list[Any] | None = None
     chunk: Annotated[StrictInt, Field(ge=1, le=MAX_CHUNK)] = 20000
 
 
@@ -154,11 +160,10 @@ def _parameter(path: str, spec: Any, grid: bool) -> Distribution | Levels:
         if kind == "linspace":
             return Levels.linspace(args, where)
         raise ConfigError(f"{where}.{kind}", args, "values: [...] or linspace: [start, stop, "
-                          "count] for a grid design (distributions are for random, lhs and "
-                          "sobol)")
+                          "count] for a grid design (distributions are for the other designs)")
     if kind in ("values", "linspace"):
         raise ConfigError(f"{where}.{kind}", args, f"a distribution ({', '.join(DISTRIBUTIONS)}) "
-                          "for a random, lhs or sobol design (values and linspace are a grid's)")
+                          "for a design other than grid (values and linspace are a grid's)")
     return Distribution(kind, tuple(args) if isinstance(args, list) else args, where)
 
 
@@ -185,6 +190,7 @@ class Sweep:
     keys: tuple[tuple[str | int, ...], ...]
     parameters: tuple[Distribution | Levels, ...]
     samples: int
+    metrics: tuple[str, ...] = DEFAULT_METRICS
 
     @property
     def digest(self) -> str:
@@ -197,7 +203,8 @@ class Sweep:
         """Rows ``start .. start + count - 1`` of the design (:func:`design_points`)."""
         design = self.spec.design
         return design_points(design.type, self.parameters, design.seed,
-                             None if design.type == "grid" else self.samples, start, count)
+                             None if design.type == "grid" else self.samples, start, count,
+                             second_order=design.second_order, levels=design.levels)
 
     def scenario(self, row: Any) -> Scenario:
         """The scenario with each parameter set to its value in ``row`` (validated)."""
@@ -279,10 +286,25 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
         samples = size
     elif samples is None:
         raise ConfigError("design.samples", None, f"a number of samples for a "
-                          f"{spec.design.type} design")
-    design_points(spec.design.type, parameters, spec.design.seed,
-                  None if grid else samples, 0, 1)  # the design's own checks (sobol sizes)
-    return Sweep(spec, raw, base, folder, paths, keys, parameters, samples)
+                          f"{spec.design.type} design" + (" (base rows: the table has N (D + 2))"
+                                                          if spec.design.type == "saltelli" else
+                                                          " (trajectories of D + 1 rows)" if
+                                                          spec.design.type == "morris" else ""))
+    if spec.design.type == "saltelli":
+        from wmrsim.studies.designs import saltelli_size
+
+        samples = saltelli_size(samples, len(parameters), spec.design.second_order)
+    elif spec.design.type == "morris":
+        samples *= len(parameters) + 1
+    if samples > 2**50:
+        raise ConfigError("design.samples", spec.design.samples, "fewer: the table would have "
+                          f"{samples:.3g} rows (at most 2^50)")
+    design_points(spec.design.type, parameters, spec.design.seed, None if grid else samples,
+                  0, 1, second_order=spec.design.second_order,
+                  levels=spec.design.levels)  # the design's own checks (sobol sizes)
+    sweep = Sweep(spec, raw, base, folder, paths, keys, parameters, samples)
+    metrics = check_metrics(spec.metrics, probe_metrics(sweep))
+    return replace(sweep, metrics=metrics)
 
 
 __all__ = ["DESIGNS", "DesignSpec", "Sweep", "SweepSpec", "key_path", "load_sweep", "set_key"]

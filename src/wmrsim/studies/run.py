@@ -1,0 +1,422 @@
+"""Running a sweep: chunks as Dask tasks, results as Parquet, resumable.
+
+:func:`sweep` cuts the design into chunks of ``chunk`` samples and runs each
+as one task (:func:`~wmrsim.studies.execute.run_chunk`):
+
+* ``scheduler="local"`` (the default): a Dask ``LocalCluster`` of processes,
+  one per core, single-threaded each (``NUMBA_NUM_THREADS=1``);
+* ``scheduler="tcp://host:8786"``: an existing Dask cluster (``dask scheduler``
+  and ``dask worker`` processes with wmrsim installed, or dask-jobqueue);
+* ``scheduler="serial"``: every chunk in this process, one after the other.
+
+Tasks are submitted a few per worker at a time, never all at once, so the
+first results come while the rest wait in the design (no sample is made before
+its chunk runs). With ``out``, each finished chunk is written by this process
+to ``out/results/part-NNNNN.parquet`` — a temporary file, then a rename, so a
+killed sweep leaves whole chunks or none — with the sweep's digest in the
+file's metadata; ``resume=True`` skips the chunks whose files are there and
+refuses a sweep whose digest changed. The table is the same whatever the
+backend, the number of workers or the order in which chunks finish: each row
+depends only on the design, its seed and its sample index.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import platform
+import time
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wmrsim.errors import ConfigError, Text, WmrsimWarning
+from wmrsim.studies.execute import STATUSES, Chunk, run_chunk
+from wmrsim.studies.spec import Sweep, load_sweep
+
+#: The most chunks of one sweep (a larger ``chunk`` for more samples).
+MAX_CHUNKS = 10**6
+#: Tasks in flight per worker: enough to keep each busy while results come back.
+IN_FLIGHT = 2
+#: How often (s) the manifest is rewritten while chunks finish.
+MANIFEST_EVERY = 5.0
+#: The file that says what a results folder holds.
+MANIFEST = "manifest.json"
+_META = b"wmrsim.sweep"
+
+
+def part_name(index: int) -> str:
+    """The file of chunk ``index``: ``part-00042.parquet``."""
+    return f"part-{index:05d}.parquet"
+
+
+def chunk_bounds(samples: int, chunk: int, index: int) -> tuple[int, int]:
+    """``(start, count)`` of chunk ``index``."""
+    start = index * chunk
+    return start, min(chunk, samples - start)
+
+
+def chunk_table(sweep: Sweep, chunk: Chunk, index: int, start: int) -> Any:
+    """A chunk's columns as an Arrow table, with what the resume check reads in its metadata."""
+    import pyarrow as pa
+
+    columns = dict(chunk.columns)
+    arrays = {name: pa.array(values) for name, values in columns.items()
+              if name not in ("status", "reason")}
+    arrays["status"] = pa.array(columns["status"].astype(str)).dictionary_encode()
+    arrays["reason"] = pa.array(columns["reason"].astype(str))
+    table = pa.table(arrays)
+    meta = {"digest": sweep.digest, "index": index, "start": start, "count": len(chunk)}
+    return table.replace_schema_metadata({_META: json.dumps(meta).encode()})
+
+
+def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(temporary)`` then rename to ``path``: a reader never sees half a file."""
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            temporary.unlink()
+
+
+def _finished(folder: Path, sweep: Sweep, chunks: int) -> dict[int, dict[str, int]]:
+    """The chunks whose files are whole and of this sweep, with their status counts."""
+    import pyarrow.parquet as pq
+
+    done: dict[int, dict[str, int]] = {}
+    for path in sorted(folder.glob("part-*.parquet")):
+        try:
+            file = pq.ParquetFile(path)
+            meta = json.loads(file.schema_arrow.metadata[_META])
+            index = int(meta["index"])
+            start, count = chunk_bounds(sweep.samples, sweep.spec.chunk, index)
+            if meta["digest"] != sweep.digest or meta["start"] != start \
+                    or meta["count"] != count or file.metadata.num_rows != count \
+                    or path.name != part_name(index) or not 0 <= index < chunks:
+                continue
+            status = file.read(columns=["status"]).column("status").to_pylist()
+        except Exception:  # a damaged or foreign file: that chunk runs again
+            continue
+        done[index] = {name: status.count(name) for name in STATUSES}
+    return done
+
+
+@dataclass
+class Progress:
+    """Counts kept while the sweep runs: what the progress bar and the manifest show."""
+
+    chunks: int
+    samples: int
+    done: dict[int, dict[str, int]] = field(default_factory=dict)
+    started: float = field(default_factory=time.perf_counter)
+    first_result: float | None = None
+
+    def add(self, index: int, counts: dict[str, int]) -> None:
+        if self.first_result is None:
+            self.first_result = time.perf_counter() - self.started
+        self.done[index] = counts
+
+    def count(self, status: str) -> int:
+        return sum(c[status] for c in self.done.values())
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version(), "machine": platform.machine()}
+    for name in ("wmrsim", "numpy", "scipy", "numba", "dask", "distributed", "pyarrow",
+                 "SALib"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def write_manifest(out: Path, sweep: Sweep, progress: Progress, state: str,
+                   timing: dict[str, float]) -> None:
+    """``out/manifest.json``: the resolved sweep, its digest, versions and every chunk."""
+    chunks = [{"index": i, "file": f"results/{part_name(i)}",
+               "start": chunk_bounds(sweep.samples, sweep.spec.chunk, i)[0], **counts}
+              for i, counts in sorted(progress.done.items())]
+    manifest = {
+        "state": state, "digest": sweep.digest, "spec": sweep.spec.model_dump(mode="json"),
+        "base": sweep.raw, "samples": sweep.samples, "chunk": sweep.spec.chunk,
+        "chunks_total": progress.chunks, "chunks_done": len(progress.done),
+        "parameters": list(sweep.paths), "metrics": list(sweep.metrics),
+        "status": {name: progress.count(name) for name in STATUSES},
+        "timing_s": timing, "versions": _versions(), "chunks": chunks,
+    }
+    write_atomic(out / MANIFEST, lambda path: path.write_text(
+        json.dumps(manifest, indent=1, default=str, allow_nan=False)))
+
+
+def _results_folder(out: str | Path, sweep: Sweep, resume: bool) -> Path:
+    """``out/results``, made; a folder that holds another sweep (or this one, without
+    ``resume``) is refused rather than mixed with this one."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", str(out), "a folder for the results (this is a file)")
+    manifest = out / MANIFEST
+    if manifest.exists():
+        try:
+            digest = json.loads(manifest.read_text(encoding="utf-8"))["digest"]
+        except (OSError, ValueError, KeyError, TypeError):
+            digest = None
+        if not resume:
+            raise ConfigError("--out", str(out), "a new folder, or --resume to go on with the "
+                              "sweep it holds (nothing there is overwritten)")
+        if digest != sweep.digest:
+            raise ConfigError("--resume", Text(f"a sweep whose spec changed (digest "
+                                               f"{str(digest)[:12]} in {manifest}, "
+                                               f"{sweep.digest[:12]} now)"),
+                              "the sweep file and base scenario as they were, or a new --out "
+                              "folder for the changed sweep")
+    elif out.exists() and any(out.iterdir()) and not resume:
+        raise ConfigError("--out", str(out), "an empty or new folder (this one holds files "
+                          "that are not a sweep's)")
+    folder = out / "results"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError("--out", str(out), f"a folder that can be written ({error.strerror})"
+                          ) from None
+    for stale in folder.glob(".part-*.tmp"):  # a killed run's half-written chunk
+        with contextlib.suppress(OSError):
+            stale.unlink()
+    return folder
+
+
+def _chunk_task(sweep: Sweep, index: int) -> tuple[int, dict[str, np.ndarray]]:
+    """One Dask task: chunk ``index`` of the sweep."""
+    start, count = chunk_bounds(sweep.samples, sweep.spec.chunk, index)
+    return index, run_chunk(sweep, sweep.metrics, start, count).columns
+
+
+def _warm(sweep: Sweep) -> None:
+    """Load the kernels in a worker (what its first task would otherwise pay)."""
+    run_chunk(sweep, sweep.metrics, 0, 1)
+
+
+@contextlib.contextmanager
+def _client(scheduler: str, workers: int | None) -> Iterator[Any]:
+    from distributed import Client, LocalCluster
+
+    if scheduler == "local":
+        count = workers or os.cpu_count() or 1
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the dashboard's optional bokeh, port notices
+            cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=50,
+                                   env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+        try:
+            with Client(cluster) as client:
+                yield client
+        finally:
+            cluster.close()
+    else:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError) as error:
+            raise ConfigError("--scheduler", scheduler, f"the address of a running Dask "
+                              f"scheduler, e.g. tcp://host:8786, or local or serial ({error})"
+                              ) from None
+        with client:
+            yield client
+
+
+def _results(sweep: Sweep, pending: list[int], scheduler: str, workers: int | None,
+             timing: dict[str, float]) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """Each pending chunk's columns as it finishes (in any order)."""
+    if scheduler == "serial":
+        for index in pending:
+            yield _chunk_task(sweep, index)
+        return
+    from distributed import as_completed
+
+    clock = time.perf_counter()
+    with _client(scheduler, workers) as client:
+        timing["cluster_start"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        shared = client.scatter(sweep, broadcast=True)
+        client.run(_warm, sweep)
+        timing["worker_warm_up"] = time.perf_counter() - clock
+        count = max(1, len(client.scheduler_info()["workers"]))
+        queue = iter(pending)
+        first = [client.submit(_chunk_task, shared, i, pure=False)
+                 for i in _take(queue, IN_FLIGHT * count)]
+        timing["submitted"] = time.perf_counter()
+        running = as_completed(first)
+        for future in running:
+            result = future.result()
+            future.release()
+            for index in _take(queue, 1):
+                running.add(client.submit(_chunk_task, shared, index, pure=False))
+            yield result
+
+
+def _take(queue: Iterator[int], n: int) -> list[int]:
+    out = []
+    for _ in range(n):
+        try:
+            out.append(next(queue))
+        except StopIteration:
+            break
+    return out
+
+
+def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = None, *,
+          scheduler: str = "local", workers: int | None = None, resume: bool = False,
+          return_table: bool = True, progress: bool = False,
+          on_chunk: Callable[[Progress], None] | None = None) -> Any:
+    """Run a sweep (a sweep file, a mapping in its schema, or a :class:`Sweep`).
+
+    Parameters
+    ----------
+    out : path, optional
+        A folder for ``results/part-NNNNN.parquet`` and ``manifest.json`` (the
+        command line's ``--out``); None keeps the results in memory only.
+    scheduler : {"local", "serial"} or str
+        Where the chunks run (see the module's docstring): a local cluster of
+        processes, this process, or the address of a Dask scheduler.
+    workers : int, optional
+        Workers of the local cluster (default one per core).
+    resume : bool
+        Skip the chunks already in ``out`` (the sweep must be the same).
+    return_table : bool
+        Return the table as a pandas DataFrame (sorted by ``sample``); it takes
+        about ``8 * samples * (parameters + metrics + 3)`` bytes on top of
+        what runs. False returns None: the table stays on disk in ``out``.
+    progress : bool
+        A progress bar on stderr: chunks, samples/s, time left, failures.
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        Columns ``sample``, each parameter by its key path, each metric,
+        ``status`` (ok, diverged, refused), ``t_fail`` (s, diverged samples)
+        and ``reason``.
+    """
+    if scheduler != "serial" and scheduler != "local" and "://" not in str(scheduler):
+        raise ConfigError("--scheduler", scheduler, "local, serial, or the address of a Dask "
+                          "scheduler such as tcp://10.0.0.5:8786")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= 4096):
+        raise ConfigError("--workers", workers, "a whole number of workers from 1 to 4096")
+    if out is None and not return_table:
+        raise ConfigError("return_table", False, "True, or an out folder to keep the table in")
+    sweep_ = spec if isinstance(spec, Sweep) else load_sweep(spec)
+    chunks = math.ceil(sweep_.samples / sweep_.spec.chunk)
+    if chunks > MAX_CHUNKS:
+        raise ConfigError("chunk", sweep_.spec.chunk, f"a larger chunk: {sweep_.samples:,} "
+                          f"samples would make {chunks:,} chunks (at most {MAX_CHUNKS:,})")
+    state = Progress(chunks, sweep_.samples)
+    folder = None if out is None else _results_folder(out, sweep_, resume)
+    memory: dict[int, Any] = {}
+    if folder is not None and resume:
+        state.done.update(_finished(folder, sweep_, chunks))
+    timing: dict[str, float] = {}
+    if folder is not None:
+        write_manifest(folder.parent, sweep_, state, "running", timing)
+    pending = [i for i in range(chunks) if i not in state.done]
+    bar = _bar(state, progress)
+    written = time.perf_counter()
+    try:
+        for index, columns in _results(sweep_, pending, scheduler, workers, timing):
+            start = chunk_bounds(sweep_.samples, sweep_.spec.chunk, index)[0]
+            table = chunk_table(sweep_, Chunk(columns), index, start)
+            if folder is not None:
+                import pyarrow.parquet as pq
+
+                write_atomic(folder / part_name(index),
+                             lambda path, table=table: pq.write_table(table, path))
+            else:
+                memory[index] = table
+            status = list(columns["status"])
+            state.add(index, {name: status.count(name) for name in STATUSES})
+            bar(index, len(status))
+            if on_chunk is not None:
+                on_chunk(state)
+            if folder is not None and time.perf_counter() - written > MANIFEST_EVERY:
+                write_manifest(folder.parent, sweep_, state, "running", timing)
+                written = time.perf_counter()
+    except KeyboardInterrupt:
+        if folder is not None:
+            write_manifest(folder.parent, sweep_, state, "interrupted", timing)
+        raise
+    finally:
+        bar(None, 0)
+    if "submitted" in timing:
+        timing["run"] = time.perf_counter() - timing.pop("submitted")
+    if state.first_result is not None:
+        timing["first_result"] = state.first_result
+    if folder is not None:
+        write_manifest(folder.parent, sweep_, state, "done", timing)
+    failed = state.count("diverged") + state.count("refused")
+    if failed:
+        warnings.warn(f"{failed} of {sweep_.samples} samples failed ({state.count('diverged')} "
+                      f"diverged, {state.count('refused')} refused): their rows say why "
+                      "(status, reason, t_fail)", WmrsimWarning, stacklevel=2)
+    if not return_table:
+        return None
+    return read_table(folder) if folder is not None else _concat(memory)
+
+
+def _concat(tables: dict[int, Any]) -> Any:
+    import pyarrow as pa
+
+    table = pa.concat_tables([tables[i] for i in sorted(tables)])
+    return table.to_pandas()
+
+
+def read_table(folder: str | Path) -> Any:
+    """The table of a results folder (``out/results`` or ``out``), sorted by ``sample``."""
+    import pyarrow.parquet as pq
+
+    folder = Path(folder)
+    if (folder / "results").is_dir():
+        folder = folder / "results"
+    parts = sorted(folder.glob("part-*.parquet"))
+    if not parts:
+        raise ConfigError("results", str(folder), "a folder with part-*.parquet files (what "
+                          "wmrsim sweep --out writes)")
+    frame = pq.ParquetDataset(parts).read().to_pandas()
+    return frame.sort_values("sample", kind="stable").reset_index(drop=True)
+
+
+def _bar(state: Progress, show: bool) -> Callable[[int | None, int], None]:
+    """A rich progress bar on stderr (chunks, samples/s, time left, failures), or nothing."""
+    if not show:
+        return lambda index, rows: None
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+    from rich.progress import Progress as Bar
+
+    bar = Bar(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("chunks"),
+              TextColumn("{task.fields[rate]}"), TimeRemainingColumn(),
+              TextColumn("{task.fields[failed]}"), console=Console(stderr=True), transient=False)
+    task = bar.add_task("sweep", total=state.chunks, completed=len(state.done), rate="",
+                        failed="")
+    bar.start()
+    clock = time.perf_counter()
+    counted = [0]
+
+    def update(index: int | None, rows: int) -> None:
+        if index is None:
+            bar.stop()
+            return
+        counted[0] += rows
+        rate = counted[0] / max(time.perf_counter() - clock, 1e-9)
+        failed = state.count("diverged") + state.count("refused")
+        bar.update(task, completed=len(state.done), rate=f"{rate:,.0f} samples/s",
+                   failed=f"{failed} failed" if failed else "")
+
+    return update
