@@ -59,6 +59,8 @@ _PUBLIC: dict[str, str] = {
     **dict.fromkeys(("body_pd", "computed_torque", "required_wrench", "saturate",
                      "tracking_error"), "wmrsim.control"),
     "simulate_scenario": "wmrsim.io.scenario",
+    "sweep": "wmrsim.studies.run",
+    "load_sweep": "wmrsim.studies.spec",
 }
 
 __all__ = sorted([*_PUBLIC, "__version__"])
@@ -98,6 +100,8 @@ if TYPE_CHECKING:  # the same names for type checkers and editors
     )
     from wmrsim.errors import ConfigError, OutputError, SimulationError, WmrsimWarning
     from wmrsim.io.scenario import simulate_scenario
+    from wmrsim.studies.run import sweep
+    from wmrsim.studies.spec import load_sweep
     from wmrsim.physics.drivetrain import DCMotor, drive_inertia, with_drive_train
     from wmrsim.physics.dynamics import (
         body_wrench,

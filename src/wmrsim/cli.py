@@ -249,6 +249,52 @@ def compare_runs(
 
 
 @app.command()
+def sweep(
+    spec: Annotated[str, typer.Argument(help="Sweep file (.yaml/.json); see docs/sweeps.md.")],
+    out: Annotated[str, typer.Option(
+        "--out", "-o", help="Results folder: results/part-NNNNN.parquet, manifest.json, "
+                            "summary.csv, sobol.csv or morris.csv, plots/.",
+    )] = "wmrsim-sweep",
+    scheduler: Annotated[str, typer.Option(
+        help="local (a Dask cluster of processes on this machine), serial (this process), "
+             "or a Dask scheduler's address, e.g. tcp://10.0.0.5:8786.",
+    )] = "local",
+    workers: Annotated[int | None, typer.Option(
+        help="Workers of the local cluster (default: one per core).",
+    )] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Go on with the sweep in --out: skip its finished chunks.",
+    )] = False,
+    on_failure: Annotated[str, typer.Option(
+        "--on-failure", help="Failed samples in a sensitivity design: refuse (no indices) or "
+                             "drop their blocks (indices biased, with a warning).",
+    )] = "refuse",
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Run a parameter study on Dask: Parquet table, summary, sensitivity indices, plots."""
+    from wmrsim.commands.sweep import sweep_study
+
+    try:
+        outcome = sweep_study(spec, out, scheduler=scheduler, workers=workers, resume=resume,
+                              on_failure=on_failure, plots=not no_plots, progress=not quiet)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    except OSError as error:
+        raise _fail_write(OutputError(Path(out), error)) from None
+    for note in outcome.notes:
+        errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
+    status = ", ".join(f"{count:,} {name}" for name, count in outcome.status.items())
+    console.print(f"{outcome.samples:,} samples ({status}) in {outcome.wall_time:.3g} s; "
+                  f"outputs in {escape(str(outcome.folder))}/: "
+                  f"{escape(', '.join(outcome.files))}", highlight=False, soft_wrap=True)
+    if outcome.refused is not None:
+        errors.print(f"[bold red]sensitivity analysis refused:[/] {escape(outcome.refused)}",
+                     highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_SIMULATION_FAILED)
+
+
+@app.command()
 def report(
     run_dir: Annotated[str, typer.Argument(help="A folder written by 'wmrsim run'.")],
     out: Annotated[str | None, typer.Option(

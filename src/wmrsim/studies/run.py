@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from wmrsim.errors import ConfigError, Text, WmrsimWarning
+from wmrsim.io.formats import atomic_write
 from wmrsim.studies.execute import STATUSES, Chunk, run_chunk
 from wmrsim.studies.spec import Sweep, load_sweep
 
@@ -74,17 +75,6 @@ def chunk_table(sweep: Sweep, chunk: Chunk, index: int, start: int) -> Any:
     table = pa.table(arrays)
     meta = {"digest": sweep.digest, "index": index, "start": start, "count": len(chunk)}
     return table.replace_schema_metadata({_META: json.dumps(meta).encode()})
-
-
-def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(temporary)`` then rename to ``path``: a reader never sees half a file."""
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            temporary.unlink()
 
 
 def _finished(folder: Path, sweep: Sweep, chunks: int) -> dict[int, dict[str, int]]:
@@ -155,8 +145,8 @@ def write_manifest(out: Path, sweep: Sweep, progress: Progress, state: str,
         "status": {name: progress.count(name) for name in STATUSES},
         "timing_s": timing, "versions": _versions(), "chunks": chunks,
     }
-    write_atomic(out / MANIFEST, lambda path: path.write_text(
-        json.dumps(manifest, indent=1, default=str, allow_nan=False)))
+    with atomic_write(out / MANIFEST) as stream:
+        stream.write(json.dumps(manifest, indent=1, default=str, allow_nan=False))
 
 
 def _results_folder(out: str | Path, sweep: Sweep, resume: bool) -> Path:
@@ -336,8 +326,8 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
             if folder is not None:
                 import pyarrow.parquet as pq
 
-                write_atomic(folder / part_name(index),
-                             lambda path, table=table: pq.write_table(table, path))
+                with atomic_write(folder / part_name(index), "wb") as stream:
+                    pq.write_table(table, stream)
             else:
                 memory[index] = table
             status = list(columns["status"])
