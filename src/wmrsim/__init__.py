@@ -100,8 +100,6 @@ if TYPE_CHECKING:  # the same names for type checkers and editors
     )
     from wmrsim.errors import ConfigError, OutputError, SimulationError, WmrsimWarning
     from wmrsim.io.scenario import simulate_scenario
-    from wmrsim.studies.run import sweep
-    from wmrsim.studies.spec import load_sweep
     from wmrsim.physics.drivetrain import DCMotor, drive_inertia, with_drive_train
     from wmrsim.physics.dynamics import (
         body_wrench,
@@ -159,3 +157,5 @@ if TYPE_CHECKING:  # the same names for type checkers and editors
     from wmrsim.sim.motors import MotorDrive, SpeedLoop, body_speed_setpoints
     from wmrsim.sim.simulate import PosePath, simulate, simulate_differential, simulate_kinematics
     from wmrsim.sim.trajectory import Trajectory
+    from wmrsim.studies.run import sweep
+    from wmrsim.studies.spec import load_sweep
