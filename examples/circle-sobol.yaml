@@ -7,5 +7,5 @@ parameters:
   robot.com[0]: {uniform: [-0.05, 0.05]}            # m, centre-of-mass offset ahead of B
   friction.viscous: {uniform: [0.3, 0.7]}           # N s/m, N m s/rad (all three)
   input.wrench[2]: {uniform: [0.05, 0.15]}          # N m
-metrics: [final.u, final.r, max.r, max.speed, energy.input]
+metrics: [final.r, max.speed, energy.input]
 chunk: 1024
