@@ -383,3 +383,25 @@ def test_local_cluster_and_a_real_scheduler_give_the_serial_table(tmp_path):
             process.terminate()
         for process in processes:
             process.wait(timeout=30)
+
+
+def test_chunk_files_round_trip_without_importing_pandas(tmp_path):
+    """The driver writes and reads chunks without pandas (55 MB it does not need)."""
+    script = f"""
+import sys, numpy as np, pyarrow as pa, pyarrow.parquet as pq
+from wmrsim.studies.tables import arrow_column, read_columns
+columns = {{"sample": np.arange(4), "x": np.array([1.5, np.nan, -2.0, 1e300]),
+           "status": np.array(["ok", "diverged", "ok", "refused"], dtype=object),
+           "reason": np.array(["", "r blew up", "é ∞", ""], dtype=object)}}
+table = pa.table({{k: arrow_column(v, ("ok", "diverged", "refused") if k == "status" else None)
+                  for k, v in columns.items()}})
+pq.write_table(table, {str(tmp_path / 'c.parquet')!r})
+back = read_columns({str(tmp_path / 'c.parquet')!r}, list(columns))
+assert back["sample"].tolist() == [0, 1, 2, 3] and back["sample"].dtype == np.int64
+assert np.array_equal(back["x"], columns["x"], equal_nan=True)
+assert back["status"].tolist() == columns["status"].tolist()
+assert back["reason"].tolist() == columns["reason"].tolist()
+assert "pandas" not in sys.modules
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr

@@ -273,8 +273,13 @@ def sweep(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Run a parameter study on Dask: Parquet table, summary, sensitivity indices, plots."""
+    import pyarrow
+
     from wmrsim.commands.sweep import sweep_study
 
+    # this process only writes and reads chunks: the system allocator hands their memory
+    # back, where Arrow's default pool keeps it (tens of MB of a driver's 200 MB budget)
+    pyarrow.set_memory_pool(pyarrow.system_memory_pool())
     try:
         outcome = sweep_study(spec, out, scheduler=scheduler, workers=workers, resume=resume,
                               on_failure=on_failure, plots=not no_plots, progress=not quiet)

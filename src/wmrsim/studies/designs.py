@@ -115,16 +115,18 @@ class Distribution:
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """The values at the probabilities ``u`` in (0, 1): the inverse of the distribution's
         cumulative function."""
-        from scipy import special, stats  # only studies pay for importing SciPy
-
         u = np.asarray(u, dtype=float)
         if self.kind == "uniform":
             low, high = self.args
             return low + u * (high - low)
+        from scipy import special  # only studies pay for importing SciPy (stats: 50 MB)
+
         if self.kind == "normal":
             return self.args[0] + self.args[1] * special.ndtri(u)
         if self.kind == "lognormal":
             return np.exp(self.args[0] + self.args[1] * special.ndtri(u))
+        from scipy import stats
+
         mean, std, low, high = self.args
         return stats.truncnorm.ppf(u, (low - mean) / std, (high - mean) / std, loc=mean,
                                    scale=std)
@@ -251,8 +253,6 @@ def _mapped(distributions: Sequence[Distribution], u: np.ndarray) -> np.ndarray:
 def sobol_points(distributions: Sequence[Distribution], seed: int, start: int, count: int,
                  total: int) -> np.ndarray:
     """Rows of a scrambled Sobol' design of ``total`` samples (a power of two), (count, D)."""
-    from scipy.stats import qmc
-
     _check_total(total, "sobol")
     if total & (total - 1):
         below = 1 << (int(total).bit_length() - 1)
@@ -260,8 +260,10 @@ def sobol_points(distributions: Sequence[Distribution], seed: int, start: int, c
                           f"sequence is balanced only then): {below} or {2 * below}")
     seed = _checked_seed(seed)
     _rows("sobol", start, count, total)
-    if not distributions:
-        return np.empty((count, 0))
+    if not distributions or not count:
+        return np.empty((count, len(distributions)))
+    from scipy.stats import qmc  # here: checking a design (count 0) needs none of it
+
     engine = qmc.Sobol(len(distributions), scramble=True, seed=np.random.default_rng(seed))
     if start:  # (SciPy refuses a fast-forward by 0)
         engine.fast_forward(start)
@@ -290,6 +292,8 @@ def lhs_points(distributions: Sequence[Distribution], seed: int, start: int, cou
     seed = _checked_seed(seed)
     _rows("lhs", start, count, total)
     width = len(distributions)
+    if not count:  # checking the design: no strata drawn
+        return np.empty((0, width))
     strata = _strata(seed, total, width)[start: start + count]
     jitter = _uniform_blocks(seed, start, count, width, salt=2)
     return _mapped(distributions, np.clip((strata + jitter) / total, TINY, 1.0 - TINY))
@@ -303,8 +307,6 @@ def saltelli_size(base: int, width: int, second_order: bool = False) -> int:
 def saltelli_points(distributions: Sequence[Distribution], seed: int, start: int, count: int,
                     base: int, second_order: bool = False) -> np.ndarray:
     """Rows of a Saltelli design of ``base`` base rows (a power of two), (count, D)."""
-    from scipy.stats import qmc
-
     _check_total(base, "saltelli")
     if base & (base - 1):
         below = 1 << (int(base).bit_length() - 1)
@@ -314,6 +316,10 @@ def saltelli_points(distributions: Sequence[Distribution], seed: int, start: int
     width = len(distributions)
     block = saltelli_size(1, width, second_order)
     _rows("saltelli", start, count, base * block)
+    if not count:
+        return np.empty((0, width))
+    from scipy.stats import qmc
+
     first, last = start // block, (start + count - 1) // block
     engine = qmc.Sobol(2 * width, scramble=True, seed=seed)  # as SALib seeds it
     if first:

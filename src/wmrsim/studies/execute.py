@@ -167,9 +167,7 @@ def _accepted(sweep: Any, row: np.ndarray) -> bool:
     from wmrsim.io.scenario import build_run
 
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", WmrsimWarning)
-            build_run(sweep.scenario(row), sweep.folder)
+        build_run(sweep.scenario(row), sweep.folder)
     except (ConfigError, ConfigErrors):
         return False
     return True
@@ -223,13 +221,11 @@ def _vectorised(sweep: Any, metrics: tuple[str, ...], points: np.ndarray,
                            arrays["robot", "com"][part], arrays["friction", "viscous"][part],
                            tuple(sweep.base.robot.footprint))
         wrench = arrays["input", "wrench"][part]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", WmrsimWarning)  # blow-ups: the status says it
-            result = simulate_batch(
-                batch, arrays["initial", "pose"][part], arrays["initial", "velocity"][part],
-                wrench, duration=options.duration, dt=options.dt, method=options.method,
-                save=save, output_dt=options.output_dt, reduce=reduce,
-                implicit_damping=options.implicit_damping)
+        result = simulate_batch(
+            batch, arrays["initial", "pose"][part], arrays["initial", "velocity"][part],
+            wrench, duration=options.duration, dt=options.dt, method=options.method,
+            save=save, output_dt=options.output_dt, reduce=reduce,
+            implicit_damping=options.implicit_damping)
         if save == "every":
             tau = np.broadcast_to(wrench[:, None, :], (*result.states.shape[:2], 3))
             states = result.states
@@ -276,10 +272,10 @@ def run_chunk(sweep: Any, metrics: tuple[str, ...], start: int, count: int) -> C
     """Rows ``start .. start + count - 1`` of the sweep's design, simulated and measured."""
     points = np.asarray(sweep.points(start, count), dtype=float)
     columns = _empty(sweep, metrics, start, points)
-    if vector_refusal(sweep):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", WmrsimWarning)
+    with warnings.catch_warnings():  # a sample's notes (a large dt, a blow-up) are its row's
+        warnings.simplefilter("ignore", WmrsimWarning)
+        if vector_refusal(sweep):
             _per_sample(sweep, metrics, points, np.arange(len(points)), columns)
-    else:
-        _vectorised(sweep, metrics, points, columns)
+        else:
+            _vectorised(sweep, metrics, points, columns)
     return Chunk(columns)

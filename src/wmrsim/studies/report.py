@@ -28,6 +28,7 @@ from wmrsim.io.formats import atomic_write
 from wmrsim.studies.execute import STATUSES
 from wmrsim.studies.metrics import unit_of
 from wmrsim.studies.sensitivity import morris_indices, sobol_indices
+from wmrsim.studies.tables import read_columns
 
 #: The most samples drawn in one scatter plot.
 SCATTER_POINTS = 20000
@@ -41,11 +42,8 @@ def _parts(folder: Path) -> list[Path]:
 
 def _columns(folder: Path, names: list[str]) -> Iterator[dict[str, np.ndarray]]:
     """The columns ``names`` of each chunk file in turn (in sample order)."""
-    import pyarrow.parquet as pq
-
     for path in _parts(folder):
-        table = pq.read_table(path, columns=names)
-        yield {name: table.column(name).to_numpy(zero_copy_only=False) for name in names}
+        yield read_columns(path, names)
 
 
 def _column(folder: Path, name: str) -> np.ndarray:

@@ -40,6 +40,7 @@ from wmrsim.errors import ConfigError, Text, WmrsimWarning
 from wmrsim.io.formats import atomic_write
 from wmrsim.studies.execute import STATUSES, Chunk, run_chunk
 from wmrsim.studies.spec import Sweep, load_sweep
+from wmrsim.studies.tables import arrow_column, numpy_column
 
 #: The most chunks of one sweep (a larger ``chunk`` for more samples).
 MAX_CHUNKS = 10**6
@@ -67,12 +68,8 @@ def chunk_table(sweep: Sweep, chunk: Chunk, index: int, start: int) -> Any:
     """A chunk's columns as an Arrow table, with what the resume check reads in its metadata."""
     import pyarrow as pa
 
-    columns = dict(chunk.columns)
-    arrays = {name: pa.array(values) for name, values in columns.items()
-              if name not in ("status", "reason")}
-    arrays["status"] = pa.array(columns["status"].astype(str)).dictionary_encode()
-    arrays["reason"] = pa.array(columns["reason"].astype(str))
-    table = pa.table(arrays)
+    table = pa.table({name: arrow_column(values, STATUSES if name == "status" else None)
+                      for name, values in chunk.columns.items()})
     meta = {"digest": sweep.digest, "index": index, "start": start, "count": len(chunk)}
     return table.replace_schema_metadata({_META: json.dumps(meta).encode()})
 
@@ -92,10 +89,10 @@ def _finished(folder: Path, sweep: Sweep, chunks: int) -> dict[int, dict[str, in
                     or meta["count"] != count or file.metadata.num_rows != count \
                     or path.name != part_name(index) or not 0 <= index < chunks:
                 continue
-            status = file.read(columns=["status"]).column("status").to_pylist()
+            status = numpy_column(file.read(columns=["status"]).column("status"))
         except Exception:  # a damaged or foreign file: that chunk runs again
             continue
-        done[index] = {name: status.count(name) for name in STATUSES}
+        done[index] = {name: int((status == name).sum()) for name in STATUSES}
     return done
 
 
@@ -111,7 +108,7 @@ class Progress:
 
     def add(self, index: int, counts: dict[str, int]) -> None:
         if self.first_result is None:
-            self.first_result = time.perf_counter() - self.started
+            self.first_result = time.perf_counter()
         self.done[index] = counts
 
     def count(self, status: str) -> int:
@@ -143,7 +140,8 @@ def write_manifest(out: Path, sweep: Sweep, progress: Progress, state: str,
         "chunks_total": progress.chunks, "chunks_done": len(progress.done),
         "parameters": list(sweep.paths), "metrics": list(sweep.metrics),
         "status": {name: progress.count(name) for name in STATUSES},
-        "timing_s": timing, "versions": _versions(), "chunks": chunks,
+        "timing_s": {key: value for key, value in timing.items() if key != "submitted"},
+        "versions": _versions(), "chunks": chunks,
     }
     with atomic_write(out / MANIFEST) as stream:
         stream.write(json.dumps(manifest, indent=1, default=str, allow_nan=False))
@@ -338,16 +336,17 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
             if folder is not None and time.perf_counter() - written > MANIFEST_EVERY:
                 write_manifest(folder.parent, sweep_, state, "running", timing)
                 written = time.perf_counter()
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C, a signal, a lost cluster: the chunks written are kept
         if folder is not None:
             write_manifest(folder.parent, sweep_, state, "interrupted", timing)
         raise
     finally:
         bar(None, 0)
-    if "submitted" in timing:
-        timing["run"] = time.perf_counter() - timing.pop("submitted")
+    # from the first task submitted (the sweep's start when serial) to the last chunk written
+    submitted = timing.pop("submitted", state.started)
+    timing["run"] = time.perf_counter() - submitted
     if state.first_result is not None:
-        timing["first_result"] = state.first_result
+        timing["first_result"] = state.first_result - submitted
     if folder is not None:
         write_manifest(folder.parent, sweep_, state, "done", timing)
     failed = state.count("diverged") + state.count("refused")

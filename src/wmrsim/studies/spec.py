@@ -300,7 +300,7 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
         raise ConfigError("design.samples", spec.design.samples, "fewer: the table would have "
                           f"{samples:.3g} rows (at most 2^50)")
     design_points(spec.design.type, parameters, spec.design.seed, None if grid else samples,
-                  0, 1, second_order=spec.design.second_order,
+                  0, 0, second_order=spec.design.second_order,
                   levels=spec.design.levels)  # the design's own checks (sobol sizes)
     sweep = Sweep(spec, raw, base, folder, paths, keys, parameters, samples)
     metrics = check_metrics(spec.metrics, probe_metrics(sweep))
