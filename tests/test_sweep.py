@@ -405,3 +405,9 @@ assert "pandas" not in sys.modules
 """
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("path", sorted((EXAMPLES / "studies").glob("*.yaml")), ids=str)
+def test_every_example_study_loads(path):
+    study = load_sweep(path)
+    assert study.samples > 0 and study.metrics

@@ -1,5 +1,5 @@
 # Which parameter sets the circle's steady yaw rate? A Sobol' study of the lecture's
-# "circle" run (m = 10 kg, b = 0.5, F = (1, 0.5) N, M_z = 0.1 N m): wmrsim sweep examples/circle-sobol.yaml
+# "circle" run (m = 10 kg, b = 0.5, F = (1, 0.5) N, M_z = 0.1 N m): wmrsim sweep examples/studies/circle-sobol.yaml
 base: circle
 design: {type: saltelli, samples: 1024, seed: 7}    # 1024 (D + 2) = 5120 runs
 parameters:
