@@ -291,8 +291,8 @@ def test_hostile_files_and_folders_exit_2(tmp_path):
 
 def test_chunks_are_independent_of_how_the_table_is_cut():
     study = load_sweep({**CIRCLE, "chunk": 300})
-    whole = run_chunk(study, study.metrics, 0, 300).columns
-    part = run_chunk(study, study.metrics, 100, 50).columns
+    whole = run_chunk(study, 0, 300)
+    part = run_chunk(study, 100, 50)
     for name in ("final.u", "energy.input"):
         assert np.array_equal(whole[name][100:150], part[name], equal_nan=True)
     assert list(whole["status"][100:150]) == list(part["status"])

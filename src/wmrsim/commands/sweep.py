@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from wmrsim.errors import WmrsimWarning
 
@@ -21,10 +20,8 @@ class SweepOutcome:
     status: dict[str, int]
     files: tuple[str, ...]
     wall_time: float
-    timing: dict[str, float]
     notes: tuple[str, ...] = ()
     refused: str | None = None
-    indices: dict[str, Any] = field(default_factory=dict)
 
 
 def sweep_study(spec: str | Path, out: str | Path, *, scheduler: str = "local",
@@ -68,5 +65,4 @@ def sweep_study(spec: str | Path, out: str | Path, *, scheduler: str = "local",
     if plots:
         files += [f"plots/{path.name}" for path in report.write_plots(folder, study, indices)]
     return SweepOutcome(folder, study.samples, manifest["status"], tuple(files),
-                        time.perf_counter() - clock, manifest["timing_s"], tuple(notes),
-                        refused, indices)
+                        time.perf_counter() - clock, tuple(notes), refused)

@@ -202,6 +202,15 @@ def _check_total(total: int, design: str) -> None:
                           f"2^50 for a {design} design")
 
 
+def _check_power_of_two(total: int, design: str) -> None:
+    """Refuse a Sobol' sequence's size that is not a power of two, naming the two nearest."""
+    _check_total(total, design)
+    if total & (total - 1):
+        below = 1 << (int(total).bit_length() - 1)
+        raise ConfigError("design.samples", total, f"a power of two for a {design} design (a "
+                          f"Sobol' sequence is balanced only then): {below} or {2 * below}")
+
+
 def _uniform_blocks(seed: int, start: int, count: int, width: int, salt: int = 0
                     ) -> np.ndarray:
     """Uniforms in (0, 1) for rows ``start .. start + count - 1``, (count, width): block ``b``
@@ -253,11 +262,7 @@ def _mapped(distributions: Sequence[Distribution], u: np.ndarray) -> np.ndarray:
 def sobol_points(distributions: Sequence[Distribution], seed: int, start: int, count: int,
                  total: int) -> np.ndarray:
     """Rows of a scrambled Sobol' design of ``total`` samples (a power of two), (count, D)."""
-    _check_total(total, "sobol")
-    if total & (total - 1):
-        below = 1 << (int(total).bit_length() - 1)
-        raise ConfigError("design.samples", total, f"a power of two for a sobol design (the "
-                          f"sequence is balanced only then): {below} or {2 * below}")
+    _check_power_of_two(total, "sobol")
     seed = _checked_seed(seed)
     _rows("sobol", start, count, total)
     if not distributions or not count:
@@ -304,14 +309,19 @@ def saltelli_size(base: int, width: int, second_order: bool = False) -> int:
     return base * ((2 if second_order else 1) * width + 2)
 
 
+def table_rows(design: str, samples: int, width: int, second_order: bool = False) -> int:
+    """Rows of a design's table: ``samples`` itself, except for ``saltelli`` (``samples``
+    base rows, :func:`saltelli_size`) and ``morris`` (``samples`` trajectories of
+    ``width + 1`` rows)."""
+    if design == "saltelli":
+        return saltelli_size(samples, width, second_order)
+    return samples * (width + 1) if design == "morris" else samples
+
+
 def saltelli_points(distributions: Sequence[Distribution], seed: int, start: int, count: int,
                     base: int, second_order: bool = False) -> np.ndarray:
     """Rows of a Saltelli design of ``base`` base rows (a power of two), (count, D)."""
-    _check_total(base, "saltelli")
-    if base & (base - 1):
-        below = 1 << (int(base).bit_length() - 1)
-        raise ConfigError("design.samples", base, f"a power of two for a saltelli design (its "
-                          f"Sobol' sequence is balanced only then): {below} or {2 * below}")
+    _check_power_of_two(base, "saltelli")
     seed = _checked_seed(seed)
     width = len(distributions)
     block = saltelli_size(1, width, second_order)

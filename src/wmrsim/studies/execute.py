@@ -20,7 +20,8 @@ when, the metrics are NaN) or ``refused`` (the scenario refuses the values:
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,26 +40,21 @@ from wmrsim.studies.metrics import (
 STATUSES = ("ok", "diverged", "refused")
 #: Bytes of stored rows one batch call of the vectorised path may hold.
 ROWS_BUDGET = 64 * 2**20
-#: The keys the vectorised path maps into batch arrays: (section, key) and its width.
-_FAST_KEYS = {("robot", "mass"): 1, ("robot", "inertia"): 1, ("robot", "com"): 2,
-              ("friction", "viscous"): 3, ("initial", "pose"): 3, ("initial", "velocity"): 3,
-              ("input", "wrench"): 3}
+#: The (section, key) pairs the vectorised path maps into batch arrays.
+_FAST_KEYS = frozenset({("robot", "mass"), ("robot", "inertia"), ("robot", "com"),
+                        ("friction", "viscous"), ("initial", "pose"), ("initial", "velocity"),
+                        ("input", "wrench")})
 
 
-def _run_of(sweep: Any) -> Any:
+def probe_metrics(base: Any, folder: Path) -> tuple[str, ...]:
+    """The metrics a (validated) base scenario has: one step of it is run to see its
+    signals; ``folder`` is where its relative files are."""
     from wmrsim.io.scenario import build_run
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", WmrsimWarning)
-        return build_run(sweep.base, sweep.folder)
-
-
-def probe_metrics(sweep: Any) -> tuple[str, ...]:
-    """The metrics the sweep's base scenario has: one step of it is run to see its signals."""
-    run = _run_of(sweep)
-    options = replace(run.options, duration=run.options.dt, output_dt=None)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", WmrsimWarning)
+        run = build_run(base, folder)
+        options = replace(run.options, duration=run.options.dt, output_dt=None)
         try:
             trajectory = run.model.simulate(run.eta0, run.zeta0, options)
         except SimulationError as error:
@@ -76,27 +72,13 @@ def vector_refusal(sweep: Any) -> str:
         return "the base scenario has wheels, a controller or a reference"
     if base.simulation.method not in SCHEME_CODES or base.simulation.frame != "body":
         return f"method {base.simulation.method} in the {base.simulation.frame} frame"
-    if not isinstance(base.friction.viscous, float | int | list | tuple) or (
-            not isinstance(base.friction.viscous, float | int)
-            and np.shape(base.friction.viscous) != (3,)):
-        return "friction.viscous is not one number or three"
-    for keys in sweep.keys:
-        if tuple(keys[:2]) not in _FAST_KEYS or len(keys) > 3:
+    for keys in sweep.keys:  # (the file's checks: a path ends at one number, a list's at most 3)
+        if tuple(keys[:2]) not in _FAST_KEYS:
             return f"{'.'.join(map(str, keys[:2]))} is not a robot, friction, initial or " \
                    "wrench key"
         if keys[:2] == ("input", "wrench") and not isinstance(base.input.wrench, list):
             return "input.wrench is not a constant"
     return ""
-
-
-@dataclass(frozen=True, eq=False)
-class Chunk:
-    """The results of rows ``start .. start + count - 1``: each column an array of ``count``."""
-
-    columns: dict[str, np.ndarray]
-
-    def __len__(self) -> int:
-        return len(self.columns["sample"])
 
 
 def _empty(sweep: Any, metrics: tuple[str, ...], start: int, points: np.ndarray
@@ -197,6 +179,7 @@ def _vectorised(sweep: Any, metrics: tuple[str, ...], points: np.ndarray,
     for i in sorted(extremes):
         if good[i] and not _accepted(sweep, points[i]):
             good[i] = False
+    _per_sample(sweep, metrics, points, np.flatnonzero(~good), columns)
     rows = np.flatnonzero(good)
     options = sweep.base.simulation
     grid = TimeGrid.build(options.duration, options.dt, options.output_dt, ())
@@ -205,21 +188,19 @@ def _vectorised(sweep: Any, metrics: tuple[str, ...], points: np.ndarray,
     save = "final" if only_states and (every_step or all(m.startswith("final.")
                                                         for m in metrics)) else "every"
     reduce = [s for s in STATES if f"min.{s}" in metrics or f"max.{s}" in metrics]
-    width = 6 + (3 if save == "every" else 0)
-    size = len(rows) if save == "final" else max(1, int(ROWS_BUDGET // (grid.rows * width * 8)))
-    try:
-        RobotBatch(arrays["robot", "mass"][rows, 0], arrays["robot", "inertia"][rows, 0],
-                   arrays["robot", "com"][rows], arrays["friction", "viscous"][rows],
-                   tuple(sweep.base.robot.footprint))
-    except ConfigError:  # a robot the arrays' rules take and the robot's do not: one by one
-        _per_sample(sweep, metrics, points, np.arange(len(points)), columns)
-        return
-    _per_sample(sweep, metrics, points, np.flatnonzero(~good), columns)
+    # robots per batch call: all, or as many as keep their stored states and wrenches (9
+    # numbers a row) within ROWS_BUDGET
+    size = max(1, len(rows) if save == "final" else ROWS_BUDGET // (grid.rows * 9 * 8))
     for lo in range(0, len(rows), size):
         part = rows[lo:lo + size]
-        batch = RobotBatch(arrays["robot", "mass"][part, 0], arrays["robot", "inertia"][part, 0],
-                           arrays["robot", "com"][part], arrays["friction", "viscous"][part],
-                           tuple(sweep.base.robot.footprint))
+        try:
+            batch = RobotBatch(arrays["robot", "mass"][part, 0],
+                               arrays["robot", "inertia"][part, 0], arrays["robot", "com"][part],
+                               arrays["friction", "viscous"][part],
+                               tuple(sweep.base.robot.footprint))
+        except ConfigError:  # a robot the arrays' rules take and the robot's do not (a
+            _per_sample(sweep, metrics, points, part, columns)  # D that overflows): one by one
+            continue
         wrench = arrays["input", "wrench"][part]
         result = simulate_batch(
             batch, arrays["initial", "pose"][part], arrays["initial", "velocity"][part],
@@ -243,19 +224,21 @@ def _vectorised(sweep: Any, metrics: tuple[str, ...], points: np.ndarray,
             columns["t_fail"][where] = grid.times_of(result.failed_step[failed])
             for name in metrics:
                 columns[name][where] = np.nan
-            names = ("x", "y", "psi", "u", "v", "r")
             for j, k in zip(where, result.failed_component[failed], strict=True):
-                columns["reason"][j] = f"{names[k] if 0 <= k < 6 else 'a state'} blew up"
+                columns["reason"][j] = f"{STATES[k]} blew up"  # (a rigid body: 6 states)
 
 
 def _works(t: np.ndarray, states: np.ndarray, tau: np.ndarray, batch: Any
            ) -> dict[str, np.ndarray]:
     """``W_input`` and ``W_viscous`` at the end (J): trapezoids of ``tau . zeta`` and
     ``-zeta^T B zeta`` over the stored rows, as a compiled run's trajectory takes them."""
-    zeta = states[:, :, 3:]
-    friction = -zeta * batch.viscous[:, None, :]
-    return {"W_input": trapezoid_end(t, np.einsum("...i,...i->...", tau, zeta)),
-            "W_viscous": trapezoid_end(t, np.einsum("...i,...i->...", friction, zeta))}
+    from wmrsim.physics.dynamics import power
+
+    zeta = states[:, :, 3:].reshape(-1, 3)
+    friction = -zeta * np.repeat(batch.viscous, states.shape[1], axis=0)
+    shape = states.shape[:2]
+    return {"W_input": trapezoid_end(t, power(tau.reshape(-1, 3), zeta).reshape(shape)),
+            "W_viscous": trapezoid_end(t, power(friction, zeta).reshape(shape))}
 
 
 def _reduced(metrics: tuple[str, ...], result: Any) -> dict[str, np.ndarray]:
@@ -268,8 +251,11 @@ def _reduced(metrics: tuple[str, ...], result: Any) -> dict[str, np.ndarray]:
     return out
 
 
-def run_chunk(sweep: Any, metrics: tuple[str, ...], start: int, count: int) -> Chunk:
-    """Rows ``start .. start + count - 1`` of the sweep's design, simulated and measured."""
+def run_chunk(sweep: Any, start: int, count: int) -> dict[str, np.ndarray]:
+    """Rows ``start .. start + count - 1`` of the sweep's design, simulated and measured:
+    one array of ``count`` per column (``sample``, the parameters by key path, the
+    sweep's metrics, ``status``, ``t_fail``, ``reason``)."""
+    metrics = sweep.metrics
     points = np.asarray(sweep.points(start, count), dtype=float)
     columns = _empty(sweep, metrics, start, points)
     with warnings.catch_warnings():  # a sample's notes (a large dt, a blow-up) are its row's
@@ -278,4 +264,4 @@ def run_chunk(sweep: Any, metrics: tuple[str, ...], start: int, count: int) -> C
             _per_sample(sweep, metrics, points, np.arange(len(points)), columns)
         else:
             _vectorised(sweep, metrics, points, columns)
-    return Chunk(columns)
+    return columns

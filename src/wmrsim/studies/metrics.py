@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from wmrsim.errors import ConfigError, Text
+from wmrsim.errors import ConfigError
 
 #: The body states a metric can name, in the order of the state vector.
 STATES = ("x", "y", "psi", "u", "v", "r")
@@ -111,15 +111,21 @@ def available_metrics(columns: Sequence[str], works: Sequence[str], tracking: bo
             ok = ENERGIES[what] in works or what in ("input", "friction")
         elif group == "tracking":
             ok = tracking
-        elif name == "peak.wheel_torque":
-            ok = any(c.startswith("tau_w_") for c in columns)
-        elif name == "peak.lateral_force":
-            ok = any(c == "F_lat" or c.startswith("F_lat_") for c in columns)
+        elif group == "peak":
+            ok = any(wheel_signal(what, column) for column in columns)
         else:
             ok = True
         if ok:
             out.append(name)
     return tuple(out)
+
+
+def wheel_signal(peak: str, column: str) -> bool:
+    """Whether a trajectory column feeds ``peak.<peak>``: a wheel torque ``tau_w_i`` for
+    ``wheel_torque``; the no-slip ``F_lat`` or a tyre's ``F_lat_i`` for ``lateral_force``."""
+    if peak == "wheel_torque":
+        return column.startswith("tau_w_")
+    return column == "F_lat" or column.startswith("F_lat_")
 
 
 def trapezoid_end(t: np.ndarray, power: np.ndarray) -> np.ndarray:
@@ -170,9 +176,7 @@ def metric_columns(names: Sequence[str], t: np.ndarray, states: np.ndarray,
                          position.max(axis=1) if what == "max_position" else
                          np.abs(errors[:, :, 2]).max(axis=1))
         else:  # peak.<wheel_torque | lateral_force>
-            prefix = "tau_w_" if what == "wheel_torque" else "F_lat"
-            wheels = [np.abs(v) for k, v in extra.items() if k.startswith(prefix)
-                      and (prefix == "tau_w_" or k == "F_lat" or k.startswith("F_lat_"))]
+            wheels = [np.abs(v) for k, v in extra.items() if wheel_signal(what, k)]
             out[name] = np.max(np.stack(wheels), axis=(0, 2))
     return out
 
@@ -193,10 +197,3 @@ def trajectory_metrics(names: Sequence[str], trajectory: Any, reference: Any = N
     columns = metric_columns(names, trajectory.t, states, trajectory.tau[None], works, extra,
                              errors)
     return {name: float(values[0]) for name, values in columns.items()}
-
-
-def unit_of(name: str) -> str:
-    """The unit of a metric (:data:`METRICS`); an error naming it when it is not one."""
-    if name not in METRICS:
-        raise ConfigError("metric", Text(repr(name)), "one of " + ", ".join(METRICS))
-    return METRICS[name]

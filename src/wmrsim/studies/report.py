@@ -26,7 +26,7 @@ import numpy as np
 
 from wmrsim.io.formats import atomic_write
 from wmrsim.studies.execute import STATUSES
-from wmrsim.studies.metrics import unit_of
+from wmrsim.studies.metrics import METRICS
 from wmrsim.studies.sensitivity import morris_indices, sobol_indices
 from wmrsim.studies.tables import read_columns
 
@@ -77,7 +77,7 @@ def summary_rows(folder: Path, metrics: tuple[str, ...]) -> list[list[Any]]:
     rows: list[list[Any]] = [["metric", "unit", "ok", "mean", "std", "min", "max"]]
     for m in metrics:
         n = count[m]
-        rows.append([m, unit_of(m), n, mean[m] if n else math.nan,
+        rows.append([m, METRICS[m], n, mean[m] if n else math.nan,
                      math.sqrt(spread[m] / n) if n else math.nan,
                      low[m] if n else math.nan, high[m] if n else math.nan])
     rows += [[f"status.{name}", "samples", statuses[name], "", "", "", ""] for name in STATUSES]
@@ -103,16 +103,17 @@ def sensitivity_tables(folder: Path, sweep: Any, on_failure: str = "refuse"
     ok = _column(folder, "status") == "ok"
     failed = int((~ok).sum())
     results: dict[str, dict[str, Any]] = {}
+    if design.type == "morris":  # the design on the unit cube, which the effects are per
+        from wmrsim.studies.designs import morris_unit_points
+
+        x = morris_unit_points(len(names), design.seed, 0, sweep.samples, design.samples,
+                               design.levels)
     for metric in sweep.metrics:
         y = _column(folder, metric)
         if design.type == "saltelli":
             results[metric] = sobol_indices(names, y, ok, second_order=design.second_order,
                                             on_failure=on_failure, seed=design.seed)
         else:
-            from wmrsim.studies.designs import morris_unit_points
-
-            x = morris_unit_points(len(names), design.seed, 0, sweep.samples,
-                                   sweep.samples // (len(names) + 1), design.levels)
             results[metric] = morris_indices(names, x, y, ok, levels=design.levels,
                                              on_failure=on_failure, seed=design.seed)
     files = {}
@@ -173,7 +174,7 @@ def write_plots(folder: Path, sweep: Any, indices: dict[str, dict[str, Any]] | N
                                                  if ok.any() else 0.0), "x", color="red",
                         markersize=3, label="failed")
             ax.set_xlabel(name)
-            ax.set_ylabel(f"{metric} ({unit_of(metric)})")
+            ax.set_ylabel(f"{metric} ({METRICS[metric]})")
             ax.grid(True, alpha=0.3)
         figure.suptitle(f"{metric} over {int(ok.sum()):,} of {len(ok):,} plotted samples")
         written.append(save_figure(figure, plots / f"{_file_name(metric)}.png"))
@@ -185,7 +186,7 @@ def write_plots(folder: Path, sweep: Any, indices: dict[str, dict[str, Any]] | N
             ax = figure.add_subplot()
             mesh = ax.pcolormesh(sweep.parameters[1].values, sweep.parameters[0].values,
                                  values, shading="nearest")
-            figure.colorbar(mesh, ax=ax, label=f"{metric} ({unit_of(metric)})")
+            figure.colorbar(mesh, ax=ax, label=f"{metric} ({METRICS[metric]})")
             ax.set_xlabel(names[1])
             ax.set_ylabel(names[0])
             ax.set_title(f"{metric} over the grid (blank: failed)")

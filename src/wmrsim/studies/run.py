@@ -38,12 +38,12 @@ import numpy as np
 
 from wmrsim.errors import ConfigError, Text, WmrsimWarning
 from wmrsim.io.formats import atomic_write
-from wmrsim.studies.execute import STATUSES, Chunk, run_chunk
+from wmrsim.studies.execute import STATUSES, run_chunk
 from wmrsim.studies.spec import Sweep, load_sweep
 from wmrsim.studies.tables import arrow_column, numpy_column
 
-#: The most chunks of one sweep (a larger ``chunk`` for more samples).
-MAX_CHUNKS = 10**6
+#: The most chunks of one sweep (a larger ``chunk`` for more samples): the manifest lists each.
+MAX_CHUNKS = 10**5
 #: Tasks in flight per worker: enough to keep each busy while results come back.
 IN_FLIGHT = 2
 #: How often (s) the manifest is rewritten while chunks finish.
@@ -64,21 +64,22 @@ def chunk_bounds(samples: int, chunk: int, index: int) -> tuple[int, int]:
     return start, min(chunk, samples - start)
 
 
-def chunk_table(sweep: Sweep, chunk: Chunk, index: int, start: int) -> Any:
+def chunk_table(sweep: Sweep, columns: dict[str, np.ndarray], index: int) -> Any:
     """A chunk's columns as an Arrow table, with what the resume check reads in its metadata."""
     import pyarrow as pa
 
     table = pa.table({name: arrow_column(values, STATUSES if name == "status" else None)
-                      for name, values in chunk.columns.items()})
-    meta = {"digest": sweep.digest, "index": index, "start": start, "count": len(chunk)}
+                      for name, values in columns.items()})
+    start, count = chunk_bounds(sweep.samples, sweep.spec.chunk, index)
+    meta = {"digest": sweep.digest, "index": index, "start": start, "count": count}
     return table.replace_schema_metadata({_META: json.dumps(meta).encode()})
 
 
-def _finished(folder: Path, sweep: Sweep, chunks: int) -> dict[int, dict[str, int]]:
+def _finished(folder: Path, sweep: Sweep, chunks: int) -> dict[int, np.ndarray]:
     """The chunks whose files are whole and of this sweep, with their status counts."""
     import pyarrow.parquet as pq
 
-    done: dict[int, dict[str, int]] = {}
+    done: dict[int, np.ndarray] = {}
     for path in sorted(folder.glob("part-*.parquet")):
         try:
             file = pq.ParquetFile(path)
@@ -92,27 +93,44 @@ def _finished(folder: Path, sweep: Sweep, chunks: int) -> dict[int, dict[str, in
             status = numpy_column(file.read(columns=["status"]).column("status"))
         except Exception:  # a damaged or foreign file: that chunk runs again
             continue
-        done[index] = {name: int((status == name).sum()) for name in STATUSES}
+        done[index] = status_counts(status)
     return done
 
 
-@dataclass
+def status_counts(status: np.ndarray) -> np.ndarray:
+    """How many samples have each of :data:`STATUSES`."""
+    return np.array([(status == name).sum() for name in STATUSES], dtype=np.int64)
+
+
+@dataclass(eq=False)
 class Progress:
-    """Counts kept while the sweep runs: what the progress bar and the manifest show."""
+    """Counts kept while the sweep runs: what the progress bar and the manifest show.
+
+    ``counts[i]`` holds chunk ``i``'s samples of each status (:data:`STATUSES`), -1 while
+    it is not done; ``totals`` their sum over the chunks done.
+    """
 
     chunks: int
-    samples: int
-    done: dict[int, dict[str, int]] = field(default_factory=dict)
+    counts: np.ndarray = field(init=False)
+    totals: np.ndarray = field(init=False)
+    done: int = 0
     started: float = field(default_factory=time.perf_counter)
     first_result: float | None = None
 
-    def add(self, index: int, counts: dict[str, int]) -> None:
-        if self.first_result is None:
+    def __post_init__(self) -> None:
+        self.counts = np.full((self.chunks, len(STATUSES)), -1, dtype=np.int64)
+        self.totals = np.zeros(len(STATUSES), dtype=np.int64)
+
+    def add(self, index: int, counts: np.ndarray, *, resumed: bool = False) -> None:
+        """Chunk ``index`` done with these status counts (``resumed``: found on disk)."""
+        if self.first_result is None and not resumed:
             self.first_result = time.perf_counter()
-        self.done[index] = counts
+        self.counts[index] = counts
+        self.totals += counts
+        self.done += 1
 
     def count(self, status: str) -> int:
-        return sum(c[status] for c in self.done.values())
+        return int(self.totals[STATUSES.index(status)])
 
 
 def _versions() -> dict[str, str]:
@@ -131,13 +149,13 @@ def _versions() -> dict[str, str]:
 def write_manifest(out: Path, sweep: Sweep, progress: Progress, state: str,
                    timing: dict[str, float]) -> None:
     """``out/manifest.json``: the resolved sweep, its digest, versions and every chunk."""
-    chunks = [{"index": i, "file": f"results/{part_name(i)}",
-               "start": chunk_bounds(sweep.samples, sweep.spec.chunk, i)[0], **counts}
-              for i, counts in sorted(progress.done.items())]
+    done = np.flatnonzero(progress.counts[:, 0] >= 0)
+    chunks = [{"index": int(i), **dict(zip(STATUSES, progress.counts[i].tolist(), strict=True))}
+              for i in done]  # chunk i is results/part_name(i), its rows from i * chunk
     manifest = {
         "state": state, "digest": sweep.digest, "spec": sweep.spec.model_dump(mode="json"),
         "base": sweep.raw, "samples": sweep.samples, "chunk": sweep.spec.chunk,
-        "chunks_total": progress.chunks, "chunks_done": len(progress.done),
+        "chunks_total": progress.chunks, "chunks_done": progress.done,
         "parameters": list(sweep.paths), "metrics": list(sweep.metrics),
         "status": {name: progress.count(name) for name in STATUSES},
         "timing_s": {key: value for key, value in timing.items() if key != "submitted"},
@@ -168,9 +186,9 @@ def _results_folder(out: str | Path, sweep: Sweep, resume: bool) -> Path:
                                                f"{sweep.digest[:12]} now)"),
                               "the sweep file and base scenario as they were, or a new --out "
                               "folder for the changed sweep")
-    elif out.exists() and any(out.iterdir()) and not resume:
+    elif out.exists() and any(out.iterdir()):  # with --resume too: nothing says it is ours
         raise ConfigError("--out", str(out), "an empty or new folder (this one holds files "
-                          "that are not a sweep's)")
+                          "but no manifest.json of a sweep)")
     folder = out / "results"
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -186,12 +204,12 @@ def _results_folder(out: str | Path, sweep: Sweep, resume: bool) -> Path:
 def _chunk_task(sweep: Sweep, index: int) -> tuple[int, dict[str, np.ndarray]]:
     """One Dask task: chunk ``index`` of the sweep."""
     start, count = chunk_bounds(sweep.samples, sweep.spec.chunk, index)
-    return index, run_chunk(sweep, sweep.metrics, start, count).columns
+    return index, run_chunk(sweep, start, count)
 
 
 def _warm(sweep: Sweep) -> None:
     """Load the kernels in a worker (what its first task would otherwise pay)."""
-    run_chunk(sweep, sweep.metrics, 0, 1)
+    run_chunk(sweep, 0, 1)
 
 
 @contextlib.contextmanager
@@ -224,6 +242,8 @@ def _client(scheduler: str, workers: int | None) -> Iterator[Any]:
 def _results(sweep: Sweep, pending: list[int], scheduler: str, workers: int | None,
              timing: dict[str, float]) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """Each pending chunk's columns as it finishes (in any order)."""
+    if not pending:  # a resumed sweep that was done: no cluster to start
+        return
     if scheduler == "serial":
         for index in pending:
             yield _chunk_task(sweep, index)
@@ -263,8 +283,7 @@ def _take(queue: Iterator[int], n: int) -> list[int]:
 
 def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = None, *,
           scheduler: str = "local", workers: int | None = None, resume: bool = False,
-          return_table: bool = True, progress: bool = False,
-          on_chunk: Callable[[Progress], None] | None = None) -> Any:
+          return_table: bool = True, progress: bool = False) -> Any:
     """Run a sweep (a sweep file, a mapping in its schema, or a :class:`Sweep`).
 
     Parameters
@@ -299,6 +318,9 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or not 1 <= workers <= 4096):
         raise ConfigError("--workers", workers, "a whole number of workers from 1 to 4096")
+    if workers is not None and scheduler != "local":
+        raise ConfigError("--workers", workers, "no --workers beside --scheduler "
+                          f"{scheduler}: only a local cluster is started here")
     if out is None and not return_table:
         raise ConfigError("return_table", False, "True, or an out folder to keep the table in")
     sweep_ = spec if isinstance(spec, Sweep) else load_sweep(spec)
@@ -306,21 +328,21 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
     if chunks > MAX_CHUNKS:
         raise ConfigError("chunk", sweep_.spec.chunk, f"a larger chunk: {sweep_.samples:,} "
                           f"samples would make {chunks:,} chunks (at most {MAX_CHUNKS:,})")
-    state = Progress(chunks, sweep_.samples)
+    state = Progress(chunks)
     folder = None if out is None else _results_folder(out, sweep_, resume)
     memory: dict[int, Any] = {}
     if folder is not None and resume:
-        state.done.update(_finished(folder, sweep_, chunks))
+        for index, counts in _finished(folder, sweep_, chunks).items():
+            state.add(index, counts, resumed=True)
     timing: dict[str, float] = {}
     if folder is not None:
         write_manifest(folder.parent, sweep_, state, "running", timing)
-    pending = [i for i in range(chunks) if i not in state.done]
+    pending = np.flatnonzero(state.counts[:, 0] < 0).tolist()
     bar = _bar(state, progress)
     written = time.perf_counter()
     try:
         for index, columns in _results(sweep_, pending, scheduler, workers, timing):
-            start = chunk_bounds(sweep_.samples, sweep_.spec.chunk, index)[0]
-            table = chunk_table(sweep_, Chunk(columns), index, start)
+            table = chunk_table(sweep_, columns, index)
             if folder is not None:
                 import pyarrow.parquet as pq
 
@@ -328,11 +350,8 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
                     pq.write_table(table, stream)
             else:
                 memory[index] = table
-            status = list(columns["status"])
-            state.add(index, {name: status.count(name) for name in STATUSES})
-            bar(index, len(status))
-            if on_chunk is not None:
-                on_chunk(state)
+            state.add(index, status_counts(columns["status"]))
+            bar(len(columns["status"]))
             if folder is not None and time.perf_counter() - written > MANIFEST_EVERY:
                 write_manifest(folder.parent, sweep_, state, "running", timing)
                 written = time.perf_counter()
@@ -341,7 +360,7 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
             write_manifest(folder.parent, sweep_, state, "interrupted", timing)
         raise
     finally:
-        bar(None, 0)
+        bar(None)
     # from the first task submitted (the sweep's start when serial) to the last chunk written
     submitted = timing.pop("submitted", state.started)
     timing["run"] = time.perf_counter() - submitted
@@ -381,10 +400,11 @@ def read_table(folder: str | Path) -> Any:
     return frame.sort_values("sample", kind="stable").reset_index(drop=True)
 
 
-def _bar(state: Progress, show: bool) -> Callable[[int | None, int], None]:
-    """A rich progress bar on stderr (chunks, samples/s, time left, failures), or nothing."""
+def _bar(state: Progress, show: bool) -> Callable[[int | None], None]:
+    """A rich progress bar on stderr (chunks, samples/s, time left, failures), or nothing:
+    call it with each chunk's rows as it is done, and None at the end."""
     if not show:
-        return lambda index, rows: None
+        return lambda rows: None
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
     from rich.progress import Progress as Bar
@@ -392,20 +412,20 @@ def _bar(state: Progress, show: bool) -> Callable[[int | None, int], None]:
     bar = Bar(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("chunks"),
               TextColumn("{task.fields[rate]}"), TimeRemainingColumn(),
               TextColumn("{task.fields[failed]}"), console=Console(stderr=True), transient=False)
-    task = bar.add_task("sweep", total=state.chunks, completed=len(state.done), rate="",
+    task = bar.add_task("sweep", total=state.chunks, completed=state.done, rate="",
                         failed="")
     bar.start()
     clock = time.perf_counter()
     counted = [0]
 
-    def update(index: int | None, rows: int) -> None:
-        if index is None:
+    def update(rows: int | None) -> None:
+        if rows is None:
             bar.stop()
             return
         counted[0] += rows
         rate = counted[0] / max(time.perf_counter() - clock, 1e-9)
         failed = state.count("diverged") + state.count("refused")
-        bar.update(task, completed=len(state.done), rate=f"{rate:,.0f} samples/s",
+        bar.update(task, completed=state.done, rate=f"{rate:,.0f} samples/s",
                    failed=f"{failed} failed" if failed else "")
 
     return update

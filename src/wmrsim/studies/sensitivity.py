@@ -44,27 +44,29 @@ def _problem(names: Sequence[str]) -> dict[str, Any]:
     return {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
 
 
-def _blocks(ok: np.ndarray, block: int, on_failure: str, what: str) -> np.ndarray:
-    """The mask of whole blocks (Saltelli groups, Morris trajectories) without a failure."""
+def _blocks(ok: np.ndarray, block: int, on_failure: str, indices: str, blocks_name: str
+            ) -> np.ndarray:
+    """The mask of whole blocks (``blocks_name``: Saltelli blocks, Morris trajectories)
+    without a failed sample, for estimating ``indices``."""
     if on_failure not in ON_FAILURE:
         raise ConfigError("on_failure", on_failure, "'refuse' or 'drop'")
     failed = int((~ok).sum())
     blocks = ok.reshape(-1, block).all(axis=1)
     if failed and on_failure == "refuse":
         raise FailedSamples(
-            f"{failed} of {ok.size} samples failed (diverged or refused), so the {what} "
+            f"{failed} of {ok.size} samples failed (diverged or refused), so the {indices} "
             "cannot be estimated from the design as drawn: narrow the parameters' bounds to "
             "where the scenario runs (status and reason in the table say why each failed), or "
-            "--on-failure drop to leave out the blocks that hold them (the indices are then "
-            "biased)", failed, ok.size)
+            f"--on-failure drop to leave out the {blocks_name} that hold them (the indices "
+            "are then biased)", failed, ok.size)
     if failed:
         warnings.warn(f"{failed} of {ok.size} samples failed: {int((~blocks).sum())} of "
-                      f"{blocks.size} {what} blocks left out; the indices are biased towards "
+                      f"{blocks.size} {blocks_name} left out; the indices are biased towards "
                       "where the scenario runs", WmrsimWarning, stacklevel=3)
     if not blocks.any():
-        raise FailedSamples(f"every {what} block holds a failed sample ({failed} of {ok.size} "
-                            "failed): nothing to estimate from; narrow the bounds", failed,
-                            ok.size)
+        raise FailedSamples(f"every one of the {blocks_name} holds a failed sample ({failed} "
+                            f"of {ok.size} failed): nothing to estimate from; narrow the "
+                            "bounds", failed, ok.size)
     return blocks
 
 
@@ -80,7 +82,8 @@ def sobol_indices(names: Sequence[str], y: np.ndarray, ok: np.ndarray, *,
 
     width = len(names)
     block = (2 if second_order else 1) * width + 2
-    keep = _blocks(np.asarray(ok, dtype=bool), block, on_failure, "Saltelli")
+    keep = _blocks(np.asarray(ok, dtype=bool), block, on_failure, "Sobol' indices",
+                   "Saltelli blocks")
     values = np.asarray(y, dtype=float).reshape(-1, block)[keep].reshape(-1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a constant metric: 0/0 indices
@@ -105,7 +108,8 @@ def morris_indices(names: Sequence[str], x_unit: np.ndarray, y: np.ndarray, ok: 
     from SALib.analyze import morris
 
     width = len(names)
-    keep = _blocks(np.asarray(ok, dtype=bool), width + 1, on_failure, "Morris trajectory")
+    keep = _blocks(np.asarray(ok, dtype=bool), width + 1, on_failure, "Morris measures",
+                   "Morris trajectories")
     x = np.asarray(x_unit, dtype=float).reshape(-1, width + 1, width)[keep].reshape(-1, width)
     values = np.asarray(y, dtype=float).reshape(-1, width + 1)[keep].reshape(-1)
     result = morris.analyze(_problem(names), x, values, num_resamples=RESAMPLES,

@@ -32,7 +32,7 @@ import hashlib
 import json
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -41,13 +41,20 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, Valida
 from wmrsim.errors import ConfigError, ConfigErrors, Text
 from wmrsim.io.formats import existing_file, read_document
 from wmrsim.io.scenario import Scenario, build_run, config_errors, parse_scenario
-from wmrsim.studies.designs import DESIGNS, DISTRIBUTIONS, Distribution, Levels, design_points
+from wmrsim.studies.designs import (
+    DESIGNS,
+    DISTRIBUTIONS,
+    Distribution,
+    Levels,
+    design_points,
+    table_rows,
+)
 from wmrsim.studies.execute import probe_metrics
-from wmrsim.studies.metrics import DEFAULT_METRICS, check_metrics
+from wmrsim.studies.metrics import check_metrics
 
 #: What an unknown key of a sweep file is told.
-SWEEP_KEYS = ("no such key here (a sweep file has base, design {type, samples, seed}, "
-              "parameters, metrics and chunk)")
+SWEEP_KEYS = ("no such key here (a sweep file has base, design {type, samples, seed, "
+              "second_order, levels}, parameters, metrics and chunk)")
 #: The most parameters a sweep varies (each is tried on the scenario when the file loads).
 MAX_PARAMETERS = 256
 #: The most samples per task.
@@ -190,7 +197,7 @@ class Sweep:
     keys: tuple[tuple[str | int, ...], ...]
     parameters: tuple[Distribution | Levels, ...]
     samples: int
-    metrics: tuple[str, ...] = DEFAULT_METRICS
+    metrics: tuple[str, ...]
 
     @property
     def digest(self) -> str:
@@ -285,26 +292,19 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
                               "are the product of its level counts")
         samples = size
     elif samples is None:
+        meaning = {"saltelli": " (N base rows: the table has N (D + 2))",
+                   "morris": " (trajectories of D + 1 rows)"}.get(spec.design.type, "")
         raise ConfigError("design.samples", None, f"a number of samples for a "
-                          f"{spec.design.type} design" + (" (base rows: the table has N (D + 2))"
-                                                          if spec.design.type == "saltelli" else
-                                                          " (trajectories of D + 1 rows)" if
-                                                          spec.design.type == "morris" else ""))
-    if spec.design.type == "saltelli":
-        from wmrsim.studies.designs import saltelli_size
-
-        samples = saltelli_size(samples, len(parameters), spec.design.second_order)
-    elif spec.design.type == "morris":
-        samples *= len(parameters) + 1
+                          f"{spec.design.type} design{meaning}")
+    samples = table_rows(spec.design.type, samples, len(parameters), spec.design.second_order)
     if samples > 2**50:
         raise ConfigError("design.samples", spec.design.samples, "fewer: the table would have "
                           f"{samples:.3g} rows (at most 2^50)")
     design_points(spec.design.type, parameters, spec.design.seed, None if grid else samples,
                   0, 0, second_order=spec.design.second_order,
                   levels=spec.design.levels)  # the design's own checks (sobol sizes)
-    sweep = Sweep(spec, raw, base, folder, paths, keys, parameters, samples)
-    metrics = check_metrics(spec.metrics, probe_metrics(sweep))
-    return replace(sweep, metrics=metrics)
+    metrics = check_metrics(spec.metrics, probe_metrics(base, folder))
+    return Sweep(spec, raw, base, folder, paths, keys, parameters, samples, metrics)
 
 
 __all__ = ["DESIGNS", "DesignSpec", "Sweep", "SweepSpec", "key_path", "load_sweep", "set_key"]

@@ -52,7 +52,7 @@ def numpy_column(column: Any) -> np.ndarray:
 
     array = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
     if isinstance(array, pa.DictionaryArray):
-        names = np.array(array.dictionary.to_pylist() + [None], dtype=object)
+        names = np.array(array.dictionary.to_pylist(), dtype=object)
         codes = numpy_column(array.indices).astype(np.int64)
         return names[codes]
     if pa.types.is_integer(array.type) or pa.types.is_floating(array.type):
