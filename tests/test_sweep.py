@@ -250,6 +250,19 @@ def test_failed_samples_refuse_the_indices_or_are_dropped_with_a_warning(tmp_pat
       "parameters": {"robot.mass": {"normal": [10, 1]}}}, "parameters.robot.mass"),
     ({"chunk": 0}, "chunk"),
     ({"extra": 1}, "extra"),
+    ({"parameters": {"input.wrench[2]": {"uniform": [0, 1]},
+                     "input.wrench[02]": {"uniform": [1, 2]}}}, "parameters.input.wrench[2]"),
+    ({"parameters": {"robot.mass": {"lognormal": [1000, 1]}}}, "parameters.robot.mass.lognormal"),
+    ({"parameters": {"input.wrench[2]": {"normal": [10, 1e308]}}},
+     "parameters.input.wrench[2].normal"),
+    ({"design": {"type": "saltelli", "samples": 2}}, "design.samples"),
+    ({"design": {"type": "morris", "samples": 1}}, "design.samples"),
+    ({"design": {"type": "sobol", "samples": 2**50}, "chunk": 10**7}, "chunk"),
+    ({"design": {"type": "random", "samples": 8, "levels": 6}}, "design.levels"),
+    ({"design": {"type": "grid"}, "parameters": {f"robot.{k}": {"linspace": [1, 2, 10**5]}
+                                                 for k in ("mass", "inertia")}
+      | {"friction.viscous": {"linspace": [0.1, 2, 10**5]},
+         "input.wrench[0]": {"linspace": [1, 2, 10**5]}}}, "parameters"),
 ])
 def test_bad_sweep_files_exit_2_naming_the_key(tmp_path, change, key):
     spec = {"base": "circle", "design": {"type": "random", "samples": 8},
@@ -411,3 +424,126 @@ assert "pandas" not in sys.modules
 def test_every_example_study_loads(path):
     study = load_sweep(path)
     assert study.samples > 0 and study.metrics
+
+
+def _circle_file(tmp_path, **change):
+    spec = {"base": "circle", "design": {"type": "random", "samples": 40, "seed": 4},
+            "parameters": {"robot.mass": {"uniform": [5.0, 15.0]}}, "metrics": ["final.r"],
+            "chunk": 10, **change}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def test_resume_reads_only_this_sweeps_whole_chunk_files(tmp_path):
+    path = _circle_file(tmp_path)
+    out, fresh = tmp_path / "out", tmp_path / "fresh"
+    assert invoke("sweep", path, "--out", fresh, "--scheduler", "serial", "-q",
+                  "--no-plots").exit_code == 0
+    assert invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q",
+                  "--no-plots").exit_code == 0
+    results = out / "results"
+    for name in ("part-00001-copy.parquet", "part-00033.parquet", "part-3.parquet"):
+        (results / name).write_bytes((results / "part-00001.parquet").read_bytes())
+    data = bytearray((results / "part-00002.parquet").read_bytes())
+    data[len(data) // 3: len(data) // 3 + 64] = b"\x00" * 64  # damaged inside, footer whole
+    (results / "part-00002.parquet").write_bytes(bytes(data))
+    result = invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q", "--resume",
+                    "--no-plots")
+    assert result.exit_code == 0, result.output
+    assert read_table(out).equals(read_table(fresh))  # the copies not read, chunk 2 rerun
+    assert "status.ok,samples,40" in (out / "summary.csv").read_text()
+    assert (results / "part-00033.parquet").exists()  # what is not ours is left alone
+
+
+def test_resume_refuses_a_changed_input_file_a_foreign_folder_and_a_bad_manifest(tmp_path):
+    (tmp_path / "push.csv").write_text("t,Fx,Fy,Mz\n0,1,0,0.1\n10,1,0,0.1\n")
+    base = {"name": "table-push", "friction": {"viscous": 0.5},
+            "input": {"wrench": {"type": "table", "file": "push.csv"}},
+            "simulation": {"duration": 2.0, "dt": 0.1}}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    path = _circle_file(tmp_path, base="base.yaml")
+    out = tmp_path / "out"
+    assert invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q").exit_code == 0
+    (tmp_path / "push.csv").write_text("t,Fx,Fy,Mz\n0,5,0,0.1\n10,5,0,0.1\n")
+    result = invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q", "--resume")
+    assert result.exit_code == 2 and "digest" in result.output
+    (out / "manifest.json").write_text("{ not json")
+    result = invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q", "--resume")
+    assert result.exit_code == 2 and "delete it" in result.output
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "summary.csv").write_text("precious")
+    result = invoke("sweep", path, "--out", mine, "--scheduler", "serial", "-q", "--resume")
+    assert result.exit_code == 2 and (mine / "summary.csv").read_text() == "precious"
+
+
+def test_a_table_input_runs_sample_by_sample_and_equals_simulate(tmp_path):
+    (tmp_path / "push.csv").write_text("t,Fx,Fy,Mz\n0,1,0,0.1\n1,2,0.5,0.0\n10,2,0.5,0\n")
+    base = {"name": "table-push", "friction": {"viscous": 0.5},
+            "input": {"wrench": {"type": "table", "file": "push.csv"}},
+            "simulation": {"duration": 2.0, "dt": 0.01, "method": "rk4"}}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    study = load_sweep(_circle_file(tmp_path, base="base.yaml",
+                                    metrics=["final.u", "max.r", "energy.input"]))
+    assert "constant" in vector_refusal(study)
+    table = sweep(study, scheduler="serial")
+    assert (table["status"] == "ok").all()
+    check_rows(study, table, [0, 17, 39])
+
+
+def test_starts_the_batch_refuses_are_refused_rows_naming_their_key():
+    spec = {"base": "circle", "design": {"type": "random", "samples": 64, "seed": 1},
+            "parameters": {"initial.velocity[0]": {"normal": [0.0, 1e10]}},
+            "metrics": ["final.u"], "chunk": 64}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", WmrsimWarning)
+        table = sweep(spec, scheduler="serial")
+    refused = table[table["status"] == "refused"]
+    assert len(refused) and all(r.startswith("initial.velocity[0]") for r in refused["reason"])
+    assert (np.abs(refused["initial.velocity[0]"]) > 1e10).all()
+
+
+@pytest.mark.parametrize("address", ["tcp://", "http://x", "inproc://x", "tcp://127.0.0.1:9"])
+def test_a_scheduler_that_cannot_be_reached_exits_2_and_makes_no_folder(tmp_path, address):
+    result = invoke("sweep", _circle_file(tmp_path), "--out", tmp_path / "out", "--scheduler",
+                    address, "-q")
+    assert result.exit_code == 2 and "--scheduler" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_refused_analysis_leaves_no_earlier_indices(tmp_path):
+    spec = {"base": "circle", "design": {"type": "saltelli", "samples": 64, "seed": 2},
+            "parameters": {"friction.viscous": {"normal": [0.4, 0.2]},
+                           "input.wrench[2]": {"uniform": [0.05, 0.15]}},
+            "metrics": ["final.r"], "chunk": 100}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    out = tmp_path / "out"
+    assert invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q",
+                  "--on-failure", "drop").exit_code == 0
+    assert (out / "sobol.csv").exists() and (out / "plots" / "sobol.png").exists()
+    assert invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q",
+                  "--resume").exit_code == 3
+    assert not (out / "sobol.csv").exists() and not (out / "plots" / "sobol.png").exists()
+
+
+def test_a_second_sweep_into_a_folder_being_written_is_refused(tmp_path):
+    fcntl = pytest.importorskip("fcntl", reason="no file locks on this system")
+    path = _circle_file(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".lock", "a") as handle:  # what a running sweep holds
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        result = invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q")
+    assert result.exit_code == 2 and "no other sweep" in result.output
+    assert invoke("sweep", path, "--out", out, "--scheduler", "serial", "-q").exit_code == 0
+
+
+def test_the_python_api_names_bad_arguments():
+    with pytest.raises(ConfigError, match="--out"):
+        sweep(CIRCLE, out=123, scheduler="serial")
+    with pytest.raises(ConfigError, match="row"):
+        load_sweep(CIRCLE).scenario([1.0])
+    with pytest.raises(ConfigError, match="--workers"):
+        sweep(CIRCLE, scheduler="serial", workers=2)

@@ -65,4 +65,4 @@ def sweep_study(spec: str | Path, out: str | Path, *, scheduler: str = "local",
     if plots:
         files += [f"plots/{path.name}" for path in report.write_plots(folder, study, indices)]
     return SweepOutcome(folder, study.samples, manifest["status"], tuple(files),
-                        time.perf_counter() - clock, tuple(notes), refused)
+                        time.perf_counter() - clock, tuple(dict.fromkeys(notes)), refused)

@@ -39,10 +39,12 @@ so that a normal or lognormal never maps to an infinite value.
 from __future__ import annotations
 
 import math
+import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -72,6 +74,10 @@ MAX_SAMPLES = 2**50
 MAX_LEVELS = 10**7
 #: Uniforms are clipped to ``[TINY, 1 - TINY]``: inside the open interval.
 TINY = 2.0**-54
+#: The standard normal's quantile at TINY (about -8.3): the farthest a normal draw reaches.
+_Z_TINY = NormalDist().inv_cdf(TINY)
+#: The largest logarithm of a finite float.
+_LOG_MAX = math.log(sys.float_info.max)
 
 
 @dataclass(frozen=True)
@@ -103,6 +109,11 @@ class Distribution:
             raise ConfigError(where, list(args), f"low < high (got low {low:g}, high {high:g})")
         if low is not None and not math.isfinite(high - low):
             raise ConfigError(where, list(args), "bounds whose difference is a finite number")
+        if self.kind in ("normal", "lognormal"):  # its draws, at the clipped probabilities
+            reach = abs(args[0]) + abs(_Z_TINY) * args[1]
+            if not math.isfinite(reach) or (self.kind == "lognormal" and reach > _LOG_MAX):
+                raise ConfigError(where, list(args), "a distribution whose draws are finite "
+                                  "numbers (its draws overflowed: a smaller mean or spread)")
 
     def support(self) -> tuple[float, float]:
         """The smallest and largest values the distribution can give (may be infinite)."""
@@ -322,6 +333,10 @@ def saltelli_points(distributions: Sequence[Distribution], seed: int, start: int
                     base: int, second_order: bool = False) -> np.ndarray:
     """Rows of a Saltelli design of ``base`` base rows (a power of two), (count, D)."""
     _check_power_of_two(base, "saltelli")
+    if base < 4:
+        raise ConfigError("design.samples", base, "at least 4 base rows (a power of two) for a "
+                          "saltelli design: fewer give indices outside [0, 1]; 512 or more for "
+                          "useful intervals")
     seed = _checked_seed(seed)
     width = len(distributions)
     block = saltelli_size(1, width, second_order)
@@ -355,6 +370,9 @@ def morris_unit_points(width: int, seed: int, start: int, count: int, trajectori
                        levels: int) -> np.ndarray:
     """Rows of a Morris design on the unit cube (probabilities in [0, 1]), (count, D)."""
     _check_total(trajectories, "morris")
+    if trajectories < 2:
+        raise ConfigError("design.samples", trajectories, "at least 2 trajectories for a morris "
+                          "design (sigma needs two effects; 10 or more are usual)")
     seed = _checked_seed(seed)
     if isinstance(levels, bool) or not isinstance(levels, int) or levels < 2 or levels % 2 \
             or levels > 1000:

@@ -40,6 +40,8 @@ from wmrsim.studies.metrics import (
 STATUSES = ("ok", "diverged", "refused")
 #: Bytes of stored rows one batch call of the vectorised path may hold.
 ROWS_BUDGET = 64 * 2**20
+#: A refused batch of at most this many rows runs sample by sample (larger ones are halved).
+_ONE_BY_ONE = 16
 #: The (section, key) pairs the vectorised path maps into batch arrays.
 _FAST_KEYS = frozenset({("robot", "mass"), ("robot", "inertia"), ("robot", "com"),
                         ("friction", "viscous"), ("initial", "pose"), ("initial", "velocity"),
@@ -72,12 +74,12 @@ def vector_refusal(sweep: Any) -> str:
         return "the base scenario has wheels, a controller or a reference"
     if base.simulation.method not in SCHEME_CODES or base.simulation.frame != "body":
         return f"method {base.simulation.method} in the {base.simulation.frame} frame"
+    if not isinstance(base.input.wrench, list):
+        return "input.wrench is not a constant"
     for keys in sweep.keys:  # (the file's checks: a path ends at one number, a list's at most 3)
         if tuple(keys[:2]) not in _FAST_KEYS:
             return f"{'.'.join(map(str, keys[:2]))} is not a robot, friction, initial or " \
                    "wrench key"
-        if keys[:2] == ("input", "wrench") and not isinstance(base.input.wrench, list):
-            return "input.wrench is not a constant"
     return ""
 
 
@@ -191,22 +193,26 @@ def _vectorised(sweep: Any, metrics: tuple[str, ...], points: np.ndarray,
     # robots per batch call: all, or as many as keep their stored states and wrenches (9
     # numbers a row) within ROWS_BUDGET
     size = max(1, len(rows) if save == "final" else ROWS_BUDGET // (grid.rows * 9 * 8))
-    for lo in range(0, len(rows), size):
-        part = rows[lo:lo + size]
+    parts = [rows[lo:lo + size] for lo in range(0, len(rows), size)]
+    while parts:
+        part = parts.pop()
+        wrench = arrays["input", "wrench"][part]
         try:
             batch = RobotBatch(arrays["robot", "mass"][part, 0],
                                arrays["robot", "inertia"][part, 0], arrays["robot", "com"][part],
                                arrays["friction", "viscous"][part],
                                tuple(sweep.base.robot.footprint))
-        except ConfigError:  # a robot the arrays' rules take and the robot's do not (a
-            _per_sample(sweep, metrics, points, part, columns)  # D that overflows): one by one
+            result = simulate_batch(
+                batch, arrays["initial", "pose"][part], arrays["initial", "velocity"][part],
+                wrench, duration=options.duration, dt=options.dt, method=options.method,
+                save=save, output_dt=options.output_dt, reduce=reduce,
+                implicit_damping=options.implicit_damping)
+        except ConfigError:  # a value the arrays' rules take and a robot's or a start's
+            if len(part) > _ONE_BY_ONE:  # checks do not: halve the part to find its rows,
+                parts += [part[:len(part) // 2], part[len(part) // 2:]]
+            else:  # then run them one by one, which names the key of each refused sample
+                _per_sample(sweep, metrics, points, part, columns)
             continue
-        wrench = arrays["input", "wrench"][part]
-        result = simulate_batch(
-            batch, arrays["initial", "pose"][part], arrays["initial", "velocity"][part],
-            wrench, duration=options.duration, dt=options.dt, method=options.method,
-            save=save, output_dt=options.output_dt, reduce=reduce,
-            implicit_damping=options.implicit_damping)
         if save == "every":
             tau = np.broadcast_to(wrench[:, None, :], (*result.states.shape[:2], 3))
             states = result.states

@@ -27,6 +27,7 @@ import numpy as np
 from wmrsim.io.formats import atomic_write
 from wmrsim.studies.execute import STATUSES
 from wmrsim.studies.metrics import METRICS
+from wmrsim.studies.run import chunk_files
 from wmrsim.studies.sensitivity import morris_indices, sobol_indices
 from wmrsim.studies.tables import read_columns
 
@@ -36,13 +37,9 @@ SCATTER_POINTS = 20000
 MAX_HEATMAP = 10**6
 
 
-def _parts(folder: Path) -> list[Path]:
-    return sorted((folder / "results").glob("part-*.parquet"))
-
-
 def _columns(folder: Path, names: list[str]) -> Iterator[dict[str, np.ndarray]]:
     """The columns ``names`` of each chunk file in turn (in sample order)."""
-    for path in _parts(folder):
+    for path in chunk_files(folder):
         yield read_columns(path, names)
 
 
@@ -100,6 +97,9 @@ def sensitivity_tables(folder: Path, sweep: Any, on_failure: str = "refuse"
     ``on_failure`` is ``"refuse"`` (nothing is written then)."""
     design = sweep.spec.design
     names = list(sweep.paths)
+    for stale in ("sobol.csv", "sobol2.csv", "morris.csv", "plots/sobol.png",
+                  "plots/morris.png"):  # an earlier run's indices never outlive a refusal
+        (folder / stale).unlink(missing_ok=True)
     ok = _column(folder, "status") == "ok"
     failed = int((~ok).sum())
     results: dict[str, dict[str, Any]] = {}

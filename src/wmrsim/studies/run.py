@@ -39,7 +39,7 @@ import numpy as np
 from wmrsim.errors import ConfigError, Text, WmrsimWarning
 from wmrsim.io.formats import atomic_write
 from wmrsim.studies.execute import STATUSES, run_chunk
-from wmrsim.studies.spec import Sweep, load_sweep
+from wmrsim.studies.spec import MAX_CHUNK, Sweep, load_sweep
 from wmrsim.studies.tables import arrow_column, numpy_column
 
 #: The most chunks of one sweep (a larger ``chunk`` for more samples): the manifest lists each.
@@ -76,25 +76,45 @@ def chunk_table(sweep: Sweep, columns: dict[str, np.ndarray], index: int) -> Any
 
 
 def _finished(folder: Path, sweep: Sweep, chunks: int) -> dict[int, np.ndarray]:
-    """The chunks whose files are whole and of this sweep, with their status counts."""
+    """The chunks whose files are whole and of this sweep, with their status counts; a
+    file read in full, so a damaged one runs again (its chunk's file is then replaced)."""
     import pyarrow.parquet as pq
 
     done: dict[int, np.ndarray] = {}
-    for path in sorted(folder.glob("part-*.parquet")):
+    for index in range(chunks):
+        path = folder / part_name(index)
+        if not path.is_file():
+            continue
+        start, count = chunk_bounds(sweep.samples, sweep.spec.chunk, index)
         try:
             file = pq.ParquetFile(path)
             meta = json.loads(file.schema_arrow.metadata[_META])
-            index = int(meta["index"])
-            start, count = chunk_bounds(sweep.samples, sweep.spec.chunk, index)
-            if meta["digest"] != sweep.digest or meta["start"] != start \
-                    or meta["count"] != count or file.metadata.num_rows != count \
-                    or path.name != part_name(index) or not 0 <= index < chunks:
-                continue
-            status = numpy_column(file.read(columns=["status"]).column("status"))
+            table = file.read()
         except Exception:  # a damaged or foreign file: that chunk runs again
             continue
-        done[index] = status_counts(status)
+        if meta != {"digest": sweep.digest, "index": index, "start": start, "count": count} \
+                or table.num_rows != count or table.column_names != _column_names(sweep):
+            continue
+        done[index] = status_counts(numpy_column(table.column("status")))
     return done
+
+
+def _column_names(sweep: Sweep) -> list[str]:
+    """The columns of a chunk's file, in order."""
+    return ["sample", *sweep.paths, *sweep.metrics, "status", "t_fail", "reason"]
+
+
+def chunk_files(out: str | Path) -> list[Path]:
+    """The chunk files of a sweep's folder ``out`` that its manifest counts, in order
+    (whatever else lies in ``out/results``: a copy, a file of another sweep, is not read)."""
+    out = Path(out)
+    try:
+        total = int(json.loads((out / MANIFEST).read_text(encoding="utf-8"))["chunks_total"])
+    except (OSError, ValueError, KeyError, TypeError):
+        raise ConfigError("out", str(out), "the folder of a sweep (wmrsim sweep --out), with "
+                          "its manifest.json") from None
+    return [path for path in (out / "results" / part_name(i) for i in range(total))
+            if path.is_file()]
 
 
 def status_counts(status: np.ndarray) -> np.ndarray:
@@ -165,9 +185,11 @@ def write_manifest(out: Path, sweep: Sweep, progress: Progress, state: str,
         stream.write(json.dumps(manifest, indent=1, default=str, allow_nan=False))
 
 
-def _results_folder(out: str | Path, sweep: Sweep, resume: bool) -> Path:
-    """``out/results``, made; a folder that holds another sweep (or this one, without
-    ``resume``) is refused rather than mixed with this one."""
+def _check_out(out: Any, sweep: Sweep, resume: bool) -> Path:
+    """``out`` as a path, refused (nothing is made yet) when it is a file, or a folder that
+    holds another sweep, this one without ``resume``, or files without a sweep's manifest."""
+    if not isinstance(out, str | os.PathLike) or not str(out):
+        raise ConfigError("--out", Text(repr(out)), "a folder path for the results")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", str(out), "a folder for the results (this is a file)")
@@ -176,7 +198,10 @@ def _results_folder(out: str | Path, sweep: Sweep, resume: bool) -> Path:
         try:
             digest = json.loads(manifest.read_text(encoding="utf-8"))["digest"]
         except (OSError, ValueError, KeyError, TypeError):
-            digest = None
+            raise ConfigError("--out", Text(f"{manifest}, which cannot be read"),
+                              "a sweep's manifest: delete it and --resume to go on with the "
+                              "chunk files (each carries the sweep's digest), or a new folder"
+                              ) from None
         if not resume:
             raise ConfigError("--out", str(out), "a new folder, or --resume to go on with the "
                               "sweep it holds (nothing there is overwritten)")
@@ -184,21 +209,41 @@ def _results_folder(out: str | Path, sweep: Sweep, resume: bool) -> Path:
             raise ConfigError("--resume", Text(f"a sweep whose spec changed (digest "
                                                f"{str(digest)[:12]} in {manifest}, "
                                                f"{sweep.digest[:12]} now)"),
-                              "the sweep file and base scenario as they were, or a new --out "
-                              "folder for the changed sweep")
-    elif out.exists() and any(out.iterdir()):  # with --resume too: nothing says it is ours
+                              "the sweep file, base scenario, the files it reads and wmrsim "
+                              "as they were, or a new --out folder for the changed sweep")
+    elif out.exists() and any(entry.name not in ("results", ".lock")
+                              for entry in out.iterdir()):
         raise ConfigError("--out", str(out), "an empty or new folder (this one holds files "
                           "but no manifest.json of a sweep)")
-    folder = out / "results"
+    return out
+
+
+def _make_folder(out: Path) -> None:
+    """``out/results``, made (an error naming ``--out`` when it cannot be)."""
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        (out / "results").mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ConfigError("--out", str(out), f"a folder that can be written ({error.strerror})"
                           ) from None
-    for stale in folder.glob(".part-*.tmp"):  # a killed run's half-written chunk
-        with contextlib.suppress(OSError):
-            stale.unlink()
-    return folder
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` while the sweep writes there: a second sweep into the same folder
+    is refused (the lock goes with the process, also when it is killed). Where the system
+    has no ``fcntl`` (Windows), nothing is locked."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with open(out / ".lock", "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise ConfigError("--out", str(out), "a folder no other sweep is writing into "
+                              "(one is running there now)") from None
+        yield
 
 
 def _chunk_task(sweep: Sweep, index: int) -> tuple[int, dict[str, np.ndarray]]:
@@ -231,7 +276,7 @@ def _client(scheduler: str, workers: int | None) -> Iterator[Any]:
     else:
         try:
             client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError) as error:
+        except (OSError, TimeoutError, ValueError, TypeError) as error:
             raise ConfigError("--scheduler", scheduler, f"the address of a running Dask "
                               f"scheduler, e.g. tcp://host:8786, or local or serial ({error})"
                               ) from None
@@ -239,36 +284,47 @@ def _client(scheduler: str, workers: int | None) -> Iterator[Any]:
             yield client
 
 
-def _results(sweep: Sweep, pending: list[int], scheduler: str, workers: int | None,
-             timing: dict[str, float]) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
-    """Each pending chunk's columns as it finishes (in any order)."""
-    if not pending:  # a resumed sweep that was done: no cluster to start
+def _results(sweep: Sweep, pending: list[int], client: Any, timing: dict[str, float]
+             ) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """Each pending chunk's columns as it finishes (in any order); in this process when
+    ``client`` is None."""
+    if not pending:
         return
-    if scheduler == "serial":
+    if client is None:
         for index in pending:
             yield _chunk_task(sweep, index)
         return
     from distributed import as_completed
 
     clock = time.perf_counter()
+    shared = client.scatter(sweep, broadcast=True)
+    client.run(_warm, sweep)
+    timing["worker_warm_up"] = time.perf_counter() - clock
+    count = max(1, len(client.scheduler_info()["workers"]))
+    queue = iter(pending)
+    first = [client.submit(_chunk_task, shared, i, pure=False)
+             for i in _take(queue, IN_FLIGHT * count)]
+    timing["submitted"] = time.perf_counter()
+    running = as_completed(first)
+    for future in running:
+        result = future.result()
+        future.release()
+        for index in _take(queue, 1):
+            running.add(client.submit(_chunk_task, shared, index, pure=False))
+        yield result
+
+
+@contextlib.contextmanager
+def _backend(scheduler: str, workers: int | None, timing: dict[str, float]
+             ) -> Iterator[Any]:
+    """A Dask client for ``scheduler`` (its start timed), or None for ``serial``."""
+    if scheduler == "serial":
+        yield None
+        return
+    clock = time.perf_counter()
     with _client(scheduler, workers) as client:
         timing["cluster_start"] = time.perf_counter() - clock
-        clock = time.perf_counter()
-        shared = client.scatter(sweep, broadcast=True)
-        client.run(_warm, sweep)
-        timing["worker_warm_up"] = time.perf_counter() - clock
-        count = max(1, len(client.scheduler_info()["workers"]))
-        queue = iter(pending)
-        first = [client.submit(_chunk_task, shared, i, pure=False)
-                 for i in _take(queue, IN_FLIGHT * count)]
-        timing["submitted"] = time.perf_counter()
-        running = as_completed(first)
-        for future in running:
-            result = future.result()
-            future.release()
-            for index in _take(queue, 1):
-                running.add(client.submit(_chunk_task, shared, index, pure=False))
-            yield result
+        yield client
 
 
 def _take(queue: Iterator[int], n: int) -> list[int]:
@@ -321,27 +377,49 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
     if workers is not None and scheduler != "local":
         raise ConfigError("--workers", workers, "no --workers beside --scheduler "
                           f"{scheduler}: only a local cluster is started here")
+    if out is None and resume:
+        raise ConfigError("resume", True, "an out folder to resume from (or resume=False)")
     if out is None and not return_table:
         raise ConfigError("return_table", False, "True, or an out folder to keep the table in")
     sweep_ = spec if isinstance(spec, Sweep) else load_sweep(spec)
     chunks = math.ceil(sweep_.samples / sweep_.spec.chunk)
     if chunks > MAX_CHUNKS:
+        most = MAX_CHUNKS * MAX_CHUNK
         raise ConfigError("chunk", sweep_.spec.chunk, f"a larger chunk: {sweep_.samples:,} "
-                          f"samples would make {chunks:,} chunks (at most {MAX_CHUNKS:,})")
+                          f"samples would make {chunks:,} chunks (at most {MAX_CHUNKS:,})"
+                          if sweep_.samples <= most else f"fewer samples: {sweep_.samples:,} "
+                          f"is more than one sweep runs ({MAX_CHUNKS:,} chunks of at most "
+                          f"{MAX_CHUNK:,})")
+    out = None if out is None else _check_out(out, sweep_, resume)
+    timing: dict[str, float] = {}
+    with _backend(scheduler, workers, timing) as client, \
+            contextlib.ExitStack() as stack:
+        if out is not None:
+            _make_folder(out)
+            stack.enter_context(_locked(out))
+        return _run(sweep_, out, resume, client, timing, return_table, progress)
+
+
+def _run(sweep_: Sweep, out: Path | None, resume: bool, client: Any, timing: dict[str, float],
+         return_table: bool, progress: bool) -> Any:
+    """The chunks of :func:`sweep` run (``client``: where) and written into ``out``."""
+    chunks = math.ceil(sweep_.samples / sweep_.spec.chunk)
     state = Progress(chunks)
-    folder = None if out is None else _results_folder(out, sweep_, resume)
+    folder = None if out is None else out / "results"
     memory: dict[int, Any] = {}
+    for stale in [] if folder is None else folder.glob(".part-*.tmp"):  # a killed run's
+        with contextlib.suppress(OSError):  # half-written chunks (this run holds the lock)
+            stale.unlink()
     if folder is not None and resume:
         for index, counts in _finished(folder, sweep_, chunks).items():
             state.add(index, counts, resumed=True)
-    timing: dict[str, float] = {}
     if folder is not None:
-        write_manifest(folder.parent, sweep_, state, "running", timing)
+        write_manifest(out, sweep_, state, "running", timing)
     pending = np.flatnonzero(state.counts[:, 0] < 0).tolist()
     bar = _bar(state, progress)
     written = time.perf_counter()
     try:
-        for index, columns in _results(sweep_, pending, scheduler, workers, timing):
+        for index, columns in _results(sweep_, pending, client, timing):
             table = chunk_table(sweep_, columns, index)
             if folder is not None:
                 import pyarrow.parquet as pq
@@ -353,11 +431,11 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
             state.add(index, status_counts(columns["status"]))
             bar(len(columns["status"]))
             if folder is not None and time.perf_counter() - written > MANIFEST_EVERY:
-                write_manifest(folder.parent, sweep_, state, "running", timing)
+                write_manifest(out, sweep_, state, "running", timing)
                 written = time.perf_counter()
     except BaseException:  # Ctrl-C, a signal, a lost cluster: the chunks written are kept
         if folder is not None:
-            write_manifest(folder.parent, sweep_, state, "interrupted", timing)
+            write_manifest(out, sweep_, state, "interrupted", timing)
         raise
     finally:
         bar(None)
@@ -367,15 +445,15 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
     if state.first_result is not None:
         timing["first_result"] = state.first_result - submitted
     if folder is not None:
-        write_manifest(folder.parent, sweep_, state, "done", timing)
+        write_manifest(out, sweep_, state, "done", timing)
     failed = state.count("diverged") + state.count("refused")
     if failed:
         warnings.warn(f"{failed} of {sweep_.samples} samples failed ({state.count('diverged')} "
                       f"diverged, {state.count('refused')} refused): their rows say why "
-                      "(status, reason, t_fail)", WmrsimWarning, stacklevel=2)
+                      "(status, reason, t_fail)", WmrsimWarning, stacklevel=3)
     if not return_table:
         return None
-    return read_table(folder) if folder is not None else _concat(memory)
+    return read_table(out) if out is not None else _concat(memory)
 
 
 def _concat(tables: dict[int, Any]) -> Any:
@@ -385,17 +463,15 @@ def _concat(tables: dict[int, Any]) -> Any:
     return table.to_pandas()
 
 
-def read_table(folder: str | Path) -> Any:
-    """The table of a results folder (``out/results`` or ``out``), sorted by ``sample``."""
+def read_table(out: str | Path) -> Any:
+    """The table of a sweep's folder (what ``--out`` names), sorted by ``sample``: its chunk
+    files that the manifest counts (:func:`chunk_files`), as a pandas DataFrame."""
     import pyarrow.parquet as pq
 
-    folder = Path(folder)
-    if (folder / "results").is_dir():
-        folder = folder / "results"
-    parts = sorted(folder.glob("part-*.parquet"))
+    parts = chunk_files(out)
     if not parts:
-        raise ConfigError("results", str(folder), "a folder with part-*.parquet files (what "
-                          "wmrsim sweep --out writes)")
+        raise ConfigError("out", str(out), "a sweep's folder with chunk files in results/ "
+                          "(what wmrsim sweep --out writes)")
     frame = pq.ParquetDataset(parts).read().to_pandas()
     return frame.sort_values("sample", kind="stable").reset_index(drop=True)
 

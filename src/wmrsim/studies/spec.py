@@ -32,13 +32,15 @@ import hashlib
 import json
 import math
 import re
+import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError
 
-from wmrsim.errors import ConfigError, ConfigErrors, Text
+from wmrsim.errors import ConfigError, ConfigErrors, Text, WmrsimWarning
 from wmrsim.io.formats import existing_file, read_document
 from wmrsim.io.scenario import Scenario, build_run, config_errors, parse_scenario
 from wmrsim.studies.designs import (
@@ -154,6 +156,16 @@ def set_key(raw: dict[str, Any], defaults: dict[str, Any], segments: tuple[str |
     return data
 
 
+def _named_files(node: Any) -> list[str]:
+    """The ``file:`` values anywhere in a scenario mapping (the files it reads)."""
+    if isinstance(node, dict):
+        return [v for k, v in node.items() if k == "file" and isinstance(v, str)] + [
+            name for v in node.values() for name in _named_files(v)]
+    if isinstance(node, list):
+        return [name for v in node for name in _named_files(v)]
+    return []
+
+
 def _parameter(path: str, spec: Any, grid: bool) -> Distribution | Levels:
     """A parameter's levels (grid) or distribution (the other designs)."""
     where = f"parameters.{path}"
@@ -180,7 +192,7 @@ def _probes(parameter: Distribution | Levels) -> tuple[float, ...]:
         return (min(parameter.values), max(parameter.values))
     if parameter.kind in ("uniform", "truncnormal"):
         return parameter.support()
-    centre = parameter.args[0]
+    centre = parameter.args[0]  # (a lognormal's median: its checks keep exp finite)
     return (math.exp(centre),) if parameter.kind == "lognormal" else (centre,)
 
 
@@ -199,12 +211,21 @@ class Sweep:
     samples: int
     metrics: tuple[str, ...]
 
-    @property
+    @cached_property
     def digest(self) -> str:
-        """SHA-256 of the resolved sweep (spec and base scenario): what a resumed study checks."""
-        text = json.dumps({"spec": self.spec.model_dump(), "base": self.raw}, sort_keys=True,
-                          default=str)
-        return hashlib.sha256(text.encode()).hexdigest()
+        """SHA-256 of the resolved sweep: the spec, the base scenario, the bytes of every file
+        it names (a ``table`` input's CSV) and the wmrsim version; what a resumed study
+        checks."""
+        from wmrsim._version import version
+
+        digest = hashlib.sha256(json.dumps(
+            {"spec": self.spec.model_dump(), "base": self.raw, "wmrsim": version()},
+            sort_keys=True, default=str).encode())
+        for name in sorted(set(_named_files(self.raw))):
+            path = self.folder / name
+            digest.update(name.encode())
+            digest.update(path.read_bytes() if path.is_file() else b"(missing)")
+        return digest.hexdigest()
 
     def points(self, start: int, count: int) -> Any:
         """Rows ``start .. start + count - 1`` of the design (:func:`design_points`)."""
@@ -215,6 +236,12 @@ class Sweep:
 
     def scenario(self, row: Any) -> Scenario:
         """The scenario with each parameter set to its value in ``row`` (validated)."""
+        from wmrsim.validation import floats
+
+        row = floats("row", row, f"{len(self.keys)} numbers, one per parameter")
+        if row.shape != (len(self.keys),):
+            raise ConfigError("row", Text(f"an array of shape {row.shape}"),
+                              f"{len(self.keys)} numbers, one per parameter")
         data = self.raw
         defaults = self.base.model_dump()
         for keys, value in zip(self.keys, row, strict=True):
@@ -252,9 +279,16 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
         folder = base_path.resolve().parent
     try:
         base = parse_scenario(raw, source="base")
+        with warnings.catch_warnings():  # the base's own notes are not the sweep's errors
+            warnings.simplefilter("ignore", WmrsimWarning)
+            build_run(base, folder)
     except ConfigError as error:
         raise error.under("base") from None
     grid = spec.design.type == "grid"
+    for key, owner in (("second_order", "saltelli"), ("levels", "morris")):
+        if key in spec.design.model_fields_set and spec.design.type != owner:
+            raise ConfigError(f"design.{key}", getattr(spec.design, key),
+                              f"nothing here: {key} is a {owner} design's")
     if not spec.parameters:
         raise ConfigError("parameters", {}, "at least one scenario key path to vary")
     if len(spec.parameters) > MAX_PARAMETERS:
@@ -262,6 +296,11 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
                           f"at most {MAX_PARAMETERS} parameters to vary")
     paths = tuple(spec.parameters)
     keys = tuple(key_path(path) for path in paths)
+    for i, segments in enumerate(keys):  # robot.com[0] and robot.com[00]: one number
+        if segments in keys[:i]:
+            raise ConfigError(f"parameters.{paths[i]}", Text("a second key path to "
+                                                             f"{_show(segments)}"),
+                              "each number of the scenario once")
     parameters = tuple(_parameter(path, spec.parameters[path], grid) for path in paths)
     defaults = base.model_dump()
     errors = []
@@ -297,7 +336,7 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
         raise ConfigError("design.samples", None, f"a number of samples for a "
                           f"{spec.design.type} design{meaning}")
     samples = table_rows(spec.design.type, samples, len(parameters), spec.design.second_order)
-    if samples > 2**50:
+    if not grid and samples > 2**50:  # (a grid's size: design_points names its levels)
         raise ConfigError("design.samples", spec.design.samples, "fewer: the table would have "
                           f"{samples:.3g} rows (at most 2^50)")
     design_points(spec.design.type, parameters, spec.design.seed, None if grid else samples,
