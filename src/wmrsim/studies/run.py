@@ -211,10 +211,15 @@ def _check_out(out: Any, sweep: Sweep, resume: bool) -> Path:
                                                f"{sweep.digest[:12]} now)"),
                               "the sweep file, base scenario, the files it reads and wmrsim "
                               "as they were, or a new --out folder for the changed sweep")
-    elif out.exists() and any(entry.name not in ("results", ".lock")
-                              for entry in out.iterdir()):
-        raise ConfigError("--out", str(out), "an empty or new folder (this one holds files "
-                          "but no manifest.json of a sweep)")
+    elif out.exists():
+        try:
+            foreign = any(entry.name not in ("results", ".lock") for entry in out.iterdir())
+        except OSError as error:
+            raise ConfigError("--out", str(out), f"a folder that can be read ({error.strerror})"
+                              ) from None
+        if foreign:
+            raise ConfigError("--out", str(out), "an empty or new folder (this one holds files "
+                              "but no manifest.json of a sweep)")
     return out
 
 
