@@ -392,10 +392,22 @@ def test_local_cluster_and_a_real_scheduler_give_the_serial_table(tmp_path):
             remote = sweep(spec, scheduler=address)
         assert remote.equals(serial)
     finally:
-        for process in processes[::-1]:
-            process.terminate()
-        for process in processes:
-            process.wait(timeout=30)
+        _stop(processes[::-1])
+
+
+def _stop(processes):
+    """Stop dask processes in turn: SIGTERM, and SIGKILL for one still closing after 20 s.
+
+    A worker started without a nanny may sit in its reconnect loop while it closes; that is
+    the cluster's shutdown, not the sweep under test.
+    """
+    for process in processes:
+        process.terminate()
+        try:
+            process.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=20)
 
 
 def test_chunk_files_round_trip_without_importing_pandas(tmp_path):

@@ -319,6 +319,77 @@ def report(
     console.print(f"report: {escape(str(path))}", highlight=False)
 
 
+@app.command("import-urdf")
+def import_urdf(
+    urdf: Annotated[str, typer.Argument(help="The robot's URDF (or .xacro) file.")],
+    base_link: Annotated[str | None, typer.Option(
+        "--base-link", help="The base link (default: base_link, else the URDF's root).",
+    )] = None,
+    reference: Annotated[str, typer.Option(
+        help="Where B goes: axle (the drive axle's midpoint, the wheels' centroid for four) "
+             "or base-link (its origin; omni-3 and mecanum-4 only).",
+    )] = "axle",
+    layout: Annotated[str | None, typer.Option(
+        help="differential, skid-steer-4, omni-3 or mecanum-4 (the first two are inferred).",
+    )] = None,
+    wheel_radius: Annotated[float | None, typer.Option(
+        "--wheel-radius", help="Wheel radius in m, for wheels drawn as meshes.",
+    )] = None,
+    wheel_joints: Annotated[str | None, typer.Option(
+        "--wheel-joints", help="The drive wheels' joints, comma-separated (default: every "
+                               "continuous joint with a horizontal axis on the base).",
+    )] = None,
+    xacro_arg: Annotated[list[str] | None, typer.Option(
+        "--xacro-arg", help="NAME:=VALUE for a xacro file (repeat for several).",
+    )] = None,
+    out: Annotated[str | None, typer.Option(
+        "--out", "-o", help="Write the scenario here (default: standard output).",
+    )] = None,
+) -> None:
+    """Import a URDF robot as a scenario: merged body, wheel layout, each number's source."""
+    import sys
+
+    from wmrsim.io.urdf import load
+
+    try:
+        arguments = {}
+        for item in xacro_arg or []:
+            name, separator, value = item.partition(":=")
+            if not separator or not name:
+                raise ConfigError("--xacro-arg", item, "NAME:=VALUE")
+            arguments[name] = value
+        joints = None if wheel_joints is None else [
+            name.strip() for name in wheel_joints.split(",") if name.strip()]
+        imported = load(urdf, base_link=base_link, reference=reference, layout=layout,
+                        wheel_radius=wheel_radius, wheel_joints=joints,
+                        xacro_args=arguments or None)
+        text = imported.to_yaml()
+        if out is not None:
+            from wmrsim.io.formats import atomic_write, path_kind
+
+            if path_kind(out, "--out", "a scenario file") == "file" and \
+                    Path(out).resolve() == Path(urdf).resolve():
+                raise ConfigError("--out", out, "a file other than the URDF being read")
+            try:
+                with atomic_write(out) as stream:
+                    stream.write(text)
+            except OSError as error:
+                raise _fail_write(OutputError(Path(out), error)) from None
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    for note in imported.warnings:
+        errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
+    if out is None:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    wheels = ", ".join(wheel.joint for wheel in imported.wheels)
+    errors.print(escape(f"{imported.scenario['name']}: {imported.robot.mass:.6g} kg, "
+                        f"I_cz {imported.robot.inertia:.6g} kg m^2, "
+                        f"{imported.layout.name} wheels {wheels}"
+                        + (f"; written to {out}" if out is not None else "")),
+                 highlight=False, soft_wrap=True)
+
+
 @app.command()
 def scenarios(
     export: Annotated[str | None, typer.Option(

@@ -1,0 +1,402 @@
+"""URDF import: the merged body's mass, centre of mass and yaw inertia against hand-computed
+values, the inferred layouts, the warnings for common mistakes, and hostile files."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pytest
+from tests.conftest import invoke
+
+from wmrsim.errors import ConfigError, WmrsimWarning
+from wmrsim.io.scenario import prepare_run
+from wmrsim.urdf import load
+
+HALF_PI = repr(math.pi / 2)
+
+
+def inertial(mass, diag, xyz="0 0 0", rpy="0 0 0"):
+    ixx, iyy, izz = diag
+    return (f'<inertial><origin xyz="{xyz}" rpy="{rpy}"/><mass value="{mass}"/>'
+            f'<inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial>')
+
+
+def link(name, body="", shape=""):
+    return f'<link name="{name}">{body}{shape}</link>'
+
+
+def joint(name, kind, parent, child, xyz="0 0 0", rpy="0 0 0", axis=None):
+    axis_text = f'<axis xyz="{axis}"/>' if axis else ""
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz}" rpy="{rpy}"/>{axis_text}</joint>')
+
+
+def across(mass, radius, length=0.03):
+    """A solid cylinder's moment about a diameter, m (3 r^2 + h^2) / 12 (kg m^2)."""
+    return mass * (3 * radius**2 + length**2) / 12
+
+
+def wheel(name, xyz, radius=0.05, mass=0.5, axis="0 1 0", rpy="0 0 0", parent="base_link"):
+    """A solid-cylinder wheel whose cylinder (and inertia) are turned onto the joint's y axis."""
+    turned = f"-{HALF_PI} 0 0"
+    spin, side = 0.5 * mass * radius**2, across(mass, radius)
+    return (link(name, inertial(mass, (side, side, spin), rpy=turned),
+                 f'<collision><origin rpy="{turned}"/><geometry><cylinder radius="{radius}" '
+                 f'length="0.03"/></geometry></collision>')
+            + joint(f"{name}_joint", "continuous", parent, name, xyz, rpy, axis))
+
+
+def urdf(tmp_path, *parts, name="robot.urdf"):
+    path = tmp_path / name
+    path.write_text('<?xml version="1.0"?>\n<robot name="test_bot">' + "".join(parts)
+                    + "</robot>")
+    return path
+
+
+CHASSIS = link("base_link", inertial(4.0, (0.0333, 0.0567, 0.0833), xyz="0 0 0.05"),
+               '<collision><origin xyz="0 0 0.05"/><geometry><box size="0.4 0.3 0.1"/>'
+               '</geometry></collision>')
+# the battery's tensor is written in a frame rolled by pi/2: its base-frame I_zz is its iyy
+BATTERY = (link("battery", inertial(2.0, (0.001, 0.002, 0.0025), rpy=f"{HALF_PI} 0 0"),
+                '<visual><geometry><box size="0.1 0.08 0.05"/></geometry></visual>')
+           + joint("battery_joint", "fixed", "base_link", "battery", "0.1 0.05 0.08"))
+CASTER = (link("caster", inertial(0.1, (1.6e-5, 1.6e-5, 1.6e-5)),
+               '<collision><geometry><sphere radius="0.02"/></geometry></collision>')
+          + joint("caster_joint", "fixed", "base_link", "caster", "0.15 0 -0.03"))
+
+
+def differential_bot(tmp_path, battery=BATTERY, **wheels):
+    return urdf(tmp_path, link("base_footprint"),
+                joint("footprint_joint", "fixed", "base_footprint", "base_link", "0 0 0.05"),
+                CHASSIS, battery, wheel("left_wheel", "-0.05 0.17 0", **wheels),
+                wheel("right_wheel", "-0.05 -0.17 0", **wheels), CASTER)
+
+
+def test_a_differential_robot_with_a_battery_and_a_caster_merges_by_hand(tmp_path):
+    imported = load(differential_bot(tmp_path))
+    robot, layout = imported.robot, imported.layout
+    # by hand: masses and planar positions in base_link (chassis, battery, wheels, caster)
+    side = 0.5 * (3 * 0.05**2 + 0.03**2) / 12     # a wheel's own yaw moment: about a diameter
+    parts = [(4.0, 0.0, 0.0, 0.0833), (2.0, 0.1, 0.05, 0.002), (0.5, -0.05, 0.17, side),
+             (0.5, -0.05, -0.17, side), (0.1, 0.15, 0.0, 1.6e-5)]
+    mass = 7.1
+    cx, cy = 0.165 / 7.1, 0.1 / 7.1          # (2 * 0.1 - 0.05 + 0.1 * 0.15) / m, 2 * 0.05 / m
+    inertia = sum(own + m * ((x - cx) ** 2 + (y - cy) ** 2) for m, x, y, own in parts)
+    # the same about B first (Steiner once more): I_B - m |c - B|^2
+    about_b = sum(own + m * ((x + 0.05) ** 2 + y**2) for m, x, y, own in parts)
+    assert about_b - mass * ((cx + 0.05) ** 2 + cy**2) == pytest.approx(inertia, rel=1e-12)
+    assert robot.mass == pytest.approx(mass, rel=1e-14)
+    # B is the axle's midpoint, 5 cm behind base_link
+    assert robot.com == pytest.approx((cx + 0.05, cy), rel=1e-12)
+    assert robot.inertia == pytest.approx(inertia, rel=1e-12)
+    assert layout.name == "differential"
+    assert [w.position for w in layout.wheels] == [(0.0, 0.17), (0.0, -0.17)]
+    assert layout.radii.tolist() == [0.05, 0.05]
+    assert layout.inertias == pytest.approx([0.5 * 0.5 * 0.05**2] * 2, rel=1e-12)  # m r^2 / 2
+    assert imported.joint_signs == (1, 1)
+    assert imported.reference.tolist() == [-0.05, 0.0]
+    assert imported.warnings == ()          # a sphere's three equal moments are no placeholder
+    # footprint: the chassis box and the wheels' cylinders about B
+    # (the wheels' cylinders lie along y: half their 3 cm length past the half-track)
+    assert robot.footprint == pytest.approx((2 * 0.25, 2 * (0.17 + 0.015)), rel=1e-12)
+
+
+def test_the_yaml_is_a_runnable_scenario_with_the_same_robot_and_its_sources(tmp_path):
+    # the battery on the centre line: y_bc = 0, so equal torques drive straight (x_bc != 0)
+    central = BATTERY.replace('xyz="0.1 0.05 0.08"', 'xyz="0.1 0 0.08"')
+    imported = load(differential_bot(tmp_path, battery=central))
+    assert imported.robot.com[1] == 0.0
+    text = imported.to_yaml()
+    assert "# kg: the sum over 5 links (base_link 4, battery 2, left_wheel 0.5" in text
+    assert "parallel axis" in text and "only I_zz" in text
+    assert "link 'left_wheel' collision cylinder" in text
+    path = tmp_path / "robot.yaml"
+    path.write_text(text)
+    scenario, run = prepare_run(str(path))
+    assert scenario.robot.mass == imported.robot.mass
+    assert scenario.robot.inertia == imported.robot.inertia
+    assert tuple(scenario.robot.com) == imported.robot.com
+    assert run.model.layout.spin_matrix.tolist() == imported.layout.spin_matrix.tolist()
+    # the placeholder torques push at 0.2 m/s^2 with the wheels' spin inertia counted
+    result = invoke("run", str(path), "--out", str(tmp_path / "run"), "--no-animation",
+                    "--no-figures")
+    assert result.exit_code == 0, result.output
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "run" / "trajectory.csv")))
+    t, u = float(rows[-1]["t"]), float(rows[-1]["u"])
+    spin = 2 * imported.layout.inertias[0] / 0.05**2
+    assert u == pytest.approx(0.2 * 7.1 / (7.1 + spin) * t, rel=1e-9)
+
+
+def test_a_four_wheel_skid_steer_is_inferred_about_the_wheels_centroid(tmp_path):
+    path = urdf(tmp_path, link("base_link", inertial(20.0, (0.3, 0.5, 0.7))),
+                *(wheel(name, xyz, radius=0.1, mass=1.0) for name, xyz in (
+                    ("rl", "-0.15 0.25 0"), ("fr", "0.35 -0.25 0"), ("fl", "0.35 0.25 0"),
+                    ("rr", "-0.15 -0.25 0"))))
+    imported = load(path)
+    assert imported.layout.name == "skid-steer-4"
+    assert [w.joint for w in imported.wheels] == ["fl_joint", "fr_joint", "rr_joint", "rl_joint"]
+    assert imported.scenario["wheels"]["half_wheelbase"] == pytest.approx(0.25, rel=1e-12)
+    assert imported.scenario["wheels"]["half_track"] == pytest.approx(0.25, rel=1e-12)
+    assert imported.reference.tolist() == pytest.approx([0.1, 0.0], abs=1e-15)
+    assert imported.robot.mass == 24.0
+    # chassis at (-0.1, 0) from B; wheels at (+-0.25, +-0.25); own I_zz 0.7 and 4 x 0.0004
+    assert imported.robot.com == pytest.approx((-0.1 * 20 / 24, 0.0), abs=1e-15)
+    cx = -0.1 * 20 / 24
+    expected = 0.7 + 4 * across(1.0, 0.1) + 20 * (-0.1 - cx) ** 2 + 4 * 1.0 * (
+        (0.25 - cx) ** 2 + 0.25**2) / 2 + 4 * 1.0 * ((-0.25 - cx) ** 2 + 0.25**2) / 2
+    assert imported.robot.inertia == pytest.approx(expected, rel=1e-12)
+    assert type(prepare_run(_write(tmp_path, imported))[1].model).__name__ == "SkidSteer"
+
+
+def _write(tmp_path, imported):
+    path = tmp_path / "imported.yaml"
+    path.write_text(imported.to_yaml())
+    return str(path)
+
+
+def test_axes_set_by_a_rounded_rpy_are_warned_about_and_their_sign_kept(tmp_path):
+    # the common style: each wheel joint rolled so that its z axis is the axle; 1.57 for pi/2
+    left = (link("left", inertial(0.5, (0.0004, 0.0004, 0.000625)),
+                 '<collision><geometry><cylinder radius="0.05" length="0.03"/></geometry>'
+                 '</collision>')
+            + joint("left_joint", "continuous", "base_link", "left", "0 0.2 0", "-1.57 0 0",
+                    "0 0 1"))
+    right = (link("right", inertial(0.5, (0.0004, 0.0004, 0.000625)),
+                  '<collision><geometry><cylinder radius="0.05" length="0.03"/></geometry>'
+                  '</collision>')
+             + joint("right_joint", "continuous", "base_link", "right", "0 -0.2 0", "1.57 0 0",
+                     "0 0 1"))
+    with pytest.warns(WmrsimWarning) as caught:
+        imported = load(urdf(tmp_path, link("base_link", inertial(5.0, (0.1, 0.1, 0.2))),
+                             left, right))
+    messages = [str(w.message) for w in caught]
+    assert any("joint 'left_joint' origin rpy: the roll -1.57 is 0.0008 rad from -pi/2" in m
+               for m in messages)
+    assert any("joint 'right_joint': its axis is tilted 0.046 deg out of the ground plane" in m
+               for m in messages)
+    assert imported.layout.name == "differential"
+    # left: R_x(-pi/2) z = +y, positive spin rolls forward; right: R_x(+pi/2) z = -y
+    assert imported.joint_signs == (1, -1)
+    assert "wheel 2 turns against joint 'right_joint''s positive angle" in imported.to_yaml()
+    # the spin inertia about the (projected) axle: izz of the rolled tensor
+    assert imported.layout.inertias == pytest.approx([0.000625] * 2, rel=1e-6)
+
+
+def test_common_inertia_mistakes_are_warned_about_not_fixed(tmp_path):
+    chassis = link("base_link", inertial(5.0, (1e-3, 1e-3, 1e-3)),
+                   '<visual><geometry><box size="0.4 0.3 0.1"/></geometry></visual>')
+    bare = link("lidar", shape='<visual><geometry><cylinder radius="0.04" length="0.05"/>'
+                               '</geometry></visual>') + joint("lidar_joint", "fixed",
+                                                               "base_link", "lidar", "0 0 0.2")
+    zero = link("bumper", inertial(0.3, (0, 0, 0))) + joint("bumper_joint", "fixed",
+                                                           "base_link", "bumper", "0.2 0 0")
+    # written for a cylinder along z, never turned onto the y axle: izz is not the spin moment
+    unturned = (link("left", inertial(0.5, (0.0004, 0.0004, 0.000625)),
+                     '<collision><geometry><cylinder radius="0.05" length="0.03"/></geometry>'
+                     '</collision>')
+                + joint("left_joint", "continuous", "base_link", "left", "0 0.2 0", axis="0 1 0"))
+    impossible = link("mast", inertial(1.0, (0.01, 0.01, 0.05))) + joint(
+        "mast_joint", "fixed", "base_link", "mast", "0 0 0.3")
+    with pytest.warns(WmrsimWarning) as caught:
+        imported = load(urdf(tmp_path, chassis, bare, zero, unturned, impossible,
+                             wheel("right", "0 -0.2 0")))
+    text = "\n".join(str(w.message) for w in caught)
+    assert "link 'base_link': ixx = iyy = izz = 0.001 kg m^2, a placeholder" in text
+    assert "link 'lidar' has geometry but no <inertial>: counted as massless" in text
+    assert "link 'bumper': zero inertia with mass 0.3 kg" in text
+    assert "link 'left': its moment about the wheel axis (0.0004 kg m^2) is not its largest" \
+        in text
+    assert "link 'mast': principal moments 0.01, 0.01, 0.05 kg m^2 break the triangle" in text
+    assert imported.warnings == tuple(str(w.message) for w in caught)
+    assert imported.layout.inertias[0] == pytest.approx(0.0004)  # used as written
+    assert imported.robot.mass == pytest.approx(5 + 0.3 + 0.5 + 1.0 + 0.5)
+
+
+def test_a_swivel_caster_and_a_world_joint_are_not_drive_wheels(tmp_path):
+    swivel = (link("caster_fork", inertial(0.2, (1e-4, 1e-4, 2e-4)))
+              + joint("caster_swivel", "continuous", "base_link", "caster_fork", "0.2 0 -0.02",
+                      axis="0 0 1")
+              + link("caster_wheel", inertial(0.1, (2e-5, 2e-5, 3e-5)))
+              + joint("caster_wheel_joint", "continuous", "caster_fork", "caster_wheel",
+                      "-0.02 0 -0.02", axis="0 1 0"))
+    world = link("world") + joint("world_joint", "floating", "world", "base_link")
+    imported = load(urdf(tmp_path, world, link("base_link", inertial(3.0, (0.1, 0.1, 0.15))),
+                         wheel("left_wheel", "0 0.15 0"), wheel("right_wheel", "0 -0.15 0"),
+                         swivel))
+    assert [w.joint for w in imported.wheels] == ["left_wheel_joint", "right_wheel_joint"]
+    assert imported.robot.mass == pytest.approx(3.0 + 1.0 + 0.3)
+    assert imported.robot.com == pytest.approx(((0.2 * 0.2 + 0.1 * 0.18) / 4.3, 0.0), abs=1e-15)
+    assert "caster_swivel" in imported.notes["casters"]
+    assert "world" in imported.notes["detached"]
+
+
+def test_holonomic_layouts_are_named_and_can_keep_b_at_the_base_link(tmp_path):
+    corners = [("fl", "0.3 0.25 0"), ("fr", "0.3 -0.15 0"), ("rr", "-0.1 -0.15 0"),
+               ("rl", "-0.1 0.25 0")]
+    path = urdf(tmp_path, link("base_link", inertial(10.0, (0.1, 0.1, 0.2))),
+                *(wheel(name, xyz) for name, xyz in corners))
+    with pytest.raises(ConfigError, match="only two coaxial wheels .* or four in two coaxial") \
+            as refused:
+        load(path, layout=None, wheel_joints=["fl_joint", "fr_joint", "rr_joint"])
+    assert "fl_joint at (0.3, 0.25) m" in str(refused.value)
+    centred = load(path, layout="mecanum-4")
+    assert centred.layout.name == "mecanum-4" and centred.reference.tolist() == [0.1, 0.05]
+    kept = load(path, layout="mecanum-4", reference="base-link")
+    assert kept.layout.name == "custom" and kept.reference.tolist() == [0.0, 0.0]
+    # the same wheels, moved by B's offset: H differs only in the yaw column
+    shift = np.array([0.1, 0.05])
+    for a, b in zip(kept.layout.wheels, centred.layout.wheels, strict=True):
+        assert np.allclose(a.position, np.array(b.position) + shift)
+        assert (a.beta, a.gamma, a.kind) == (b.beta, b.gamma, b.kind)
+    # from the base link: the chassis at its origin, the wheels' 2 kg at their centroid
+    assert kept.robot.com == pytest.approx((2 * 0.1 / 12, 2 * 0.05 / 12), rel=1e-12)
+    assert centred.robot.com == pytest.approx((2 * 0.1 / 12 - 0.1, 2 * 0.05 / 12 - 0.05),
+                                              rel=1e-12)
+    prepare_run(_write(tmp_path, kept))
+    with pytest.raises(ConfigError, match="reference: got 'base-link'; expected axle: the "
+                                          "differential model"):
+        load(differential_bot(tmp_path), reference="base-link")
+
+
+def test_omni_3_is_fitted_from_three_wheels_120_degrees_apart(tmp_path):
+    parts = []
+    for k, turn in enumerate((math.pi / 2, math.pi / 2, -math.pi / 2)):
+        a = 2 * math.pi * k / 3
+        # the joint frame turned by a + pi/2: its y axle points at the centre, so a positive
+        # angle rolls along the counter-clockwise tangent; by a - pi/2 the other way
+        parts.append(wheel(f"w{k}", f"{0.2 * math.cos(a)!r} {0.2 * math.sin(a)!r} 0",
+                           rpy=f"0 0 {a + turn!r}"))
+    imported = load(urdf(tmp_path, link("base_link", inertial(6.0, (0.1, 0.1, 0.12))), *parts),
+                    layout="omni-3")
+    assert imported.layout.name == "omni-3"
+    assert imported.scenario["wheels"]["radius"] == pytest.approx(0.2, rel=1e-12)
+    assert imported.joint_signs == (1, 1, -1)
+
+
+def test_xacro_is_expanded_when_the_package_is_there_and_explained_when_not(tmp_path,
+                                                                            monkeypatch):
+    pytest.importorskip("xacro", reason="xacro (pip install xacro) expands .xacro files")
+    text = ('<?xml version="1.0"?><robot name="x" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+            '<xacro:property name="r" value="0.05"/><xacro:arg name="track" default="0.2"/>'
+            + CHASSIS + wheel("left", "0 $(arg track) 0").replace('radius="0.05"',
+                                                                   'radius="${r}"')
+            + wheel("right", "0 -$(arg track) 0") + "</robot>")
+    really = tmp_path / "robot.urdf"
+    really.write_text(text)
+    with pytest.warns(WmrsimWarning, match="robot.urdf is xacro, not plain URDF: expanded"):
+        imported = load(really, xacro_args={"track": "0.25"})
+    assert imported.scenario["wheels"]["half_track"] == pytest.approx(0.25)
+    monkeypatch.setitem(sys.modules, "xacro", None)
+    with pytest.raises(ConfigError, match="xacro package is not installed: pip install xacro"):
+        load(really)
+
+
+HOSTILE = [
+    ("<robot name='x'><link name='a'/>", "well-formed XML"),
+    ('<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>'
+     '<robot name="&b;"><link name="a"/></robot>', "without a DOCTYPE or entities"),
+    ("<sdf><model/></sdf>", "a <robot> root element, not <sdf>"),
+    ("<robot name='x'></robot>", "a URDF with links"),
+    ("<robot name='x'><link name='a'/><link name='a'/></robot>", "unique link names"),
+    ("<robot name='x'><link name='base_link'><inertial><mass value='nan'/></inertial></link>"
+     "</robot>", "inertial/mass value: got 'nan'; expected 1 number (kg), finite"),
+    ("<robot name='x'><link name='base_link'><inertial><mass value='-2'/></inertial></link>"
+     "</robot>", "a mass >= 0 kg"),
+    ("<robot name='x'><link name='base_link'/><link name='w'/>"
+     "<joint name='j' type='continuous'><parent link='base_link'/><child link='w'/>"
+     "<origin xyz='a b c'/></joint></robot>", "joint 'j' origin xyz: got 'a b c'; expected 3"),
+    ("<robot name='x'><link name='base_link'/>"
+     "<joint name='j' type='fixed'><parent link='base_link'/><child link='ghost'/></joint>"
+     "</robot>", "joint 'j' child: got 'ghost'; expected the name of a link"),
+    ("<robot name='x'><link name='base_link'/><link name='a'/><link name='b'/>"
+     "<joint name='j1' type='fixed'><parent link='base_link'/><child link='b'/></joint>"
+     "<joint name='j2' type='fixed'><parent link='a'/><child link='b'/></joint></robot>",
+     "a URDF is a tree"),
+    ("<robot name='x'><link name='base_link'/><link name='a'/>"
+     "<joint name='j' type='hinge'><parent link='base_link'/><child link='a'/></joint>"
+     "</robot>", "joint 'j' type: got 'hinge'; expected one of fixed"),
+    ("<robot name='x'><link name='base_link'/><link name='a'/>"
+     "<joint name='j' type='continuous'><parent link='base_link'/><child link='a'/>"
+     "<axis xyz='0 0 0'/></joint></robot>", "a non-zero axis direction"),
+    ("<robot name='x'><link name='base_link'><inertial><mass value='1'/>"
+     "<inertia ixx='1' ixy='0' ixz='0' iyy='-1' iyz='0' izz='1'/></inertial></link></robot>",
+     "a positive semi-definite inertia tensor"),
+    ("<robot name='x'><link name='base_link'><inertial><mass value='1'/>"
+     "<inertia ixx='1' ixy='0' ixz='0' iyy='1' iyz='0' izz='1'/></inertial></link></robot>",
+     "wheels: got no drive wheels"),
+]
+
+
+@pytest.mark.parametrize(("text", "expected"), HOSTILE)
+def test_broken_files_are_refused_naming_the_element(tmp_path, text, expected):
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=None) as refused:
+        load(path)
+    assert expected in str(refused.value)
+
+
+def test_bad_bytes_sizes_and_options_are_refused(tmp_path, monkeypatch):
+    from wmrsim.io import urdf as module
+
+    path = tmp_path / "latin.urdf"
+    path.write_bytes(b'<?xml version="1.0" encoding="utf-8"?><robot name="caf\xe9"></robot>')
+    with pytest.raises(ConfigError, match="well-formed XML"):
+        load(path)
+    good = differential_bot(tmp_path)
+    monkeypatch.setattr(module, "MAX_URDF_BYTES", 100)
+    with pytest.raises(ConfigError, match="a URDF of at most 100 bytes"):
+        load(good)
+    monkeypatch.undo()
+    for kwargs, expected in [
+        ({"reference": "centre"}, "reference: got 'centre'; expected one of axle, base-link"),
+        ({"layout": "tricycle"}, "layout: got 'tricycle'"),
+        ({"wheel_radius": -1.0}, "wheel_radius"),
+        ({"wheel_radius": float("nan")}, "wheel_radius"),
+        ({"base_link": "chassis"}, "base_link: got 'chassis'; expected a link of this URDF, "
+                                   "e.g. base_footprint, base_link"),
+        ({"wheel_joints": ["battery_joint"]}, "continuous joints of this URDF: left_wheel_joint"),
+        ({"wheel_joints": "left_wheel_joint"}, "a list of joint names"),
+        ({"layout": "omni-3"}, "a layout of 2 wheels (omni-3 has 3)"),
+    ]:
+        with pytest.raises(ConfigError) as refused:
+            load(good, **kwargs)
+        assert expected in str(refused.value), (kwargs, str(refused.value))
+
+
+def test_mesh_wheels_need_a_radius_and_take_one(tmp_path):
+    mesh = '<visual><geometry><mesh filename="package://bot/wheel.stl"/></geometry></visual>'
+    parts = [link("base_link", inertial(3.0, (0.1, 0.1, 0.15)))]
+    for name, y in (("left", 0.15), ("right", -0.15)):
+        parts.append(link(name, inertial(0.4, (0.0002, 0.0003, 0.0002)), mesh)
+                     + joint(f"{name}_joint", "continuous", "base_link", name, f"0 {y} 0",
+                             axis="0 1 0"))
+    path = urdf(tmp_path, *parts)
+    with pytest.raises(ConfigError, match="no cylinder or sphere; give --wheel-radius"):
+        load(path)
+    imported = load(path, wheel_radius=0.07)
+    assert imported.layout.radii.tolist() == [0.07, 0.07]
+    assert "--wheel-radius" in imported.notes["wheels.wheel_radius"]
+
+
+def test_the_command_writes_yaml_on_stdout_and_messages_on_stderr(tmp_path):
+    path = differential_bot(tmp_path)
+    result = invoke("import-urdf", str(path))
+    assert result.exit_code == 0, result.output
+    assert result.stdout.startswith("# wmrsim ") and "layout: \"differential\"" in result.stdout
+    assert "test_bot: 7.1 kg" in result.stderr and "test_bot: 7.1 kg" not in result.stdout
+    out = tmp_path / "robot.yaml"
+    assert invoke("import-urdf", str(path), "--out", str(out)).exit_code == 0
+    assert out.read_text() == result.stdout
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot")
+    refused = invoke("import-urdf", str(bad), "--out", str(out))
+    assert refused.exit_code == 2 and "well-formed XML" in refused.stderr
+    assert out.read_text() == result.stdout          # nothing written is lost
+    same = invoke("import-urdf", str(path), "--out", str(path))
+    assert same.exit_code == 2 and "a file other than the URDF" in same.stderr
+    assert invoke("import-urdf", str(path), "--xacro-arg", "nonsense").exit_code == 2
