@@ -21,7 +21,7 @@ LAYERS = ("base", "physics", "sim", "control", "io", "viz", "studies", "commands
 #: Modules outside the layer subpackages.
 TOP_LEVEL = {"wmrsim.errors": "base", "wmrsim.validation": "base", "wmrsim._jit": "base",
              "wmrsim._version": "base", "wmrsim.cli": "cli", "wmrsim.__main__": "cli",
-             "wmrsim": "api", "wmrsim._compat": "api"}
+             "wmrsim": "api", "wmrsim._compat": "api", "wmrsim.urdf": "api"}
 #: Convenience methods of lower layers that hand their work to the file formats, imported
 #: inside the method (as pandas' DataFrame.to_csv does): the one way down-to-up, by name.
 CONVENIENCES = {

@@ -11,6 +11,8 @@ The schema (every key optional; defaults are the lecture's)::
       footprint: [0.6, 0.4]        # m, length and width (drawing only)
     friction:
       viscous: 0.0                 # N s/m: a number or [b_u, b_v, b_r]
+      coulomb: 0.0                 # N: a number or [c_u N, c_v N, c_r N m], -c tanh(zeta/eps)
+      smoothing: 0.01              # eps, m/s (rad/s for r): the width of the smooth sign
     initial:
       pose: [0.0, 0.0, 0.0]        # x m, y m, psi rad (or "45 deg")
       velocity: [0.0, 0.0, 0.0]    # u m/s, v m/s, r rad/s (or "10 deg/s")
@@ -76,6 +78,7 @@ from wmrsim.io.scenario_types import (
     Angles,
     AngularRates,
     Com,
+    Coulomb,
     Footprint,
     Number,
     Numbers,
@@ -87,7 +90,13 @@ from wmrsim.io.scenario_types import (
     Viscous,
 )
 from wmrsim.physics.drivetrain import DCMotor, motors_for
-from wmrsim.physics.robot import LECTURE_FOOTPRINT, LECTURE_INERTIA, LECTURE_MASS, Robot
+from wmrsim.physics.robot import (
+    COULOMB_SMOOTHING,
+    LECTURE_FOOTPRINT,
+    LECTURE_INERTIA,
+    LECTURE_MASS,
+    Robot,
+)
 from wmrsim.physics.skid_steer import SkidFriction, check_skid_steer_layout
 from wmrsim.physics.wheels import MAX_WHEELS, WheelLayout, layout_from, preset, wheel_columns
 from wmrsim.sim.drives import Torques, TorqueSource
@@ -130,6 +139,8 @@ class RobotSection(_Section):
 
 class FrictionSection(_Section):
     viscous: Viscous = 0.0
+    coulomb: Coulomb = 0.0
+    smoothing: Number = COULOMB_SMOOTHING
 
 
 class InitialSection(_Section):
@@ -710,10 +721,12 @@ def build_robot(scenario: Scenario) -> Robot:
     """
     section = scenario.robot
     try:
+        friction = scenario.friction
         return Robot(section.mass, section.inertia, tuple(section.com), tuple(section.footprint),
-                     scenario.friction.viscous)
+                     friction.viscous, coulomb=friction.coulomb, smoothing=friction.smoothing)
     except ConfigError as error:
-        raise error.under("friction" if error.path.split("[")[0] == "viscous" else "robot") \
+        key = error.path.split("[")[0]
+        raise error.under("friction" if key in ("viscous", "coulomb", "smoothing") else "robot") \
             from None
 
 

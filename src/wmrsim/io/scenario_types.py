@@ -151,6 +151,8 @@ Velocity = Annotated[tuple[Number, Number, AngularRate],
 #: Viscous friction: one coefficient or ``[b_u, b_v, b_r]``.
 Viscous = Annotated[Any, BeforeValidator(number_or_numbers(
     3, "[b_u, b_v, b_r] (N s/m, N s/m, N m s/rad)"))]
+#: Coulomb friction levels: one for every component or ``[c_u N, c_v N, c_r N m]``.
+Coulomb = Annotated[Any, BeforeValidator(number_or_numbers(3, "[c_u, c_v, c_r] (N, N, N m)"))]
 Gain = Annotated[Any, BeforeValidator(gain)]
 #: Saturation limits: one for every component or ``[F_x N, F_y N, M_z N m]``.
 PerWheel = Annotated[Any, BeforeValidator(number_or_list("one for every wheel or one per wheel"))]

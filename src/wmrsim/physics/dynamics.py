@@ -8,7 +8,10 @@ Body frame (SPEC, lecture eq. 2)::
          [ 0,       m,        m x_bc                   ],
          [-m y_bc,  m x_bc,   I_cz + m (x_bc^2 + y_bc^2)]]
     n(zeta) = [-m r (v + x_bc r), m r (u - y_bc r), m r (x_bc u + y_bc v)]
-    tau_friction = -B zeta,  B = diag(b_u, b_v, b_r)
+    tau_friction = -B zeta - c tanh(zeta / eps),  B = diag(b_u, b_v, b_r)
+
+(the Coulomb levels ``c = (c_u, c_v, c_r)`` in N, N, N m with a smooth sign of
+width ``eps``; zero unless the robot has them).
 
 Inertial frame, with ``zeta = J^T eta_dot``::
 
@@ -126,8 +129,31 @@ def coriolis_vector(robot: Robot, zeta: ArrayLike) -> np.ndarray:
 
 
 def friction_wrench(robot: Robot, zeta: ArrayLike) -> np.ndarray:
-    """Viscous friction ``tau_friction = -B zeta`` at B, body axes (N, N, N m)."""
-    return -three_vectors("zeta", zeta, _ZETA) * np.asarray(_robot(robot).viscous)
+    """Friction at B, body axes (N, N, N m): viscous ``-B zeta`` plus the smooth Coulomb
+    term ``-c tanh(zeta / eps)`` (:func:`coulomb_wrench`)."""
+    robot = _robot(robot)
+    zeta = three_vectors("zeta", zeta, _ZETA)
+    viscous = -zeta * np.asarray(robot.viscous)
+    return viscous + coulomb_wrench(robot, zeta) if robot.has_coulomb else viscous
+
+
+def coulomb_wrench(robot: Robot, zeta: ArrayLike) -> np.ndarray:
+    """Smooth Coulomb friction ``-c tanh(zeta / eps)`` at B (N, N, N m), ``c`` the robot's
+    ``coulomb`` levels and ``eps`` its ``smoothing`` (m/s; rad/s for r)."""
+    robot = _robot(robot)
+    c = robot.coulomb
+    return np.stack(equations.coulomb_friction(c[0], c[1], c[2], 1.0 / robot.smoothing,
+                                               *_components("zeta", zeta, _ZETA)), -1)
+
+
+def coulomb_jacobian(robot: Robot, zeta: ArrayLike) -> np.ndarray:
+    """``d(c tanh(zeta / eps))/d zeta = diag(c / eps / cosh^2(zeta / eps))`` (3 x 3): the
+    Coulomb term's share of the friction's derivative (minus the Jacobian of
+    :func:`coulomb_wrench`)."""
+    robot = _robot(robot)
+    zeta = finite_vector("zeta", zeta, 3, _ZETA)
+    return np.diag(np.asarray(robot.coulomb) / robot.smoothing
+                   / np.cosh(np.minimum(np.abs(zeta) / robot.smoothing, 350.0)) ** 2)
 
 
 def forward_dynamics(robot: Robot, zeta: ArrayLike, tau: ArrayLike) -> np.ndarray:
@@ -152,6 +178,9 @@ def forward_dynamics(robot: Robot, zeta: ArrayLike, tau: ArrayLike) -> np.ndarra
         raise ConfigError("tau", Text(f"{np.size(f_x)} wrenches"),
                           f"one wrench, or one per velocity ({np.size(u)})")
     p = parameter_vector(robot)
+    if _robot(robot).has_coulomb:  # (the parameter vector holds the viscous terms only)
+        c_u, c_v, c_r = coulomb_wrench(robot, np.stack(np.broadcast_arrays(u, v, r), -1)).T
+        f_x, f_y, m_z = f_x + c_u, f_y + c_v, m_z + c_r
     return np.stack(equations.body_acceleration(p, u, v, r, f_x, f_y, m_z), -1)
 
 
@@ -261,9 +290,9 @@ def coriolis_jacobian(robot: Robot, zeta: ArrayLike) -> np.ndarray:
 
 
 def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -> np.ndarray | None:
-    """Body velocity at which a constant wrench is balanced: ``tau = n(zeta) + B zeta``.
+    """Body velocity at which a constant wrench is balanced: ``tau = n(zeta) - tau_friction``.
 
-    Newton's method with the exact Jacobian ``dn/dzeta + B``
+    Newton's method with the exact Jacobian ``dn/dzeta + B`` (plus the Coulomb term's)
     (:func:`coriolis_jacobian`) from ``guess`` (default ``B^-1 tau``); a
     3 x 3 system converges in a few iterations, and this avoids importing
     :mod:`scipy.optimize` (half a second) for every command-line run.
@@ -281,7 +310,8 @@ def steady_state(robot: Robot, tau: ArrayLike, guess: ArrayLike | None = None) -
     return balance_velocity(
         lambda z: coriolis_vector(robot, z) - friction_wrench(robot, z) - tau, zeta,
         1.0 + float(np.abs(tau).max()),
-        jacobian=lambda z: coriolis_jacobian(robot, z) + robot.damping_matrix, tolerance=1e-13)
+        jacobian=lambda z: coriolis_jacobian(robot, z) + robot.damping_matrix
+        + coulomb_jacobian(robot, z), tolerance=1e-13)
 
 
 def balance_velocity(residual: Callable[[np.ndarray], np.ndarray], guess: ArrayLike,
@@ -296,11 +326,12 @@ def balance_velocity(residual: Callable[[np.ndarray], np.ndarray], guess: ArrayL
     scale`` (``scale`` in N). Returns None when the iteration does not converge.
     """
     zeta = np.array(guess, dtype=float)
-    for _ in range(60):
-        value = residual(zeta)
+    value = residual(zeta)
+    for _ in range(100):
         if not np.all(np.isfinite(value)):
             return None
-        if np.abs(value).max() <= tolerance * scale:
+        size = float(np.abs(value).max())
+        if size <= tolerance * scale:
             return zeta
         if jacobian is not None:
             slope = jacobian(zeta)
@@ -310,9 +341,18 @@ def balance_velocity(residual: Callable[[np.ndarray], np.ndarray], guess: ArrayL
                 (residual(zeta + step * e) - residual(zeta - step * e)) / (2.0 * step)
                 for step, e in zip(steps, np.eye(zeta.size), strict=True)])
         try:
-            zeta = zeta - np.linalg.solve(slope, value)
+            step = np.linalg.solve(slope, value)
         except np.linalg.LinAlgError:
             return None
+        # halve the step until the residual shrinks: a steep smooth sign (Coulomb friction,
+        # tyres) sends a full Newton step far past the balance
+        for _ in range(40):
+            trial = zeta - step
+            trial_value = residual(trial)
+            if np.all(np.isfinite(trial_value)) and np.abs(trial_value).max() < size:
+                break
+            step = 0.5 * step
+        zeta, value = trial, trial_value
         if not np.all(np.isfinite(zeta)):
             return None
     return None

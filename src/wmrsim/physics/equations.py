@@ -233,6 +233,18 @@ def coriolis(m, x_bc, y_bc, u, v, r):
 
 
 @jitable
+def coulomb_friction(c_u, c_v, c_r, inv_smoothing, u, v, r):
+    """Smooth Coulomb friction at B, ``-c tanh(zeta / eps)`` (N, N, N m).
+
+    ``c = (c_u, c_v, c_r)`` are the friction levels (N, N, N m) and
+    ``inv_smoothing = 1 / eps`` (s/m; s/rad for r): the sign of the velocity,
+    smoothed over ``|zeta| < eps`` so that the equations stay differentiable.
+    """
+    return (-c_u * np.tanh(u * inv_smoothing), -c_v * np.tanh(v * inv_smoothing),
+            -c_r * np.tanh(r * inv_smoothing))
+
+
+@jitable
 def tyre_forces(k_long, k_lat, x_i, y_i, inv_smoothing, u, v, r):
     """Rolling resistance and lateral friction of a tyre at ``(x_i, y_i)`` (N, body axes).
 

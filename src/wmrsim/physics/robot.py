@@ -29,6 +29,10 @@ GRAVITY = 9.81
 #: Units of the mass, inertia and viscous coefficients, in every message that judges them.
 MASS_UNIT, INERTIA_UNIT = "kg", "kg m^2"
 VISCOUS_UNIT = "N s/m; N m s/rad for b_r"
+COULOMB_UNIT = "N; N m for c_r"
+#: The default smoothing of the Coulomb friction's sign, ``eps`` in ``tanh(zeta / eps)``
+#: (m/s for u and v, rad/s for r): within 1 cm/s the friction force is a steep ramp.
+COULOMB_SMOOTHING = 0.01
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,15 @@ class Robot:
         wheel and rotor inertias (:func:`wmrsim.physics.drivetrain.drive_inertia`);
         None (the default, and what an all-zero matrix becomes) for a body
         alone. It changes only the mass matrix: ``n(zeta)`` stays the body's.
+    coulomb : float or (float, float, float)
+        Coulomb (dry) friction levels ``c = (c_u, c_v, c_r)`` (N, N, N m): the body
+        feels ``-c * tanh(zeta / eps)`` beside the viscous term, a smooth sign
+        (SPEC, "Body-frame equation of motion"). A scalar applies to all three.
+    smoothing : float
+        ``eps`` of that smooth sign (m/s for u and v, rad/s for r), > 0: below
+        ``eps`` the friction ramps through zero instead of jumping, which keeps
+        the equations smooth; its slope there, ``c / eps``, acts like a
+        viscous coefficient in the step-size limits.
 
     Examples
     --------
@@ -71,6 +84,8 @@ class Robot:
     footprint: tuple[float, float] = LECTURE_FOOTPRINT
     viscous: tuple[float, float, float] | float = field(default=(0.0, 0.0, 0.0))
     drive_inertia: tuple[tuple[float, float, float], ...] | None = None
+    coulomb: tuple[float, float, float] | float = field(default=(0.0, 0.0, 0.0))
+    smoothing: float = COULOMB_SMOOTHING
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -82,6 +97,9 @@ class Robot:
             raise ConfigError("footprint", footprint.tolist(), "two positive lengths in m")
         set_(self, "footprint", tuple(footprint.tolist()))
         set_(self, "viscous", _viscous_triple(self.viscous))
+        set_(self, "coulomb", _coulomb_triple(self.coulomb))
+        set_(self, "smoothing", positive_number("smoothing", self.smoothing,
+                                                "m/s (rad/s for r)"))
         check_mass_matrix(self.mass, self.inertia, *self.com)
         set_(self, "drive_inertia", _drive_inertia(self.drive_inertia))
 
@@ -102,8 +120,19 @@ class Robot:
 
     @property
     def has_friction(self) -> bool:
-        """True when any viscous coefficient is non-zero."""
-        return any(b != 0.0 for b in self.viscous)
+        """True when any viscous or Coulomb coefficient is non-zero."""
+        return any(b != 0.0 for b in self.viscous) or self.has_coulomb
+
+    @property
+    def has_coulomb(self) -> bool:
+        """True when any Coulomb friction level is non-zero."""
+        return any(c != 0.0 for c in self.coulomb)
+
+    @property
+    def coulomb_slope(self) -> np.ndarray:
+        """``diag(c / eps)``: the Coulomb friction's steepest slope (at rest), which limits
+        explicit steps as a viscous coefficient does (N s/m; N m s/rad for r)."""
+        return np.diag(np.asarray(self.coulomb) / self.smoothing)
 
 
 def check_mass_matrix(m: float, i_cz: float, x_bc: float, y_bc: float) -> None:
@@ -153,8 +182,18 @@ def _drive_inertia(value: object) -> tuple[tuple[float, float, float], ...] | No
 
 def _viscous_triple(value: float | Sequence[float]) -> tuple[float, float, float]:
     """Normalise a scalar or 3-vector viscous coefficient to ``(b_u, b_v, b_r)``."""
+    return _friction_triple("viscous", value, "[b_u, b_v, b_r]", VISCOUS_UNIT)
+
+
+def _coulomb_triple(value: float | Sequence[float]) -> tuple[float, float, float]:
+    """Normalise a scalar or 3-vector Coulomb level to ``(c_u, c_v, c_r)``."""
+    return _friction_triple("coulomb", value, "[c_u, c_v, c_r]", COULOMB_UNIT)
+
+
+def _friction_triple(name: str, value: float | Sequence[float], what: str,
+                     unit: str) -> tuple[float, float, float]:
     if np.ndim(value) == 0:
-        b = nonnegative_number("viscous", value, VISCOUS_UNIT)
+        b = nonnegative_number(name, value, unit)
         return (b, b, b)
-    triple = finite_vector("viscous", value, 3, "[b_u, b_v, b_r]")
-    return tuple(nonnegative_numbers("viscous", triple, VISCOUS_UNIT).tolist())
+    triple = finite_vector(name, value, 3, what)
+    return tuple(nonnegative_numbers(name, triple, unit).tolist())

@@ -145,6 +145,11 @@ class RobotBatch:
         if not isinstance(robots, list) or len(robots) == 0 \
                 or not all(isinstance(robot, Robot) for robot in robots):
             raise ConfigError("robots", type(robots).__name__, "a non-empty list of wmrsim.Robot")
+        for index, robot in enumerate(robots):
+            if robot.has_coulomb:
+                raise ConfigError(f"robots[{index}].coulomb", list(robot.coulomb), "no Coulomb "
+                                  "friction in a batch (the compiled kernels hold viscous "
+                                  "friction only): simulate such robots one by one")
         drive = None
         if any(robot.drive_inertia is not None for robot in robots):
             drive = np.array([np.zeros((3, 3)) if robot.drive_inertia is None

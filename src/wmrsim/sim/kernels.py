@@ -112,14 +112,8 @@ def wide_vectors() -> bool:
     from numba.core import config, registry
     from numba.core.codegen import get_host_cpu_features
 
-    features = get_host_cpu_features()
-    if "+avx512f" not in features.split(","):
-        return False
-    if config.CPU_FEATURES is not None or config.CPU_NAME is not None:
-        return "-prefer-256-bit" in (config.CPU_FEATURES or "")
-    started = "_toplevel_target_context" in vars(registry.cpu_target)  # codegen made already
     asked = os.environ.get(VECTOR_WIDTH_VARIABLE, "").strip()
-    if asked not in ("", "256", "512"):
+    if asked not in ("", "256", "512"):  # said on every CPU, with AVX-512 or without
         import warnings
 
         from wmrsim.errors import WmrsimWarning
@@ -127,6 +121,12 @@ def wide_vectors() -> bool:
         warnings.warn(f"{VECTOR_WIDTH_VARIABLE}={asked!r} is neither 256 nor 512: ignored "
                       "(set 256 to keep LLVM's choice of vector width, 512 or nothing for "
                       "512-bit vectors where the CPU has them)", WmrsimWarning, stacklevel=2)
+    features = get_host_cpu_features()
+    if "+avx512f" not in features.split(","):
+        return False
+    if config.CPU_FEATURES is not None or config.CPU_NAME is not None:
+        return "-prefer-256-bit" in (config.CPU_FEATURES or "")
+    started = "_toplevel_target_context" in vars(registry.cpu_target)  # codegen made already
     if asked == "256" or started:
         return False
     config.CPU_FEATURES = features + ",-prefer-256-bit"

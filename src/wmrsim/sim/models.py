@@ -39,6 +39,7 @@ from wmrsim.physics.differential import (
     lateral_force,
     reduced_acceleration,
     reduced_damping,
+    reduced_mass_matrix,
     reduced_parameter_vector,
 )
 from wmrsim.physics.drivetrain import with_drive_train
@@ -164,6 +165,38 @@ class SimulationOptions:
 def _fastest_decay(stiff: np.ndarray) -> float:
     """Largest decay rate (1/s) of the linear damping ``x_dot = A x``: ``max Re eig(-A)``."""
     return float(np.max(np.linalg.eigvals(-stiff).real))
+
+
+#: The Coulomb friction of a robot without it.
+NO_COULOMB = (0.0, 0.0, 0.0)
+#: Why the compiled kernels refuse a robot with Coulomb friction.
+COULOMB_REFUSAL = "Coulomb friction (the compiled kernels hold viscous friction only)"
+
+
+def coulomb_terms(robot: Robot) -> Callable[[float, float, float], tuple[float, float, float]]:
+    """``(u, v, r) -> -c tanh(zeta / eps)`` (N, N, N m) for the scalar right-hand sides:
+    :func:`~wmrsim.physics.equations.coulomb_friction` with the robot's levels, or zeros."""
+    if not robot.has_coulomb:
+        return lambda u, v, r: NO_COULOMB
+    c_u, c_v, c_r = robot.coulomb
+    inverse = 1.0 / robot.smoothing
+
+    def coulomb(u: float, v: float, r: float) -> tuple[float, float, float]:
+        f_u, f_v, f_r = equations.coulomb_friction(c_u, c_v, c_r, inverse, u, v, r)
+        return float(f_u), float(f_v), float(f_r)
+
+    return coulomb
+
+
+def coulomb_notes(options: SimulationOptions, damping: np.ndarray, slope: np.ndarray
+                  ) -> list[str]:
+    """A note when ``dt`` is large for the Coulomb friction's slope at rest, ``slope``
+    (``-D^-1 c / eps`` on the model's velocities, 1/s), which the implicit damping does not
+    cover: alone with ``implicit_damping``, else with the linear ``damping``."""
+    stiff = slope if options.implicit_damping else damping + slope
+    return _stability_notes(options, stiff, "the decay rate with the Coulomb friction's slope "
+                            "at rest (c / smoothing)", "a larger friction.smoothing, or method "
+                            "radau")
 
 
 def _stability_notes(options: SimulationOptions, stiff: np.ndarray | None, what: str,
@@ -473,6 +506,7 @@ class RigidBody(Model):
         robot, source = self.robot, self.states()
         evaluate, _ = self._evaluator()
         p, b = parameter_vector(robot), robot.viscous
+        coulomb = coulomb_terms(robot)
         k = 0 if source is None else source.size
 
         def position_rate(x: np.ndarray) -> np.ndarray:
@@ -485,20 +519,25 @@ class RigidBody(Model):
                 tau = wrench(t, x[:3], x[3:6])
                 _, _, psi, u, v, r = x[:6].tolist()
                 f_x, f_y, m_z = float(tau[0]), float(tau[1]), float(tau[2])
+                c_u, c_v, c_r = coulomb(u, v, r)
                 return np.array((*equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
-                                                       f_x, f_y, m_z),
+                                                       f_x + c_u, f_y + c_v, m_z + c_r),
                                  f_x * u + f_y * v + m_z * r,
-                                 -(b[0] * u * u + b[1] * v * v + b[2] * r * r)))
+                                 c_u * u + c_v * v + c_r * r
+                                 - (b[0] * u * u + b[1] * v * v + b[2] * r * r)))
         else:
             def rhs(t: float, x: np.ndarray) -> np.ndarray:
                 eta, zeta, s = x[:3], x[3:6], x[6:6 + k]
                 tau, powers = evaluate(t, eta, zeta, s)
                 _, _, psi, u, v, r = x[:6].tolist()
+                c_u, c_v, c_r = coulomb(u, v, r)
                 body = equations.body_rates(p, math.cos(psi), math.sin(psi), u, v, r,
-                                            float(tau[0]), float(tau[1]), float(tau[2]))
-                viscous = -(b[0] * u * u + b[1] * v * v + b[2] * r * r)
+                                            float(tau[0]) + c_u, float(tau[1]) + c_v,
+                                            float(tau[2]) + c_r)
+                friction = c_u * u + c_v * v + c_r * r - (b[0] * u * u + b[1] * v * v
+                                                          + b[2] * r * r)
                 own = source.rate(t, eta, zeta, s) if k else NO_STATE
-                return np.concatenate([body, own, powers[:1], [viscous], powers[1:]])
+                return np.concatenate([body, own, powers[:1], [friction], powers[1:]])
 
         return OdeProblem(rhs, 3, position_rate, self._stiff(self.friction_block()),
                           self._state_names(BODY_STATES), len(self.work_names()))
@@ -552,7 +591,6 @@ class RigidBody(Model):
         J tau_f), s_dot, P]`` (``s`` and ``W`` as in :meth:`body_frame_problem`)."""
         robot, source = self.robot, self.states()
         evaluate, _ = self._evaluator()
-        b = np.asarray(robot.viscous)
         k = 0 if source is None else source.size
 
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
@@ -562,8 +600,8 @@ class RigidBody(Model):
             eta_ddot = inertial_forward_dynamics(robot, eta, eta_dot,
                                                  inertial_wrench(eta[2], tau))
             own = source.rate(t, eta, zeta, s) if k else NO_STATE
-            return np.concatenate([eta_dot, eta_ddot, own, powers[:1], [-(b @ zeta**2)],
-                                   powers[1:]])
+            return np.concatenate([eta_dot, eta_ddot, own, powers[:1],
+                                   [friction_wrench(robot, zeta) @ zeta], powers[1:]])
 
         return OdeProblem(rhs, 3, lambda x: x[3:6], None, self._state_names(INERTIAL_STATES),
                           len(self.work_names()))
@@ -579,9 +617,19 @@ class RigidBody(Model):
 
     def stability_notes(self, options: SimulationOptions) -> list[str]:
         """What a fixed-step run at ``options.dt`` should know about its damping (and its
-        drive's own states: a motor's ``R / L``)."""
+        drive's own states: a motor's ``R / L``; the Coulomb friction's slope)."""
         return _stability_notes(options, self._stiff(self.friction_block())[3:, 3:],
-                                "lambda_max(D^-1 B)")
+                                "lambda_max(D^-1 B)") or self._coulomb_notes(options)
+
+    def _coulomb_notes(self, options: SimulationOptions, extra: np.ndarray | None = None
+                       ) -> list[str]:
+        """:func:`coulomb_notes` for the body's velocities (``extra``: more linear damping,
+        1/s, e.g. the tyres')."""
+        if not self.robot.has_coulomb:
+            return []
+        damping = self.friction_block() if extra is None else self.friction_block() + extra
+        return coulomb_notes(options, damping,
+                             -inverse_mass_matrix(self.robot) @ self.robot.coulomb_slope)
 
     # -- running
 
@@ -592,12 +640,16 @@ class RigidBody(Model):
     def kernel_refusal(self) -> str:
         if self.kernel_spec() is not None:
             return ""
+        if self.robot.has_coulomb:
+            return COULOMB_REFUSAL
         source = _wheel_source(self.wrench)
         if source is not None:
             return kernel_refusal(source)
         return "an input given as a callable"
 
     def kernel_spec(self) -> KernelSpec | None:
+        if self.robot.has_coulomb:
+            return None
         motors = self.wrench.kernel_motors()
         if motors is None:
             form = self.wrench.kernel_form()
@@ -844,7 +896,8 @@ class SkidSteer(RigidBody):
                                                                    drive.friction)
         return _stability_notes(options, self._stiff(self.friction_block() - tyres)[3:, 3:],
                                 "the tyres' decay rate at zero slip (mu N / smoothing)",
-                                "a larger wheels.smoothing, or method radau")
+                                "a larger wheels.smoothing, or method radau") \
+            or self._coulomb_notes(options, -tyres)
 
 
 class SlidingDifferential(SkidSteer):
@@ -947,7 +1000,7 @@ class DifferentialDrive(Model):
         robot, torques, h_t, alpha = self.robot, self.wheel_torques, self._h_t, self.alpha
         k, extra = torques.size, torques.body_damping()
         reduced = self.form == "reduced"
-        width, b = (2 if reduced else 3), np.asarray(robot.viscous)
+        width = 2 if reduced else 3
         works = self.work_names()
 
         def velocity(x: np.ndarray) -> np.ndarray:
@@ -963,7 +1016,8 @@ class DifferentialDrive(Model):
                 accel, _ = constrained_acceleration(robot, alpha, zeta, tau)
             own = torques.rate(t, eta, zeta, s) if k else NO_STATE
             return np.concatenate([body_to_inertial(x[2], zeta), accel, own,
-                                   [tau_w @ (h_t.T @ zeta), -(b @ zeta**2)], electrical])
+                                   [tau_w @ (h_t.T @ zeta), friction_wrench(robot, zeta) @ zeta],
+                                   electrical])
 
         size = 3 + width + k + len(works)
         stiff = np.zeros((size, size))
@@ -1004,8 +1058,16 @@ class DifferentialDrive(Model):
         """What a fixed-step run at ``options.dt`` should know about the model's damping
         (friction, back-EMF, Baumgarte term, a motor's ``R / L``)."""
         problem = self._problem() if problem is None else problem
-        return _stability_notes(options, problem.stiff_matrix[3:, 3:],
-                                "the model's fastest decay rate")
+        notes = _stability_notes(options, problem.stiff_matrix[3:, 3:],
+                                 "the model's fastest decay rate")
+        if notes or not self.robot.has_coulomb:
+            return notes
+        width = 2 if self.form == "reduced" else 3
+        slope = -np.linalg.solve(reduced_mass_matrix(self.robot), ALLOWED_VELOCITIES.T
+                                 @ self.robot.coulomb_slope @ ALLOWED_VELOCITIES)
+        if width == 3:
+            slope = ALLOWED_VELOCITIES @ slope @ ALLOWED_VELOCITIES.T
+        return coulomb_notes(options, problem.stiff_matrix[3:3 + width, 3:3 + width], slope)
 
     def work_names(self) -> tuple[str, ...]:
         """The work channels a run integrates (J): the wheels' work ``W_input``,
@@ -1018,6 +1080,8 @@ class DifferentialDrive(Model):
     def kernel_refusal(self) -> str:
         if self.form != "reduced":
             return "the multiplier form (the kernels run the reduced form)"
+        if self.robot.has_coulomb:
+            return COULOMB_REFUSAL
         return kernel_refusal(self.wheel_torques)
 
     def kernel_spec(self) -> KernelSpec | None:
@@ -1027,7 +1091,7 @@ class DifferentialDrive(Model):
         motors = source.kernel_motors() if hasattr(source, "kernel_motors") else None
         form, values, drive_states = (schedule_wrench_form(source, self._h_t), None, ()) \
             if motors is None else motors
-        if self.form != "reduced" or form is None:
+        if self.form != "reduced" or form is None or self.robot.has_coulomb:
             return None
         stiff = (ALLOWED_VELOCITIES @ reduced_damping(self.robot, source.body_damping())
                  @ ALLOWED_VELOCITIES.T)

@@ -43,7 +43,7 @@ def run_summary(trajectory: Trajectory, wrench: ArrayLike | None = None, *,
     ``|(u, v)| / |r|`` when r != 0 — or ``{"none": reason}`` (the input varies,
     no balance), or None when neither was given. ``energy``: kinetic energy at
     both ends, the work of the input — the wheels' for a wheel drive — and of
-    viscous friction, a drive's tyre dissipation and motor energies, and the
+    friction at B (viscous and Coulomb), a drive's tyre dissipation and motor energies, and the
     residual ``T_end - T_0 - W_in - W_friction - W_tyres``, all in J;
     ``integrated`` says whether the works were integrated with the run or are
     trapezoids of the stored rows.

@@ -179,8 +179,8 @@ class Trajectory:
     def works(self) -> dict[str, np.ndarray]:
         """Cumulative works (J) at the stored rows: :attr:`work` when the run integrated
         them, else trapezoids of the stored powers (``W_input`` of ``tau . zeta``,
-        ``W_viscous`` of ``-zeta^T B zeta``), which carry the output spacing's
-        quadrature error. Runs with tyre friction (per-wheel ``F_lat_i``
+        ``W_viscous`` of the friction at B, viscous and Coulomb), which carry the output
+        spacing's quadrature error. Runs with tyre friction (per-wheel ``F_lat_i``
         columns) split the contact wrench's work: ``W_input`` of the wheels'
         ``sum tau_w_i phidot_i``, ``W_tyres`` of the rest (<= 0); runs with
         motors (``power_*`` columns) add ``W_electrical``, ``W_copper`` and

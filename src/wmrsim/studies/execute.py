@@ -76,6 +76,8 @@ def vector_refusal(sweep: Any) -> str:
         return f"method {base.simulation.method} in the {base.simulation.frame} frame"
     if not isinstance(base.input.wrench, list):
         return "input.wrench is not a constant"
+    if np.any(np.asarray(base.friction.coulomb, dtype=float) != 0):
+        return "the base scenario has Coulomb friction (the batch kernels hold viscous only)"
     for keys in sweep.keys:  # (the file's checks: a path ends at one number, a list's at most 3)
         if tuple(keys[:2]) not in _FAST_KEYS:
             return f"{'.'.join(map(str, keys[:2]))} is not a robot, friction, initial or " \

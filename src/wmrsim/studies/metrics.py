@@ -13,7 +13,8 @@ metric                      unit                     value
 ``max.speed``               m/s                      the largest ``sqrt(u^2 + v^2)``
 ``energy.input``            J                        the input's work ``W_input`` to the end (a
                                                      wheel drive's: the wheels')
-``energy.friction``         J (<= 0)                 the viscous friction's work ``W_viscous``
+``energy.friction``         J (<= 0)                 the friction's work at B ``W_viscous``
+                                                     (viscous and Coulomb)
 ``energy.tyres``            J (<= 0)                 the tyres' work (tyre models)
 ``energy.electrical``       J                        the energy the motors drew (DC motors)
 ``max.wrench.<c>``          N, N, N m                the largest body wrench component ``c``
