@@ -319,6 +319,99 @@ def report(
     console.print(f"report: {escape(str(path))}", highlight=False)
 
 
+@app.command()
+def identify(
+    log: Annotated[str, typer.Argument(help="The log: CSV or Parquet with t and the inputs "
+                                            "and motion (docs/identification.md); a wmrsim "
+                                            "trajectory.csv is one.")],
+    out: Annotated[str | None, typer.Option(
+        "--out", "-o", help="Output folder (default: wmrsim-out/STEM-identified).",
+    )] = None,
+    layout: Annotated[str | None, typer.Option(
+        help="The wheels behind wheel-torque columns tau_w_k: differential, omni-3 or "
+             "mecanum-4 (a wmrsim run's own come from its run.json).",
+    )] = None,
+    half_track: Annotated[float | None, typer.Option("--half-track", help="m.")] = None,
+    half_wheelbase: Annotated[float | None, typer.Option("--half-wheelbase", help="m.")] = None,
+    radius: Annotated[float | None, typer.Option(help="m, omni-3's wheel distance.")] = None,
+    wheel_radius: Annotated[float | None, typer.Option("--wheel-radius", help="m.")] = None,
+    wheel_inertia: Annotated[float | None, typer.Option(
+        "--wheel-inertia", help="Each wheel's spin inertia with its rotor, kg m^2, if known.",
+    )] = None,
+    wrench: Annotated[bool, typer.Option(
+        "--wrench", help="The inputs are the body wrench columns Fx, Fy, Mz.",
+    )] = False,
+    torque_constant: Annotated[float | None, typer.Option(
+        "--torque-constant", help="N m/A: the inputs are motor currents current_k.",
+    )] = None,
+    gear_ratio: Annotated[float, typer.Option("--gear-ratio", help="With currents.")] = 1.0,
+    efficiency: Annotated[float, typer.Option(help="Gearbox efficiency, with currents.")] = 1.0,
+    friction: Annotated[str, typer.Option(
+        help="viscous, or viscous+coulomb (with --smoothing).",
+    )] = "viscous",
+    smoothing: Annotated[float, typer.Option(
+        help="eps of the Coulomb friction's smooth sign, m/s (rad/s for r).",
+    )] = 0.01,
+    method: Annotated[str, typer.Option(
+        help="savgol or butterworth (derivatives, zero-phase) or integral (no derivatives).",
+    )] = "savgol",
+    cutoff: Annotated[float | None, typer.Option(
+        help="Derivative filter cut-off, Hz (default: chosen from the log's spectrum).",
+    )] = None,
+    window: Annotated[int | None, typer.Option(
+        help="The integral form's window, sampling intervals (even).",
+    )] = None,
+    bootstrap: Annotated[int, typer.Option(help="Bootstrap resamples (0: none).")] = 200,
+    mu: Annotated[float | None, typer.Option(
+        help="Ground friction coefficient, for a differential drive's no-slip check.",
+    )] = None,
+) -> None:
+    """Identify mass, inertia, centre of mass and friction, with intervals, from a log."""
+    from wmrsim.commands.identify import identify_log
+
+    try:
+        outcome = identify_log(log, out=out, layout=layout, half_track=half_track,
+                               half_wheelbase=half_wheelbase, radius=radius,
+                               wheel_radius=wheel_radius, wheel_inertia=wheel_inertia,
+                               wrench=wrench, torque_constant=torque_constant,
+                               gear_ratio=gear_ratio, efficiency=efficiency, friction=friction,
+                               method=method, cutoff=cutoff, window=window,
+                               smoothing=smoothing, bootstrap=bootstrap, mu=mu)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    except OutputError as error:
+        raise _fail_write(error) from None
+    record = outcome.record
+    table = Table(title=f"identified from {escape(log)} ({record['derivatives']['method']})")
+    for column in ("parameter", "value", "95 % interval", "unit"):
+        table.add_column(column, justify="right" if column != "parameter" else "left")
+    rows = [("mass", "kg"), ("inertia", "kg m^2"), ("com", "m"), ("viscous", "SI"),
+            ("coulomb", "N, N, N m"), ("wheel_inertia", "kg m^2")]
+    for key, unit in rows:
+        entry = record.get(key)
+        if entry is None:
+            continue
+        values = entry["value"] if isinstance(entry["value"], list) else [entry["value"]]
+        bounds = entry["ci95"] if isinstance(entry["value"], list) else [entry["ci95"]]
+        for j, (value, bound) in enumerate(zip(values, bounds, strict=True)):
+            name = key if len(values) == 1 else f"{key}[{j}]"
+            if value is None:
+                table.add_row(name, "not identifiable", "", unit)
+            else:
+                table.add_row(name, f"{value:.6g}", f"[{bound[0]:.4g}, {bound[1]:.4g}]", unit)
+    console.print(table)
+    console.print(f"cond(Y) (scaled) = {record['cond_Y']:.3g}; re-simulation RMS u "
+                  f"{record['resimulation_rms']['u']:.3g} m/s, r "
+                  f"{record['resimulation_rms']['r']:.3g} rad/s", highlight=False)
+    for name, why in record["unidentifiable"].items():
+        errors.print(f"[yellow]not identifiable:[/] {escape(name)}: {escape(why)}",
+                     highlight=False, soft_wrap=True)
+    for note in outcome.problems:
+        errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
+    console.print(f"outputs in {escape(str(outcome.folder))}/: {', '.join(record['outputs'])}",
+                  highlight=False, soft_wrap=True)
+
+
 @app.command("import-urdf")
 def import_urdf(
     urdf: Annotated[str, typer.Argument(help="The robot's URDF (or .xacro) file.")],

@@ -626,6 +626,19 @@ _WHEEL_INPUT_UNITS = {"wheel_torques": (WHEEL_TORQUE_UNITS, "tau_w"),
                       "wheel_speeds": ("rad/s, one per wheel", "phidot_d")}
 
 
+def wheels_of(scenario: Scenario) -> tuple[WheelLayout, str, np.ndarray] | None:
+    """A scenario's wheels: the layout, which model drives it (``holonomic``,
+    ``skid-steer`` or ``differential``) and each wheel's spin inertia with its motor's
+    rotor (``I_w + N^2 I_rotor``, kg m^2); None without a wheels block."""
+    from wmrsim.physics.drivetrain import spin_inertias
+
+    section = scenario.wheels
+    if section is None:
+        return None
+    layout = _layout(section)
+    return layout, _model_kind(layout), spin_inertias(layout, _motors(section, layout))
+
+
 def _motors(section: WheelsSection, layout: WheelLayout) -> tuple[DCMotor, ...] | None:
     """The ``wheels.motor`` block (one motor for every wheel, or a list of one per wheel)."""
     spec = section.motor

@@ -179,6 +179,28 @@ def plot_required_wrench(t: np.ndarray, tau: np.ndarray, tau_eta: np.ndarray,
 
 
 @lean_ticks
+def plot_resimulation(t: np.ndarray, logged: np.ndarray, simulated: np.ndarray,
+                      rms: dict[str, float], name: str = "") -> Figure:
+    """The logged body velocities (points) against the identified model's re-simulation
+    (lines) from the same start under the same inputs: u, v (m/s) and r (rad/s)."""
+    figure = Figure(figsize=(10, 7))
+    figure.subplots_adjust(left=0.09, right=0.98, bottom=0.08, top=0.92, hspace=0.15)
+    axes = figure.subplots(3, 1, sharex=True)
+    every = max(1, len(t) // 400)
+    for j, (ax, label) in enumerate(zip(axes, ("u (m/s)", "v (m/s)", "r (rad/s)"),
+                                        strict=True)):
+        ax.plot(t[::every], logged[::every, j], ".", color="0.55", markersize=3, label="log")
+        ax.plot(t, simulated[:, j], color=COMPONENT_COLOURS[j], label="identified model")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small",
+                  title=f"RMS {rms['uvr'[j]]:.3g}", title_fontsize="small")
+    axes[-1].set_xlabel("t (s)")
+    figure.suptitle(f"{name or 'log'}: re-simulation of the identified model")
+    return figure
+
+
+@lean_ticks
 def plot_comparison(runs: list[Trajectory]) -> Figure:
     """Overlay of several runs: the paths, and eta and zeta against time."""
     figure = Figure(figsize=(12, 7))

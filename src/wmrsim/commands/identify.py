@@ -1,0 +1,232 @@
+"""``wmrsim identify``: a robot's dynamic parameters, with intervals, from a log of its motion.
+
+Writes ``identified.yaml`` (the scenario blocks of the identified robot, ready
+to run), ``identification.json`` (every estimate with its standard error and
+95 % intervals, ``cond(Y)``, what cannot be identified and why, the checks, the
+re-simulation's RMS) and ``resimulation.png``. See docs/identification.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from wmrsim._version import version
+from wmrsim.errors import MISSING, ConfigError, OutputError, Text
+from wmrsim.io.formats import (
+    IDENTIFY_FILES,
+    IDENTIFY_RECORD,
+    check_output_folder,
+    output_path,
+    staged_folder,
+    write_json,
+)
+from wmrsim.io.logs import read_log_columns, run_record_beside
+from wmrsim.physics.robot import COULOMB_SMOOTHING
+from wmrsim.physics.wheels import PRESETS, WheelLayout, preset
+from wmrsim.studies.identify import (
+    BOOTSTRAP,
+    Identification,
+    consistency_problems,
+    identification_record,
+    identify,
+    log_from_columns,
+    resimulate,
+)
+
+#: The outputs of an identification folder, in the order they are listed.
+OUTPUTS = ("identified.yaml", "resimulation.png", IDENTIFY_RECORD)
+
+
+@dataclass(frozen=True, eq=False)
+class IdentifyOutcome:
+    """What :func:`identify_log` identified and wrote."""
+
+    identification: Identification
+    folder: Path
+    record: dict[str, Any]
+    problems: list[str]
+
+
+def _layout(layout: str | None, dimensions: dict[str, float | None], wrench: bool,
+            record: dict[str, Any] | None, spin: float | None
+            ) -> tuple[WheelLayout | None, Any, list[str]]:
+    """The wheels that drove the log (or None for a wrench log), their spin inertias, and
+    where they came from: the options, or a wmrsim run's record beside its trajectory."""
+    given = {key: value for key, value in dimensions.items() if value is not None}
+    if wrench:
+        if layout is not None or given:
+            key = "--layout" if layout is not None else f"--{next(iter(given)).replace('_', '-')}"
+            raise ConfigError(key, layout or next(iter(given.values())),
+                              "no wheel options with --wrench")
+        return None, None, []
+    if layout is not None:
+        if layout not in PRESETS:
+            raise ConfigError("--layout", layout, f"one of {', '.join(PRESETS)}")
+        if layout == "skid-steer-4":
+            raise ConfigError("--layout", layout, "a differential, omni-3 or mecanum-4 layout: "
+                              "a skid-steer's tyre forces are not in the log, so its wheel "
+                              "torques do not give the body wrench")
+        needed = {"differential": ("half_track", "wheel_radius"),
+                  "omni-3": ("radius", "wheel_radius"),
+                  "mecanum-4": ("half_wheelbase", "half_track", "wheel_radius")}[layout]
+        for key in needed:
+            if key not in given:
+                raise ConfigError(f"--{key.replace('_', '-')}", MISSING, f"the {layout} "
+                                  f"layout's {key.replace('_', ' ')} in m (the log's robot's, "
+                                  "not a default)")
+        for key in given:
+            if key not in needed:
+                raise ConfigError(f"--{key.replace('_', '-')}", given[key], f"only "
+                                  f"{', '.join('--' + k.replace('_', '-') for k in needed)} "
+                                  f"for the {layout} layout")
+        try:
+            return preset(layout, **given), spin, []
+        except ConfigError as error:
+            raise ConfigError(f"--{error.path.replace('_', '-')}", error.value,
+                              error.expected) from None
+    if given:
+        key = next(iter(given))
+        raise ConfigError(f"--{key.replace('_', '-')}", given[key], "a --layout for it")
+    if record is None or not isinstance(record.get("scenario"), dict) \
+            or record["scenario"].get("wheels") is None:
+        return None, None, []
+    from wmrsim.io.scenario import parse_scenario, wheels_of
+
+    scenario = parse_scenario(record["scenario"], source="run.json scenario")
+    found = wheels_of(scenario)
+    assert found is not None  # the scenario has a wheels block
+    wheels, kind, spins = found
+    if kind == "skid-steer":
+        raise ConfigError("log", Text("a skid-steer run (its run.json)"), "a differential, "
+                          "omni or mecanum run, or --wrench: a skid-steer's tyre forces are not "
+                          "in the log, so its wheel torques do not give the body wrench")
+    note = f"the wheels of its run.json: {wheels.name} layout"
+    if spin is None:
+        spin = spins
+        note += f", spin inertias {', '.join(f'{j:g}' for j in spins)} kg m^2"
+    return wheels, spin, [note]
+
+
+def identify_log(log_path: str | Path, *, out: str | Path | None = None,
+                 layout: str | None = None, half_track: float | None = None,
+                 half_wheelbase: float | None = None, radius: float | None = None,
+                 wheel_radius: float | None = None, wheel_inertia: float | None = None,
+                 wrench: bool = False, torque_constant: float | None = None,
+                 gear_ratio: float = 1.0, efficiency: float = 1.0,
+                 friction: str = "viscous", method: str = "savgol",
+                 cutoff: float | None = None, window: int | None = None,
+                 smoothing: float = COULOMB_SMOOTHING, bootstrap: int = BOOTSTRAP,
+                 seed: int = 0, mu: float | None = None) -> IdentifyOutcome:
+    """Identify the parameters of the robot that made the log at ``log_path``.
+
+    The inputs are the body wrench (``wrench``, or a log with ``Fx, Fy, Mz`` and no
+    layout), the wheel torques of a ``layout`` with its dimensions (m), or motor currents
+    with ``torque_constant`` (N m/A), ``gear_ratio`` and ``efficiency``. A wmrsim
+    ``trajectory.csv`` of a wheel-driven run is read with the wheels of its ``run.json``.
+    The folder ``out`` (default ``wmrsim-out/STEM-identified``) is replaced as a whole.
+
+    Raises
+    ------
+    ConfigError
+        For a bad log or option (nothing is written).
+    OutputError
+        When the outputs cannot be written.
+    """
+    from wmrsim.validation import nonnegative_number, positive_number
+
+    if wheel_inertia is not None:
+        wheel_inertia = nonnegative_number("--wheel-inertia", wheel_inertia, "kg m^2")
+    if mu is not None:
+        mu = positive_number("--mu", mu, "(a friction coefficient)")
+    folder = output_path(out, Path("wmrsim-out") / f"{Path(log_path).stem}-identified")
+    check_output_folder(folder, IDENTIFY_FILES, IDENTIFY_RECORD)
+    columns = read_log_columns(log_path)
+    record = run_record_beside(log_path)
+    wheels, spin, notes = _layout(layout, {"half_track": half_track,
+                                          "half_wheelbase": half_wheelbase, "radius": radius,
+                                          "wheel_radius": wheel_radius},
+                                  wrench, record, wheel_inertia)
+    if record is not None and wheels is None and not wrench and all(
+            name in columns for name in ("Fx", "Fy", "Mz")):
+        notes.append("a wmrsim run driven by its wrench: its Fx, Fy, Mz columns")
+    motor = None
+    if torque_constant is not None:
+        if wheels is None:
+            raise ConfigError("--torque-constant", torque_constant, "a --layout: motor currents "
+                              "drive wheels")
+        motor = {"torque_constant": positive_number("--torque-constant", torque_constant,
+                                                    "N m/A"),
+                 "gear_ratio": positive_number("--gear-ratio", gear_ratio, ""),
+                 "efficiency": positive_number("--efficiency", efficiency, "")}
+        if motor["efficiency"] > 1:
+            raise ConfigError("--efficiency", efficiency, "a gearbox efficiency in (0, 1]")
+    try:
+        log = log_from_columns(columns, layout=wheels, spin=spin, motor=motor,
+                               source=str(log_path))
+    except ConfigError as error:
+        if error.path == "layout":
+            raise ConfigError("--layout", error.value, error.expected) from None
+        raise
+    if notes:
+        log = replace(log, notes=(*notes, *log.notes))
+    identification = identify(log, method=method, friction=friction, smoothing=smoothing,
+                              cutoff=cutoff, window=window, bootstrap=bootstrap, seed=seed,
+                              mu=mu)
+    trajectory, rms = resimulate(identification)
+    result = identification_record(identification, rms)
+    result.update(wmrsim_version=version(), log=str(log_path), outputs=list(OUTPUTS))
+    problems = consistency_problems(identification)
+    from wmrsim.viz.plots import plot_resimulation, save_figure
+
+    times = log.t - log.t[0]
+    simulated = np.column_stack([np.interp(times, trajectory.t, trajectory.zeta[:, j])
+                                 for j in range(3)])
+    try:
+        with staged_folder(folder, IDENTIFY_FILES, IDENTIFY_RECORD) as staging:
+            (staging / "identified.yaml").write_text(identified_yaml(identification, log_path))
+            save_figure(plot_resimulation(times, log.zeta, simulated, rms,
+                                          Path(log_path).name), staging / "resimulation.png")
+            write_json(staging / IDENTIFY_RECORD, result)
+    except OSError as error:
+        raise OutputError(folder, error) from None
+    return IdentifyOutcome(identification, folder, result, problems)
+
+
+def identified_yaml(identification: Identification, log_path: str | Path) -> str:
+    """The identified robot as scenario blocks, with what was identified and how."""
+    blocks = identification.scenario_blocks()
+    log = identification.log
+    if log.layout is not None:
+        from wmrsim.physics.wheels import PRESET_FACTORIES
+
+        wheels = log.layout
+        if wheels.name in PRESET_FACTORIES:
+            block = {"layout": wheels.name}
+            if wheels.name == "differential":
+                block["half_track"] = float(abs(wheels.wheels[0].position[1]))
+            elif wheels.name == "omni-3":
+                block["radius"] = float(np.hypot(*wheels.wheels[0].position))
+            else:
+                block["half_wheelbase"] = float(abs(wheels.wheels[0].position[0]))
+                block["half_track"] = float(abs(wheels.wheels[0].position[1]))
+            block["wheel_radius"] = float(wheels.wheels[0].radius)
+            spin = identification.estimates.get("wheel_inertia")
+            if log.spin is not None:
+                block["wheel_inertia"] = [float(j) for j in log.spin]
+            elif spin is not None and spin["value"] > 0:
+                block["wheel_inertia"] = float(spin["value"])
+            blocks["wheels"] = block
+    header = [f"# wmrsim {version()} identify of {Path(log_path).name}: "
+              f"{identification.equations_info['method']} form, {identification.friction} "
+              "friction",
+              "# identification.json holds each value's standard error and 95 % intervals"]
+    header += [f"# {note}" for note in identification.notes]
+    header += [f"# not identifiable: {name}: {why}"
+               for name, why in identification.unidentifiable.items()]
+    text = yaml.safe_dump(blocks, sort_keys=False, default_flow_style=None)
+    return "\n".join(header) + "\n" + text

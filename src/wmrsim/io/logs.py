@@ -1,0 +1,88 @@
+"""Logs of a robot's motion: CSV or Parquet tables of named numeric columns.
+
+A log has a time column ``t`` (s) and any of the columns the identification
+reads (docs/identification.md): the body wrench ``Fx, Fy, Mz``, wheel torques
+``tau_w_1 .. tau_w_n`` or motor currents ``current_1 .. current_n``, poses
+``x, y, psi`` or body velocities ``u, v, r``. A wmrsim ``trajectory.csv`` is a
+log; its ``run.json`` beside it says how the run was driven.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wmrsim.errors import ConfigError, Text
+from wmrsim.io.formats import MAX_OUTPUT_BYTES, RUN_RECORD, existing_file, read_json, read_table
+
+#: The file kinds a log may be, by suffix.
+LOG_SUFFIXES = (".csv", ".parquet", ".pq")
+#: Most rows a log may hold.
+MAX_LOG_ROWS = 5_000_000
+
+
+def read_log_columns(path: str | Path) -> dict[str, np.ndarray]:
+    """The numeric columns of a CSV or Parquet log by name (float arrays of one length).
+
+    Refused, naming the file: a suffix other than .csv, .parquet or .pq, a file over
+    :data:`~wmrsim.io.formats.MAX_OUTPUT_BYTES`, a CSV cell that is not a number, a
+    Parquet file that cannot be read or whose columns are not numbers, more than
+    :data:`MAX_LOG_ROWS` rows, a column name given twice.
+    """
+    path = existing_file(path, "log (CSV or Parquet)")
+    suffix = path.suffix.lower()
+    if suffix not in LOG_SUFFIXES:
+        raise ConfigError("file", str(path), "a log ending in .csv, .parquet or .pq")
+    size = path.stat().st_size
+    if size > MAX_OUTPUT_BYTES:
+        raise ConfigError("file", Text(f"{path} ({size:,} bytes)"),
+                          f"a log of at most {MAX_OUTPUT_BYTES:,} bytes")
+    if suffix == ".csv":
+        header, data = read_table(path, what="CSV log")
+        names = list(header)
+        columns = {name: np.ascontiguousarray(data[:, k]) for k, name in enumerate(names)}
+    else:
+        names, columns = _parquet_columns(path)
+    if len(set(names)) != len(names):
+        twice = sorted({name for name in names if names.count(name) > 1})
+        raise ConfigError("file", str(path), f"column names given once (twice: "
+                          f"{', '.join(twice[:5])})")
+    rows = len(next(iter(columns.values()))) if columns else 0
+    if rows > MAX_LOG_ROWS:
+        raise ConfigError("file", Text(f"{path} ({rows:,} rows)"),
+                          f"a log of at most {MAX_LOG_ROWS:,} rows (resample it)")
+    return columns
+
+
+def _parquet_columns(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.ParquetFile(path).read()
+    except (OSError, pa.ArrowException, ValueError) as error:
+        raise ConfigError("file", str(path), f"a Parquet file ({str(error)[:200]})") from None
+    names = list(table.column_names)
+    columns: dict[str, np.ndarray] = {}
+    for name in names:
+        column = table.column(name)
+        kind = column.type
+        if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)
+                or pa.types.is_boolean(kind)):
+            continue  # text and other columns are not the log's numbers
+        values = column.combine_chunks()
+        if values.null_count:
+            raise ConfigError("file", f"{path}, column {name!r}", "a value in every row "
+                              f"({values.null_count} are missing)")
+        columns[name] = np.asarray(values.to_numpy(zero_copy_only=False), dtype=float)
+    return names, columns
+
+
+def run_record_beside(path: str | Path) -> dict[str, Any] | None:
+    """The ``run.json`` beside a wmrsim ``trajectory.csv`` (as a dict), or None."""
+    record = Path(path).with_name(RUN_RECORD)
+    if Path(path).name != "trajectory.csv" or not record.is_file():
+        return None
+    return read_json(record, "run record")

@@ -1,0 +1,824 @@
+"""Identification of a robot's dynamic parameters from a log of its motion.
+
+The model is linear in its parameters, ``tau = Y(zeta, zeta_dot) pi``
+(:mod:`wmrsim.physics.regressor`), so the parameters are a weighted linear
+least-squares fit of the logged inputs against the regressor of the logged
+motion:
+
+1. **The log** (:class:`Log`): times, body velocities (measured, or
+   ``zeta = J^T eta_dot`` from the poses) and the measured body wrench — the
+   wrench itself, or ``H^T tau_w`` of the wheel torques (currents times
+   ``eta N k_t``). A differential drive's lateral force is not measured (it is
+   the ground's reaction): only its ``F_x`` and ``M_z`` rows enter.
+2. **The equations** (:func:`equations`): the derivative form (the velocities
+   smoothed and differentiated by a Savitzky–Golay or a zero-phase Butterworth
+   filter, the cut-off chosen from the log's spectrum and reported) or the
+   integral form, which integrates both sides over windows and needs no
+   acceleration (``A(zeta_dot)`` integrates exactly to ``A(Delta zeta)``).
+3. **The fit** (:func:`fit`): each channel weighted by its residual's
+   standard deviation (two passes), the columns scaled before the condition
+   number is reported or the rank judged, so neither depends on units;
+   parameters the log cannot separate are named from the null space of the
+   scaled regressor. The covariance ``s^2 (Y_w^T Y_w)^-1`` gives standard errors
+   and 95 % intervals (the delta method for the centre of mass and the yaw
+   inertia about it), and a moving-block bootstrap gives a second interval.
+
+Structurally unidentifiable parameters are reported as such, not as numbers:
+for a differential drive ``v = 0``, so ``b_v`` and ``c_v`` never act, and the
+wheels' spin inertia ``J`` only adds to ``m`` and ``I_B`` (``m + 2 J / r_w^2``,
+``I_B + 2 J b^2 / r_w^2``) unless it is given.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from wmrsim.errors import ConfigError, Text
+from wmrsim.physics import regressor as reg
+from wmrsim.physics.differential import check_differential_layout
+from wmrsim.physics.kinematics import inertial_to_body
+from wmrsim.physics.robot import COULOMB_SMOOTHING, GRAVITY, Robot
+from wmrsim.physics.wheels import WheelLayout, wheel_columns
+
+#: Fewest samples of a log.
+MIN_SAMPLES = 20
+#: Derivative estimators of the derivative form, and the integral form.
+METHODS = ("savgol", "butterworth", "integral")
+#: Friction models fitted.
+FRICTIONS = ("viscous", "viscous+coulomb")
+#: The Savitzky–Golay polynomial order: exact for polynomials to degree 5.
+SAVGOL_ORDER = 5
+#: A scaled regressor whose smallest singular value is below this fraction of its largest
+#: is rank-deficient: the log cannot separate the parameters of its null space.
+RANK_TOLERANCE = 1e-9
+#: Bootstrap resamples.
+BOOTSTRAP = 200
+#: Relative jitter of the sampling interval up to which a log counts as uniformly sampled.
+JITTER = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Log:
+    """A log as the identification reads it (SI units).
+
+    Attributes
+    ----------
+    t : ndarray (n,)
+        Times, s, increasing.
+    zeta : ndarray (n, 3)
+        Body velocities (m/s, m/s, rad/s).
+    eta : ndarray (n, 3) or None
+        Poses (m, m, rad), when logged.
+    tau : ndarray (n, 3)
+        The measured body wrench at B (N, N, N m); only ``channels`` are measured.
+    channels : tuple of int
+        The rows of ``tau`` that are measured (0 F_x, 1 F_y, 2 M_z).
+    layout : WheelLayout or None
+        The wheels that drove the log (None: the wrench itself was logged).
+    wheel_torques : ndarray (n, k) or None
+        The wheels' torques (N m), for the re-simulation.
+    spin : ndarray (k,) or None
+        The wheels' spin inertias (kg m^2) when known; None when not.
+    source : str
+        What the inputs were, in words.
+    """
+
+    t: np.ndarray
+    zeta: np.ndarray
+    eta: np.ndarray | None
+    tau: np.ndarray
+    channels: tuple[int, ...]
+    layout: WheelLayout | None = None
+    wheel_torques: np.ndarray | None = None
+    spin: np.ndarray | None = None
+    source: str = ""
+    notes: tuple[str, ...] = ()
+
+    @property
+    def differential(self) -> bool:
+        return self.layout is not None and not self.layout.holonomic
+
+
+def _column(columns: dict[str, np.ndarray], name: str, where: str) -> np.ndarray:
+    if name not in columns:
+        shown = ", ".join(list(columns)[:12])
+        raise ConfigError("log", Text(f"no column {name!r} (columns: {shown})"),
+                          f"{where}")
+    return columns[name]
+
+
+def log_from_columns(columns: dict[str, np.ndarray], *, layout: WheelLayout | None = None,
+                     wrench: bool = False, spin: float | np.ndarray | None = None,
+                     motor: dict[str, float] | None = None, source: str = "log") -> Log:
+    """A :class:`Log` from named columns (:func:`wmrsim.io.logs.read_log_columns`).
+
+    The inputs are the body wrench ``Fx, Fy, Mz`` (``wrench``, or when no layout is
+    given), or with a ``layout`` the wheel torques ``tau_w_1 .. tau_w_n`` — or, with
+    ``motor`` (``torque_constant`` N m/A, ``gear_ratio``, ``efficiency``), the motor
+    currents ``current_1 .. current_n``, turned into wheel torques through the gearbox
+    (:func:`~wmrsim.physics.equations.gearbox_torque`). The motion is the body velocities
+    ``u, v, r`` when logged, else ``zeta = J^T eta_dot`` of the poses ``x, y, psi``
+    (central differences of the unwrapped heading).
+    """
+    t = _column(columns, "t", "a time column t (s)")
+    n = len(t)
+    if n < MIN_SAMPLES:
+        raise ConfigError("log", Text(f"{n} rows"), f"a log of at least {MIN_SAMPLES} samples")
+    bad = ~np.isfinite(t)
+    if bad.any():
+        raise ConfigError("log.t", Text(f"a non-finite time at row {int(np.argmax(bad)) + 1}"),
+                          "finite times (s)")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        row = int(np.argmax(steps <= 0)) + 2
+        raise ConfigError("log.t", Text(f"time {t[row - 1]!r} s at row {row} after "
+                                        f"{t[row - 2]!r} s"), "increasing times (sort the log, "
+                          "drop repeated rows)")
+    for name, values in columns.items():
+        if not np.all(np.isfinite(values)):
+            row = int(np.argmax(~np.isfinite(values))) + 1
+            raise ConfigError(f"log.{name}", Text(f"{values[row - 1]!r} at row {row}"),
+                              "finite numbers in every row (drop or fill the gaps)")
+    notes: list[str] = []
+    eta = None
+    if all(name in columns for name in ("x", "y", "psi")):
+        eta = np.column_stack([columns["x"], columns["y"], columns["psi"]])
+    if all(name in columns for name in ("u", "v", "r")):
+        zeta = np.column_stack([columns["u"], columns["v"], columns["r"]])
+        motion = "body velocities u, v, r"
+    elif eta is not None:
+        zeta, how = _pose_rates(t, eta)
+        motion = f"poses x, y, psi (zeta = J^T eta_dot, {how})"
+    else:
+        raise ConfigError("log", Text(f"neither u, v, r nor x, y, psi (columns: "
+                                      f"{', '.join(list(columns)[:12])})"),
+                          "body velocities u, v, r or poses x, y, psi")
+    torques = None
+    if layout is None or wrench:
+        if layout is not None:
+            raise ConfigError("wrench", True, "either the body wrench (Fx, Fy, Mz) or a wheel "
+                              "layout, not both")
+        tau = np.column_stack([_column(columns, key, "the body wrench Fx, Fy, Mz (N, N, N m), "
+                                       "or wheel torques with a layout (--layout)")
+                               for key in ("Fx", "Fy", "Mz")])
+        channels = (0, 1, 2)
+        what = "the body wrench Fx, Fy, Mz"
+    else:
+        k = len(layout)
+        if motor is None:
+            names = wheel_columns("tau_w", k)
+            torques = np.column_stack([_column(columns, name, f"wheel torques "
+                                               f"{', '.join(names)} (N m), one per wheel")
+                                       for name in names])
+            what = f"wheel torques {', '.join(names)} ({layout.name} layout)"
+        else:
+            from wmrsim.physics.equations import gearbox_torque
+
+            names = wheel_columns("current", k)
+            currents = np.column_stack([_column(columns, name, f"motor currents "
+                                                f"{', '.join(names)} (A), one per wheel")
+                                        for name in names])
+            phidot = zeta @ layout.spin_matrix.T
+            torques = gearbox_torque(currents, phidot, motor["torque_constant"],
+                                     motor["gear_ratio"], motor["efficiency"])
+            what = (f"motor currents {', '.join(names)} x eta N k_t ({layout.name} layout)")
+        tau = torques @ layout.spin_matrix
+        if layout.holonomic:
+            channels = (0, 1, 2)
+        else:
+            check_differential_layout(layout)
+            channels = (0, 2)
+            notes.append("differential drive: its lateral force is the ground's reaction, not "
+                         "an input, so only the F_x and M_z rows are fitted")
+    spins = None
+    if spin is not None and layout is not None:
+        spins = np.broadcast_to(np.asarray(spin, dtype=float), (len(layout),)).copy()
+    return Log(np.asarray(t, dtype=float), zeta, eta, tau, channels, layout, torques, spins,
+               f"{what}; {motion}", tuple(notes))
+
+
+def _pose_rates(t: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, str]:
+    """``zeta = J^T(psi) eta_dot`` of logged poses (the heading unwrapped): ``eta_dot`` by the
+    shortest Savitzky–Golay derivative filter (7 samples, order 5) on a uniform log, by
+    second-order central differences otherwise."""
+    pose = np.column_stack([eta[:, 0], eta[:, 1], np.unwrap(eta[:, 2])])
+    dt, uniform = _uniform(t)
+    if uniform:
+        from scipy.signal import savgol_filter
+
+        eta_dot = savgol_filter(pose, 7, SAVGOL_ORDER, deriv=1, delta=dt, axis=0, mode="interp")
+        how = "a 7-sample Savitzky-Golay derivative"
+    else:
+        eta_dot = np.gradient(pose, t, axis=0, edge_order=2)
+        how = "central differences (the sampling interval varies)"
+    return inertial_to_body(pose[:, 2], eta_dot), how
+
+
+# ---------------------------------------------------------------- the equations
+
+
+@dataclass(frozen=True)
+class Equations:
+    """The stacked rows of the fit: ``Y pi = y`` row by row.
+
+    ``Y`` (rows, p), ``y`` (rows,), ``channel`` (rows,) the wrench component of each
+    row, ``sample`` (rows,) the sample (or window) it belongs to; ``names`` the
+    parameters of the columns; ``info`` how the derivatives were taken.
+    """
+
+    Y: np.ndarray
+    y: np.ndarray
+    channel: np.ndarray
+    sample: np.ndarray
+    names: tuple[str, ...]
+    block: int
+    info: dict[str, Any]
+    unidentifiable: dict[str, str] = field(default_factory=dict)
+
+
+def _uniform(t: np.ndarray) -> tuple[float, bool]:
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    return dt, bool(np.max(np.abs(steps - dt)) <= JITTER * dt)
+
+
+def chosen_cutoff(t: np.ndarray, zeta: np.ndarray) -> tuple[float, str]:
+    """The low-pass cut-off (Hz) of the derivative filters, and why, from the log's spectrum.
+
+    The velocities' power spectrum (linear trend removed) holds the motion at low
+    frequencies and white measurement noise as a floor. The cut-off is three times
+    the frequency below which 99.9 % of the power above the floor lies; a log
+    without a floor (noise-free) gets the Nyquist frequency's 0.4 (the shortest
+    filter).
+    """
+    dt, _ = _uniform(t)
+    fs = 1.0 / dt
+    n = len(t)
+    x = np.arange(n)
+    detrended = zeta - np.polynomial.polynomial.polyval(
+        x, np.polynomial.polynomial.polyfit(x, zeta, 1)).T
+    spectrum = np.abs(np.fft.rfft(detrended * np.hanning(n)[:, None], axis=0)) ** 2
+    power = spectrum / np.maximum(spectrum.sum(axis=0), 1e-300)
+    freqs = np.fft.rfftfreq(n, dt)
+    top = freqs >= 0.6 * freqs[-1]
+    floor = np.median(power[top], axis=0) if np.any(top) else np.zeros(3)
+    cutoffs = []
+    for j in range(3):
+        if power[:, j].sum() == 0.0:
+            continue
+        above = np.maximum(power[:, j] - floor[j], 0.0)
+        if floor[j] * len(freqs) < 1e-8:  # no noise floor worth the name
+            cutoffs.append(0.4 * fs)
+            continue
+        cumulative = np.cumsum(above) / max(above.sum(), 1e-300)
+        cutoffs.append(3.0 * float(freqs[np.searchsorted(cumulative, 0.999)]))
+    if not cutoffs:
+        return 0.4 * fs, "the log does not move: the shortest filter"
+    cutoff = float(np.clip(min(cutoffs) if all(c >= 0.4 * fs for c in cutoffs)
+                           else max(c for c in cutoffs if c < 0.4 * fs), 4.0 * fs / n,
+                           0.4 * fs))
+    why = ("no noise floor in the velocities' spectrum: the shortest filter"
+           if cutoff >= 0.4 * fs else "three times the band holding 99.9 % of the velocities' "
+           "power above their noise floor")
+    return cutoff, why
+
+
+def _savgol_window(cutoff: float, fs: float, n: int) -> int:
+    """The Savitzky–Golay window (samples, odd) of a -3 dB cut-off (Schafer 2011:
+    ``f_c / f_Nyquist = (N + 1) / (3.2 M - 4.6)`` for half-width M and order N)."""
+    half = ((SAVGOL_ORDER + 1) / min(cutoff / (0.5 * fs), 1.0) + 4.6) / 3.2
+    window = 2 * max(int(round(half)), (SAVGOL_ORDER + 2) // 2) + 1
+    return int(min(window, n - (1 - n % 2)))
+
+
+def smoothed_derivatives(t: np.ndarray, zeta: np.ndarray, method: str,
+                         cutoff: float | None) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """``(zeta, zeta_dot)`` smoothed and differentiated by zero-phase filters, and what
+    was done (method, cut-off in Hz and why, window in samples)."""
+    from scipy import signal
+
+    dt, _ = _uniform(t)
+    fs = 1.0 / dt
+    why = "given"
+    if cutoff is None:
+        cutoff, why = chosen_cutoff(t, zeta)
+    elif not 0 < cutoff < 0.5 * fs:
+        raise ConfigError("cutoff", cutoff, f"a cut-off between 0 and the Nyquist frequency "
+                          f"{0.5 * fs:g} Hz of this log")
+    info: dict[str, Any] = {"method": method, "cutoff_hz": cutoff, "cutoff_reason": why,
+                            "sample_rate_hz": fs}
+    if method == "savgol":
+        window = _savgol_window(cutoff, fs, len(t))
+        if window <= SAVGOL_ORDER:
+            raise ConfigError("log", Text(f"{len(t)} samples"), "a longer log for the "
+                              f"Savitzky-Golay filter (order {SAVGOL_ORDER})")
+        smooth = signal.savgol_filter(zeta, window, SAVGOL_ORDER, axis=0, mode="interp")
+        rate = signal.savgol_filter(zeta, window, SAVGOL_ORDER, deriv=1, delta=dt, axis=0,
+                                    mode="interp")
+        info.update(window_samples=window, order=SAVGOL_ORDER)
+        return smooth, rate, info
+    b, a = signal.butter(4, cutoff, fs=fs)
+    pad = min(3 * max(len(a), len(b)) * 10, len(t) - 1)
+    smooth = signal.filtfilt(b, a, zeta, axis=0, padlen=pad)
+    rate = np.gradient(smooth, t, axis=0, edge_order=2)
+    info.update(order=4, window_samples=int(math.ceil(fs / cutoff)))
+    return smooth, rate, info
+
+
+def _window_integrals(t: np.ndarray, values: np.ndarray, window: int) -> np.ndarray:
+    """Simpson's integrals of ``values`` (n, ...) over consecutive windows of ``window``
+    intervals (even), sharing their end samples: (windows, ...)."""
+    from scipy.integrate import simpson
+
+    starts = np.arange(0, len(t) - window, window)
+    return np.array([simpson(values[s:s + window + 1], x=t[s:s + window + 1], axis=0)
+                     for s in starts])
+
+
+def equations(log: Log, *, method: str = "savgol", friction: str = "viscous",
+              smoothing: float = COULOMB_SMOOTHING, cutoff: float | None = None,
+              window: int | None = None) -> Equations:
+    """The rows ``Y pi = y`` of a log (see :class:`Equations`).
+
+    ``method``: ``savgol`` or ``butterworth`` (the derivative form) or ``integral``
+    (windows of ``window`` sampling intervals, default the Savitzky–Golay window of the
+    chosen cut-off, at least 2). Known wheel spin inertias move ``H^T diag(J) H
+    zeta_dot`` to the measured side; unknown ones are a parameter ``J`` for holonomic
+    layouts and part of ``m`` and ``I_B`` for a differential drive.
+    """
+    if method not in METHODS:
+        raise ConfigError("method", method, f"one of {', '.join(METHODS)}")
+    if friction not in FRICTIONS:
+        raise ConfigError("friction", friction, f"one of {', '.join(FRICTIONS)}")
+    coulomb = friction == "viscous+coulomb"
+    t, zeta = log.t, log.zeta
+    dt, uniform = _uniform(t)
+    notes = []
+    tau = log.tau
+    if not uniform:  # filters and windows need one sampling interval
+        grid = np.arange(t[0], t[-1] + 0.5 * dt, dt)
+        zeta = np.column_stack([np.interp(grid, t, zeta[:, j]) for j in range(3)])
+        tau = np.column_stack([np.interp(grid, t, tau[:, j]) for j in range(3)])
+        notes.append(f"resampled to a uniform {dt:g} s (the log's median interval) by linear "
+                     "interpolation: its sampling interval varies")
+        t = grid
+    names = list(reg.parameter_names(coulomb))
+    unknown_spin = log.layout is not None and log.spin is None
+    spin_matrix = None if log.layout is None else log.layout.spin_matrix
+    if method == "integral":
+        probe = smoothed_derivatives(t, zeta, "savgol", cutoff)[2]
+        width = window if window is not None else max(2, probe["window_samples"] - 1)
+        width += width % 2
+        if width < 2 or width >= len(t):
+            raise ConfigError("window", window, f"an even number of intervals from 2 to "
+                              f"{len(t) - 2}")
+        starts = np.arange(0, len(t) - width, width)
+        ends = starts + width
+        velocity = reg.velocity_columns(zeta, coulomb, smoothing)
+        Y = _window_integrals(t, velocity, width)
+        Y[:, :, :4] += reg.acceleration_columns(zeta[ends] - zeta[starts])
+        y = _window_integrals(t, tau, width)
+        rates = zeta[ends] - zeta[starts]
+        info = {"method": "integral", "window_intervals": width,
+                "window_s": width * dt, "cutoff_hz": None,
+                "cutoff_reason": "none: the integral form needs no derivative"}
+        block = 1
+    else:
+        smooth, rate, info = smoothed_derivatives(t, zeta, method, cutoff)
+        Y = reg.regressor(smooth, rate, coulomb, smoothing)
+        y = tau
+        rates = rate
+        block = max(1, int(info["window_samples"]))
+    if log.layout is not None and log.spin is not None:  # known: to the measured side
+        h = spin_matrix
+        y = y - rates @ (h.T @ np.diag(log.spin) @ h).T
+    if unknown_spin and log.layout.holonomic:
+        Y = np.concatenate([Y, reg.spin_column(spin_matrix, rates)[:, :, None]], axis=2)
+        names.append("J")
+    unidentifiable: dict[str, str] = {}
+    keep = list(range(len(names)))
+    if log.differential:
+        for name in ("b_v", "c_v"):
+            if name in names:
+                unidentifiable[name] = ("a differential drive never slides sideways (v = 0) "
+                                        "and its lateral force is not measured")
+                keep.remove(names.index(name))
+        if unknown_spin:
+            unidentifiable["J"] = ("the wheels' spin inertia adds to m and I_B alone (m + 2 J "
+                                   "/ r_w^2, I_B + 2 J b^2 / r_w^2): only those sums are "
+                                   "identified; give the wheel inertia to separate them")
+    channels = list(log.channels)
+    rows = Y[:, channels][:, :, keep]
+    count = rows.shape[0]
+    return Equations(rows.reshape(-1, len(keep)), y[:, channels].reshape(-1),
+                     np.tile(np.array(channels), count), np.repeat(np.arange(count),
+                                                                   len(channels)),
+                     tuple(names[k] for k in keep), block, {**info, "notes": notes},
+                     unidentifiable)
+
+
+# ---------------------------------------------------------------- the fit
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The weighted least-squares solution: parameters, covariance, and diagnostics."""
+
+    names: tuple[str, ...]
+    values: np.ndarray
+    covariance: np.ndarray
+    sigma: dict[int, float]
+    condition: float
+    residual_rms: dict[int, float]
+    rows: int
+    bootstrap: np.ndarray | None = None
+
+
+def _scaled_svd(Yw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    scale = np.linalg.norm(Yw, axis=0)
+    scale[scale == 0] = 1.0
+    u, s, vt = np.linalg.svd(Yw / scale, full_matrices=False)
+    return u, s, vt, scale
+
+
+def _null_space_message(names: tuple[str, ...], vt: np.ndarray, small: np.ndarray) -> str:
+    groups = []
+    for row in vt[small]:
+        involved = [names[k] for k in np.argsort(-np.abs(row)) if abs(row[k]) > 0.2]
+        groups.append(" and ".join(involved))
+    return "; ".join(groups)
+
+
+def fit(eqs: Equations, bootstrap: int = BOOTSTRAP, seed: int = 0) -> Fit:
+    """Weighted least squares on :class:`Equations`, each channel weighted by its
+    first-pass residual's standard deviation; refused, naming the parameters, when the
+    scaled regressor is rank-deficient."""
+    Y, y, channel = eqs.Y, eqs.y, eqs.channel
+    names = eqs.names
+    zero = [names[k] for k in range(Y.shape[1]) if not np.any(Y[:, k])]
+    if zero:
+        raise ConfigError("log", Text(f"no excitation of {', '.join(zero)}: their regressor "
+                                      "columns are zero"),
+                          "a log whose motion excites every parameter (turning, speeding up "
+                          "and slowing down, on every axis the model fits); or fewer "
+                          "parameters")
+    channels = sorted(set(channel.tolist()))
+    scale = {k: float(np.sqrt(np.mean(y[channel == k] ** 2))) or 1.0 for k in channels}
+    weights = np.array([1.0 / scale[k] for k in channel])
+    values = _solve(Y, y, weights, names)
+    residual = y - Y @ values
+    p = Y.shape[1]
+    sigma = {}
+    for k in channels:
+        rows = channel == k
+        dof = max(int(rows.sum()) - p * int(rows.sum()) / len(y), 1.0)
+        sigma[k] = max(float(np.sqrt(np.sum(residual[rows] ** 2) / dof)), 1e-13 * scale[k],
+                       1e-300)
+    weights = np.array([1.0 / sigma[k] for k in channel])
+    values = _solve(Y, y, weights, names)
+    Yw = Y * weights[:, None]
+    residual = y - Y @ values
+    _, s, vt, col = _scaled_svd(Yw)
+    dof = max(len(y) - p, 1)
+    s2 = float(np.sum((weights * residual) ** 2) / dof)
+    inverse = (vt.T / s**2) @ vt
+    covariance = s2 * inverse / np.outer(col, col)
+    rms = {k: float(np.sqrt(np.mean(residual[channel == k] ** 2))) for k in channels}
+    samples = None
+    if bootstrap:
+        samples = _bootstrap(Y, y, weights, eqs.sample, eqs.block, bootstrap, seed)
+    return Fit(names, values, covariance, sigma, float(s[0] / s[-1]), rms, len(y), samples)
+
+
+def _solve(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, names: tuple[str, ...]
+           ) -> np.ndarray:
+    Yw = Y * weights[:, None]
+    u, s, vt, scale = _scaled_svd(Yw)
+    small = s < RANK_TOLERANCE * s[0]
+    if np.any(small) or not np.all(np.isfinite(s)):
+        raise ConfigError("log", Text(f"a motion that cannot separate "
+                                      f"{_null_space_message(names, vt, small)} (the scaled "
+                                      f"regressor's condition number is "
+                                      f"{s[0] / max(s[-1], 1e-300):.3g})"),
+                          "a log whose motion excites those parameters apart (vary the "
+                          "speed and the turn rate independently), or fewer parameters")
+    return (vt.T @ ((u.T @ (y * weights)) / s)) / scale
+
+
+def _bootstrap(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, sample: np.ndarray,
+               block: int, count: int, seed: int) -> np.ndarray:
+    """Moving-block bootstrap: resample runs of ``block`` consecutive samples (their rows
+    share a filter window) with replacement, and solve the normal equations again."""
+    Yw, yw = Y * weights[:, None], y * weights
+    p = Y.shape[1]
+    n = int(sample.max()) + 1
+    gram = np.zeros((n, p, p))
+    np.add.at(gram, sample, Yw[:, :, None] * Yw[:, None, :])
+    moment = np.zeros((n, p))
+    np.add.at(moment, sample, Yw * yw[:, None])
+    block = int(min(max(block, 1), max(n // 4, 1)))
+    cum_g = np.concatenate([np.zeros((1, p, p)), np.cumsum(gram, axis=0)])
+    cum_m = np.concatenate([np.zeros((1, p)), np.cumsum(moment, axis=0)])
+    starts = np.arange(0, n - block + 1)
+    block_g = cum_g[starts + block] - cum_g[starts]
+    block_m = cum_m[starts + block] - cum_m[starts]
+    blocks = int(math.ceil(n / block))
+    rng = np.random.default_rng(seed)
+    scale = np.sqrt(np.maximum(np.einsum("ii->i", gram.sum(axis=0)), 1e-300))
+    out = np.empty((count, p))
+    for b in range(count):
+        pick = rng.integers(0, len(starts), blocks)
+        g = block_g[pick].sum(axis=0) / np.outer(scale, scale)
+        m = block_m[pick].sum(axis=0) / scale
+        try:
+            out[b] = np.linalg.solve(g, m) / scale
+        except np.linalg.LinAlgError:
+            out[b] = np.nan
+    return out
+
+
+# ---------------------------------------------------------------- the result
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Identified parameters with their uncertainty, as :func:`identify` returns them."""
+
+    fit: Fit
+    log: Log
+    equations_info: dict[str, Any]
+    unidentifiable: dict[str, str]
+    friction: str
+    smoothing: float
+    robot: Robot
+    estimates: dict[str, Any]
+    checks: dict[str, Any]
+    notes: tuple[str, ...]
+
+    def scenario_blocks(self) -> dict[str, Any]:
+        """The ``robot`` and ``friction`` blocks (and ``wheels`` for a wheel-driven log) of
+        a scenario that runs the identified model."""
+        robot = self.robot
+        blocks: dict[str, Any] = {
+            "robot": {"mass": robot.mass, "inertia": robot.inertia, "com": list(robot.com)},
+            "friction": {"viscous": list(robot.viscous)},
+        }
+        if self.friction == "viscous+coulomb":
+            blocks["friction"]["coulomb"] = list(robot.coulomb)
+            blocks["friction"]["smoothing"] = robot.smoothing
+        return blocks
+
+
+def _derived(values: np.ndarray, names: tuple[str, ...]) -> dict[str, Any]:
+    """mass, com, inertia, viscous, coulomb (and J) from a parameter vector; missing
+    parameters (unidentifiable) are None."""
+    get = {name: float(values[k]) for k, name in enumerate(names)}
+    m = get["m"]
+    com = [get["m_x_bc"] / m, get["m_y_bc"] / m]
+    out: dict[str, Any] = {"mass": m, "com": com,
+                           "inertia": get["I_B"] - (get["m_x_bc"] ** 2 + get["m_y_bc"] ** 2) / m,
+                           "viscous": [get.get(key) for key in reg.VISCOUS]}
+    if "c_u" in get or "c_r" in get:
+        out["coulomb"] = [get.get(key) for key in reg.COULOMB]
+    if "J" in get:
+        out["wheel_inertia"] = get["J"]
+    return out
+
+
+def _gradients(values: np.ndarray, names: tuple[str, ...]) -> dict[str, list[np.ndarray | None]]:
+    """The delta method's gradients of each derived quantity (component by component)."""
+    index = {name: k for k, name in enumerate(names)}
+    p = len(names)
+    m, mx, my = (values[index[key]] for key in ("m", "m_x_bc", "m_y_bc"))
+
+    def unit(name: str) -> np.ndarray | None:
+        if name not in index:
+            return None
+        e = np.zeros(p)
+        e[index[name]] = 1.0
+        return e
+
+    com_x, com_y = np.zeros(p), np.zeros(p)
+    com_x[[index["m"], index["m_x_bc"]]] = [-mx / m**2, 1.0 / m]
+    com_y[[index["m"], index["m_y_bc"]]] = [-my / m**2, 1.0 / m]
+    inertia = np.zeros(p)
+    inertia[[index["m"], index["m_x_bc"], index["m_y_bc"], index["I_B"]]] = [
+        (mx**2 + my**2) / m**2, -2 * mx / m, -2 * my / m, 1.0]
+    out = {"mass": [unit("m")], "com": [com_x, com_y], "inertia": [inertia],
+           "viscous": [unit(key) for key in reg.VISCOUS]}
+    if "c_u" in index or "c_r" in index:
+        out["coulomb"] = [unit(key) for key in reg.COULOMB]
+    if "J" in index:
+        out["wheel_inertia"] = [unit("J")]
+    return out
+
+
+def _estimates(fit: Fit) -> dict[str, Any]:
+    """Each quantity as ``{value, stderr, ci95, ci95_bootstrap}`` (lists for com, viscous,
+    coulomb); an unidentifiable component is None, with the reason in ``unidentifiable``."""
+    derived = _derived(fit.values, fit.names)
+    gradients = _gradients(fit.values, fit.names)
+    boot = None
+    if fit.bootstrap is not None:
+        good = fit.bootstrap[np.all(np.isfinite(fit.bootstrap), axis=1)]
+        boot = [_derived(row, fit.names) for row in good]
+    out: dict[str, Any] = {}
+    for key, value in derived.items():
+        vector = isinstance(value, list)
+        components = value if vector else [value]
+        entries = []
+        for j, component in enumerate(components):
+            grad = gradients[key][j]
+            if component is None or grad is None:
+                entries.append(None)
+                continue
+            stderr = float(np.sqrt(max(grad @ fit.covariance @ grad, 0.0)))
+            entry = {"value": component, "stderr": stderr,
+                     "ci95": [component - 1.96 * stderr, component + 1.96 * stderr]}
+            if boot:
+                draws = np.array([(row[key][j] if vector else row[key]) for row in boot])
+                entry["ci95_bootstrap"] = [float(np.percentile(draws, 2.5)),
+                                           float(np.percentile(draws, 97.5))]
+            entries.append(entry)
+        if vector:
+            out[key] = {field_: [None if e is None else e[field_] for e in entries]
+                        for field_ in ("value", "stderr", "ci95", "ci95_bootstrap")
+                        if any(e is not None and field_ in e for e in entries)}
+        else:
+            out[key] = entries[0]
+    return out
+
+
+def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
+             smoothing: float = COULOMB_SMOOTHING, cutoff: float | None = None,
+             window: int | None = None, bootstrap: int = BOOTSTRAP, seed: int = 0,
+             mu: float | None = None) -> Identification:
+    """Identify the parameters of the robot that produced ``log``.
+
+    Parameters
+    ----------
+    log : Log
+    method : {"savgol", "butterworth", "integral"}
+        How accelerations are handled: a zero-phase derivative filter, or the integral
+        (momentum) form that needs none.
+    friction : {"viscous", "viscous+coulomb"}
+    smoothing : float
+        ``eps`` of the Coulomb friction's smooth sign (m/s; rad/s for r), as the model has it.
+    cutoff : float, optional
+        The derivative filter's cut-off (Hz); chosen from the spectrum when not given.
+    window : int, optional
+        The integral form's window, in sampling intervals (even).
+    bootstrap : int
+        Bootstrap resamples for the second interval (0: none).
+    mu : float, optional
+        The ground's friction coefficient, for a differential drive's no-slip check.
+
+    Raises
+    ------
+    ConfigError
+        For a log that cannot identify the parameters (too short, not excited: the
+        message names the parameters it cannot separate).
+    """
+    from wmrsim.validation import positive_number
+
+    smoothing = positive_number("smoothing", smoothing, "m/s (rad/s for r)")
+    if isinstance(bootstrap, bool) or not isinstance(bootstrap, int) or not 0 <= bootstrap \
+            <= 100_000:
+        raise ConfigError("bootstrap", bootstrap, "a number of resamples from 0 to 100000")
+    eqs = equations(log, method=method, friction=friction, smoothing=smoothing, cutoff=cutoff,
+                    window=window)
+    result = fit(eqs, bootstrap, seed)
+    unidentifiable = dict(eqs.unidentifiable)
+    estimates = _estimates(result)
+    derived = _derived(result.values, result.names)
+    notes = list(log.notes) + list(eqs.info.get("notes", []))
+    if log.differential and log.spin is None:
+        notes.append("mass is m + 2 J / r_w^2 and the yaw inertia includes 2 J b^2 / r_w^2 "
+                     "(the wheels' spin inertia J was not given): the identified robot with "
+                     "no wheel inertia moves as the real one does")
+    robot = Robot(mass=max(derived["mass"], 1e-12), inertia=max(derived["inertia"], 1e-12),
+                  com=tuple(derived["com"]),
+                  viscous=tuple(max(b or 0.0, 0.0) for b in derived["viscous"]),
+                  coulomb=tuple(max(c or 0.0, 0.0) for c in derived.get("coulomb",
+                                                                        (0.0, 0.0, 0.0))),
+                  smoothing=smoothing)
+    checks = _checks(derived, log, result, mu)
+    return Identification(result, log, eqs.info, unidentifiable, friction, smoothing, robot,
+                          estimates, checks, tuple(notes))
+
+
+def _checks(derived: dict[str, Any], log: Log, result: Fit, mu: float | None
+            ) -> dict[str, Any]:
+    """Physical consistency (m > 0, I_cz > 0, friction >= 0) and, for a differential drive,
+    the lateral force the no-slip constraint needs, predicted by the F_y row."""
+    checks: dict[str, Any] = {
+        "mass_positive": derived["mass"] > 0,
+        "inertia_positive": derived["inertia"] > 0,
+        "friction_nonnegative": all(b is None or b >= 0 for b in derived["viscous"]) and all(
+            c is None or c >= 0 for c in derived.get("coulomb", [])),
+    }
+    if log.differential:
+        zeta = log.zeta
+        rate = np.gradient(zeta, log.t, axis=0, edge_order=2)
+        m, (x, y) = derived["mass"], derived["com"]
+        lateral = m * (zeta[:, 0] * zeta[:, 2] + x * rate[:, 2] - y * zeta[:, 2] ** 2)
+        peak = float(np.max(np.abs(lateral)))
+        checks["no_slip"] = {"peak_lateral_force": peak,
+                             "needed_mu": peak / (max(m, 1e-300) * GRAVITY)}
+        if mu is not None:
+            checks["no_slip"]["mu"] = mu
+            checks["no_slip"]["holds"] = peak <= mu * m * GRAVITY
+    return checks
+
+
+def consistency_problems(identification: Identification) -> list[str]:
+    """The physical-consistency checks that failed, in words."""
+    checks = identification.checks
+    out = []
+    if not checks["mass_positive"]:
+        out.append("the identified mass is not positive")
+    if not checks["inertia_positive"]:
+        out.append("the identified yaw inertia about the centre of mass is not positive")
+    if not checks["friction_nonnegative"]:
+        out.append("an identified friction coefficient is negative")
+    slip = checks.get("no_slip", {})
+    if slip.get("holds") is False:
+        out.append(f"the no-slip assumption breaks: the motion needs a lateral force of "
+                   f"{slip['peak_lateral_force']:.3g} N, mu {slip['needed_mu']:.3g} > "
+                   f"{slip['mu']:g}")
+    return out
+
+
+def resimulate(identification: Identification) -> tuple[Any, dict[str, float]]:
+    """The identified model driven by the log's inputs from its first state: the
+    trajectory at the log's times and the RMS differences of u, v, r (and of the
+    position, when poses were logged)."""
+    from wmrsim.sim.inputs import Schedule
+    from wmrsim.sim.models import DifferentialDrive, HolonomicDrive, RigidBody, SimulationOptions
+
+    log, robot = identification.log, identification.robot
+    t = log.t
+    dt, uniform = _uniform(t)
+    if log.layout is None:
+        schedule = Schedule.table(t - t[0], log.tau, 3, "N, N, N m")
+        model = RigidBody(robot, schedule)
+    else:
+        torques = Schedule.table(t - t[0], log.wheel_torques, len(log.layout), "N m")
+        layout = log.layout
+        if log.spin is not None:
+            from wmrsim.physics.wheels import Wheel
+
+            layout = WheelLayout(tuple(Wheel(w.position, w.beta, w.gamma, w.radius, w.kind,
+                                             w.torque_limit, float(j))
+                                       for w, j in zip(layout.wheels, log.spin, strict=True)),
+                                 layout.name)
+        model = (HolonomicDrive(robot, layout, torques) if layout.holonomic
+                 else DifferentialDrive(robot, layout, torques))
+    step = dt / max(1, int(math.ceil(dt / 0.01)))  # rk4 at <= 10 ms, on the log's own grid
+    options = SimulationOptions(duration=float(t[-1] - t[0]), dt=step, method="rk4")
+    eta0 = log.eta[0] if log.eta is not None else np.zeros(3)
+    zeta0 = log.zeta[0].copy()
+    if log.differential:
+        zeta0[1] = 0.0
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run = model.simulate(eta0, zeta0, options)
+    times = t - t[0]
+    simulated = np.column_stack([np.interp(times, run.t, run.zeta[:, j]) for j in range(3)])
+    rms = {name: float(np.sqrt(np.mean((simulated[:, j] - log.zeta[:, j]) ** 2)))
+           for j, name in enumerate(("u", "v", "r"))}
+    if log.eta is not None:
+        position = np.column_stack([np.interp(times, run.t, run.eta[:, j]) for j in range(2)])
+        rms["position"] = float(np.sqrt(np.mean(np.sum((position - log.eta[:, :2]) ** 2,
+                                                        axis=1))))
+    return replace(run, name="identified model"), rms
+
+
+def identification_record(identification: Identification, rms: dict[str, float]
+                          ) -> dict[str, Any]:
+    """The ``identification.json`` record."""
+    fit_ = identification.fit
+    record: dict[str, Any] = {
+        **identification.estimates,
+        "cond_Y": fit_.condition,
+        "parameters": {name: float(value) for name, value in zip(fit_.names, fit_.values,
+                                                                  strict=True)},
+        "unidentifiable": identification.unidentifiable,
+        "friction": identification.friction,
+        "smoothing": identification.smoothing,
+        "inputs": identification.log.source,
+        "derivatives": {key: value for key, value in identification.equations_info.items()
+                        if key != "notes"},
+        "residual_rms": {("F_x", "F_y", "M_z")[k]: v for k, v in fit_.residual_rms.items()},
+        "rows": fit_.rows,
+        "checks": identification.checks,
+        "resimulation_rms": rms,
+        "notes": list(identification.notes),
+    }
+    return record
