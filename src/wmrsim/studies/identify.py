@@ -135,13 +135,13 @@ def log_from_columns(columns: dict[str, np.ndarray], *, layout: WheelLayout | No
     steps = np.diff(t)
     if np.any(steps <= 0):
         row = int(np.argmax(steps <= 0)) + 2
-        raise ConfigError("log.t", Text(f"time {t[row - 1]!r} s at row {row} after "
-                                        f"{t[row - 2]!r} s"), "increasing times (sort the log, "
-                          "drop repeated rows)")
+        raise ConfigError("log.t", Text(f"time {float(t[row - 1])!r} s at row {row} after "
+                                        f"{float(t[row - 2])!r} s"),
+                          "increasing times (sort the log, drop repeated rows)")
     for name, values in columns.items():
         if not np.all(np.isfinite(values)):
             row = int(np.argmax(~np.isfinite(values))) + 1
-            raise ConfigError(f"log.{name}", Text(f"{values[row - 1]!r} at row {row}"),
+            raise ConfigError(f"log.{name}", Text(f"{float(values[row - 1])!r} at row {row}"),
                               "finite numbers in every row (drop or fill the gaps)")
     notes: list[str] = []
     eta = None
