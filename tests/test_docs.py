@@ -30,6 +30,8 @@ def bash_blocks(text: str) -> list[str]:
 
 @pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
 def test_every_python_snippet_runs_in_order(doc, tmp_path, monkeypatch):
+    """In a fresh folder holding the examples, as in a clone."""
+    shutil.copytree(ROOT / "examples", tmp_path / "examples")
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     for number, block in enumerate(python_blocks(doc.read_text())):

@@ -119,16 +119,21 @@ def test_the_yaml_is_a_runnable_scenario_with_the_same_robot_and_its_sources(tmp
     assert scenario.robot.inertia == imported.robot.inertia
     assert tuple(scenario.robot.com) == imported.robot.com
     assert run.model.layout.spin_matrix.tolist() == imported.layout.spin_matrix.tolist()
-    # the placeholder torques push at 0.2 m/s^2 with the wheels' spin inertia counted
+    # the placeholder input excites the robot enough that a log of it identifies the URDF's
+    # robot again (URDF -> scenario -> run -> identify, the README's round trip)
     result = invoke("run", str(path), "--out", str(tmp_path / "run"), "--no-animation",
-                    "--no-figures")
+                    "--no-figures", "--quiet")
     assert result.exit_code == 0, result.output
-    import csv
+    found = invoke("identify", str(tmp_path / "run" / "trajectory.csv"), "--out",
+                   str(tmp_path / "identified"), "--bootstrap", "0")
+    assert found.exit_code == 0, found.output
+    import json
 
-    rows = list(csv.DictReader(open(tmp_path / "run" / "trajectory.csv")))
-    t, u = float(rows[-1]["t"]), float(rows[-1]["u"])
-    spin = 2 * imported.layout.inertias[0] / 0.05**2
-    assert u == pytest.approx(0.2 * 7.1 / (7.1 + spin) * t, rel=1e-9)
+    record = json.loads((tmp_path / "identified" / "identification.json").read_text())
+    assert record["mass"]["value"] == pytest.approx(imported.robot.mass, rel=1e-6)
+    assert record["inertia"]["value"] == pytest.approx(imported.robot.inertia, rel=1e-6)
+    assert record["com"]["value"][0] == pytest.approx(imported.robot.com[0], rel=1e-6)
+    assert abs(record["com"]["value"][1]) < 1e-9
 
 
 def test_a_four_wheel_skid_steer_is_inferred_about_the_wheels_centroid(tmp_path):
@@ -299,7 +304,7 @@ HOSTILE = [
     ("<robot name='x'><link name='a'/>", "well-formed XML"),
     ('<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>'
      '<robot name="&b;"><link name="a"/></robot>', "without a DOCTYPE or entities"),
-    ("<sdf><model/></sdf>", "a <robot> root element, not <sdf>"),
+    ("<sdf><model/></sdf>", "got a <sdf> root element; expected a URDF: a <robot> root"),
     ("<robot name='x'></robot>", "a URDF with links"),
     ("<robot name='x'><link name='a'/><link name='a'/></robot>", "unique link names"),
     ("<robot name='x'><link name='base_link'><inertial><mass value='nan'/></inertial></link>"
@@ -359,7 +364,9 @@ def test_bad_bytes_sizes_and_options_are_refused(tmp_path, monkeypatch):
         ({"wheel_radius": float("nan")}, "wheel_radius"),
         ({"base_link": "chassis"}, "base_link: got 'chassis'; expected a link of this URDF, "
                                    "e.g. base_footprint, base_link"),
-        ({"wheel_joints": ["battery_joint"]}, "continuous joints of this URDF: left_wheel_joint"),
+        ({"wheel_joints": ["battery_joint"]}, "continuous or revolute joints of this URDF: "
+                                             "left_wheel_joint"),
+        ({"wheel_joints": ["left_wheel_joint"] * 2}, "each joint once"),
         ({"wheel_joints": "left_wheel_joint"}, "a list of joint names"),
         ({"layout": "omni-3"}, "a layout of 2 wheels (omni-3 has 3)"),
     ]:
@@ -400,3 +407,112 @@ def test_the_command_writes_yaml_on_stdout_and_messages_on_stderr(tmp_path):
     same = invoke("import-urdf", str(path), "--out", str(path))
     assert same.exit_code == 2 and "a file other than the URDF" in same.stderr
     assert invoke("import-urdf", str(path), "--xacro-arg", "nonsense").exit_code == 2
+
+
+MORE_HOSTILE = [
+    ("<robot name='x'><link name='base_link'/><link name='a'/>"
+     "<joint name='ja' type='fixed'><parent link='a'/><child link='base_link'/></joint>"
+     "<joint name='jb' type='fixed'><parent link='base_link'/><child link='a'/></joint>"
+     "</robot>", "forming a loop"),
+    ("<robot name='x'><link name='base_link'><inertial><mass value='4_0'/></inertial></link>"
+     "</robot>", "plain decimal numbers"),
+    ("<robot name='x'><link name='base_link'><inertial><mass value='1'/></inertial>"
+     "<inertial><mass value='2'/></inertial></link></robot>", "one <inertial>"),
+    ("<robot name='x'><link name='base_link'><visual><geometry><box size='1 -1 1'/>"
+     "</geometry></visual></link></robot>", "a size >= 0 m"),
+    ("<robot name='x'><link name='base_link'><inertial><mass value='1'/><inertia ixx='1e308' "
+     "ixy='0' ixz='0' iyy='1e308' iyz='0' izz='1e308'/></inertial></link></robot>",
+     "of at most 1e+12 in size"),
+    ("<robot><link name='base_link'/></robot>", "robot: missing; expected a name attribute"),
+]
+
+
+@pytest.mark.parametrize(("text", "expected"), MORE_HOSTILE)
+def test_more_broken_files_are_refused(tmp_path, text, expected):
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as refused:
+        load(path)
+    assert expected in str(refused.value)
+
+
+def test_a_utf16_file_is_read_and_its_doctype_refused(tmp_path):
+    good = differential_bot(tmp_path).read_text()
+    utf16 = tmp_path / "utf16.urdf"
+    utf16.write_bytes(good.replace('encoding="utf-8"', "").replace(
+        '<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-16"?>').encode("utf-16"))
+    assert load(utf16).robot.mass == pytest.approx(7.1)
+    entity = tmp_path / "entity.urdf"
+    entity.write_bytes(('<?xml version="1.0" encoding="UTF-16"?><!DOCTYPE r [<!ENTITY x '
+                        'SYSTEM "file:///etc/passwd">]><robot name="x"><link name="a">&x;'
+                        '</link></robot>').encode("utf-16"))
+    with pytest.raises(ConfigError, match="without a DOCTYPE or entities"):
+        load(entity)
+
+
+def test_suspended_wheels_revolute_wheels_and_a_floating_root(tmp_path):
+    """Wheels below a prismatic suspension are wheels; revolute wheel joints count when
+    named; a world link above a floating joint is not the robot."""
+    parts = [link("world"), joint("float", "floating", "world", "chassis"),
+             link("chassis", inertial(6.0, (0.1, 0.1, 0.2)))]
+    for name, y in (("left", 0.2), ("right", -0.2)):
+        parts.append(link(f"{name}_arm", inertial(0.2, (1e-4, 1e-4, 1.2e-4)))
+                     + joint(f"{name}_suspension", "prismatic", "chassis", f"{name}_arm",
+                             f"0 {y} -0.05", axis="0 0 1"))
+        parts.append(wheel(f"{name}_wheel", "0 0 0", parent=f"{name}_arm"))
+    imported = load(urdf(tmp_path, *parts))
+    assert imported.layout.name == "differential"
+    assert imported.robot.mass == pytest.approx(6.0 + 2 * 0.2 + 2 * 0.5)
+    assert "left_suspension" in imported.notes["held"]
+    revolute = urdf(tmp_path, link("base_link", inertial(5.0, (0.1, 0.1, 0.2))),
+                    wheel("l", "0 0.2 0").replace('type="continuous"', 'type="revolute"'),
+                    wheel("r", "0 -0.2 0").replace('type="continuous"', 'type="revolute"'),
+                    name="revolute.urdf")
+    with pytest.raises(ConfigError, match="no drive wheels"):
+        load(revolute)
+    assert load(revolute, wheel_joints=["l_joint", "r_joint"]).layout.name == "differential"
+    same = urdf(tmp_path, link("base_link", inertial(5.0, (0.1, 0.1, 0.2))),
+                wheel("a", "0 0.2 0"), wheel("b", "0 0.2 0"), name="same.urdf")
+    with pytest.raises(ConfigError, match="joints 'a_joint' and 'b_joint' at the same place"):
+        load(same)
+
+
+def test_the_scenario_always_passes_its_own_checks(tmp_path):
+    """A name that is no scenario name falls back to the file's; the placeholder start
+    accelerates straight ahead at 0.2 m/s^2 (a sideways centre of mass, the wheels' spin
+    and a skid-steer's rolling resistance included); a skid-steer's step suits its tyres."""
+    path = differential_bot(tmp_path)
+    path.write_text(path.read_text().replace('name="test_bot"', 'name="робот"'))
+    imported = load(path)
+    assert imported.scenario["name"] == "robot"
+    from wmrsim.io.urdf import start_torques
+    from wmrsim.sim.simulate import simulate_differential
+
+    run = simulate_differential(imported.robot, imported.layout,
+                                start_torques(imported.robot, imported.layout),
+                                duration=0.5, dt=1e-3)
+    assert run.zeta_dot[0] == pytest.approx([0.2, 0.0, 0.0], abs=1e-12)
+    skid = urdf(tmp_path, link("base_link", inertial(30.0, (0.5, 0.8, 1.2))),
+                *(wheel(n, xyz, radius=0.1, mass=1.0) for n, xyz in (
+                    ("fl", "0.25 0.2 0"), ("fr", "0.25 -0.2 0"), ("rr", "-0.25 -0.2 0"),
+                    ("rl", "-0.25 0.2 0"))), name="skid.urdf")
+    scenario = load(skid).scenario
+    assert scenario["simulation"]["dt"] < 0.005
+    scenario["input"] = {"wheel_torques": scenario["input"]["wheel_torques"]["offset"]}
+    scenario["simulation"].update(duration=0.5, output_dt=None)
+    _, run = prepare_run(scenario)
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("ignore")
+        trajectory = run.model.simulate(run.eta0, run.zeta0, run.options)
+    assert trajectory.zeta[-1, 0] == pytest.approx(0.1, rel=0.05)    # 0.2 m/s^2 for 0.5 s
+
+
+def test_out_never_replaces_a_device_or_pipe(tmp_path):
+    import os
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    result = invoke("import-urdf", str(differential_bot(tmp_path)), "--out", str(fifo))
+    assert result.exit_code == 2 and "a device, a pipe or a socket" in result.stderr
+    assert fifo.is_fifo()
+    assert invoke("import-urdf", str(differential_bot(tmp_path)), "--out", "").exit_code == 2

@@ -460,22 +460,32 @@ def import_urdf(
         if out is not None:
             from wmrsim.io.formats import atomic_write, path_kind
 
+            if not out.strip():
+                raise ConfigError("--out", out, "a file name (it is empty); leave the option "
+                                  "out for standard output")
             if path_kind(out, "--out", "a scenario file") == "file" and \
                     Path(out).resolve() == Path(urdf).resolve():
                 raise ConfigError("--out", out, "a file other than the URDF being read")
             try:
                 with atomic_write(out) as stream:
                     stream.write(text)
+            except ConfigError as error:
+                raise ConfigError("--out", error.value, error.expected) from None
             except OSError as error:
                 raise _fail_write(OutputError(Path(out), error)) from None
     except ConfigError as error:
         raise _fail_config(error) from None
-    for note in imported.warnings:
+    for note in imported.warnings[:MAX_LISTED]:
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
+    if len(imported.warnings) > MAX_LISTED:
+        errors.print(f"[yellow]warning:[/] ... and {len(imported.warnings) - MAX_LISTED} more "
+                     "(in the scenario's comments)", highlight=False)
     if out is None:
         sys.stdout.write(text)
         sys.stdout.flush()
-    wheels = ", ".join(wheel.joint for wheel in imported.wheels)
+    from wmrsim.errors import short_path
+
+    wheels = ", ".join(short_path(wheel.joint) for wheel in imported.wheels)
     errors.print(escape(f"{imported.scenario['name']}: {imported.robot.mass:.6g} kg, "
                         f"I_cz {imported.robot.inertia:.6g} kg m^2, "
                         f"{imported.layout.name} wheels {wheels}"

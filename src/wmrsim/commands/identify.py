@@ -128,7 +128,8 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     layout), the wheel torques of a ``layout`` with its dimensions (m), or motor currents
     with ``torque_constant`` (N m/A), ``gear_ratio`` and ``efficiency``. A wmrsim
     ``trajectory.csv`` of a wheel-driven run is read with the wheels of its ``run.json``.
-    The folder ``out`` (default ``wmrsim-out/STEM-identified``) is replaced as a whole.
+    The folder ``out`` (default ``wmrsim-out/STEM-identified``, STEM the log's name or its
+    run folder's) is replaced as a whole.
 
     Raises
     ------
@@ -143,7 +144,10 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         wheel_inertia = nonnegative_number("--wheel-inertia", wheel_inertia, "kg m^2")
     if mu is not None:
         mu = positive_number("--mu", mu, "(a friction coefficient)")
-    folder = output_path(out, Path("wmrsim-out") / f"{Path(log_path).stem}-identified")
+    source = Path(log_path)
+    stem = source.parent.name if source.name == "trajectory.csv" and source.parent.name \
+        else source.stem  # a run folder's trajectory: the run's name
+    folder = output_path(out, Path("wmrsim-out") / f"{stem}-identified")
     check_output_folder(folder, IDENTIFY_FILES, IDENTIFY_RECORD)
     columns = read_log_columns(log_path)
     record = run_record_beside(log_path)

@@ -72,8 +72,12 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     """
     import tempfile  # here: it costs milliseconds to import, and reading never needs it
 
-    if path_kind(path, "path", "a file path") == "folder":
+    kind = path_kind(path, "path", "a file path")
+    if kind == "folder":
         raise ConfigError("path", str(path), "a file name; this is a folder")
+    if kind == "other":  # a device, a pipe, a socket: renaming over it would replace it
+        raise ConfigError("path", str(path), "a regular file's name; this is a device, a pipe "
+                          "or a socket (write to a file, or use the shell's redirection)")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

@@ -55,7 +55,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wmrsim.errors import MISSING, ConfigError, Text, WmrsimWarning
+from wmrsim.errors import MAX_LISTED, MISSING, ConfigError, Text, WmrsimWarning
 from wmrsim.io.formats import existing_file
 from wmrsim.physics.robot import Robot
 from wmrsim.physics.wheels import MAX_WHEELS, PRESETS, Wheel, WheelLayout, preset
@@ -199,58 +199,114 @@ def _quiet_yourdfpy() -> Iterator[None]:
         logger.setLevel(level)
 
 
-def _looks_like_xacro(data: bytes) -> bool:
-    return (XACRO_NAMESPACE.encode() in data or b"<xacro:" in data
-            or re.search(rb"\$\{[^}]*\}", data) is not None)
+def _is_xacro(root: etree._Element) -> bool:
+    """Whether a parsed document uses xacro: its namespace, or ``${...}`` / ``$(...)``."""
+    if XACRO_NAMESPACE in (root.nsmap or {}).values():
+        return True
+    for element in root.iter():
+        if isinstance(element.tag, str) and element.tag.startswith(f"{{{XACRO_NAMESPACE}}}"):
+            return True
+        if any("${" in value or "$(" in value for value in element.attrib.values()):
+            return True
+    return False
+
+
+#: How long (s) and how much memory (bytes) a xacro expansion may take.
+XACRO_SECONDS, XACRO_MEMORY = 120, 4 * 2**30
+_XACRO_SCRIPT = """
+import json, sys, warnings
+warnings.simplefilter("ignore")
+import xacro
+document = xacro.process_file(sys.argv[1], mappings=json.loads(sys.argv[2]))
+sys.stdout.buffer.write(document.toxml(encoding="utf-8"))
+"""
+
+
+def _limit_memory() -> None:  # pragma: no cover - runs in the child process
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (XACRO_MEMORY, XACRO_MEMORY))
 
 
 def _expand_xacro(path: Path, args: Mapping[str, str]) -> bytes:
-    """The URDF a xacro file expands to, through the ``xacro`` package."""
+    """The URDF a xacro file expands to, through the ``xacro`` package, in a child process
+    bounded in time (:data:`XACRO_SECONDS`) and memory (:data:`XACRO_MEMORY`): a few
+    nested macros can expand to millions of links."""
+    import subprocess
+    import sys
+
     try:
-        import xacro
+        import xacro  # noqa: F401 - is it there?
     except ImportError:
         raise ConfigError("file", str(path), "a URDF; this is xacro, and the xacro package is "
-                          "not installed: pip install xacro (then import it again), or expand "
-                          f"it first: xacro {path.name} > robot.urdf") from None
+                          "not installed: pip install xacro (or pip install wmrsim[xacro]), "
+                          f"or expand it first: xacro {path.name} > robot.urdf") from None
+    limit = _limit_memory if sys.platform != "win32" else None
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            document = xacro.process_file(str(path), mappings=dict(args))
-        return document.toxml(encoding="utf-8")
-    except RecursionError:
-        raise ConfigError("file", str(path), "xacro macros that do not call themselves "
-                          "without end") from None
-    except BaseException as error:  # xacro raises its own XacroException, NameError, ...
-        if isinstance(error, KeyboardInterrupt | SystemExit):
-            raise
-        reason = _safe(str(error) or type(error).__name__, 300)
-        hint = (" ($(find ...) needs a ROS installation: expand it where ROS is, then "
-                "import the URDF)" if "find" in reason.lower() or "package" in reason.lower()
-                else "")
-        raise ConfigError("file", str(path), f"a xacro file the xacro package can expand: "
-                          f"{reason}{hint}") from None
+        done = subprocess.run([sys.executable, "-c", _XACRO_SCRIPT, str(path),
+                               json.dumps(dict(args))], capture_output=True,
+                              timeout=XACRO_SECONDS, preexec_fn=limit)  # noqa: PLW1509
+    except subprocess.TimeoutExpired:
+        raise ConfigError("file", str(path), f"a xacro file that expands within "
+                          f"{XACRO_SECONDS} s (its macros may nest without end)") from None
+    if done.returncode == 0:
+        return done.stdout
+    lines = [line for line in done.stderr.decode("utf-8", "replace").splitlines()
+             if line.strip()]
+    reason = _safe(lines[-1] if lines else f"exit status {done.returncode}", 300)
+    if "MemoryError" in reason or done.returncode < 0:
+        reason = f"it ran out of its {XACRO_MEMORY // 2**30} GiB (or was killed)"
+    lowered = reason.lower()
+    hint = (" ($(find ...) needs a ROS installation: expand it where ROS is, xacro "
+            f"{path.name} > robot.urdf, then import the URDF)"
+            if any(word in lowered for word in ("find", "package", "ament", "rospkg"))
+            else "")
+    if "recursion" in lowered:
+        reason = "macros that call themselves without end"
+    raise ConfigError("file", str(path), f"a xacro file the xacro package can expand: "
+                      f"{reason}{hint}")
+
+
+def _xml_reason(error: Exception) -> str:
+    """lxml's message without its internal location and advice."""
+    text = re.sub(r"\s*\(<string>, line \d+\)", "", str(error))
+    text = text.replace(", use XML_PARSE_HUGE option", "")
+    if "not proper UTF-8" in text or "Input is not proper" in text:
+        text += " (save the file as UTF-8)"
+    return _safe(text, 200)
 
 
 def _parse_xml(data: bytes, path: Path) -> etree._Element:
-    """The root element; no DTD, entities or network (a URDF has none of them)."""
+    """The root element, parsed strictly (any encoding the file declares); no DOCTYPE,
+    entities or network (a URDF has none of them)."""
     from lxml import etree
 
-    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
-        raise ConfigError("file", str(path), "a URDF without a DOCTYPE or entities (robot "
-                          "descriptions have none; entity expansion is refused)")
     parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False,
                              remove_comments=True, remove_pis=True, load_dtd=False)
     try:
         root = etree.fromstring(data, parser=parser)
     except etree.XMLSyntaxError as error:
-        raise ConfigError("file", str(path), f"well-formed XML (a URDF): {_safe(error, 200)}") \
-            from None
+        raise ConfigError("file", str(path), f"well-formed XML (a URDF): "
+                          f"{_xml_reason(error)}") from None
     except ValueError as error:  # e.g. an encoding declaration lxml cannot honour
-        raise ConfigError("file", str(path), f"XML text (a URDF): {_safe(error, 200)}") from None
-    if root is None or root.tag != "robot":
-        tag = None if root is None else _safe(root.tag)
-        raise ConfigError("file", str(path), f"a URDF: a <robot> root element, not <{tag}>")
+        raise ConfigError("file", str(path), f"XML text (a URDF): {_xml_reason(error)}") \
+            from None
+    if root is None:
+        raise ConfigError("file", str(path), "a URDF: a <robot> root element")
+    tree = root.getroottree()
+    if tree.docinfo.doctype or tree.docinfo.internalDTD is not None or any(
+            isinstance(node, etree._Entity) for node in root.iter()):
+        raise ConfigError("file", str(path), "a URDF without a DOCTYPE or entities (robot "
+                          "descriptions have none; entity expansion is refused)")
     return root
+
+
+#: A number as URDF writes it: plain ASCII decimal, optional exponent (no ``4_0``, no hex).
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(inf|nan)", re.I)
+#: Largest magnitude of each kind of number (SI): a robot's, not an overflow's.
+_BOUNDS = {"xyz": 1e6, "rpy": 1e6, "radius": 1e6, "length": 1e6, "size": 1e6,
+           "value": 1e9, "multiplier": 1e6, "offset": 1e6}
+_INERTIA_BOUND = 1e12
 
 
 def _numbers(element: etree._Element, attribute: str, count: int, where: str,
@@ -259,16 +315,19 @@ def _numbers(element: etree._Element, attribute: str, count: int, where: str,
     text = element.get(attribute, default)
     key = f"{where} {attribute}"
     unit = _UNITS.get(attribute, "")
-    expected = f"{count} number{'s' * (count > 1)} ({unit})" if unit else f"{count} numbers"
+    expected = f"{count} number{'s' * (count > 1)} ({unit})" if unit else \
+        f"{count} number{'s' * (count > 1)}"
     if text is None:
         raise ConfigError(key, MISSING, expected)
     parts = text.split()
-    try:
-        values = np.array([float(part) for part in parts], dtype=float)
-    except ValueError:
-        raise ConfigError(key, _safe(text, 120), expected) from None
-    if len(values) != count or not np.all(np.isfinite(values)):
+    if len(parts) != count or not all(_NUMBER.fullmatch(part) for part in parts):
+        raise ConfigError(key, _safe(text, 120), f"{expected}, plain decimal numbers")
+    values = np.array([float(part) for part in parts], dtype=float)
+    bound = _BOUNDS.get(attribute, _INERTIA_BOUND)
+    if not np.all(np.isfinite(values)):
         raise ConfigError(key, _safe(text, 120), f"{expected}, finite")
+    if np.any(np.abs(values) > bound):
+        raise ConfigError(key, _safe(text, 120), f"{expected} of at most {bound:g} in size")
     return values
 
 
@@ -278,25 +337,64 @@ def _element_name(element: etree._Element, kind: str, index: int) -> str:
 
 
 #: The numeric attributes of URDF elements, checked before yourdfpy reads them:
-#: (path below a link or joint, attribute, count, default).
+#: (path below a link or joint, attribute, count, default, sign) with sign ``+`` for > 0,
+#: ``0`` for >= 0, ``""`` for any.
 _LINK_NUMBERS = (
-    ("inertial/origin", "xyz", 3, "0 0 0"), ("inertial/origin", "rpy", 3, "0 0 0"),
-    ("inertial/mass", "value", 1, None),
-    *(("inertial/inertia", key, 1, "0") for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")),
-    *((f"{part}/origin", key, 3, "0 0 0") for part in ("visual", "collision")
+    ("inertial/origin", "xyz", 3, "0 0 0", ""), ("inertial/origin", "rpy", 3, "0 0 0", ""),
+    ("inertial/mass", "value", 1, None, "0"),
+    *(("inertial/inertia", key, 1, "0", "") for key in ("ixx", "ixy", "ixz", "iyy", "iyz",
+                                                         "izz")),
+    *((f"{part}/origin", key, 3, "0 0 0", "") for part in ("visual", "collision")
       for key in ("xyz", "rpy")),
-    *((f"{part}/geometry/cylinder", key, 1, None) for part in ("visual", "collision")
-      for key in ("radius", "length")),
-    *((f"{part}/geometry/sphere", "radius", 1, None) for part in ("visual", "collision")),
-    *((f"{part}/geometry/box", "size", 3, None) for part in ("visual", "collision")),
+    *((f"{part}/geometry/cylinder", "radius", 1, None, "+") for part in ("visual", "collision")),
+    *((f"{part}/geometry/cylinder", "length", 1, None, "0") for part in ("visual", "collision")),
+    *((f"{part}/geometry/sphere", "radius", 1, None, "+") for part in ("visual", "collision")),
+    *((f"{part}/geometry/box", "size", 3, None, "0") for part in ("visual", "collision")),
 )
-_JOINT_NUMBERS = (("origin", "xyz", 3, "0 0 0"), ("origin", "rpy", 3, "0 0 0"),
-                  ("axis", "xyz", 3, "1 0 0"))
+_JOINT_NUMBERS = (("origin", "xyz", 3, "0 0 0", ""), ("origin", "rpy", 3, "0 0 0", ""),
+                  ("axis", "xyz", 3, "1 0 0", ""), ("mimic", "multiplier", 1, "1", ""),
+                  ("mimic", "offset", 1, "0", ""))
+#: Elements of which a link or a joint has at most one.
+_SINGLE = {"link": ("inertial", "inertial/origin", "inertial/mass", "inertial/inertia"),
+           "joint": ("parent", "child", "origin", "axis", "limit", "mimic", "dynamics")}
 _JOINT_TYPES = ("fixed", "continuous", "revolute", "prismatic", "floating", "planar")
 
 
+def _check_numbers(element: etree._Element, table: Sequence[tuple[str, str, int, str | None,
+                                                                   str]],
+                   where: str) -> list[str]:
+    notes: list[str] = []
+    for sub, attribute, count, default, sign in table:
+        for found in element.findall(sub):
+            values = _numbers(found, attribute, count, f"{where} {sub}", default)
+            if sign == "+" and np.any(values <= 0):
+                raise ConfigError(f"{where} {sub} {attribute}", float(values.min()),
+                                  f"a positive {attribute} ({_UNITS.get(attribute, '')})")
+            if sign == "0" and np.any(values < 0):
+                what = "mass" if attribute == "value" else attribute
+                raise ConfigError(f"{where} {sub} {attribute}", float(values.min()),
+                                  f"a {what} >= 0 {_UNITS.get(attribute, '')}".rstrip())
+            if attribute == "rpy":
+                notes += _rounded_angles(values, f"{where} {sub}")
+    return notes
+
+
+def _check_single(element: etree._Element, kind: str, where: str) -> None:
+    for sub in _SINGLE[kind]:
+        if len(element.findall(sub)) > 1:
+            raise ConfigError(f"{where} {sub}", Text(f"{len(element.findall(sub))} <"
+                                                     f"{sub.split('/')[-1]}> elements"),
+                              f"one <{sub.split('/')[-1]}> (the others would be ignored)")
+
+
 def _check_elements(root: etree._Element) -> list[str]:
-    """Check names, references and every number of the tree; return the rounded-angle warnings."""
+    """Check names, references and every number of the tree; return the rounded-angle
+    warnings."""
+    if root.tag != "robot":
+        raise ConfigError("file", Text(f"a <{_safe(root.tag)}> root element"),
+                          "a URDF: a <robot> root element")
+    if not root.get("name"):
+        raise ConfigError("robot", MISSING, "a name attribute on <robot>")
     links = root.findall("link")
     joints = root.findall("joint")
     if len(links) > MAX_LINKS or len(joints) > MAX_LINKS:
@@ -314,16 +412,9 @@ def _check_elements(root: etree._Element) -> list[str]:
         if name in names:
             raise ConfigError(where, Text("a second link of that name"), "unique link names")
         names.add(name)
-        for sub, attribute, count, default in _LINK_NUMBERS:
-            for element in link.findall(sub):
-                values = _numbers(element, attribute, count, f"{where} {sub}", default)
-                if attribute == "rpy":
-                    notes += _rounded_angles(values, f"{where} {sub}")
-        for mass in link.findall("inertial/mass"):
-            if _numbers(mass, "value", 1, f"{where} inertial/mass")[0] < 0:
-                raise ConfigError(f"{where} inertial/mass value", float(mass.get("value")),
-                                  "a mass >= 0 kg")
-    children: dict[str, str] = {}
+        _check_single(link, "link", where)
+        notes += _check_numbers(link, _LINK_NUMBERS, where)
+    parent_of: dict[str, tuple[str, str]] = {}   # child link -> (joint, parent link)
     joint_names: set[str] = set()
     for index, joint in enumerate(joints):
         where = _element_name(joint, "joint", index)
@@ -333,6 +424,7 @@ def _check_elements(root: etree._Element) -> list[str]:
         if name in joint_names:
             raise ConfigError(where, Text("a second joint of that name"), "unique joint names")
         joint_names.add(name)
+        _check_single(joint, "joint", where)
         if joint.get("type") not in _JOINT_TYPES:
             raise ConfigError(f"{where} type", _safe(joint.get("type")) if joint.get("type")
                               else MISSING, f"one of {', '.join(_JOINT_TYPES)}")
@@ -348,20 +440,38 @@ def _check_elements(root: etree._Element) -> list[str]:
             ends.append(link)
         if ends[0] == ends[1]:
             raise ConfigError(f"{where} child", _safe(ends[1]), "a link other than its parent")
-        if ends[1] in children:
+        if ends[1] in parent_of:
             raise ConfigError(f"{where} child", _safe(ends[1]), "a link that no other joint "
-                              f"has as its child (joint {_safe(children[ends[1]])!r} does): "
-                              "a URDF is a tree")
-        children[ends[1]] = name
-        for sub, attribute, count, default in _JOINT_NUMBERS:
-            for element in joint.findall(sub):
-                values = _numbers(element, attribute, count, f"{where} {sub}", default)
-                if sub == "axis" and not np.linalg.norm(values) > 1e-12:
-                    raise ConfigError(f"{where} axis xyz", element.get("xyz"), "a non-zero "
-                                      "axis direction")
-                if attribute == "rpy":
-                    notes += _rounded_angles(values, f"{where} {sub}")
+                              f"has as its child (joint {_safe(parent_of[ends[1]][0])!r} "
+                              "does): a URDF is a tree")
+        parent_of[ends[1]] = (name, ends[0])
+        notes += _check_numbers(joint, _JOINT_NUMBERS, where)
+        for element in joint.findall("axis"):
+            if not np.any(_numbers(element, "xyz", 3, f"{where} axis", "1 0 0")):
+                raise ConfigError(f"{where} axis xyz", element.get("xyz"), "a non-zero "
+                                  "axis direction")
+    _check_loops(parent_of)
     return notes
+
+
+def _check_loops(parent_of: Mapping[str, tuple[str, str]]) -> None:
+    """Refuse joints that close a loop (each link has one parent, so walking up from any
+    link must end at a root)."""
+    done: set[str] = set()
+    for start in parent_of:
+        path: list[str] = []
+        seen: set[str] = set()
+        link = start
+        while link in parent_of and link not in done:
+            if link in seen:
+                loop = path[path.index(link):]
+                joints = ", ".join(_safe(parent_of[item][0]) for item in loop[:8])
+                raise ConfigError("joints", Text(f"{joints} forming a loop"), "a URDF whose "
+                                  "joints form a tree (no link is its own ancestor)")
+            seen.add(link)
+            path.append(link)
+            link = parent_of[link][1]
+        done.update(path)
 
 
 def _rounded_angles(rpy: np.ndarray, where: str) -> list[str]:
@@ -385,28 +495,34 @@ def read_urdf(path: str | Path,
     Refused, naming the file or the element: a missing or unreadable file, one
     over :data:`MAX_URDF_BYTES`, xacro without the xacro package, XML that is
     not well formed or has a DOCTYPE, a root other than ``<robot>``, a number
-    that is not a finite number, duplicate names, a joint to a missing link, a
-    link that is the child of two joints, a negative mass.
+    that is not a plain finite number, duplicate names or elements, a joint to
+    a missing link, a link that is the child of two joints, joints that form a
+    loop, a negative mass or size.
     """
     path = existing_file(path, "URDF file")
     size = path.stat().st_size
     if size > MAX_URDF_BYTES:
         raise ConfigError("file", Text(f"{path} ({size:,} bytes)"),
                           f"a URDF of at most {MAX_URDF_BYTES:,} bytes")
+    if xacro_args is not None and (not isinstance(xacro_args, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in xacro_args.items())):
+        raise ConfigError("xacro_args", xacro_args, "a mapping of argument names to text "
+                          "values, e.g. {'wheel_radius': '0.05'}")
     data = path.read_bytes()
     notes: list[str] = []
-    if path.suffix.lower() == ".xacro" or _looks_like_xacro(data):
+    root = _parse_xml(data, path)
+    if path.suffix.lower() == ".xacro" or _is_xacro(root):
         if path.suffix.lower() != ".xacro":
-            notes.append(f"{path.name} is xacro, not plain URDF: expanded with the xacro "
-                         "package (name it .urdf.xacro, or expand it first)")
+            notes.append(f"{_safe(path.name)} is xacro, not plain URDF: expanded with the "
+                         "xacro package (name it .urdf.xacro, or expand it first)")
         data = _expand_xacro(path, xacro_args or {})
         if len(data) > MAX_URDF_BYTES:
             raise ConfigError("file", Text(f"{path} (expands to {len(data):,} bytes)"),
                               f"a URDF of at most {MAX_URDF_BYTES:,} bytes")
+        root = _parse_xml(data, path)
     elif xacro_args:
         raise ConfigError("xacro_args", dict(xacro_args), "no xacro arguments: this file is "
                           "plain URDF")
-    root = _parse_xml(data, path)
     notes += _check_elements(root)
     import yourdfpy
     from lxml import etree
@@ -487,9 +603,11 @@ def _down(joint: Any, pose: dict, role: dict, owner: dict, held: list, detached:
             continue
         pose[child] = pose[joint.parent] @ _matrix(joint.origin)
         kind, who = up_role, up_owner
-        if joint.type == "continuous" and up_role == "body":
+        named = drive_joints is not None and joint.name in drive_joints
+        # a wheel hangs from the body, or from a part held at zero (a suspension, an arm)
+        if (joint.type == "continuous" or named) and up_role in ("body", "held"):
             axis = pose[joint.parent][:3, :3] @ _matrix(joint.origin)[:3, :3] @ _axis(joint)
-            wanted = drive_joints is None or joint.name in drive_joints
+            wanted = drive_joints is None or named
             if abs(axis[2]) > 1 - AXIS_TOLERANCE:
                 kind, who = "caster", joint.name
             elif abs(axis[2]) < AXIS_TOLERANCE and wanted:
@@ -510,6 +628,7 @@ def _down(joint: Any, pose: dict, role: dict, owner: dict, held: list, detached:
 
 def _axis(joint: Any) -> np.ndarray:
     axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, float)
+    axis = axis / np.max(np.abs(axis))  # (no overflow in the norm of a 1e300 component)
     return axis / np.linalg.norm(axis)
 
 
@@ -645,6 +764,9 @@ def _found_wheels(urdf: Any, tree: _Tree, wheel_radius: float | None,
             warn.append(f"joint {_safe(name)!r}: its axis is tilted "
                         f"{math.degrees(math.asin(min(1.0, abs(axis[2])))):.2g} deg out of the "
                         "ground plane (a rounded rpy?); its projection onto the plane is used")
+        if joint.mimic is not None:
+            warn.append(f"joint {_safe(name)!r} mimics joint {_safe(joint.mimic.joint)!r}: "
+                        "wmrsim drives every wheel on its own (the mimic is ignored)")
         planar = np.array([axis[0], axis[1], 0.0])
         planar /= np.linalg.norm(planar)
         parts = [part for part in (link_part(link, tree.pose[link.name], []) for link in members)
@@ -733,11 +855,19 @@ def infer_layout(wheels: Sequence[FoundWheel], name: str | None, reference: str,
     scale = max([float(np.max(np.abs(w.centre[:2]))) for w in wheels] + [1e-3])
     if count == 0:
         raise ConfigError("wheels", Text("no drive wheels (no continuous joint with a "
-                                         "horizontal axis on the base)"),
-                          "a robot whose wheels are continuous joints; name them with "
-                          "--wheel-joints if they are another type")
+                                         "horizontal axis on the base or on a part of it)"),
+                          "a robot whose wheels are continuous joints, or revolute ones named "
+                          "with --wheel-joints; with --base-link the robot's base if the "
+                          "URDF's root is not it")
     if count > MAX_WHEELS:
         raise ConfigError("wheels", Text(f"{count} drive wheels"), f"at most {MAX_WHEELS}")
+    for i, first in enumerate(wheels):
+        for second in wheels[i + 1:]:
+            if np.linalg.norm(first.centre[:2] - second.centre[:2]) <= PLACE_TOLERANCE * scale:
+                raise ConfigError("wheels", Text(f"joints {_safe(first.joint)!r} and "
+                                                 f"{_safe(second.joint)!r} at the same place "
+                                                 f"({_describe([first])})"),
+                                  "drive wheels at distinct places in the ground plane")
     if name is None:
         if count == 2 and _axle_pair(wheels, scale):
             name = "differential"
@@ -887,6 +1017,9 @@ def _default_base(urdf: Any, base_link: str | None) -> str:
     if len(roots) != 1:
         raise ConfigError("base_link", MISSING, f"the base link named (--base-link): the URDF "
                           f"has {len(roots)} root links ({', '.join(_safe(r) for r in roots[:5])})")
+    below = [joint for joint in urdf.robot.joints if joint.parent == roots[0]]
+    if len(below) == 1 and below[0].type in ("floating", "planar"):
+        return below[0].child  # a world link: the robot starts below its free joint
     return roots[0]
 
 
@@ -937,11 +1070,14 @@ def load(path: str | Path, *, base_link: str | None = None, reference: str = "ax
     urdf, warn = read_urdf(path, xacro_args)
     base = _default_base(urdf, base_link)
     joints = {joint.name: joint for joint in urdf.robot.joints}
+    if wheel_joints is not None and len(set(wheel_joints)) != len(wheel_joints):
+        raise ConfigError("wheel_joints", [_safe(j) for j in wheel_joints], "each joint once")
     for name in wheel_joints or []:
-        if name not in joints or joints[name].type != "continuous":
-            wheel_like = [_safe(j.name) for j in urdf.robot.joints if j.type == "continuous"]
-            raise ConfigError("wheel_joints", _safe(name), "continuous joints of this URDF: "
-                              f"{', '.join(wheel_like[:10]) or 'it has none'}")
+        if name not in joints or joints[name].type not in ("continuous", "revolute"):
+            wheel_like = [_safe(j.name) for j in urdf.robot.joints
+                          if j.type in ("continuous", "revolute")]
+            raise ConfigError("wheel_joints", _safe(name), "continuous or revolute joints of "
+                              f"this URDF: {', '.join(wheel_like[:10]) or 'it has none'}")
     tree = _walk(urdf, base, wheel_joints)
     links = {link.name: link for link in urdf.robot.links}
     apart = [name for name in links if name not in tree.pose and name not in tree.detached]
@@ -954,8 +1090,9 @@ def load(path: str | Path, *, base_link: str | None = None, reference: str = "ax
     if wheel_joints is not None:
         missing = [j for j in wheel_joints if j not in {w.joint for w in found}]
         if missing:
-            raise ConfigError("wheel_joints", _safe(missing[0]), "a continuous joint on the "
-                              "base with a horizontal axis (a wheel, not a caster's swivel)")
+            raise ConfigError("wheel_joints", _safe(missing[0]), "a joint on the base (or on a "
+                              "part of it) with a horizontal axis: a wheel, not a caster's "
+                              "swivel")
     base_origin = np.zeros(2)
     name, keys, ordered, origin = infer_layout(found, layout, reference, base_origin)
     wheel_layout, block = _layout_of(name, keys, ordered, origin)
@@ -1019,21 +1156,83 @@ def _notes(urdf: Any, tree: _Tree, parts: Sequence[_Part], ordered: Sequence[Fou
     return notes
 
 
+#: The placeholder input's mean forward acceleration from rest, m/s^2.
+START_ACCELERATION = 0.2
+
+
+def start_torques(robot: Robot, layout: WheelLayout) -> np.ndarray:
+    """Wheel torques (N m) that accelerate the robot straight ahead from rest at
+    :data:`START_ACCELERATION`: the wrench ``(D + H^T diag(J) H) [a, 0, 0]`` (the spinning
+    wheels and a sideways centre of mass included), allocated to the wheels over the
+    components they drive, plus a skid-steer's rolling resistance at its static loads."""
+    from wmrsim.physics.drivetrain import drive_inertia
+    from wmrsim.physics.dynamics import mass_matrix
+    from wmrsim.physics.skid_steer import SkidFriction, check_skid_steer_layout, wheel_loads
+
+    acceleration = np.array([START_ACCELERATION, 0.0, 0.0])
+    needed = (mass_matrix(robot) + drive_inertia(layout)) @ acceleration
+    h_t = layout.spin_matrix.T
+    if layout.holonomic:
+        return np.linalg.pinv(h_t) @ needed
+    rows = [0, 2]  # F_x and M_z: the ground holds a standard wheel sideways
+    torques = np.linalg.lstsq(h_t[rows], needed[rows], rcond=None)[0]
+    try:
+        check_skid_steer_layout(layout)
+    except ConfigError:
+        return torques
+    rolling = SkidFriction().rolling * wheel_loads(robot, layout) * layout.radii
+    return torques + rolling
+
+
+def _scenario_name(name: str, path: Path) -> str:
+    """A scenario name (letters, digits, ``.``, ``_``, ``-``, starting with a letter or a
+    digit) from the robot's name, else the file's, else ``urdf-robot``."""
+    for candidate in (name, path.stem):
+        text = re.sub(r"[^A-Za-z0-9_.-]+", "-", _safe(candidate or "", 60)).strip("-._")
+        if text and text[0].isalnum():
+            return text
+    return "urdf-robot"
+
+
 def _scenario(urdf: Any, robot: Robot, block: dict[str, Any], layout: WheelLayout,
               path: Path) -> dict[str, Any]:
-    """A runnable scenario: the robot, its wheels, torques for a 0.2 m/s^2 straight start."""
-    wrench = np.array([0.2 * robot.mass, 0.0, 0.0])
-    torques = np.linalg.pinv(layout.spin_matrix.T) @ wrench
-    return {
-        "name": re.sub(r"[^A-Za-z0-9_.-]+", "-", _safe(urdf.robot.name or path.stem, 60))
-                or "urdf-robot",
+    """A runnable scenario: the robot, its wheels, and wheel torques that excite it —
+    :func:`start_torques` on average, each wheel's swinging at its own frequency, so the
+    robot speeds up, slows down and turns both ways (a log of it identifies the robot).
+    Checked as a scenario file is; its step halved while the model warns that it is too
+    large for the tyres or the friction."""
+    from dataclasses import replace as replaced
+
+    from wmrsim.io.scenario import prepare_run
+
+    torques = start_torques(robot, layout)
+    count = len(torques)
+    scenario = {
+        "name": _scenario_name(urdf.robot.name, path),
         "description": f"imported from {_safe(path.name)} by wmrsim import-urdf",
         "robot": {"mass": robot.mass, "inertia": robot.inertia, "com": list(robot.com),
                   "footprint": list(robot.footprint)},
         "wheels": block,
-        "input": {"wheel_torques": [float(f"{t:.12g}") for t in torques]},
-        "simulation": {"duration": 10.0, "dt": 0.01, "method": "rk4", "output_dt": 0.05},
+        "input": {"wheel_torques": {
+            "type": "sine", "offset": [float(f"{t:.6g}") for t in torques],
+            "amplitude": [float(f"{max(2.0 * abs(t), 1e-3) * (1.0 - 0.3 * (k % 2)):.6g}")
+                          for k, t in enumerate(torques)],
+            "omega": [round(1.1 + 0.6 * k, 3) for k in range(count)],
+            "phase": [float(k) for k in range(count)]}},
+        "simulation": {"duration": 10.0, "dt": 0.005, "method": "rk4", "output_dt": 0.01},
     }
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            _, run = prepare_run(scenario)
+        except ConfigError as error:
+            raise ConfigError(error.path, error.value, f"{error.expected} (in the scenario "
+                              "this URDF gives: check its numbers)") from None
+        options = run.options
+        while run.model.stability_notes(options) and options.dt > 1e-4:
+            options = replaced(options, dt=options.dt / 2)
+    scenario["simulation"]["dt"] = options.dt
+    return scenario
 
 
 # ---------------------------------------------------------------- YAML text
@@ -1068,7 +1267,9 @@ def scenario_yaml(imported: UrdfImport) -> str:
              "# Planar model: only the yaw inertia of the merged 3-D body is kept.",
              *(f"# {_safe(notes[key], 400)}" for key in ("held", "casters", "detached")
                if key in notes),
-             *(f"# warning: {_safe(text, 400)}" for text in imported.warnings)]
+             *(f"# warning: {_safe(text, 400)}" for text in imported.warnings[:MAX_LISTED]),
+             *([f"# ... and {len(imported.warnings) - MAX_LISTED} more warnings"]
+               if len(imported.warnings) > MAX_LISTED else [])]
     for section, value in scenario.items():
         if not isinstance(value, dict):
             lines.append(f"{section}: {_yaml_value(value)}")
@@ -1083,8 +1284,10 @@ def scenario_yaml(imported: UrdfImport) -> str:
                 lines += [f"    - {_yaml_value(wheel)}" for wheel in item]
                 continue
             if section == "input":
-                lines.append("  # N m each: a placeholder straight start (0.2 m/s^2); "
-                             "replace with your own input")
+                lines.append(f"  # N m, a placeholder that excites the robot: the offsets "
+                             f"start it straight ahead at {START_ACCELERATION:g} m/s^2, each "
+                             "wheel's torque swings at its own rate (rad/s), so it turns both "
+                             "ways; replace with your own input")
             lines.append(f"  {key}: {_yaml_value(item)}")
     signs = [f"wheel {k + 1} turns against joint {_safe(w.joint)!r}'s positive angle"
              for k, (w, s) in enumerate(zip(imported.wheels, imported.joint_signs, strict=True))

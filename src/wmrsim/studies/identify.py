@@ -706,20 +706,33 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
                   coulomb=tuple(max(c or 0.0, 0.0) for c in derived.get("coulomb",
                                                                         (0.0, 0.0, 0.0))),
                   smoothing=smoothing)
-    checks = _checks(derived, log, result, mu)
+    checks = _checks(derived, estimates, log, mu)
     return Identification(result, log, eqs.info, unidentifiable, friction, smoothing, robot,
                           estimates, checks, tuple(notes))
 
 
-def _checks(derived: dict[str, Any], log: Log, result: Fit, mu: float | None
+def _checks(derived: dict[str, Any], estimates: dict[str, Any], log: Log, mu: float | None
             ) -> dict[str, Any]:
-    """Physical consistency (m > 0, I_cz > 0, friction >= 0) and, for a differential drive,
-    the lateral force the no-slip constraint needs, predicted by the F_y row."""
+    """Physical consistency (m > 0, I_cz > 0, no friction coefficient negative beyond its
+    95 % interval) and, for a differential drive, the lateral force the no-slip constraint
+    needs, predicted by the F_y row."""
+    size = np.sqrt(np.mean(log.tau**2, axis=0)) + 1e-300  # each wrench channel's RMS
+
+    def below_zero(key: str) -> bool:
+        """A coefficient negative beyond its interval and by more than round-off (its
+        force below 1e-6 of the channel's RMS is none)."""
+        entry = estimates.get(key)
+        if entry is None:
+            return False
+        scale = np.sqrt(np.mean(log.zeta**2, axis=0)) if key == "viscous" else np.ones(3)
+        return any(ci is not None and ci[1] < 0 and abs(value) * scale[j] > 1e-6 * size[j]
+                   for j, (value, ci) in enumerate(zip(entry["value"], entry["ci95"],
+                                                       strict=True)))
+
     checks: dict[str, Any] = {
         "mass_positive": derived["mass"] > 0,
         "inertia_positive": derived["inertia"] > 0,
-        "friction_nonnegative": all(b is None or b >= 0 for b in derived["viscous"]) and all(
-            c is None or c >= 0 for c in derived.get("coulomb", [])),
+        "friction_nonnegative": not below_zero("viscous") and not below_zero("coulomb"),
     }
     if log.differential:
         zeta = log.zeta
@@ -744,7 +757,9 @@ def consistency_problems(identification: Identification) -> list[str]:
     if not checks["inertia_positive"]:
         out.append("the identified yaw inertia about the centre of mass is not positive")
     if not checks["friction_nonnegative"]:
-        out.append("an identified friction coefficient is negative")
+        out.append("an identified friction coefficient is negative beyond its 95 % interval "
+                   "(the model misses an effect, or the inputs are biased); the scenario "
+                   "takes it as 0")
     slip = checks.get("no_slip", {})
     if slip.get("holds") is False:
         out.append(f"the no-slip assumption breaks: the motion needs a lateral force of "
