@@ -26,6 +26,7 @@ TOP_LEVEL = {"wmrsim.errors": "base", "wmrsim.validation": "base", "wmrsim._jit"
 #: inside the method (as pandas' DataFrame.to_csv does): the one way down-to-up, by name.
 CONVENIENCES = {
     ("wmrsim.sim.trajectory", "wmrsim.io.formats"): "Trajectory.to_csv, save and load",
+    ("wmrsim.sim.trajectory", "wmrsim.io.ros"): "Trajectory.to_mcap",
     ("wmrsim.sim.inputs", "wmrsim.io.formats"): "TableWrench.from_csv",
     ("wmrsim.control.inverse", "wmrsim.io.formats"): "RequiredWrench.to_csv",
 }

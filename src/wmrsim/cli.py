@@ -365,6 +365,17 @@ def identify(
     mu: Annotated[float | None, typer.Option(
         help="Ground friction coefficient, for a differential drive's no-slip check.",
     )] = None,
+    odom_topic: Annotated[str | None, typer.Option(
+        "--odom-topic", help="MCAP / rosbag2: the nav_msgs/Odometry topic (default /odom).",
+    )] = None,
+    joints_topic: Annotated[str | None, typer.Option(
+        "--joints-topic", help="MCAP / rosbag2: the sensor_msgs/JointState topic whose "
+                               "efforts are the wheel torques (default /joint_states).",
+    )] = None,
+    wrench_topic: Annotated[str | None, typer.Option(
+        "--wrench-topic", help="MCAP / rosbag2: a geometry_msgs/WrenchStamped topic "
+                               "(default /wrench).",
+    )] = None,
 ) -> None:
     """Identify mass, inertia, centre of mass and friction, with intervals, from a log."""
     from wmrsim.commands.identify import identify_log
@@ -376,7 +387,10 @@ def identify(
                                wrench=wrench, torque_constant=torque_constant,
                                gear_ratio=gear_ratio, efficiency=efficiency, friction=friction,
                                method=method, cutoff=cutoff, window=window,
-                               smoothing=smoothing, bootstrap=bootstrap, mu=mu)
+                               smoothing=smoothing, bootstrap=bootstrap, mu=mu,
+                               topics={key: value for key, value in (
+                                   ("odom", odom_topic), ("joints", joints_topic),
+                                   ("wrench", wrench_topic)) if value is not None} or None)
     except ConfigError as error:
         raise _fail_config(error) from None
     except OutputError as error:
@@ -410,6 +424,35 @@ def identify(
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     console.print(f"outputs in {escape(str(outcome.folder))}/: {', '.join(record['outputs'])}",
                   highlight=False, soft_wrap=True)
+
+
+@app.command()
+def export(
+    run: Annotated[str, typer.Argument(help="A folder written by 'wmrsim run' (or its "
+                                            "trajectory.csv).")],
+    format: Annotated[str, typer.Option(
+        "--format", help="mcap (ROS 2 messages; Foxglove, ros2 bag), rosbag2 (a bag folder) "
+                         "or parquet (the table with the run's record).",
+    )] = "mcap",
+    out: Annotated[str | None, typer.Option(
+        "--out", "-o", help="The file or bag folder (default: beside the run folder).",
+    )] = None,
+    storage: Annotated[str, typer.Option(
+        help="rosbag2 storage: sqlite3 or mcap.",
+    )] = "sqlite3",
+) -> None:
+    """Export a run for robotics tools: MCAP, rosbag2 or Parquet (docs/export.md)."""
+    from wmrsim.commands.export import export_run
+
+    try:
+        outcome = export_run(run, format, out=out, storage=storage)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    except OutputError as error:
+        raise _fail_write(error) from None
+    topics = f" ({', '.join(outcome.topics)})" if outcome.topics else ""
+    console.print(f"{outcome.rows:,} rows as {outcome.format}{topics}: "
+                  f"{escape(str(outcome.path))}", highlight=False, soft_wrap=True)
 
 
 @app.command("import-urdf")

@@ -25,7 +25,7 @@ from wmrsim.io.formats import (
     staged_folder,
     write_json,
 )
-from wmrsim.io.logs import read_log_columns, run_record_beside
+from wmrsim.io.logs import read_log
 from wmrsim.physics.robot import COULOMB_SMOOTHING
 from wmrsim.physics.wheels import PRESETS, WheelLayout, preset
 from wmrsim.studies.identify import (
@@ -121,13 +121,16 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
                  friction: str = "viscous", method: str = "savgol",
                  cutoff: float | None = None, window: int | None = None,
                  smoothing: float = COULOMB_SMOOTHING, bootstrap: int = BOOTSTRAP,
-                 seed: int = 0, mu: float | None = None) -> IdentifyOutcome:
+                 seed: int = 0, mu: float | None = None,
+                 topics: dict[str, str] | None = None) -> IdentifyOutcome:
     """Identify the parameters of the robot that made the log at ``log_path``.
 
     The inputs are the body wrench (``wrench``, or a log with ``Fx, Fy, Mz`` and no
     layout), the wheel torques of a ``layout`` with its dimensions (m), or motor currents
     with ``torque_constant`` (N m/A), ``gear_ratio`` and ``efficiency``. A wmrsim
-    ``trajectory.csv`` of a wheel-driven run is read with the wheels of its ``run.json``.
+    ``trajectory.csv`` of a wheel-driven run is read with the wheels of its ``run.json``,
+    an MCAP file exported by ``wmrsim export`` with the record it carries; ``topics``
+    (``odom``, ``joints``, ``wrench``) name the topics of an MCAP file or rosbag2 folder.
     The folder ``out`` (default ``wmrsim-out/STEM-identified``, STEM the log's name or its
     run folder's) is replaced as a whole.
 
@@ -149,8 +152,7 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         else source.stem  # a run folder's trajectory: the run's name
     folder = output_path(out, Path("wmrsim-out") / f"{stem}-identified")
     check_output_folder(folder, IDENTIFY_FILES, IDENTIFY_RECORD)
-    columns = read_log_columns(log_path)
-    record = run_record_beside(log_path)
+    columns, record = read_log(log_path, topics)
     wheels, spin, notes = _layout(layout, {"half_track": half_track,
                                           "half_wheelbase": half_wheelbase, "radius": radius,
                                           "wheel_radius": wheel_radius},

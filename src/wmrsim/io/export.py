@@ -36,6 +36,9 @@ def to_mjcf(robot: Robot, dt: float, integrator: str = "RK4") -> str:
     dt = positive_number("dt", dt, "s")
     if integrator not in MUJOCO_INTEGRATORS:
         raise ConfigError("integrator", integrator, f"one of {', '.join(MUJOCO_INTEGRATORS)}")
+    if robot.has_coulomb:
+        raise ConfigError("coulomb", list(robot.coulomb), "no Coulomb friction: the MuJoCo "
+                          "model holds joint damping (viscous friction) only")
     b_u, b_v, b_r = robot.viscous
     if b_u != b_v:
         raise ConfigError("viscous", list(robot.viscous),

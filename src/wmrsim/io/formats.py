@@ -530,7 +530,7 @@ def load_run(source: str | Path) -> Trajectory:
     name = trajectory.name if trajectory.name not in ("", "trajectory") else Path(source).name
     return Trajectory(trajectory.t, trajectory.eta, trajectory.zeta, trajectory.zeta_dot,
                       trajectory.tau, robot=trajectory.robot, method=trajectory.method,
-                      name=name)
+                      name=name, extra=trajectory.extra)
 
 
 # ---------------------------------------------------------------- output folders

@@ -1,4 +1,5 @@
-"""Logs of a robot's motion: CSV or Parquet tables of named numeric columns.
+"""Logs of a robot's motion: CSV or Parquet tables of named numeric columns, MCAP files and
+rosbag2 folders of ROS 2 messages.
 
 A log has a time column ``t`` (s) and any of the columns the identification
 reads (docs/identification.md): the body wrench ``Fx, Fy, Mz``, wheel torques
@@ -17,7 +18,7 @@ import numpy as np
 from wmrsim.errors import ConfigError, Text
 from wmrsim.io.formats import MAX_OUTPUT_BYTES, RUN_RECORD, existing_file, read_json, read_table
 
-#: The file kinds a log may be, by suffix.
+#: The table kinds a log may be, by suffix (besides .mcap and rosbag2 folders).
 LOG_SUFFIXES = (".csv", ".parquet", ".pq")
 #: Most rows a log may hold.
 MAX_LOG_ROWS = 5_000_000
@@ -34,7 +35,8 @@ def read_log_columns(path: str | Path) -> dict[str, np.ndarray]:
     path = existing_file(path, "log (CSV or Parquet)")
     suffix = path.suffix.lower()
     if suffix not in LOG_SUFFIXES:
-        raise ConfigError("file", str(path), "a log ending in .csv, .parquet or .pq")
+        raise ConfigError("file", str(path), "a log ending in .csv, .parquet, .pq or .mcap, "
+                          "or a rosbag2 folder")
     size = path.stat().st_size
     if size > MAX_OUTPUT_BYTES:
         raise ConfigError("file", Text(f"{path} ({size:,} bytes)"),
@@ -78,6 +80,30 @@ def _parquet_columns(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
                               f"({values.null_count} are missing)")
         columns[name] = np.asarray(values.to_numpy(zero_copy_only=False), dtype=float)
     return names, columns
+
+
+def read_log(path: str | Path, topics: dict[str, str] | None = None
+             ) -> tuple[dict[str, np.ndarray], dict[str, Any] | None]:
+    """A log's columns and the wmrsim run record that says how it was driven (or None):
+    an MCAP file or a rosbag2 folder (:func:`wmrsim.io.ros.bag_columns`, ``topics`` naming
+    the odometry, joint-state and wrench topics), or a CSV / Parquet table
+    (:func:`read_log_columns`) with the ``run.json`` beside a wmrsim ``trajectory.csv``."""
+    from wmrsim.io.formats import path_kind
+    from wmrsim.io.ros import bag_columns
+
+    kind = path_kind(path, "file", "a log: CSV, Parquet, MCAP or a rosbag2 folder")
+    if kind == "folder":
+        if not (Path(path) / "metadata.yaml").is_file():
+            raise ConfigError("file", str(path), "a log file, or a rosbag2 folder (with its "
+                              "metadata.yaml)")
+        return bag_columns(path, topics)
+    if Path(path).suffix.lower() == ".mcap":
+        existing_file(path, "MCAP log")
+        return bag_columns(path, topics)
+    if topics:
+        raise ConfigError("topics", dict(topics), "no topics: they apply to MCAP files and "
+                          "rosbag2 folders")
+    return read_log_columns(path), run_record_beside(path)
 
 
 def run_record_beside(path: str | Path) -> dict[str, Any] | None:

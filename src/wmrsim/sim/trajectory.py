@@ -240,6 +240,14 @@ class Trajectory:
 
         return write_trajectory(self, path)
 
+    def to_mcap(self, path: str | Path) -> Path:
+        """Write the run as an MCAP file of ROS 2 messages (``/odom``, ``/tf``, ``/wrench``,
+        ``/joint_states`` for wheel-driven runs), which Foxglove opens and ``ros2 bag``
+        plays. Same as :func:`wmrsim.io.ros.write_mcap`."""
+        from wmrsim.io.ros import write_mcap  # convenience: the format lives in io
+
+        return write_mcap(path, self)
+
     def metadata(self) -> dict[str, Any]:
         """JSON-ready description of the run (robot, method, status, warnings)."""
         return {
