@@ -9,10 +9,11 @@ import math
 import numpy as np
 import pytest
 import yaml
-
 from tests.conftest import invoke
+
 from wmrsim.io.formats import load_run, read_table
-from wmrsim.io.ros import TOPICS, wheel_angles
+from wmrsim.io.ros import TOPICS
+from wmrsim.sim.sensors import wheel_angles
 
 
 @pytest.fixture(scope="module")

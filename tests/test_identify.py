@@ -293,7 +293,7 @@ def test_bad_options_exit_2_naming_them(tmp_path):
         assert expected in result.stderr, (options, result.stderr)
     other = tmp_path / "log.txt"
     other.write_text("t\n")
-    assert "a log ending in .csv, .parquet or .pq" in invoke("identify", other).stderr
+    assert "a log ending in .csv, .parquet, .pq or .mcap" in invoke("identify", other).stderr
 
 
 def test_parquet_logs_and_motor_currents(tmp_path):

@@ -376,6 +376,10 @@ def identify(
         "--wrench-topic", help="MCAP / rosbag2: a geometry_msgs/WrenchStamped topic "
                                "(default /wrench).",
     )] = None,
+    measured: Annotated[bool, typer.Option(
+        "--measured", help="Fit the sensor columns (u_measured or u_odom, r_imu, "
+                           "tau_w_k_measured, ...) of a run with a sensors: block.",
+    )] = False,
 ) -> None:
     """Identify mass, inertia, centre of mass and friction, with intervals, from a log."""
     from wmrsim.commands.identify import identify_log
@@ -390,7 +394,8 @@ def identify(
                                smoothing=smoothing, bootstrap=bootstrap, mu=mu,
                                topics={key: value for key, value in (
                                    ("odom", odom_topic), ("joints", joints_topic),
-                                   ("wrench", wrench_topic)) if value is not None} or None)
+                                   ("wrench", wrench_topic)) if value is not None} or None,
+                               measured=measured)
     except ConfigError as error:
         raise _fail_config(error) from None
     except OutputError as error:
@@ -423,6 +428,70 @@ def identify(
     for note in outcome.problems:
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     console.print(f"outputs in {escape(str(outcome.folder))}/: {', '.join(record['outputs'])}",
+                  highlight=False, soft_wrap=True)
+
+
+@app.command()
+def excite(
+    scenario: Annotated[str | None, typer.Argument(
+        help="A scenario file (or built-in name) with the robot to excite; or give --layout.",
+    )] = None,
+    limits: Annotated[str | None, typer.Option(
+        help="Peak wheel torque, N m (one, or one per wheel, comma-separated); for a body "
+             "without wheels F_x,F_y,M_z (N, N, N m).",
+    )] = None,
+    speed_limit: Annotated[float | None, typer.Option(
+        "--speed-limit", help="The wheels' largest spin rate, rad/s (a free body: m/s).",
+    )] = None,
+    duration: Annotated[float, typer.Option(help="s, one period of the base frequency.")] = 20.0,
+    harmonics: Annotated[int, typer.Option(help="Harmonics per channel.")] = 5,
+    base_frequency: Annotated[float | None, typer.Option(
+        "--base-frequency", help="Hz (default 1 / duration).",
+    )] = None,
+    rate: Annotated[float, typer.Option(help="Samples per second of the table, Hz.")] = 100.0,
+    friction: Annotated[str, typer.Option(help="viscous or viscous+coulomb.")] = "viscous",
+    evaluations: Annotated[int, typer.Option(help="Simulations the search may spend.")] = 300,
+    seed: Annotated[int, typer.Option(help="Of the random starts.")] = 0,
+    layout: Annotated[str | None, typer.Option(
+        help="Without a scenario: differential, omni-3 or mecanum-4.",
+    )] = None,
+    half_track: Annotated[float | None, typer.Option("--half-track", help="m.")] = None,
+    half_wheelbase: Annotated[float | None, typer.Option("--half-wheelbase", help="m.")] = None,
+    radius: Annotated[float | None, typer.Option(help="m, omni-3's wheel distance.")] = None,
+    wheel_radius: Annotated[float | None, typer.Option("--wheel-radius", help="m.")] = None,
+    mass: Annotated[float | None, typer.Option(help="Nominal mass, kg (with --layout).")] = None,
+    inertia: Annotated[float | None, typer.Option(
+        help="Nominal yaw inertia, kg m^2 (with --layout).",
+    )] = None,
+    out: Annotated[str | None, typer.Option(
+        "--out", "-o", help="Output folder (default: wmrsim-out/NAME-excitation).",
+    )] = None,
+) -> None:
+    """Design wheel torques (or a wrench) that identify the robot well: a table input."""
+    from wmrsim.commands.excite import excite as design
+
+    try:
+        values = None
+        if limits is not None:
+            try:
+                values = [float(item) for item in limits.split(",")]
+            except ValueError:
+                raise ConfigError("--limits", limits, "numbers separated by commas") from None
+        outcome = design(scenario, out=out, layout=layout, half_track=half_track,
+                         half_wheelbase=half_wheelbase, radius=radius, wheel_radius=wheel_radius,
+                         mass=mass, inertia=inertia, limits=values, speed_limit=speed_limit,
+                         duration=duration, harmonics=harmonics, base_frequency=base_frequency,
+                         rate=rate, friction=friction, evaluations=evaluations, seed=seed)
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    except OutputError as error:
+        raise _fail_write(error) from None
+    record = outcome.record
+    speed = record["peak_speed"]
+    console.print(f"cond(Y) {record['condition']:.3g} (best random start "
+                  f"{record['start_condition']:.3g}) after {record['evaluations']} "
+                  f"simulations; peak speed {speed:.3g}; outputs in "
+                  f"{escape(str(outcome.folder))}/: {', '.join(record['outputs'])}",
                   highlight=False, soft_wrap=True)
 
 

@@ -35,6 +35,7 @@ from wmrsim.studies.identify import (
     identification_record,
     identify,
     log_from_columns,
+    measured_columns,
     resimulate,
 )
 
@@ -122,7 +123,8 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
                  cutoff: float | None = None, window: int | None = None,
                  smoothing: float = COULOMB_SMOOTHING, bootstrap: int = BOOTSTRAP,
                  seed: int = 0, mu: float | None = None,
-                 topics: dict[str, str] | None = None) -> IdentifyOutcome:
+                 topics: dict[str, str] | None = None, measured: bool = False
+                 ) -> IdentifyOutcome:
     """Identify the parameters of the robot that made the log at ``log_path``.
 
     The inputs are the body wrench (``wrench``, or a log with ``Fx, Fy, Mz`` and no
@@ -131,6 +133,8 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     ``trajectory.csv`` of a wheel-driven run is read with the wheels of its ``run.json``,
     an MCAP file exported by ``wmrsim export`` with the record it carries; ``topics``
     (``odom``, ``joints``, ``wrench``) name the topics of an MCAP file or rosbag2 folder.
+    ``measured`` fits the sensor columns of a run with a ``sensors:`` block instead of the
+    true ones (:func:`~wmrsim.studies.identify.measured_columns`).
     The folder ``out`` (default ``wmrsim-out/STEM-identified``, STEM the log's name or its
     run folder's) is replaced as a whole.
 
@@ -153,6 +157,9 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     folder = output_path(out, Path("wmrsim-out") / f"{stem}-identified")
     check_output_folder(folder, IDENTIFY_FILES, IDENTIFY_RECORD)
     columns, record = read_log(log_path, topics)
+    measured_notes: list[str] = []
+    if measured:
+        columns, measured_notes = measured_columns(columns)
     wheels, spin, notes = _layout(layout, {"half_track": half_track,
                                           "half_wheelbase": half_wheelbase, "radius": radius,
                                           "wheel_radius": wheel_radius},
@@ -178,6 +185,7 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         if error.path == "layout":
             raise ConfigError("--layout", error.value, error.expected) from None
         raise
+    notes += measured_notes
     if notes:
         log = replace(log, notes=(*notes, *log.notes))
     identification = identify(log, method=method, friction=friction, smoothing=smoothing,

@@ -549,6 +549,9 @@ INVERSE_FILES = re.compile(r"^(inverse\.json|required_wrench\.(csv|png)|wheel_to
 #: The record and the files of an identification folder (``wmrsim identify``).
 IDENTIFY_RECORD = "identification.json"
 IDENTIFY_FILES = re.compile(r"^(identification\.json|identified\.yaml|resimulation\.png)$")
+#: The record and the files of an excitation folder (``wmrsim excite``).
+EXCITE_RECORD = "excitation.json"
+EXCITE_FILES = re.compile(r"^excitation\.(json|yaml|csv)$")
 
 
 #: A staging folder older than this (s) is abandoned, whatever its process.
@@ -653,7 +656,8 @@ def check_output_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES,
         raise ConfigError("out", str(target), f"a folder path the system accepts "
                           f"({error.strerror})") from None
     for parent in target.absolute().parents:
-        for other in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD, IDENTIFY_RECORD):
+        for other in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD, IDENTIFY_RECORD,
+                      EXCITE_RECORD):
             if _is_record(parent / other):
                 raise ConfigError("out", str(target), f"a folder outside other wmrsim output "
                                   f"folders: {parent} is one ({other}), which a folder inside "

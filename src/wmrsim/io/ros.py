@@ -39,6 +39,7 @@ import numpy as np
 from wmrsim.errors import ConfigError
 from wmrsim.io.formats import atomic_write, path_kind
 from wmrsim.physics.wheels import wheel_columns
+from wmrsim.sim.sensors import wheel_angles
 from wmrsim.sim.trajectory import Trajectory
 
 #: The frames of REP 105.
@@ -67,12 +68,6 @@ def nanoseconds(t: np.ndarray) -> np.ndarray:
 def yaw_quaternion(psi: float) -> tuple[float, float, float, float]:
     """``(x, y, z, w)`` of a rotation by ``psi`` (rad) about z."""
     return 0.0, 0.0, math.sin(0.5 * psi), math.cos(0.5 * psi)
-
-
-def wheel_angles(t: np.ndarray, phidot: np.ndarray) -> np.ndarray:
-    """Each wheel's angle (rad) from 0: the cumulative trapezoid of its spin rate (rad/s)."""
-    steps = 0.5 * (phidot[1:] + phidot[:-1]) * np.diff(t)[:, None]
-    return np.vstack([np.zeros((1, phidot.shape[1])), np.cumsum(steps, axis=0)])
 
 
 def ros_messages(trajectory: Trajectory, reference: np.ndarray | None = None

@@ -26,6 +26,7 @@ The schema (every key optional; defaults are the lecture's)::
       # cmd_vel ([v_x m/s, omega rad/s]; [v_x, v_y, omega] for omni/mecanum): with wheels.motor
     wheels: ...                    # a wheel layout, its inertia and motors (docs/wheels.md)
     reference: ...                 # a desired trajectory, controller: ... (docs/tracking.md)
+    sensors: ...                   # encoders, IMU, noise: measured columns (docs/scenario-files.md)
     simulation:
       duration: 10.0               # s
       dt: 0.1                      # s
@@ -80,6 +81,7 @@ from wmrsim.io.scenario_types import (
     Com,
     Coulomb,
     Footprint,
+    Noise,
     Number,
     Numbers,
     Pair,
@@ -111,6 +113,7 @@ from wmrsim.sim.models import (
     SlidingDifferential,
 )
 from wmrsim.sim.motors import MotorDrive, SpeedLoop, body_speed_setpoints
+from wmrsim.sim.sensors import Sensors
 from wmrsim.sim.trajectory import Trajectory
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
@@ -280,6 +283,47 @@ class WheelsSection(_Section):
     speed_loop: SpeedLoopSpec | None = None
 
 
+class EncoderSpec(_Section):
+    resolution: int
+    radius_error: Number = 0.0
+
+
+class ImuSpec(_Section):
+    yaw_rate_noise: Number | None = None
+    yaw_rate_bias: Number = 0.0
+    acceleration_noise: Number | None = None
+
+
+class SensorsSection(_Section):
+    """Sensor models whose measured columns a run writes beside the true ones
+    (:mod:`wmrsim.sim.sensors`): noise as standard deviations, SI units."""
+
+    seed: int = 0
+    encoder: EncoderSpec | None = None
+    imu: ImuSpec | None = None
+    torque_noise: Number | None = None
+    wrench_noise: Noise = None
+    current_noise: Number | None = None
+    velocity_noise: Noise = None
+    pose_noise: Noise = None
+
+    def sensors(self) -> Sensors:
+        def triple(value: Any) -> tuple[float, float, float] | None:
+            if value is None:
+                return None
+            return (float(value),) * 3 if isinstance(value, int | float) else \
+                tuple(float(v) for v in value)
+
+        encoder, imu = self.encoder, self.imu
+        return Sensors(self.seed, None if encoder is None else encoder.resolution,
+                       0.0 if encoder is None else encoder.radius_error,
+                       None if imu is None else imu.yaw_rate_noise,
+                       0.0 if imu is None else imu.yaw_rate_bias,
+                       None if imu is None else imu.acceleration_noise, self.torque_noise,
+                       triple(self.wrench_noise), self.current_noise,
+                       triple(self.velocity_noise), triple(self.pose_noise))
+
+
 class SimulationSection(_Section):
     duration: Number = 10.0
     dt: Number = 0.1
@@ -311,6 +355,7 @@ class Scenario(_Section):
     reference: ReferenceSpec | None = None
     controller: ControllerSpec | None = None
     wheels: WheelsSection | None = None
+    sensors: SensorsSection | None = None
 
     def resolved(self) -> dict[str, Any]:
         """Every key with its value, defaults filled in, as a scenario file holds them.
@@ -466,6 +511,7 @@ class Run:
     name: str = ""
     reference: Reference | None = None
     notes: tuple[str, ...] = ()
+    sensors: Sensors | None = None
 
     @property
     def robot(self) -> Robot:
@@ -476,8 +522,24 @@ class Run:
         return self.model.layout
 
     def simulate(self) -> Trajectory:
-        """Run the model; raises :class:`~wmrsim.errors.SimulationError` on divergence."""
-        return self.model.simulate(self.eta0, self.zeta0, self.options, name=self.name)
+        """Run the model, with the sensors' measured columns among its extras; raises
+        :class:`~wmrsim.errors.SimulationError` on divergence."""
+        trajectory = self.model.simulate(self.eta0, self.zeta0, self.options, name=self.name)
+        return self.measured(trajectory)
+
+    def measured(self, trajectory: Trajectory) -> Trajectory:
+        """``trajectory`` with the sensors' measured columns added (itself without
+        sensors)."""
+        if self.sensors is None:
+            return trajectory
+        try:
+            columns = self.sensors.columns(trajectory.t, trajectory.eta, trajectory.zeta,
+                                           trajectory.zeta_dot, trajectory.tau,
+                                           trajectory.extra, self.layout)
+        except ConfigError as error:
+            raise error if error.path.startswith("sensors") else error.under("sensors") \
+                from None
+        return replace(trajectory, extra={**trajectory.extra, **columns})
 
 
 #: Python argument names and the scenario keys they come from.
@@ -805,7 +867,30 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
                 f"{error.expected}; a reference this robot can follow from its start (e.g. "
                 "heading: tangent), or an initial: block to start elsewhere") from None
         raise _as_scenario_key(error) from None
-    return Run(model, eta0, zeta0, options, scenario.name, reference, notes)
+    try:
+        sensors = None if scenario.sensors is None else scenario.sensors.sensors()
+    except ConfigError as error:
+        raise error.under("sensors") from None
+    if sensors is not None:
+        _check_sensors(sensors, model)
+    return Run(model, eta0, zeta0, options, scenario.name, reference, notes, sensors)
+
+
+def _check_sensors(sensors: Sensors, model: Model) -> None:
+    """Refuse, before the run, a sensor the model has nothing for."""
+    if model.layout is None:
+        for key, value in (("encoder", sensors.encoder_resolution),
+                           ("torque_noise", sensors.torque_noise)):
+            if value is not None:
+                raise ConfigError(f"sensors.{key}", value, "a wheels block: without wheels "
+                                  "there are no wheel turns or torques to measure")
+    from wmrsim.sim.motors import MotorDrive
+
+    source = getattr(model, "wheel_torques", None) or getattr(
+        getattr(model, "wrench", None), "wheel_torques", None)
+    if sensors.current_noise is not None and not isinstance(source, MotorDrive):
+        raise ConfigError("sensors.current_noise", sensors.current_noise, "DC motors "
+                          "(wheels.motor): without them there are no currents to measure")
 
 
 def fit_output_dt(section: SimulationSection, changes: dict[str, Any]

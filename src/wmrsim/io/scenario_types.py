@@ -151,6 +151,9 @@ Velocity = Annotated[tuple[Number, Number, AngularRate],
 #: Viscous friction: one coefficient or ``[b_u, b_v, b_r]``.
 Viscous = Annotated[Any, BeforeValidator(number_or_numbers(
     3, "[b_u, b_v, b_r] (N s/m, N s/m, N m s/rad)"))]
+#: Standard deviations of three measured components (SI units), one for all three or three.
+Noise = Annotated[Any, BeforeValidator(number_or_numbers(3, "standard deviations of the "
+                                                         "three components (SI units)"))]
 #: Coulomb friction levels: one for every component or ``[c_u N, c_v N, c_r N m]``.
 Coulomb = Annotated[Any, BeforeValidator(number_or_numbers(3, "[c_u, c_v, c_r] (N, N, N m)"))]
 Gain = Annotated[Any, BeforeValidator(gain)]

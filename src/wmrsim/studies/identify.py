@@ -32,6 +32,7 @@ wheels' spin inertia ``J`` only adds to ``m`` and ``I_B`` (``m + 2 J / r_w^2``,
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -216,6 +217,44 @@ def _pose_rates(t: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, str]:
         eta_dot = np.gradient(pose, t, axis=0, edge_order=2)
         how = "central differences (the sampling interval varies)"
     return inertial_to_body(pose[:, 2], eta_dot), how
+
+
+#: Where ``measured`` columns come from, in order of preference (docs/identification.md).
+MEASURED_SOURCES = {"u": ("u_measured", "u_odom"), "v": ("v_measured", "v_odom"),
+                    "r": ("r_measured", "r_imu", "r_odom"),
+                    "x": ("x_measured", "x_odom"), "y": ("y_measured", "y_odom"),
+                    "psi": ("psi_measured", "psi_odom"),
+                    **{key: (f"{key}_measured",) for key in ("Fx", "Fy", "Mz")}}
+
+
+def measured_columns(columns: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The log's sensor columns in the place of the true ones (a wmrsim run with a
+    ``sensors:`` block writes both): ``u_measured`` or the wheel odometry's ``u_odom``,
+    ``r_measured``, the IMU's ``r_imu`` or ``r_odom``, ``tau_w_k_measured``,
+    ``current_k_measured``, ``Fx_measured`` ...; notes say which were used and which true
+    columns had no measured one."""
+    out = dict(columns)
+    used, missing = [], []
+    sources = dict(MEASURED_SOURCES)
+    for key in columns:
+        if re.fullmatch(r"(tau_w|current)_\d+", key):
+            sources[key] = (f"{key}_measured",)
+    for key, candidates in sources.items():
+        if key not in columns:
+            continue
+        found = next((name for name in candidates if name in columns), None)
+        if found is None:
+            missing.append(key)
+        else:
+            out[key] = columns[found]
+            used.append(f"{key} <- {found}")
+    if any(re.fullmatch(r"(tau_w|current)_\d+", key) for key in columns):
+        missing = [key for key in missing if key not in ("Fx", "Fy", "Mz")]  # wheels drive it
+    notes = [f"measured columns: {', '.join(used)}" if used else
+             "measured columns: none in this log"]
+    if missing:
+        notes.append(f"no measured column for {', '.join(missing)}: the true ones are used")
+    return out, notes
 
 
 # ---------------------------------------------------------------- the equations
@@ -451,6 +490,20 @@ def _null_space_message(names: tuple[str, ...], vt: np.ndarray, small: np.ndarra
         involved = [names[k] for k in np.argsort(-np.abs(row)) if abs(row[k]) > 0.2]
         groups.append(" and ".join(involved))
     return "; ".join(groups)
+
+
+def scaled_condition(eqs: Equations) -> float:
+    """The condition number of the regressor with each channel weighted by its RMS and each
+    column scaled to unit norm (independent of units); infinite with a zero column."""
+    Y, y, channel = eqs.Y, eqs.y, eqs.channel
+    if any(not np.any(Y[:, k]) for k in range(Y.shape[1])):
+        return math.inf
+    weights = np.ones(len(y))
+    for k in set(channel.tolist()):
+        rows = channel == k
+        weights[rows] = 1.0 / (float(np.sqrt(np.mean(y[rows] ** 2))) or 1.0)
+    _, s, _, _ = _scaled_svd(Y * weights[:, None])
+    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
 
 
 def fit(eqs: Equations, bootstrap: int = BOOTSTRAP, seed: int = 0) -> Fit:
