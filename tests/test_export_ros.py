@@ -229,3 +229,26 @@ def test_identify_reads_mcap_and_rosbag2_logs(wheel_run, tmp_path):
     assert refused.exit_code == 2 and "an MCAP file or a rosbag2 folder" in refused.stderr
     assert wheel_angles(np.array([0.0, 1.0, 3.0]), np.array([[1.0], [3.0], [3.0]])).ravel(
     ).tolist() == [0.0, 2.0, 8.0]
+
+
+def test_export_stays_outside_output_folders_and_refuses_broken_runs(wheel_run, tmp_path,
+                                                                     monkeypatch):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(wheel_run, copy)
+    monkeypatch.chdir(copy)
+    result = invoke("export", ".")
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "copy.mcap").is_file() and not list(copy.glob("*.mcap"))
+    inside = invoke("export", ".", "--out", "inside.mcap")
+    assert inside.exit_code == 2 and "outside other wmrsim output folders" in inside.stderr
+    text = (copy / "trajectory.csv").read_text().splitlines()
+    cells = text[5].split(",")
+    cells[1] = "nan"
+    text[5] = ",".join(cells)
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "trajectory.csv").write_text("\n".join(text) + "\n")
+    refused = invoke("export", broken, "--out", tmp_path / "b.mcap")
+    assert refused.exit_code == 2 and "data row 5" in refused.stderr

@@ -323,3 +323,53 @@ def test_parquet_logs_and_motor_currents(tmp_path):
     record = json.loads((tmp_path / "currents" / "identification.json").read_text())
     assert record["mass"]["value"] == pytest.approx(8.0, rel=1e-6)
     assert "motor currents current_1, current_2" in record["inputs"]
+
+
+def test_what_a_hostile_log_found_is_refused_or_handled(tmp_path, differential_log):
+    """An input of round-off on one channel, too few equations, overflowing values, wheel
+    columns without a layout, or wheel columns beyond the layout."""
+    omni = tmp_path / "omni"
+    assert invoke("run", "examples/omni-spin-and-go.yaml", "--out", omni, "--no-animation",
+                  "--no-figures", "--quiet").exit_code == 0
+    # 20 Hz rows of torque steps: the derivatives smear the steps, and the fit says so
+    result = invoke("identify", omni / "trajectory.csv", "--out", tmp_path / "omni-id",
+                    "--bootstrap", "0")
+    assert result.exit_code == 0, result.output
+    assert "unexplained" in result.stderr and "intervals understate" in result.stderr
+    # a channel whose input is round-off (never pushed sideways) does not outweigh the rest
+    sideways_free = SineWrench([1.0, 0.0, 0.05], [6.0, 0.0, 1.2], [0.9, 0.0, 1.3],
+                               [0.0, 0.0, 1.1])
+    quiet = wrench_log(duration=10.0, wrench=sideways_free)
+    quiet["Fy"] = 1e-12 * np.random.default_rng(0).normal(size=len(quiet["t"]))
+    assert_close(values(identify(log_from_columns(quiet), bootstrap=0)), TRUE, 1e-4)
+    path = tmp_path / "log.csv"
+    columns = wrench_log(duration=2.0)
+    names = list(columns)
+
+    def write(cols):
+        path.write_text(",".join(cols) + "\n" + "\n".join(
+            ",".join(repr(float(cols[n][k])) for n in cols) for k in range(len(cols["t"]))))
+
+    write(columns)
+    rows = len(columns["t"])
+    few = invoke("identify", path, "--out", tmp_path / "x", "--method", "integral",
+                 "--window", str(rows - 3 - (rows - 3) % 2))
+    assert few.exit_code == 2 and "equations for 7 parameters" in few.stderr
+    odd = invoke("identify", path, "--out", tmp_path / "x", "--method", "integral",
+                 "--window", "3")
+    assert odd.exit_code == 2 and "an even number of intervals" in odd.stderr
+    huge = dict(columns, Fx=columns["Fx"].copy())
+    huge["Fx"][5] = 1e100
+    write(huge)
+    refused = invoke("identify", path, "--out", tmp_path / "x")
+    assert refused.exit_code == 2 and "log.Fx: got 1e+100 at row 6" in refused.stderr
+    alone = tmp_path / "alone.csv"
+    alone.write_text(differential_log.read_text())
+    missing = invoke("identify", alone, "--out", tmp_path / "x")
+    assert missing.exit_code == 2 and "--layout: missing" in missing.stderr
+    more = invoke("identify", omni / "trajectory.csv", "--out", tmp_path / "x", "--layout",
+                  "differential", "--half-track", "0.2", "--wheel-radius", "0.05")
+    assert more.exit_code == 2 and "column tau_w_3 beyond the 2 wheels" in more.stderr
+    assert invoke("identify", path, "--out", tmp_path / "x", "--gear-ratio",
+                  "5").exit_code == 2
+    assert names  # (the log had its columns)

@@ -519,6 +519,8 @@ def export(
         raise _fail_config(error) from None
     except OutputError as error:
         raise _fail_write(error) from None
+    for note in outcome.notes:
+        errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     topics = f" ({', '.join(outcome.topics)})" if outcome.topics else ""
     console.print(f"{outcome.rows:,} rows as {outcome.format}{topics}: "
                   f"{escape(str(outcome.path))}", highlight=False, soft_wrap=True)

@@ -5,6 +5,7 @@ See :mod:`wmrsim.io.ros` for the topics, message types and frames.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,7 +13,14 @@ import numpy as np
 
 from wmrsim.control.tracking import TRACKING_COLUMNS
 from wmrsim.errors import ConfigError, OutputError
-from wmrsim.io.formats import RUN_RECORD, load_run, path_kind, read_json, read_table
+from wmrsim.io.formats import (
+    RUN_RECORD,
+    load_run,
+    path_kind,
+    read_json,
+    read_table,
+    refuse_inside_outputs,
+)
 from wmrsim.io.ros import FORMATS, write_mcap, write_parquet, write_rosbag2
 
 #: The rosbag2 storage plugins.
@@ -27,10 +35,13 @@ class ExportOutcome:
     format: str
     rows: int
     topics: tuple[str, ...]
+    notes: tuple[str, ...] = ()
 
 
 def default_target(run: Path, format: str) -> Path:
     """Beside the run folder: ``RUN.mcap``, ``RUN-rosbag2/`` or ``RUN.parquet``."""
+    run = run.absolute()
+    run = Path(os.path.normpath(run))  # "." and ".." by name
     folder = run if run.is_dir() else run.parent
     stem = folder.name if run.is_dir() or run.name == "trajectory.csv" else run.stem
     suffix = {"mcap": ".mcap", "rosbag2": "-rosbag2", "parquet": ".parquet"}[format]
@@ -64,10 +75,22 @@ def export_run(run: str | Path, format: str = "mcap", *, out: str | Path | None 
                           "path (it is empty); leave the option out for the default")
     source = Path(run)
     trajectory = load_run(source)
+    for name, values in (("eta", trajectory.eta), ("zeta", trajectory.zeta),
+                         ("tau", trajectory.tau)):
+        if not np.all(np.isfinite(values)):
+            row = int(np.argmax(~np.all(np.isfinite(values), axis=1))) + 1
+            raise ConfigError("run", f"{source}, data row {row}", f"a run whose states and "
+                              f"inputs are finite ({name} is not there): export the run up "
+                              "to its last good row")
     folder = source if path_kind(source, "run", "a run folder") == "folder" else source.parent
     target = Path(out) if out is not None else default_target(source, format)
+    refuse_inside_outputs(target)
     record_path, tracking_path = folder / RUN_RECORD, folder / "tracking.csv"
     record = read_json(record_path, "run record") if record_path.is_file() else None
+    notes = []
+    if record is not None and record.get("status") == "failed":
+        notes.append(f"the run failed ({str(record.get('message', ''))[:200]}): its rows up "
+                     "to the failure are exported")
     reference = None
     if tracking_path.is_file():
         _, rows = read_table(tracking_path, TRACKING_COLUMNS, what="tracking table")
@@ -85,4 +108,4 @@ def export_run(run: str | Path, format: str = "mcap", *, out: str | Path | None 
         topic for topic in ("/odom", "/tf", "/wrench", "/joint_states", "/reference/path")
         if topic != "/joint_states" or "phidot_1" in trajectory.extra
         if topic != "/reference/path" or reference is not None)
-    return ExportOutcome(path, format, len(trajectory.t), topics)
+    return ExportOutcome(path, format, len(trajectory.t), topics, tuple(notes))

@@ -8,6 +8,7 @@ re-simulation's RMS) and ``resimulation.png``. See docs/identification.md.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -149,6 +150,16 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
 
     if wheel_inertia is not None:
         wheel_inertia = nonnegative_number("--wheel-inertia", wheel_inertia, "kg m^2")
+        if wheel_inertia > 1e6:
+            raise ConfigError("--wheel-inertia", wheel_inertia, "a spin inertia of at most "
+                              "1e6 kg m^2")
+    if torque_constant is None and (gear_ratio != 1.0 or efficiency != 1.0):
+        raise ConfigError("--gear-ratio" if gear_ratio != 1.0 else "--efficiency",
+                          gear_ratio if gear_ratio != 1.0 else efficiency,
+                          "a --torque-constant: they turn motor currents into torques")
+    if friction != "viscous+coulomb" and smoothing != COULOMB_SMOOTHING:
+        raise ConfigError("--smoothing", smoothing, "--friction viscous+coulomb: it is the "
+                          "Coulomb friction's smoothing")
     if mu is not None:
         mu = positive_number("--mu", mu, "(a friction coefficient)")
     source = Path(log_path)
@@ -167,6 +178,12 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     if record is not None and wheels is None and not wrench and all(
             name in columns for name in ("Fx", "Fy", "Mz")):
         notes.append("a wmrsim run driven by its wrench: its Fx, Fy, Mz columns")
+    if wheels is None and not wrench and any(name in columns for name in ("tau_w_1",
+                                                                           "current_1")):
+        raise ConfigError("--layout", MISSING, "the wheel layout with its dimensions: the log "
+                          "has wheel columns (tau_w_1 ...) and no record of its wheels, and a "
+                          "wheel-driven run's Fx, Fy, Mz hold no lateral ground force (give "
+                          "--wrench to fit them anyway)")
     motor = None
     if torque_constant is not None:
         if wheels is None:
@@ -174,8 +191,13 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
                               "drive wheels")
         motor = {"torque_constant": positive_number("--torque-constant", torque_constant,
                                                     "N m/A"),
-                 "gear_ratio": positive_number("--gear-ratio", gear_ratio, ""),
-                 "efficiency": positive_number("--efficiency", efficiency, "")}
+                 "gear_ratio": positive_number("--gear-ratio", gear_ratio, "(a ratio)"),
+                 "efficiency": positive_number("--efficiency", efficiency, "(a fraction)")}
+        if motor["gear_ratio"] > 1e6 or motor["torque_constant"] > 1e6:
+            raise ConfigError("--gear-ratio" if motor["gear_ratio"] > 1e6 else
+                              "--torque-constant", max(motor["gear_ratio"],
+                                                       motor["torque_constant"]),
+                              "a motor's numbers, at most 1e6")
         if motor["efficiency"] > 1:
             raise ConfigError("--efficiency", efficiency, "a gearbox efficiency in (0, 1]")
     try:
@@ -198,12 +220,19 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     from wmrsim.viz.plots import plot_resimulation, save_figure
 
     times = log.t - log.t[0]
-    simulated = np.column_stack([np.interp(times, trajectory.t, trajectory.zeta[:, j])
-                                 for j in range(3)])
+    if trajectory is None:
+        problems.append(f"the identified model could not be re-simulated on the log's inputs "
+                        f"({rms['failed']}): the identification is not to be trusted")
+        simulated = np.full_like(log.zeta, np.nan)
+        shown = {"u": math.nan, "v": math.nan, "r": math.nan}
+    else:
+        simulated = np.column_stack([np.interp(times, trajectory.t, trajectory.zeta[:, j])
+                                     for j in range(3)])
+        shown = rms
     try:
         with staged_folder(folder, IDENTIFY_FILES, IDENTIFY_RECORD) as staging:
             (staging / "identified.yaml").write_text(identified_yaml(identification, log_path))
-            save_figure(plot_resimulation(times, log.zeta, simulated, rms,
+            save_figure(plot_resimulation(times, log.zeta, simulated, shown,
                                           Path(log_path).name), staging / "resimulation.png")
             write_json(staging / IDENTIFY_RECORD, result)
     except OSError as error:

@@ -630,6 +630,20 @@ def _listed_outputs(record: Path) -> set[str] | None:
     return set(outputs)
 
 
+def refuse_inside_outputs(target: str | Path) -> None:
+    """Refuse an output path inside a folder another wmrsim command wrote (a run, an
+    identification, ...): a file there that its record does not list would make the next
+    command refuse to replace that folder."""
+    target = Path(target)
+    for parent in target.absolute().parents:
+        for other in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD, IDENTIFY_RECORD,
+                      EXCITE_RECORD):
+            if _is_record(parent / other):
+                raise ConfigError("out", str(target), f"a path outside other wmrsim output "
+                                  f"folders: {parent} is one ({other}), which a file inside "
+                                  "would spoil")
+
+
 def check_output_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES,
                         record: str = RUN_RECORD) -> Path:
     """Refuse an output folder whose replacement would delete anything wmrsim did not write.
@@ -655,13 +669,7 @@ def check_output_folder(target: str | Path, owned: re.Pattern[str] = RUN_FILES,
     except OSError as error:
         raise ConfigError("out", str(target), f"a folder path the system accepts "
                           f"({error.strerror})") from None
-    for parent in target.absolute().parents:
-        for other in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD, IDENTIFY_RECORD,
-                      EXCITE_RECORD):
-            if _is_record(parent / other):
-                raise ConfigError("out", str(target), f"a folder outside other wmrsim output "
-                                  f"folders: {parent} is one ({other}), which a folder inside "
-                                  "would spoil")
+    refuse_inside_outputs(target)
     if not entries:
         return target
     listed = _listed_outputs(target / record)

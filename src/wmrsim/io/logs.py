@@ -21,7 +21,7 @@ from wmrsim.io.formats import MAX_OUTPUT_BYTES, RUN_RECORD, existing_file, read_
 #: The table kinds a log may be, by suffix (besides .mcap and rosbag2 folders).
 LOG_SUFFIXES = (".csv", ".parquet", ".pq")
 #: Most rows a log may hold.
-MAX_LOG_ROWS = 5_000_000
+MAX_LOG_ROWS = 1_000_000
 
 
 def read_log_columns(path: str | Path) -> dict[str, np.ndarray]:
@@ -103,7 +103,24 @@ def read_log(path: str | Path, topics: dict[str, str] | None = None
     if topics:
         raise ConfigError("topics", dict(topics), "no topics: they apply to MCAP files and "
                           "rosbag2 folders")
-    return read_log_columns(path), run_record_beside(path)
+    return read_log_columns(path), run_record_beside(path) or parquet_record(path)
+
+
+def parquet_record(path: str | Path) -> dict[str, Any] | None:
+    """The wmrsim run record a Parquet export carries in its schema (``wmrsim.run``)."""
+    import json
+
+    if Path(path).suffix.lower() not in (".parquet", ".pq"):
+        return None
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        metadata = pq.read_schema(path).metadata or {}
+        record = json.loads(metadata.get(b"wmrsim.run", b"null"))
+    except (OSError, pa.ArrowException, ValueError):
+        return None
+    return record if isinstance(record, dict) and record else None
 
 
 def run_record_beside(path: str | Path) -> dict[str, Any] | None:

@@ -87,7 +87,9 @@ def ros_messages(trajectory: Trajectory, reference: np.ndarray | None = None
     PoseStamped = types["geometry_msgs/msg/PoseStamped"]
     covariance = np.zeros(36)
     stamps = nanoseconds(trajectory.t)
-    count = sum(1 for key in trajectory.extra if re.fullmatch(r"phidot_\d+", key))
+    count = 0  # the wheels: phidot_1, phidot_2, ... without a gap
+    while f"phidot_{count + 1}" in trajectory.extra:
+        count += 1
     joints = None
     if count:
         phidot = np.column_stack([trajectory.extra[name]
@@ -95,7 +97,7 @@ def ros_messages(trajectory: Trajectory, reference: np.ndarray | None = None
         efforts = np.column_stack([trajectory.extra[name] for name in wheel_columns("tau_w",
                                                                                      count)]) \
             if all(name in trajectory.extra for name in wheel_columns("tau_w", count)) \
-            else np.zeros_like(phidot)
+            else np.empty((len(phidot), 0))  # no torques logged: JointState's effort is empty
         joints = ([f"wheel_{k + 1}" for k in range(count)], wheel_angles(trajectory.t, phidot),
                   phidot, efforts)
 
@@ -267,7 +269,7 @@ def column_unit(name: str) -> str:
 #: The topics a log is read from, by default.
 READ_TOPICS = {"odom": "/odom", "joints": "/joint_states", "wrench": "/wrench"}
 #: Most messages read from one bag.
-MAX_MESSAGES = 20_000_000
+MAX_MESSAGES = 5_000_000
 
 
 def _stamp(message: Any, log_time: int) -> float:
@@ -294,10 +296,34 @@ def bag_columns(path: str | Path, topics: dict[str, str] | None = None
     topics = {**READ_TOPICS, **(topics or {})}
     path = Path(path)
     kind = path_kind(path, "file", "an MCAP file or a rosbag2 folder")
-    found: dict[str, list[tuple[float, Any]]] = {name: [] for name in topics}
+    # each message's numbers, taken as it is decoded (no message objects kept)
+    found: dict[str, list[tuple[float, ...]]] = {name: [] for name in topics}
+    joint_names: list[str] | None = None
     wanted = {topic: name for name, topic in topics.items()}
     record = None
     count = 0
+
+    def take(name: str, stamp: float, message: Any) -> None:
+        nonlocal joint_names
+        if name == "odom":
+            pose, twist = message.pose.pose, message.twist.twist
+            found[name].append((stamp, pose.position.x, pose.position.y,
+                                2.0 * math.atan2(pose.orientation.z, pose.orientation.w),
+                                twist.linear.x, twist.linear.y, twist.angular.z))
+        elif name == "wrench":
+            wrench = message.wrench
+            found[name].append((stamp, wrench.force.x, wrench.force.y, wrench.torque.z))
+        else:
+            names = list(message.name)
+            if joint_names is None:
+                joint_names = names
+            efforts = list(message.effort)
+            if len(efforts) != len(names) or sorted(names) != sorted(joint_names):
+                raise ConfigError("file", f"{path}, topic {topics['joints']}", "JointState "
+                                  "messages naming the same joints, each with its effort")
+            order = {joint: k for k, joint in enumerate(names)}
+            found[name].append((stamp, *(efforts[order[j]] for j in joint_names)))
+
     try:
         if kind == "folder":
             from rosbags.highlevel import AnyReader
@@ -306,8 +332,7 @@ def bag_columns(path: str | Path, topics: dict[str, str] | None = None
                 connections = [c for c in reader.connections if c.topic in wanted]
                 for connection, log_time, raw in reader.messages(connections=connections):
                     message = reader.deserialize(raw, connection.msgtype)
-                    found[wanted[connection.topic]].append((_stamp(message, log_time),
-                                                            message))
+                    take(wanted[connection.topic], _stamp(message, log_time), message)
                     count += 1
                     if count > MAX_MESSAGES:
                         break
@@ -322,48 +347,38 @@ def bag_columns(path: str | Path, topics: dict[str, str] | None = None
                         record = json.loads(metadata.metadata["run"])
                 for _, channel, message, decoded in reader.iter_decoded_messages(
                         topics=list(wanted)):
-                    found[wanted[channel.topic]].append((_stamp(decoded, message.log_time),
-                                                         decoded))
+                    take(wanted[channel.topic], _stamp(decoded, message.log_time), decoded)
                     count += 1
                     if count > MAX_MESSAGES:
                         break
     except ConfigError:
         raise
     except Exception as error:  # the readers' own errors: a damaged or foreign file
+        reason = " ".join(f"{type(error).__name__}: {error}".split())[:200]
         raise ConfigError("file", str(path), f"an MCAP file or a rosbag2 folder the readers "
-                          f"can decode ({type(error).__name__}: {str(error)[:200]})") from None
+                          f"can decode ({reason})") from None
     if count > MAX_MESSAGES:
         raise ConfigError("file", str(path), f"a log of at most {MAX_MESSAGES:,} messages")
     if not found["odom"]:
         raise ConfigError("file", str(path), f"nav_msgs/Odometry messages on "
                           f"{topics['odom']} (--odom-topic names another topic)")
-    odom = sorted(found["odom"], key=lambda item: item[0])
-    t = np.array([stamp for stamp, _ in odom])
-    columns = {"t": t - t[0]}
-    columns["x"] = np.array([m.pose.pose.position.x for _, m in odom])
-    columns["y"] = np.array([m.pose.pose.position.y for _, m in odom])
-    columns["psi"] = np.unwrap([2.0 * math.atan2(m.pose.pose.orientation.z,
-                                                 m.pose.pose.orientation.w) for _, m in odom])
-    columns["u"] = np.array([m.twist.twist.linear.x for _, m in odom])
-    columns["v"] = np.array([m.twist.twist.linear.y for _, m in odom])
-    columns["r"] = np.array([m.twist.twist.angular.z for _, m in odom])
+    odom = np.array(sorted(found["odom"]))
+    t = odom[:, 0]
+    columns = {"t": t - t[0], "x": odom[:, 1], "y": odom[:, 2], "psi": np.unwrap(odom[:, 3]),
+               "u": odom[:, 4], "v": odom[:, 5], "r": odom[:, 6]}
     keep = np.ones(len(t), dtype=bool)
-    for name, extract in (("joints", lambda m: list(m.effort)),
-                          ("wrench", lambda m: [m.wrench.force.x, m.wrench.force.y,
-                                                m.wrench.torque.z])):
-        items = sorted(found[name], key=lambda item: item[0])
-        if not items:
+    for name in ("joints", "wrench"):
+        if not found[name]:
             continue
-        times = np.array([stamp for stamp, _ in items])
-        rows = [extract(message) for _, message in items]
-        width = len(rows[0])
-        if width == 0 or any(len(row) != width for row in rows):
-            raise ConfigError("file", f"{path}, topic {topics[name]}", "the same number of "
-                              "values in every message (efforts of every wheel)")
-        values = np.array(rows, dtype=float)
+        values = np.array(sorted(found[name]))
+        times = values[:, 0]
+        width = values.shape[1] - 1
         keys = ([f"tau_w_{k + 1}" for k in range(width)] if name == "joints"
                 else ["Fx", "Fy", "Mz"])
         for k, key in enumerate(keys):
-            columns[key] = np.interp(t, times, values[:, k])
+            columns[key] = np.interp(t, times, values[:, k + 1])
         keep &= (t >= times[0]) & (t <= times[-1])
+        if not keep.any():
+            raise ConfigError("file", f"{path}, topic {topics[name]}", "messages whose times "
+                              "overlap the odometry's")
     return {key: value[keep] for key, value in columns.items()}, record

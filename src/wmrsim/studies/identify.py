@@ -58,6 +58,8 @@ SAVGOL_ORDER = 5
 RANK_TOLERANCE = 1e-9
 #: Bootstrap resamples.
 BOOTSTRAP = 200
+#: Largest magnitude of a logged value (SI units): beyond it products overflow.
+MAX_LOG_VALUE = 1e9
 #: Relative jitter of the sampling interval up to which a log counts as uniformly sampled.
 JITTER = 1e-6
 
@@ -144,6 +146,10 @@ def log_from_columns(columns: dict[str, np.ndarray], *, layout: WheelLayout | No
             row = int(np.argmax(~np.isfinite(values))) + 1
             raise ConfigError(f"log.{name}", Text(f"{float(values[row - 1])!r} at row {row}"),
                               "finite numbers in every row (drop or fill the gaps)")
+        if np.any(np.abs(values) > MAX_LOG_VALUE):
+            row = int(np.argmax(np.abs(values) > MAX_LOG_VALUE)) + 1
+            raise ConfigError(f"log.{name}", Text(f"{float(values[row - 1])!r} at row {row}"),
+                              f"a robot's numbers in SI units, within {MAX_LOG_VALUE:g}")
     notes: list[str] = []
     eta = None
     if all(name in columns for name in ("x", "y", "psi")):
@@ -170,6 +176,13 @@ def log_from_columns(columns: dict[str, np.ndarray], *, layout: WheelLayout | No
         what = "the body wrench Fx, Fy, Mz"
     else:
         k = len(layout)
+        for prefix in ("tau_w", "current"):
+            extra = [name for name in columns if re.fullmatch(rf"{prefix}_(\d+)", name)
+                     and int(name.rsplit("_", 1)[1]) > k]
+            if extra:
+                raise ConfigError("log", Text(f"column {extra[0]} beyond the {k} wheels of "
+                                              f"the {layout.name} layout"),
+                                  "the layout of the robot that made the log (--layout)")
         if motor is None:
             names = wheel_columns("tau_w", k)
             torques = np.column_stack([_column(columns, name, f"wheel torques "
@@ -411,10 +424,13 @@ def equations(log: Log, *, method: str = "savgol", friction: str = "viscous",
     if method == "integral":
         probe = smoothed_derivatives(t, zeta, "savgol", cutoff)[2]
         width = window if window is not None else max(2, probe["window_samples"] - 1)
-        width += width % 2
-        if width < 2 or width >= len(t):
-            raise ConfigError("window", window, f"an even number of intervals from 2 to "
-                              f"{len(t) - 2}")
+        if window is None:
+            width += width % 2
+        top = (len(t) - 2) - (len(t) - 2) % 2
+        if isinstance(width, bool) or not isinstance(width, int) or width % 2 or width < 2 \
+                or width > top:
+            raise ConfigError("window", window, f"an even number of intervals from 2 to {top} "
+                              "(Simpson's rule takes pairs of intervals)")
         starts = np.arange(0, len(t) - width, width)
         ends = starts + width
         velocity = reg.velocity_columns(zeta, coulomb, smoothing)
@@ -512,6 +528,13 @@ def fit(eqs: Equations, bootstrap: int = BOOTSTRAP, seed: int = 0) -> Fit:
     scaled regressor is rank-deficient."""
     Y, y, channel = eqs.Y, eqs.y, eqs.channel
     names = eqs.names
+    if len(y) < 2 * Y.shape[1]:
+        raise ConfigError("log", Text(f"{len(y)} equations for {Y.shape[1]} parameters"),
+                          "a longer log (or, with the integral form, a smaller --window): at "
+                          "least twice as many equations as parameters")
+    if not (np.all(np.isfinite(Y)) and np.all(np.isfinite(y))):
+        raise ConfigError("log", Text("values whose products overflow"), "a log of a "
+                          "robot's numbers (SI units, well below 1e100)")
     zero = [names[k] for k in range(Y.shape[1]) if not np.any(Y[:, k])]
     if zero:
         raise ConfigError("log", Text(f"no excitation of {', '.join(zero)}: their regressor "
@@ -520,7 +543,11 @@ def fit(eqs: Equations, bootstrap: int = BOOTSTRAP, seed: int = 0) -> Fit:
                           "and slowing down, on every axis the model fits); or fewer "
                           "parameters")
     channels = sorted(set(channel.tolist()))
-    scale = {k: float(np.sqrt(np.mean(y[channel == k] ** 2))) or 1.0 for k in channels}
+    # a channel's first-pass weight: its input's RMS, floored at 1e-3 of the largest so that
+    # an input of round-off (no sideways push at all) does not outweigh the others by 1e15
+    rms = {k: float(np.sqrt(np.mean(y[channel == k] ** 2))) for k in channels}
+    top = max(rms.values()) or 1.0
+    scale = {k: max(value, 1e-3 * top) for k, value in rms.items()}
     weights = np.array([1.0 / scale[k] for k in channel])
     values = _solve(Y, y, weights, names)
     residual = y - Y @ values
@@ -564,29 +591,29 @@ def _solve(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, names: tuple[str, 
 
 def _bootstrap(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, sample: np.ndarray,
                block: int, count: int, seed: int) -> np.ndarray:
-    """Moving-block bootstrap: resample runs of ``block`` consecutive samples (their rows
-    share a filter window) with replacement, and solve the normal equations again."""
+    """Block bootstrap: the samples cut into consecutive blocks of ``block`` (their rows
+    share a filter window, so their residuals are correlated), blocks resampled with
+    replacement, the normal equations solved again. The normal equations are summed per
+    block first, so memory grows with the number of blocks, not of rows."""
     Yw, yw = Y * weights[:, None], y * weights
     p = Y.shape[1]
     n = int(sample.max()) + 1
-    gram = np.zeros((n, p, p))
-    np.add.at(gram, sample, Yw[:, :, None] * Yw[:, None, :])
-    moment = np.zeros((n, p))
-    np.add.at(moment, sample, Yw * yw[:, None])
     block = int(min(max(block, 1), max(n // 4, 1)))
-    cum_g = np.concatenate([np.zeros((1, p, p)), np.cumsum(gram, axis=0)])
-    cum_m = np.concatenate([np.zeros((1, p)), np.cumsum(moment, axis=0)])
-    starts = np.arange(0, n - block + 1)
-    block_g = cum_g[starts + block] - cum_g[starts]
-    block_m = cum_m[starts + block] - cum_m[starts]
-    blocks = int(math.ceil(n / block))
+    which = sample // block
+    blocks = int(which.max()) + 1
+    gram = np.zeros((blocks, p, p))
+    moment = np.zeros((blocks, p))
+    for start in range(0, len(y), 200_000):  # in slices: no (rows, p, p) array
+        part = slice(start, start + 200_000)
+        np.add.at(gram, which[part], Yw[part, :, None] * Yw[part, None, :])
+        np.add.at(moment, which[part], Yw[part] * yw[part, None])
     rng = np.random.default_rng(seed)
     scale = np.sqrt(np.maximum(np.einsum("ii->i", gram.sum(axis=0)), 1e-300))
     out = np.empty((count, p))
     for b in range(count):
-        pick = rng.integers(0, len(starts), blocks)
-        g = block_g[pick].sum(axis=0) / np.outer(scale, scale)
-        m = block_m[pick].sum(axis=0) / scale
+        pick = rng.integers(0, blocks, blocks)
+        g = gram[pick].sum(axis=0) / np.outer(scale, scale)
+        m = moment[pick].sum(axis=0) / scale
         try:
             out[b] = np.linalg.solve(g, m) / scale
         except np.linalg.LinAlgError:
@@ -760,6 +787,17 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
                                                                         (0.0, 0.0, 0.0))),
                   smoothing=smoothing)
     checks = _checks(derived, estimates, log, mu)
+    residual = eqs.y - eqs.Y @ result.values
+    checks["unexplained"], checks["residual_autocorrelation"] = {}, {}
+    for k in result.residual_rms:
+        rows = residual[eqs.channel == k]
+        name = ("F_x", "F_y", "M_z")[k]
+        checks["unexplained"][name] = float(result.residual_rms[k] / max(
+            float(np.sqrt(np.mean(eqs.y[eqs.channel == k] ** 2))), 1e-300))
+        spread = float(np.std(rows))
+        checks["residual_autocorrelation"][name] = float(
+            np.mean((rows[1:] - rows.mean()) * (rows[:-1] - rows.mean())) / spread**2) \
+            if spread > 0 and len(rows) > 2 else 0.0
     return Identification(result, log, eqs.info, unidentifiable, friction, smoothing, robot,
                           estimates, checks, tuple(notes))
 
@@ -801,10 +839,23 @@ def _checks(derived: dict[str, Any], estimates: dict[str, Any], log: Log, mu: fl
     return checks
 
 
+#: A channel whose residual RMS passes this fraction of its input's RMS is worth a warning.
+MISFIT = 0.15
+
+
 def consistency_problems(identification: Identification) -> list[str]:
-    """The physical-consistency checks that failed, in words."""
+    """The physical-consistency checks that failed, and channels the model does not explain
+    (residual RMS over :data:`MISFIT` of the input's), in words."""
     checks = identification.checks
     out = []
+    for channel, share in checks.get("unexplained", {}).items():
+        if share > MISFIT:
+            out.append(f"the model leaves {100 * share:.3g} % of {channel} unexplained "
+                       f"(residual lag-one autocorrelation "
+                       f"{checks['residual_autocorrelation'][channel]:.2g}): noisy inputs, or "
+                       "effects the model lacks (tyre forces, motor dynamics between samples, "
+                       "other friction, a coarse sampling) — then the intervals understate "
+                       "the error")
     if not checks["mass_positive"]:
         out.append("the identified mass is not positive")
     if not checks["inertia_positive"]:
@@ -821,19 +872,19 @@ def consistency_problems(identification: Identification) -> list[str]:
     return out
 
 
-def resimulate(identification: Identification) -> tuple[Any, dict[str, float]]:
+def resimulate(identification: Identification) -> tuple[Any, dict[str, Any]]:
     """The identified model driven by the log's inputs from its first state: the
     trajectory at the log's times and the RMS differences of u, v, r (and of the
-    position, when poses were logged)."""
-    from wmrsim.sim.inputs import Schedule
+    position, when poses were logged); ``(None, {"failed": why})`` when the model blows up
+    or cannot run (a sign of a bad identification)."""
+    from wmrsim.sim.inputs import Schedule, TableWrench
     from wmrsim.sim.models import DifferentialDrive, HolonomicDrive, RigidBody, SimulationOptions
 
     log, robot = identification.log, identification.robot
     t = log.t
     dt, uniform = _uniform(t)
     if log.layout is None:
-        schedule = Schedule.table(t - t[0], log.tau, 3, "N, N, N m")
-        model = RigidBody(robot, schedule)
+        model = RigidBody(robot, TableWrench(t - t[0], log.tau))
     else:
         torques = Schedule.table(t - t[0], log.wheel_torques, len(log.layout), "N m")
         layout = log.layout
@@ -854,9 +905,16 @@ def resimulate(identification: Identification) -> tuple[Any, dict[str, float]]:
         zeta0[1] = 0.0
     import warnings
 
+    from wmrsim.errors import SimulationError
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        run = model.simulate(eta0, zeta0, options)
+        try:
+            run = model.simulate(eta0, zeta0, options)
+        except SimulationError as error:  # a model that blows up under its own log's inputs
+            return None, {"failed": str(error).splitlines()[0], "time": error.time}
+        except ConfigError as error:
+            return None, {"failed": str(error)}
     times = t - t[0]
     simulated = np.column_stack([np.interp(times, run.t, run.zeta[:, j]) for j in range(3)])
     rms = {name: float(np.sqrt(np.mean((simulated[:, j] - log.zeta[:, j]) ** 2)))
