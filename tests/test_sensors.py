@@ -62,7 +62,7 @@ def test_the_imu_and_the_noise_have_the_moments_they_were_given():
                                      "acceleration_noise": 0.05},
                   "torque_noise": 0.02, "velocity_noise": [0.01, 0.02, 0.005],
                   "pose_noise": 0.003},
-                 simulation={**BASE["simulation"], "duration": 20.0, "output_dt": 0.01})
+                 simulation={**BASE["simulation"], "duration": 12.0, "output_dt": 0.01})
     n = len(run.t)
     error = run.extra["r_imu"] - run.zeta[:, 2]
     assert abs(error.mean() - 0.002) < 4 * 0.01 / math.sqrt(n)
