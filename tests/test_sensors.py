@@ -57,6 +57,7 @@ def test_a_wheel_radius_believed_one_percent_large_drifts_one_percent():
     assert run.extra["u_odom"][-1] == pytest.approx(1.01 * run.zeta[-1, 0], rel=1e-3)
 
 
+@pytest.mark.slow
 def test_the_imu_and_the_noise_have_the_moments_they_were_given():
     run = sensed({"seed": 5, "imu": {"yaw_rate_noise": 0.01, "yaw_rate_bias": 0.002,
                                      "acceleration_noise": 0.05},
