@@ -219,6 +219,11 @@ def test_identify_reads_mcap_and_rosbag2_logs(wheel_run, tmp_path):
     assert result.exit_code == 0, result.output
     record = json.loads((tmp_path / "from-bag" / "identification.json").read_text())
     assert record["inertia"]["value"] == pytest.approx(0.15, rel=1e-6)
+    # the bag's metadata carries the run's record: its wheels and spin inertias
+    result = invoke("identify", bag, "--out", tmp_path / "from-bag-record", "--bootstrap", "0")
+    assert result.exit_code == 0, result.output
+    record = json.loads((tmp_path / "from-bag-record" / "identification.json").read_text())
+    assert record["mass"]["value"] == pytest.approx(8.0, rel=1e-6)
     missing = invoke("identify", bag, "--out", tmp_path / "x", "--odom-topic", "/nothing",
                      "--layout", "differential", "--half-track", "0.15", "--wheel-radius",
                      "0.05")

@@ -80,8 +80,8 @@ def export_run(run: str | Path, format: str = "mcap", *, out: str | Path | None 
         if not np.all(np.isfinite(values)):
             row = int(np.argmax(~np.all(np.isfinite(values), axis=1))) + 1
             raise ConfigError("run", f"{source}, data row {row}", f"a run whose states and "
-                              f"inputs are finite ({name} is not there): export the run up "
-                              "to its last good row")
+                              f"inputs are finite ({name} is not there): cut the trajectory "
+                              "before that row")
     folder = source if path_kind(source, "run", "a run folder") == "folder" else source.parent
     target = Path(out) if out is not None else default_target(source, format)
     refuse_inside_outputs(target)
@@ -99,7 +99,7 @@ def export_run(run: str | Path, format: str = "mcap", *, out: str | Path | None 
         if format == "mcap":
             path = write_mcap(target, trajectory, reference, record)
         elif format == "rosbag2":
-            path = write_rosbag2(target, trajectory, reference, storage)
+            path = write_rosbag2(target, trajectory, reference, storage, record)
         else:
             path = write_parquet(target, trajectory, record)
     except OSError as error:

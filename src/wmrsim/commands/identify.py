@@ -264,6 +264,13 @@ def identified_yaml(identification: Identification, log_path: str | Path) -> str
             elif spin is not None and spin["value"] > 0:
                 block["wheel_inertia"] = float(spin["value"])
             blocks["wheels"] = block
+        else:  # a custom layout: its wheels as they are
+            blocks["wheels"] = {"layout": "custom", "wheels": [
+                {"position": [float(w.position[0]), float(w.position[1])], "beta": float(w.beta),
+                 "gamma": float(w.gamma), "radius": float(w.radius), "kind": w.kind,
+                 "inertia": float(j)}
+                for w, j in zip(wheels.wheels, log.spin if log.spin is not None
+                                else wheels.inertias, strict=True)]}
     header = [f"# wmrsim {version()} identify of {Path(log_path).name}: "
               f"{identification.equations_info['method']} form, {identification.friction} "
               "friction",

@@ -189,10 +189,13 @@ def write_mcap(path: str | Path, trajectory: Trajectory, reference: np.ndarray |
 
 
 def write_rosbag2(folder: str | Path, trajectory: Trajectory,
-                  reference: np.ndarray | None = None, storage: str = "sqlite3") -> Path:
+                  reference: np.ndarray | None = None, storage: str = "sqlite3",
+                  record: dict[str, Any] | None = None) -> Path:
     """Write a run as a rosbag2 folder (``metadata.yaml`` and a ``sqlite3`` or ``mcap``
     storage file), through ``rosbags``; the folder must not exist (rosbag2's own rule),
-    and a failure removes what was begun."""
+    and a failure removes what was begun. ``record`` (the run's ``run.json``) goes into
+    the metadata's ``custom_data`` as ``wmrsim.run`` (JSON)."""
+    import json
     import shutil
 
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -212,7 +215,10 @@ def write_rosbag2(folder: str | Path, trajectory: Trajectory,
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir()
     try:
-        with Writer(staging / folder.name, version=8, storage_plugin=plugin) as writer:
+        writer = Writer(staging / folder.name, version=8, storage_plugin=plugin)
+        if record is not None:
+            writer.set_custom_data("wmrsim.run", json.dumps(record))
+        with writer:
             connections: dict[str, Any] = {}
             for topic, stamp, message in ros_messages(trajectory, reference):
                 if topic not in connections:
@@ -280,6 +286,21 @@ def _stamp(message: Any, log_time: int) -> float:
     return 1e-9 * log_time
 
 
+def _bag_record(folder: Path) -> dict[str, Any] | None:
+    """The wmrsim run record in a rosbag2 folder's ``metadata.yaml`` (``custom_data``)."""
+    import json
+
+    from wmrsim.io.formats import read_document
+
+    try:
+        document = read_document(folder / "metadata.yaml", "rosbag2 metadata")
+        custom = document["rosbag2_bagfile_information"].get("custom_data") or {}
+        record = json.loads(custom["wmrsim.run"]) if "wmrsim.run" in custom else None
+    except (ConfigError, KeyError, TypeError, AttributeError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
+
+
 def bag_columns(path: str | Path, topics: dict[str, str] | None = None
                 ) -> tuple[dict[str, np.ndarray], dict[str, Any] | None]:
     """The log columns of an MCAP file or a rosbag2 folder, and the wmrsim run record an
@@ -328,6 +349,7 @@ def bag_columns(path: str | Path, topics: dict[str, str] | None = None
         if kind == "folder":
             from rosbags.highlevel import AnyReader
 
+            record = _bag_record(path)
             with AnyReader([path], default_typestore=typestore()) as reader:
                 connections = [c for c in reader.connections if c.topic in wanted]
                 for connection, log_time, raw in reader.messages(connections=connections):

@@ -780,6 +780,12 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
         notes.append("mass is m + 2 J / r_w^2 and the yaw inertia includes 2 J b^2 / r_w^2 "
                      "(the wheels' spin inertia J was not given): the identified robot with "
                      "no wheel inertia moves as the real one does")
+    clipped = [f"{name} = {value:.3g}" for name, value in (
+        *zip(reg.VISCOUS, derived["viscous"], strict=True),
+        *zip(reg.COULOMB, derived.get("coulomb", (None, None, None)), strict=True))
+        if value is not None and value < 0]
+    if clipped:
+        notes.append(f"negative friction written as 0 in the scenario: {', '.join(clipped)}")
     robot = Robot(mass=max(derived["mass"], 1e-12), inertia=max(derived["inertia"], 1e-12),
                   com=tuple(derived["com"]),
                   viscous=tuple(max(b or 0.0, 0.0) for b in derived["viscous"]),
