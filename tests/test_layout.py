@@ -17,11 +17,13 @@ from wmrsim import _compat
 PACKAGE = Path(wmrsim.__file__).resolve().parent
 
 #: The layers, bottom to top; a module may import from its own layer and those below.
-LAYERS = ("base", "physics", "sim", "control", "io", "viz", "studies", "commands", "cli", "api")
+LAYERS = ("base", "physics", "sim", "control", "io", "viz", "studies", "teach", "commands", "cli",
+          "api")
 #: Modules outside the layer subpackages.
 TOP_LEVEL = {"wmrsim.errors": "base", "wmrsim.validation": "base", "wmrsim._jit": "base",
              "wmrsim._version": "base", "wmrsim.cli": "cli", "wmrsim.__main__": "cli",
-             "wmrsim": "api", "wmrsim._compat": "api", "wmrsim.urdf": "api"}
+             "wmrsim": "api", "wmrsim._compat": "api", "wmrsim.urdf": "api",
+             "wmrsim.symbolic": "api"}
 #: Convenience methods of lower layers that hand their work to the file formats, imported
 #: inside the method (as pandas' DataFrame.to_csv does): the one way down-to-up, by name.
 CONVENIENCES = {

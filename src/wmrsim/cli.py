@@ -432,6 +432,32 @@ def identify(
 
 
 @app.command()
+def derive(
+    method: Annotated[str, typer.Option(help="lagrange or newton-euler.")] = "lagrange",
+    frame: Annotated[str, typer.Option(help="body, or inertial (adds D_eta, n_eta).")] = "body",
+    format: Annotated[str, typer.Option("--format", help="markdown or latex.")] = "markdown",
+    out: Annotated[str, typer.Option("--out", "-o", help="The document.")] = "derivation.md",
+) -> None:
+    """Derive the equations of motion symbolically and write them as a document."""
+    from wmrsim.teach.symbolic import write_derivation
+
+    try:
+        if not out.strip():
+            raise ConfigError("--out", out, "a file name (it is empty)")
+        try:
+            write_derivation(out, method, frame, format)
+        except ConfigError as error:
+            if error.path == "path":
+                raise ConfigError("--out", error.value, error.expected) from None
+            raise
+    except ConfigError as error:
+        raise _fail_config(error) from None
+    except OSError as error:
+        raise _fail_write(OutputError(Path(out), error)) from None
+    console.print(f"derivation by {method} ({frame} frame): {escape(out)}", highlight=False)
+
+
+@app.command()
 def excite(
     scenario: Annotated[str | None, typer.Argument(
         help="A scenario file (or built-in name) with the robot to excite; or give --layout.",

@@ -1,0 +1,1 @@
+"""The course companion: the equations derived symbolically (:mod:`wmrsim.teach.symbolic`)."""
