@@ -189,3 +189,28 @@ def both(*args, **kwargs):
     """The same run on the compiled kernels and on the reference path."""
     return (simulate(*args, engine="compiled", **kwargs),
             simulate(*args, engine="python", **kwargs))
+
+
+#: A differential drive with its centre of mass off both axes, each wheel's torque swinging
+#: at its own rate (it speeds up, slows down and turns both ways): a log that identifies it.
+DIFFERENTIAL = {
+    "name": "diff", "robot": {"mass": 8.0, "inertia": 0.15, "com": [0.06, -0.03]},
+    "friction": {"viscous": [0.4, 0.5, 0.08]},
+    "wheels": {"layout": "differential", "half_track": 0.15, "wheel_radius": 0.05,
+               "wheel_inertia": 2e-4},
+    "input": {"wheel_torques": {"type": "sine", "offset": [0.2, 0.2], "amplitude": [0.5, 0.35],
+                                "omega": [1.1, 1.7], "phase": [0.0, 1.0]}},
+    "simulation": {"duration": 6.0, "dt": 2.5e-3, "method": "rk4", "output_dt": 5e-3}}
+
+
+def run_folder(data: dict, folder, name: str = "run"):
+    """Write ``data`` as ``folder/NAME.yaml``, run it (no pictures) into ``folder/NAME``."""
+    import yaml
+
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = folder / name
+    result = invoke("run", str(path), "--out", str(out), "--no-animation", "--no-figures",
+                    "--quiet")
+    assert result.exit_code == 0, result.output
+    return out

@@ -8,8 +8,7 @@ import math
 
 import numpy as np
 import pytest
-import yaml
-from tests.conftest import invoke
+from tests.conftest import DIFFERENTIAL, invoke, run_folder
 
 from wmrsim.io.formats import load_run, read_table
 from wmrsim.io.ros import TOPICS
@@ -19,21 +18,7 @@ from wmrsim.sim.sensors import wheel_angles
 @pytest.fixture(scope="module")
 def wheel_run(tmp_path_factory):
     """A differential run folder (wheel signals, a turning path)."""
-    folder = tmp_path_factory.mktemp("export")
-    scenario = {
-        "name": "diff", "robot": {"mass": 8.0, "inertia": 0.15, "com": [0.06, -0.03]},
-        "friction": {"viscous": [0.4, 0.5, 0.08]},
-        "wheels": {"layout": "differential", "half_track": 0.15, "wheel_radius": 0.05,
-                   "wheel_inertia": 2e-4},
-        "input": {"wheel_torques": {"type": "sine", "offset": [0.2, 0.2],
-                                    "amplitude": [0.5, 0.35], "omega": [1.1, 1.7],
-                                    "phase": [0.0, 1.0]}},
-        "simulation": {"duration": 6.0, "dt": 2.5e-3, "method": "rk4", "output_dt": 5e-3}}
-    path = folder / "diff.yaml"
-    path.write_text(yaml.safe_dump(scenario))
-    out = folder / "diff"
-    result = invoke("run", path, "--out", out, "--no-animation", "--no-figures", "--quiet")
-    assert result.exit_code == 0, result.output
+    out = run_folder(DIFFERENTIAL, tmp_path_factory.mktemp("export"), "diff")
     return out
 
 

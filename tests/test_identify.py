@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 import yaml
-from tests.conftest import invoke
+from tests.conftest import DIFFERENTIAL, invoke, run_folder
 
 import wmrsim
 from wmrsim.errors import ConfigError
@@ -154,21 +154,10 @@ def differential_log(tmp_path_factory):
 
 
 def differential_run(tmp_path, wheel_inertia=2e-4):
-    scenario = {
-        "name": "diff", "robot": {"mass": 8.0, "inertia": 0.15, "com": [0.06, -0.03]},
-        "friction": {"viscous": [0.4, 0.5, 0.08]},
-        "wheels": {"layout": "differential", "half_track": 0.15, "wheel_radius": 0.05,
-                   "wheel_inertia": wheel_inertia},
-        "input": {"wheel_torques": {"type": "sine", "offset": [0.2, 0.2],
-                                    "amplitude": [0.5, 0.35], "omega": [1.1, 1.7],
-                                    "phase": [0.0, 1.0]}},
-        "simulation": {"duration": 8.0, "dt": 2.5e-3, "method": "rk4", "output_dt": 5e-3}}
-    path = tmp_path / "diff.yaml"
-    path.write_text(yaml.safe_dump(scenario))
-    out = tmp_path / "run"
-    result = invoke("run", path, "--out", out, "--no-animation", "--no-figures", "--quiet")
-    assert result.exit_code == 0, result.output
-    return out / "trajectory.csv"
+    scenario = {**DIFFERENTIAL,
+                "wheels": {**DIFFERENTIAL["wheels"], "wheel_inertia": wheel_inertia},
+                "simulation": {**DIFFERENTIAL["simulation"], "duration": 8.0}}
+    return run_folder(scenario, tmp_path) / "trajectory.csv"
 
 
 def test_a_wmrsim_differential_run_is_identified_in_one_command(tmp_path, differential_log):

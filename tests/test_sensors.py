@@ -9,20 +9,13 @@ import math
 import numpy as np
 import pytest
 import yaml
-from tests.conftest import invoke
+from tests.conftest import DIFFERENTIAL, invoke
 
 from wmrsim.errors import ConfigError
 from wmrsim.io.scenario import prepare_run
 from wmrsim.sim.sensors import Sensors, quantised, wheel_angles
 
-BASE = {"name": "sensed", "robot": {"mass": 8.0, "inertia": 0.15, "com": [0.06, -0.03]},
-        "friction": {"viscous": [0.4, 0.5, 0.08]},
-        "wheels": {"layout": "differential", "half_track": 0.15, "wheel_radius": 0.05,
-                   "wheel_inertia": 2e-4},
-        "input": {"wheel_torques": {"type": "sine", "offset": [0.2, 0.2],
-                                    "amplitude": [0.5, 0.35], "omega": [1.1, 1.7],
-                                    "phase": [0.0, 1.0]}},
-        "simulation": {"duration": 6.0, "dt": 2.5e-3, "method": "rk4", "output_dt": 5e-3}}
+BASE = {**DIFFERENTIAL, "name": "sensed"}
 
 
 def sensed(sensors, **changes):

@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from wmrsim._version import version
+from wmrsim.commands.options import flag, wheel_layout
 from wmrsim.errors import ConfigError, OutputError
 from wmrsim.io.formats import (
     EXCITE_FILES,
@@ -26,7 +27,6 @@ from wmrsim.io.formats import (
     write_table,
 )
 from wmrsim.physics.robot import Robot
-from wmrsim.physics.wheels import PRESETS, preset
 from wmrsim.studies.excite import Excitation, design_excitation
 
 #: The outputs of an excitation folder, in the order they are listed.
@@ -53,7 +53,7 @@ def _robot_and_wheels(scenario: str | None, layout: str | None,
         options = {"layout": layout, **given, "mass": mass, "inertia": inertia}
         extra = [key for key, value in options.items() if value is not None]
         if extra:
-            raise ConfigError(f"--{extra[0].replace('_', '-')}", options[extra[0]],
+            raise ConfigError(flag(extra[0]), options[extra[0]],
                               "no robot options with a SCENARIO: the scenario has the robot")
         from wmrsim.io.scenario import prepare_run, wheels_of
 
@@ -69,15 +69,12 @@ def _robot_and_wheels(scenario: str | None, layout: str | None,
     if layout is None:
         raise ConfigError("SCENARIO", layout, "a scenario file (the robot to excite), or "
                           "--layout with its dimensions")
-    if layout not in PRESETS or layout == "skid-steer-4":
-        raise ConfigError("--layout", layout, "differential, omni-3 or mecanum-4")
+    wheels = wheel_layout(layout, given)
     try:
-        wheels = preset(layout, **given)
         robot = Robot(**{key: value for key, value in (("mass", mass), ("inertia", inertia))
                          if value is not None})
     except ConfigError as error:
-        raise ConfigError(f"--{error.path.replace('_', '-')}", error.value,
-                          error.expected) from None
+        raise ConfigError(flag(error.path), error.value, error.expected) from None
     blocks = {"robot": {"mass": robot.mass, "inertia": robot.inertia},
               "wheels": {"layout": layout, **given}}
     return robot, wheels, blocks, {"name": f"{layout}-excitation"}

@@ -17,6 +17,7 @@ import numpy as np
 import yaml
 
 from wmrsim._version import version
+from wmrsim.commands.options import flag, wheel_layout
 from wmrsim.errors import MISSING, ConfigError, OutputError, Text
 from wmrsim.io.formats import (
     IDENTIFY_FILES,
@@ -28,7 +29,7 @@ from wmrsim.io.formats import (
 )
 from wmrsim.io.logs import read_log
 from wmrsim.physics.robot import COULOMB_SMOOTHING
-from wmrsim.physics.wheels import PRESETS, WheelLayout, preset
+from wmrsim.physics.wheels import WheelLayout
 from wmrsim.studies.identify import (
     BOOTSTRAP,
     Identification,
@@ -62,38 +63,15 @@ def _layout(layout: str | None, dimensions: dict[str, float | None], wrench: boo
     given = {key: value for key, value in dimensions.items() if value is not None}
     if wrench:
         if layout is not None or given:
-            key = "--layout" if layout is not None else f"--{next(iter(given)).replace('_', '-')}"
+            key = "--layout" if layout is not None else flag(next(iter(given)))
             raise ConfigError(key, layout or next(iter(given.values())),
                               "no wheel options with --wrench")
         return None, None, []
     if layout is not None:
-        if layout not in PRESETS:
-            raise ConfigError("--layout", layout, f"one of {', '.join(PRESETS)}")
-        if layout == "skid-steer-4":
-            raise ConfigError("--layout", layout, "a differential, omni-3 or mecanum-4 layout: "
-                              "a skid-steer's tyre forces are not in the log, so its wheel "
-                              "torques do not give the body wrench")
-        needed = {"differential": ("half_track", "wheel_radius"),
-                  "omni-3": ("radius", "wheel_radius"),
-                  "mecanum-4": ("half_wheelbase", "half_track", "wheel_radius")}[layout]
-        for key in needed:
-            if key not in given:
-                raise ConfigError(f"--{key.replace('_', '-')}", MISSING, f"the {layout} "
-                                  f"layout's {key.replace('_', ' ')} in m (the log's robot's, "
-                                  "not a default)")
-        for key in given:
-            if key not in needed:
-                raise ConfigError(f"--{key.replace('_', '-')}", given[key], f"only "
-                                  f"{', '.join('--' + k.replace('_', '-') for k in needed)} "
-                                  f"for the {layout} layout")
-        try:
-            return preset(layout, **given), spin, []
-        except ConfigError as error:
-            raise ConfigError(f"--{error.path.replace('_', '-')}", error.value,
-                              error.expected) from None
+        return wheel_layout(layout, given), spin, []
     if given:
         key = next(iter(given))
-        raise ConfigError(f"--{key.replace('_', '-')}", given[key], "a --layout for it")
+        raise ConfigError(flag(key), given[key], "a --layout for it")
     if record is None or not isinstance(record.get("scenario"), dict) \
             or record["scenario"].get("wheels") is None:
         return None, None, []
@@ -201,8 +179,7 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         if motor["efficiency"] > 1:
             raise ConfigError("--efficiency", efficiency, "a gearbox efficiency in (0, 1]")
     try:
-        log = log_from_columns(columns, layout=wheels, spin=spin, motor=motor,
-                               source=str(log_path))
+        log = log_from_columns(columns, layout=wheels, spin=spin, motor=motor)
     except ConfigError as error:
         if error.path == "layout":
             raise ConfigError("--layout", error.value, error.expected) from None

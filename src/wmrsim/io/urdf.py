@@ -379,6 +379,19 @@ def _check_numbers(element: etree._Element, table: Sequence[tuple[str, str, int,
     return notes
 
 
+def _named(element: etree._Element, kind: str, index: int, seen: set[str]) -> str:
+    """The element's name in messages; refused without a name or with one already in
+    ``seen`` (which it joins)."""
+    where = _element_name(element, kind, index)
+    name = element.get("name")
+    if not name:
+        raise ConfigError(where, MISSING, "a name attribute")
+    if name in seen:
+        raise ConfigError(where, Text(f"a second {kind} of that name"), f"unique {kind} names")
+    seen.add(name)
+    return where
+
+
 def _check_single(element: etree._Element, kind: str, where: str) -> None:
     for sub in _SINGLE[kind]:
         if len(element.findall(sub)) > 1:
@@ -405,25 +418,14 @@ def _check_elements(root: etree._Element) -> list[str]:
     names: set[str] = set()
     notes: list[str] = []
     for index, link in enumerate(links):
-        where = _element_name(link, "link", index)
-        name = link.get("name")
-        if not name:
-            raise ConfigError(where, MISSING, "a name attribute")
-        if name in names:
-            raise ConfigError(where, Text("a second link of that name"), "unique link names")
-        names.add(name)
+        where = _named(link, "link", index, names)
         _check_single(link, "link", where)
         notes += _check_numbers(link, _LINK_NUMBERS, where)
     parent_of: dict[str, tuple[str, str]] = {}   # child link -> (joint, parent link)
     joint_names: set[str] = set()
     for index, joint in enumerate(joints):
-        where = _element_name(joint, "joint", index)
+        where = _named(joint, "joint", index, joint_names)
         name = joint.get("name")
-        if not name:
-            raise ConfigError(where, MISSING, "a name attribute")
-        if name in joint_names:
-            raise ConfigError(where, Text("a second joint of that name"), "unique joint names")
-        joint_names.add(name)
         _check_single(joint, "joint", where)
         if joint.get("type") not in _JOINT_TYPES:
             raise ConfigError(f"{where} type", _safe(joint.get("type")) if joint.get("type")

@@ -103,14 +103,20 @@ def parameters_of(robot: Robot, coulomb: bool = False) -> np.ndarray:
     return np.array([*inertial, *robot.viscous, *(robot.coulomb if coulomb else ())])
 
 
+def body_of(inertial: ArrayLike) -> tuple[float, tuple[float, float], float]:
+    """Mass (kg), centre of mass (m) and yaw inertia about it (kg m^2) of the inertial
+    parameters ``(m, m x_bc, m y_bc, I_B)``: ``x_bc = (m x_bc) / m``,
+    ``I_cz = I_B - ((m x_bc)^2 + (m y_bc)^2) / m``."""
+    m, mx, my, i_b = (float(value) for value in np.asarray(inertial, dtype=float)[:4])
+    return m, (mx / m, my / m), i_b - (mx * mx + my * my) / m
+
+
 def robot_of(parameters: ArrayLike, coulomb: bool = False, smoothing: float = 0.01,
              **robot: object) -> Robot:
-    """The :class:`Robot` of a parameter vector (the inverse of :func:`parameters_of`):
-    ``x_bc = (m x_bc) / m``, ``I_cz = I_B - m (x_bc^2 + y_bc^2)``."""
+    """The :class:`Robot` of a parameter vector (the inverse of :func:`parameters_of`,
+    through :func:`body_of`)."""
     p = np.asarray(parameters, dtype=float)
-    m = float(p[0])
-    com = (float(p[1] / m), float(p[2] / m))
-    inertia = float(p[3] - m * (com[0] ** 2 + com[1] ** 2))
+    m, com, inertia = body_of(p)
     return Robot(mass=m, inertia=inertia, com=com, viscous=tuple(p[4:7].tolist()),
                  coulomb=tuple(p[7:10].tolist()) if coulomb else (0.0, 0.0, 0.0),
                  smoothing=smoothing, **robot)

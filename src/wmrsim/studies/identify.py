@@ -116,7 +116,7 @@ def _column(columns: dict[str, np.ndarray], name: str, where: str) -> np.ndarray
 
 def log_from_columns(columns: dict[str, np.ndarray], *, layout: WheelLayout | None = None,
                      wrench: bool = False, spin: float | np.ndarray | None = None,
-                     motor: dict[str, float] | None = None, source: str = "log") -> Log:
+                     motor: dict[str, float] | None = None) -> Log:
     """A :class:`Log` from named columns (:func:`wmrsim.io.logs.read_log_columns`).
 
     The inputs are the body wrench ``Fx, Fy, Mz`` (``wrench``, or when no layout is
@@ -657,10 +657,8 @@ def _derived(values: np.ndarray, names: tuple[str, ...]) -> dict[str, Any]:
     """mass, com, inertia, viscous, coulomb (and J) from a parameter vector; missing
     parameters (unidentifiable) are None."""
     get = {name: float(values[k]) for k, name in enumerate(names)}
-    m = get["m"]
-    com = [get["m_x_bc"] / m, get["m_y_bc"] / m]
-    out: dict[str, Any] = {"mass": m, "com": com,
-                           "inertia": get["I_B"] - (get["m_x_bc"] ** 2 + get["m_y_bc"] ** 2) / m,
+    m, com, inertia = reg.body_of([get[key] for key in reg.INERTIAL])
+    out: dict[str, Any] = {"mass": m, "com": list(com), "inertia": inertia,
                            "viscous": [get.get(key) for key in reg.VISCOUS]}
     if "c_u" in get or "c_r" in get:
         out["coulomb"] = [get.get(key) for key in reg.COULOMB]
@@ -792,7 +790,7 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
                   coulomb=tuple(max(c or 0.0, 0.0) for c in derived.get("coulomb",
                                                                         (0.0, 0.0, 0.0))),
                   smoothing=smoothing)
-    checks = _checks(derived, estimates, log, mu)
+    checks = _checks(derived, estimates, log, robot, mu)
     residual = eqs.y - eqs.Y @ result.values
     checks["unexplained"], checks["residual_autocorrelation"] = {}, {}
     for k in result.residual_rms:
@@ -808,11 +806,12 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
                           estimates, checks, tuple(notes))
 
 
-def _checks(derived: dict[str, Any], estimates: dict[str, Any], log: Log, mu: float | None
-            ) -> dict[str, Any]:
+def _checks(derived: dict[str, Any], estimates: dict[str, Any], log: Log, robot: Robot,
+            mu: float | None) -> dict[str, Any]:
     """Physical consistency (m > 0, I_cz > 0, no friction coefficient negative beyond its
     95 % interval) and, for a differential drive, the lateral force the no-slip constraint
-    needs, predicted by the F_y row."""
+    needs, predicted by the F_y row (:func:`~wmrsim.physics.differential.lateral_force` of
+    the identified ``robot``)."""
     size = np.sqrt(np.mean(log.tau**2, axis=0)) + 1e-300  # each wrench channel's RMS
 
     def below_zero(key: str) -> bool:
@@ -832,11 +831,11 @@ def _checks(derived: dict[str, Any], estimates: dict[str, Any], log: Log, mu: fl
         "friction_nonnegative": not below_zero("viscous") and not below_zero("coulomb"),
     }
     if log.differential:
-        zeta = log.zeta
-        rate = np.gradient(zeta, log.t, axis=0, edge_order=2)
-        m, (x, y) = derived["mass"], derived["com"]
-        lateral = m * (zeta[:, 0] * zeta[:, 2] + x * rate[:, 2] - y * zeta[:, 2] ** 2)
-        peak = float(np.max(np.abs(lateral)))
+        from wmrsim.physics.differential import lateral_force
+
+        rate = np.gradient(log.zeta, log.t, axis=0, edge_order=2)
+        peak = float(np.max(np.abs(lateral_force(robot, log.zeta, rate, log.tau))))
+        m = derived["mass"]
         checks["no_slip"] = {"peak_lateral_force": peak,
                              "needed_mu": peak / (max(m, 1e-300) * GRAVITY)}
         if mu is not None:
@@ -888,7 +887,7 @@ def resimulate(identification: Identification) -> tuple[Any, dict[str, Any]]:
 
     log, robot = identification.log, identification.robot
     t = log.t
-    dt, uniform = _uniform(t)
+    dt, _ = _uniform(t)
     if log.layout is None:
         model = RigidBody(robot, TableWrench(t - t[0], log.tau))
     else:
