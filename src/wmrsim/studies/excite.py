@@ -233,8 +233,9 @@ def design_excitation(robot: Robot, layout: WheelLayout | None = None, *,
         condition, speed, inputs, peaks = settle(start)
     if not math.isfinite(condition):
         raise ConfigError("limits", values.tolist(), "limits under which the nominal robot's "
-                          "motion excites every parameter (the design found none: larger "
-                          "limits, a longer duration or more harmonics)")
+                          "motion stays finite and excites every parameter (the design found "
+                          "none: limits of the robot's size, a longer duration or more "
+                          "harmonics)")
     values = peaks
     return Excitation(t, inputs, columns, condition, start_condition, speed, values,
                       speed_limit, base, harmonics, spent)
