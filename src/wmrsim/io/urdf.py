@@ -843,9 +843,8 @@ def _axle_pair(wheels: Sequence[FoundWheel], scale: float) -> bool:
             and abs(b.axis[0]) < AXIS_TOLERANCE)
 
 
-def infer_layout(wheels: Sequence[FoundWheel], name: str | None, reference: str,
-                 base_origin: np.ndarray | None = None) -> tuple[str, dict[str, Any],
-                                                                 list[FoundWheel], np.ndarray]:
+def infer_layout(wheels: Sequence[FoundWheel], name: str | None, reference: str
+                 ) -> tuple[str, dict[str, Any], list[FoundWheel], np.ndarray]:
     """The layout of the drive wheels: its name, its scenario keys, the wheels in its
     order and B (2,) in the base frame.
 
@@ -928,7 +927,7 @@ def infer_layout(wheels: Sequence[FoundWheel], name: str | None, reference: str,
             raise ConfigError("layout", name, "four wheels at the corners (+-l, +-w) of a "
                               f"rectangle about their centroid: {_describe(wheels)}")
         keys = {"half_wheelbase": float(offsets[0][0]), "half_track": float(offsets[0][1])}
-    origin = centre if reference == "axle" else np.zeros(2) if base_origin is None else base_origin
+    origin = centre if reference == "axle" else np.zeros(2)  # the base link's origin
     keys["wheel_radius"] = float(np.mean(radii))
     keys = {key: float(value) for key, value in keys.items()}
     if not np.allclose(radii, radii[0], rtol=1e-6) or not np.allclose(origin, centre):
@@ -1095,8 +1094,7 @@ def load(path: str | Path, *, base_link: str | None = None, reference: str = "ax
             raise ConfigError("wheel_joints", _safe(missing[0]), "a joint on the base (or on a "
                               "part of it) with a horizontal axis: a wheel, not a caster's "
                               "swivel")
-    base_origin = np.zeros(2)
-    name, keys, ordered, origin = infer_layout(found, layout, reference, base_origin)
+    name, keys, ordered, origin = infer_layout(found, layout, reference)
     wheel_layout, block = _layout_of(name, keys, ordered, origin)
     mass, com3, inertia = merge_parts(parts)
     com = com3[:2] - origin

@@ -947,6 +947,7 @@ def identification_record(identification: Identification, rms: dict[str, float]
         "derivatives": {key: value for key, value in identification.equations_info.items()
                         if key != "notes"},
         "residual_rms": {("F_x", "F_y", "M_z")[k]: v for k, v in fit_.residual_rms.items()},
+        "channel_sigma": {("F_x", "F_y", "M_z")[k]: v for k, v in fit_.sigma.items()},
         "rows": fit_.rows,
         "checks": identification.checks,
         "resimulation_rms": rms,
