@@ -98,3 +98,167 @@ def test_wmrsim_derive_writes_the_derivation_a_student_reads(tmp_path, derivatio
         "\\begin{equation*}") == document.count("\\end{equation*}") >= 6
     assert invoke("derive", "--format", "pdf", "--out", tmp_path / "x").exit_code == 2
     assert invoke("derive", "--out", tmp_path).exit_code == 2
+
+
+# -- extensions: point masses, viscous terms, spinning wheels; the custom-model protocol
+
+BODY = {"m": 8.0, "I_cz": 0.3, "x_bc": 0.04, "y_bc": -0.03}
+PAYLOAD = {"m_1": 2.5, "x_1": 0.15, "y_1": 0.05}
+
+
+def combined_robot(**extra) -> wmrsim.Robot:
+    """The body and the payload as one rigid body: summed mass, the mass-weighted centre,
+    the parallel-axis inertia about it (an independent path to the symbolic point mass)."""
+    m, m1 = BODY["m"], PAYLOAD["m_1"]
+    c, p = np.array([BODY["x_bc"], BODY["y_bc"]]), np.array([PAYLOAD["x_1"], PAYLOAD["y_1"]])
+    total = m + m1
+    com = (m * c + m1 * p) / total
+    inertia = BODY["I_cz"] + m * np.sum((c - com) ** 2) + m1 * np.sum((p - com) ** 2)
+    return wmrsim.Robot(mass=total, inertia=float(inertia), com=tuple(com), **extra)
+
+
+@pytest.fixture(scope="module")
+def extended():
+    return {(method, kind): derive(method, **options) for method in ("lagrange", "newton-euler")
+            for kind, options in (("payload", {"point_masses": 1, "viscous": True}),
+                                  ("wheels", {"wheels": "differential"}))}
+
+
+@pytest.mark.parametrize("kind", ["payload", "wheels"])
+def test_the_extensions_agree_between_the_methods_symbolically(extended, kind):
+    lagrange, newton = extended["lagrange", kind], extended["newton-euler", kind]
+    assert sp.simplify(lagrange.D - newton.D) == sp.zeros(3, 3)
+    assert sp.simplify(lagrange.n - newton.n) == sp.zeros(3, 1)
+    assert lagrange.parameters == newton.parameters
+
+
+@pytest.mark.parametrize("method", ["lagrange", "newton-euler"])
+def test_a_point_mass_added_symbolically_is_the_combined_robot(extended, method):
+    derivation = extended[method, "payload"]
+    friction = {"b_u": 0.7, "b_v": 3.0, "b_r": 0.2}
+    values = BODY | PAYLOAD | friction
+    robot = combined_robot(viscous=(0.7, 3.0, 0.2))
+    model = derivation.model(values)
+    np.testing.assert_allclose(model.matrix(), mass_matrix(robot), rtol=1e-12, atol=1e-14)
+    for zeta in np.random.default_rng(3).normal(size=(5, 3)):
+        np.testing.assert_allclose(model.bias(model.values, np.zeros(3), zeta),
+                                   coriolis_vector(robot, zeta) + robot.damping_matrix @ zeta,
+                                   rtol=1e-12, atol=1e-12)
+    # and it runs: the custom-model protocol against the built-in rigid body
+    wrench = wmrsim.SineWrench((0.0, 0.0, 0.0), (2.0, 1.0, 0.3), (2.5, 2.5, 2.5), (0.0, 1.0, 2.0))
+    options = {"duration": 4.0, "dt": 0.01, "method": "rk4"}
+    custom = wmrsim.simulate(model, (0.1, 0.2, 0.3), (0.5, 0.0, 0.4), wrench, **options)
+    built_in = wmrsim.simulate(robot, (0.1, 0.2, 0.3), (0.5, 0.0, 0.4), wrench, **options)
+    np.testing.assert_allclose(custom.eta, built_in.eta, atol=1e-11)
+    np.testing.assert_allclose(custom.zeta_dot, built_in.zeta_dot, atol=1e-10)
+    np.testing.assert_allclose(custom.kinetic_energy, built_in.kinetic_energy, rtol=1e-11)
+    assert abs(custom.energy_residual).max() < 1e-8 and custom.works()["W_viscous"][-1] < 0
+
+
+@pytest.mark.parametrize("method", ["lagrange", "newton-euler"])
+def test_a_symbolic_wheel_inertia_is_the_drive_train_model(extended, method):
+    derivation = extended[method, "wheels"]
+    layout = wmrsim.differential(wheel_inertia=(0.004, 0.006))
+    robot = wmrsim.Robot(mass=BODY["m"], inertia=BODY["I_cz"], com=(BODY["x_bc"], BODY["y_bc"]))
+    model = derivation.model(BODY | {"J_1": 0.004, "J_2": 0.006})
+    driven = wmrsim.with_drive_train(robot, layout)
+    np.testing.assert_allclose(model.matrix(), mass_matrix(driven), rtol=1e-12, atol=1e-14)
+    zeta = np.array([0.6, -0.2, 0.9])
+    np.testing.assert_allclose(model.bias(model.values, np.zeros(3), zeta),
+                               coriolis_vector(robot, zeta), rtol=1e-12)
+    # the SPEC's reduced model's first row: (m + 2J/r^2) u_dot is what D holds at y_bc = 0
+    r_w = 0.1
+    assert model.matrix()[0, 0] == pytest.approx(BODY["m"] + (0.004 + 0.006) / r_w ** 2)
+    run = wmrsim.simulate(model, zeta0=(0.5, 0.0, 0.2), wrench=(1.0, 0.0, 0.1), duration=2.0,
+                          dt=0.01, method="rk4")
+    reference = wmrsim.simulate(driven, zeta0=(0.5, 0.0, 0.2), wrench=(1.0, 0.0, 0.1),
+                                duration=2.0, dt=0.01, method="rk4", engine="python")
+    np.testing.assert_allclose(run.eta, reference.eta, atol=1e-11)
+    np.testing.assert_allclose(run.kinetic_energy, reference.kinetic_energy, rtol=1e-11)
+
+
+def test_substituting_the_constraint_into_the_lagrangian_would_differ(extended):
+    """The SPEC's warning, shown: the wheels' energy with phi_dot = H J^T eta_dot substituted,
+    through Lagrange's equations in eta, adds velocity terms to n; the multiplier form adds
+    none (the tests above: n is the body's)."""
+    derivation = extended["lagrange", "wheels"]
+    s = derivation.symbols
+    t = sp.Symbol("t", real=True)
+    q = [sp.Function(k, real=True)(t) for k in ("x", "y", "psi")]
+    j = wmrsim.symbolic.rotation(q[2])
+    spins = derivation.spin_rows @ j.T @ sp.Matrix([qi.diff(t) for qi in q])
+    wheels = sum(sp.Rational(1, 2) * s[f"J_{i + 1}"] * spins[i] ** 2 for i in range(2))
+    equations = sp.Matrix([sp.diff(wheels.diff(qi.diff(t)), t) - wheels.diff(qi) for qi in q])
+    plain = {}
+    for qi, k in zip(q, ("x", "y", "psi"), strict=True):
+        plain[qi.diff(t, 2)], plain[qi.diff(t)], plain[qi] = (s[f"{k}_ddot"], s[f"{k}_dot"],
+                                                               s[k])
+    equations = equations.subs(plain)
+    accelerations = [s["x_ddot"], s["y_ddot"], s["psi_ddot"]]
+    m_w = equations.jacobian(accelerations)
+    c_w = equations - m_w @ sp.Matrix(accelerations)
+    zeta = sp.Matrix([s["u"], s["v"], s["r"]])
+    j = wmrsim.symbolic.rotation(s["psi"])
+    allowed = dict(zip((s["x_dot"], s["y_dot"], s["psi_dot"]), j @ zeta, strict=True))
+    spurious = sp.simplify(j.T @ (m_w @ j.diff(s["psi"]) * s["r"] @ zeta + c_w.subs(allowed)))
+    assert spurious != sp.zeros(3, 1)
+    value = spurious.subs({s["J_1"]: 0.01, s["J_2"]: 0.01, s["u"]: 1.0, s["v"]: 0.0,
+                           s["r"]: 0.5, s["psi"]: 0.3})
+    assert float(sp.Abs(value[1])) > 0.1  # a sideways force from spinning wheels: spurious
+
+
+def test_a_compiled_model_is_the_numpy_one(extended):
+    derivation = extended["newton-euler", "payload"]
+    values = BODY | PAYLOAD | {"b_u": 0.7, "b_v": 3.0, "b_r": 0.2}
+    fast, plain = derivation.model(values, compiled=True), derivation.model(values)
+    zeta = np.array([0.3, -0.1, 0.8])
+    np.testing.assert_allclose(fast.bias(fast.values, np.zeros(3), zeta),
+                               plain.bias(plain.values, np.zeros(3), zeta), rtol=1e-14)
+
+
+def test_the_extensions_and_custom_models_refuse_bad_input(extended):
+    derivation = extended["newton-euler", "payload"]
+    with pytest.raises(ConfigError, match="values.*m_1"):
+        derivation.model(BODY)
+    with pytest.raises(ConfigError, match="point_masses"):
+        derive(point_masses=-1)
+    with pytest.raises(ConfigError, match="point_masses"):
+        derive(point_masses=True)
+    with pytest.raises(ConfigError, match="wheels"):
+        derive(wheels=42)
+    with pytest.raises(ConfigError, match="wheels"):
+        derive(wheels=sp.zeros(2, 2))
+    with pytest.raises(ConfigError, match="mass_matrix"):
+        wmrsim.simulate(wmrsim.CustomModel(np.diag([1.0, -1.0, 1.0]),
+                                           lambda p, e, z: np.zeros(3)))
+    with pytest.raises(ConfigError, match="mass_matrix"):
+        wmrsim.simulate(wmrsim.CustomModel([[np.nan] * 3] * 3, lambda p, e, z: np.zeros(3)))
+    with pytest.raises(ConfigError, match="bias"):
+        wmrsim.simulate(wmrsim.CustomModel(np.eye(3), lambda p, e, z: [1.0, 2.0]))
+    with pytest.raises(ConfigError, match="bias.*ZeroDivisionError"):
+        wmrsim.simulate(wmrsim.CustomModel(np.eye(3), lambda p, e, z: 1 / 0))
+    with pytest.raises(ConfigError, match="bias"):
+        wmrsim.CustomModel(np.eye(3), "n(zeta)")
+    with pytest.raises(ConfigError, match=r"parameters\['c'\]"):
+        wmrsim.CustomModel(np.eye(3), lambda p, e, z: np.zeros(3), parameters={"c": np.nan})
+    model = wmrsim.CustomModel(np.eye(3), lambda p, e, z: np.zeros(3))
+    with pytest.raises(ConfigError, match="frame.*'body'"):
+        wmrsim.simulate(model, frame="inertial")
+    with pytest.raises(ConfigError, match="robot"):
+        wmrsim.simulate(wmrsim.CustomModel(np.eye(3) * 0.1, lambda p, e, z: np.zeros(3),
+                                           robot=wmrsim.Robot(mass=10.0)))
+    with pytest.raises(ConfigError, match="wrench"):
+        wmrsim.simulate(model, wrench=wmrsim.WheelDrive(wmrsim.mecanum_4(), [0.1] * 4))
+
+
+def test_wmrsim_derive_writes_an_extended_derivation(tmp_path):
+    from tests.conftest import invoke
+
+    out = tmp_path / "wheels.md"
+    result = invoke("derive", "--method", "newton-euler", "--point-masses", "1", "--viscous",
+                    "--wheels", "differential", "--out", out)
+    assert result.exit_code == 0, result.output
+    text = out.read_text()
+    assert "J_{1}" in text and "m_{1}" in text and "b_{u}" in text and "axle equation" in text
+    assert invoke("derive", "--point-masses", "99", "--out", out).exit_code == 2
+    assert invoke("derive", "--wheels", "tricycle", "--out", out).exit_code == 2

@@ -53,6 +53,7 @@ _PUBLIC: dict[str, str] = {
     **dict.fromkeys(("PosePath", "simulate", "simulate_differential", "simulate_kinematics"),
                     "wmrsim.sim.simulate"),
     "Trajectory": "wmrsim.sim.trajectory",
+    **dict.fromkeys(("CustomBody", "CustomModel"), "wmrsim.sim.custom"),
     **dict.fromkeys(("BatchResult", "RobotBatch", "simulate_batch"), "wmrsim.sim.batch"),
     **dict.fromkeys(("Circle", "FigureEight", "HeadingProfile", "Line", "Quintic", "Reference",
                      "Waypoints"), "wmrsim.control.references"),
@@ -136,6 +137,7 @@ if TYPE_CHECKING:  # the same names for type checkers and editors
         skid_steer_4,
     )
     from wmrsim.sim.batch import BatchResult, RobotBatch, simulate_batch
+    from wmrsim.sim.custom import CustomBody, CustomModel
     from wmrsim.sim.drives import SkidSteerDrive, WheelDrive
     from wmrsim.sim.inputs import (
         ConstantWrench,

@@ -437,6 +437,14 @@ def derive(
     frame: Annotated[str, typer.Option(help="body, or inertial (adds D_eta, n_eta).")] = "body",
     format: Annotated[str, typer.Option("--format", help="markdown or latex.")] = "markdown",
     out: Annotated[str, typer.Option("--out", "-o", help="The document.")] = "derivation.md",
+    point_masses: Annotated[int, typer.Option(
+        "--point-masses", help="Point masses m_k at body positions (x_k, y_k) to add (0-8).",
+    )] = 0,
+    viscous: Annotated[bool, typer.Option(help="Add the viscous friction B zeta.")] = False,
+    wheels: Annotated[str | None, typer.Option(
+        help="Add the spin inertia J_i of a preset layout's wheels (differential, "
+             "skid-steer-4, omni-3, mecanum-4; its default dimensions).",
+    )] = None,
 ) -> None:
     """Derive the equations of motion symbolically and write them as a document."""
     from wmrsim.teach.symbolic import write_derivation
@@ -445,7 +453,8 @@ def derive(
         if not out.strip():
             raise ConfigError("--out", out, "a file name (it is empty)")
         try:
-            write_derivation(out, method, frame, format)
+            write_derivation(out, method, frame, format, point_masses=point_masses,
+                             viscous=viscous, wheels=wheels)
         except ConfigError as error:
             if error.path == "path":
                 raise ConfigError("--out", error.value, error.expected) from None

@@ -283,7 +283,7 @@ def numerical_failure(error: Exception, robot: Robot, eta0: np.ndarray, zeta0: n
     return SimulationError(text, time=0.0, step=0, component=None, trajectory=start)
 
 
-def _initial_state(eta0: ArrayLike, zeta0: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def initial_state(eta0: ArrayLike, zeta0: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """The start ``(eta0, zeta0)`` checked: finite, and within the blow-up limit."""
     eta0 = np.array(finite_vector("eta0", eta0, 3, "[x m, y m, psi rad]"))
     zeta0 = np.array(finite_vector("zeta0", zeta0, 3, "[u m/s, v m/s, r rad/s]"))
@@ -688,7 +688,7 @@ class RigidBody(Model):
             )
         self.check_storage(options)
         self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
-        return _initial_state(eta0, zeta0)
+        return initial_state(eta0, zeta0)
 
     def _use_compiled(self, options: SimulationOptions, n_steps: int) -> bool:
         """Whether the compiled kernels run this simulation (see :data:`ENGINES`)."""
@@ -987,7 +987,7 @@ class DifferentialDrive(Model):
                                "such a schedule")
         self.check_storage(options)
         self.stability_notes(options)  # refuses an explicit adaptive method on a stiff problem
-        eta0, zeta0 = _initial_state(eta0, zeta0)
+        eta0, zeta0 = initial_state(eta0, zeta0)
         if abs(zeta0[1]) > NO_SLIP_TOLERANCE * (1.0 + abs(zeta0[0])):
             raise ConfigError("zeta0[1]", float(zeta0[1]),
                               "0: the wheels of a differential drive do not slide sideways")

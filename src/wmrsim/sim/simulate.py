@@ -25,6 +25,7 @@ from wmrsim.errors import ConfigError
 from wmrsim.physics.kinematics import body_to_inertial
 from wmrsim.physics.robot import Robot
 from wmrsim.physics.wheels import WheelLayout
+from wmrsim.sim.custom import CustomBody, CustomModel
 from wmrsim.sim.inputs import Wrench, WrenchFunction
 from wmrsim.sim.integrators import OdeProblem, check_method
 from wmrsim.sim.models import DifferentialDrive, RigidBody, SimulationOptions
@@ -37,7 +38,7 @@ POSE_STATES = ("eta[0] (x)", "eta[1] (y)", "eta[2] (psi)")
 
 
 def simulate(
-    robot: Robot,
+    robot: Robot | CustomModel,
     eta0: ArrayLike = (0.0, 0.0, 0.0),
     zeta0: ArrayLike = (0.0, 0.0, 0.0),
     wrench: Wrench | WrenchFunction | ArrayLike | None = None,
@@ -57,8 +58,11 @@ def simulate(
 
     Parameters
     ----------
-    robot : Robot
-        Mass, inertia, centre-of-mass offset and viscous friction.
+    robot : Robot or CustomModel
+        Mass, inertia, centre-of-mass offset and viscous friction; or a model of
+        one's own, ``D(p) zeta_dot + bias(p, eta, zeta) = tau``
+        (:class:`~wmrsim.sim.custom.CustomModel`, the custom-model protocol:
+        body frame, reference path).
     eta0 : array (3,)
         Initial pose ``[x, y, psi]`` (m, m, rad).
     zeta0 : array (3,)
@@ -114,7 +118,8 @@ def simulate(
         When ``dt * lambda_max(D^-1 B) >= 1`` for an explicit scheme, or when
         the kinetic energy grows by more than 1 % with no input and no friction.
     """
-    model = RigidBody(robot, wrench)
+    model = CustomBody(robot, wrench) if isinstance(robot, CustomModel) \
+        else RigidBody(robot, wrench)
     options = SimulationOptions(duration=duration, dt=dt, method=method, output_dt=output_dt,
                                 frame=frame, implicit_damping=implicit_damping, rtol=rtol,
                                 atol=atol, engine=engine)

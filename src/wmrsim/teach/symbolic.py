@@ -36,7 +36,7 @@ METHODS = ("lagrange", "newton-euler")
 FRAMES = ("body", "inertial")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Derivation:
     """A derivation's result: the matrices and the steps that led to them.
 
@@ -53,6 +53,8 @@ class Derivation:
     symbols : dict
         The symbols by name (``m``, ``I_cz``, ``x_bc``, ``y_bc``, ``u``, ``v``, ``r``,
         ``u_dot``, ``v_dot``, ``r_dot``, ``psi``, ``x_dot``, ``y_dot``, ``psi_dot``).
+    spin_rows : sympy.Matrix
+        The wheels' spin rows ``H`` (k x 3; 0 x 3 without wheels).
     """
 
     method: str
@@ -63,6 +65,41 @@ class Derivation:
     n_eta: Any = None
     steps: dict[str, Any] = field(default_factory=dict)
     symbols: dict[str, Any] = field(default_factory=dict)
+    spin_rows: Any = None
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """The names of the model's parameters, in the order :meth:`model` takes them: ``m``,
+        ``I_cz``, ``x_bc``, ``y_bc``, then each extension's (point masses, ``b_u, b_v, b_r``,
+        ``J_i``)."""
+        names, k = ["m", "I_cz", "x_bc", "y_bc"], 1
+        while f"m_{k}" in self.symbols:
+            names += [f"m_{k}", f"x_{k}", f"y_{k}"]
+            k += 1
+        names += [f"b_{c}" for c in "uvr" if f"b_{c}" in self.symbols]
+        names += [f"J_{i + 1}" for i in range(0 if self.spin_rows is None else self.spin_rows.rows)]
+        return tuple(names)
+
+    def model(self, values: dict[str, float], *, compiled: bool = False,
+              footprint: tuple[float, float] | None = None) -> Any:
+        """The body-frame equations as a :class:`~wmrsim.sim.custom.CustomModel` that
+        :func:`wmrsim.simulate` runs: ``D`` and ``n`` lambdified to NumPy (``compiled``:
+        to scalar code compiled with numba), at the parameter ``values`` (SI units) by
+        name, every one of :attr:`parameters`. The run records the body ``m``, ``I_cz``,
+        ``(x_bc, y_bc)`` (with ``footprint``, m) and the rest of ``D`` as its
+        drive inertia, so its energies are the model's.
+
+        Examples
+        --------
+        >>> import wmrsim
+        >>> from wmrsim.symbolic import derive
+        >>> model = derive(point_masses=1).model({"m": 10.0, "I_cz": 0.1, "x_bc": 0.0,
+        ...     "y_bc": 0.0, "m_1": 2.0, "x_1": 0.1, "y_1": 0.0})
+        >>> run = wmrsim.simulate(model, wrench=[0.0, 0.0, 0.1], duration=1.0, dt=0.01)
+        >>> float(run.zeta[-1, 1]) > 0    # the payload ahead of B swings the body's v
+        True
+        """
+        return symbolic_model(self, values, compiled=compiled, footprint=footprint)
 
 
 def symbols() -> dict[str, Any]:
@@ -76,6 +113,19 @@ def symbols() -> dict[str, Any]:
                                              strict=True))}
 
 
+def _tidy(expression: Any) -> Any:
+    """``expression`` (or each entry of a matrix) expanded, ``sin^2 + cos^2`` reduced and
+    common factors pulled out: the simplification these equations need, at a fraction of
+    ``sympy.simplify``'s cost."""
+    import sympy as sp
+
+    def tidy(entry: Any) -> Any:
+        return sp.factor_terms(sp.trigsimp(sp.expand(entry)))
+
+    return expression.applyfunc(tidy) if isinstance(expression, sp.MatrixBase) else tidy(
+        expression)
+
+
 def rotation(psi: Any) -> Any:
     """``J(psi)`` as a SymPy matrix."""
     import sympy as sp
@@ -84,63 +134,194 @@ def rotation(psi: Any) -> Any:
                       [0, 0, 1]])
 
 
-def _lagrange(s: dict[str, Any]) -> tuple[Any, Any, dict[str, Any]]:
-    """``D_eta``, ``n_eta`` and the steps of Lagrange's equations in ``eta``."""
+#: One rigid part fixed to the body: its mass, its own yaw inertia about its centre of mass,
+#: and that centre in body axes (symbols or numbers).
+Part = tuple[Any, Any, Any, Any]
+
+
+def _parts(s: dict[str, Any]) -> list[Part]:
+    """The body, then each point mass of the derivation (no inertia of its own)."""
+    parts = [(s["m"], s["I_cz"], s["x_bc"], s["y_bc"])]
+    k = 1
+    while f"m_{k}" in s:
+        parts.append((s[f"m_{k}"], 0, s[f"x_{k}"], s[f"y_{k}"]))
+        k += 1
+    return parts
+
+
+def _lagrange(s: dict[str, Any], rows: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+    """``D``, ``n``, ``D_eta``, ``n_eta`` and the steps of Lagrange's equations.
+
+    The generalised coordinates are ``eta`` and, with wheels, each wheel's angle
+    ``phi_i``; the rolling constraints ``phi_dot = H J^T eta_dot`` enter as
+    multipliers (Lagrange–d'Alembert), eliminated by projecting onto the allowed
+    velocities ``q_dot = S zeta`` with ``S = [J; H]``: ``S^T (M q_ddot + c) = S^T Q``.
+    Viscous friction enters as Rayleigh's function ``R = 1/2 zeta^T B zeta``.
+    """
     import sympy as sp
 
     t = sp.Symbol("t", real=True)
-    x, y, psi = (sp.Function(name, real=True)(t) for name in ("x", "y", "psi"))
-    m, i_cz, x_bc, y_bc = s["m"], s["I_cz"], s["x_bc"], s["y_bc"]
-    r_c = sp.Matrix([x, y]) + rotation(psi)[:2, :2] @ sp.Matrix([x_bc, y_bc])
-    v_c = r_c.diff(t)
-    kinetic = sp.Rational(1, 2) * m * (v_c.T @ v_c)[0] + sp.Rational(1, 2) * i_cz \
-        * psi.diff(t) ** 2
-    q = [x, y, psi]
-    equations = [sp.diff(kinetic.diff(qi.diff(t)), t) - kinetic.diff(qi) for qi in q]
-    # functions of time -> plain symbols: eta, eta_dot, eta_ddot
-    plain = {**{qi.diff(t, 2): s[f"{n}_ddot"] for qi, n in zip(q, ("x", "y", "psi"),
-                                                               strict=True)},
-             **{qi.diff(t): s[f"{n}_dot"] for qi, n in zip(q, ("x", "y", "psi"), strict=True)},
-             psi: s["psi"], x: s["x"], y: s["y"]}
+    names = ["x", "y", "psi", *(f"phi_{i + 1}" for i in range(rows.rows))]
+    q = [sp.Function(name, real=True)(t) for name in names]
+    x, y, psi = q[:3]
+    kinetic, positions = 0, {}
+    for k, (mass, inertia, px, py) in enumerate(_parts(s)):
+        r_k = sp.Matrix([x, y]) + rotation(psi)[:2, :2] @ sp.Matrix([px, py])
+        v_k = r_k.diff(t)
+        kinetic += sp.Rational(1, 2) * mass * (v_k.T @ v_k)[0] \
+            + sp.Rational(1, 2) * inertia * psi.diff(t) ** 2
+        positions["C" if k == 0 else f"P{k}"] = (r_k, v_k)
+    for i, phi in enumerate(q[3:]):
+        kinetic += sp.Rational(1, 2) * s[f"J_{i + 1}"] * phi.diff(t) ** 2
+    q_dot = [qi.diff(t) for qi in q]
+    equations = [sp.diff(kinetic.diff(qd), t) - kinetic.diff(qi) for qi, qd in zip(q, q_dot,
+                                                                               strict=True)]
+    if "b_u" in s:  # Rayleigh's dissipation function in the body velocity
+        body = rotation(psi).T @ sp.Matrix(q_dot[:3])
+        rayleigh = sp.Rational(1, 2) * sum(s[f"b_{c}"] * body[i] ** 2
+                                           for i, c in enumerate("uvr"))
+        equations = [e + rayleigh.diff(qd) for e, qd in zip(equations, q_dot, strict=True)]
+    plain, rates, accelerations = {}, [], []
+    for qi, name in zip(q, names, strict=True):
+        rate = s.setdefault(f"{name}_dot", sp.Symbol(f"{name}_dot", real=True))
+        acceleration = s.setdefault(f"{name}_ddot", sp.Symbol(f"{name}_ddot", real=True))
+        plain[qi.diff(t, 2)], plain[qi.diff(t)] = acceleration, rate
+        rates.append(rate)
+        accelerations.append(acceleration)
+    plain.update({qi: s.setdefault(name, sp.Symbol(name, real=True))
+                  for qi, name in zip(q, names, strict=True)})
     lhs = sp.Matrix([sp.expand(e.subs(plain)) for e in equations])
-    accelerations = [s["x_ddot"], s["y_ddot"], s["psi_ddot"]]
-    d_eta = sp.simplify(lhs.jacobian(accelerations))
-    n_eta = sp.simplify(lhs - d_eta @ sp.Matrix(accelerations))
-    steps = {"r_C": r_c.subs(plain), "v_C": v_c.subs(plain), "T": sp.simplify(kinetic.subs(
-        plain)), "lagrange_equations": lhs}
-    return d_eta, n_eta, steps
+    m_q = _tidy(lhs.jacobian(accelerations))
+    c_q = _tidy(lhs - m_q @ sp.Matrix(accelerations))
+    steps: dict[str, Any] = {}
+    for key, (r_k, v_k) in positions.items():
+        steps[f"r_{key}"], steps[f"v_{key}"] = r_k.subs(plain), v_k.subs(plain)
+    steps["T"] = _tidy(kinetic.subs(plain))
+    steps["lagrange_equations"] = lhs
+    j = rotation(s["psi"])
+    zeta = sp.Matrix([s["u"], s["v"], s["r"]])
+    select = sp.Matrix.vstack(j, rows)  # q_dot = S zeta
+    select_dot = sp.Matrix.vstack(j.diff(s["psi"]) * s["r"], sp.zeros(rows.rows, 3))
+    allowed = dict(zip(rates, select @ zeta, strict=True))
+    d = _tidy(select.T @ m_q @ select)
+    n = _tidy(select.T @ (m_q @ select_dot @ zeta + c_q.subs(allowed)))
+    if rows.rows:
+        steps["constraints: phi_dot = H J^T eta_dot"] = rows
+        steps["q_dot = S zeta"] = select
+        steps["D = S^T M S"], steps["n = S^T (M S_dot zeta + c)"] = d, n
+        return d, n, None, None, steps
+    steps["D = J^T D_eta J"], steps["n = J^T (D_eta J_dot zeta + n_eta)"] = d, n
+    return d, n, m_q, c_q, steps
 
 
-def _newton_euler(s: dict[str, Any]) -> tuple[Any, Any, dict[str, Any]]:
-    """``D``, ``n`` and the steps of the force and moment balances in body axes."""
+def _newton_euler(s: dict[str, Any], rows: Any) -> tuple[Any, Any, dict[str, Any]]:
+    """``D``, ``n`` and the steps of the force and moment balances in body axes; with wheels,
+    their axle equations ``J_i phi_ddot_i = tau_w,i - r_i f_i`` eliminated."""
     import sympy as sp
 
-    m, i_cz, x_bc, y_bc = s["m"], s["I_cz"], s["x_bc"], s["y_bc"]
     u, v, r, u_dot, v_dot, r_dot = (s[k] for k in ("u", "v", "r", "u_dot", "v_dot", "r_dot"))
-    v_c = sp.Matrix([u - r * y_bc, v + r * x_bc])
-    # d/dt in the rotating frame, plus omega x v_C with omega = r z
-    a_c = sp.Matrix([u_dot - r_dot * y_bc - r * v_c[1], v_dot + r_dot * x_bc + r * v_c[0]])
-    force = m * a_c
-    moment_c = i_cz * r_dot
-    moment_b = moment_c + x_bc * force[1] - y_bc * force[0]
+    force, moment_b, steps = sp.zeros(2, 1), 0, {}
+    for k, (mass, inertia, px, py) in enumerate(_parts(s)):
+        v_k = sp.Matrix([u - r * py, v + r * px])
+        # d/dt in the rotating frame, plus omega x v with omega = r z
+        a_k = sp.Matrix([u_dot - r_dot * py - r * v_k[1], v_dot + r_dot * px + r * v_k[0]])
+        f_k = mass * a_k
+        force += f_k
+        moment_b += inertia * r_dot + px * f_k[1] - py * f_k[0]
+        key = "C" if k == 0 else f"P{k}"
+        steps[f"v_{key}"], steps[f"a_{key}"] = v_k, a_k
+        if k == 0:
+            steps["F = m a_C"], steps["M_C = I_cz r_dot"] = f_k, inertia * r_dot
+    if len(steps) > 4:
+        steps["F = sum m_k a_k"] = force
+    steps["M_z = M_C + r_BC x F"] = moment_b
     tau = sp.Matrix([sp.expand(force[0]), sp.expand(force[1]), sp.expand(moment_b)])
+    if "b_u" in s:
+        tau += sp.Matrix([s["b_u"] * u, s["b_v"] * v, s["b_r"] * r])
+        steps["+ B zeta"] = tau
     rates = [u_dot, v_dot, r_dot]
-    d = sp.simplify(tau.jacobian(rates))
-    n = sp.simplify(tau - d @ sp.Matrix(rates))
-    steps = {"v_C": v_c, "a_C": a_c, "F = m a_C": force, "M_C = I_cz r_dot": moment_c,
-             "M_z = M_C + r_BC x F": moment_b}
+    if rows.rows:  # H^T (r f) = H^T (tau_w - diag(J) H zeta_dot) acts on the body
+        spins = sp.diag(*(s[f"J_{i + 1}"] for i in range(rows.rows)))
+        steps["axle equations: r f = tau_w - diag(J) H zeta_dot"] = spins @ rows @ sp.Matrix(
+            rates)
+        tau += rows.T @ spins @ rows @ sp.Matrix(rates)
+    d = _tidy(tau.jacobian(rates))
+    n = _tidy(tau - d @ sp.Matrix(rates))
     return d, n, steps
 
 
-def derive(method: str = "lagrange", frame: str = "body") -> Derivation:
+def spin_rows(wheels: Any) -> Any:
+    """The wheels' spin rows ``H`` (``phi_dot = H zeta``; 1/m, 1/m, 1) as a SymPy matrix: of
+    a :class:`~wmrsim.physics.wheels.WheelLayout` or a preset's name (its numbers), or a
+    SymPy matrix (k x 3) as given."""
+    import sympy as sp
+
+    from wmrsim.physics.wheels import WheelLayout, preset
+
+    if wheels is None:
+        return sp.zeros(0, 3)
+    if isinstance(wheels, sp.MatrixBase):
+        if wheels.cols != 3 or not 1 <= wheels.rows <= 16:
+            raise ConfigError("wheels", f"a {wheels.rows} x {wheels.cols} matrix",
+                              "one row (h_i1, h_i2, h_i3) per wheel, 1 to 16 wheels")
+        return sp.Matrix(wheels)
+    layout = preset(wheels) if isinstance(wheels, str) else wheels
+    if not isinstance(layout, WheelLayout):
+        raise ConfigError("wheels", type(wheels).__name__, "a WheelLayout, a preset's name "
+                          "(e.g. 'differential') or a SymPy matrix of spin rows")
+    return sp.Matrix([[sp.Rational(repr(value)) for value in row]
+                      for row in layout.spin_matrix.tolist()])
+
+
+def symbols_for(point_masses: int = 0, viscous: bool = False, wheels: int = 0
+                ) -> dict[str, Any]:
+    """:func:`symbols` with the extensions' parameters: ``m_k``, ``x_k``, ``y_k`` of each point
+    mass (kg, m, m), ``b_u``, ``b_v``, ``b_r`` (N s/m, N s/m, N m s/rad), ``J_i`` of each
+    wheel (kg m^2)."""
+    import sympy as sp
+
+    s = symbols()
+    for k in range(1, point_masses + 1):
+        s[f"m_{k}"] = sp.Symbol(f"m_{k}", positive=True)
+        s[f"x_{k}"], s[f"y_{k}"] = sp.symbols(f"x_{k} y_{k}", real=True)
+    if viscous:
+        s.update({f"b_{c}": sp.Symbol(f"b_{c}", nonnegative=True) for c in "uvr"})
+    s.update({f"J_{i}": sp.Symbol(f"J_{i}", nonnegative=True) for i in range(1, wheels + 1)})
+    return s
+
+
+def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int = 0,
+           viscous: bool = False, wheels: Any = None) -> Derivation:
     """Derive ``D`` and ``n(zeta)`` (and for ``frame="inertial"`` also ``D_eta``,
     ``n_eta``) by Lagrange's equations or by the Newton–Euler balances.
+
+    Parameters
+    ----------
+    method : {"lagrange", "newton-euler"}
+    frame : {"body", "inertial"}
+    point_masses : int
+        Point masses ``m_k`` fixed at body positions ``(x_k, y_k)``, k = 1, 2, ... (a
+        payload, a battery): their kinetic energy (Lagrange) or their ``m_k a_k``
+        (Newton–Euler) joins the body's.
+    viscous : bool
+        Viscous friction ``B zeta``, ``B = diag(b_u, b_v, b_r)``, joins ``n`` (Rayleigh's
+        dissipation function, or the friction force in the balances): then
+        ``zeta^T n = zeta^T B zeta`` instead of 0.
+    wheels : WheelLayout, str or sympy.Matrix, optional
+        Wheels with spin inertias ``J_i`` about axles fixed in the body, spinning at
+        ``phi_dot = H zeta`` (the layout's spin rows, or symbolic rows). Lagrange takes
+        the rolling constraints as multipliers (Lagrange–d'Alembert) and eliminates them
+        by projecting onto ``q_dot = S zeta``; Newton–Euler eliminates the wheels' axle
+        equations. Both add ``H^T diag(J) H`` to ``D`` and leave ``n`` the body's (SPEC,
+        "Drive train"): substituting the constraint into the Lagrangian would not.
 
     Examples
     --------
     >>> from wmrsim.symbolic import derive
     >>> derive("newton-euler").D[2, 2]
     I_cz + m*x_bc**2 + m*y_bc**2
+    >>> derive("lagrange", point_masses=1).D[0, 0]
+    m + m_1
     """
     import sympy as sp
 
@@ -148,30 +329,69 @@ def derive(method: str = "lagrange", frame: str = "body") -> Derivation:
         raise ConfigError("method", method, f"one of {', '.join(METHODS)}")
     if frame not in FRAMES:
         raise ConfigError("frame", frame, f"one of {', '.join(FRAMES)}")
-    s = symbols()
+    if isinstance(point_masses, bool) or not isinstance(point_masses, int) \
+            or not 0 <= point_masses <= 8:
+        raise ConfigError("point_masses", point_masses, "a whole number from 0 to 8")
+    if not isinstance(viscous, bool):
+        raise ConfigError("viscous", viscous, "True or False")
+    rows = spin_rows(wheels)
+    s = symbols_for(point_masses, viscous, rows.rows)
     j = rotation(s["psi"])
     zeta = sp.Matrix([s["u"], s["v"], s["r"]])
     j_dot = j.diff(s["psi"]) * s["r"]
     if method == "lagrange":
-        d_eta, n_eta, steps = _lagrange(s)
-        eta_dot = j @ zeta
-        velocity = {s["x_dot"]: eta_dot[0], s["y_dot"]: eta_dot[1], s["psi_dot"]: eta_dot[2]}
-        d = sp.simplify(j.T @ d_eta @ j)
-        n = sp.simplify(j.T @ (d_eta @ j_dot @ zeta + n_eta.subs(velocity)))
-        steps["D = J^T D_eta J"], steps["n = J^T (D_eta J_dot zeta + n_eta)"] = d, n
+        d, n, d_eta, n_eta, steps = _lagrange(s, rows)
     else:
-        d, n, steps = _newton_euler(s)
+        d, n, steps = _newton_euler(s, rows)
         d_eta = n_eta = None
     if frame == "inertial" and d_eta is None:
         eta_dot = sp.Matrix([s["x_dot"], s["y_dot"], s["psi_dot"]])
         body = j.T @ eta_dot
         velocity = {s["u"]: body[0], s["v"]: body[1], s["r"]: body[2]}
-        d_eta = sp.simplify(j @ d @ j.T)
-        n_eta = sp.simplify((j @ (n - d @ j.T @ j_dot @ zeta)).subs(velocity))
+        d_eta = _tidy(j @ d @ j.T)
+        n_eta = _tidy((j @ (n - d @ j.T @ j_dot @ zeta)).subs(velocity))
         steps["D_eta = J D J^T"], steps["n_eta = J (n - D J^T J_dot zeta)"] = d_eta, n_eta
     if frame == "body":
         d_eta = n_eta = None
-    return Derivation(method, frame, d, n, d_eta, n_eta, steps, s)
+    return Derivation(method, frame, d, n, d_eta, n_eta, steps, s, rows)
+
+
+def symbolic_model(derivation: Derivation, values: dict[str, float], *, compiled: bool = False,
+                   footprint: tuple[float, float] | None = None) -> Any:
+    """:meth:`Derivation.model`: the derivation's body-frame ``D`` and ``n`` at ``values`` as
+    a :class:`~wmrsim.sim.custom.CustomModel`."""
+    import sympy as sp
+
+    from wmrsim.physics.robot import Robot
+    from wmrsim.sim.custom import CustomModel
+
+    names = derivation.parameters
+    if not isinstance(values, dict) or set(values) != set(names):
+        given = sorted(values) if isinstance(values, dict) else type(values).__name__
+        raise ConfigError("values", given, f"a number (SI units) for each of {', '.join(names)} "
+                          "and nothing else")
+    s = derivation.symbols
+    arguments = [s[name] for name in names]
+    mass = sp.lambdify(arguments, derivation.D, "numpy")
+    velocity = [s["u"], s["v"], s["r"]]
+    if compiled:
+        import numba
+
+        scalar = numba.njit(cache=False)(sp.lambdify([*arguments, *velocity],
+                                                     tuple(derivation.n), "math"))
+    else:
+        scalar = sp.lambdify([*arguments, *velocity], tuple(derivation.n), "numpy")
+
+    def bias(p: Any, eta: Any, zeta: Any) -> Any:
+        import numpy as np
+
+        return np.array(scalar(*p, *zeta), dtype=float)
+
+    parameters = {name: values[name] for name in names}
+    body = Robot(mass=values["m"], inertia=values["I_cz"], com=(values["x_bc"], values["y_bc"]),
+                 **({} if footprint is None else {"footprint": footprint}))
+    return CustomModel(lambda p: mass(*p), bias, parameters, robot=body,
+                       name=f"the derived model ({derivation.method})")
 
 
 def numeric(expression: Any, derivation: Derivation, arguments: tuple[str, ...]) -> Any:
@@ -204,7 +424,47 @@ _WORDS = {
                             "arm from B to C.",
     "D_eta = J D J^T": "The inertial-frame mass matrix.",
     "n_eta = J (n - D J^T J_dot zeta)": "The inertial-frame bias, with ζ = Jᵀ η̇.",
+    "F = sum m_k a_k": "The force at B: the body's and every point mass's m a.",
+    "+ B zeta": "The balances with the viscous friction B ζ moved to the left-hand side.",
+    "constraints: phi_dot = H J^T eta_dot": "The rolling constraints: each wheel spins at "
+                                             "φ̇_i = h_i · ζ (the rows of H), constraints on "
+                                             "q = (x, y, ψ, φ_1, …) taken with multipliers "
+                                             "(Lagrange–d'Alembert), never substituted into T.",
+    "q_dot = S zeta": "The velocities the constraints allow: q̇ = S ζ, S = [J; H]; projecting "
+                      "Lagrange's equations onto them, Sᵀ (M q̈ + c) = Sᵀ Q, removes the "
+                      "multipliers.",
+    "D = S^T M S": "The body-frame mass matrix, the wheels' spin inertia included.",
+    "n = S^T (M S_dot zeta + c)": "The body-frame bias, with q̈ = S ζ̇ + Ṡ ζ: the wheels add "
+                                  "nothing to it.",
+    "axle equations: r f = tau_w - diag(J) H zeta_dot": "Each wheel's axle equation, "
+                                                         "J_i φ̈_i = τ_w,i − r_i f_i with "
+                                                         "φ̈ = H ζ̇: the traction the body "
+                                                         "feels, Hᵀ (r f), eliminated.",
 }
+
+
+#: The left-hand side of each step's equation, in LaTeX.
+_LABELS = {"T": "T", "lagrange_equations": r"\tau_\eta", "F = m a_C": "F",
+           "M_C = I_cz r_dot": "M_C", "M_z = M_C + r_BC x F": "M_z", "D": "D",
+           "n": r"n(\zeta)", "D_eta": r"D_\eta", "n_eta": r"n_\eta", "D = J^T D_eta J": "D",
+           "D_eta = J D J^T": r"D_\eta", "n = J^T (D_eta J_dot zeta + n_eta)": r"n(\zeta)",
+           "n_eta = J (n - D J^T J_dot zeta)": r"n_\eta", "F = sum m_k a_k": "F",
+           "+ B zeta": r"\tau", "constraints: phi_dot = H J^T eta_dot": "H",
+           "q_dot = S zeta": "S", "D = S^T M S": "D", "n = S^T (M S_dot zeta + c)": r"n(\zeta)",
+           "axle equations: r f = tau_w - diag(J) H zeta_dot": r"\tau_w - r f"}
+
+
+def _words(name: str) -> str:
+    """What the step ``name`` is, in words."""
+    if name in _WORDS:
+        return _WORDS[name]
+    key, _, part = name.partition("_")
+    if part.startswith("P") and key in ("r", "v", "a"):
+        what = {"r": "position in the inertial frame", "v": "velocity",
+                "a": "acceleration in body axes"}[key]
+        return f"The point mass {part[1:]}'s {what} (it sits at (x_{part[1:]}, y_{part[1:]}) " \
+               "in body axes)."
+    return name
 
 
 def _latex(value: Any, derivation: Derivation) -> str:
@@ -228,22 +488,22 @@ def document(derivation: Derivation, format: str = "markdown") -> str:
         raise ConfigError("format", format, f"one of {', '.join(FORMATS)}")
     title = (f"The equations of motion of a planar robot by {_TITLES[derivation.method]} "
              f"({derivation.frame} frame)")
-    blocks = [(name, _WORDS.get(name, name), value) for name, value in derivation.steps.items()]
+    blocks = [(name, _words(name), value) for name, value in derivation.steps.items()]
     blocks += [("D", "The mass matrix the simulator uses (wmrsim.physics.dynamics.mass_matrix).",
                 derivation.D),
                ("n", "The Coriolis and centripetal vector (coriolis_vector): "
                      "D ζ̇ + n(ζ) = τ + τ_friction.", derivation.n)]
+    if derivation.spin_rows is not None and derivation.spin_rows.rows:
+        blocks[-1] = ("n", "The Coriolis and centripetal vector, the body's own: D ζ̇ + n(ζ) = "
+                      "τ + Hᵀ τ_w + τ_friction, D now holding the wheels' Hᵀ diag(J) H.",
+                      derivation.n)
     if derivation.D_eta is not None:
         blocks += [("D_eta", "The inertial form's mass matrix (inertial_mass_matrix).",
                     derivation.D_eta),
                    ("n_eta", "The inertial form's bias (inertial_bias): D_η η̈ + n_η = τ_η.",
                     derivation.n_eta)]
-    names = {"r_C": r"r_C", "v_C": r"v_C", "T": "T", "lagrange_equations": r"\tau_\eta",
-             "a_C": "a_C", "F = m a_C": "F", "M_C = I_cz r_dot": "M_C",
-             "M_z = M_C + r_BC x F": "M_z", "D": "D", "n": r"n(\zeta)", "D_eta": r"D_\eta",
-             "n_eta": r"n_\eta", "D = J^T D_eta J": "D", "D_eta = J D J^T": r"D_\eta",
-             "n = J^T (D_eta J_dot zeta + n_eta)": r"n(\zeta)",
-             "n_eta = J (n - D J^T J_dot zeta)": r"n_\eta"}
+    names = _LABELS | {f"{key}_{part}": f"{key}_{{{part}}}" for key in ("r", "v", "a")
+                       for part in ("C", *(f"P{k}" for k in range(1, 9)))}
     if format == "markdown":
         lines = [f"# {title}", "",
                  "Symbols: mass m (kg), yaw inertia I_cz about the centre of mass C (kg m²), "
@@ -265,11 +525,12 @@ def document(derivation: Derivation, format: str = "markdown") -> str:
 
 
 def write_derivation(path: str, method: str = "lagrange", frame: str = "body",
-                     format: str = "markdown") -> str:
-    """Derive and write the document of :func:`document` to ``path`` (atomically)."""
+                     format: str = "markdown", **extensions: Any) -> str:
+    """Derive (with :func:`derive`'s ``extensions``: ``point_masses``, ``viscous``,
+    ``wheels``) and write the document of :func:`document` to ``path`` (atomically)."""
     from wmrsim.io.formats import atomic_write
 
-    text = document(derive(method, frame), format)
+    text = document(derive(method, frame, **extensions), format)
     with atomic_write(path) as stream:
         stream.write(text)
     return path
