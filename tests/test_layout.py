@@ -29,6 +29,7 @@ TOP_LEVEL = {"wmrsim.errors": "base", "wmrsim.validation": "base", "wmrsim._jit"
 CONVENIENCES = {
     ("wmrsim.sim.trajectory", "wmrsim.io.formats"): "Trajectory.to_csv, save and load",
     ("wmrsim.sim.trajectory", "wmrsim.io.ros"): "Trajectory.to_mcap",
+    ("wmrsim.sim.trajectory", "wmrsim.viz.notebook"): "Trajectory._repr_html_",
     ("wmrsim.sim.inputs", "wmrsim.io.formats"): "TableWrench.from_csv",
     ("wmrsim.control.inverse", "wmrsim.io.formats"): "RequiredWrench.to_csv",
 }

@@ -53,6 +53,7 @@ _PUBLIC: dict[str, str] = {
     **dict.fromkeys(("PosePath", "simulate", "simulate_differential", "simulate_kinematics"),
                     "wmrsim.sim.simulate"),
     "Trajectory": "wmrsim.sim.trajectory",
+    **dict.fromkeys(("Animation", "animate"), "wmrsim.viz.animation"),
     **dict.fromkeys(("CustomBody", "CustomModel"), "wmrsim.sim.custom"),
     **dict.fromkeys(("BatchResult", "RobotBatch", "simulate_batch"), "wmrsim.sim.batch"),
     **dict.fromkeys(("Circle", "FigureEight", "HeadingProfile", "Line", "Quintic", "Reference",
@@ -161,3 +162,4 @@ if TYPE_CHECKING:  # the same names for type checkers and editors
     from wmrsim.sim.trajectory import Trajectory
     from wmrsim.studies.run import sweep
     from wmrsim.studies.spec import load_sweep
+    from wmrsim.viz.animation import Animation, animate

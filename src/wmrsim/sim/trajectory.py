@@ -29,7 +29,7 @@ CSV_UNITS = (
 )
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Trajectory:
     """Stored steps of a simulation, all in SI units.
 
@@ -247,6 +247,18 @@ class Trajectory:
         from wmrsim.io.ros import write_mcap  # convenience: the format lives in io
 
         return write_mcap(path, self)
+
+    def __repr__(self) -> str:
+        return (f"<Trajectory {self.name!r}: {len(self)} rows, t = "
+                f"{self.t[0] if len(self) else 0.0:.4g} ... "
+                f"{self.t[-1] if len(self) else 0.0:.4g} s, {self.method or '?'}, "
+                f"{self.status}>")
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the run: its summary table and a small path plot."""
+        from wmrsim.viz.notebook import trajectory_html  # convenience: the picture lives in viz
+
+        return trajectory_html(self)
 
     def metadata(self) -> dict[str, Any]:
         """JSON-ready description of the run (robot, method, status, warnings)."""

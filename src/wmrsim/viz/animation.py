@@ -10,9 +10,12 @@ to import.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -291,6 +294,216 @@ def write_animation(
     if path.suffix == ".mp4":
         return _write_mp4(frames, path, options)
     return _write_gif(frames, path, options)
+
+
+#: Frames an animation shown in a notebook holds by default: at 480 x 360 px a frame is
+#: about 25-50 kB as PNG, so 150 frames stay well inside matplotlib's embed limit
+#: (``matplotlib.rcParams["animation.embed_limit"]``, 20 MB by default; a player that
+#: would exceed it is refused, never cut short). A longer run plays faster than real time.
+NOTEBOOK_MAX_FRAMES = 150
+#: Frame size of an animation shown in a notebook, px.
+NOTEBOOK_SIZE = (480, 360)
+#: How a notebook shows an animation: a JavaScript player (frames as PNG, scrubbable) or
+#: an HTML5 video (H.264 MP4, smaller; needs imageio-ffmpeg's encoder).
+DISPLAY_MODES = ("jshtml", "video")
+
+
+class Animation:
+    """An animation of a run that a Jupyter notebook shows inline and that saves GIF or MP4.
+
+    Made by :func:`animate`. In a notebook the object displays itself
+    (``_repr_html_``) as a JavaScript player (:meth:`to_jshtml`) or an HTML5 video
+    (:meth:`to_html5_video`), as ``display`` says; :meth:`save` writes the same
+    frames to a ``.gif`` or ``.mp4`` file.
+
+    Attributes
+    ----------
+    trajectory : Trajectory
+    options : AnimationOptions
+        Frame rate, frame cap (``max_frames``), real-time factor, size.
+    display : {"jshtml", "video"}
+    """
+
+    def __init__(self, trajectory: Trajectory, options: AnimationOptions, *,
+                 wheels: np.ndarray | None = None, desired: np.ndarray | None = None,
+                 wheel_forces: np.ndarray | None = None, display: str = "video") -> None:
+        if not isinstance(trajectory, Trajectory) or len(trajectory) < 1:
+            raise ConfigError("trajectory", type(trajectory).__name__, "a wmrsim.Trajectory "
+                              "with at least one stored step")
+        if display not in DISPLAY_MODES:
+            raise ConfigError("display", display, "'jshtml' (a JavaScript player) or 'video' "
+                              "(an HTML5 video)")
+        self.trajectory, self.options, self.display = trajectory, options, display
+        self._drawing = {"wheels": wheels, "desired": desired, "wheel_forces": wheel_forces}
+
+    @property
+    def frame_count(self) -> int:
+        """How many frames the animation has (at most ``options.max_frames``)."""
+        t = self.trajectory.t
+        return len(self.options.frame_times(float(t[-1] - t[0])))
+
+    def frames(self, progress: Progress | None = None) -> Iterator[np.ndarray]:
+        """The RGB frames (height, width, 3), rendered one at a time."""
+        d = self._drawing
+        return _frames(self.trajectory, self.options, progress, d["wheels"], d["desired"],
+                       d["wheel_forces"])
+
+    def save(self, path: str | Path, progress: Progress | None = None) -> Path:
+        """Write the animation to ``path`` (``.gif`` or ``.mp4``; see :func:`write_animation`)."""
+        return write_animation(self.trajectory, path, self.options, progress, **self._drawing)
+
+    def to_jshtml(self) -> str:
+        """The animation as matplotlib's JavaScript player (one HTML fragment, PNG frames
+        embedded): play, pause, step and scrub in the notebook.
+
+        Raises
+        ------
+        ConfigError
+            When the frames would exceed ``matplotlib.rcParams["animation.embed_limit"]``
+            (MB), naming ``max_frames`` and the limit.
+        """
+        import matplotlib as mpl
+        from matplotlib.animation import FuncAnimation
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        width, height = self.options.size
+        figure = Figure(figsize=(width / 100, height / 100), dpi=100)
+        FigureCanvasAgg(figure)
+        axes = figure.add_axes((0.0, 0.0, 1.0, 1.0))
+        axes.set_axis_off()
+        frames = self.frames()
+        image = axes.imshow(np.zeros((height, width, 3), dtype=np.uint8))
+        limit = float(mpl.rcParams["animation.embed_limit"]) * 1024 * 1024
+        count = self.frame_count
+
+        def show(frame: np.ndarray) -> tuple[Any, ...]:
+            image.set_data(frame)
+            return (image,)
+
+        player = FuncAnimation(figure, show, frames=frames, save_count=count,
+                               init_func=lambda: (image,),  # else it would take frame 0
+                               interval=1000.0 / self.options.fps, blit=False, repeat=False,
+                               cache_frame_data=False)
+        with warnings.catch_warnings(), _quiet_embed_limit():
+            html = player.to_jshtml(fps=self.options.fps, default_mode="loop")
+        if html.count("data:image/png;base64") < count:  # matplotlib dropped the frames over
+            raise ConfigError("max_frames", self.options.max_frames, _embed_advice(limit))
+        return html
+
+    def to_html5_video(self) -> str:
+        """The animation as an HTML5 ``<video>`` element (H.264 MP4, base64-embedded)."""
+        import base64
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="wmrsim-video-") as folder:
+            path = Path(folder) / "animation.mp4"
+            self.save(path)
+            data = base64.b64encode(path.read_bytes()).decode("ascii")
+        width, height = self.options.size
+        return (f'<video width="{width}" height="{height}" controls autoplay loop muted>'
+                f'<source type="video/mp4" src="data:video/mp4;base64,{data}"></video>')
+
+    def _repr_html_(self) -> str:
+        return self.to_jshtml() if self.display == "jshtml" else self.to_html5_video()
+
+    def __repr__(self) -> str:
+        return (f"<wmrsim Animation: {self.frame_count} frames at {self.options.fps:g} "
+                f"frames/s, {self.options.size[0]} x {self.options.size[1]} px>")
+
+
+@contextmanager
+def _quiet_embed_limit() -> Iterator[None]:
+    """Silence matplotlib's log line about dropped frames: the caller refuses such a player."""
+    import logging
+
+    logger = logging.getLogger("matplotlib.animation")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def _embed_advice(limit: float) -> str:
+    return (f"fewer frames, a smaller size, or display='video': the player would exceed "
+            f"matplotlib's embed limit of {limit / 1024 / 1024:g} MB (raise it with "
+            "matplotlib.rcParams['animation.embed_limit'] = MB)")
+
+
+def animate(
+    trajectory: Trajectory,
+    *,
+    layout: Any = None,
+    reference: Any = None,
+    fps: float = 20.0,
+    max_frames: int = NOTEBOOK_MAX_FRAMES,
+    speed: float | None = None,
+    size: tuple[int, int] = NOTEBOOK_SIZE,
+    display: str = "video",
+    save: str | Path | None = None,
+) -> Animation:
+    """An animation of ``trajectory`` that a notebook shows inline and that saves GIF or MP4.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    layout : WheelLayout or str, optional
+        The wheels to draw (a layout, or a preset's name with its default dimensions),
+        and their forces when the run carries them (``F_long_i``, ``F_lat_i`` or wheel
+        torques).
+    reference : Reference or array (N, 2+), optional
+        A desired path to draw: a :class:`~wmrsim.control.references.Reference`,
+        sampled at the run's times, or positions (m).
+    fps, speed, size
+        As in :class:`AnimationOptions` (frames/s; simulated s per playback s; px).
+    max_frames : int
+        The frame cap, :data:`NOTEBOOK_MAX_FRAMES` by default so the player stays
+        within the notebook's embed limit; a longer run plays faster than real time.
+    display : {"video", "jshtml"}
+        How a notebook shows it: an HTML5 video (the default: small, ~0.015 s a frame to
+        encode) or matplotlib's JavaScript player (PNG frames, ~0.06 s a frame, a few MB).
+    save : path, optional
+        Also write the animation here (``.gif`` or ``.mp4``) now.
+
+    Examples
+    --------
+    >>> import wmrsim
+    >>> from wmrsim.viz.animation import animate
+    >>> run = wmrsim.simulate(wmrsim.Robot(), wrench=[1.0, 0.0, 0.1], duration=5.0)
+    >>> animate(run, max_frames=40)
+    <wmrsim Animation: 40 frames at 20 frames/s, 480 x 360 px>
+    """
+    options = AnimationOptions(fps=fps, max_frames=max_frames, speed=speed,
+                               size=tuple(size) if isinstance(size, list) else size)
+    wheels = forces = desired = None
+    if layout is not None:
+        from wmrsim.physics.wheels import as_layout, preset
+
+        layout = as_layout(preset(layout) if isinstance(layout, str) else layout)
+        wheels = layout.geometry()
+        forces = layout.wheel_forces(trajectory.extra)
+    if reference is not None:
+        desired = _desired_positions(reference, trajectory)
+    animation = Animation(trajectory, options, wheels=wheels, desired=desired,
+                          wheel_forces=forces, display=display)
+    if save is not None:
+        animation.save(save)
+    return animation
+
+
+def _desired_positions(reference: Any, trajectory: Trajectory) -> np.ndarray:
+    """A reference's positions at the run's times (m), or given positions checked."""
+    if hasattr(reference, "sample"):
+        return np.asarray(reference.sample(trajectory.t)[0])
+    from wmrsim.validation import floats
+
+    positions = floats("reference", reference, "a Reference or positions (N, 2) in m")
+    if positions.ndim != 2 or positions.shape[1] < 2 or not np.all(np.isfinite(positions)):
+        raise ConfigError("reference", f"shape {positions.shape}", "a Reference or finite "
+                          "positions (N, 2) in m")
+    return positions
 
 
 def _write_mp4(frames: Iterator[np.ndarray], path: Path, options: AnimationOptions) -> Path:

@@ -34,6 +34,18 @@ TICK_BINS = 4
 F = TypeVar("F", bound=Callable[..., Figure])
 
 
+class InlineFigure(Figure):
+    """A matplotlib figure that a Jupyter notebook shows inline (PNG), with or without pyplot
+    and its inline backend."""
+
+    def _repr_png_(self) -> bytes:
+        import io
+
+        buffer = io.BytesIO()
+        self.savefig(buffer, format="png", dpi=72)
+        return buffer.getvalue()
+
+
 def lean_ticks(plot: F) -> F:
     """Give every axes of the figure ``plot`` returns at most :data:`TICK_BINS` tick intervals."""
 
@@ -65,7 +77,7 @@ def plot_components(ax: Any, t: np.ndarray, data: np.ndarray, labels: tuple[str,
 def plot_states(trajectory: Trajectory) -> Figure:
     """Pose ``eta`` and body velocity ``zeta`` against time, one panel per component."""
     # fixed margins: a constrained layout costs more than the rest of the figure
-    figure = Figure(figsize=(10, 6))
+    figure = InlineFigure(figsize=(10, 6))
     figure.subplots_adjust(left=0.07, right=0.985, bottom=0.09, top=0.92, wspace=0.32,
                            hspace=0.12)
     axes = figure.subplots(2, 3, sharex=True)
@@ -94,7 +106,7 @@ def plot_path(trajectory: Trajectory, snapshots: int = 8,
     ``wheels`` (rows ``[x, y, beta, radius]``, see :meth:`WheelLayout.geometry`)
     draws the wheels on each footprint.
     """
-    figure = Figure(figsize=(7, 6), layout="constrained")
+    figure = InlineFigure(figsize=(7, 6), layout="constrained")
     ax = figure.subplots()
     eta = trajectory.eta
     ax.plot(eta[:, 0], eta[:, 1], color="tab:blue", lw=1.5, label="path of B")
@@ -143,7 +155,7 @@ def plot_tracking(trajectory: Trajectory, eta_d: np.ndarray, errors: np.ndarray)
     errors : ndarray (N, 3)
         ``eta_d - eta`` with the heading wrapped (m, m, rad).
     """
-    figure = Figure(figsize=(11, 5))
+    figure = InlineFigure(figsize=(11, 5))
     figure.subplots_adjust(left=0.07, right=0.98, bottom=0.11, top=0.9, wspace=0.3)
     path_ax, error_ax = figure.subplots(1, 2)
     path_ax.plot(eta_d[:, 0], eta_d[:, 1], "--", color="0.4", lw=1.5, label="desired")
@@ -168,7 +180,7 @@ def plot_tracking(trajectory: Trajectory, eta_d: np.ndarray, errors: np.ndarray)
 def plot_required_wrench(t: np.ndarray, tau: np.ndarray, tau_eta: np.ndarray,
                          name: str = "") -> Figure:
     """The required wrench against time, body axes (top) and inertial axes (bottom)."""
-    figure = Figure(figsize=(10, 6))
+    figure = InlineFigure(figsize=(10, 6))
     figure.subplots_adjust(left=0.08, right=0.98, bottom=0.09, top=0.92, hspace=0.15)
     body_ax, inertial_ax = figure.subplots(2, 1, sharex=True)
     for ax, data, frame in ((body_ax, tau, "body"), (inertial_ax, tau_eta, "inertial")):
@@ -183,7 +195,7 @@ def plot_resimulation(t: np.ndarray, logged: np.ndarray, simulated: np.ndarray,
                       rms: dict[str, float], name: str = "") -> Figure:
     """The logged body velocities (points) against the identified model's re-simulation
     (lines) from the same start under the same inputs: u, v (m/s) and r (rad/s)."""
-    figure = Figure(figsize=(10, 7))
+    figure = InlineFigure(figsize=(10, 7))
     figure.subplots_adjust(left=0.09, right=0.98, bottom=0.08, top=0.92, hspace=0.15)
     axes = figure.subplots(3, 1, sharex=True)
     every = max(1, len(t) // 400)
@@ -203,7 +215,7 @@ def plot_resimulation(t: np.ndarray, logged: np.ndarray, simulated: np.ndarray,
 @lean_ticks
 def plot_comparison(runs: list[Trajectory]) -> Figure:
     """Overlay of several runs: the paths, and eta and zeta against time."""
-    figure = Figure(figsize=(12, 7))
+    figure = InlineFigure(figsize=(12, 7))
     figure.subplots_adjust(left=0.06, right=0.98, bottom=0.08, top=0.93, wspace=0.35,
                            hspace=0.3)
     grid = figure.add_gridspec(2, 4)
@@ -241,7 +253,7 @@ def plot_inputs(trajectory: Trajectory) -> Figure:
               for prefix, label, unit in WHEEL_PANELS]
     panels = [panel for panel in panels if panel[2]]
     rows = 1 + len(panels)
-    figure = Figure(figsize=(10, 3.2 * rows + 0.6))
+    figure = InlineFigure(figsize=(10, 3.2 * rows + 0.6))
     figure.subplots_adjust(left=0.08, right=0.98, bottom=0.12 if rows == 1 else 0.08,
                            top=0.88 if rows == 1 else 0.92, hspace=0.25)
     axes = np.atleast_1d(figure.subplots(rows, 1, sharex=True))
@@ -277,7 +289,7 @@ def plot_energy(trajectory: Trajectory) -> Figure:
     input's (or the wheels'), viscous friction, and for drives the tyres' and
     the motors' electrical energy and losses.
     """
-    figure = Figure(figsize=(10, 4.5))
+    figure = InlineFigure(figsize=(10, 4.5))
     figure.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.88, wspace=0.25)
     balance, residual = figure.subplots(1, 2)
     energy = trajectory.kinetic_energy
