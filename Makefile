@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 ARGS ?=
 
-.PHONY: demo run test lint bench clean browser
+.PHONY: demo run test lint bench clean browser notebooks
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -39,6 +39,11 @@ browser:
 
 test: $(BIN)/.installed browser
 	$(BIN)/python -m pytest
+
+# The course notebooks (notebooks/) in JupyterLab; installs it into .venv on first use.
+notebooks: $(BIN)/.installed
+	$(BIN)/python -m pip install --quiet -e ".[notebooks]"
+	$(BIN)/jupyter lab notebooks
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests benchmarks

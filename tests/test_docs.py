@@ -17,7 +17,7 @@ import wmrsim
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-DOCS = [README, *sorted((ROOT / "docs").glob("*.md"))]
+DOCS = [README, *sorted((ROOT / "docs").glob("*.md")), ROOT / "notebooks" / "README.md"]
 
 
 def python_blocks(text: str) -> list[str]:
@@ -28,7 +28,7 @@ def bash_blocks(text: str) -> list[str]:
     return re.findall(r"```bash\n(.*?)```", text, flags=re.S)
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: str(p.relative_to(ROOT)))
 def test_every_python_snippet_runs_in_order(doc, tmp_path, monkeypatch):
     """In a fresh folder holding the examples, as in a clone."""
     shutil.copytree(ROOT / "examples", tmp_path / "examples")

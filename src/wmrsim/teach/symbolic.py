@@ -96,7 +96,7 @@ class Derivation:
         >>> model = derive(point_masses=1).model({"m": 10.0, "I_cz": 0.1, "x_bc": 0.0,
         ...     "y_bc": 0.0, "m_1": 2.0, "x_1": 0.1, "y_1": 0.0})
         >>> run = wmrsim.simulate(model, wrench=[0.0, 0.0, 0.1], duration=1.0, dt=0.01)
-        >>> float(run.zeta[-1, 1]) > 0    # the payload ahead of B swings the body's v
+        >>> float(run.zeta[-1, 1]) < 0    # it turns about C, ahead of B: B swings right
         True
         """
         return symbolic_model(self, values, compiled=compiled, footprint=footprint)
