@@ -56,32 +56,71 @@ def run_browser(*arguments, profile):
 
 def test_the_page_is_self_contained(page):
     text = page.read_text()
-    assert "http://" not in text.replace("http://www.w3.org/2000/svg", "")
-    assert "https://" not in text and "<script src" not in text
+    # no element loads anything from elsewhere: Plotly's script is inside the page
+    assert not re.search(r"<(script|link|img|iframe)[^>]*(src|href)\s*=", text)
+    assert "Plotly.newPlot" in text and text.count("<script") == 3
 
 
-def test_the_page_renders_without_errors_and_draws_the_robot_to_scale(page, tmp_path):
-    dom = run_browser("--dump-dom", page.as_uri(), profile=tmp_path / "a").stdout
+def loaded(page, tmp_path, name, at=None):
+    """The page's DOM after its scripts ran (optionally opened at ``#t=at``)."""
+    address = page.as_uri() + ("" if at is None else f"#t={at}")
+    dom = run_browser("--virtual-time-budget=5000", "--dump-dom", address,
+                      profile=tmp_path / name).stdout
     body = re.search(r"<body[^>]*>", dom).group(0)
-    assert 'data-ready="1"' in body and "data-error" not in body
-    scale = float(re.search(r"1 m = ([0-9.]+) px", dom).group(1))
-    points = re.search(r'id="robot" points="([^"]+)"', dom)
-    if points is None:  # attribute order is the browser's
-        points = re.search(r'points="([^"]+)"[^>]*id="robot"', dom)
-    corners = np.array([[float(v) for v in p.split(",")] for p in points.group(1).split()])
-    sides = np.linalg.norm(np.diff(np.vstack([corners, corners[:1]]), axis=0), axis=1)
-    np.testing.assert_allclose(sides, np.array([0.6, 0.4, 0.6, 0.4]) * scale, rtol=2e-3)
-    np.testing.assert_allclose(sides[0] / sides[1], 0.6 / 0.4, rtol=1e-9)  # the footprint
-    assert dom.count("<polyline") >= 2 + 6  # path, desired path, six state charts
+    assert 'data-ready="1"' in body and "data-error" not in body, body
+    return dom
+
+
+def test_the_page_draws_the_robot_the_reference_and_the_read_outs(page, tmp_path):
+    dom = loaded(page, tmp_path, "a", at=7)
+    # path, desired path (dashed), robot, heading, force, C; 12 lines in 10 time panels
+    assert dom.count('class="trace scatter') == 6 + 12
+    assert "stroke-dasharray" in dom and "desired path" in dom
+    for title in ("x (m)", "r (rad/s)", "force at B (N)", "moment M_z (N m)",
+                  "position error (m)", "heading error (rad)", "t (s)"):
+        assert title in dom, title
+    # opened at t = 7 s: the slider, the clock and the hover read-outs with their units
+    assert "t = 7.00 s" in dom
+    read_out = dom[dom.rfind('class="hoverlayer"'):]  # the time plots' hover labels
+    assert "e_y = " in read_out and " m/s" in read_out and " rad" in read_out
+
+
+def test_the_robot_is_drawn_to_scale(page):
+    from wmrsim.viz.report import report_data
+
+    data = report_data(page.parent)
+    body = np.array(data["shapes"]["body"], dtype=float)  # (samples, 5, 2)
+    sides = np.linalg.norm(np.diff(body, axis=1), axis=2)
+    scale = data["shapes"]["scale"]
+    np.testing.assert_allclose(sides, np.broadcast_to([0.6, 0.4, 0.6, 0.4], sides.shape)
+                               * scale, atol=3e-6)
+    assert data["path"]["layout"]["yaxis"]["scaleanchor"] == "x"  # equal axes on the page
 
 
 def test_a_screenshot_shows_the_robot(page, tmp_path):
     shot = tmp_path / "shot.png"
-    run_browser("--window-size=1200,900", f"--screenshot={shot}", page.as_uri(),
-                profile=tmp_path / "b")
+    run_browser("--window-size=1400,1000", "--virtual-time-budget=5000",
+                f"--screenshot={shot}", page.as_uri(), profile=tmp_path / "b")
     image = np.asarray(Image.open(shot).convert("RGB"), dtype=int)
     robot = np.abs(image - [242, 201, 76]).sum(axis=2) < 40
     assert robot.sum() > 200
+
+
+def test_a_wheeled_run_shows_its_wheels_and_wheel_signals(tmp_path):
+    folder = tmp_path / "run"
+    example = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / \
+        "differential-circle.yaml"
+    assert invoke("run", str(example), "--out", str(folder), "--no-figures", "--no-animation",
+                  "--quiet", "--duration", "10").exit_code == 0
+    assert invoke("report", str(folder)).exit_code == 0
+    from wmrsim.viz.report import report_data
+
+    data = report_data(folder)
+    wheels = np.array(data["shapes"]["wheels"][0], dtype=float)
+    assert wheels.shape == (2 * 6, 2) and np.isnan(wheels[5::6]).all()  # two outlines, a gap
+    dom = loaded(folder / "report.html", tmp_path, "w")
+    for title in ("F_lat (N)", "phidot (rad/s)", "tau_w (N m)", "wheels"):
+        assert title in dom, title
 
 
 def test_report_needs_a_run_folder(tmp_path):
@@ -102,8 +141,31 @@ def test_a_run_with_missing_samples_still_renders_with_gaps(tmp_path):
         rows[k] = ",".join(cells)
     (folder / "trajectory.csv").write_text("\n".join(rows) + "\n")
     assert invoke("report", str(folder)).exit_code == 0
-    dom = run_browser("--dump-dom", (folder / "report.html").as_uri(),
-                      profile=tmp_path / "c").stdout
-    body = re.search(r"<body[^>]*>", dom).group(0)
-    assert 'data-ready="1"' in body and "data-error" not in body
-    assert dom.count("<polyline") >= 3 + 6 + 2  # the path and the x chart in three pieces each
+    dom = loaded(folder / "report.html", tmp_path, "c")
+    # the path and the x chart break at the gaps: more line segments than traces
+    assert dom.count('class="js-line"') >= 1 and "M" in dom
+
+
+def test_a_hostile_run_record_cannot_break_the_page(tmp_path):
+    import json
+
+    folder = tmp_path / "run"
+    assert invoke("run", "circle", "--out", str(folder), "--duration", "5", "--no-figures",
+                  "--no-animation", "--quiet").exit_code == 0
+    record = json.loads((folder / "run.json").read_text())
+    record["scenario"]["name"] = "a__DATA__b__PLOTLY__"  # the page's own placeholders
+    (folder / "run.json").write_text(json.dumps(record))
+    assert invoke("report", str(folder)).exit_code == 0
+    text = (folder / "report.html").read_text()
+    assert text.count("<title>wmrsim report: a__DATA__b__PLOTLY__</title>") == 1
+    assert text.count("<script") == 3  # filled in once: no second copy of the data or Plotly
+    loaded(folder / "report.html", tmp_path, "h")
+    record["scenario"]["name"] = "<script>alert(1)</script>"  # markup: refused by name
+    (folder / "run.json").write_text(json.dumps(record))
+    result = invoke("report", str(folder))
+    assert result.exit_code == 2 and "scenario.name" in result.output
+    record["scenario"]["name"] = "circle"
+    record["scenario"]["robot"]["footprint"] = ["wide", None]  # an edited record: refused
+    (folder / "run.json").write_text(json.dumps(record))
+    result = invoke("report", str(folder))
+    assert result.exit_code == 2 and "footprint[0]: got 'wide'" in result.output

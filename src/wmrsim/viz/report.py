@@ -1,17 +1,29 @@
 """A self-contained interactive report of a run: one HTML file that works offline.
 
 ``wmrsim report RUN_DIR`` reads the run's ``run.json`` and ``trajectory.csv``
-(and ``tracking.csv`` when present) and writes ``report.html``: the path with
-the robot's outline moved by a time slider and a play button, the desired path
-of a tracking run, six state plots linked to the slider, and the run's
-parameters. Everything — data, styles, script — is inside the file: no CDN,
-no network.
+(and ``tracking.csv`` when present) and writes ``report.html``. The charts are
+Plotly's, its script embedded, so the page needs no network:
+
+- the path of B with the robot drawn as the animation draws it — footprint,
+  wheels, heading, centre of mass and the force at B — moved by a time slider
+  and a play button, and the desired path of a tracking run;
+- time plots with axes and units, hover read-outs and zoom: the pose and body
+  velocity, the wrench at B, the wheel signals a wheeled run carries (torques,
+  spin rates, lateral forces, motor currents and voltages, ...) and a tracking
+  run's errors; a cursor on each follows the slider, hovering a plot moves the
+  robot to that time, and zooming the time axis narrows the slider to the window;
+- the run's parameters.
+
+``report.html#t=12.5`` opens the page at t = 12.5 s with the read-outs shown.
+The robot's outlines come from :mod:`wmrsim.viz.drawing`, computed here for
+each embedded sample, so the page only picks them.
 """
 
 from __future__ import annotations
 
 import html
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -31,17 +43,91 @@ from wmrsim.io.formats import (
     read_table,
     read_trajectory,
 )
+from wmrsim.sim.trajectory import Trajectory
+from wmrsim.viz import drawing
 
 #: Most samples embedded in the page; longer runs are thinned evenly.
 MAX_SAMPLES = 2000
+#: Decimals kept of the embedded numbers (m, s, SI): 10 um, and a smaller page.
+DECIMALS = 6
+#: The wheel signals' units, by the name before the wheel's number (``tau_w_1``: ``tau_w``).
+SIGNAL_UNITS = {"tau_w": "N m", "phidot": "rad/s", "F_lat": "N", "F_long": "N",
+                "voltage": "V", "current": "A", "duty": "1", "setpoint": "rad/s",
+                "power": "W", "energy": "J", "drift": "m/s", "slip": "1"}
+#: Most wheel-signal panels drawn (in the order the run carries them).
+MAX_SIGNAL_PANELS = 8
+#: Each time panel's height, px.
+PANEL_HEIGHT = 190
 
 
 def _thin(count: int) -> np.ndarray:
     return np.unique(np.linspace(0, count - 1, min(count, MAX_SAMPLES)).round().astype(int))
 
 
+def _numbers(values: Any) -> Any:
+    """Rows for JSON, rounded; a non-finite value as null (the charts draw a gap there)."""
+    values = np.round(np.asarray(values, dtype=float), DECIMALS)
+    return np.where(np.isfinite(values), values, None).tolist()
+
+
+def _layout_of(record: RunRecord) -> Any:
+    """The run's wheel layout from its scenario, or None (no wheels, or unreadable)."""
+    if record.scenario.get("wheels") is None:
+        return None
+    from wmrsim.io.scenario import parse_scenario, wheels_of
+
+    try:
+        found = wheels_of(parse_scenario(record.scenario, source="run.json scenario"))
+    except ConfigError:  # an edited run.json: the page goes without the wheels
+        return None
+    return None if found is None else found[0]
+
+
+def robot_shapes(trajectory: Trajectory, footprint: tuple[float, float],
+                 com: tuple[float, float], wheels: np.ndarray | None) -> dict[str, Any]:
+    """The robot's outlines at each sample, in the inertial frame (m): the footprint, the
+    wheels, the heading line, the centre of mass and the force arrow at B (its length
+    ``force_scale`` m per N), magnified by ``scale`` on a long path as the figures do."""
+    eta = np.where(np.isfinite(trajectory.eta), trajectory.eta, 0.0)
+    scale = drawing.drawing_scale(footprint, eta)
+    size = tuple(scale * np.asarray(footprint, dtype=float))
+    body = drawing.footprint_corners(size, eta)
+    c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
+    reach = 0.6 * size[0]
+    heading = np.stack([eta[:, :2], eta[:, :2] + reach * np.column_stack([c, s])], axis=1)
+    x_c, y_c = scale * np.asarray(com, dtype=float)
+    centre = eta[:, :2] + np.column_stack([c * x_c - s * y_c, s * x_c + c * y_c])
+    force = np.column_stack([c * trajectory.tau[:, 0] - s * trajectory.tau[:, 1],
+                             s * trajectory.tau[:, 0] + c * trajectory.tau[:, 1]])
+    peak = float(np.nanmax(np.hypot(force[:, 0], force[:, 1]), initial=0.0))
+    force_scale = 0.8 * size[0] / peak if peak > 0 else 0.0
+    arrow = np.stack([eta[:, :2], eta[:, :2] + force_scale * force], axis=1)
+    shapes: dict[str, Any] = {"body": _numbers(body), "heading": _numbers(heading),
+                              "com": _numbers(centre), "force": _numbers(arrow),
+                              "scale": scale, "force_scale": force_scale, "wheels": None}
+    if wheels is not None and len(wheels):
+        outlines = np.array([drawing.wheel_outlines(wheels, pose, scale) for pose in eta])
+        gaps = np.full((len(eta), len(wheels), 1, 2), np.nan)  # a break between wheels
+        shapes["wheels"] = _numbers(np.concatenate([outlines, gaps], axis=2).reshape(
+            len(eta), -1, 2))
+    return shapes
+
+
+def signal_panels(trajectory: Trajectory) -> list[tuple[str, str, list[str]]]:
+    """The wheel signals a run carries, grouped by name (``tau_w_1``, ``tau_w_2``: one
+    panel), with their units: ``(group, unit, columns)``."""
+    groups: dict[str, list[str]] = {}
+    for key in trajectory.extra:
+        group = re.sub(r"_\d+$", "", key)
+        groups.setdefault(group, []).append(key)
+    return [(group, SIGNAL_UNITS.get(group.split("_")[0] if group not in SIGNAL_UNITS
+                                     else group, ""), keys)
+            for group, keys in list(groups.items())[:MAX_SIGNAL_PANELS]]
+
+
 def report_data(run_dir: str | Path) -> dict[str, Any]:
-    """The data the page embeds: samples, footprint, desired path and parameters."""
+    """What the page embeds: the samples, the robot's outlines, the panels, the desired
+    path, the parameters and the Plotly figures."""
     folder = Path(run_dir)
     expected = f"a folder written by 'wmrsim run' ({RUN_RECORD} and {TRAJECTORY_CSV})"
     if path_kind(folder / RUN_RECORD, "run", expected) != "file" \
@@ -49,29 +135,31 @@ def report_data(run_dir: str | Path) -> dict[str, Any]:
         raise ConfigError("run", str(folder), f"a folder written by 'wmrsim run' ({RUN_RECORD} "
                           f"and {TRAJECTORY_CSV})")
     record = RunRecord.read(folder)
-    trajectory = read_trajectory(folder / TRAJECTORY_CSV)
-    keep = _thin(len(trajectory))
-    robot = record.scenario.get("robot", {})
-    data: dict[str, Any] = {
-        "name": record.name or folder.name,
-        "t": trajectory.t[keep].tolist(),
-        "eta": _json_numbers(trajectory.eta[keep]),
-        "zeta": _json_numbers(trajectory.zeta[keep]),
-        "footprint": robot.get("footprint", [0.6, 0.4]),
-        "com": robot.get("com", [0.0, 0.0]),
-        "desired": None,
-        "parameters": _parameters(record),
-    }
+    full = read_trajectory(folder / TRAJECTORY_CSV)
+    keep = _thin(len(full))
+    trajectory = Trajectory(full.t[keep], full.eta[keep], full.zeta[keep], full.zeta_dot[keep],
+                            full.tau[keep], extra={k: v[keep] for k, v in full.extra.items()})
+    robot = record.scenario.get("robot", {})  # validated when the record was read
+    footprint = tuple(robot.get("footprint", (0.6, 0.4)))
+    com = tuple(robot.get("com", (0.0, 0.0)))
+    layout = _layout_of(record)
+    desired = errors = None
     tracking = folder / "tracking.csv"
     if tracking.is_file():
         _, table = read_table(tracking, TRACKING_COLUMNS, what="tracking table")
-        data["desired"] = _json_numbers(table[_thin(table.shape[0]), 1:3])
-    return data
-
-
-def _json_numbers(values: np.ndarray) -> list[Any]:
-    """Rows as lists for JSON, a non-finite value as null (the page draws a gap there)."""
-    return np.where(np.isfinite(values), values, None).tolist()
+        rows = _thin(table.shape[0])
+        desired, errors = table[rows, 1:3], (table[rows, 0], table[rows, 4:7])
+    shapes = robot_shapes(trajectory, footprint, com,
+                          None if layout is None else layout.geometry())
+    name = record.name or folder.name
+    return {
+        "name": name,
+        "t": _numbers(trajectory.t),
+        "shapes": shapes,
+        "parameters": _parameters(record),
+        "path": _path_figure(trajectory, desired, shapes, layout is not None),
+        "time": _time_figure(trajectory, errors),
+    }
 
 
 def _parameters(record: RunRecord) -> list[list[str]]:
@@ -82,6 +170,7 @@ def _parameters(record: RunRecord) -> list[list[str]]:
         ["yaw inertia about C", f"{robot.get('inertia')} kg m^2"],
         ["centre of mass (x_bc, y_bc)", f"{robot.get('com')} m"],
         ["viscous friction", f"{scenario.get('friction', {}).get('viscous')} N s/m"],
+        ["wheels", str((scenario.get("wheels") or {}).get("layout", "none"))],
         ["method", str(record.method)],
         ["dt", f"{simulation.get('dt')} s"],
         ["duration", f"{simulation.get('duration')} s"],
@@ -91,143 +180,207 @@ def _parameters(record: RunRecord) -> list[list[str]]:
     return [[html.escape(a), html.escape(b)] for a, b in rows]
 
 
+#: Plotly's colours for x/u, y/v, psi/r (and the first three lines of every panel).
+LINE_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
+
+
+def _path_figure(trajectory: Trajectory, desired: np.ndarray | None, shapes: dict[str, Any],
+                 wheeled: bool) -> dict[str, Any]:
+    """The x-y chart: the path, the desired path, and the robot's traces at the middle
+    sample (the page moves them); returns the figure as Plotly JSON."""
+    import plotly.graph_objects as go
+
+    middle = (len(trajectory) - 1) // 2
+    note = drawing.scale_note(shapes["scale"])
+    figure = go.Figure()
+    custom = np.column_stack([trajectory.t, trajectory.eta[:, 2]])
+    figure.add_trace(go.Scatter(
+        x=_numbers(trajectory.eta[:, 0]), y=_numbers(trajectory.eta[:, 1]), mode="lines",
+        name="path of B", line={"color": LINE_COLOURS[0], "width": 1.5},
+        customdata=_numbers(custom),
+        hovertemplate="t = %{customdata[0]:.3f} s<br>x = %{x:.4f} m<br>y = %{y:.4f} m<br>"
+                      "psi = %{customdata[1]:.4f} rad<extra></extra>"))
+    if desired is not None:
+        figure.add_trace(go.Scatter(
+            x=_numbers(desired[:, 0]), y=_numbers(desired[:, 1]), mode="lines",
+            name="desired path", line={"color": "#555", "width": 1.5, "dash": "dash"},
+            hovertemplate="desired<br>x = %{x:.4f} m<br>y = %{y:.4f} m<extra></extra>"))
+    body = np.array(shapes["body"][middle], dtype=float)
+    drawn = "" if shapes["scale"] == 1.0 else f" (drawn x{shapes['scale']:g})"
+    figure.add_trace(go.Scatter(x=body[:, 0], y=body[:, 1], mode="lines", fill="toself",
+                                fillcolor=drawing.BODY_COLOUR, line={"color": drawing.EDGE_COLOUR},
+                                name=f"robot{drawn}", hoverinfo="skip", meta="robot"))
+    if wheeled and shapes["wheels"] is not None:
+        wheels = np.array(shapes["wheels"][middle], dtype=float)
+        figure.add_trace(go.Scatter(x=wheels[:, 0], y=wheels[:, 1], mode="lines",
+                                    fill="toself", fillcolor="#333", line={"color": "#111"},
+                                    name="wheels", hoverinfo="skip", meta="wheels"))
+    heading = np.array(shapes["heading"][middle], dtype=float)
+    figure.add_trace(go.Scatter(x=heading[:, 0], y=heading[:, 1], mode="lines",
+                                line={"color": "#d62728", "width": 2}, name="heading (body x)",
+                                hoverinfo="skip", meta="heading"))
+    force = np.array(shapes["force"][middle], dtype=float)
+    figure.add_trace(go.Scatter(
+        x=force[:, 0], y=force[:, 1], mode="lines+markers", meta="force",
+        marker={"symbol": "arrow", "angleref": "previous", "size": [0, 12],
+                "color": "#9467bd"}, line={"color": "#9467bd", "width": 2},
+        name=f"force at B ({shapes['force_scale']:.3g} m per N)", hoverinfo="skip"))
+    centre = shapes["com"][middle]
+    figure.add_trace(go.Scatter(x=[centre[0]], y=[centre[1]], mode="markers", meta="com",
+                                marker={"color": "black", "size": 7}, name="centre of mass C",
+                                hoverinfo="skip"))
+    figure.update_layout(
+        title=f"path{note}", height=560, margin={"l": 60, "r": 20, "t": 50, "b": 50},
+        xaxis={"title": {"text": "x (m)"}, "constrain": "domain"},
+        yaxis={"title": {"text": "y (m)"}, "scaleanchor": "x", "scaleratio": 1},
+        legend={"orientation": "h", "y": -0.15}, hovermode="closest", template="plotly_white")
+    return json.loads(figure.to_json())
+
+
+def _time_figure(trajectory: Trajectory, errors: tuple[np.ndarray, np.ndarray] | None
+                 ) -> dict[str, Any]:
+    """The time plots (two columns, one shared time axis) with a cursor shape on each."""
+    from plotly.subplots import make_subplots
+
+    t = trajectory.t
+    panels: list[tuple[str, list[tuple[str, np.ndarray, np.ndarray]]]] = []
+    states = (("x", "m", trajectory.eta[:, 0]), ("u", "m/s", trajectory.zeta[:, 0]),
+              ("y", "m", trajectory.eta[:, 1]), ("v", "m/s", trajectory.zeta[:, 1]),
+              ("psi", "rad", trajectory.eta[:, 2]), ("r", "rad/s", trajectory.zeta[:, 2]))
+    panels += [(f"{name} ({unit})", [(name, t, values)]) for name, unit, values in states]
+    panels.append(("force at B (N)", [("F_x", t, trajectory.tau[:, 0]),
+                                      ("F_y", t, trajectory.tau[:, 1])]))
+    panels.append(("moment M_z (N m)", [("M_z", t, trajectory.tau[:, 2])]))
+    for group, unit, keys in signal_panels(trajectory):
+        label = f"{group} ({unit})" if unit else group
+        panels.append((label, [(key, t, trajectory.extra[key]) for key in keys]))
+    if errors is not None:
+        times, values = errors
+        panels.append(("position error (m)", [("e_x", times, values[:, 0]),
+                                              ("e_y", times, values[:, 1])]))
+        panels.append(("heading error (rad)", [("e_psi", times, values[:, 2])]))
+    rows = (len(panels) + 1) // 2
+    figure = make_subplots(rows=rows, cols=2, shared_xaxes="all", vertical_spacing=0.25 / rows,
+                           horizontal_spacing=0.12, subplot_titles=[p[0] for p in panels])
+    for k, (title, lines) in enumerate(panels):
+        row, col = k // 2 + 1, k % 2 + 1
+        unit = title[title.rfind("(") + 1:-1] if title.endswith(")") else ""
+        for j, (name, times, values) in enumerate(lines):
+            figure.add_trace({"type": "scatter", "x": _numbers(times), "y": _numbers(values),
+                              "mode": "lines", "name": name, "showlegend": False,
+                              "line": {"color": LINE_COLOURS[j % len(LINE_COLOURS)],
+                                       "width": 1.4},
+                              "hovertemplate": f"{name} = %{{y:.5g}} {unit}<extra></extra>"},
+                             row=row, col=col)
+        figure.add_vline(x=float(t[(len(t) - 1) // 2]), line={"color": "#d62728", "width": 1},
+                         row=row, col=col)
+    for col in (1, 2):  # the time axis named under each column's last panel
+        last = (len(panels) - col) // 2 + 1
+        figure.update_xaxes(title_text="t (s)", row=last, col=col)
+    figure.update_xaxes(hoverformat=".3f")  # the read-out's time, s
+    figure.update_layout(height=PANEL_HEIGHT * rows + 80, hovermode="x unified",
+                         margin={"l": 50, "r": 20, "t": 40, "b": 40}, template="plotly_white")
+    return json.loads(figure.to_json())
+
+
 _PAGE = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><meta name="generator" content="wmrsim report">
 <title>wmrsim report: __NAME__</title>
 <style>
 body { font-family: sans-serif; margin: 1.2em; color: #222; }
 h1 { font-size: 1.3em; } .row { display: flex; flex-wrap: wrap; gap: 1.5em; }
-svg { background: #fff; border: 1px solid #ccc; }
-.controls { margin: 0.6em 0; } .controls input[type=range] { width: 480px; }
-table { border-collapse: collapse; } td { border-bottom: 1px solid #eee; padding: 2px 8px; }
-.charts { display: grid; grid-template-columns: repeat(3, 250px); gap: 8px; }
-</style></head>
+.controls { margin: 0.6em 0; } .controls input[type=range] { width: 460px; }
+table { border-collapse: collapse; margin-top: 0.5em; }
+td { border-bottom: 1px solid #eee; padding: 2px 8px; }
+#path { width: 560px; } #time { width: 760px; }
+</style>
+<script>__PLOTLY__</script>
+</head>
 <body>
 <h1>wmrsim report: __NAME__</h1>
 <div class="row">
  <div>
-  <svg id="path" width="560" height="480" viewBox="0 0 560 480"></svg>
+  <div id="path"></div>
   <div class="controls">
    <button id="play" type="button">play</button>
    <input id="slider" type="range" min="0" max="0" value="0">
    <span id="clock">t = 0 s</span>
   </div>
- </div>
- <div>
   <table id="parameters"></table>
-  <div class="charts" id="charts"></div>
  </div>
+ <div id="time"></div>
 </div>
 <script id="data" type="application/json">__DATA__</script>
 <script>
 "use strict";
 window.onerror = function (message) { document.body.dataset.error = String(message); };
 const data = JSON.parse(document.getElementById("data").textContent);
-const NS = "http://www.w3.org/2000/svg";
-function el(name, attrs, parent) {
-  const node = document.createElementNS(NS, name);
-  for (const key in attrs) node.setAttribute(key, attrs[key]);
-  if (parent) parent.appendChild(node);
-  return node;
-}
-function known(p) { return p !== null && p[0] !== null && p[1] !== null; }
-function runs(points) {  // the stretches between missing (non-finite) samples: drawn with gaps
-  const out = [[]];
-  for (const p of points) { if (known(p)) out[out.length - 1].push(p); else out.push([]); }
-  return out.filter(run => run.length > 0);
-}
-function bounds(points) {
-  let lo = [Infinity, Infinity], hi = [-Infinity, -Infinity];
-  for (const p of points) if (known(p)) for (let k = 0; k < 2; k++) {
-    lo[k] = Math.min(lo[k], p[k]); hi[k] = Math.max(hi[k], p[k]);
+const n = data.t.length, shapes = data.shapes;
+const pathDiv = document.getElementById("path"), timeDiv = document.getElementById("time");
+const config = { responsive: true, displaylogo: false };
+const moving = {};  // the robot's traces by role, as the page draws them
+data.path.data.forEach((trace, k) => { if (trace.meta) moving[trace.meta] = k; });
+const cursors = data.time.layout.shapes.length;
+const slider = document.getElementById("slider");
+let low = 0, high = n - 1, current = 0;
+slider.max = n - 1;
+function column(points, k) { return points.map(p => p[k]); }
+function draw(i) {
+  current = i;
+  const roles = [], xs = [], ys = [];
+  for (const role of ["robot", "wheels", "heading", "force", "com"]) {
+    if (!(role in moving)) continue;
+    const points = role === "robot" ? shapes.body[i] : role === "com" ? [shapes.com[i]]
+      : shapes[role][i];
+    roles.push(moving[role]); xs.push(column(points, 0)); ys.push(column(points, 1));
   }
-  if (!(lo[0] <= hi[0])) return [[-1, -1], [1, 1]];
-  return [lo, hi];
+  Plotly.restyle(pathDiv, { x: xs, y: ys }, roles);
+  const update = {};
+  for (let k = 0; k < cursors; k++) { update["shapes[" + k + "].x0"] = data.t[i];
+                                      update["shapes[" + k + "].x1"] = data.t[i]; }
+  Plotly.relayout(timeDiv, update);
+  document.getElementById("clock").textContent = "t = " + data.t[i].toFixed(2) + " s";
+  slider.value = i;
 }
-const n = data.t.length;
-const reach = 0.6 * Math.hypot(data.footprint[0], data.footprint[1]);
-const all = data.desired ? data.eta.concat(data.desired) : data.eta;
-let [lo, hi] = bounds(all);
-lo = [lo[0] - reach, lo[1] - reach]; hi = [hi[0] + reach, hi[1] + reach];
-const W = 560, H = 480, pad = 30;
-const scale = Math.min((W - 2 * pad) / (hi[0] - lo[0]), (H - 2 * pad) / (hi[1] - lo[1]));
-const cx = (lo[0] + hi[0]) / 2, cy = (lo[1] + hi[1]) / 2;
-function sx(x) { return W / 2 + (x - cx) * scale; }
-function sy(y) { return H / 2 - (y - cy) * scale; }
-const svg = document.getElementById("path");
-function polyline(points, attrs) {
-  for (const run of runs(points)) {
-    el("polyline", Object.assign({ points: run.map(p => sx(p[0]) + "," + sy(p[1])).join(" "),
-      fill: "none" }, attrs), svg);
-  }
-}
-if (data.desired) polyline(data.desired, { stroke: "#777", "stroke-dasharray": "6 4", "stroke-width": 1.5 });
-polyline(data.eta, { stroke: "#1f77b4", "stroke-width": 1.5 });
-const robot = el("polygon", { fill: "#f2c94c", stroke: "#8a6d00", "stroke-width": 1.5, id: "robot" }, svg);
-const heading = el("line", { stroke: "#d62728", "stroke-width": 2 }, svg);
-const com = el("circle", { r: 3, fill: "#000" }, svg);
-el("text", { x: 8, y: 18, "font-size": 12 }, svg).textContent = "x right, y up (m); " +
-  "1 m = " + scale.toFixed(1) + " px";
-const charts = [];
-const names = ["x (m)", "y (m)", "psi (rad)", "u (m/s)", "v (m/s)", "r (rad/s)"];
-for (let k = 0; k < 6; k++) {
-  const box = el("svg", { width: 250, height: 150, viewBox: "0 0 250 150" });
-  document.getElementById("charts").appendChild(box);
-  const series = data.t.map((t, i) => k < 3 ? data.eta[i][k] : data.zeta[i][k - 3]);
-  const values = series.filter(y => y !== null);
-  let ymin = values.length ? values.reduce((a, b) => Math.min(a, b)) : -1;
-  let ymax = values.length ? values.reduce((a, b) => Math.max(a, b)) : 1;
-  if (ymax - ymin < 1e-12) { ymin -= 1; ymax += 1; }
-  const t0 = data.t[0], t1 = data.t[n - 1] > t0 ? data.t[n - 1] : t0 + 1;
-  const px = t => 35 + (t - t0) / (t1 - t0) * 205, py = y => 130 - (y - ymin) / (ymax - ymin) * 110;
-  for (const run of runs(series.map((y, i) => y === null ? null : [data.t[i], y]))) {
-    el("polyline", { points: run.map(([t, y]) => px(t) + "," + py(y)).join(" "),
-      fill: "none", stroke: "#1f77b4", "stroke-width": 1.2 }, box);
-  }
-  el("text", { x: 35, y: 14, "font-size": 11 }, box).textContent = names[k];
-  el("text", { x: 2, y: 24, "font-size": 9 }, box).textContent = ymax.toPrecision(3);
-  el("text", { x: 2, y: 132, "font-size": 9 }, box).textContent = ymin.toPrecision(3);
-  const cursor = el("line", { y1: 18, y2: 132, stroke: "#d62728", "stroke-width": 1 }, box);
-  charts.push({ cursor, px });
+function nearest(t) {
+  let best = 0;
+  for (let k = 1; k < n; k++) if (Math.abs(data.t[k] - t) < Math.abs(data.t[best] - t)) best = k;
+  return best;
 }
 const table = document.getElementById("parameters");
 for (const [key, value] of data.parameters) {
   const row = table.insertRow(); row.insertCell().innerHTML = key; row.insertCell().innerHTML = value;
 }
-const slider = document.getElementById("slider");
-slider.max = n - 1;
-function draw(i) {
-  document.getElementById("clock").textContent = "t = " + data.t[i].toFixed(2) + " s";
-  const [x, y, psi] = data.eta[i], [l, w] = data.footprint;
-  if (x === null || y === null || psi === null) { robot.setAttribute("points", ""); return; }
-  const c = Math.cos(psi), s = Math.sin(psi);
-  const corners = [[-1, -1], [1, -1], [1, 1], [-1, 1]].map(([a, b]) => {
-    const bx = a * l / 2, by = b * w / 2;
-    return sx(x + c * bx - s * by) + "," + sy(y + s * bx + c * by);
+Promise.all([Plotly.newPlot(pathDiv, data.path.data, data.path.layout, config),
+             Plotly.newPlot(timeDiv, data.time.data, data.time.layout, config)]).then(() => {
+  slider.addEventListener("input", () => draw(Number(slider.value)));
+  timeDiv.on("plotly_hover", event => {  // hovering a time plot moves the robot there
+    if (event.points.length) draw(nearest(event.points[0].x));
   });
-  robot.setAttribute("points", corners.join(" "));
-  heading.setAttribute("x1", sx(x)); heading.setAttribute("y1", sy(y));
-  heading.setAttribute("x2", sx(x + 0.6 * l * c)); heading.setAttribute("y2", sy(y + 0.6 * l * s));
-  com.setAttribute("cx", sx(x + c * data.com[0] - s * data.com[1]));
-  com.setAttribute("cy", sy(y + s * data.com[0] + c * data.com[1]));
-  for (const chart of charts) {
-    const X = chart.px(data.t[i]); chart.cursor.setAttribute("x1", X); chart.cursor.setAttribute("x2", X);
-  }
-  document.getElementById("clock").textContent = "t = " + data.t[i].toFixed(2) + " s";
-}
-slider.addEventListener("input", () => draw(Number(slider.value)));
-let timer = null;
-document.getElementById("play").addEventListener("click", function () {
-  if (timer) { clearInterval(timer); timer = null; this.textContent = "play"; return; }
-  this.textContent = "pause";
-  timer = setInterval(() => {
-    const next = (Number(slider.value) + Math.max(1, Math.round(n / 300))) % n;
-    slider.value = next; draw(next);
-  }, 33);
+  timeDiv.on("plotly_relayout", event => {  // zooming the time axis narrows the slider
+    const a = event["xaxis.range[0]"], b = event["xaxis.range[1]"];
+    if (a !== undefined && b !== undefined) { low = nearest(a); high = nearest(b); }
+    else if (event["xaxis.autorange"]) { low = 0; high = n - 1; }
+    else return;
+    slider.min = low; slider.max = high;
+    if (current < low || current > high) draw(low);
+  });
+  let timer = null;
+  document.getElementById("play").addEventListener("click", function () {
+    if (timer) { clearInterval(timer); timer = null; this.textContent = "play"; return; }
+    this.textContent = "pause";
+    timer = setInterval(() => {
+      const span = high - low + 1, step = Math.max(1, Math.round(span / 300));
+      draw(low + (current - low + step) % span);
+    }, 40);
+  });
+  const hash = /t=([0-9.eE+-]+)/.exec(window.location.hash);  // report.html#t=12.5
+  const start = hash ? nearest(Number(hash[1])) : Math.floor((n - 1) / 2);
+  draw(start);
+  if (hash) Plotly.Fx.hover(timeDiv, { xval: data.t[start] }, data.time.data.map(
+    trace => (trace.xaxis || "x") + (trace.yaxis || "y")));
+  document.body.dataset.ready = "1";
 });
-draw(Math.floor((n - 1) / 2));
-slider.value = Math.floor((n - 1) / 2);
-document.body.dataset.ready = "1";
 </script>
 </body></html>
 """
@@ -284,10 +437,15 @@ def write_report(run_dir: str | Path, path: str | Path | None = None) -> Path:
 
     A report written into the run folder joins the outputs its ``run.json`` lists.
     """
+    from plotly.offline import get_plotlyjs
+
     data = report_data(run_dir)
     target = report_path(run_dir, path)
-    payload = json.dumps(data, allow_nan=False).replace("</", "<\\/")  # no early </script>
-    page = _PAGE.replace("__NAME__", html.escape(str(data["name"]))).replace("__DATA__", payload)
+    pieces = {"NAME": html.escape(str(data["name"])),
+              "DATA": json.dumps(data, allow_nan=False).replace("</", "<\\/"),  # no </script>
+              "PLOTLY": get_plotlyjs().replace("</script", "<\\/script")}
+    # one pass: a name or a number that reads __DATA__ is not filled in again
+    page = re.sub(r"__(NAME|DATA|PLOTLY)__", lambda match: pieces[match.group(1)], _PAGE)
     existed = target.exists()
     with atomic_write(target) as stream:
         stream.write(page)
