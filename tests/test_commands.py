@@ -181,14 +181,19 @@ def test_ctrl_c_ends_a_run_with_130_and_removes_its_staging_folder(tmp_path):
                               str(folder), "--quiet", "--format", "mp4", "--max-frames", "20000",
                               "--fps", "120", "--speed", "0.01"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not list(tmp_path.glob(".circle.staging-*/run.json")):
-        if list(tmp_path.glob(".circle.staging-*/trajectory.csv")):
-            break
-        time.sleep(0.05)
-    time.sleep(0.5)
-    child.send_signal(signal.SIGINT)
-    _, stderr = child.communicate(timeout=60)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline \
+                and not list(tmp_path.glob(".circle.staging-*/run.json")):
+            if list(tmp_path.glob(".circle.staging-*/trajectory.csv")):
+                break
+            time.sleep(0.05)
+        time.sleep(0.5)
+        child.send_signal(signal.SIGINT)
+        _, stderr = child.communicate(timeout=60)
+    finally:  # a child that did not stop must not run on after the test
+        child.kill()
+        child.wait()
     assert child.returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr
     assert not folder.exists() and not list(tmp_path.glob(".circle.*"))
 
@@ -223,11 +228,15 @@ def test_ctrl_c_stops_a_compiled_kernel_within_a_second(kind):
 
     child = subprocess.Popen([sys.executable, "-c", _LONG_KERNEL, kind], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "go"
-    time.sleep(1.0)
-    sent = time.monotonic()
-    child.send_signal(signal.SIGINT)
-    out, err = child.communicate(timeout=60)
+    try:
+        assert child.stdout.readline().strip() == "go"
+        time.sleep(1.0)
+        sent = time.monotonic()
+        child.send_signal(signal.SIGINT)
+        out, err = child.communicate(timeout=60)
+    finally:  # a child that did not stop must not run on (1e9 steps) after the test
+        child.kill()
+        child.wait()
     assert child.returncode == 7, err
     assert out.strip() == "stopped"
     assert time.monotonic() - sent < 5.0

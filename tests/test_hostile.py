@@ -649,7 +649,9 @@ def test_a_report_of_a_run_with_nan_embeds_valid_json(folders):
     page = (folders / "damaged-nan" / "report.html").read_text()
     data = page.split('<script id="data" type="application/json">')[1].split("</script>")[0]
     payload = json.loads(data.replace("<\\/", "</"))
-    assert None in sum(payload["eta"], [])  # the NaN, as null
+    lines = [trace for figure in ("path", "time") for trace in payload[figure]["data"]
+             if isinstance(trace.get("y"), list)]
+    assert any(None in trace["x"] + trace["y"] for trace in lines)  # the NaN, as null
 
 
 #: (id, call, words of the ConfigError)

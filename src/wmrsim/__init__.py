@@ -60,6 +60,8 @@ _PUBLIC: dict[str, str] = {
                      "Waypoints"), "wmrsim.control.references"),
     **dict.fromkeys(("body_pd", "computed_torque", "required_wrench", "saturate",
                      "tracking_error"), "wmrsim.control"),
+    **dict.fromkeys(("Linearization", "linearize", "linearize_along"),
+                    "wmrsim.control.linearize"),
     "simulate_scenario": "wmrsim.io.scenario",
     "sweep": "wmrsim.studies.run",
     "load_sweep": "wmrsim.studies.spec",
@@ -91,6 +93,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # the same names for type checkers and editors
     from wmrsim.control import body_pd, computed_torque, required_wrench, saturate, tracking_error
+    from wmrsim.control.linearize import Linearization, linearize, linearize_along
     from wmrsim.control.references import (
         Circle,
         FigureEight,

@@ -242,10 +242,11 @@ EXERCISES: dict[str, Exercise] = {exercise.key: exercise for exercise in (
              "uncancelled, and the reference keeps accelerating.",
              "the error stays bounded but does not vanish", kind="yes/no"),
     Exercise("5.1", "A differential drive with half-track 0.2 m and wheels of radius 0.1 m "
-             "gets wheel torques 0.3 N m (right) and 0.5 N m (left). What yaw moment M_z "
-             "does the body feel?", _differential_moment,
-             "tau = H^T tau_w; the yaw row of H is -+b / r_w.",
-             "M_z = b (tau_L - tau_R) / r_w", unit="N m"),
+             "gets wheel torques 0.3 N m on the left wheel and 0.5 N m on the right. What "
+             "yaw moment M_z does the body feel?", _differential_moment,
+             "tau = H^T tau_w; wheel 1 is the left one, and the yaw column of H is "
+             "(-b / r_w, +b / r_w).", "M_z = b (tau_R - tau_L) / r_w: the right wheel "
+             "pushing harder turns the robot left", unit="N m"),
     Exercise("5.2", "What is the rank of H for a differential drive?", _differential_rank,
              "How many independent body velocities can two wheels on one axle produce?",
              "two wheels on one axle cannot push sideways: v is not theirs",
