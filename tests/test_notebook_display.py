@@ -77,3 +77,47 @@ def test_a_run_shows_its_summary_and_path_escaped(run):
     assert f"{final[0]:.4g} m" in page and "energy balance residual" in page
     assert "data:image/png;base64" in page
     assert repr(run).startswith("<Trajectory '<script>") and "301 rows" in repr(run)
+
+
+def lost_rows(rows=10, lost=3):
+    """A trajectory whose rows from ``lost`` on are NaN, like a failed run's."""
+    from wmrsim.sim.trajectory import Trajectory
+
+    t = np.linspace(0.0, 1.0, rows)
+    state = np.zeros((rows, 3))
+    state[:, 0] = t
+    state[lost:] = np.nan
+    return Trajectory(t, state, state, state, state)
+
+
+def test_a_failed_run_s_lost_rows_are_drawn_as_gaps(tmp_path):
+    from wmrsim.viz.drawing import drawing_scale
+
+    broken = lost_rows()
+    assert drawing_scale((0.6, 0.4), broken.eta) == 1.0
+    for suffix in ("gif", "mp4"):
+        assert wmrsim.animate(broken, max_frames=5, save=tmp_path / f"x.{suffix}").frame_count
+    assert "data:image/png" in broken._repr_html_()
+    nothing = lost_rows(lost=0)
+    assert "no path plot" in nothing._repr_html_()
+    wmrsim.animate(nothing, max_frames=3, save=tmp_path / "y.gif")
+
+
+def test_an_empty_run_still_shows_its_table():
+    from wmrsim.sim.trajectory import Trajectory
+
+    empty = np.zeros((0, 3))
+    page = Trajectory(np.zeros(0), empty, empty, empty, empty)._repr_html_()
+    assert "stored rows" in page and "<img" not in page
+
+
+def test_an_animation_is_never_written_over_a_folder_or_under_a_file(run, tmp_path):
+    (tmp_path / "v.mp4").mkdir()
+    (tmp_path / "file").write_text("x")
+    for target, words in ((tmp_path / "v.mp4", "folder"), (tmp_path / "file" / "x.gif",
+                          "is a file"), (tmp_path / "file" / "x.mp4", "is a file"),
+                          (5, "ending in .gif")):
+        with pytest.raises(ConfigError, match=words):
+            wmrsim.animate(run, max_frames=3, save=target)
+    assert list((tmp_path / "v.mp4").iterdir()) == [] and not list(tmp_path.glob(".*partial*"))
+    assert wmrsim.animate(run, max_frames=np.int64(4)).frame_count == 4

@@ -169,3 +169,20 @@ def test_a_hostile_run_record_cannot_break_the_page(tmp_path):
     (folder / "run.json").write_text(json.dumps(record))
     result = invoke("report", str(folder))
     assert result.exit_code == 2 and "footprint[0]: got 'wide'" in result.output
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # no overflow on the way, either
+def test_a_path_too_large_for_floating_point_still_gives_a_page(tmp_path):
+    folder = tmp_path / "run"
+    assert invoke("run", "circle", "--out", str(folder), "--duration", "5", "--no-figures",
+                  "--no-animation", "--quiet").exit_code == 0
+    rows = (folder / "trajectory.csv").read_text().splitlines()
+    for k, value in ((1, "-1e308"), (2, "1e308")):
+        cells = rows[k].split(",")
+        cells[1] = value
+        rows[k] = ",".join(cells)
+    (folder / "trajectory.csv").write_text("\n".join(rows) + "\n")
+    assert invoke("report", str(folder)).exit_code == 0
+    from wmrsim.viz.report import report_data
+
+    assert report_data(folder)["shapes"]["scale"] == 1.0

@@ -262,3 +262,62 @@ def test_wmrsim_derive_writes_an_extended_derivation(tmp_path):
     assert "J_{1}" in text and "m_{1}" in text and "b_{u}" in text and "axle equation" in text
     assert invoke("derive", "--point-masses", "99", "--out", out).exit_code == 2
     assert invoke("derive", "--wheels", "tricycle", "--out", out).exit_code == 2
+
+
+def test_wmrsim_derive_never_replaces_a_file_it_did_not_write(tmp_path):
+    from tests.conftest import invoke
+
+    foreign = tmp_path / "notes.md"
+    foreign.write_text("my own notes\n")
+    result = invoke("derive", "--method", "newton-euler", "--out", foreign)
+    assert result.exit_code == 2 and "someone else's" in result.output
+    assert foreign.read_text() == "my own notes\n"
+    ours = tmp_path / "derivation.md"
+    for _ in range(2):  # a derivation it wrote is replaced
+        assert invoke("derive", "--method", "newton-euler", "--out", ours).exit_code == 0
+    csv = tmp_path / "trajectory.csv"
+    csv.write_text("t,x\n0,0\n")
+    assert invoke("derive", "--out", csv).exit_code == 2 and csv.read_text() == "t,x\n0,0\n"
+    assert invoke("derive", "--format", "latex", "--out", tmp_path / "d.md").exit_code == 2
+    result = invoke("derive", "--method", "newton-euler", "--out", foreign / "x.md")
+    assert result.exit_code == 2 and "--out" in result.output and "is a file" in result.output
+    result = invoke("derive", "--method", "newton-euler", "--wheels", "nope", "--out", ours)
+    assert result.exit_code == 2 and "--wheels" in result.output
+
+
+def test_preset_wheels_come_out_exact():
+    omni = derive("newton-euler", wheels="omni-3")
+    assert omni.D[0, 1] == 100 * sp.sqrt(3) * (omni.symbols["J_2"] - omni.symbols["J_3"])
+    assert not omni.D[1, 1].has(sp.Float) and omni.D[0, 0].coeff(omni.symbols["J_1"]) == 0
+    with pytest.raises(ConfigError, match="wheels"):
+        derive(wheels=sp.Matrix([[sp.nan, 0, 0]]))
+
+
+def test_model_values_are_checked_by_name(extended):
+    derivation = extended["newton-euler", "payload"]
+    values = BODY | PAYLOAD | {"b_u": 0.7, "b_v": 3.0, "b_r": 0.2}
+    with pytest.raises(ConfigError, match=r"values\['m_1'\].*positive"):
+        derivation.model(values | {"m_1": -0.5})
+    with pytest.raises(ConfigError, match=r"values\['b_v'\]"):
+        derivation.model(values | {"b_v": -1e-3})
+    with pytest.raises(ConfigError, match=r"values\['x_1'\]"):
+        derivation.model(values | {"x_1": 10 ** 400})
+    with pytest.raises(ConfigError, match="unknown zz"):
+        derivation.model(values | {"zz": 1.0})
+    assert derivation.model(values | {"m_1": np.float32(2.5)}).parameters["m_1"] == 2.5
+
+
+def test_custom_mass_matrices_that_misbehave_are_refused_by_name():
+    zero = lambda p, e, z: np.zeros(3)  # noqa: E731
+    with pytest.raises(ConfigError, match="mass_matrix.*ZeroDivisionError"):
+        wmrsim.simulate(wmrsim.CustomModel(lambda p: 1 / 0, zero))
+    with pytest.raises(ConfigError, match="mass_matrix.*TypeError"):
+        wmrsim.simulate(wmrsim.CustomModel(lambda: np.eye(3), zero))
+    with pytest.raises(ConfigError, match="mass_matrix"):
+        wmrsim.simulate(wmrsim.CustomModel(np.eye(3) * 1e308, zero))
+    with pytest.raises(ConfigError, match="ill-conditioned"):
+        wmrsim.simulate(wmrsim.CustomModel(np.diag([1e10, 1.0, 1e-3]), zero))
+    with pytest.raises(ConfigError, match=r"parameters\['a'\]"):
+        wmrsim.CustomModel(np.eye(3), zero, {"a": 10 ** 400})
+    assert wmrsim.CustomModel(np.eye(3), zero, {"a": np.int64(3)}).parameters == {"a": 3.0}
+

@@ -456,8 +456,11 @@ def derive(
             write_derivation(out, method, frame, format, point_masses=point_masses,
                              viscous=viscous, wheels=wheels)
         except ConfigError as error:
-            if error.path == "path":
-                raise ConfigError("--out", error.value, error.expected) from None
+            flag = {"path": "--out", "layout": "--wheels", "wheels": "--wheels",
+                    "point_masses": "--point-masses", "format": "--format",
+                    "method": "--method", "frame": "--frame"}.get(error.path)
+            if flag is not None:
+                raise ConfigError(flag, error.value, error.expected) from None
             raise
     except ConfigError as error:
         raise _fail_config(error) from None

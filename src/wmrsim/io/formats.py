@@ -72,14 +72,7 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     """
     import tempfile  # here: it costs milliseconds to import, and reading never needs it
 
-    kind = path_kind(path, "path", "a file path")
-    if kind == "folder":
-        raise ConfigError("path", str(path), "a file name; this is a folder")
-    if kind == "other":  # a device, a pipe, a socket: renaming over it would replace it
-        raise ConfigError("path", str(path), "a regular file's name; this is a device, a pipe "
-                          "or a socket (write to a file, or use the shell's redirection)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = writable_target(path)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.chmod(temporary, 0o666 & ~_umask())
     try:
@@ -89,6 +82,28 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+def writable_target(path: str | Path, key: str = "path") -> Path:
+    """``path`` checked as the target of a new file, its folders made: a file name (not a
+    folder, a device, a pipe or a socket, which renaming over would replace) whose
+    existing ancestors are all folders. Errors name ``key``."""
+    kind = path_kind(path, key, "a file path")
+    if kind == "folder":
+        raise ConfigError(key, str(path), "a file name; this is a folder")
+    if kind == "other":  # a device, a pipe, a socket: renaming over it would replace it
+        raise ConfigError(key, str(path), "a regular file's name; this is a device, a pipe "
+                          "or a socket (write to a file, or use the shell's redirection)")
+    path = Path(path)
+    for folder in path.parents:
+        found = path_kind(folder, key, "a file path")
+        if found == "folder":
+            break
+        if found != "missing":
+            raise ConfigError(key, str(path), f"a path under folders: {folder} is a file, not "
+                              "a folder")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def path_kind(path: str | Path, key: str, expected: str) -> str:

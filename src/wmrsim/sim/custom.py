@@ -23,6 +23,7 @@ friction's), so ``T = 1/2 zeta^T D zeta`` balances them exactly.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -30,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text, quote
 from wmrsim.physics.dynamics import mass_matrix as body_mass_matrix
 from wmrsim.physics.equations import BODY_STATES
 from wmrsim.physics.kinematics import body_to_inertial
@@ -42,6 +43,8 @@ from wmrsim.sim.stepping import integrate_problem
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.validation import call_user, user_vector
 
+#: The range of a custom mass matrix's largest entry (SI: kg, kg m, kg m^2).
+MIN_MASS_SCALE, MAX_MASS_SCALE = 1e-9, 1e12
 #: The works a custom model's run integrates (J).
 CUSTOM_WORKS = ("W_input", "W_viscous")
 
@@ -102,8 +105,11 @@ class CustomModel:
             raise ConfigError("parameters", self.parameters, "a mapping of names to numbers")
         values = {}
         for key, value in self.parameters.items():
-            number = float(value) if isinstance(value, int | float) and not isinstance(
-                value, bool) else math.nan
+            try:
+                number = float(value) if isinstance(value, numbers.Real) and not isinstance(
+                    value, bool | np.bool_) else math.nan
+            except OverflowError:  # an int beyond floating point
+                number = math.inf
             if not math.isfinite(number):
                 raise ConfigError(f"parameters[{key!r}]", value, "a finite number")
             values[key] = number
@@ -121,18 +127,36 @@ class CustomModel:
     def matrix(self) -> np.ndarray:
         """``D(p)``, checked: 3 x 3, finite, symmetric and positive definite."""
         expected = ("a symmetric positive definite 3 x 3 mass matrix (kg, kg m, kg m^2) "
-                    "of finite numbers")
-        raw = self.mass_matrix(self.values) if callable(self.mass_matrix) else self.mass_matrix
+                    f"of finite numbers, its largest entry from {MIN_MASS_SCALE:g} to "
+                    f"{MAX_MASS_SCALE:g}")
+        if callable(self.mass_matrix):
+            try:
+                raw = self.mass_matrix(self.values)
+            except Exception as error:
+                raise ConfigError("mass_matrix", Text(
+                    f"a function that raised {type(error).__name__}: {quote(str(error))}"),
+                    "a function D(p) of the parameter vector p returning a 3 x 3 matrix"
+                ) from error
+        else:
+            raw = self.mass_matrix
         try:
             d = np.array(raw, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ConfigError("mass_matrix", raw, expected) from None
         if d.shape != (3, 3) or not np.all(np.isfinite(d)):
             raise ConfigError("mass_matrix", raw, expected)
         scale = float(np.abs(d).max())
-        if np.abs(d - d.T).max() > 1e-12 * scale or np.linalg.eigvalsh(
-                0.5 * (d + d.T)).min() <= 1e-12 * scale:
+        if not MIN_MASS_SCALE <= scale <= MAX_MASS_SCALE \
+                or np.abs(d - d.T).max() > 1e-12 * scale:
             raise ConfigError("mass_matrix", d.tolist(), expected)
+        smallest = float(np.linalg.eigvalsh(0.5 * (d + d.T)).min())
+        if smallest <= 0.0:
+            raise ConfigError("mass_matrix", d.tolist(), f"{expected} (its smallest "
+                              f"eigenvalue is {smallest:.3g})")
+        if smallest <= 1e-12 * scale:
+            raise ConfigError("mass_matrix", d.tolist(), "a mass matrix whose eigenvalues lie "
+                              "within 12 orders of magnitude of each other (this one's are "
+                              f"{smallest:.3g} and up to {scale:.3g}: ill-conditioned)")
         return 0.5 * (d + d.T)
 
     def recorded_robot(self, d: np.ndarray) -> Robot:

@@ -26,11 +26,16 @@ hold them equal symbolically and numerically.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from wmrsim.errors import ConfigError
+import numpy as np
 
+from wmrsim.errors import ConfigError, Text
+
+#: Most point masses a derivation adds.
+MAX_POINT_MASSES = 4
 #: The derivations and the frames they end in.
 METHODS = ("lagrange", "newton-euler")
 FRAMES = ("body", "inertial")
@@ -264,13 +269,29 @@ def spin_rows(wheels: Any) -> Any:
         if wheels.cols != 3 or not 1 <= wheels.rows <= 16:
             raise ConfigError("wheels", f"a {wheels.rows} x {wheels.cols} matrix",
                               "one row (h_i1, h_i2, h_i3) per wheel, 1 to 16 wheels")
+        if any(entry.has(sp.nan, sp.oo, -sp.oo, sp.zoo) for entry in wheels):
+            raise ConfigError("wheels", wheels.tolist(), "spin rows of finite entries")
         return sp.Matrix(wheels)
     layout = preset(wheels) if isinstance(wheels, str) else wheels
     if not isinstance(layout, WheelLayout):
         raise ConfigError("wheels", type(wheels).__name__, "a WheelLayout, a preset's name "
                           "(e.g. 'differential') or a SymPy matrix of spin rows")
-    return sp.Matrix([[sp.Rational(repr(value)) for value in row]
+    return sp.Matrix([[_exact(value, float(np.abs(layout.spin_matrix).max())) for value in row]
                       for row in layout.spin_matrix.tolist()])
+
+
+def _exact(value: float, scale: float) -> Any:
+    """A layout's number as SymPy holds it exactly: round-off of a cosine (6e-17 for
+    cos 90 deg) as 0, multiples of sqrt(2) and sqrt(3) (45 and 30 deg wheels) recognised,
+    else the decimal as written."""
+    import sympy as sp
+
+    if abs(value) <= 1e-12 * scale:
+        return sp.Integer(0)
+    guess = sp.nsimplify(value, [sp.sqrt(2), sp.sqrt(3)], tolerance=1e-12 * max(1.0, abs(value)))
+    if len(str(guess)) <= 24 and abs(float(guess) - value) <= 1e-12 * max(1.0, abs(value)):
+        return guess
+    return sp.Rational(repr(value))
 
 
 def symbols_for(point_masses: int = 0, viscous: bool = False, wheels: int = 0
@@ -300,9 +321,9 @@ def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int =
     method : {"lagrange", "newton-euler"}
     frame : {"body", "inertial"}
     point_masses : int
-        Point masses ``m_k`` fixed at body positions ``(x_k, y_k)``, k = 1, 2, ... (a
-        payload, a battery): their kinetic energy (Lagrange) or their ``m_k a_k``
-        (Newton–Euler) joins the body's.
+        Up to :data:`MAX_POINT_MASSES` point masses ``m_k`` fixed at body positions
+        ``(x_k, y_k)``, k = 1, 2, ... (a payload, a battery): their kinetic energy
+        (Lagrange) or their ``m_k a_k`` (Newton–Euler) joins the body's.
     viscous : bool
         Viscous friction ``B zeta``, ``B = diag(b_u, b_v, b_r)``, joins ``n`` (Rayleigh's
         dissipation function, or the friction force in the balances): then
@@ -330,8 +351,10 @@ def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int =
     if frame not in FRAMES:
         raise ConfigError("frame", frame, f"one of {', '.join(FRAMES)}")
     if isinstance(point_masses, bool) or not isinstance(point_masses, int) \
-            or not 0 <= point_masses <= 8:
-        raise ConfigError("point_masses", point_masses, "a whole number from 0 to 8")
+            or not 0 <= point_masses <= MAX_POINT_MASSES:
+        raise ConfigError("point_masses", point_masses, f"a whole number from 0 to "
+                          f"{MAX_POINT_MASSES} (each one grows the derivation; Lagrange's "
+                          "takes about 17 s with 4)")
     if not isinstance(viscous, bool):
         raise ConfigError("viscous", viscous, "True or False")
     rows = spin_rows(wheels)
@@ -356,6 +379,28 @@ def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int =
     return Derivation(method, frame, d, n, d_eta, n_eta, steps, s, rows)
 
 
+def _parameter_value(name: str, value: Any) -> float:
+    """A parameter's value checked: finite; masses and ``I_cz`` positive, spin inertias and
+    friction coefficients non-negative (SI units)."""
+    import numbers
+
+    key = f"values[{name!r}]"
+    unit = {"m": "kg", "I": "kg m^2", "J": "kg m^2", "b": "SI"}.get(name[0], "m")
+    try:
+        number = float(value) if isinstance(value, numbers.Real) and not isinstance(
+            value, bool) else math.nan
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number) or abs(number) > 1e12:
+        raise ConfigError(key, value, f"a finite number within 1e12 ({unit})")
+    if name == "m" or name == "I_cz" or (name.startswith("m_") and name[2:].isdigit()):
+        if number <= 0:
+            raise ConfigError(key, value, f"a positive number ({unit})")
+    elif name[:2] in ("J_", "b_") and number < 0:
+        raise ConfigError(key, value, f"a number >= 0 ({unit})")
+    return number
+
+
 def symbolic_model(derivation: Derivation, values: dict[str, float], *, compiled: bool = False,
                    footprint: tuple[float, float] | None = None) -> Any:
     """:meth:`Derivation.model`: the derivation's body-frame ``D`` and ``n`` at ``values`` as
@@ -366,10 +411,16 @@ def symbolic_model(derivation: Derivation, values: dict[str, float], *, compiled
     from wmrsim.sim.custom import CustomModel
 
     names = derivation.parameters
-    if not isinstance(values, dict) or set(values) != set(names):
-        given = sorted(values) if isinstance(values, dict) else type(values).__name__
-        raise ConfigError("values", given, f"a number (SI units) for each of {', '.join(names)} "
-                          "and nothing else")
+    expected = f"a number (SI units) for each of {', '.join(names)} and nothing else"
+    if not isinstance(values, dict):
+        raise ConfigError("values", type(values).__name__, expected)
+    missing = [name for name in names if name not in values]
+    unknown = [str(name) for name in values if name not in names]
+    if missing or unknown:
+        raise ConfigError("values", Text(", ".join(
+            ([f"no {', '.join(missing)}"] if missing else [])
+            + ([f"unknown {', '.join(unknown[:8])}"] if unknown else []))), expected)
+    values = {name: _parameter_value(name, values[name]) for name in names}
     s = derivation.symbols
     arguments = [s[name] for name in names]
     mass = sp.lambdify(arguments, derivation.D, "numpy")
@@ -383,8 +434,6 @@ def symbolic_model(derivation: Derivation, values: dict[str, float], *, compiled
         scalar = sp.lambdify([*arguments, *velocity], tuple(derivation.n), "numpy")
 
     def bias(p: Any, eta: Any, zeta: Any) -> Any:
-        import numpy as np
-
         return np.array(scalar(*p, *zeta), dtype=float)
 
     parameters = {name: values[name] for name in names}
@@ -512,7 +561,7 @@ def document(derivation: Derivation, format: str = "markdown") -> str:
         for name, words, value in blocks:
             lines += [f"**{name}.** {words}", "", "$$", f"{names.get(name, name)} = "
                       f"{_latex(value, derivation)}", "$$", ""]
-        return "\n".join(lines)
+        return "\n".join([*lines, f"<!-- {MARK} -->", ""])
     lines = [r"\documentclass{article}", r"\usepackage{amsmath}", r"\begin{document}",
              rf"\section*{{{title}}}"]
     for name, words, value in blocks:
@@ -520,16 +569,52 @@ def document(derivation: Derivation, format: str = "markdown") -> str:
                   r"\begin{equation*}",
                   f"{names.get(name, name)} = {_latex(value, derivation)}",
                   r"\end{equation*}"]
-    lines.append(r"\end{document}")
+    lines += [r"\end{document}", f"% {MARK}"]
     return "\n".join(lines) + "\n"
+
+
+#: The line by which a document this module wrote is recognised (the only files it replaces).
+MARK = "written by wmrsim derive"
+#: The file names each format is written to.
+SUFFIXES = {"markdown": (".md", ".markdown"), "latex": (".tex",)}
+
+
+def _check_target(path: str, format: str) -> None:
+    """Refuse a path that is not a new file, or a document :func:`write_derivation` wrote,
+    with the format's suffix: a derivation never replaces anything else."""
+    from pathlib import Path
+
+    from wmrsim.io.formats import path_kind
+
+    suffixes = SUFFIXES.get(format, ())
+    if not isinstance(path, str | Path) or Path(path).suffix.lower() not in suffixes:
+        raise ConfigError("path", str(path), f"a file name ending in {' or '.join(suffixes)} "
+                          f"for the {format} document")
+    if path_kind(path, "path", "a file path") == "file":
+        try:
+            with open(path, "rb") as stream:
+                stream.seek(max(0, stream.seek(0, 2) - 256))
+                ours = MARK.encode() in stream.read()
+        except OSError:
+            ours = False
+        if not ours:
+            raise ConfigError("path", str(path), "a new file, or a derivation wmrsim wrote: "
+                              "this file is someone else's, which writing would replace")
 
 
 def write_derivation(path: str, method: str = "lagrange", frame: str = "body",
                      format: str = "markdown", **extensions: Any) -> str:
     """Derive (with :func:`derive`'s ``extensions``: ``point_masses``, ``viscous``,
-    ``wheels``) and write the document of :func:`document` to ``path`` (atomically)."""
+    ``wheels``) and write the document of :func:`document` to ``path`` (atomically).
+
+    ``path`` ends in ``.md`` (markdown) or ``.tex`` (latex) and is a new file or a
+    derivation written before: anything else is refused, never replaced.
+    """
     from wmrsim.io.formats import atomic_write
 
+    if format not in FORMATS:
+        raise ConfigError("format", format, f"one of {', '.join(FORMATS)}")
+    _check_target(path, format)
     text = document(derive(method, frame, **extensions), format)
     with atomic_write(path) as stream:
         stream.write(text)

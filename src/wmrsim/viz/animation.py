@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from wmrsim.errors import ConfigError
-from wmrsim.io.formats import atomic_write
+from wmrsim.io.formats import atomic_write, writable_target
 from wmrsim.sim.trajectory import Trajectory
 from wmrsim.validation import positive_number
 from wmrsim.viz.drawing import (
@@ -29,6 +29,7 @@ from wmrsim.viz.drawing import (
     drawing_scale,
     footprint_corners,
     scale_note,
+    view_box,
     wheel_outlines,
 )
 
@@ -72,6 +73,8 @@ class AnimationOptions:
         if fps < MIN_FPS:
             raise ConfigError("fps", self.fps, f"at least {MIN_FPS:g} frames per second (one "
                               "frame every 10 s; use speed to play slower)")
+        if isinstance(self.max_frames, np.integer):
+            object.__setattr__(self, "max_frames", int(self.max_frames))
         if isinstance(self.max_frames, bool) or not isinstance(self.max_frames, int) \
                 or not 1 <= self.max_frames <= MAX_FRAMES:
             raise ConfigError("max_frames", self.max_frames, f"a whole number from 1 to "
@@ -131,8 +134,7 @@ class _Scene:
         self.scale = drawing_scale(self.robot.footprint, eta)
         self.footprint = tuple(self.scale * np.asarray(self.robot.footprint))
         reach = 0.6 * float(np.hypot(*self.footprint))
-        low = eta[:, :2].min(axis=0) - reach
-        high = eta[:, :2].max(axis=0) + reach
+        low, high = view_box(eta, reach)
         centre, half = (low + high) / 2, max(*(high - low)) / 2
         aspect = size[0] / size[1]
         ax.set_xlim(centre[0] - half * aspect, centre[0] + half * aspect)
@@ -201,6 +203,15 @@ class _Scene:
         self.background = self.canvas.copy_from_bbox(self.figure.bbox)
 
     def render(self, trajectory: Trajectory, index: int) -> np.ndarray:
+        row = np.concatenate([trajectory.eta[index], trajectory.zeta[index],
+                              trajectory.tau[index]])
+        if not np.all(np.isfinite(row)):  # a failed run's lost rows: the clock and trail only
+            self.clock.set_text(f"t = {trajectory.t[index]:7.2f} s (no state)")
+            self.canvas.restore_region(self.background)
+            for artist in (self.trail, self.clock):
+                self.ax.draw_artist(artist)
+            self.canvas.blit(self.figure.bbox)
+            return np.asarray(self.canvas.buffer_rgba())[..., :3]
         x, y, psi = trajectory.eta[index]
         c, s = np.cos(psi), np.sin(psi)
         axis = 0.35 * self.footprint[0]
@@ -280,6 +291,8 @@ def write_animation(
         Called as ``progress(done, total)`` after each frame.
     """
     options = options or AnimationOptions()
+    if not isinstance(path, str | Path):
+        raise ConfigError("path", path, "a file name ending in .gif or .mp4")
     path = Path(path)
     if len(trajectory) < 1:
         raise ConfigError("trajectory", "an empty trajectory", "at least one stored step")
@@ -509,7 +522,7 @@ def _desired_positions(reference: Any, trajectory: Trajectory) -> np.ndarray:
 def _write_mp4(frames: Iterator[np.ndarray], path: Path, options: AnimationOptions) -> Path:
     import imageio_ffmpeg
 
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = writable_target(path)
     partial = path.with_name(f".{path.stem}.partial.mp4")
     writer = imageio_ffmpeg.write_frames(str(partial), options.size, fps=options.fps,
                                          quality=7, macro_block_size=2)

@@ -61,17 +61,26 @@ def _place(points: np.ndarray, eta: np.ndarray) -> np.ndarray:
     return points @ np.array([[c, s], [-s, c]]) + eta[:2]
 
 
+#: The largest magnification drawn; a path that would need more is drawn at scale 1.
+MAX_SCALE = 1e9
+
+
 def drawing_scale(footprint: tuple[float, float], eta: np.ndarray, share: float = 0.06) -> float:
     """Magnification that keeps the robot visible on a long path.
 
-    Returns 1 when the footprint is at least ``share`` of the path's span,
-    else the smallest of 2, 5, 10, 20, 50 ... that makes it so. The lecture
+    Returns 1 when the footprint is at least ``share`` of the path's span (its
+    finite rows), else the smallest of 2, 5, 10, 20, 50 ... that makes it so, up
+    to :data:`MAX_SCALE`. The lecture
     does the same ("scaled up according to the vehicle overall coordinate").
     """
     eta = np.asarray(eta, dtype=float)
-    span = float(max(np.ptp(eta[:, 0]), np.ptp(eta[:, 1])))
-    needed = share * span / max(footprint)
-    if needed <= 1.0:
+    known = eta[np.all(np.isfinite(eta[:, :2]), axis=1), :2]  # a failed run's NaN rows aside
+    if len(known) == 0:
+        return 1.0
+    with np.errstate(over="ignore"):
+        span = float(np.max(np.ptp(known, axis=0)))
+        needed = share * span / max(footprint)
+    if not needed > 1.0 or not needed <= MAX_SCALE:  # no magnification shows such a path
         return 1.0
     decade = 10.0 ** np.floor(np.log10(needed))
     return float(next(k * decade for k in (1, 2, 5, 10) if k * decade >= needed))
@@ -80,3 +89,18 @@ def drawing_scale(footprint: tuple[float, float], eta: np.ndarray, share: float 
 def scale_note(scale: float) -> str:
     """Legend text for a magnified robot drawing."""
     return "" if scale == 1.0 else f" (robot drawn x{scale:g})"
+
+
+def view_box(eta: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """The lower-left and upper-right corners (m) that hold the path's finite positions
+    and ``reach`` around them; a path without one, or one too large for floating point,
+    gets the square of ``reach`` about the origin (or its first finite position)."""
+    positions = np.asarray(eta, dtype=float)[:, :2]
+    known = positions[np.all(np.isfinite(positions), axis=1)]
+    if len(known) == 0:
+        return np.full(2, -reach), np.full(2, reach)
+    low, high = known.min(axis=0) - reach, known.max(axis=0) + reach
+    with np.errstate(over="ignore"):
+        if not np.all(np.isfinite(high - low)):
+            return known[0] - reach, known[0] + reach
+    return low, high

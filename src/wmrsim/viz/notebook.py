@@ -17,6 +17,8 @@ import numpy as np
 from wmrsim.sim.summary import run_summary
 from wmrsim.sim.trajectory import Trajectory
 
+#: Positions beyond this (m) are not drawn: matplotlib cannot lay out such axes.
+MAX_DRAWN = 1e12
 #: Size of the path plot in the notebook, inches at 72 dpi.
 PATH_SIZE = (4.2, 3.6)
 
@@ -36,8 +38,9 @@ def summary_rows(trajectory: Trajectory) -> list[tuple[str, str]]:
             ("method", f"{trajectory.method or '?'} ({trajectory.frame} frame)"),
             ("status", trajectory.status + (f": {trajectory.message}" if trajectory.message
                                             else "")),
-            ("stored rows", f"{len(trajectory):,}, t = {trajectory.t[0]:.4g} ... "
-                            f"{trajectory.t[-1]:.4g} s")]
+            ("stored rows", f"{len(trajectory):,}" + (
+                f", t = {trajectory.t[0]:.4g} ... {trajectory.t[-1]:.4g} s"
+                if len(trajectory) else ""))]
     if len(trajectory):
         rows += [("final pose (x, y, psi)", _triple(trajectory.eta[-1], ("m", "m", "rad"))),
                  ("final velocity (u, v, r)", _triple(trajectory.zeta[-1],
@@ -70,9 +73,13 @@ def trajectory_html(trajectory: Trajectory) -> str:
     """The run as HTML: the summary table beside the path plot."""
     table = "".join(_row(name, value) for name, value in summary_rows(trajectory))
     picture = ""
-    if len(trajectory):
+    positions = trajectory.eta[:, :2]
+    known = positions[np.all(np.isfinite(positions), axis=1)]
+    if len(known) and np.abs(known).max() <= MAX_DRAWN:
         data = base64.b64encode(path_png(trajectory)).decode("ascii")
         picture = (f"<img alt='path of the run' style='max-width:320px' "
                    f"src='data:image/png;base64,{data}'/>")
+    elif len(trajectory):
+        picture = "<p>(no path plot: no finite position, or one beyond 1e12 m)</p>"
     return ("<div style='display:flex;gap:1em;align-items:flex-start'>"
             f"<table>{table}</table>{picture}</div>")

@@ -44,6 +44,7 @@ from wmrsim.io.formats import (
     read_trajectory,
 )
 from wmrsim.sim.trajectory import Trajectory
+from wmrsim.validation import strictly_increasing_times
 from wmrsim.viz import drawing
 
 #: Most samples embedded in the page; longer runs are thinned evenly.
@@ -66,7 +67,9 @@ def _thin(count: int) -> np.ndarray:
 
 def _numbers(values: Any) -> Any:
     """Rows for JSON, rounded; a non-finite value as null (the charts draw a gap there)."""
-    values = np.round(np.asarray(values, dtype=float), DECIMALS)
+    values = np.asarray(values, dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):  # no rounding where it would overflow
+        values = np.where(np.abs(values) < 1e15, np.round(values, DECIMALS), values)
     return np.where(np.isfinite(values), values, None).tolist()
 
 
@@ -147,6 +150,7 @@ def report_data(run_dir: str | Path) -> dict[str, Any]:
     tracking = folder / "tracking.csv"
     if tracking.is_file():
         _, table = read_table(tracking, TRACKING_COLUMNS, what="tracking table")
+        strictly_increasing_times(f"{tracking}: t", table[:, 0], minimum=1)
         rows = _thin(table.shape[0])
         desired, errors = table[rows, 1:3], (table[rows, 0], table[rows, 4:7])
     shapes = robot_shapes(trajectory, footprint, com,
