@@ -69,10 +69,12 @@ from wmrsim.control.references import Reference
 from wmrsim.errors import MISSING, ConfigError, ConfigErrors, Text, WmrsimWarning, quote
 from wmrsim.io.formats import existing_file, read_document, read_input_table
 from wmrsim.io.scenario_blocks import (
+    WHEEL_CONTROLLERS,
     ControllerSpec,
     ReferenceSpec,
     build_controller,
     build_reference,
+    build_wheel_controller,
 )
 from wmrsim.io.scenario_types import (
     Angle,
@@ -643,11 +645,20 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
                               f"({key} applies to the {' and '.join(takers)} models)")
     motors = _motors(section, layout)
     torques: Any = _wheel_input(scenario, layout, base, motors)
-    if scenario.controller is not None:
+    if scenario.controller is not None and scenario.controller.type in WHEEL_CONTROLLERS:
+        if kind != "differential" or section.contact == "friction":
+            raise ConfigError("controller", scenario.controller.type, "a differential layout "
+                              "without sliding (kanayama drives the no-slip model's wheels)")
+        if motors is not None:
+            raise ConfigError("wheels.motor", Text("a motor block"), "no motors: kanayama sets "
+                              "the wheel torques")
+        torques = Torques(layout, law(layout), motors)
+    elif scenario.controller is not None:
         if kind != "holonomic":
             raise ConfigError("controller", scenario.controller.type,
                               "an omni or mecanum wheels layout, whose wheels can deliver any "
-                              "wrench the controller asks (through allocation)")
+                              "wrench the controller asks (through allocation), or type: "
+                              "kanayama for a differential drive")
         controller = law
         allocated = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
         torques = Torques(layout, allocated, motors)
@@ -839,7 +850,13 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
         if not wrench.is_zero:
             raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],
                               "no input wrench when a controller drives the robot")
-        law = build_controller(scenario.controller, robot, reference)
+        spec = scenario.controller
+        if spec.type in WHEEL_CONTROLLERS and scenario.wheels is not None:
+            def law(layout: WheelLayout) -> Any:  # built with the wheels it drives
+                return build_wheel_controller(spec, robot, layout, reference,
+                                              options.duration)
+        else:
+            law = build_controller(spec, robot, reference)
     if scenario.wheels is not None:
         if not wrench.is_zero:
             raise ConfigError("input.wrench", scenario.input.model_dump()["wrench"],

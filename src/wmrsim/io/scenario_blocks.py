@@ -9,12 +9,16 @@
       heading: tangent          # tangent | hold | {type: profile, start, end, duration}
       hold: 0.0                 # rad, the heading for "hold"
     controller:
-      type: computed-torque     # computed-torque | body-pd
+      type: computed-torque     # computed-torque | body-pd | kanayama
       kp: 4.0                   # a number, [3] diagonal or 3x3; positive definite
       kd: 4.0
       limits: [20, 20, 5]       # optional saturation, N, N, N m
       feedforward: true         # body-pd: add the reference's required wrench
       model: {mass: 12.0}       # the controller's nominal robot (default: the simulated one)
+
+``kanayama`` (a differential drive's wheels block): ``k_x`` (1/s), ``k_y``
+(1/m^2), ``k_psi`` (1/m) of Kanayama's law and ``k_v`` (1/s) of the inner
+computed-torque loop, each with a default; the wheels' torque limits clip it.
 
 Path keys: ``line``: start [m, m], direction (rad), speed (m/s), optional
 distance (m) with acceleration (m/s^2) for a trapezoidal profile; ``circle``:
@@ -165,12 +169,24 @@ class ModelSpec(_Block):
 
 
 class ControllerSpec(_Block):
-    type: Literal["computed-torque", "body-pd"]
+    type: Literal["computed-torque", "body-pd", "kanayama"]
     kp: Gain = 4.0
     kd: Gain = 4.0
     limits: Limits = None
     feedforward: StrictBool | None = None  # body-pd only; default true
     model: ModelSpec = ModelSpec()
+    k_x: Number | None = None  # kanayama only (1/s)
+    k_y: Number | None = None  # 1/m^2
+    k_psi: Number | None = None  # 1/m
+    k_v: Number | None = None  # 1/s, the inner loop
+
+
+#: The keys of each controller type (besides ``type`` and ``model``).
+CONTROLLER_KEYS = {"computed-torque": {"kp", "kd", "limits"},
+                   "body-pd": {"kp", "kd", "limits", "feedforward"},
+                   "kanayama": {"k_x", "k_y", "k_psi", "k_v"}}
+#: Controllers that drive a differential drive's wheels (the others ask for a wrench).
+WHEEL_CONTROLLERS = ("kanayama",)
 
 
 def build_reference(spec: Any) -> Reference:
@@ -202,13 +218,8 @@ def build_reference(spec: Any) -> Reference:
                           "smaller values (SI units)") from None
 
 
-def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | None) -> Controller:
-    """The controller of the ``controller:`` block for ``robot`` tracking ``reference``."""
-    if reference is None:
-        raise ConfigError("reference", MISSING, "a reference block for the controller to track")
-    if spec.type == "computed-torque" and spec.feedforward is not None:
-        raise ConfigError("controller.feedforward", spec.feedforward, "no feedforward key: "
-                          "computed-torque control already includes the model (body-pd only)")
+def nominal_robot(spec: ControllerSpec, robot: Robot) -> Robot:
+    """The controller's model: ``robot`` with the ``controller.model`` block's values."""
     model = spec.model
     try:
         nominal = replace(
@@ -220,6 +231,30 @@ def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | 
         )
     except ConfigError as error:
         raise error.under("controller.model") from None
+    return nominal
+
+
+def check_controller_keys(spec: ControllerSpec) -> None:
+    """Refuse a key that the controller's type does not take, naming it."""
+    for key in sorted(spec.model_fields_set - {"type", "model"} - CONTROLLER_KEYS[spec.type]):
+        takers = [name for name, keys in CONTROLLER_KEYS.items() if key in keys]
+        raise ConfigError(f"controller.{key}", getattr(spec, key), f"no {key} key for type: "
+                          f"{spec.type} ({key} applies to {' and '.join(takers)})")
+
+
+def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | None) -> Controller:
+    """The controller of the ``controller:`` block for ``robot`` tracking ``reference`` (a
+    wrench law; :func:`build_wheel_controller` builds the wheel controllers)."""
+    if reference is None:
+        raise ConfigError("reference", MISSING, "a reference block for the controller to track")
+    if spec.type == "computed-torque" and spec.feedforward is not None:
+        raise ConfigError("controller.feedforward", spec.feedforward, "no feedforward key: "
+                          "computed-torque control already includes the model (body-pd only)")
+    check_controller_keys(spec)
+    if spec.type in WHEEL_CONTROLLERS:
+        raise ConfigError("controller", spec.type, "a wheels block with a differential "
+                          "layout: kanayama sets the wheel torques of a differential drive")
+    nominal = nominal_robot(spec, robot)
     try:
         if spec.type == "computed-torque":
             law = computed_torque(nominal, reference, spec.kp, spec.kd)
@@ -230,3 +265,24 @@ def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | 
         return law if spec.limits is None else saturate(law, spec.limits)
     except ConfigError as error:
         raise error.under("controller") from None
+
+
+def build_wheel_controller(spec: ControllerSpec, robot: Robot, layout: Any,
+                           reference: Reference | None, duration: float) -> Any:
+    """The wheel-torque controller of a ``kanayama`` block for the differential drive
+    ``layout``, its reference checked feasible over the run's ``duration`` (s)."""
+    from wmrsim.control.nonholonomic import Kanayama
+
+    if reference is None:
+        raise ConfigError("reference", MISSING, "a reference block for the controller to track")
+    check_controller_keys(spec)
+    gains = {key: getattr(spec, key) for key in CONTROLLER_KEYS[spec.type]
+             if getattr(spec, key) is not None}
+    try:
+        controller = Kanayama(nominal_robot(spec, robot), layout, reference, **gains)
+        controller.check(duration)
+    except ConfigError as error:
+        if error.path == "reference":
+            raise
+        raise error.under("controller") from None
+    return controller

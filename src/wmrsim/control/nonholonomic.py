@@ -1,0 +1,216 @@
+"""Tracking control of a differential drive: Kanayama's law outside, computed torque inside.
+
+A differential drive cannot move sideways (``v = 0`` at the axle midpoint B), so
+it follows a reference only through its forward speed ``u`` and yaw rate ``r``.
+
+**Outer loop** (Kanayama, Kimura, Miyazaki and Noguchi, 1990): the pose error
+in the robot's axes,
+
+    e_x = cos(psi) (x_r - x) + sin(psi) (y_r - y),
+    e_y = -sin(psi) (x_r - x) + cos(psi) (y_r - y),   e_psi = psi_r - psi (wrapped)
+
+gives the commanded velocities
+
+    u_c = v_r cos(e_psi) + k_x e_x,   r_c = w_r + v_r (k_y e_y + k_psi sin(e_psi))
+
+with ``v_r``, ``w_r`` the reference's speed and yaw rate. With ``u = u_c``,
+``r = r_c`` the error obeys, to first order about zero,
+
+    d/dt [e_x, e_y, e_psi] = [[-k_x, w_r, 0], [-w_r, 0, v_r], [0, -v_r k_y, -v_r k_psi]] e
+
+(:func:`error_dynamics`): for ``w_r = 0`` the poles are ``-k_x`` and the roots of
+``s^2 + v_r k_psi s + v_r^2 k_y``. The defaults ``k_y = 4 /m^2``, ``k_psi = 4 /m``
+make that a double pole at ``-2 v_r``.
+
+**Inner loop** (computed torque on the reduced dynamics
+``M nu_dot + S^T (n(S nu) + B S nu - c(S nu)) = S^T H^T tau_w``, ``nu = (u, r)``):
+
+    nu_dot* = nu_dot_c + k_v (nu_c - nu),   tau_w = (S^T H^T)^-1 (M nu_dot* + S^T (n + B S nu - c))
+
+with the commands' exact rates ``nu_dot_c`` (the error's derivative through the
+law), so with an exact model the velocities follow the commands with
+``e^(-k_v t)`` and the pose error then as above. The model inside may be wrong
+(a nominal robot); the torques are clipped to the wheels' limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from wmrsim.control.references import Reference
+from wmrsim.errors import ConfigError, Text
+from wmrsim.physics.differential import ALLOWED_VELOCITIES, check_differential_layout
+from wmrsim.physics.drivetrain import with_drive_train
+from wmrsim.physics.dynamics import coriolis_vector, coulomb_wrench, mass_matrix
+from wmrsim.physics.kinematics import wrap_angle
+from wmrsim.physics.robot import Robot
+from wmrsim.physics.wheels import WheelLayout, as_layout, preset
+from wmrsim.validation import finite_vector, positive_number
+
+#: The largest sideways speed of a reference, relative to its speed (or 1 m/s), that a
+#: robot without sideways motion can follow.
+FEASIBLE_SLIP = 1e-6
+
+
+@dataclass(frozen=True)
+class UnicycleReference:
+    """A reference at one time as a differential drive follows it: the pose (m, m, rad),
+    the speed ``v`` (m/s) and yaw rate ``w`` (rad/s) along it, and their rates."""
+
+    pose: np.ndarray
+    v: float
+    w: float
+    v_dot: float
+    w_dot: float
+
+
+def unicycle_reference(reference: Reference, t: float) -> UnicycleReference:
+    """``reference`` at ``t`` (s) as speed and yaw rate along its heading.
+
+    Raises
+    ------
+    ConfigError
+        When the reference moves sideways to its own heading at ``t`` (a heading that
+        departs from the path's tangent): a differential drive cannot follow it.
+    """
+    eta, eta_dot, eta_ddot = (values[0] for values in reference.sample([t]))
+    c, s = math.cos(eta[2]), math.sin(eta[2])
+    v = c * eta_dot[0] + s * eta_dot[1]
+    sideways = -s * eta_dot[0] + c * eta_dot[1]
+    if abs(sideways) > FEASIBLE_SLIP * max(1.0, abs(v)):
+        raise ConfigError("reference", Text(f"a reference that moves sideways to its heading "
+                                            f"at t = {t:g} s ({sideways:.3g} m/s)"),
+                          "a feasible reference for a differential drive: heading: tangent "
+                          "(the path's own direction)")
+    # d/dt (p_dot . t_hat) = p_ddot . t_hat + p_dot . t_hat_dot, and p_dot is along t_hat
+    v_dot = c * eta_ddot[0] + s * eta_ddot[1] + eta_dot[2] * sideways
+    return UnicycleReference(eta, float(v), float(eta_dot[2]), float(v_dot), float(eta_ddot[2]))
+
+
+def robot_frame_error(reference_pose: ArrayLike, eta: ArrayLike) -> np.ndarray:
+    """``(e_x, e_y, e_psi)``: the reference's position in the robot's axes (m) and the
+    heading error, wrapped (rad)."""
+    reference_pose = np.asarray(reference_pose, dtype=float)
+    eta = np.asarray(eta, dtype=float)
+    c, s = math.cos(eta[2]), math.sin(eta[2])
+    dx, dy = reference_pose[0] - eta[0], reference_pose[1] - eta[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy,
+                     float(wrap_angle(reference_pose[2] - eta[2]))])
+
+
+def kanayama_command(error: np.ndarray, v_r: float, w_r: float, k_x: float, k_y: float,
+                     k_psi: float) -> np.ndarray:
+    """Kanayama's commanded ``(u_c, r_c)`` (m/s, rad/s) for the error ``(e_x, e_y, e_psi)``."""
+    e_x, e_y, e_psi = error
+    return np.array([v_r * math.cos(e_psi) + k_x * e_x,
+                     w_r + v_r * (k_y * e_y + k_psi * math.sin(e_psi))])
+
+
+def kanayama_command_rate(error: np.ndarray, reference: UnicycleReference, u: float, r: float,
+                          k_x: float, k_y: float, k_psi: float) -> np.ndarray:
+    """The commands' rates ``(u_c_dot, r_c_dot)`` (m/s^2, rad/s^2) at the robot's velocity
+    ``(u, r)``, through the error's kinematics ``e_x_dot = r e_y - u + v_r cos e_psi``,
+    ``e_y_dot = -r e_x + v_r sin e_psi``, ``e_psi_dot = w_r - r``."""
+    e_x, e_y, e_psi = error
+    v_r, v_dot = reference.v, reference.v_dot
+    rate_x = r * e_y - u + v_r * math.cos(e_psi)
+    rate_y = -r * e_x + v_r * math.sin(e_psi)
+    rate_psi = reference.w - r
+    return np.array([
+        v_dot * math.cos(e_psi) - v_r * math.sin(e_psi) * rate_psi + k_x * rate_x,
+        reference.w_dot + v_dot * (k_y * e_y + k_psi * math.sin(e_psi))
+        + v_r * (k_y * rate_y + k_psi * math.cos(e_psi) * rate_psi),
+    ])
+
+
+def error_dynamics(v_r: float, w_r: float, k_x: float, k_y: float, k_psi: float) -> np.ndarray:
+    """The closed loop's linearisation about zero error, ``e_dot = A e`` (1/s), at a
+    constant reference speed ``v_r`` (m/s) and yaw rate ``w_r`` (rad/s)."""
+    return np.array([[-k_x, w_r, 0.0], [-w_r, 0.0, v_r], [0.0, -v_r * k_y, -v_r * k_psi]])
+
+
+class Kanayama:
+    """Wheel torques ``tau_w = controller(t, eta, zeta)`` that make a differential drive
+    track ``reference`` (the module's docstring gives the law).
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's (nominal) model: mass, inertia, centre of mass, friction.
+    layout : WheelLayout or str
+        The differential drive's wheels (their spin inertia joins the model).
+    reference : Reference
+        A feasible reference (tangent heading).
+    k_x : float
+        1/s. ``k_y`` (1/m^2) and ``k_psi`` (1/m) shape the lateral and heading error.
+    k_v : float
+        The inner velocity loop's rate, 1/s.
+    limits : float or (float, float), optional
+        Wheel torque limits, N m; default the layout's (none: unlimited).
+    """
+
+    def __init__(self, robot: Robot, layout: WheelLayout | str, reference: Reference, *,
+                 k_x: float = 2.0, k_y: float = 4.0, k_psi: float = 4.0, k_v: float = 10.0,
+                 limits: float | ArrayLike | None = None) -> None:
+        if not isinstance(robot, Robot):
+            raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot (the controller's "
+                              "model)")
+        if not isinstance(reference, Reference):
+            raise ConfigError("reference", type(reference).__name__, "a wmrsim Reference")
+        layout = check_differential_layout(as_layout(preset(layout) if isinstance(layout, str)
+                                                     else layout))
+        self.layout, self.reference = layout, reference
+        self.gains = tuple(positive_number(name, value, unit) for name, value, unit in (
+            ("k_x", k_x, "1/s"), ("k_y", k_y, "1/m^2"), ("k_psi", k_psi, "1/m"),
+            ("k_v", k_v, "1/s")))
+        self.model = with_drive_train(robot, layout)
+        select = ALLOWED_VELOCITIES
+        self._mass = select.T @ mass_matrix(self.model) @ select
+        self._allocation = np.linalg.inv(select.T @ layout.spin_matrix.T)  # (S^T H^T)^-1
+        if limits is None:
+            self.limits = layout.torque_limits
+        else:
+            bound = np.broadcast_to(np.asarray(limits, dtype=float), (2,)) \
+                if np.ndim(limits) == 0 else limits
+            self.limits = finite_vector("limits", bound, 2, "two wheel torque limits (N m)")
+            if np.any(self.limits <= 0):
+                raise ConfigError("limits", self.limits.tolist(), "positive limits (N m)")
+
+    def check(self, duration: float, samples: int = 2001) -> None:
+        """Refuse a reference that moves sideways to its heading anywhere in ``[0,
+        duration]`` (s), naming the first such time (of ``samples`` evenly spread)."""
+        t = np.linspace(0.0, duration, samples)
+        eta, eta_dot, _ = self.reference.sample(t)
+        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
+        along, sideways = c * eta_dot[:, 0] + s * eta_dot[:, 1], -s * eta_dot[:, 0] + c * eta_dot[
+            :, 1]
+        bad = np.flatnonzero(np.abs(sideways) > FEASIBLE_SLIP * np.maximum(1.0, np.abs(along)))
+        if bad.size:
+            unicycle_reference(self.reference, float(t[bad[0]]))  # raises, naming the time
+
+    def command(self, t: float, eta: ArrayLike) -> np.ndarray:
+        """The outer loop's ``(u_c, r_c)`` (m/s, rad/s) at time ``t`` and pose ``eta``: what
+        a run should start from to skip the inner loop's transient."""
+        k_x, k_y, k_psi, _ = self.gains
+        target = unicycle_reference(self.reference, t)
+        return kanayama_command(robot_frame_error(target.pose, eta), target.v, target.w,
+                                k_x, k_y, k_psi)
+
+    def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        k_x, k_y, k_psi, k_v = self.gains
+        target = unicycle_reference(self.reference, t)
+        error = robot_frame_error(target.pose, eta)
+        u, r = float(zeta[0]), float(zeta[2])
+        wanted = kanayama_command(error, target.v, target.w, k_x, k_y, k_psi)
+        rate = kanayama_command_rate(error, target, u, r, k_x, k_y, k_psi)
+        accel = rate + k_v * (wanted - np.array([u, r]))
+        body = np.array([u, 0.0, r])
+        bias = coriolis_vector(self.model, body) + self.model.damping_matrix @ body
+        if self.model.has_coulomb:
+            bias = bias - coulomb_wrench(self.model, body)
+        torques = self._allocation @ (self._mass @ accel + ALLOWED_VELOCITIES.T @ bias)
+        return np.clip(torques, -self.limits, self.limits)

@@ -1,0 +1,127 @@
+"""Kanayama tracking of a differential drive: the error follows the closed loop's
+linearisation, a figure-eight is tracked, a wrong model keeps it bounded, and what a
+differential drive cannot follow is refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import wmrsim
+from wmrsim.control.nonholonomic import Kanayama, error_dynamics, robot_frame_error
+from wmrsim.errors import ConfigError
+
+LAYOUT = wmrsim.differential(half_track=0.2, wheel_radius=0.1, wheel_inertia=0.002)
+ROBOT = wmrsim.Robot(mass=10.0, inertia=0.3, com=(0.08, 0.0), viscous=(0.5, 0.0, 0.1))
+
+
+def errors(controller, run):
+    eta_d = controller.reference.sample(run.t)[0]
+    return np.array([robot_frame_error(d, e) for d, e in zip(eta_d, run.eta, strict=True)])
+
+
+@pytest.mark.parametrize("path", [wmrsim.Line(speed=0.8), wmrsim.Circle(radius=2.0, rate=0.4)],
+                         ids=["line", "circle"])
+def test_the_error_decays_as_the_closed_loop_linearisation_predicts(path):
+    """Started on the outer loop's command (no inner transient) with a small offset, the
+    error is expm(A t) e0 with A of :func:`error_dynamics` (v_r, w_r constant)."""
+    reference = wmrsim.Reference(path)
+    controller = Kanayama(ROBOT, LAYOUT, reference, k_x=1.5, k_y=3.0, k_psi=3.0)
+    eta_d0 = reference.sample([0.0])[0][0]
+    start = eta_d0 + wmrsim.body_to_inertial(eta_d0[2], [0.0, 0.01, 0.0]) * [1, 1, 0] \
+        + [0.0, 0.0, 0.01]
+    u0, r0 = controller.command(0.0, start)
+    run = wmrsim.simulate_differential(ROBOT, LAYOUT, controller, eta0=start,
+                                       velocity0=(u0, r0), duration=8.0, dt=0.005)
+    e = errors(controller, run)
+    v_r = 0.8 if isinstance(path, wmrsim.Line) else 0.8
+    w_r = 0.0 if isinstance(path, wmrsim.Line) else 0.4
+    a = error_dynamics(v_r, w_r, 1.5, 3.0, 3.0)
+    predicted = np.array([expm(a * t) @ e[0] for t in run.t])
+    assert np.abs(e - predicted).max() < 0.02 * np.abs(e[0]).max()
+    assert np.abs(e[-1]).max() < 0.05 * np.abs(e[0]).max()  # and it has decayed
+    assert np.all(np.linalg.eigvals(a).real < 0)
+
+
+def test_a_figure_eight_is_tracked_and_a_wrong_model_stays_bounded():
+    reference = wmrsim.Reference(wmrsim.FigureEight(size=2.0, rate=0.4))
+    start = reference.sample([0.0])[0][0] + [0.0, 0.2, 0.1]
+    for model, final in ((ROBOT, 1e-3), (wmrsim.Robot(mass=8.0, inertia=0.24, com=(0.08, 0.0),
+                                                      viscous=(0.5, 0.0, 0.1)), 0.05)):
+        controller = Kanayama(model, LAYOUT, reference)
+        run = wmrsim.simulate_differential(ROBOT, LAYOUT, controller, eta0=start,
+                                           duration=2 * np.pi / 0.4 * 1.5, dt=0.01)
+        e = errors(controller, run)
+        late = run.t > 2 * np.pi / 0.4
+        assert np.abs(e[late, :2]).max() < final, model
+    assert np.abs(run.zeta[:, 1]).max() == 0.0  # the reduced model: never a sideways slip
+
+
+def test_torques_stay_within_the_limits():
+    reference = wmrsim.Reference(wmrsim.Circle(radius=1.0, rate=0.8))
+    controller = Kanayama(ROBOT, LAYOUT, reference, limits=0.3)
+    run = wmrsim.simulate_differential(ROBOT, LAYOUT, controller, eta0=(0.0, -1.0, 0.0),
+                                       duration=3.0, dt=0.01)
+    torques = np.column_stack([run.extra["tau_w_1"], run.extra["tau_w_2"]])
+    assert np.abs(torques).max() <= 0.3 + 1e-12 and np.isclose(np.abs(torques).max(), 0.3)
+
+
+def test_what_a_differential_drive_cannot_follow_is_refused():
+    held = wmrsim.Reference(wmrsim.Line(speed=0.5), heading="hold", hold=1.0)
+    controller = Kanayama(ROBOT, LAYOUT, held)
+    with pytest.raises(ConfigError, match="reference.*sideways to its heading at t = 0 s"):
+        controller(0.0, np.zeros(3), np.zeros(3))
+    with pytest.raises(ConfigError, match="layout"):
+        Kanayama(ROBOT, "mecanum-4", held)
+    with pytest.raises(ConfigError, match="k_y"):
+        Kanayama(ROBOT, LAYOUT, held, k_y=-1.0)
+    with pytest.raises(ConfigError, match="limits"):
+        Kanayama(ROBOT, LAYOUT, held, limits=[0.1, -0.1])
+
+
+EXAMPLE = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / \
+    "differential-figure-eight.yaml"
+
+
+def test_the_example_scenario_tracks_its_figure_eight_from_an_offset_start(tmp_path):
+    from tests.conftest import invoke
+
+    out = tmp_path / "run"
+    result = invoke("run", str(EXAMPLE), "--out", str(out), "--no-animation", "--no-figures",
+                    "--quiet")
+    assert result.exit_code == 0, result.output
+    table = np.loadtxt(out / "tracking.csv", delimiter=",", skiprows=1)
+    assert np.abs(table[0, 4:7]).max() > 0.2  # it starts off the path
+    late = table[:, 0] > 15.0
+    assert np.abs(table[late, 4:7]).max() < 1e-6
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    columns = [header.index("tau_w_1"), header.index("tau_w_2")]
+    torques = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=columns)
+    assert np.abs(torques).max() <= 2.0  # the wheels' torque_limit clips the start
+    assert np.isclose(np.abs(torques).max(), 2.0)
+
+
+def test_kanayama_blocks_are_validated_by_name(tmp_path):
+    import yaml
+    from tests.conftest import invoke
+
+    base = yaml.safe_load(EXAMPLE.read_text())
+    cases = [
+        ({"controller": {"type": "kanayama", "kp": 3.0}}, "controller.kp"),
+        ({"controller": {"type": "kanayama", "k_y": -1.0}}, "k_y"),
+        ({"controller": {"type": "computed-torque", "k_x": 1.0}}, "controller.k_x"),
+        ({"wheels": {"layout": "mecanum-4"}}, "controller"),
+        ({"wheels": None}, "controller"),
+        ({"reference": {"type": "line", "speed": 0.5, "heading": "hold", "hold": 1.0}},
+         "reference.*sideways to its heading"),
+    ]
+    for change, words in cases:
+        scenario = {**base, **change}
+        if scenario.get("wheels") is None:
+            scenario.pop("wheels")
+        path = tmp_path / "bad.yaml"
+        path.write_text(yaml.safe_dump(scenario))
+        result = invoke("check", str(path))
+        assert result.exit_code == 2, (change, result.output)
+        assert __import__("re").search(words, result.output), (change, result.output)
