@@ -51,6 +51,8 @@ from wmrsim.physics.robot import Robot
 from wmrsim.physics.wheels import WheelLayout, as_layout, preset
 from wmrsim.validation import finite_vector, positive_number
 
+#: The gains' defaults: k_x (1/s), k_y (1/m^2), k_psi (1/m), k_v (1/s).
+KANAYAMA_GAINS = {"k_x": 2.0, "k_y": 4.0, "k_psi": 4.0, "k_v": 10.0}
 #: The largest sideways speed of a reference, relative to its speed (or 1 m/s), that a
 #: robot without sideways motion can follow.
 FEASIBLE_SLIP = 1e-6
@@ -154,7 +156,8 @@ class Kanayama:
     """
 
     def __init__(self, robot: Robot, layout: WheelLayout | str, reference: Reference, *,
-                 k_x: float = 2.0, k_y: float = 4.0, k_psi: float = 4.0, k_v: float = 10.0,
+                 k_x: float = KANAYAMA_GAINS["k_x"], k_y: float = KANAYAMA_GAINS["k_y"],
+                 k_psi: float = KANAYAMA_GAINS["k_psi"], k_v: float = KANAYAMA_GAINS["k_v"],
                  limits: float | ArrayLike | None = None) -> None:
         if not isinstance(robot, Robot):
             raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot (the controller's "

@@ -35,10 +35,19 @@ from dataclasses import replace
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, StrictBool, Tag
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    StrictBool,
+    Tag,
+    model_validator,
+)
 
 from wmrsim.control.controllers import Controller, body_pd, computed_torque, saturate
 from wmrsim.control.inverse import FeedforwardWrench
+from wmrsim.control.nonholonomic import KANAYAMA_GAINS
 from wmrsim.control.references import (
     Circle,
     FigureEight,
@@ -170,8 +179,8 @@ class ModelSpec(_Block):
 
 class ControllerSpec(_Block):
     type: Literal["computed-torque", "body-pd", "kanayama"]
-    kp: Gain = 4.0
-    kd: Gain = 4.0
+    kp: Gain = None  # computed-torque and body-pd; default 4.0 (filled in below)
+    kd: Gain = None
     limits: Limits = None
     feedforward: StrictBool | None = None  # body-pd only; default true
     model: ModelSpec = ModelSpec()
@@ -181,10 +190,24 @@ class ControllerSpec(_Block):
     k_v: Number | None = None  # 1/s, the inner loop
 
 
+    @model_validator(mode="after")
+    def _defaults(self) -> ControllerSpec:
+        """Fill in the defaults of the type's own keys (and only those: a record read back
+        names no key its type does not take)."""
+        for key, value in CONTROLLER_DEFAULTS[self.type].items():
+            if getattr(self, key) is None:
+                self.__dict__[key] = value
+        return self
+
+
 #: The keys of each controller type (besides ``type`` and ``model``).
 CONTROLLER_KEYS = {"computed-torque": {"kp", "kd", "limits"},
                    "body-pd": {"kp", "kd", "limits", "feedforward"},
                    "kanayama": {"k_x", "k_y", "k_psi", "k_v"}}
+#: The defaults of each controller type's keys.
+CONTROLLER_DEFAULTS = {"computed-torque": {"kp": 4.0, "kd": 4.0},
+                       "body-pd": {"kp": 4.0, "kd": 4.0},
+                       "kanayama": dict(KANAYAMA_GAINS)}
 #: Controllers that drive a differential drive's wheels (the others ask for a wrench).
 WHEEL_CONTROLLERS = ("kanayama",)
 

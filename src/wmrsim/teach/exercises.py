@@ -199,12 +199,12 @@ EXERCISES: dict[str, Exercise] = {exercise.key: exercise for exercise in (
              "T = 2 pi / r", unit="s"),
     Exercise("2.1", "What is det D for m = 10 kg, I_cz = 0.1 kg m^2 and the centre of mass at "
              "(0.1, 0.05) m?", _det_d,
-             "Expand the determinant: the offset terms cancel. The lecture's identity is "
+             "Expand the determinant: the offset terms cancel, as the derivation shows: "
              "det D = m^2 I_cz.", "the offset moves mass into the couplings but never "
              "changes det D = m^2 I_cz", unit="kg^3 m^2"),
     Exercise("2.2", "A 10 kg robot (I_cz = 0.1 kg m^2) with its centre of mass 5 cm to the left "
-             "of B (y_bc = 0.05 m) is pushed straight ahead at B, F_x = 1 N, from rest. What "
-             "is its yaw acceleration r_dot at the start?", _yaw_kick,
+             "of B (x_bc = 0, y_bc = 0.05 m) is pushed straight ahead at B, F_x = 1 N, from "
+             "rest. What is its yaw acceleration r_dot at the start?", _yaw_kick,
              "Solve D zeta_dot = tau at zeta = 0 (n vanishes at rest); the coupling -m y_bc "
              "links F_x to r_dot. Mind the sign: which way does it turn?",
              "a push through B that misses C turns the robot", unit="rad/s^2"),
@@ -213,7 +213,8 @@ EXERCISES: dict[str, Exercise] = {exercise.key: exercise for exercise in (
              "Write zeta^T n(zeta) out with the lecture's n; every term appears twice with "
              "opposite signs.", "n(zeta) does no work: it only turns the velocity",
              unit="W", atol=1e-9),
-    Exercise("3.1", "For m = 10 kg, I_cz = 0.1 kg m^2 and b = 0.5 on every component, what is "
+    Exercise("3.1", "For m = 10 kg, I_cz = 0.1 kg m^2, C at B and b = 0.5 on every component, "
+             "what is "
              "the largest dt for which explicit Euler's friction is stable?", _euler_limit,
              "The friction decays at the eigenvalues of D^-1 B; explicit Euler is stable "
              "for dt < 2 / lambda_max.", "the yaw, b / I_cz = 5 1/s, is the fastest: "
@@ -229,9 +230,11 @@ EXERCISES: dict[str, Exercise] = {exercise.key: exercise for exercise in (
     Exercise("4.1", "The lecture robot (10 kg, 0.1 kg m^2) follows a figure-eight of size "
              "a = 2 m at w = 0.5 rad/s with a tangent heading. What is the largest |M_z| it "
              "needs?", _figure_eight_peak_moment,
-             "Use required_wrench(robot, reference, times) over one period, 2 pi / w, and "
-             "take the largest |M_z|.", "the peak comes where the heading turns fastest, "
-             "at the crossing", unit="N m"),
+             "Use required_wrench(wmrsim.Robot(), reference, times): the default robot, "
+             "without the notebook's friction, over one period 2 pi / w; take the largest "
+             "|M_z|.", "with C at B and no friction M_z = I_cz psi_ddot: the peak comes where "
+             "the turn rate changes fastest, on the lobes, not at the crossing (an "
+             "inflection, where psi_dot = 0)", unit="N m"),
     Exercise("4.2", "With the exact model and kp = kd = 4, the error obeys e'' + 4 e' + 4 e = 0. "
              "Where are its poles (one number: they coincide)?", lambda: -2.0,
              "Solve s^2 + 4 s + 4 = 0.", "a double pole at s = -2: critically damped, "
@@ -251,7 +254,7 @@ EXERCISES: dict[str, Exercise] = {exercise.key: exercise for exercise in (
              "How many independent body velocities can two wheels on one axle produce?",
              "two wheels on one axle cannot push sideways: v is not theirs",
              unit="", rtol=0.0, atol=0.0),
-    Exercise("5.3", "A 10 kg differential drive (centre of mass on the axle) drives a circle "
+    Exercise("5.3", "A 10 kg differential drive (C at B, the axle's midpoint) drives a circle "
              "at u = 1 m/s, r = 0.5 rad/s. What lateral force must the ground supply?",
              _lateral_force, "No sideways slip means v = 0 and v_dot = 0: the second row "
              "of D zeta_dot + n(zeta) = tau gives F_y = m u r.",
@@ -259,12 +262,13 @@ EXERCISES: dict[str, Exercise] = {exercise.key: exercise for exercise in (
     Exercise("6.1", "In the circle run, what steady yaw rate does a 15 kg robot reach "
              "(I_cz = 0.1 kg m^2, b = 0.5)?", _heavy_circle_yaw_rate,
              "Does the mass appear in the third row of tau = n(zeta) + B zeta?",
-             "r = M_z / b_r for every mass: the mass changes how fast r gets there, "
-             "not where", unit="rad/s"),
+             "r = M_z / b_r, reached with the time constant I_cz / b_r, for every mass: "
+             "the mass only sets how fast u and v settle (m / b)", unit="rad/s"),
     Exercise("6.2", "Which of the study's parameters has the smallest total Sobol index for "
              "final.r: robot.mass, friction.viscous or input.wrench[2]?",
              _least_sensitive, "r = M_z / b_r at steady state.",
-             "the mass only sets the time constant", kind="word",
+             "with C at B the yaw row reads I_cz r_dot = M_z - b_r r: the mass is not in "
+             "it", kind="word",
              choices=("robot.mass", "friction.viscous", "input.wrench[2]")),
 )}
 
