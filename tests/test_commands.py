@@ -199,7 +199,9 @@ def test_ctrl_c_ends_a_run_with_130_and_removes_its_staging_folder(tmp_path):
 
 
 _LONG_KERNEL = """
-import sys, wmrsim
+import signal, sys, wmrsim
+# a job started in the background by a shell inherits SIGINT ignored: Ctrl-C is the subject
+signal.signal(signal.SIGINT, signal.default_int_handler)
 robot = wmrsim.Robot()
 small = dict(duration=1.0, dt=1e-3, method="rk4")
 long = dict(duration=1e4, dt=1e-5, method="rk4", output_dt=1e3)
