@@ -125,3 +125,25 @@ def test_kanayama_blocks_are_validated_by_name(tmp_path):
         result = invoke("check", str(path))
         assert result.exit_code == 2, (change, result.output)
         assert __import__("re").search(words, result.output), (change, result.output)
+
+
+def test_the_point_offset_law_makes_p_s_error_decay_exactly_as_e_to_the_minus_k_t():
+    """Feedback linearisation: with an exact model and the velocities started on their
+    command, P's position error is e^(-k t) e0 (the law is exact, not a linearisation)."""
+    from wmrsim.control.nonholonomic import PointOffset
+
+    reference = wmrsim.Reference(wmrsim.FigureEight(size=2.0, rate=0.4))
+    controller = PointOffset(ROBOT, LAYOUT, reference, offset=0.25, k=1.2)
+    start = reference.sample([0.0])[0][0] + [0.1, -0.15, 0.3]
+    u0, r0 = controller.command(0.0, start)
+    run = wmrsim.simulate_differential(ROBOT, LAYOUT, controller, eta0=start,
+                                       velocity0=(u0, r0), duration=6.0, dt=0.005)
+    eta_d = reference.sample(run.t)[0]
+    target = eta_d[:, :2] + 0.25 * np.column_stack([np.cos(eta_d[:, 2]), np.sin(eta_d[:, 2])])
+    error = target - controller.point(run.eta)
+    predicted = np.exp(-1.2 * run.t)[:, None] * error[0]
+    assert np.abs(error - predicted).max() < 1e-6 * np.abs(error[0]).max() + 1e-9
+    with pytest.raises(ConfigError, match="offset"):
+        PointOffset(ROBOT, LAYOUT, reference, offset=0.0)
+    with pytest.raises(ConfigError, match="k: got -1"):
+        PointOffset(ROBOT, LAYOUT, reference, k=-1.0)

@@ -62,7 +62,7 @@ _PUBLIC: dict[str, str] = {
                      "tracking_error"), "wmrsim.control"),
     **dict.fromkeys(("Linearization", "linearize", "linearize_along"),
                     "wmrsim.control.linearize"),
-    "Kanayama": "wmrsim.control.nonholonomic",
+    **dict.fromkeys(("Kanayama", "PointOffset"), "wmrsim.control.nonholonomic"),
     "simulate_scenario": "wmrsim.io.scenario",
     "sweep": "wmrsim.studies.run",
     "load_sweep": "wmrsim.studies.spec",
@@ -95,7 +95,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # the same names for type checkers and editors
     from wmrsim.control import body_pd, computed_torque, required_wrench, saturate, tracking_error
     from wmrsim.control.linearize import Linearization, linearize, linearize_along
-    from wmrsim.control.nonholonomic import Kanayama
+    from wmrsim.control.nonholonomic import Kanayama, PointOffset
     from wmrsim.control.references import (
         Circle,
         FigureEight,

@@ -1,4 +1,5 @@
-"""Tracking control of a differential drive: Kanayama's law outside, computed torque inside.
+"""Tracking control of a differential drive: Kanayama's law (or a point-offset law) outside,
+computed torque inside.
 
 A differential drive cannot move sideways (``v = 0`` at the axle midpoint B), so
 it follows a reference only through its forward speed ``u`` and yaw rate ``r``.
@@ -135,9 +136,11 @@ def error_dynamics(v_r: float, w_r: float, k_x: float, k_y: float, k_psi: float)
     return np.array([[-k_x, w_r, 0.0], [-w_r, 0.0, v_r], [0.0, -v_r * k_y, -v_r * k_psi]])
 
 
-class Kanayama:
-    """Wheel torques ``tau_w = controller(t, eta, zeta)`` that make a differential drive
-    track ``reference`` (the module's docstring gives the law).
+class ReducedTorqueLoop:
+    """The inner loop both laws share: computed torque on a differential drive's reduced
+    ``(u, r)`` dynamics, ``tau_w = (S^T H^T)^-1 (M (nu_dot_c + k_v (nu_c - nu)) + S^T (n + B S
+    nu - c))``, clipped to the wheels' limits. A subclass gives the outer loop,
+    :meth:`outer`: the commanded ``nu_c`` and its exact rate.
 
     Parameters
     ----------
@@ -147,18 +150,14 @@ class Kanayama:
         The differential drive's wheels (their spin inertia joins the model).
     reference : Reference
         A feasible reference (tangent heading).
-    k_x : float
-        1/s. ``k_y`` (1/m^2) and ``k_psi`` (1/m) shape the lateral and heading error.
     k_v : float
         The inner velocity loop's rate, 1/s.
     limits : float or (float, float), optional
         Wheel torque limits, N m; default the layout's (none: unlimited).
     """
 
-    def __init__(self, robot: Robot, layout: WheelLayout | str, reference: Reference, *,
-                 k_x: float = KANAYAMA_GAINS["k_x"], k_y: float = KANAYAMA_GAINS["k_y"],
-                 k_psi: float = KANAYAMA_GAINS["k_psi"], k_v: float = KANAYAMA_GAINS["k_v"],
-                 limits: float | ArrayLike | None = None) -> None:
+    def __init__(self, robot: Robot, layout: WheelLayout | str, reference: Reference,
+                 k_v: float, limits: float | ArrayLike | None) -> None:
         if not isinstance(robot, Robot):
             raise ConfigError("robot", type(robot).__name__, "a wmrsim.Robot (the controller's "
                               "model)")
@@ -167,9 +166,7 @@ class Kanayama:
         layout = check_differential_layout(as_layout(preset(layout) if isinstance(layout, str)
                                                      else layout))
         self.layout, self.reference = layout, reference
-        self.gains = tuple(positive_number(name, value, unit) for name, value, unit in (
-            ("k_x", k_x, "1/s"), ("k_y", k_y, "1/m^2"), ("k_psi", k_psi, "1/m"),
-            ("k_v", k_v, "1/s")))
+        self.k_v = positive_number("k_v", k_v, "1/s")
         self.model = with_drive_train(robot, layout)
         select = ALLOWED_VELOCITIES
         self._mass = select.T @ mass_matrix(self.model) @ select
@@ -195,25 +192,104 @@ class Kanayama:
         if bad.size:
             unicycle_reference(self.reference, float(t[bad[0]]))  # raises, naming the time
 
+    def outer(self, t: float, eta: np.ndarray, u: float, r: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """``(nu_c, nu_dot_c)``: the commanded ``(u, r)`` (m/s, rad/s) and its rate at the
+        robot's velocity ``(u, r)``."""
+        raise NotImplementedError  # pragma: no cover - the laws below give it
+
     def command(self, t: float, eta: ArrayLike) -> np.ndarray:
         """The outer loop's ``(u_c, r_c)`` (m/s, rad/s) at time ``t`` and pose ``eta``: what
         a run should start from to skip the inner loop's transient."""
-        k_x, k_y, k_psi, _ = self.gains
-        target = unicycle_reference(self.reference, t)
-        return kanayama_command(robot_frame_error(target.pose, eta), target.v, target.w,
-                                k_x, k_y, k_psi)
+        return self.outer(t, np.asarray(eta, dtype=float), 0.0, 0.0)[0]
 
     def __call__(self, t: float, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        k_x, k_y, k_psi, k_v = self.gains
-        target = unicycle_reference(self.reference, t)
-        error = robot_frame_error(target.pose, eta)
         u, r = float(zeta[0]), float(zeta[2])
-        wanted = kanayama_command(error, target.v, target.w, k_x, k_y, k_psi)
-        rate = kanayama_command_rate(error, target, u, r, k_x, k_y, k_psi)
-        accel = rate + k_v * (wanted - np.array([u, r]))
+        wanted, rate = self.outer(t, eta, u, r)
+        accel = rate + self.k_v * (wanted - np.array([u, r]))
         body = np.array([u, 0.0, r])
         bias = coriolis_vector(self.model, body) + self.model.damping_matrix @ body
         if self.model.has_coulomb:
             bias = bias - coulomb_wrench(self.model, body)
         torques = self._allocation @ (self._mass @ accel + ALLOWED_VELOCITIES.T @ bias)
         return np.clip(torques, -self.limits, self.limits)
+
+
+class Kanayama(ReducedTorqueLoop):
+    """Wheel torques ``tau_w = controller(t, eta, zeta)`` that make a differential drive
+    track ``reference``: Kanayama's law outside (the module's docstring),
+    :class:`ReducedTorqueLoop` inside.
+
+    Parameters
+    ----------
+    robot, layout, reference, k_v, limits
+        As in :class:`ReducedTorqueLoop`.
+    k_x : float
+        1/s. ``k_y`` (1/m^2) and ``k_psi`` (1/m) shape the lateral and heading error.
+    """
+
+    def __init__(self, robot: Robot, layout: WheelLayout | str, reference: Reference, *,
+                 k_x: float = KANAYAMA_GAINS["k_x"], k_y: float = KANAYAMA_GAINS["k_y"],
+                 k_psi: float = KANAYAMA_GAINS["k_psi"], k_v: float = KANAYAMA_GAINS["k_v"],
+                 limits: float | ArrayLike | None = None) -> None:
+        super().__init__(robot, layout, reference, k_v, limits)
+        self.gains = tuple(positive_number(name, value, unit) for name, value, unit in (
+            ("k_x", k_x, "1/s"), ("k_y", k_y, "1/m^2"), ("k_psi", k_psi, "1/m")))
+
+    def outer(self, t: float, eta: np.ndarray, u: float, r: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+        k_x, k_y, k_psi = self.gains
+        target = unicycle_reference(self.reference, t)
+        error = robot_frame_error(target.pose, eta)
+        return (kanayama_command(error, target.v, target.w, k_x, k_y, k_psi),
+                kanayama_command_rate(error, target, u, r, k_x, k_y, k_psi))
+
+
+class PointOffset(ReducedTorqueLoop):
+    """Feedback linearisation of a point ``P`` a distance ``d`` ahead of B on the body x
+    axis: ``p_P_dot = T(psi) (u, r)`` with ``T = [[cos, -d sin], [sin, d cos]]`` (invertible
+    for ``d != 0``), so the command ``nu_c = T^-1 (p_Pr_dot + k (p_Pr - p_P))`` makes P's
+    error obey ``e_dot = -k e`` exactly, ``p_Pr`` being the reference's own point ``d``
+    ahead along its heading; :class:`ReducedTorqueLoop` inside. The heading follows
+    (P leads, B trails), not tracked by itself.
+
+    Parameters
+    ----------
+    robot, layout, reference, k_v, limits
+        As in :class:`ReducedTorqueLoop`.
+    offset : float
+        ``d``, m (> 0: ahead of B).
+    k : float
+        The position loop's rate, 1/s.
+    """
+
+    def __init__(self, robot: Robot, layout: WheelLayout | str, reference: Reference, *,
+                 offset: float = 0.2, k: float = 1.0, k_v: float = KANAYAMA_GAINS["k_v"],
+                 limits: float | ArrayLike | None = None) -> None:
+        super().__init__(robot, layout, reference, k_v, limits)
+        self.offset = positive_number("offset", offset, "m")
+        self.k = positive_number("k", k, "1/s")
+
+    def point(self, eta: ArrayLike) -> np.ndarray:
+        """P's position (m) at the pose ``eta``."""
+        eta = np.asarray(eta, dtype=float)
+        return eta[..., :2] + self.offset * np.stack([np.cos(eta[..., 2]),
+                                                      np.sin(eta[..., 2])], -1)
+
+    def outer(self, t: float, eta: np.ndarray, u: float, r: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+        d, k = self.offset, self.k
+        pose, rate, accel = (values[0] for values in self.reference.sample([t]))
+        c_r, s_r = math.cos(pose[2]), math.sin(pose[2])
+        along, normal = np.array([c_r, s_r]), np.array([-s_r, c_r])
+        target = pose[:2] + d * along                                   # the reference's P
+        target_rate = rate[:2] + d * rate[2] * normal
+        target_accel = accel[:2] + d * accel[2] * normal - d * rate[2] ** 2 * along
+        c, s = math.cos(eta[2]), math.sin(eta[2])
+        inverse = np.array([[c, s], [-s / d, c / d]])                   # T^-1
+        here = self.point(eta)
+        moving = np.array([c * u - d * s * r, s * u + d * c * r])       # T nu
+        wish = target_rate + k * (target - here)
+        inverse_rate = r * np.array([[-s, c], [-c / d, -s / d]])        # d(T^-1)/dt
+        return inverse @ wish, inverse_rate @ wish + inverse @ (
+            target_accel + k * (target_rate - moving))
