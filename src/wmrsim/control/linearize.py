@@ -38,7 +38,7 @@ from wmrsim.physics.dynamics import (
     coriolis_jacobian,
     coriolis_vector,
     coulomb_jacobian,
-    coulomb_wrench,
+    friction_wrench,
     inverse_mass_matrix,
     mass_matrix,
 )
@@ -114,12 +114,6 @@ def friction_slope(robot: Robot, zeta: np.ndarray) -> np.ndarray:
     return slope + coulomb_jacobian(robot, zeta) if robot.has_coulomb else slope
 
 
-def _bias(robot: Robot, zeta: np.ndarray) -> np.ndarray:
-    """``n(zeta) + B zeta + c tanh(zeta / eps)`` (N, N, N m)."""
-    bias = coriolis_vector(robot, zeta) + robot.damping_matrix @ zeta
-    return bias - coulomb_wrench(robot, zeta) if robot.has_coulomb else bias
-
-
 def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
               layout: WheelLayout | str | None = None) -> Linearization:
     """``A``, ``B`` of ``x_dot = f(x, u)`` at ``(state, input)``.
@@ -169,7 +163,8 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
     a[3:, 3:] = -inverse @ friction_slope(robot, zeta) @ select
     b = np.zeros((size, width))
     b[3:] = inverse if wheels is None else inverse @ wheels.spin_matrix.T
-    f0 = np.concatenate([body_to_inertial(x0[2], zeta), inverse @ (tau - _bias(robot, zeta))])
+    rest = tau - coriolis_vector(robot, zeta) + friction_wrench(robot, zeta)
+    f0 = np.concatenate([body_to_inertial(x0[2], zeta), inverse @ rest])
     inputs = WRENCH_NAMES if wheels is None else tuple(f"tau_w_{i + 1}" for i in range(width))
     states = REDUCED_STATE_NAMES if model == "differential" else BODY_STATE_NAMES
     return Linearization(a, b, x0, u0, f0, states, inputs, model)

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -46,7 +47,7 @@ from wmrsim.control.references import Reference
 from wmrsim.errors import ConfigError, Text
 from wmrsim.physics.differential import ALLOWED_VELOCITIES, check_differential_layout
 from wmrsim.physics.drivetrain import with_drive_train
-from wmrsim.physics.dynamics import coriolis_vector, coulomb_wrench, mass_matrix
+from wmrsim.physics.dynamics import coriolis_vector, friction_wrench, mass_matrix
 from wmrsim.physics.kinematics import wrap_angle
 from wmrsim.physics.robot import Robot
 from wmrsim.physics.wheels import WheelLayout, as_layout, preset
@@ -57,6 +58,20 @@ KANAYAMA_GAINS = {"k_x": 2.0, "k_y": 4.0, "k_psi": 4.0, "k_v": 10.0}
 #: The largest sideways speed of a reference, relative to its speed (or 1 m/s), that a
 #: robot without sideways motion can follow.
 FEASIBLE_SLIP = 1e-6
+
+
+def heading_velocity(eta: ArrayLike, eta_dot: ArrayLike) -> tuple[Any, Any]:
+    """A pose's velocity along its own heading and sideways to it (m/s), of one pose or a
+    stack: ``(cos psi x_dot + sin psi y_dot, -sin psi x_dot + cos psi y_dot)``."""
+    eta, eta_dot = np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float)
+    c, s = np.cos(eta[..., 2]), np.sin(eta[..., 2])
+    return (c * eta_dot[..., 0] + s * eta_dot[..., 1], -s * eta_dot[..., 0] + c * eta_dot[..., 1])
+
+
+def feasible(along: Any, sideways: Any) -> Any:
+    """Whether a robot that cannot move sideways can follow these velocities (m/s): the
+    sideways one within :data:`FEASIBLE_SLIP` of the speed (or of 1 m/s)."""
+    return np.abs(sideways) <= FEASIBLE_SLIP * np.maximum(1.0, np.abs(along))
 
 
 @dataclass(frozen=True)
@@ -81,16 +96,14 @@ def unicycle_reference(reference: Reference, t: float) -> UnicycleReference:
         departs from the path's tangent): a differential drive cannot follow it.
     """
     eta, eta_dot, eta_ddot = (values[0] for values in reference.sample([t]))
-    c, s = math.cos(eta[2]), math.sin(eta[2])
-    v = c * eta_dot[0] + s * eta_dot[1]
-    sideways = -s * eta_dot[0] + c * eta_dot[1]
-    if abs(sideways) > FEASIBLE_SLIP * max(1.0, abs(v)):
+    v, sideways = (float(value) for value in heading_velocity(eta, eta_dot))
+    if not feasible(v, sideways):
         raise ConfigError("reference", Text(f"a reference that moves sideways to its heading "
                                             f"at t = {t:g} s ({sideways:.3g} m/s)"),
                           "a feasible reference for a differential drive: heading: tangent "
                           "(the path's own direction)")
     # d/dt (p_dot . t_hat) = p_ddot . t_hat + p_dot . t_hat_dot, and p_dot is along t_hat
-    v_dot = c * eta_ddot[0] + s * eta_ddot[1] + eta_dot[2] * sideways
+    v_dot = float(heading_velocity(eta, eta_ddot)[0]) + eta_dot[2] * sideways
     return UnicycleReference(eta, float(v), float(eta_dot[2]), float(v_dot), float(eta_ddot[2]))
 
 
@@ -185,10 +198,7 @@ class ReducedTorqueLoop:
         duration]`` (s), naming the first such time (of ``samples`` evenly spread)."""
         t = np.linspace(0.0, duration, samples)
         eta, eta_dot, _ = self.reference.sample(t)
-        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        along, sideways = c * eta_dot[:, 0] + s * eta_dot[:, 1], -s * eta_dot[:, 0] + c * eta_dot[
-            :, 1]
-        bad = np.flatnonzero(np.abs(sideways) > FEASIBLE_SLIP * np.maximum(1.0, np.abs(along)))
+        bad = np.flatnonzero(~feasible(*heading_velocity(eta, eta_dot)))
         if bad.size:
             unicycle_reference(self.reference, float(t[bad[0]]))  # raises, naming the time
 
@@ -208,9 +218,7 @@ class ReducedTorqueLoop:
         wanted, rate = self.outer(t, eta, u, r)
         accel = rate + self.k_v * (wanted - np.array([u, r]))
         body = np.array([u, 0.0, r])
-        bias = coriolis_vector(self.model, body) + self.model.damping_matrix @ body
-        if self.model.has_coulomb:
-            bias = bias - coulomb_wrench(self.model, body)
+        bias = coriolis_vector(self.model, body) - friction_wrench(self.model, body)
         torques = self._allocation @ (self._mass @ accel + ALLOWED_VELOCITIES.T @ bias)
         return np.clip(torques, -self.limits, self.limits)
 
