@@ -35,7 +35,26 @@ def test_every_python_snippet_runs_in_order(doc, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     for number, block in enumerate(python_blocks(doc.read_text())):
+        if not optional_tool_present(block):
+            continue
         exec(compile(block, f"{doc.name} python block {number + 1}", "exec"), namespace)
+
+
+def optional_tool_present(block: str) -> bool:
+    """Whether a snippet's optional tool, named on its first line as ``# needs: module``
+    (the README's optional tools: Stable-Baselines3), is installed; CI sets
+    WMRSIM_REQUIRE_SB3 and then a missing one fails."""
+    first = block.splitlines()[0] if block.strip() else ""
+    if not first.startswith("# needs: "):
+        return True
+    module = first.removeprefix("# needs: ").strip()
+    try:
+        __import__(module)
+    except ImportError:
+        if os.environ.get("WMRSIM_REQUIRE_SB3"):
+            raise
+        return False
+    return True
 
 
 @pytest.mark.slow

@@ -17,8 +17,8 @@ from wmrsim import _compat
 PACKAGE = Path(wmrsim.__file__).resolve().parent
 
 #: The layers, bottom to top; a module may import from its own layer and those below.
-LAYERS = ("base", "physics", "sim", "control", "io", "viz", "studies", "teach", "commands", "cli",
-          "api")
+LAYERS = ("base", "physics", "sim", "control", "io", "viz", "studies", "teach", "gym", "commands",
+          "cli", "api")
 #: Modules outside the layer subpackages.
 TOP_LEVEL = {"wmrsim.errors": "base", "wmrsim.validation": "base", "wmrsim._jit": "base",
              "wmrsim._version": "base", "wmrsim.cli": "cli", "wmrsim.__main__": "cli",

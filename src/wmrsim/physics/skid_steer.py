@@ -89,13 +89,22 @@ def check_skid_steer_layout(layout: WheelLayout) -> WheelLayout:
     return layout
 
 
+def corner_loads(mass: ArrayLike, com: ArrayLike, positions: np.ndarray) -> np.ndarray:
+    """``N_i = (m g / 4)(1 + x_bc x_i / l^2)(1 + y_bc y_i / w^2)`` (N) of the wheels at the
+    corners ``positions`` (4, 2; m) for masses (kg) and centres of mass (m) of any shape:
+    ``mass`` (...,) and ``com`` (..., 2) give (..., 4). Not checked: a load <= 0 is a wheel
+    that lifts off."""
+    mass, com = np.asarray(mass, dtype=float), np.asarray(com, dtype=float)
+    half_l, half_w = np.abs(positions[0])
+    along = 1 + com[..., 0, None] * positions[:, 0] / half_l**2
+    across = 1 + com[..., 1, None] * positions[:, 1] / half_w**2
+    return 0.25 * mass[..., None] * GRAVITY * along * across
+
+
 def wheel_loads(robot: Robot, layout: WheelLayout) -> np.ndarray:
     """Static normal loads ``N_i`` (N) of the four wheels from the centre-of-mass position."""
     positions = np.array([w.position for w in check_skid_steer_layout(layout).wheels])
-    half_l, half_w = np.abs(positions[0])
-    x_bc, y_bc = robot.com
-    loads = 0.25 * robot.mass * GRAVITY * (1 + x_bc * positions[:, 0] / half_l**2) * (
-        1 + y_bc * positions[:, 1] / half_w**2)
+    loads = corner_loads(robot.mass, robot.com, positions)
     if np.any(loads <= 0):
         raise ConfigError("com", list(robot.com), "a centre of mass inside the wheel rectangle "
                           "(a wheel would lift off)")

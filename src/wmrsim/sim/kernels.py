@@ -48,7 +48,7 @@ import math
 import os
 import threading
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit, prange
@@ -1017,6 +1017,14 @@ _advance_rk4_wide = _block_stepper(RK4, True)
 _advance_euler_wide = _block_stepper(EULER, True)
 _advance_semi_implicit_wide = _block_stepper(SEMI_IMPLICIT_EULER, True)
 
+#: The block layout, for kernels that keep their robots in blocks (:mod:`wmrsim.gym.kernel`):
+#: row ``k`` of lane ``j`` at ``k * BLOCK + j`` (the state's six, then the rows below).
+BLOCK_ROWS, BLOCK_COS, BLOCK_SIN, BLOCK_OK, BLOCK_PARAMS, BLOCK_BASE = (_ROWS, _COS, _SIN, _OK,
+                                                                        _PARAMS, _BASE)
+#: One rk4 step of a whole block with the short and the wide rotation, for such kernels:
+#: ``step(blk, g1, g2, g4, h)`` with the stage inputs added to each lane's base wrench.
+rk4_block_step, rk4_block_step_wide = _advance_rk4, _advance_rk4_wide
+
 
 def _batch_vector(wide):
     """Compile :func:`integrate_batch_vector` for one rotation (``wide``: see
@@ -1167,46 +1175,53 @@ INLINED_MODULES = ("wmrsim.physics.equations", "wmrsim.sim.inputs", "wmrsim.sim.
 FINGERPRINT_FILE = "wmrsim-kernels.fingerprint"
 
 
-def source_fingerprint() -> str:
-    """SHA-256 of this file and of every module in :data:`INLINED_MODULES`."""
+def source_fingerprint(source: str | Path = __file__,
+                       inlined: tuple[str, ...] = INLINED_MODULES) -> str:
+    """SHA-256 of ``source`` (default this file) and of every module in ``inlined``
+    (default :data:`INLINED_MODULES`)."""
     import hashlib
     import importlib
 
-    digest = hashlib.sha256(Path(__file__).read_bytes())
-    for name in INLINED_MODULES:
+    digest = hashlib.sha256(Path(source).read_bytes())
+    for name in inlined:
         digest.update(Path(importlib.import_module(name).__file__).read_bytes())
     return digest.hexdigest()
 
 
-def cache_folder() -> Path | None:
-    """The folder numba caches these kernels in, or None when it cannot say.
+def cache_folder(dispatcher: Any = None) -> Path | None:
+    """The folder numba caches ``dispatcher`` (default these kernels) in, or None when it
+    cannot say.
 
     Read from a compiled dispatcher's cache locator (numba internals, stable
-    since numba 0.49); every kernel of this module shares the one folder.
+    since numba 0.49); every kernel of one module shares the one folder.
     """
     try:
-        return Path(_advance_rk4._cache._cache_path)
+        return Path((_advance_rk4 if dispatcher is None else dispatcher)._cache._cache_path)
     except AttributeError:  # pragma: no cover - a numba without that attribute
         return None
 
 
-def _drop_stale_cache() -> None:
-    """Discard numba's on-disk cache of these kernels when the physics they inline changed.
+def drop_stale_cache(dispatcher: Any, source: str | Path, inlined: tuple[str, ...]) -> None:
+    """Discard numba's on-disk cache of the kernels of the module ``source`` (whose
+    ``dispatcher`` shows the folder) when the code they inline changed.
 
-    numba checks only this file's timestamp, so an edit to one of the
-    :data:`INLINED_MODULES` would otherwise keep running the old compiled code. The fingerprint of
-    all of them (:func:`source_fingerprint`) sits beside the cache; when it
-    differs, the cached kernels of this module are removed before any is loaded.
+    numba checks only the module's own timestamp, so an edit to one of the modules
+    ``inlined`` would otherwise keep running the old compiled code. The fingerprint of
+    all of them (:func:`source_fingerprint`) sits beside the cache (this module's in
+    :data:`FINGERPRINT_FILE`); when it differs, the module's cached kernels are removed
+    before any is loaded.
     """
-    folder = cache_folder()
+    folder = cache_folder(dispatcher)
     if folder is None:  # pragma: no cover
         return
-    fingerprint = source_fingerprint()
-    stamp = folder / FINGERPRINT_FILE
+    fingerprint = source_fingerprint(source, inlined)
+    stem = Path(source).stem
+    stamp = folder / (FINGERPRINT_FILE if stem == Path(__file__).stem
+                      else f"wmrsim-{stem}.fingerprint")
     try:
         if stamp.is_file() and stamp.read_text() == fingerprint:
             return
-        for cached in folder.glob(f"{Path(__file__).stem}.*.nb[ic]"):
+        for cached in folder.glob(f"{stem}.*.nb[ic]"):
             cached.unlink(missing_ok=True)
         folder.mkdir(parents=True, exist_ok=True)
         stamp.write_text(fingerprint)
@@ -1214,4 +1229,4 @@ def _drop_stale_cache() -> None:
         return
 
 
-_drop_stale_cache()
+drop_stale_cache(_advance_rk4, __file__, INLINED_MODULES)

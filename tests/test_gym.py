@@ -1,0 +1,459 @@
+"""The Gymnasium environments: the API checker, the physics against simulate, the vector
+environment against SyncVectorEnv of the single one, seeding, randomisation, rewards, ends,
+bad input, and the Stable-Baselines3 adapter."""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from scipy import stats
+
+import wmrsim.gym
+from wmrsim import ConfigError, Reference, Robot
+from wmrsim.control.references import Circle, Line
+from wmrsim.gym import WheeledRobotEnv, WheeledRobotVectorEnv
+from wmrsim.gym.fleet import (
+    FREE_LIMITS,
+    PRESET_DRIVES,
+    Fleet,
+    FleetConfig,
+    episode_uniforms,
+    fleet_parameters,
+)
+from wmrsim.gym.kernel import STATE_LIMITS
+from wmrsim.physics.skid_steer import SkidFriction
+from wmrsim.physics.wheels import preset
+from wmrsim.sim.models import (
+    DifferentialDrive,
+    HolonomicDrive,
+    RigidBody,
+    SimulationOptions,
+    SkidSteer,
+)
+
+LAYOUTS = ("differential", "free", "omni-3", "mecanum-4", "skid-steer-4")
+RANDOM = {"mass": [8.0, 12.0], "inertia": [0.2, 0.4], "com_x": [-0.05, 0.05],
+          "com_y": [-0.03, 0.03], "viscous": [0.5, 1.5]}
+
+
+def layout_of(name):
+    limit, inertia = PRESET_DRIVES[name]
+    return preset(name, torque_limit=limit, wheel_inertia=inertia)
+
+
+@pytest.mark.parametrize("task", ["reach", "track"])
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_every_layout_and_task_passes_gymnasiums_checker_without_a_warning(layout, task):
+    env = gymnasium.make(wmrsim.gym.ENV_ID, layout=layout, task=task, randomize=RANDOM)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_the_defaults_make_a_differential_drive_reaching_a_pose():
+    env = gymnasium.make(wmrsim.gym.ENV_ID)
+    assert env.action_space == gymnasium.spaces.Box(-1, 1, (2,), np.float32)
+    assert env.observation_space.shape == (10,) and env.observation_space.dtype == np.float32
+    obs, info = env.reset(seed=0)
+    assert obs in env.observation_space and info == {"reached": False, "diverged": False,
+                                                     "time": 0.0}
+    low, high = env.unwrapped.config.goal_distance
+    assert low <= math.hypot(obs[0], obs[1]) <= high   # the goal, in the robot's axes
+
+
+def test_the_module_path_form_imports_the_package_itself():
+    env = gymnasium.make("wmrsim.gym:wmrsim/WheeledRobot-v0", layout="free")
+    assert isinstance(env.unwrapped, WheeledRobotEnv) and env.action_space.shape == (3,)
+    vec = gymnasium.make_vec(wmrsim.gym.ENV_ID, num_envs=3,
+                             vectorization_mode="vector_entry_point")
+    assert isinstance(vec.unwrapped, WheeledRobotVectorEnv) and vec.num_envs == 3
+    assert vec.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+
+
+# ---- the physics, against simulate -------------------------------------------------------
+
+def model_of(layout_name, robot, torques, friction=None):
+    if layout_name == "free":
+        return RigidBody(robot, np.asarray(torques) * FREE_LIMITS)
+    layout = layout_of(layout_name)
+    torques = np.asarray(torques) * layout.torque_limits
+    if layout_name == "differential":
+        return DifferentialDrive(robot, layout, torques)
+    if layout_name == "skid-steer-4":
+        return SkidSteer(robot, layout, torques, friction)
+    return HolonomicDrive(robot, layout, torques)
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_held_actions_move_the_robot_as_simulate_does(layout):
+    """A randomised robot holding one action for 50 control periods ends where
+    ``simulate`` of its own model with those torques (rk4, dt = 1 ms, the Python engine)
+    ends: an independent code path, to 1e-9."""
+    env = WheeledRobotEnv(layout=layout, randomize=RANDOM)
+    env.reset(seed=3)
+    fleet = env.fleet
+    start = fleet.state[:, 0].copy()
+    action = np.linspace(0.9, -0.6, env.action_space.shape[0]).astype(np.float32)
+    for _ in range(50):
+        env.step(action)
+    friction = SkidFriction(fleet.mu_of(0)) if layout == "skid-steer-4" else None
+    model = model_of(layout, fleet.robot(0), action.astype(float), friction)
+    run = model.simulate(start[:3], start[3:], SimulationOptions(
+        duration=0.5, dt=0.001, method="rk4", engine="python"))
+    expected = np.concatenate([run.eta[-1], run.zeta[-1]])
+    np.testing.assert_allclose(fleet.state[:, 0], expected, rtol=1e-9, atol=1e-11)
+
+
+@pytest.mark.parametrize("layout", ["differential", "omni-3", "mecanum-4", "skid-steer-4"])
+def test_the_fleets_parameter_rows_are_the_models_kernel_rows(layout):
+    robot = Robot(mass=9.0, inertia=0.25, com=(0.04, -0.02), viscous=(0.4, 0.6, 0.05))
+    model = model_of(layout, robot, np.zeros(len(layout_of(layout))))
+    kind = {"differential": "differential", "skid-steer-4": "skid-steer"}.get(layout,
+                                                                             "holonomic")
+    from wmrsim.physics.drivetrain import drive_inertia
+
+    rows = fleet_parameters(kind, np.array([9.0]), np.array([0.25]), np.array([[0.04, -0.02]]),
+                            np.array([[0.4, 0.6, 0.05]]), drive_inertia(layout_of(layout)))
+    np.testing.assert_allclose(rows[0], model.kernel_spec().parameters, rtol=1e-12,
+                               atol=1e-15)
+
+
+def test_a_skid_steers_tyres_are_its_models_with_the_drawn_loads_and_mu():
+    fleet = Fleet(FleetConfig(layout="skid-steer-4", randomize=dict(RANDOM, mu=[0.4, 0.9])), 5)
+    fleet.seed(np.arange(5))
+    fleet.reset()
+    for i in range(5):
+        model = SkidSteer(fleet.robot(i), layout_of("skid-steer-4"), np.zeros(4),
+                          SkidFriction(fleet.mu_of(i)))
+        np.testing.assert_allclose(fleet.tyres[i], model.kernel_spec().tyres, rtol=1e-12)
+
+
+# ---- the vector environment --------------------------------------------------------------
+
+def sync_of(n, **settings):
+    return SyncVectorEnv([lambda: WheeledRobotEnv(**settings) for _ in range(n)])
+
+
+@pytest.mark.parametrize("settings", [
+    {"layout": "differential", "task": "reach", "time_limit": 0.3, "randomize": RANDOM},
+    {"layout": "mecanum-4", "task": "track", "time_limit": 0.4, "lost_distance": 0.25},
+])
+def test_the_native_vector_env_lives_the_episodes_of_syncvectorenv_of_the_single_env(settings):
+    """130 robots (two blocks, one partial) against Gymnasium's SyncVectorEnv of 130
+    single environments, seeded alike, through autoresets: the same observations, rewards
+    and ends (NextStep mode on both)."""
+    n = 130
+    native = WheeledRobotVectorEnv(num_envs=n, **settings)
+    sync = sync_of(n, **settings)
+    obs_a, _ = native.reset(seed=11)
+    obs_b, _ = sync.reset(seed=11)
+    np.testing.assert_allclose(obs_a, obs_b, rtol=1e-6, atol=1e-6)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(60):
+        action = rng.uniform(-1.2, 1.2, native.action_space.shape).astype(np.float32)
+        a = native.step(action)
+        b = sync.step(action)
+        np.testing.assert_allclose(a[0], b[0], rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(a[1], b[1], rtol=1e-7, atol=1e-9)
+        np.testing.assert_array_equal(a[2], b[2])
+        np.testing.assert_array_equal(a[3], b[3])
+        ended += int(np.sum(a[2] | a[3]))
+    assert ended >= n  # every robot ended at least one episode on the way
+
+
+def test_same_step_mode_returns_the_reset_and_keeps_the_final_observation():
+    env = WheeledRobotVectorEnv(num_envs=4, autoreset_mode="SameStep", time_limit=0.05)
+    env.reset(seed=0)
+    zero = np.zeros((4, 2), np.float32)
+    for _ in range(4):
+        obs, reward, terminated, truncated, info = env.step(zero)
+        assert not truncated.any() and "final_obs" not in info
+    before = env.fleet.state.copy()
+    obs, reward, terminated, truncated, info = env.step(zero)
+    assert truncated.all() and info["_final_obs"].all()
+    assert np.all(info["final_info"]["time"] == pytest.approx(0.05))
+    assert np.all(info["time"] == 0.0) and not np.allclose(env.fleet.state, before)
+    assert not np.array_equal(info["final_obs"], obs)   # the reset observation is returned
+
+
+def test_disabled_mode_resets_only_the_masked_environments():
+    env = WheeledRobotVectorEnv(num_envs=3, autoreset_mode=AutoresetMode.DISABLED)
+    obs, _ = env.reset(seed=5)
+    env.step(np.ones((3, 2), np.float32))
+    moved = env.fleet.state.copy()
+    again, _ = env.reset(options={"reset_mask": np.array([False, True, False])})
+    np.testing.assert_array_equal(env.fleet.state[:, [0, 2]], moved[:, [0, 2]])
+    assert env.fleet.steps.tolist() == [1, 0, 1]
+    assert not np.array_equal(again[1], obs[1])  # its second episode, a new goal
+
+
+def test_seeds_make_episodes_repeat_and_differ():
+    env = WheeledRobotEnv(randomize=RANDOM)
+    first = env.reset(seed=7)[0]
+    assert np.array_equal(env.reset(seed=7)[0], first)
+    assert not np.array_equal(env.reset(seed=8)[0], first)
+    following = env.reset()[0]
+    env.reset(seed=8)
+    assert np.array_equal(env.reset()[0], following)  # the stream after a seed repeats
+
+
+def test_episode_draws_are_uniform_and_independent_of_the_fleets_size():
+    u = episode_uniforms(np.arange(20000), np.zeros(20000), 3)
+    for column in u.T:
+        assert stats.kstest(column, "uniform").pvalue > 1e-3
+    assert abs(np.corrcoef(u[:, 0], u[:, 1])[0, 1]) < 0.05
+    np.testing.assert_array_equal(episode_uniforms([5], [2], 3),
+                                  episode_uniforms(np.arange(10), np.full(10, 2), 3)[5:6])
+
+
+def test_randomised_parameters_cover_their_ranges_uniformly():
+    fleet = Fleet(FleetConfig(randomize=RANDOM), 4000)
+    fleet.seed(np.arange(4000))
+    fleet.reset()
+    for values, (low, high) in ((fleet.mass, RANDOM["mass"]), (fleet.com[:, 0], RANDOM["com_x"]),
+                                (fleet.inertia, RANDOM["inertia"])):
+        assert low <= values.min() and values.max() <= high
+        assert stats.kstest(values, "uniform", args=(low, high - low)).pvalue > 1e-3
+
+
+# ---- rewards and ends --------------------------------------------------------------------
+
+def test_the_reach_rewards_telescope_to_the_potentials_change():
+    """Reach shaping: the return is ``Phi_T - Phi_0 - w_a dt sum(mean a^2)`` (+ bonus)."""
+    env = WheeledRobotEnv(layout="omni-3", effort_weight=0.3, time_limit=0.5)
+    obs, _ = env.reset(seed=2)
+
+    def potential(o):
+        return -(math.hypot(o[0], o[1]) + 0.5 * 0.5 * (1.0 - o[3]))
+
+    rng = np.random.default_rng(1)
+    total = effort = 0.0
+    start = potential(obs)
+    done = False
+    while not done:
+        action = rng.uniform(-1, 1, 3).astype(np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        effort += float(np.mean(action.astype(float) ** 2))
+        done = terminated or truncated
+    assert truncated and not info["reached"]
+    assert total == pytest.approx(potential(obs) - start - 0.3 * 0.01 * effort, abs=2e-6)
+
+
+def test_a_free_body_under_a_pd_law_reaches_its_goal_and_earns_the_bonus():
+    env = WheeledRobotEnv(layout="free", tolerance=(0.05, 0.2))
+    obs, _ = env.reset(seed=4)
+    for _ in range(1000):
+        e_x, e_y, sin_e, _, u, v, r = obs[:7]
+        wrench = np.array([40 * e_x - 20 * u, 40 * e_y - 20 * v, 3 * sin_e - 0.8 * r])
+        obs, reward, terminated, truncated, info = env.step(
+            (wrench / FREE_LIMITS).astype(np.float32))
+        if terminated or truncated:
+            break
+    assert terminated and info["reached"] and not truncated
+    assert math.hypot(obs[0], obs[1]) <= 0.05 and obs[3] >= math.cos(0.2)
+    assert reward > 0.9  # the bonus of 1, less the last step's shaping and effort
+
+
+def test_track_rewards_follow_the_distance_and_straying_ends_the_episode():
+    env = WheeledRobotEnv(layout="free", task="track", reference="circle", lost_distance=0.5,
+                          start_error=(0.0, 0.0))
+    obs, _ = env.reset(seed=0)
+    assert math.hypot(obs[0], obs[1]) < 1e-12 and obs[3] == pytest.approx(1.0)
+    obs, reward, terminated, _, _ = env.step(np.zeros(3, np.float32))
+    d = math.hypot(obs[0], obs[1])
+    assert 0 < d < 0.01 and reward == pytest.approx(0.01 * (1 - d / 0.5 - 0.5 * 0.5 * (1 - obs[3])),
+                                                    rel=1e-5)
+    for _ in range(500):
+        obs, reward, terminated, truncated, _ = env.step(np.array([-1, 1, 0], np.float32))
+        if terminated:
+            break
+    assert terminated and math.hypot(obs[0], obs[1]) > 0.5
+
+
+def test_a_diverging_robot_ends_its_episode_with_a_finite_observation():
+    """rk4 on friction of 1000 /s with 10 ms steps is unstable: the state grows without
+    bound; the episode ends with the penalty and the last good observation."""
+    robot = Robot(mass=1.0, inertia=0.01, viscous=1000.0)
+    env = WheeledRobotEnv(layout="free", robot=robot, substeps=1, divergence_penalty=5.0)
+    env.reset(seed=0)
+    steps = 0
+    terminated = False
+    while not terminated and steps < 200:
+        obs, reward, terminated, truncated, info = env.step(np.ones(3, np.float32))
+        assert np.isfinite(obs).all() and obs in env.observation_space
+        steps += 1
+    assert info["diverged"] and reward == -5.0 and steps < 50
+    assert np.all(np.abs(env.fleet.state[:, 0]) <= STATE_LIMITS)
+
+
+def test_a_fast_spinner_is_integrated_with_the_wide_rotation():
+    """A light free body spun hard turns more than the short series' 0.125 rad in a stage:
+    its block is stepped again with the wide rotation, and its state still matches
+    simulate."""
+    robot = Robot(mass=5.0, inertia=0.0005)
+    env = WheeledRobotEnv(layout="free", robot=robot)
+    env.reset(seed=1)
+    start = env.fleet.state[:, 0].copy()
+    for _ in range(30):
+        env.step(np.array([0.0, 0.0, 1.0], np.float32))
+    assert env.fleet.state[5, 0] > 300  # rad/s: over 0.15 rad in half a millisecond
+    run = model_of("free", robot, [0.0, 0.0, 1.0]).simulate(
+        start[:3], start[3:], SimulationOptions(duration=0.3, dt=0.001, method="rk4",
+                                                engine="python"))
+    np.testing.assert_allclose(env.fleet.state[:, 0],
+                               np.concatenate([run.eta[-1], run.zeta[-1]]), rtol=1e-9)
+
+
+# ---- bad input ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("settings", "named"), [
+    ({"layout": "tricycle"}, "layout"),
+    ({"task": "park"}, "task"),
+    ({"time_limt": 5.0}, "time_limt"),
+    ({"randomize": {"mass": [-1.0, 2.0]}}, "randomize.mass"),
+    ({"randomize": {"mass": [3.0, 2.0]}}, "randomize.mass"),
+    ({"randomize": {"masss": [1.0, 2.0]}}, "randomize.masss"),
+    ({"randomize": {"com_x": [0.0, float("nan")]}}, "randomize.com_x"),
+    ({"randomize": {"mu": [0.5, 0.8]}}, "randomize.mu"),
+    ({"layout": "skid-steer-4", "randomize": {"com_x": [-0.5, 0.0]}}, "randomize.com_x"),
+    ({"control_period": 0.0}, "control_period"),
+    ({"substeps": 2.5}, "substeps"),
+    ({"time_limit": 1e12}, "time_limit"),
+    ({"tolerance": (0.0, 0.1)}, "tolerance"),
+    ({"robot": "heavy"}, "robot"),
+    ({"task": "track", "reference": "spiral"}, "reference"),
+    ({"task": "track", "reference": Reference(Circle(), heading="hold")}, "reference"),
+    ({"layout": preset("mecanum-4")}, "layout"),
+])
+def test_bad_settings_are_refused_by_name(settings, named):
+    with pytest.raises(ConfigError) as caught:
+        WheeledRobotEnv(**settings)
+    assert caught.value.path == named
+
+
+def test_a_holonomic_robot_may_track_a_reference_with_a_held_heading():
+    env = WheeledRobotEnv(layout="omni-3", task="track",
+                          reference=Reference(Line(speed=0.5), heading="hold",
+                                              hold=1.0))
+    obs, _ = env.reset(seed=0)
+    assert obs[7] == pytest.approx(0.5 * math.cos(1.0)) and obs[8] == pytest.approx(
+        -0.5 * math.sin(1.0))
+
+
+@pytest.mark.parametrize(("action", "named"), [
+    (np.array([np.nan, 0.0]), "action[0, 0]"),
+    (np.array([0.0, np.inf]), "action[0, 1]"),
+    (np.zeros(3), "action"),
+    (np.array(["a", "b"]), "action"),
+])
+def test_bad_actions_are_refused_by_name_and_move_nothing(action, named):
+    env = WheeledRobotEnv()
+    env.reset(seed=0)
+    before = env.fleet.state.copy()
+    with pytest.raises(ConfigError) as caught:
+        env.step(action)
+    assert caught.value.path == named
+    np.testing.assert_array_equal(env.fleet.state, before)
+
+
+def test_out_of_range_actions_are_clipped_to_the_limits():
+    a, b = WheeledRobotEnv(), WheeledRobotEnv()
+    a.reset(seed=0)
+    b.reset(seed=0)
+    np.testing.assert_array_equal(a.step(np.array([5.0, -9.0]))[0],
+                                  b.step(np.array([1.0, -1.0]))[0])
+
+
+@pytest.mark.parametrize(("call", "named"), [
+    (lambda: WheeledRobotVectorEnv(num_envs=0), "num_envs"),
+    (lambda: WheeledRobotVectorEnv(num_envs=2**40), "num_envs"),
+    (lambda: WheeledRobotVectorEnv(num_envs=2, autoreset_mode="Later"), "autoreset_mode"),
+    (lambda: WheeledRobotVectorEnv(num_envs=2).reset(seed=-1), "seed"),
+    (lambda: WheeledRobotVectorEnv(num_envs=2).reset(seed=[1, 2, 3]), "seed"),
+    (lambda: WheeledRobotVectorEnv(num_envs=2).reset(options={"reset_mask": [True]}),
+     "options.reset_mask"),
+    (lambda: WheeledRobotEnv().reset(seed=1.5), "seed"),
+])
+def test_bad_vector_options_are_refused_by_name(call, named):
+    with pytest.raises(ConfigError) as caught:
+        call()
+    assert caught.value.path == named
+
+
+# ---- Stable-Baselines3 -------------------------------------------------------------------
+
+def stable_baselines():
+    try:
+        import stable_baselines3
+    except ImportError:
+        if os.environ.get("WMRSIM_REQUIRE_SB3"):
+            raise
+        pytest.skip("Stable-Baselines3 is not installed (pip install 'wmrsim[rl]'); CI "
+                    "installs it")
+    return stable_baselines3
+
+
+def test_the_sb3_adapter_steps_like_sb3s_own_dummyvecenv_of_the_single_env():
+    stable_baselines()
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from wmrsim.gym.sb3 import StableBaselinesVecEnv
+
+    settings = {"layout": "differential", "time_limit": 0.1}
+    ours = StableBaselinesVecEnv(num_envs=3, **settings)
+    theirs = DummyVecEnv([lambda: WheeledRobotEnv(**settings) for _ in range(3)])
+    ours.seed(21)
+    theirs.seed(21)
+    np.testing.assert_allclose(ours.reset(), theirs.reset(), rtol=1e-6)
+    rng = np.random.default_rng(3)
+    for _ in range(25):
+        action = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        a, b = ours.step(action), theirs.step(action)
+        np.testing.assert_allclose(a[0], b[0], rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(a[1], b[1], rtol=1e-6, atol=1e-9)
+        np.testing.assert_array_equal(a[2], b[2])
+        for mine, other in zip(a[3], b[3], strict=True):
+            assert ("terminal_observation" in mine) == ("terminal_observation" in other)
+            if "terminal_observation" in mine:
+                np.testing.assert_allclose(mine["terminal_observation"],
+                                           other["terminal_observation"], rtol=1e-6, atol=1e-6)
+                assert mine["TimeLimit.truncated"] == other["TimeLimit.truncated"]
+
+
+def test_ppo_trains_on_the_adapter():
+    stable_baselines()
+    from stable_baselines3 import PPO
+
+    from wmrsim.gym.sb3 import StableBaselinesVecEnv
+
+    venv = StableBaselinesVecEnv(num_envs=8, layout="free")
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0)
+    model.learn(512)
+    action, _ = model.predict(venv.reset(), deterministic=True)
+    assert action.shape == (8, 3)
+
+
+@pytest.mark.slow
+def test_the_training_example_runs_and_reports_its_scores(tmp_path):
+    stable_baselines()
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "learn_reach.py"
+    done = subprocess.run([sys.executable, str(script), "--steps", "1024", "--envs", "8",
+                           "--save", str(tmp_path / "policy.zip")], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "before training (zero torques): 0% of 200 episodes" in done.stdout
+    assert "after 1,024 steps" in done.stdout and (tmp_path / "policy.zip").is_file()
