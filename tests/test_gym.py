@@ -334,6 +334,27 @@ def test_a_fast_spinner_is_integrated_with_the_wide_rotation():
     ({"task": "track", "reference": "spiral"}, "reference"),
     ({"task": "track", "reference": Reference(Circle(), heading="hold")}, "reference"),
     ({"layout": preset("mecanum-4")}, "layout"),
+    ({"time_limit": [1, [2, 3]]}, "time_limit"),
+    ({"tolerance": [1, [2, 3]]}, "tolerance"),
+    ({"randomize": {"mass": [1, [2, 3]]}}, "randomize.mass"),
+    ({"task": np.array(["reach", "track"])}, "task"),
+    ({"task": "track", "start_window": 1e308}, "start_window"),
+    ({"goal_distance": (1.0, 1e308)}, "goal_distance"),
+    ({"task": "track", "start_error": (1e308, 0.0)}, "start_error"),
+    ({"task": "track", "start_error": (0.0, 10.0)}, "start_error"),
+    ({"task": "track", "layout": "omni-3", "reference": Reference(Circle(radius=1e9))},
+     "reference"),
+    ({"task": "track", "layout": "omni-3", "reference": Reference(Circle(radius=1e-3,
+                                                                        rate=1e6))},
+     "reference"),
+    ({"control_period": 1e308}, "control_period"),
+    ({"lost_distance": 1e-320}, "lost_distance"),
+    ({"layout": "skid-steer-4", "robot": Robot(mass=1e200, inertia=0.3, com=(0.05, 0.0))},
+     "robot"),
+    ({"layout": "skid-steer-4", "randomize": {"mass": [1e200, 1e200]}}, "randomize.mass"),
+    ({"layout": "free", "randomize": {"mass": [1e-320, 1e-320]}}, "randomize.mass"),
+    ({"layout": "skid-steer-4", "robot": Robot(mass=10.0, inertia=0.3, com=(5.0, 3.0))},
+     "robot"),
 ])
 def test_bad_settings_are_refused_by_name(settings, named):
     with pytest.raises(ConfigError) as caught:
@@ -351,10 +372,11 @@ def test_a_holonomic_robot_may_track_a_reference_with_a_held_heading():
 
 
 @pytest.mark.parametrize(("action", "named"), [
-    (np.array([np.nan, 0.0]), "action[0, 0]"),
-    (np.array([0.0, np.inf]), "action[0, 1]"),
+    (np.array([np.nan, 0.0]), "action[0]"),
+    (np.array([0.0, np.inf]), "action[1]"),
     (np.zeros(3), "action"),
     (np.array(["a", "b"]), "action"),
+    ([0.5, [0.3]], "action"),
 ])
 def test_bad_actions_are_refused_by_name_and_move_nothing(action, named):
     env = WheeledRobotEnv()
@@ -364,6 +386,61 @@ def test_bad_actions_are_refused_by_name_and_move_nothing(action, named):
         env.step(action)
     assert caught.value.path == named
     np.testing.assert_array_equal(env.fleet.state, before)
+
+
+@pytest.mark.parametrize("dtype", [np.float16, ">f8", np.longdouble, np.int64])
+def test_actions_of_any_real_dtype_act_as_their_float64_values(dtype):
+    a, b = WheeledRobotEnv(), WheeledRobotEnv()
+    a.reset(seed=0)
+    b.reset(seed=0)
+    action = np.array([1, -1]).astype(dtype)
+    np.testing.assert_array_equal(a.step(action)[0], b.step(action.astype(float))[0])
+
+
+def test_copies_and_pickles_of_an_env_live_its_episodes():
+    import copy
+    import pickle
+
+    env = WheeledRobotEnv(layout="skid-steer-4", randomize=RANDOM)
+    env.reset(seed=0)
+    for twin in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        np.testing.assert_array_equal(twin.reset(seed=3)[0], env.reset(seed=3)[0])
+        action = np.full(4, 0.7, np.float32)
+        np.testing.assert_array_equal(twin.step(action)[0], env.step(action)[0])
+
+
+def test_reseeding_some_environments_leaves_the_others_episodes_going_on():
+    env = WheeledRobotVectorEnv(num_envs=2, autoreset_mode="Disabled")
+    first = env.reset(seed=0)[0]
+    env.reset(options={"reset_mask": np.array([False, True])})
+    env.reset(seed=[7, 1], options={"reset_mask": np.array([True, False])})
+    third = env.reset(options={"reset_mask": np.array([False, True])})[0]
+    assert not np.array_equal(third[1], first[1])  # its third episode, not its first again
+    assert env.fleet.episodes.tolist() == [1, 3]
+
+
+def test_a_refused_reset_leaves_the_random_generator_alone():
+    env = WheeledRobotVectorEnv(num_envs=3)
+    env.reset(seed=5)
+    state = env.np_random.bit_generator.state
+    with pytest.raises(ConfigError):
+        env.reset(seed=99, options={"reset_mask": [1, 0, 1]})
+    assert env.np_random.bit_generator.state == state
+
+
+def test_an_ended_environments_action_is_ignored_in_next_step_mode():
+    env = WheeledRobotVectorEnv(num_envs=2, time_limit=0.01)
+    env.reset(seed=0)
+    env.step(np.zeros((2, 2), np.float32))            # both truncated
+    obs, reward, terminated, truncated, _ = env.step(np.full((2, 2), np.nan))
+    assert np.isfinite(obs).all() and not truncated.any() and np.all(reward == 0.0)
+
+
+def test_the_time_limit_truncates_at_the_first_step_at_or_after_it():
+    env = WheeledRobotEnv(time_limit=0.025)
+    env.reset(seed=0)
+    ends = [env.step(np.zeros(2))[3] for _ in range(3)]
+    assert ends == [False, False, True]  # 0.03 s, not 0.02 s
 
 
 def test_out_of_range_actions_are_clipped_to_the_limits():
@@ -383,6 +460,11 @@ def test_out_of_range_actions_are_clipped_to_the_limits():
     (lambda: WheeledRobotVectorEnv(num_envs=2).reset(options={"reset_mask": [True]}),
      "options.reset_mask"),
     (lambda: WheeledRobotEnv().reset(seed=1.5), "seed"),
+    (lambda: WheeledRobotVectorEnv(num_envs=3).reset(seed=[1, [2, 3], 4]), "seed"),
+    (lambda: WheeledRobotVectorEnv(num_envs=3).reset(options="x"), "options"),
+    (lambda: WheeledRobotEnv().reset(options="x"), "options"),
+    (lambda: WheeledRobotEnv().step(np.zeros(2)), "step"),
+    (lambda: WheeledRobotVectorEnv(num_envs=2).step(np.zeros((2, 2))), "step"),
 ])
 def test_bad_vector_options_are_refused_by_name(call, named):
     with pytest.raises(ConfigError) as caught:
@@ -423,11 +505,31 @@ def test_the_sb3_adapter_steps_like_sb3s_own_dummyvecenv_of_the_single_env():
         np.testing.assert_allclose(a[1], b[1], rtol=1e-6, atol=1e-9)
         np.testing.assert_array_equal(a[2], b[2])
         for mine, other in zip(a[3], b[3], strict=True):
-            assert ("terminal_observation" in mine) == ("terminal_observation" in other)
+            assert mine.keys() == other.keys()
+            for key in ("reached", "diverged", "TimeLimit.truncated"):
+                assert mine[key] == other[key]
+            assert mine["time"] == pytest.approx(other["time"])
             if "terminal_observation" in mine:
                 np.testing.assert_allclose(mine["terminal_observation"],
                                            other["terminal_observation"], rtol=1e-6, atol=1e-6)
                 assert mine["TimeLimit.truncated"] == other["TimeLimit.truncated"]
+
+
+def test_the_sb3_adapter_refuses_what_it_cannot_honour():
+    stable_baselines()
+    from wmrsim.gym.sb3 import StableBaselinesVecEnv
+
+    with pytest.raises(ConfigError) as caught:
+        StableBaselinesVecEnv(num_envs=2, autoreset_mode="NextStep")
+    assert caught.value.path == "autoreset_mode"
+    venv = StableBaselinesVecEnv(num_envs=2)
+    with pytest.raises(ConfigError) as caught:
+        venv.step_wait()
+    assert caught.value.path == "step_wait"
+    venv.set_options({"reset_mask": np.array([True, False])})
+    with pytest.raises(ConfigError) as caught:
+        venv.reset()
+    assert caught.value.path == "options"
 
 
 def test_ppo_trains_on_the_adapter():

@@ -147,3 +147,111 @@ def test_the_point_offset_law_makes_p_s_error_decay_exactly_as_e_to_the_minus_k_
         PointOffset(ROBOT, LAYOUT, reference, offset=0.0)
     with pytest.raises(ConfigError, match="k: got -1"):
         PointOffset(ROBOT, LAYOUT, reference, k=-1.0)
+
+
+FIGURE_EIGHT = wmrsim.Reference(wmrsim.FigureEight(size=2.0, rate=0.4))
+
+
+def test_feedback_linearisation_makes_the_position_error_a_linear_second_order_system():
+    """Oriolo, De Luca and Vendittelli's law with u as the compensator: with an exact model
+    and r started on its command, each axis of B's error is expm(A t) (e0, e_dot0) with
+    A = [[0, 1], [-k_p, -k_d]], exactly (to the integrator's error)."""
+    from wmrsim.control.nonholonomic import FeedbackLinearisation
+
+    controller = FeedbackLinearisation(ROBOT, LAYOUT, FIGURE_EIGHT, k_p=2.0, k_d=2.5)
+    start = FIGURE_EIGHT.sample([0.0])[0][0] + [0.15, -0.2, 0.3]
+    u0, r0 = controller.command(0.0, start)
+    run = wmrsim.simulate_differential(ROBOT, LAYOUT, controller, eta0=start,
+                                       velocity0=(u0, r0), duration=6.0, dt=0.002)
+    position, velocity = FIGURE_EIGHT.path.derivatives(run.t)[:2]
+    e = position - run.eta[:, :2]
+    e_dot0 = velocity[0] - u0 * np.array([np.cos(start[2]), np.sin(start[2])])
+    a = controller.error_dynamics()
+    predicted = np.array([[expm(a * t) @ [e[0, k], e_dot0[k]] for k in range(2)]
+                          for t in run.t])[:, :, 0]
+    assert np.abs(e - predicted).max() < 1e-6
+    assert np.abs(e[-1]).max() < 0.02 * np.abs(e[0]).max()
+
+
+def test_backstepping_makes_lyapunovs_function_fall_at_the_rate_the_analysis_gives():
+    """Fierro and Lewis's law from rest (far from the commanded velocity): V decreases,
+    and its measured rate equals -k_x e_x^2 - (v_r k_psi/k_y) sin^2 e_psi - k_v |eps|^2."""
+    from wmrsim.control.nonholonomic import Backstepping
+
+    controller = Backstepping(ROBOT, LAYOUT, FIGURE_EIGHT, k_v=6.0)
+    start = FIGURE_EIGHT.sample([0.0])[0][0] + [0.1, 0.25, -0.3]
+    run = wmrsim.simulate_differential(ROBOT, LAYOUT, controller, eta0=start, duration=8.0,
+                                       dt=0.002)
+    v = np.array([controller.lyapunov(t, eta, zeta)
+                  for t, eta, zeta in zip(run.t, run.eta, run.zeta, strict=True)])
+    rate = np.array([controller.lyapunov_rate(t, eta, zeta)
+                     for t, eta, zeta in zip(run.t, run.eta, run.zeta, strict=True)])
+    measured = np.gradient(v, run.t)
+    assert np.all(np.diff(v) <= 1e-12)
+    inner = slice(5, -5)
+    assert np.abs(measured[inner] - rate[inner]).max() < 1e-4 * np.abs(rate).max()
+    assert v[-1] < 1e-3 * v[0]
+
+
+def test_the_skid_steer_loop_gives_the_asked_accelerations_through_the_tyre_model():
+    """At a skidding state, the torques the loop computes, put through the simulated
+    skid-steer's own contact forces (skid_steer.contact_forces) and forward dynamics,
+    give the (u_dot, r_dot) asked for."""
+    from wmrsim.physics.skid_steer import contact_forces, wheel_loads, wheel_wrench
+
+    layout = wmrsim.skid_steer_4(wheel_inertia=0.002)
+    friction = wmrsim.SkidFriction(mu=0.7, rolling=0.03, smoothing=0.05)
+    robot = wmrsim.Robot(mass=20.0, inertia=1.2, com=(0.05, 0.02), viscous=(0.5, 0.5, 0.1))
+    controller = Kanayama(robot, layout, FIGURE_EIGHT, friction=friction)
+    zeta = np.array([0.6, 0.02, 0.4])
+    asked = np.array([0.3, -0.5])
+    torques = controller.torques(asked, zeta)
+    wrench = wheel_wrench(layout, *contact_forces(layout, wheel_loads(robot, layout), friction,
+                                                  zeta, torques))
+    zeta_dot = wmrsim.forward_dynamics(wmrsim.with_drive_train(robot, layout), zeta, wrench)
+    np.testing.assert_allclose(zeta_dot[[0, 2]], asked, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("law", "bound"), [("Kanayama", 0.3), ("Backstepping", 0.3),
+                                             ("FeedbackLinearisation", 0.04),
+                                             ("PointOffset", 0.03)])
+def test_every_law_drives_a_skid_steer_along_a_figure_eight(law, bound):
+    """A skid-steer must skid sideways to turn (its B slides by up to ~0.2 m/s here):
+    Kanayama's and the backstepping law take that slip as a disturbance and stay within
+    0.3 m; feedback linearisation (B) and the point-offset law (its P, 0.2 m ahead) take
+    the measured slip out and track within centimetres."""
+    import wmrsim.control.nonholonomic as laws
+
+    slow = wmrsim.Reference(wmrsim.FigureEight(size=2.0, rate=0.25))
+    layout = wmrsim.skid_steer_4(torque_limit=5.0, wheel_inertia=0.002)
+    friction = wmrsim.SkidFriction(mu=0.5, rolling=0.03, smoothing=0.05)
+    robot = wmrsim.Robot(mass=20.0, inertia=1.2, com=(0.05, 0.0), viscous=(0.5, 0.5, 0.1))
+    controller = getattr(laws, law)(robot, layout, slow, friction=friction)
+    start = slow.sample([0.0])[0][0] + [0.0, 0.1, 0.1]
+    run = wmrsim.SkidSteer(robot, layout, controller, friction).simulate(
+        start, (*controller.command(0.0, start)[:1], 0.0, 0.0),
+        wmrsim.SimulationOptions(duration=25.0, dt=0.01, method="rk4"))
+    late = run.t > 15.0
+    eta_d = slow.sample(run.t[late])[0]
+    if law == "PointOffset":
+        target = eta_d[:, :2] + 0.2 * np.column_stack([np.cos(eta_d[:, 2]),
+                                                        np.sin(eta_d[:, 2])])
+        here = controller.point(run.eta[late])
+    else:
+        target, here = eta_d[:, :2], run.eta[late, :2]
+    assert np.hypot(*(target - here).T).max() < bound
+    assert np.abs(run.zeta[late, 1]).max() > 0.05  # the tyres do slide sideways
+
+
+def test_laws_refuse_a_layout_that_can_move_sideways_and_tyres_on_a_differential():
+    from wmrsim.control.nonholonomic import Backstepping, FeedbackLinearisation
+
+    with pytest.raises(ConfigError, match="layout"):
+        Backstepping(ROBOT, "omni-3", FIGURE_EIGHT)
+    with pytest.raises(ConfigError, match="friction"):
+        FeedbackLinearisation(ROBOT, LAYOUT, FIGURE_EIGHT, friction=wmrsim.SkidFriction())
+    with pytest.raises(ConfigError, match="min_speed"):
+        FeedbackLinearisation(ROBOT, LAYOUT, FIGURE_EIGHT, min_speed=0.0)
+    with pytest.raises(ConfigError, match="limits"):
+        Kanayama(ROBOT, wmrsim.skid_steer_4(), FIGURE_EIGHT, limits=[1.0, 1.0])

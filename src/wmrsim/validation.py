@@ -18,10 +18,18 @@ import numpy as np
 from wmrsim.errors import ConfigError, Text, quote
 
 
+def ndim(value: Any) -> int:
+    """``np.ndim(value)``, or -1 for what NumPy cannot make an array of (a ragged list)."""
+    try:
+        return int(np.ndim(value))
+    except (ValueError, TypeError):
+        return -1
+
+
 def finite_number(path: str, value: Any, expected: str = "a finite number") -> float:
     """Return ``value`` as a float, or raise if it is not a finite real number (text such as
     ``"0.6"`` and booleans are refused: they are numbers only by accident)."""
-    if isinstance(value, bool | str | bytes) or np.ndim(value) != 0:
+    if isinstance(value, bool | str | bytes) or ndim(value) != 0:
         raise ConfigError(path, value, expected)
     try:
         number = float(value)

@@ -10,7 +10,13 @@ import numpy as np
 
 from wmrsim.errors import ConfigError, Text
 from wmrsim.gym.fleet import FREE, Fleet
-from wmrsim.gym.spaces import action_space, fleet_config, observation_space, seed_of
+from wmrsim.gym.spaces import (
+    action_space,
+    fleet_config,
+    observation_space,
+    seed_of,
+    single_action,
+)
 from wmrsim.physics.robot import Robot
 
 
@@ -58,6 +64,8 @@ class WheeledRobotEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         seed = None if seed is None else seed_of(seed)
+        if options is not None and not isinstance(options, dict):
+            raise ConfigError("options", options, "a dict of reset options, or None")
         super().reset(seed=seed)
         if seed is not None:
             self.fleet.seed([seed])
@@ -69,12 +77,10 @@ class WheeledRobotEnv(gymnasium.Env):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         fleet = self.fleet
-        action = np.asarray(action)
-        if action.shape != (fleet.n_actions,):
-            raise ConfigError("action", Text(f"an array of shape {action.shape}"),
-                              f"{fleet.n_actions} numbers in [-1, 1], one per "
-                              f"{'wrench component' if fleet.kind == FREE else 'wheel'}")
-        fleet.step(action[None])
+        if not self._seeded:
+            raise ConfigError("step", Text("a step before the first reset"),
+                              "env.reset() first: it draws the robot and its goal")
+        fleet.step(single_action(action, fleet.n_actions, fleet.kind == FREE)[None])
         return (fleet.obs[0].copy(), float(fleet.reward[0]), bool(fleet.terminated[0]),
                 bool(fleet.truncated[0]), self._info())
 

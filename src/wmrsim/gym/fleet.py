@@ -49,7 +49,7 @@ from wmrsim.physics.differential import check_differential_layout
 from wmrsim.physics.drivetrain import drive_inertia
 from wmrsim.physics.dynamics import parameter_rows
 from wmrsim.physics.kinematics import inertial_to_body
-from wmrsim.physics.robot import Robot
+from wmrsim.physics.robot import Robot, check_mass_matrix
 from wmrsim.physics.skid_steer import (
     SkidFriction,
     check_skid_steer_layout,
@@ -61,7 +61,7 @@ from wmrsim.sim import kernels
 from wmrsim.sim.inputs import CONSTANT
 from wmrsim.sim.integrators import SCHEME_CODES
 from wmrsim.sim.stepping import TimeGrid, check_memory
-from wmrsim.validation import finite_number, nonnegative_number, positive_number
+from wmrsim.validation import finite_number, ndim, nonnegative_number, positive_number
 
 #: The models a fleet runs, by layout.
 FREE, HOLONOMIC, DIFFERENTIAL, SKID = "free", "holonomic", "differential", "skid-steer"
@@ -85,11 +85,16 @@ RANDOMIZE = {"mass": "kg", "inertia": "kg m^2", "com_x": "m", "com_y": "m",
 #: The most robots of one fleet, and the longest episode in control steps.
 MAX_ROBOTS = 1 << 24
 MAX_EPISODE_STEPS = 10_000_000
+#: The largest goal distance, start error, lost distance and reference position (m): ten
+#: times below the divergence limit of the positions.
+MAX_DISTANCE = 1e5
+#: The largest reward weight, bonus or penalty.
+MAX_WEIGHT = 1e6
 #: Random numbers an episode draws: the six of RANDOMIZE, then four for its start and target.
 N_DRAWS = 10
 _TASK_DRAWS = len(RANDOMIZE)
 #: Bytes a fleet keeps per robot (states, parameters, buffers), for the memory check.
-BYTES_PER_ROBOT = 96 * 8
+BYTES_PER_ROBOT = 200 * 8
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
 
@@ -132,7 +137,7 @@ def fleet_parameters(kind: str, mass: np.ndarray, inertia: np.ndarray, com: np.n
 def _range(key: str, value: Any, unit: str) -> tuple[float, float]:
     path = f"randomize.{key}"
     expected = f"[low, high]: two finite numbers, low <= high ({unit})"
-    if isinstance(value, str | bytes | Mapping) or np.ndim(value) != 1 or len(value) != 2:
+    if isinstance(value, str | bytes | Mapping) or ndim(value) != 1 or len(value) != 2:
         raise ConfigError(path, value, expected)
     low, high = (finite_number(path, number, expected) for number in value)
     if low > high:
@@ -203,38 +208,50 @@ class FleetConfig:
     friction: SkidFriction | None = None
 
     def __post_init__(self) -> None:
-        if self.task not in TASKS:
+        if not isinstance(self.task, str) or self.task not in TASKS:
             raise ConfigError("task", self.task, "'reach' (a goal pose) or 'track' (a reference)")
         if not isinstance(self.robot, Robot):
             raise ConfigError("robot", type(self.robot).__name__, "a wmrsim.Robot")
         if self.robot.has_coulomb:
             raise ConfigError("robot.coulomb", list(self.robot.coulomb), "no Coulomb friction "
                               "(the batch kernels hold viscous friction only)")
-        for key, unit in (("control_period", "s"), ("time_limit", "s"),
-                          ("start_window", "s"), ("lost_distance", "m")):
-            object.__setattr__(self, key, positive_number(key, getattr(self, key), unit))
+        for key, unit, low, high in (("control_period", "s", 1e-5, 10.0),
+                                     ("time_limit", "s", 0.0, math.inf),
+                                     ("start_window", "s", 0.0, math.inf),
+                                     ("lost_distance", "m", 1e-6, MAX_DISTANCE)):
+            value = positive_number(key, getattr(self, key), unit)
+            if not low <= value <= high:
+                raise ConfigError(key, value, f"a number from {low:g} to {high:g} {unit}")
+            object.__setattr__(self, key, value)
         for key in ("heading_weight", "effort_weight", "reach_bonus", "divergence_penalty"):
-            object.__setattr__(self, key, nonnegative_number(key, getattr(self, key), "-"))
+            value = nonnegative_number(key, getattr(self, key), "-")
+            if value > MAX_WEIGHT:
+                raise ConfigError(key, value, f"a weight from 0 to {MAX_WEIGHT:g}")
+            object.__setattr__(self, key, value)
         substeps = self.substeps
         if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) \
                 or not 1 <= substeps <= 10_000:
             raise ConfigError("substeps", substeps, "a whole number of rk4 steps from 1 to "
                               "10000 per control period")
         object.__setattr__(self, "substeps", int(substeps))
-        if self.time_limit / self.control_period > MAX_EPISODE_STEPS:
-            raise ConfigError("time_limit", self.time_limit, f"at most {MAX_EPISODE_STEPS:,} "
-                              f"control periods of {self.control_period:g} s")
+        for key in ("time_limit", "start_window"):
+            if getattr(self, key) / self.control_period > MAX_EPISODE_STEPS:
+                raise ConfigError(key, getattr(self, key), f"at most {MAX_EPISODE_STEPS:,} "
+                                  f"control periods of {self.control_period:g} s")
         low, high = _range("goal_distance", self.goal_distance, "m")  # reuses the checks
-        if low <= 0:
-            raise ConfigError("goal_distance", list(self.goal_distance),
-                              "[low, high] in m, 0 < low <= high")
+        if not 0 < low <= high <= MAX_DISTANCE:
+            raise ConfigError("goal_distance", [low, high],
+                              f"[low, high] in m, 0 < low <= high <= {MAX_DISTANCE:g}")
         object.__setattr__(self, "goal_distance", (low, high))
         for key, units in (("tolerance", ("m", "rad")), ("start_error", ("m", "rad"))):
             value = getattr(self, key)
-            expected = f"two numbers >= 0: a distance ({units[0]}) and an angle ({units[1]})"
-            if isinstance(value, str | bytes) or np.ndim(value) != 1 or len(value) != 2:
+            expected = (f"two numbers >= 0: a distance up to {MAX_DISTANCE:g} {units[0]} and "
+                        f"an angle up to pi {units[1]}")
+            if isinstance(value, str | bytes | Mapping) or ndim(value) != 1 or len(value) != 2:
                 raise ConfigError(key, value, expected)
             pair = tuple(nonnegative_number(key, number, expected) for number in value)
+            if pair[0] > MAX_DISTANCE or pair[1] > math.pi:
+                raise ConfigError(key, list(pair), expected)
             object.__setattr__(self, key, pair)
         if self.tolerance[0] <= 0:
             raise ConfigError("tolerance", list(self.tolerance), "a distance > 0 (m) and an "
@@ -268,8 +285,8 @@ class FleetConfig:
 
     @property
     def max_steps(self) -> int:
-        """The time limit in control periods."""
-        return max(1, round(self.time_limit / self.control_period))
+        """The time limit in control periods: the first step at or after it."""
+        return max(1, math.ceil(self.time_limit / self.control_period * (1.0 - 1e-12)))
 
 
 def _layout_of(config: FleetConfig) -> tuple[str, WheelLayout | None]:
@@ -310,12 +327,43 @@ def reference_table(reference: Reference, rows: int, period: float, nonholonomic
     time."""
     times = np.arange(rows) * period
     eta, eta_dot, _ = reference.checked_sample(times)
+    body = inertial_to_body(eta[:, 2], eta_dot)
+    speeds = np.array(task_kernel.STATE_LIMITS[3:]) / 2
+    far = np.flatnonzero((np.abs(eta[:, :2]) > MAX_DISTANCE).any(axis=1)
+                         | (np.abs(body) > speeds).any(axis=1))
+    if far.size:
+        i = int(far[0])
+        raise ConfigError("reference", Text(f"a reference at ({eta[i, 0]:.3g}, {eta[i, 1]:.3g}) "
+                                            f"m moving at (u, v, r) = ({body[i, 0]:.3g}, "
+                                            f"{body[i, 1]:.3g}, {body[i, 2]:.3g}) at t = "
+                                            f"{times[i]:g} s"),
+                          f"a reference within {MAX_DISTANCE:g} m of the origin, moving at up "
+                          f"to {speeds[0]:g} m/s and {speeds[2]:g} rad/s (half the limits "
+                          "beyond which a robot has diverged)")
     if nonholonomic:
         bad = np.flatnonzero(~feasible(*heading_velocity(eta, eta_dot)))
         if bad.size:
             unicycle_reference(reference, float(times[bad[0]]))  # raises, naming the time
-    return np.column_stack([eta, inertial_to_body(eta[:, 2], eta_dot), np.cos(eta[:, 2]),
-                            np.sin(eta[:, 2])])
+    return np.column_stack([eta, body, np.cos(eta[:, 2]), np.sin(eta[:, 2])])
+
+
+def actions_of(actions: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``actions`` as a native float array of ``shape`` (float32 stays float32), or an error
+    naming ``action`` (with the index of a NaN or infinite entry)."""
+    if ndim(actions) < 0:
+        raise ConfigError("action", actions, what)
+    array = np.asarray(actions)
+    if array.shape != shape or array.dtype.kind not in "fiu":
+        raise ConfigError("action", Text(f"an array of shape {array.shape} ({array.dtype})"),
+                          what)
+    if array.dtype not in (np.float32, np.float64) or not array.dtype.isnative:
+        array = array.astype(np.float64)
+    bad = np.argwhere(~np.isfinite(array))
+    if bad.size:
+        where = bad[0]
+        raise ConfigError(f"action[{', '.join(map(str, where))}]", float(array[tuple(where)]),
+                          "finite numbers in [-1, 1] (NaN and infinity are no torque)")
+    return array
 
 
 class Fleet:
@@ -376,7 +424,7 @@ class Fleet:
             self.reference = reference
             self._start_steps = max(1, round(config.start_window / config.control_period))
             rows = self._start_steps + config.max_steps + 1
-            check_memory(rows * 8 * 8.0, "time_limit", f"a reference table of {rows:,} rows",
+            check_memory(rows * 32 * 8.0, "time_limit", f"a reference table of {rows:,} rows",
                          "a shorter time_limit or start_window")
             self.table = reference_table(reference, rows, config.control_period,
                                          self.kind in (DIFFERENTIAL, SKID))
@@ -398,12 +446,11 @@ class Fleet:
         self.mu = np.full(n, self.friction.mu)
         self.params = fleet_parameters(self.kind, self.mass, self.inertia, self.com,
                                        self.viscous, self.drive)
-        self.tyres = self._tyres(np.arange(n)) if self.kind == SKID else None
+        self.tyres = self._tyres(self.mass, self.com, self.mu) if self.kind == SKID else None
         b = kernels.BLOCK
         #: The robots in the SIMD kernel's blocks (n_blocks, BLOCK_ROWS * BLOCK): state,
         #: cos psi, sin psi, flag, parameters, wrench (:mod:`wmrsim.gym.kernel`).
         self.blocks = np.zeros(((n + b - 1) // b, kernels.BLOCK_ROWS * b))
-        self._rows = self.blocks.reshape(len(self.blocks), kernels.BLOCK_ROWS, b)
         self._write(np.arange(n), kernels.BLOCK_PARAMS, self.params)
         self._write(np.arange(n), kernels.BLOCK_COS, np.ones((n, 1)))
         self.steps = np.zeros(n, dtype=np.int64)
@@ -425,6 +472,12 @@ class Fleet:
         self._scalar_args = self._scalar_buffers() if self.kind == SKID else None
 
     # ---- the blocks -----------------------------------------------------------------------
+
+    @property
+    def _rows(self) -> np.ndarray:
+        """``blocks`` as (n_blocks, BLOCK_ROWS, BLOCK): a view, made anew so that a copied
+        fleet's points at its own blocks."""
+        return self.blocks.reshape(len(self.blocks), kernels.BLOCK_ROWS, kernels.BLOCK)
 
     def _write(self, index: np.ndarray, row: int, values: np.ndarray) -> None:
         """Rows ``row, row + 1, ...`` of the robots ``index`` from ``values`` (len(index), k)."""
@@ -450,54 +503,72 @@ class Fleet:
     # ---- episodes -------------------------------------------------------------------------
 
     def _check_extremes(self) -> None:
-        """Build the robots at the corners of the randomised ranges: a range that makes a
-        robot impossible (a wheel that lifts off) is refused before any episode."""
+        """Build the robots at every corner of the randomised ranges (the nominal robot
+        when nothing is randomised): one that cannot be (a mass matrix that cannot be
+        inverted in floating point, a wheel that lifts off) is refused before any episode,
+        naming the range or the robot."""
         ranges = self.config.randomize
-        for key in ("com_x", "com_y", "mu"):
-            for bound in ranges.get(key, ()):
-                values = dict(self._nominal, **{key: bound})
-                try:
-                    if self.kind == SKID:
-                        loads = corner_loads(values["mass"], (values["com_x"], values["com_y"]),
-                                             self._positions())
-                        if np.any(loads <= 0):
-                            raise ConfigError("com", [values["com_x"], values["com_y"]],
-                                              "a centre of mass inside the wheel rectangle "
-                                              "(a wheel would lift off)")
-                        SkidFriction(values["mu"], self.friction.rolling,
-                                     self.friction.smoothing)
-                except ConfigError as error:
-                    raise ConfigError(f"randomize.{key}", list(ranges[key]),
-                                      f"a range whose every value the robot accepts ({error})"
-                                      ) from None
+        keys = ("mass", "inertia", "com_x", "com_y", "mu")
+        levels = [ranges.get(key, (self._nominal[key],)) for key in keys]
+        corners = np.array(np.meshgrid(*levels, indexing="ij")).reshape(len(keys), -1)
+        mass, inertia, com_x, com_y, mu = corners
+        varied = [f"randomize.{key}" for key in keys if key in ranges]
+        where = " and ".join(varied) if varied else "robot"
+        try:
+            for m, i_cz, x_bc, y_bc in zip(mass, inertia, com_x, com_y, strict=True):
+                check_mass_matrix(float(m), float(i_cz), float(x_bc), float(y_bc))
+            with np.errstate(all="ignore"):
+                rows = fleet_parameters(self.kind, mass, inertia, np.column_stack([com_x, com_y]),
+                                        np.zeros((mass.size, 3)), self.drive)
+            if not np.isfinite(rows).all():
+                raise np.linalg.LinAlgError
+            if self.kind == SKID:
+                if np.any(corner_loads(mass, np.column_stack([com_x, com_y]),
+                                       self._positions()) <= 0):
+                    raise ConfigError("com", [float(com_x.max()), float(com_y.max())],
+                                      "a centre of mass inside the wheel rectangle (a wheel "
+                                      "would lift off)")
+                for value in mu:
+                    SkidFriction(float(value), self.friction.rolling, self.friction.smoothing)
+        except np.linalg.LinAlgError:
+            raise ConfigError(where, [list(ranges[k]) for k in keys if k in ranges] or
+                              self.config.robot.mass,
+                              "a robot whose mass matrix, with the wheels' spin inertia, can "
+                              "be inverted in floating point (SI values of a robot's size)"
+                              ) from None
+        except ConfigError as error:
+            raise ConfigError(where, [list(ranges[k]) for k in keys if k in ranges]
+                              or error.value, f"values the robot accepts ({error})") from None
 
     def _positions(self) -> np.ndarray:
         return np.array([wheel.position for wheel in self.layout.wheels])
 
-    def _tyres(self, index: np.ndarray) -> np.ndarray:
-        """:func:`~wmrsim.physics.equations.tyre_wrench`'s rows (len(index), 17) of the
-        robots ``index`` (their mass, centre of mass and mu)."""
+    def _tyres(self, mass: np.ndarray, com: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """:func:`~wmrsim.physics.equations.tyre_wrench`'s rows (len(mass), 17) of robots
+        with these masses (kg), centres of mass (m) and tyre friction coefficients."""
         positions = self._positions()
-        loads = corner_loads(self.mass[index], self.com[index], positions)
+        loads = corner_loads(mass, com, positions)
         friction = SkidFriction(1.0, self.friction.rolling, self.friction.smoothing)
         k_long, k_lat = tyre_coefficients(loads, friction)
-        rows = np.zeros((index.size, 1 + 4 * equations.TYRE_SLOTS))
+        rows = np.zeros((mass.size, 1 + 4 * equations.TYRE_SLOTS))
         rows[:, 0] = 1.0 / self.friction.smoothing
         for w, (x_w, y_w) in enumerate(positions):
             rows[:, 1 + 4 * w:5 + 4 * w] = np.column_stack([
-                np.full(index.size, x_w), np.full(index.size, y_w), k_long[:, w],
-                self.mu[index] * k_lat[:, w]])
+                np.full(mass.size, x_w), np.full(mass.size, y_w), k_long[:, w],
+                mu * k_lat[:, w]])
         return rows
 
-    def seed(self, seeds: ArrayLike) -> None:
-        """Give robot ``i`` the seed ``seeds[i]`` (whole numbers in [0, 2^64)) and start its
-        episodes from the first."""
+    def seed(self, seeds: ArrayLike, index: ArrayLike | None = None) -> None:
+        """Give the robots ``index`` (default all) the seeds ``seeds`` (whole numbers in
+        [0, 2^64), one each) and start their episodes from the first again."""
+        index = np.arange(self.n) if index is None else np.asarray(index, dtype=np.int64)
         array = np.asarray(seeds)
-        if array.shape != (self.n,) or array.dtype.kind not in "iu" \
+        if array.shape != index.shape or array.dtype.kind not in "iu" \
                 or (array.dtype.kind == "i" and np.any(array < 0)):
-            raise ConfigError("seed", seeds, f"{self.n} whole numbers >= 0, one per environment")
-        self.seeds[:] = array.astype(np.uint64)
-        self.episodes[:] = 0
+            raise ConfigError("seed", seeds, f"{index.size} whole numbers >= 0, one per "
+                              "environment")
+        self.seeds[index] = array.astype(np.uint64)
+        self.episodes[index] = 0
 
     def reset(self, index: ArrayLike | None = None) -> None:
         """Start a new episode for the robots ``index`` (default all): draw their
@@ -517,15 +588,17 @@ class Fleet:
             else:
                 values[key] = np.full(index.size, self._nominal[key])
         robot = self.config.robot
+        com = np.column_stack([values["com_x"], values["com_y"]])
+        viscous = values["viscous"][:, None] * np.asarray(robot.viscous)
+        with np.errstate(all="ignore"):  # the corners were checked: the inside is finite
+            params = fleet_parameters(self.kind, values["mass"], values["inertia"], com,
+                                      viscous, self.drive)
         self.mass[index], self.inertia[index] = values["mass"], values["inertia"]
-        self.com[index] = np.column_stack([values["com_x"], values["com_y"]])
-        self.viscous[index] = values["viscous"][:, None] * np.asarray(robot.viscous)
-        self.mu[index] = values["mu"]
-        self.params[index] = fleet_parameters(self.kind, self.mass[index], self.inertia[index],
-                                              self.com[index], self.viscous[index], self.drive)
-        self._write(index, kernels.BLOCK_PARAMS, self.params[index])
+        self.com[index], self.viscous[index], self.mu[index] = com, viscous, values["mu"]
+        self.params[index] = params
+        self._write(index, kernels.BLOCK_PARAMS, params)
         if self.tyres is not None:
-            self.tyres[index] = self._tyres(index)
+            self.tyres[index] = self._tyres(values["mass"], com, values["mu"])
         task = draws[:, _TASK_DRAWS:]
         start = np.zeros((index.size, 6))
         if self._task == task_kernel.REACH:
@@ -563,19 +636,10 @@ class Fleet:
         """Hold ``actions`` (N, n_actions; each in [-1, 1], clipped there: the wheel torques
         over their limits, or the free body's wrench over :data:`FREE_LIMITS`) for one
         control period; the outcome goes to ``obs``, ``reward``, ..."""
-        actions = np.asarray(actions)
-        if actions.shape != (self.n, self.n_actions) or actions.dtype.kind not in "fiu":
-            raise ConfigError("action", Text(f"an array of shape {actions.shape} "
-                                             f"({actions.dtype})"),
-                              f"numbers of shape {(self.n, self.n_actions)}: "
-                              f"{self.n_actions} per environment, each in [-1, 1]")
-        if actions.dtype.kind != "f":
-            actions = actions.astype(float)
-        if task_kernel.prepare(actions, self.allocation, self._wrench, self.effort):
-            bad = np.argwhere(~np.isfinite(actions))[0]
-            raise ConfigError(f"action[{', '.join(map(str, bad))}]",
-                              float(actions[tuple(bad)]),
-                              "finite numbers in [-1, 1] (NaN is no torque)")
+        actions = actions_of(actions, (self.n, self.n_actions),
+                             f"numbers of shape {(self.n, self.n_actions)}: {self.n_actions} "
+                             "per environment, each in [-1, 1]")
+        task_kernel.prepare(actions, self.allocation, self._wrench, self.effort)
         final, fine = self._outside
         if self.kind == SKID:
             self._scalar()

@@ -43,6 +43,9 @@ class StableBaselinesVecEnv(VecEnv):
     """
 
     def __init__(self, env: WheeledRobotVectorEnv | None = None, **settings: Any) -> None:
+        if "autoreset_mode" in settings:
+            raise ConfigError("autoreset_mode", settings["autoreset_mode"], "nothing: SB3 "
+                              "resets an ended environment in the same step (SameStep)")
         if env is None:
             env = WheeledRobotVectorEnv(autoreset_mode=AutoresetMode.SAME_STEP, **settings)
         elif settings:
@@ -59,6 +62,9 @@ class StableBaselinesVecEnv(VecEnv):
         self._actions: np.ndarray | None = None
 
     def reset(self) -> np.ndarray:
+        if any(self._options):
+            raise ConfigError("options", self._options, "no reset options: every environment "
+                              "resets whole (set_options has nothing to give it)")
         seeds = self._seeds
         given = [seed is not None for seed in seeds]
         if all(given):
@@ -81,16 +87,14 @@ class StableBaselinesVecEnv(VecEnv):
         obs, reward, terminated, truncated, info = self.env.step(self._actions)
         self._actions = None
         dones = terminated | truncated
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        ended = np.flatnonzero(dones)
-        if ended.size:
-            final_obs, final_info = info["final_obs"], info["final_info"]
-            for i in ended:
-                entry = infos[i]
-                entry["terminal_observation"] = final_obs[i]
-                entry["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                for key in INFO_KEYS:
-                    entry[key] = bool(final_info[key][i])
+        source = info.get("final_info", info)  # an ended environment's: its last step's
+        columns = {key: source[key].tolist() for key in (*INFO_KEYS, "time")}
+        timeouts = (truncated & ~terminated).tolist()
+        infos = [{"TimeLimit.truncated": timeouts[i],
+                  **{key: values[i] for key, values in columns.items()}}
+                 for i in range(self.num_envs)]
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = info["final_obs"][i]
         return obs, reward.astype(np.float32), dones, infos
 
     def close(self) -> None:

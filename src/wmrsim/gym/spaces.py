@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from wmrsim.errors import ConfigError
 from wmrsim.gym import kernel as task_kernel
-from wmrsim.gym.fleet import DEFAULT_ROBOT, FleetConfig
+from wmrsim.gym.fleet import DEFAULT_ROBOT, FleetConfig, actions_of
 from wmrsim.physics.robot import Robot
 
 #: The observation's entries, in order, with their units.
@@ -52,3 +52,9 @@ def seed_of(seed: Any) -> int:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**64:
         raise ConfigError("seed", seed, "a whole number from 0 to 2^64 - 1, or None")
     return int(seed)
+
+
+def single_action(action: Any, n_actions: int, free: bool) -> np.ndarray:
+    """One environment's action (n_actions,), checked by :func:`actions_of`."""
+    return actions_of(action, (n_actions,), f"{n_actions} numbers in [-1, 1], one per "
+                      f"{'wrench component' if free else 'wheel'}")

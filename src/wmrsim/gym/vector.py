@@ -13,6 +13,7 @@ from wmrsim.errors import ConfigError, Text
 from wmrsim.gym.fleet import Fleet
 from wmrsim.gym.spaces import INFO_KEYS, action_space, fleet_config, observation_space, seed_of
 from wmrsim.physics.robot import Robot
+from wmrsim.validation import ndim
 
 
 class WheeledRobotVectorEnv(VectorEnv):
@@ -69,7 +70,7 @@ class WheeledRobotVectorEnv(VectorEnv):
                 raise ConfigError("seed", seed, f"at most 2^64 - {self.num_envs} (environment "
                                   "i is seeded seed + i)")
             return base + np.arange(self.num_envs, dtype=np.uint64)
-        if isinstance(seed, str | bytes | Mapping) or np.ndim(seed) != 1 \
+        if isinstance(seed, str | bytes | Mapping) or ndim(seed) != 1 \
                 or len(seed) != self.num_envs:
             raise ConfigError("seed", seed, f"None, one whole number, or {self.num_envs} of "
                               "them (one per environment)")
@@ -79,7 +80,8 @@ class WheeledRobotVectorEnv(VectorEnv):
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every environment, or those of ``options["reset_mask"]`` (bool, (num_envs,))."""
         seeds = self._seeds(seed)
-        super().reset(seed=None if seeds is None else int(seeds[0]))
+        if options is not None and not isinstance(options, dict):
+            raise ConfigError("options", options, "a dict of reset options, or None")
         mask = None if options is None else options.get("reset_mask")
         if mask is not None:
             mask = np.asarray(mask)
@@ -87,11 +89,10 @@ class WheeledRobotVectorEnv(VectorEnv):
                 raise ConfigError("options.reset_mask", Text(f"an array of shape {mask.shape} "
                                                              f"({mask.dtype})"),
                                   f"a bool array of shape ({self.num_envs},)")
+        super().reset(seed=None if seeds is None else int(seeds[0]))
         index = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
         if seeds is not None:
-            fresh = self.fleet.seeds.copy()
-            fresh[index] = seeds[index]
-            self.fleet.seed(fresh)  # their episodes count from the first again
+            self.fleet.seed(seeds[index], index)  # their episodes count from the first again
         elif not self._seeded:
             base = int(self.np_random.integers(2**63))
             self.fleet.seed(base + np.arange(self.num_envs, dtype=np.uint64))
@@ -103,9 +104,16 @@ class WheeledRobotVectorEnv(VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
         fleet = self.fleet
+        if not self._seeded:
+            raise ConfigError("step", Text("a step before the first reset"),
+                              "envs.reset() first: it draws the robots and their goals")
+        ended = np.flatnonzero(self._ended)
+        if ended.size and ndim(actions) == 2 and np.shape(actions)[0] == self.num_envs:
+            actions = np.array(actions)  # an ended environment's action is ignored: zero
+            if actions.dtype.kind in "fiu":
+                actions[ended] = 0
         fleet.step(actions)  # an ended environment moves on too: its reset overwrites it
         info = self._info()
-        ended = np.flatnonzero(self._ended)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and ended.size:
             fleet.reset(ended)
             info = self._info()
