@@ -255,3 +255,38 @@ def test_laws_refuse_a_layout_that_can_move_sideways_and_tyres_on_a_differential
         FeedbackLinearisation(ROBOT, LAYOUT, FIGURE_EIGHT, min_speed=0.0)
     with pytest.raises(ConfigError, match="limits"):
         Kanayama(ROBOT, wmrsim.skid_steer_4(), FIGURE_EIGHT, limits=[1.0, 1.0])
+
+
+@pytest.mark.parametrize(("law", "bound"), [("kanayama", 1e-5), ("backstepping", 1e-5),
+                                             ("feedback-linearisation", 1e-5),
+                                             ("point-offset", 0.05)])
+def test_each_wheel_controller_tracks_the_example_figure_eight_from_its_scenario_file(
+        tmp_path, law, bound):
+    """The example file with only ``controller: {type: ...}``: each law's defaults track
+    the figure-eight (B to a few micrometres late in the run; the point-offset law tracks
+    a point 0.2 m ahead, so B trails the path by centimetres)."""
+    import yaml
+
+    scenario = yaml.safe_load(EXAMPLE.read_text())
+    scenario["controller"] = {"type": law}
+    path = tmp_path / f"{law}.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    run = wmrsim.simulate_scenario(path)
+    late = run.t > 15.0
+    reference = wmrsim.Reference(wmrsim.FigureEight(size=2.0, rate=0.4))
+    position = reference.sample(run.t[late])[0][:, :2]
+    assert np.hypot(*(position - run.eta[late, :2]).T).max() < bound
+
+
+def test_the_skid_steer_example_tracks_its_figure_eight_within_centimetres():
+    """The point 0.2 m ahead stays within 2 cm of the reference's own point all along,
+    while B slides sideways and trails by about 0.12 m."""
+    example = EXAMPLE.with_name("skid-steer-figure-eight.yaml")
+    run = wmrsim.simulate_scenario(example)
+    eta_d = wmrsim.Reference(wmrsim.FigureEight(size=2.0, rate=0.25)).sample(run.t)[0]
+
+    def ahead(eta):
+        return eta[:, :2] + 0.2 * np.column_stack([np.cos(eta[:, 2]), np.sin(eta[:, 2])])
+
+    assert np.hypot(*(ahead(eta_d) - ahead(run.eta)).T).max() < 0.02
+    assert np.abs(run.zeta[:, 1]).max() > 0.1 and run.zeta[:, 0].min() > 0.2

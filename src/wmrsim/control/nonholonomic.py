@@ -62,6 +62,8 @@ from wmrsim.validation import finite_vector, positive_number
 
 #: The gains' defaults: k_x (1/s), k_y (1/m^2), k_psi (1/m), k_v (1/s).
 KANAYAMA_GAINS = {"k_x": 2.0, "k_y": 4.0, "k_psi": 4.0, "k_v": 10.0}
+#: The point-offset law's defaults: offset d (m), k (1/s), k_v (1/s).
+POINT_OFFSET_GAINS = {"offset": 0.2, "k": 1.0, "k_v": 10.0}
 #: The largest sideways speed of a reference, relative to its speed (or 1 m/s), that a
 #: robot without sideways motion can follow.
 FEASIBLE_SLIP = 1e-6
@@ -379,7 +381,8 @@ class PointOffset(ReducedTorqueLoop):
     """
 
     def __init__(self, robot: Robot, layout: WheelLayout | str, reference: Reference, *,
-                 offset: float = 0.2, k: float = 1.0, k_v: float = KANAYAMA_GAINS["k_v"],
+                 offset: float = POINT_OFFSET_GAINS["offset"], k: float = POINT_OFFSET_GAINS["k"],
+                 k_v: float = POINT_OFFSET_GAINS["k_v"],
                  limits: float | ArrayLike | None = None,
                  friction: SkidFriction | None = None) -> None:
         super().__init__(robot, layout, reference, k_v, limits, friction)

@@ -646,19 +646,24 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
     motors = _motors(section, layout)
     torques: Any = _wheel_input(scenario, layout, base, motors)
     if scenario.controller is not None and scenario.controller.type in WHEEL_CONTROLLERS:
-        if kind != "differential" or section.contact == "friction":
-            raise ConfigError("controller", scenario.controller.type, "a differential layout "
-                              "without sliding (kanayama drives the no-slip model's wheels)")
+        name = scenario.controller.type
+        if kind == "holonomic" or section.contact == "friction":
+            raise ConfigError("controller", name, f"a differential layout without sliding or "
+                              f"a skid-steer one ({name} drives the wheels of a robot that "
+                              "cannot move sideways at will; an omni or mecanum robot takes "
+                              "computed-torque or body-pd)")
         if motors is not None:
-            raise ConfigError("wheels.motor", Text("a motor block"), "no motors: kanayama sets "
+            raise ConfigError("wheels.motor", Text("a motor block"), f"no motors: {name} sets "
                               "the wheel torques")
-        torques = Torques(layout, law(layout), motors)
+        torques = Torques(layout, law(layout, _tyres(section) if kind == "skid-steer"
+                                      else None), motors)
     elif scenario.controller is not None:
         if kind != "holonomic":
             raise ConfigError("controller", scenario.controller.type,
                               "an omni or mecanum wheels layout, whose wheels can deliver any "
-                              "wrench the controller asks (through allocation), or type: "
-                              "kanayama for a differential drive")
+                              "wrench the controller asks (through allocation), or a wheel "
+                              f"controller ({', '.join(WHEEL_CONTROLLERS)}) for a "
+                              "differential drive or a skid-steer")
         controller = law
         allocated = lambda t, eta, zeta: layout.allocate(controller(t, eta, zeta)).torques  # noqa: E731
         torques = Torques(layout, allocated, motors)
@@ -852,9 +857,10 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
                               "no input wrench when a controller drives the robot")
         spec = scenario.controller
         if spec.type in WHEEL_CONTROLLERS and scenario.wheels is not None:
-            def law(layout: WheelLayout) -> Any:  # built with the wheels it drives
+            def law(layout: WheelLayout, friction: SkidFriction | None) -> Any:
+                # built with the wheels (and the tyres) it drives
                 return build_wheel_controller(spec, robot, layout, reference,
-                                              options.duration)
+                                              options.duration, friction)
         else:
             law = build_controller(spec, robot, reference)
     if scenario.wheels is not None:

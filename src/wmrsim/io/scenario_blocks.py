@@ -9,16 +9,21 @@
       heading: tangent          # tangent | hold | {type: profile, start, end, duration}
       hold: 0.0                 # rad, the heading for "hold"
     controller:
-      type: computed-torque     # computed-torque | body-pd | kanayama
+      type: computed-torque     # computed-torque | body-pd | kanayama | backstepping |
+                                # feedback-linearisation | point-offset
       kp: 4.0                   # a number, [3] diagonal or 3x3; positive definite
       kd: 4.0
       limits: [20, 20, 5]       # optional saturation, N, N, N m
       feedforward: true         # body-pd: add the reference's required wrench
       model: {mass: 12.0}       # the controller's nominal robot (default: the simulated one)
 
-``kanayama`` (a differential drive's wheels block): ``k_x`` (1/s), ``k_y``
-(1/m^2), ``k_psi`` (1/m) of Kanayama's law and ``k_v`` (1/s) of the inner
-computed-torque loop, each with a default; the wheels' torque limits clip it.
+The wheel controllers (a differential drive's or a skid-steer's wheels block;
+:mod:`wmrsim.control.nonholonomic`), each key with a default, the wheels'
+torque limits clipping them: ``kanayama`` and ``backstepping``: ``k_x`` (1/s),
+``k_y`` (1/m^2), ``k_psi`` (1/m) of Kanayama's law and ``k_v`` (1/s) of the
+inner computed-torque loop; ``feedback-linearisation``: ``k_p`` (1/s^2), ``k_d``
+(1/s), ``k_v`` (1/s) and ``min_speed`` (m/s); ``point-offset``: ``offset`` (m),
+``k`` (1/s), ``k_v`` (1/s).
 
 Path keys: ``line``: start [m, m], direction (rad), speed (m/s), optional
 distance (m) with acceleration (m/s^2) for a trapezoidal profile; ``circle``:
@@ -47,7 +52,15 @@ from pydantic import (
 
 from wmrsim.control.controllers import Controller, body_pd, computed_torque, saturate
 from wmrsim.control.inverse import FeedforwardWrench
-from wmrsim.control.nonholonomic import KANAYAMA_GAINS
+from wmrsim.control.nonholonomic import (
+    KANAYAMA_GAINS,
+    LINEARISATION_GAINS,
+    POINT_OFFSET_GAINS,
+    Backstepping,
+    FeedbackLinearisation,
+    Kanayama,
+    PointOffset,
+)
 from wmrsim.control.references import (
     Circle,
     FigureEight,
@@ -72,6 +85,7 @@ from wmrsim.io.scenario_types import (
     Viscous,
 )
 from wmrsim.physics.robot import Robot
+from wmrsim.physics.skid_steer import SkidFriction
 
 
 class _Block(BaseModel):
@@ -178,16 +192,22 @@ class ModelSpec(_Block):
 
 
 class ControllerSpec(_Block):
-    type: Literal["computed-torque", "body-pd", "kanayama"]
+    type: Literal["computed-torque", "body-pd", "kanayama", "backstepping",
+                  "feedback-linearisation", "point-offset"]
     kp: Gain = None  # computed-torque and body-pd; default 4.0 (filled in below)
     kd: Gain = None
     limits: Limits = None
     feedforward: StrictBool | None = None  # body-pd only; default true
     model: ModelSpec = ModelSpec()
-    k_x: Number | None = None  # kanayama only (1/s)
+    k_x: Number | None = None  # kanayama and backstepping (1/s)
     k_y: Number | None = None  # 1/m^2
     k_psi: Number | None = None  # 1/m
-    k_v: Number | None = None  # 1/s, the inner loop
+    k_v: Number | None = None  # 1/s, the inner loop of every wheel controller
+    k_p: Number | None = None  # feedback-linearisation (1/s^2)
+    k_d: Number | None = None  # 1/s
+    min_speed: Number | None = None  # m/s
+    offset: Number | None = None  # point-offset (m)
+    k: Number | None = None  # 1/s
 
 
     @model_validator(mode="after")
@@ -203,13 +223,22 @@ class ControllerSpec(_Block):
 #: The keys of each controller type (besides ``type`` and ``model``).
 CONTROLLER_KEYS = {"computed-torque": {"kp", "kd", "limits"},
                    "body-pd": {"kp", "kd", "limits", "feedforward"},
-                   "kanayama": {"k_x", "k_y", "k_psi", "k_v"}}
+                   "kanayama": {"k_x", "k_y", "k_psi", "k_v"},
+                   "backstepping": {"k_x", "k_y", "k_psi", "k_v"},
+                   "feedback-linearisation": {"k_p", "k_d", "k_v", "min_speed"},
+                   "point-offset": {"offset", "k", "k_v"}}
 #: The defaults of each controller type's keys.
 CONTROLLER_DEFAULTS = {"computed-torque": {"kp": 4.0, "kd": 4.0},
                        "body-pd": {"kp": 4.0, "kd": 4.0},
-                       "kanayama": dict(KANAYAMA_GAINS)}
-#: Controllers that drive a differential drive's wheels (the others ask for a wrench).
-WHEEL_CONTROLLERS = ("kanayama",)
+                       "kanayama": dict(KANAYAMA_GAINS),
+                       "backstepping": dict(KANAYAMA_GAINS),
+                       "feedback-linearisation": dict(LINEARISATION_GAINS),
+                       "point-offset": dict(POINT_OFFSET_GAINS)}
+#: The controllers that drive a differential drive's or a skid-steer's wheels, by type (the
+#: others ask for a wrench).
+WHEEL_LAWS = {"kanayama": Kanayama, "backstepping": Backstepping,
+              "feedback-linearisation": FeedbackLinearisation, "point-offset": PointOffset}
+WHEEL_CONTROLLERS = tuple(WHEEL_LAWS)
 
 
 def build_reference(spec: Any) -> Reference:
@@ -275,8 +304,9 @@ def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | 
                           "computed-torque control already includes the model (body-pd only)")
     check_controller_keys(spec)
     if spec.type in WHEEL_CONTROLLERS:
-        raise ConfigError("controller", spec.type, "a wheels block with a differential "
-                          "layout: kanayama sets the wheel torques of a differential drive")
+        raise ConfigError("controller", spec.type, f"a wheels block with a differential or "
+                          f"skid-steer layout: {spec.type} sets the wheel torques of a robot "
+                          "that cannot move sideways at will")
     nominal = nominal_robot(spec, robot)
     try:
         if spec.type == "computed-torque":
@@ -291,18 +321,19 @@ def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | 
 
 
 def build_wheel_controller(spec: ControllerSpec, robot: Robot, layout: Any,
-                           reference: Reference | None, duration: float) -> Any:
-    """The wheel-torque controller of a ``kanayama`` block for the differential drive
-    ``layout``, its reference checked feasible over the run's ``duration`` (s)."""
-    from wmrsim.control.nonholonomic import Kanayama
-
+                           reference: Reference | None, duration: float,
+                           friction: SkidFriction | None = None) -> Any:
+    """The wheel-torque controller of a wheel controller's block (:data:`WHEEL_LAWS`) for the
+    differential or skid-steer ``layout`` (with its tyres, ``friction``), its reference
+    checked feasible over the run's ``duration`` (s)."""
     if reference is None:
         raise ConfigError("reference", MISSING, "a reference block for the controller to track")
     check_controller_keys(spec)
     gains = {key: getattr(spec, key) for key in CONTROLLER_KEYS[spec.type]
              if getattr(spec, key) is not None}
     try:
-        controller = Kanayama(nominal_robot(spec, robot), layout, reference, **gains)
+        controller = WHEEL_LAWS[spec.type](nominal_robot(spec, robot), layout, reference,
+                                           friction=friction, **gains)
         controller.check(duration)
     except ConfigError as error:
         if error.path == "reference":
