@@ -1,7 +1,11 @@
 """Tracking controllers for a differential drive, compared (issue 16).
 
-    python benchmarks/bench_control.py [--dt 0.005]
+    python benchmarks/bench_control.py [--dt 0.005] [--controllers kanayama backstepping ...]
 
+The controllers (:mod:`wmrsim.control.nonholonomic`, default gains): Kanayama's
+law with computed torque inside, Fierro and Lewis's backstepping, Oriolo, De
+Luca and Vendittelli's dynamic feedback linearisation of B, and the
+point-offset law (a point 0.2 m ahead; its errors here are B's, which trails).
 Each controller tracks each reference under each condition; the table gives
 the RMS and largest position error (m) and heading error (rad) after the first
 fifth of the run (the approach from the offset start), the control effort
@@ -29,7 +33,12 @@ from pathlib import Path
 import numpy as np
 
 import wmrsim
-from wmrsim.control.nonholonomic import Kanayama
+from wmrsim.control.nonholonomic import (
+    Backstepping,
+    FeedbackLinearisation,
+    Kanayama,
+    PointOffset,
+)
 from wmrsim.physics.robot import GRAVITY
 
 ROBOT = wmrsim.Robot(mass=10.0, inertia=0.3, com=(0.08, 0.0), viscous=(0.5, 0.0, 0.1))
@@ -37,6 +46,8 @@ MU = 0.8
 LIGHT = wmrsim.Robot(mass=8.0, inertia=0.24, com=(0.08, 0.0), viscous=(0.5, 0.0, 0.1))
 NOISE = (0.005, 0.005, 0.01)  # m, m, rad
 LIMIT = 0.6  # N m
+CONTROLLERS = {"kanayama": Kanayama, "backstepping": Backstepping,
+               "feedback-linearisation": FeedbackLinearisation, "point-offset": PointOffset}
 
 
 def references() -> dict[str, tuple[wmrsim.Reference, float]]:
@@ -72,11 +83,11 @@ def noisy(controller, dt: float, seed: int):
     return control
 
 
-def run_case(reference, duration, condition, dt):
+def run_case(law_name, reference, duration, condition, dt):
     model = LIGHT if condition == "20 % light model" else ROBOT
     limits = LIMIT if condition == "saturation 0.6 N m" else None
     layout = wmrsim.differential(half_track=0.2, wheel_radius=0.1, wheel_inertia=0.002)
-    controller = Kanayama(model, layout, reference, limits=limits)
+    controller = CONTROLLERS[law_name](model, layout, reference, limits=limits)
     law = noisy(controller, dt, 7) if condition == "pose noise" else controller
     eta_d0 = reference.sample([0.0])[0][0]
     start = eta_d0 + np.append(wmrsim.body_to_inertial(eta_d0[2], [0.0, 0.2, 0.0])[:2], 0.2)
@@ -103,21 +114,24 @@ def run_case(reference, duration, condition, dt):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dt", type=float, default=0.005)
+    parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS),
+                        choices=list(CONTROLLERS))
     args = parser.parse_args()
     conditions = ("exact model", "20 % light model", "pose noise", "saturation 0.6 N m")
     results = {}
     start = time.perf_counter()
-    for name, (reference, duration) in references().items():
-        for condition in conditions:
-            results[f"kanayama / {name} / {condition}"] = run_case(reference, duration,
-                                                                   condition, args.dt)
+    for law in args.controllers:
+        for name, (reference, duration) in references().items():
+            for condition in conditions:
+                results[f"{law} / {name} / {condition}"] = run_case(law, reference, duration,
+                                                                    condition, args.dt)
     folder = Path(__file__).resolve().parent / "results"
     folder.mkdir(exist_ok=True)
     (folder / "control.json").write_text(json.dumps(results, indent=2) + "\n")
-    print(f"{'controller / reference / condition':52s} {'rms e_p':>8s} {'max e_p':>8s} "
+    print(f"{'controller / reference / condition':62s} {'rms e_p':>8s} {'max e_p':>8s} "
           f"{'rms e_psi':>9s} {'max e_psi':>9s} {'effort':>7s} {'sat s':>6s} {'F_lat/mu m g':>12s}")
     for case, row in results.items():
-        print(f"{case:52s} {row['rms_position_m']:8.2g} {row['max_position_m']:8.2g} "
+        print(f"{case:62s} {row['rms_position_m']:8.2g} {row['max_position_m']:8.2g} "
               f"{row['rms_heading_rad']:9.2g} {row['max_heading_rad']:9.2g} "
               f"{row['effort_rms_Nm']:7.3f} {row['saturated_s']:6.2f} "
               f"{row['lateral_demand']:12.3f}")

@@ -142,7 +142,35 @@ def test_bad_points_are_refused_by_name():
         linearize(ROBOT, [0.0] * 6, [np.nan, 0.0, 0.0])
     with pytest.raises(ConfigError, match="robot"):
         linearize("robot", [0.0] * 6, [0.0] * 3)
+    ahead = wmrsim.WheelLayout(tuple(wmrsim.Wheel((0.3, y), 0.0, 0.0, 0.1, "standard")
+                                     for y in (0.2, -0.2)))  # an axle ahead of B
     with pytest.raises(ConfigError, match="layout"):
-        linearize(ROBOT, [0.0] * 6, [0.0] * 4, layout="skid-steer-4")
+        linearize(ROBOT, [0.0] * 5, [0.0] * 2, layout=ahead)
     with pytest.raises(ConfigError, match="input"):
         linearize(ROBOT, [0.0] * 5, [0.0] * 3, layout="differential")
+
+
+def test_the_skid_steer_s_jacobians_are_its_tyre_models_finite_differences():
+    """The tyre slope against central differences of the skid-steer's own contact forces
+    (skid_steer.contact_forces, another code path) through the forward dynamics."""
+    from wmrsim.physics.skid_steer import contact_forces, wheel_loads, wheel_wrench
+
+    layout = wmrsim.skid_steer_4(wheel_inertia=0.002)
+    friction = wmrsim.SkidFriction(mu=0.6, rolling=0.03, smoothing=0.2)
+    robot = wmrsim.Robot(mass=20.0, inertia=1.1, com=(0.05, 0.03), viscous=(0.5, 0.6, 0.1))
+    driven = with_drive_train(robot, layout)
+    loads = wheel_loads(robot, layout)
+
+    def rate(x, torques):
+        wrench = wheel_wrench(layout, *contact_forces(layout, loads, friction, x[3:], torques))
+        return body_rate(driven, x, wrench)
+
+    x0, u0 = np.array([0.3, -0.2, 0.7, 0.6, 0.05, 0.4]), np.array([1.0, 1.5, 1.5, 1.0])
+    lin = linearize(robot, x0, u0, layout=layout, friction=friction)
+    a, b = central(rate, x0, u0)
+    np.testing.assert_allclose(lin.A, a, atol=1e-7)
+    np.testing.assert_allclose(lin.B, b, atol=1e-7)
+    np.testing.assert_allclose(lin.f0, rate(x0, u0), atol=1e-12)
+    assert lin.model == "skid-steer"
+    with pytest.raises(ConfigError, match="friction"):
+        linearize(robot, x0[:5], u0[:2], layout="differential", friction=friction)

@@ -14,6 +14,13 @@ Three models, chosen by the wheels:
 - **omni and mecanum wheels** (a holonomic ``layout``): the same state, ``u`` the
   wheel torques ``tau_w`` (N m), ``tau = H^T tau_w``, so ``B = [[0], [D^-1 H^T]]``;
   ``D`` holds the spinning wheels' ``H^T diag(J) H``;
+- **a skid-steer** (a skid-steer ``layout``, with ``friction``): the same state and
+  input, and the tyres' friction ``f_t(zeta)``
+  (:func:`~wmrsim.physics.equations.tyre_wrench`) on the right, so its slope
+  ``df_t/dzeta`` joins the friction's in ``A``: with ``g_i = k_i / eps sech^2(s_i)``
+  of each tyre's longitudinal and lateral slip ``s_i``, its rows are
+  ``[-sum g_l, 0, sum g_l y]``, ``[0, -sum g_t, -sum g_t x]`` and
+  ``[sum g_l y, -sum g_t x, -sum (g_t x^2 + g_l y^2)]``;
 - **a differential drive** (its reduced model, :mod:`wmrsim.physics.differential`):
   ``x = [x, y, psi, u, r]``, ``u = tau_w`` (2), ``zeta = S nu``, ``M = S^T D S``::
 
@@ -32,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrsim.errors import ConfigError
+from wmrsim.physics import equations
 from wmrsim.physics.differential import ALLOWED_VELOCITIES, check_differential_layout
 from wmrsim.physics.drivetrain import with_drive_train
 from wmrsim.physics.dynamics import (
@@ -44,6 +52,14 @@ from wmrsim.physics.dynamics import (
 )
 from wmrsim.physics.kinematics import body_to_inertial, rotation, rotation_rate
 from wmrsim.physics.robot import Robot
+from wmrsim.physics.skid_steer import (
+    SkidFriction,
+    check_skid_steer_layout,
+    contact_velocities,
+    kernel_tyres,
+    tyre_coefficients,
+    wheel_loads,
+)
 from wmrsim.physics.wheels import WheelLayout, as_layout, preset
 from wmrsim.validation import finite_vector
 
@@ -103,8 +119,27 @@ def _model(robot: Robot, layout: Any) -> tuple[Robot, WheelLayout | None, str]:
     robot = with_drive_train(robot, layout)
     if layout.holonomic:
         return robot, layout, "holonomic"
-    check_differential_layout(layout)
-    return robot, layout, "differential"
+    try:
+        check_skid_steer_layout(layout)
+    except ConfigError:
+        check_differential_layout(layout)
+        return robot, layout, "differential"
+    return robot, layout, "skid-steer"
+
+
+def tyre_slope(layout: WheelLayout, loads: np.ndarray, friction: SkidFriction,
+               zeta: np.ndarray) -> np.ndarray:
+    """``df_t/dzeta`` of the tyres' friction wrench (3 x 3; N s/m, N s, N m s/rad) of a
+    skid-steer at the body velocity ``zeta``, loads ``loads`` (N)."""
+    positions = np.array([wheel.position for wheel in layout.wheels])
+    x, y = positions[:, 0], positions[:, 1]
+    k_long, k_lat = tyre_coefficients(loads, friction)
+    slip_long, slip_lat = contact_velocities(layout, zeta)
+    g_l = k_long / friction.smoothing / np.cosh(slip_long / friction.smoothing) ** 2
+    g_t = k_lat / friction.smoothing / np.cosh(slip_lat / friction.smoothing) ** 2
+    return np.array([[-g_l.sum(), 0.0, (g_l * y).sum()],
+                     [0.0, -g_t.sum(), -(g_t * x).sum()],
+                     [(g_l * y).sum(), -(g_t * x).sum(), -(g_t * x**2 + g_l * y**2).sum()]])
 
 
 def friction_slope(robot: Robot, zeta: np.ndarray) -> np.ndarray:
@@ -115,7 +150,8 @@ def friction_slope(robot: Robot, zeta: np.ndarray) -> np.ndarray:
 
 
 def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
-              layout: WheelLayout | str | None = None) -> Linearization:
+              layout: WheelLayout | str | None = None,
+              friction: SkidFriction | None = None) -> Linearization:
     """``A``, ``B`` of ``x_dot = f(x, u)`` at ``(state, input)``.
 
     Parameters
@@ -128,8 +164,10 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
         The wrench ``[F_x, F_y, M_z]`` (N, N, N m) without a layout, else one
         torque per wheel (N m).
     layout : WheelLayout or str, optional
-        Omni or mecanum wheels (input: their torques), or a differential drive (its
-        reduced model); the wheels' spin inertia joins ``D``.
+        Omni or mecanum wheels (input: their torques), a skid-steer (with its tyres), or
+        a differential drive (its reduced model); the wheels' spin inertia joins ``D``.
+    friction : SkidFriction, optional
+        A skid-steer's tyres (default ``SkidFriction()``); only for a skid-steer.
 
     Examples
     --------
@@ -140,7 +178,13 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
     >>> np.round(np.linalg.eigvals(lin.A[3:, 3:]).real, 3).tolist()  # -b/m, -b/m, -b/I
     [-0.05, -0.05, -5.0]
     """
+    body = robot
     robot, wheels, model = _model(robot, layout)
+    if friction is not None and model != "skid-steer":
+        raise ConfigError("friction", friction, "no tyre friction: only a skid-steer's "
+                          "linearisation has tyres")
+    if friction is not None and not isinstance(friction, SkidFriction):
+        raise ConfigError("friction", type(friction).__name__, "a wmrsim.SkidFriction")
     size = 5 if model == "differential" else 6
     x0 = finite_vector("state", state, size, "[x m, y m, psi rad, u m/s, r rad/s]"
                        if size == 5 else "[x m, y m, psi rad, u m/s, v m/s, r rad/s]")
@@ -160,10 +204,16 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
     a = np.zeros((size, size))
     a[:3, 2] = turn @ zeta
     a[:3, 3:] = rotation(x0[2]) @ select
-    a[3:, 3:] = -inverse @ friction_slope(robot, zeta) @ select
+    slope = friction_slope(robot, zeta)
+    rest = tau - coriolis_vector(robot, zeta) + friction_wrench(robot, zeta)
+    if model == "skid-steer":
+        tyres = SkidFriction() if friction is None else friction
+        loads = wheel_loads(body, wheels)
+        slope = slope - tyre_slope(wheels, loads, tyres, zeta)
+        rest = rest + np.array(equations.tyre_wrench(kernel_tyres(wheels, loads, tyres), *zeta))
+    a[3:, 3:] = -inverse @ slope @ select
     b = np.zeros((size, width))
     b[3:] = inverse if wheels is None else inverse @ wheels.spin_matrix.T
-    rest = tau - coriolis_vector(robot, zeta) + friction_wrench(robot, zeta)
     f0 = np.concatenate([body_to_inertial(x0[2], zeta), inverse @ rest])
     inputs = WRENCH_NAMES if wheels is None else tuple(f"tau_w_{i + 1}" for i in range(width))
     states = REDUCED_STATE_NAMES if model == "differential" else BODY_STATE_NAMES
@@ -171,7 +221,8 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
 
 
 def linearize_along(robot: Robot, trajectory: Any, times: ArrayLike, *,
-                    layout: WheelLayout | str | None = None) -> list[Linearization]:
+                    layout: WheelLayout | str | None = None,
+                    friction: SkidFriction | None = None) -> list[Linearization]:
     """:func:`linearize` at the stored rows of ``trajectory`` nearest each of ``times`` (s),
     with the run's input there: its wrench, or with ``layout`` its wheel torques
     (the ``tau_w_i`` signals of a wheel-driven run)."""
@@ -199,5 +250,5 @@ def linearize_along(robot: Robot, trajectory: Any, times: ArrayLike, *,
             _, _, model = _model(robot, layout)
             state = np.concatenate([trajectory.eta[row], zeta[[0, 2]] if model ==
                                     "differential" else zeta])
-        out.append(linearize(robot, state, given, layout=layout))
+        out.append(linearize(robot, state, given, layout=layout, friction=friction))
     return out
