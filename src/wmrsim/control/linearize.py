@@ -191,6 +191,14 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
     width = 3 if wheels is None else len(wheels)
     u0 = finite_vector("input", input, width, "[F_x N, F_y N, M_z N m]" if wheels is None
                        else f"{width} wheel torques (N m)")
+    with np.errstate(all="ignore"):  # a point too large for floating point: refused below
+        return _linearised(robot, body, wheels, model, friction, size, width, x0, u0)
+
+
+def _linearised(robot: Robot, body: Robot, wheels: WheelLayout | None, model: str,
+                friction: SkidFriction | None, size: int, width: int, x0: np.ndarray,
+                u0: np.ndarray) -> Linearization:
+    """:func:`linearize`'s arithmetic, on checked values."""
     select = ALLOWED_VELOCITIES if model == "differential" else np.eye(3)
     velocity = x0[3:]
     zeta = select @ velocity
@@ -215,6 +223,9 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
     b = np.zeros((size, width))
     b[3:] = inverse if wheels is None else inverse @ wheels.spin_matrix.T
     f0 = np.concatenate([body_to_inertial(x0[2], zeta), inverse @ rest])
+    if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(f0).all()):
+        raise ConfigError("state", x0.tolist(), "a point whose rates are finite in floating "
+                          "point (state and input of a robot's size, SI units)")
     inputs = WRENCH_NAMES if wheels is None else tuple(f"tau_w_{i + 1}" for i in range(width))
     states = REDUCED_STATE_NAMES if model == "differential" else BODY_STATE_NAMES
     return Linearization(a, b, x0, u0, f0, states, inputs, model)

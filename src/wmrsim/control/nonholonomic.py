@@ -58,10 +58,24 @@ from wmrsim.physics.skid_steer import (
     wheel_loads,
 )
 from wmrsim.physics.wheels import WheelLayout, as_layout, preset
-from wmrsim.validation import finite_vector, positive_number
+from wmrsim.validation import finite_vector, floats, positive_number
 
 #: The gains' defaults: k_x (1/s), k_y (1/m^2), k_psi (1/m), k_v (1/s).
 KANAYAMA_GAINS = {"k_x": 2.0, "k_y": 4.0, "k_psi": 4.0, "k_v": 10.0}
+#: The largest gain any law takes (in its own unit): beyond it the torques overflow.
+MAX_GAIN = 1e6
+#: The largest point offset (m) and least speed (m/s) of the point-offset and linearising laws.
+MAX_OFFSET, MAX_MIN_SPEED = 10.0, 10.0
+
+
+def gain(name: str, value: float, unit: str, high: float = MAX_GAIN) -> float:
+    """A positive gain up to ``high``, or an error naming it."""
+    number = positive_number(name, value, unit)
+    if number > high:
+        raise ConfigError(name, number, f"a positive number up to {high:g} {unit}")
+    return number
+
+
 #: The point-offset law's defaults: offset d (m), k (1/s), k_v (1/s).
 POINT_OFFSET_GAINS = {"offset": 0.2, "k": 1.0, "k_v": 10.0}
 #: The largest sideways speed of a reference, relative to its speed (or 1 m/s), that a
@@ -220,7 +234,7 @@ class ReducedTorqueLoop:
             raise ConfigError("friction", friction, "no tyre friction: a differential drive "
                               "here rolls without sliding")
         self.layout, self.reference = layout, reference
-        self.k_v = positive_number("k_v", k_v, "1/s")
+        self.k_v = gain("k_v", k_v, "1/s")
         self.model = with_drive_train(robot, layout)
         self.friction = (SkidFriction() if friction is None else friction) if skid else None
         count = len(layout)
@@ -231,20 +245,23 @@ class ReducedTorqueLoop:
             select = ALLOWED_VELOCITIES
             self._mass = select.T @ mass_matrix(self.model) @ select
             self._allocation = np.linalg.inv(select.T @ layout.spin_matrix.T)  # (S^T H^T)^-1
+        expected = f"{count} wheel torque limits (N m), or one for all"
         if limits is None:
             self.limits = layout.torque_limits
         else:
-            bound = np.broadcast_to(np.asarray(limits, dtype=float), (count,)) \
-                if np.ndim(limits) == 0 else limits
-            self.limits = finite_vector("limits", bound, count,
-                                        f"{count} wheel torque limits (N m)")
+            if isinstance(limits, bool | str | bytes) or (
+                    np.ndim(limits) == 1 and any(isinstance(v, bool) for v in limits)):
+                raise ConfigError("limits", limits, expected)
+            array = floats("limits", limits, expected)
+            bound = np.broadcast_to(array, (count,)) if array.ndim == 0 else array
+            self.limits = finite_vector("limits", bound, count, "wheel torque limits (N m)")
             if np.any(self.limits <= 0):
                 raise ConfigError("limits", self.limits.tolist(), "positive limits (N m)")
 
     def check(self, duration: float, samples: int = 2001) -> None:
         """Refuse a reference that moves sideways to its heading anywhere in ``[0,
         duration]`` (s), naming the first such time (of ``samples`` evenly spread)."""
-        t = np.linspace(0.0, duration, samples)
+        t = np.linspace(0.0, positive_number("duration", duration, "s"), samples)
         eta, eta_dot, _ = self.reference.sample(t)
         bad = np.flatnonzero(~feasible(*heading_velocity(eta, eta_dot)))
         if bad.size:
@@ -301,7 +318,7 @@ class Kanayama(ReducedTorqueLoop):
                  limits: float | ArrayLike | None = None,
                  friction: SkidFriction | None = None) -> None:
         super().__init__(robot, layout, reference, k_v, limits, friction)
-        self.gains = tuple(positive_number(name, value, unit) for name, value, unit in (
+        self.gains = tuple(gain(name, value, unit) for name, value, unit in (
             ("k_x", k_x, "1/s"), ("k_y", k_y, "1/m^2"), ("k_psi", k_psi, "1/m")))
 
     def law(self, t: float, eta: np.ndarray, u: float, r: float
@@ -386,8 +403,8 @@ class PointOffset(ReducedTorqueLoop):
                  limits: float | ArrayLike | None = None,
                  friction: SkidFriction | None = None) -> None:
         super().__init__(robot, layout, reference, k_v, limits, friction)
-        self.offset = positive_number("offset", offset, "m")
-        self.k = positive_number("k", k, "1/s")
+        self.offset = gain("offset", offset, "m", MAX_OFFSET)
+        self.k = gain("k", k, "1/s")
 
     def point(self, eta: ArrayLike) -> np.ndarray:
         """P's position (m) at the pose ``eta``."""
@@ -458,9 +475,9 @@ class FeedbackLinearisation(ReducedTorqueLoop):
                  limits: float | ArrayLike | None = None,
                  friction: SkidFriction | None = None) -> None:
         super().__init__(robot, layout, reference, k_v, limits, friction)
-        self.k_p = positive_number("k_p", k_p, "1/s^2")
-        self.k_d = positive_number("k_d", k_d, "1/s")
-        self.min_speed = positive_number("min_speed", min_speed, "m/s")
+        self.k_p = gain("k_p", k_p, "1/s^2")
+        self.k_d = gain("k_d", k_d, "1/s")
+        self.min_speed = gain("min_speed", min_speed, "m/s", MAX_MIN_SPEED)
 
     def error_dynamics(self) -> np.ndarray:
         """Each axis' closed loop ``d/dt (e, e_dot) = A (e, e_dot)`` (1/s)."""

@@ -410,12 +410,19 @@ class Reference:
 
     def _resting_heading(self, t: float, ahead: float) -> float:
         """A tangent heading where the path is at rest: the way it last moved (a robot that
-        stops keeps its heading), or ``ahead`` (the acceleration's) before it first moves."""
+        stops keeps its heading), or before it first moves the way it will (the limit of
+        the direction of travel; ``ahead``, the acceleration's, if it never moves)."""
         end = min(t, self.path.duration)
-        if end <= 0.0:
-            return ahead
-        earlier = end - np.geomspace(1e-9 * max(1.0, end), end, REST_SEARCH)
-        _, velocity, _, _ = self.path.derivatives(earlier)
+        if end > 0.0:
+            earlier = end - np.geomspace(1e-9 * max(1.0, end), end, REST_SEARCH)
+            _, velocity, _, _ = self.path.derivatives(earlier)
+            moving = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) > REST_SPEED)
+            if moving.size:
+                vx, vy = velocity[moving[0]]
+                return float(np.arctan2(vy, vx))
+        span = self.path.duration if np.isfinite(self.path.duration) else 1.0
+        later = max(t, 0.0) + np.geomspace(1e-9 * max(1.0, span), span, REST_SEARCH)
+        _, velocity, _, _ = self.path.derivatives(later)
         moving = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) > REST_SPEED)
         if moving.size == 0:
             return ahead

@@ -67,8 +67,9 @@ STATE_LIMITS = (1e6, 1e6, 1e9, 1e3, 1e3, 1e4)
 #: Entries of the ``weights`` array: heading weight w_h (m), effort weight w_a (-), reach bonus,
 #: divergence penalty, lost distance d_lost (m), control period dt (s).
 W_HEADING, W_EFFORT, W_BONUS, W_PENALTY, W_LOST, W_DT = 0, 1, 2, 3, 4, 5
-#: Control steps between exact ``cos psi, sin psi`` (library calls) in place of the carried ones.
-RESYNC = 100
+#: Control steps between exact ``cos psi, sin psi`` (library calls) in place of the carried
+#: ones: a power of two, so the test is a mask, not an integer division per robot.
+RESYNC = 128
 #: Rows saved before a block is stepped: the state and its cos, sin.
 _SAVED = 8
 
@@ -209,7 +210,7 @@ def step_blocks(blocks, n, wrench, effort, substeps, h, outside, final, fine, ta
             reached[i] = False
             if good:
                 steps[i] += 1
-                if steps[i] % RESYNC == 0:
+                if (steps[i] & (RESYNC - 1)) == 0:
                     blk[BLOCK_COS * b + j] = math.cos(blk[2 * b + j])
                     blk[BLOCK_SIN * b + j] = math.sin(blk[2 * b + j])
             else:  # the last good state stays

@@ -655,8 +655,11 @@ def _wheeled_model(scenario: Scenario, base: Path, robot: Robot, law: Any) -> Mo
         if motors is not None:
             raise ConfigError("wheels.motor", Text("a motor block"), f"no motors: {name} sets "
                               "the wheel torques")
-        torques = Torques(layout, law(layout, _tyres(section) if kind == "skid-steer"
-                                      else None), motors)
+        try:
+            tyres = _tyres(section) if kind == "skid-steer" else None
+        except ConfigError as error:
+            raise error.under("wheels") from None
+        torques = Torques(layout, law(layout, tyres), motors)
     elif scenario.controller is not None:
         if kind != "holonomic":
             raise ConfigError("controller", scenario.controller.type,
@@ -860,7 +863,7 @@ def build_run(scenario: Scenario, base: Path | None = None) -> Run:
             def law(layout: WheelLayout, friction: SkidFriction | None) -> Any:
                 # built with the wheels (and the tyres) it drives
                 return build_wheel_controller(spec, robot, layout, reference,
-                                              options.duration, friction)
+                                              options.duration, friction, options.dt)
         else:
             law = build_controller(spec, robot, reference)
     if scenario.wheels is not None:

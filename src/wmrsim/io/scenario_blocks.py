@@ -71,7 +71,7 @@ from wmrsim.control.references import (
     Waypoints,
     numerical_reason,
 )
-from wmrsim.errors import MISSING, ConfigError, Text
+from wmrsim.errors import MISSING, ConfigError, Text, WmrsimWarning
 from wmrsim.io.scenario_types import (
     Angle,
     AngularRate,
@@ -320,23 +320,42 @@ def build_controller(spec: ControllerSpec, robot: Robot, reference: Reference | 
         raise error.under("controller") from None
 
 
+#: ``k_v dt`` beyond which the explicit schemes cannot follow the inner loop (Euler's bound;
+#: rk4's is 2.785).
+INNER_LOOP_STEP = 2.0
+
+
 def build_wheel_controller(spec: ControllerSpec, robot: Robot, layout: Any,
                            reference: Reference | None, duration: float,
-                           friction: SkidFriction | None = None) -> Any:
+                           friction: SkidFriction | None = None,
+                           dt: float | None = None) -> Any:
     """The wheel-torque controller of a wheel controller's block (:data:`WHEEL_LAWS`) for the
     differential or skid-steer ``layout`` (with its tyres, ``friction``), its reference
-    checked feasible over the run's ``duration`` (s)."""
+    checked feasible over the run's ``duration`` (s); an inner loop too fast for the run's
+    step ``dt`` (s) is warned about."""
     if reference is None:
         raise ConfigError("reference", MISSING, "a reference block for the controller to track")
     check_controller_keys(spec)
     gains = {key: getattr(spec, key) for key in CONTROLLER_KEYS[spec.type]
              if getattr(spec, key) is not None}
+    nominal = nominal_robot(spec, robot)
     try:
-        controller = WHEEL_LAWS[spec.type](nominal_robot(spec, robot), layout, reference,
-                                           friction=friction, **gains)
+        controller = WHEEL_LAWS[spec.type](nominal, layout, reference, friction=friction,
+                                           **gains)
         controller.check(duration)
     except ConfigError as error:
         if error.path == "reference":
             raise
+        if error.path == "layout":
+            raise error.under("wheels") from None
+        if error.path in ("mass", "inertia", "com", "viscous"):  # the controller's robot
+            given = getattr(spec.model, error.path) is not None
+            raise error.under("controller.model" if given else "robot") from None
         raise error.under("controller") from None
+    if dt is not None and controller.k_v * dt > INNER_LOOP_STEP:
+        warnings.warn(f"controller.k_v x dt = {controller.k_v:g} /s x {dt:g} s = "
+                      f"{controller.k_v * dt:.3g}: the explicit schemes cannot follow an inner "
+                      f"loop that fast (stable up to 2 with euler, 2.785 with rk4) and the "
+                      "torques chatter or blow up; a smaller k_v or dt", WmrsimWarning,
+                      stacklevel=2)
     return controller
