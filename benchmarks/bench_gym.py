@@ -12,7 +12,8 @@ end and restart inside the measurement. For each N, in the same run:
 * Gymnasium's ``SyncVectorEnv`` of N single environments (``vectorization_mode="sync"``),
   each of them the same compiled code on one robot, up to N = 1024 (above it the
   Python loop would take minutes for a few steps);
-* the single environment alone, ``gymnasium.make(...)`` stepped in a loop.
+* the single environment alone, ``gymnasium.make(...)`` stepped in a loop (a fleet under
+  16 robots integrates robot by robot, with simulate_batch's per-robot kernel).
 
 Reported: the best of three timed runs of about ``--seconds`` each (other
 tenants only slow a run down), in env-steps/s, and the native / sync ratio.

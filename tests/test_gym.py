@@ -280,38 +280,60 @@ def test_track_rewards_follow_the_distance_and_straying_ends_the_episode():
     assert terminated and math.hypot(obs[0], obs[1]) > 0.5
 
 
-def test_a_diverging_robot_ends_its_episode_with_a_finite_observation():
+@pytest.mark.parametrize("n", [1, 20], ids=["per-robot kernel", "block kernel"])
+def test_a_diverging_robot_ends_its_episode_with_a_finite_observation(n):
     """rk4 on friction of 1000 /s with 10 ms steps is unstable: the state grows without
-    bound; the episode ends with the penalty and the last good observation."""
+    bound; the episode ends with the penalty and the last good observation (a fleet of one
+    integrates robot by robot, one of 20 in a block of the SIMD kernel)."""
     robot = Robot(mass=1.0, inertia=0.01, viscous=1000.0)
-    env = WheeledRobotEnv(layout="free", robot=robot, substeps=1, divergence_penalty=5.0)
+    env = WheeledRobotVectorEnv(num_envs=n, autoreset_mode="Disabled", layout="free",
+                                robot=robot, substeps=1, divergence_penalty=5.0)
     env.reset(seed=0)
     steps = 0
-    terminated = False
-    while not terminated and steps < 200:
-        obs, reward, terminated, truncated, info = env.step(np.ones(3, np.float32))
+    terminated = np.zeros(n, dtype=bool)
+    while not terminated.all() and steps < 200:
+        obs, reward, terminated, truncated, info = env.step(np.ones((n, 3), np.float32))
         assert np.isfinite(obs).all() and obs in env.observation_space
         steps += 1
-    assert info["diverged"] and reward == -5.0 and steps < 50
-    assert np.all(np.abs(env.fleet.state[:, 0]) <= STATE_LIMITS)
+    assert info["diverged"].all() and np.all(reward == -5.0) and steps < 50
+    assert np.all(np.abs(env.fleet.state) <= np.array(STATE_LIMITS)[:, None])
 
 
-def test_a_fast_spinner_is_integrated_with_the_wide_rotation():
+@pytest.mark.parametrize("n", [1, 20], ids=["per-robot kernel", "block kernel"])
+def test_a_fast_spinner_is_integrated_with_the_wide_rotation(n):
     """A light free body spun hard turns more than the short series' 0.125 rad in a stage:
-    its block is stepped again with the wide rotation, and its state still matches
+    in a block it is stepped again with the wide rotation, and its state still matches
     simulate."""
     robot = Robot(mass=5.0, inertia=0.0005)
-    env = WheeledRobotEnv(layout="free", robot=robot)
+    env = WheeledRobotVectorEnv(num_envs=n, layout="free", robot=robot)
     env.reset(seed=1)
     start = env.fleet.state[:, 0].copy()
     for _ in range(30):
-        env.step(np.array([0.0, 0.0, 1.0], np.float32))
+        env.step(np.tile([0.0, 0.0, 1.0], (n, 1)).astype(np.float32))
     assert env.fleet.state[5, 0] > 300  # rad/s: over 0.15 rad in half a millisecond
     run = model_of("free", robot, [0.0, 0.0, 1.0]).simulate(
         start[:3], start[3:], SimulationOptions(duration=0.3, dt=0.001, method="rk4",
                                                 engine="python"))
     np.testing.assert_allclose(env.fleet.state[:, 0],
                                np.concatenate([run.eta[-1], run.zeta[-1]]), rtol=1e-9)
+
+
+@pytest.mark.parametrize("layout", ["differential", "mecanum-4"])
+def test_a_block_fleet_moves_its_robots_as_simulate_does(layout):
+    """The block path (20 robots) against simulate, as the single environment's path is."""
+    env = WheeledRobotVectorEnv(num_envs=20, autoreset_mode="Disabled", layout=layout,
+                                randomize=RANDOM)
+    env.reset(seed=9)
+    start = env.fleet.state[:, 7].copy()
+    action = np.linspace(0.8, -0.5, env.single_action_space.shape[0]).astype(np.float32)
+    for _ in range(40):
+        env.step(np.tile(action, (20, 1)))
+    run = model_of(layout, env.fleet.robot(7), action.astype(float)).simulate(
+        start[:3], start[3:], SimulationOptions(duration=0.4, dt=0.001, method="rk4",
+                                                engine="python"))
+    np.testing.assert_allclose(env.fleet.state[:, 7],
+                               np.concatenate([run.eta[-1], run.zeta[-1]]), rtol=1e-9,
+                               atol=1e-11)
 
 
 # ---- bad input ---------------------------------------------------------------------------

@@ -7,7 +7,9 @@ them all through one control period in one compiled call,
 SIMD batch kernel that :func:`wmrsim.simulate_batch` runs
 (:mod:`wmrsim.sim.kernels`), stepped by its rk4 block stepper, and their
 observations, rewards and episode ends are written in the same pass. A
-skid-steer's tyres are integrated by the per-robot batch kernel first. The
+skid-steer's tyres, and a fleet of fewer than :data:`SCALAR_BELOW` robots (a
+block computes all its 128 lanes), are integrated by the per-robot batch
+kernel first and observed there. The
 single environment is a fleet of one; the vector environment a fleet of N.
 No Gymnasium here: a fleet is plain NumPy and numba.
 
@@ -82,6 +84,9 @@ REFERENCES = {"figure-eight": lambda: Reference(FigureEight(size=2.0, rate=0.4))
 RANDOMIZE = {"mass": "kg", "inertia": "kg m^2", "com_x": "m", "com_y": "m",
              "viscous": "a factor on the robot's viscous coefficients (-)",
              "mu": "the tyres' friction coefficient (-), skid-steer only"}
+#: Fleets smaller than this integrate robot by robot (simulate_batch's per-robot kernel):
+#: a block of the SIMD kernel computes all its 128 lanes, whatever the fleet's size.
+SCALAR_BELOW = 16
 #: The most robots of one fleet, and the longest episode in control steps.
 MAX_ROBOTS = 1 << 24
 MAX_EPISODE_STEPS = 10_000_000
@@ -350,6 +355,10 @@ def reference_table(reference: Reference, rows: int, period: float, nonholonomic
 def actions_of(actions: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
     """``actions`` as a native float array of ``shape`` (float32 stays float32), or an error
     naming ``action`` (with the index of a NaN or infinite entry)."""
+    if type(actions) is np.ndarray and actions.shape == shape \
+            and actions.dtype in (np.float32, np.float64) and actions.dtype.isnative \
+            and np.isfinite(actions).all():
+        return actions  # the common case, checked in a few microseconds
     if ndim(actions) < 0:
         raise ConfigError("action", actions, what)
     array = np.asarray(actions)
@@ -467,9 +476,12 @@ class Fleet:
         self._wrench = np.zeros((n, 3))
         self._cancel = np.zeros(1, dtype=np.int64)
         self._h = self.grid.dt
-        self._outside = (np.zeros((n, 6)), np.ones(n, dtype=bool)) if self.kind == SKID \
+        #: Integrated by the per-robot kernel (then observed in the blocks): a skid-steer's
+        #: tyres, and a fleet smaller than SCALAR_BELOW (a block's 128 lanes cost more)
+        self.per_robot = self.kind == SKID or n < SCALAR_BELOW
+        self._outside = (np.zeros((n, 6)), np.ones(n, dtype=bool)) if self.per_robot \
             else (np.zeros((0, 6)), np.zeros(0, dtype=bool))
-        self._scalar_args = self._scalar_buffers() if self.kind == SKID else None
+        self._scalar_args = self._scalar_buffers() if self.per_robot else None
 
     # ---- the blocks -----------------------------------------------------------------------
 
@@ -641,21 +653,24 @@ class Fleet:
                              "per environment, each in [-1, 1]")
         task_kernel.prepare(actions, self.allocation, self._wrench, self.effort)
         final, fine = self._outside
-        if self.kind == SKID:
+        if self.per_robot:
             self._scalar()
         task_kernel.step_blocks(
             self.blocks, self.n, self._wrench, self.effort, self.config.substeps, self._h,
-            self.kind == SKID, final, fine, self._task, self._limits, self.steps, self.goal,
+            self.per_robot, final, fine, self._task, self._limits, self.steps, self.goal,
             self.table, self.offset, self.potential, self._weights, self._tolerance,
             self.config.max_steps, self.obs, self.reward, self.terminated, self.truncated,
             self.reached, self.diverged)
 
     def _scalar(self) -> None:
-        """The per-robot batch kernel with the tyres of a skid-steer: ``_outside``'s states."""
+        """The per-robot batch kernel (with a skid-steer's tyres): ``_outside``'s states."""
         (params, zeros, kinds, times, counts, values, tyres, x0, channels, states, drive,
          work, final, low, high, bad_steps, bad_indices) = self._scalar_args
         values[:, 0, :] = self._wrench
-        np.copyto(x0, self.state.T)
+        if self.n <= kernels.BLOCK:  # one block: its state rows, without gathering
+            np.copyto(x0, self._rows[0, :6, :self.n].T)
+        else:
+            np.copyto(x0, self.state.T)
         kernels.integrate_batch(
             SCHEME_CODES["rk4"], False, params, zeros, zeros, zeros, kinds, times, counts,
             values, tyres, None, False, x0, *self._grid_args, False, channels, states, drive,
