@@ -1,7 +1,7 @@
 # A differential drive tracks a figure-eight: Kanayama's law turns the pose error into
 # the forward speed and yaw rate it wants, and computed torque on the reduced (u, r)
 # dynamics turns those into wheel torques (docs/tracking.md, "Differential drives").
-# It starts 0.3 m to the side of the path and half a radian off, at rest.
+# It starts 0.3 m from the reference's point and 0.29 rad off its heading, at rest.
 name: differential-figure-eight
 robot: {mass: 10.0, inertia: 0.3, com: [0.08, 0.0], footprint: [0.5, 0.4]}
 friction: {viscous: [0.5, 0.0, 0.1]}

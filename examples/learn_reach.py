@@ -1,6 +1,6 @@
 """Learn to drive a differential drive to a goal with PPO (Stable-Baselines3).
 
-    pip install "wmrsim[rl]"          # Stable-Baselines3 and PyTorch (a CPU build will do)
+    pip install -e ".[rl]"      # from a clone: Stable-Baselines3 and PyTorch (CPU build will do)
     python examples/learn_reach.py [--steps 300000] [--envs 64] [--save policy.zip]
 
 The environment is wmrsim's ``reach`` task (docs/learning.md): a 10 kg

@@ -356,6 +356,7 @@ def test_a_block_fleet_moves_its_robots_as_simulate_does(layout):
     ({"task": "track", "reference": "spiral"}, "reference"),
     ({"task": "track", "reference": Reference(Circle(), heading="hold")}, "reference"),
     ({"layout": preset("mecanum-4")}, "layout"),
+    ({"friction": SkidFriction(mu=0.8)}, "friction"),
     ({"time_limit": [1, [2, 3]]}, "time_limit"),
     ({"tolerance": [1, [2, 3]]}, "tolerance"),
     ({"randomize": {"mass": [1, [2, 3]]}}, "randomize.mass"),

@@ -6,7 +6,7 @@ num_envs=N, vectorization_mode="vector_entry_point")`` is N of them stepped in o
 compiled call. Without the import, ``gymnasium.make("wmrsim.gym:wmrsim/WheeledRobot-v0")``
 imports this module first. Settings, spaces, rewards: docs/learning.md.
 
-Needs Gymnasium (``pip install "wmrsim[gym]"``).
+Needs Gymnasium (``pip install -e ".[gym]" from a clone``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 try:
     import gymnasium
 except ImportError:  # pragma: no cover - the dev extra installs it
-    raise ImportError("wmrsim.gym needs Gymnasium: pip install 'wmrsim[gym]' (or "
+    raise ImportError("wmrsim.gym needs Gymnasium: pip install -e '.[gym]' from a clone (or "
                       "gymnasium>=1.0)") from None
 
 from wmrsim.gym.env import WheeledRobotEnv

@@ -409,6 +409,9 @@ class Fleet:
             # tau = H^T tau_w with tau_w = a * limits: wrench = a @ (diag(limits) H)
             self.allocation = self.layout.torque_limits[:, None] * self.layout.spin_matrix
             self.drive = drive_inertia(self.layout)
+        if config.friction is not None and self.kind != SKID:
+            raise ConfigError("friction", config.friction, "no tyre friction: only a "
+                              "skid-steer's tyres have it (layout skid-steer-4)")
         if "mu" in config.randomize and self.kind != SKID:
             raise ConfigError("randomize.mu", list(config.randomize["mu"]),
                               "no mu range: only a skid-steer has tyre friction")

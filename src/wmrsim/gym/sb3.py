@@ -15,7 +15,7 @@ own ``DummyVecEnv`` does)::
     venv = StableBaselinesVecEnv(num_envs=64, layout="differential", task="reach")
     PPO("MlpPolicy", venv).learn(100_000)
 
-Needs Stable-Baselines3 (``pip install "wmrsim[rl]"``).
+Needs Stable-Baselines3 (``pip install -e ".[rl]" (from a clone)``).
 """
 
 from __future__ import annotations
