@@ -269,6 +269,7 @@ def test_each_wheel_controller_tracks_the_example_figure_eight_from_its_scenario
 
     scenario = yaml.safe_load(EXAMPLE.read_text())
     scenario["controller"] = {"type": law}
+    scenario["simulation"]["duration"] = 20.0
     path = tmp_path / f"{law}.yaml"
     path.write_text(yaml.safe_dump(scenario))
     run = wmrsim.simulate_scenario(path)
