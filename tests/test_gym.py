@@ -104,7 +104,7 @@ def test_held_actions_move_the_robot_as_simulate_does(layout):
     action = np.linspace(0.9, -0.6, env.action_space.shape[0]).astype(np.float32)
     for _ in range(50):
         env.step(action)
-    friction = SkidFriction(fleet.mu_of(0)) if layout == "skid-steer-4" else None
+    friction = SkidFriction(float(fleet.mu[0])) if layout == "skid-steer-4" else None
     model = model_of(layout, fleet.robot(0), action.astype(float), friction)
     run = model.simulate(start[:3], start[3:], SimulationOptions(
         duration=0.5, dt=0.001, method="rk4", engine="python"))
@@ -132,7 +132,7 @@ def test_a_skid_steers_tyres_are_its_models_with_the_drawn_loads_and_mu():
     fleet.reset()
     for i in range(5):
         model = SkidSteer(fleet.robot(i), layout_of("skid-steer-4"), np.zeros(4),
-                          SkidFriction(fleet.mu_of(i)))
+                          SkidFriction(float(fleet.mu[i])))
         np.testing.assert_allclose(fleet.tyres[i], model.kernel_spec().tyres, rtol=1e-12)
 
 
@@ -582,3 +582,26 @@ def test_the_training_example_runs_and_reports_its_scores(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "before training (zero torques): 0% of 200 episodes" in done.stdout
     assert "after 1,024 steps" in done.stdout and (tmp_path / "policy.zip").is_file()
+
+
+def test_the_task_kernels_cache_is_stamped_with_what_they_inline():
+    """numba keys its cache on kernel.py alone; the guard of sim.kernels, reused, stamps the
+    gym kernels' folder with the fingerprint of every module they compile in."""
+    import ast
+    from pathlib import Path
+
+    from wmrsim.gym import kernel as task_kernel
+    from wmrsim.sim import kernels
+
+    folder = kernels.cache_folder(task_kernel.prepare)
+    stamp = folder / "wmrsim-kernel.fingerprint"
+    assert stamp.read_text() == kernels.source_fingerprint(task_kernel.__file__,
+                                                           task_kernel.INLINED_MODULES)
+    tree = ast.parse(Path(task_kernel.__file__).read_text())
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+                and (node.module or "").startswith("wmrsim")}
+    imported |= {f"{node.module}.{alias.name}" for node in ast.walk(tree)
+                 if isinstance(node, ast.ImportFrom) and node.module == "wmrsim.sim"
+                 for alias in node.names}
+    imported.discard("wmrsim.sim")
+    assert imported <= set(task_kernel.INLINED_MODULES), imported

@@ -149,6 +149,7 @@ def friction_slope(robot: Robot, zeta: np.ndarray) -> np.ndarray:
     return slope + coulomb_jacobian(robot, zeta) if robot.has_coulomb else slope
 
 
+@np.errstate(all="ignore")  # a point too large for floating point is refused at the end
 def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
               layout: WheelLayout | str | None = None,
               friction: SkidFriction | None = None) -> Linearization:
@@ -191,14 +192,6 @@ def linearize(robot: Robot, state: ArrayLike, input: ArrayLike, *,
     width = 3 if wheels is None else len(wheels)
     u0 = finite_vector("input", input, width, "[F_x N, F_y N, M_z N m]" if wheels is None
                        else f"{width} wheel torques (N m)")
-    with np.errstate(all="ignore"):  # a point too large for floating point: refused below
-        return _linearised(robot, body, wheels, model, friction, size, width, x0, u0)
-
-
-def _linearised(robot: Robot, body: Robot, wheels: WheelLayout | None, model: str,
-                friction: SkidFriction | None, size: int, width: int, x0: np.ndarray,
-                u0: np.ndarray) -> Linearization:
-    """:func:`linearize`'s arithmetic, on checked values."""
     select = ALLOWED_VELOCITIES if model == "differential" else np.eye(3)
     velocity = x0[3:]
     zeta = select @ velocity

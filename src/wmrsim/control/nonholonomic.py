@@ -97,6 +97,17 @@ def feasible(along: Any, sideways: Any) -> Any:
     return np.abs(sideways) <= FEASIBLE_SLIP * np.maximum(1.0, np.abs(along))
 
 
+def check_feasible(reference: Reference, times: np.ndarray, eta: np.ndarray | None = None,
+                   eta_dot: np.ndarray | None = None) -> None:
+    """Refuse a reference that moves sideways to its heading at any of ``times`` (s),
+    naming the first such time; ``eta``, ``eta_dot`` its samples there when at hand."""
+    if eta is None or eta_dot is None:
+        eta, eta_dot, _ = reference.sample(times)
+    bad = np.flatnonzero(~feasible(*heading_velocity(eta, eta_dot)))
+    if bad.size:
+        unicycle_reference(reference, float(times[bad[0]]))  # raises, naming the time
+
+
 @dataclass(frozen=True)
 class UnicycleReference:
     """A reference at one time as a differential drive follows it: the pose (m, m, rad),
@@ -261,11 +272,8 @@ class ReducedTorqueLoop:
     def check(self, duration: float, samples: int = 2001) -> None:
         """Refuse a reference that moves sideways to its heading anywhere in ``[0,
         duration]`` (s), naming the first such time (of ``samples`` evenly spread)."""
-        t = np.linspace(0.0, positive_number("duration", duration, "s"), samples)
-        eta, eta_dot, _ = self.reference.sample(t)
-        bad = np.flatnonzero(~feasible(*heading_velocity(eta, eta_dot)))
-        if bad.size:
-            unicycle_reference(self.reference, float(t[bad[0]]))  # raises, naming the time
+        check_feasible(self.reference,
+                       np.linspace(0.0, positive_number("duration", duration, "s"), samples))
 
     def outer(self, t: float, eta: np.ndarray, u: float, r: float, v: float = 0.0
               ) -> tuple[np.ndarray, np.ndarray]:

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.control.nonholonomic import feasible, heading_velocity, unicycle_reference
+from wmrsim.control.nonholonomic import check_feasible
 from wmrsim.control.references import Circle, FigureEight, Reference
 from wmrsim.errors import ConfigError, Text
 from wmrsim.gym import kernel as task_kernel
@@ -346,9 +346,7 @@ def reference_table(reference: Reference, rows: int, period: float, nonholonomic
                           f"to {speeds[0]:g} m/s and {speeds[2]:g} rad/s (half the limits "
                           "beyond which a robot has diverged)")
     if nonholonomic:
-        bad = np.flatnonzero(~feasible(*heading_velocity(eta, eta_dot)))
-        if bad.size:
-            unicycle_reference(reference, float(times[bad[0]]))  # raises, naming the time
+        check_feasible(reference, times, eta, eta_dot)
     return np.column_stack([eta, body, np.cos(eta[:, 2]), np.sin(eta[:, 2])])
 
 
@@ -442,12 +440,11 @@ class Fleet:
                                          self.kind in (DIFFERENTIAL, SKID))
         self.grid = TimeGrid.build(config.control_period, config.dt, None)
         self._grid_args = (*kernels.kernel_grid(self.grid), self.grid.stride)
-        self._limits = task_kernel.limits_array()
+        self._limits = np.array(task_kernel.STATE_LIMITS)
         self._weights = np.array([config.heading_weight, config.effort_weight,
                                   config.reach_bonus, config.divergence_penalty,
                                   config.lost_distance, config.control_period])
-        self._tolerance = np.array([config.tolerance[0],
-                                    math.cos(min(config.tolerance[1], math.pi))])
+        self._tolerance = np.array([config.tolerance[0], math.cos(config.tolerance[1])])
         self._task = task_kernel.REACH if config.task == "reach" else task_kernel.TRACK
         self.seeds = np.zeros(n, dtype=np.uint64)
         self.episodes = np.zeros(n, dtype=np.uint64)
@@ -509,11 +506,6 @@ class Fleet:
     def state(self) -> np.ndarray:
         """The robots' ``(x, y, psi, u, v, r)`` (6, N; m, m, rad, m/s, m/s, rad/s), a copy."""
         return self._read(0, 6)
-
-    @property
-    def heading(self) -> np.ndarray:
-        """The robots' carried ``(cos psi, sin psi)`` (2, N), a copy."""
-        return self._read(kernels.BLOCK_COS, 2)
 
     # ---- episodes -------------------------------------------------------------------------
 
@@ -696,7 +688,3 @@ class Fleet:
         """Robot ``i``'s body in its current episode (its randomised parameters)."""
         return Robot(float(self.mass[i]), float(self.inertia[i]), tuple(self.com[i].tolist()),
                      self.config.robot.footprint, tuple(self.viscous[i].tolist()))
-
-    def mu_of(self, i: int) -> float:
-        """Robot ``i``'s tyre friction coefficient in its current episode (skid-steer)."""
-        return float(self.mu[i])

@@ -76,19 +76,11 @@ _SAVED = 8
 
 @njit(cache=True, parallel=True)
 def prepare(actions, allocation, wrench, effort):
-    """Clip the actions (N, n) to [-1, 1], map them to body wrenches ``clipped @ allocation``
-    (N, 3) and their effort ``mean(clipped^2)`` (N,); return how many robots had an action
-    that is not a finite number (nothing of theirs is then written)."""
+    """Clip the actions (N, n; finite, :func:`~wmrsim.gym.fleet.actions_of` checks them) to
+    [-1, 1], map them to body wrenches ``clipped @ allocation`` (N, 3) and their effort
+    ``mean(clipped^2)`` (N,)."""
     n_actions = actions.shape[1]
-    bad = 0
     for i in prange(actions.shape[0]):
-        finite = True
-        for k in range(n_actions):
-            if not math.isfinite(actions[i, k]):
-                finite = False
-        if not finite:
-            bad += 1
-            continue
         total = f_x = f_y = m_z = 0.0
         for k in range(n_actions):
             a = min(max(float(actions[i, k]), -1.0), 1.0)
@@ -98,7 +90,6 @@ def prepare(actions, allocation, wrench, effort):
             m_z += a * allocation[k, 2]
         effort[i] = total / n_actions
         wrench[i, 0], wrench[i, 1], wrench[i, 2] = f_x, f_y, m_z
-    return bad
 
 
 @njit(cache=True, inline="always")
@@ -235,11 +226,6 @@ def step_blocks(blocks, n, wrench, effort, substeps, h, outside, final, fine, ta
                                   - weights[W_HEADING] * turn - cost)
                 terminated[i] = distance > weights[W_LOST]
             truncated[i] = steps[i] >= max_steps and not terminated[i]
-
-
-def limits_array() -> np.ndarray:
-    """:data:`STATE_LIMITS` as the array :func:`step_blocks` takes."""
-    return np.array(STATE_LIMITS)
 
 
 #: Modules these kernels compile in: a change to any of them drops their cached copies.

@@ -1216,8 +1216,7 @@ def drop_stale_cache(dispatcher: Any, source: str | Path, inlined: tuple[str, ..
         return
     fingerprint = source_fingerprint(source, inlined)
     stem = Path(source).stem
-    stamp = folder / (FINGERPRINT_FILE if stem == Path(__file__).stem
-                      else f"wmrsim-{stem}.fingerprint")
+    stamp = folder / f"wmrsim-{stem}.fingerprint"  # FINGERPRINT_FILE for this module's
     try:
         if stamp.is_file() and stamp.read_text() == fingerprint:
             return
