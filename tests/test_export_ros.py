@@ -163,7 +163,7 @@ def test_trajectory_to_mcap_and_what_is_refused(wheel_run, tmp_path):
     for options, expected in [
         (["--format", "bag"], "format: got 'bag'"),
         (["--storage", "mcap"], "no --storage: it applies to --format rosbag2"),
-        (["--out", str(tmp_path)], "an MCAP file name; this is a folder"),
+        (["--out", str(tmp_path)], "an MCAP file name ending in .mcap; this is a folder"),
         (["--out", ""], "a file path (it is empty)"),
     ]:
         result = invoke("export", wheel_run, *options)

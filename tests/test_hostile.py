@@ -830,3 +830,74 @@ def test_api_misuse_is_a_config_error_naming_the_argument(call, words):
 def test_the_battery_is_large_enough():
     assert len(CHECK_CASES) + len(CLI_CASES) + len(API_CASES) >= 120
     assert np.unique([c[0] for c in CHECK_CASES]).size == len(CHECK_CASES)
+
+
+URDF = str(EXAMPLES / "robots" / "diffbot.urdf")
+#: (id, arguments, the file in {tmp} of the user's that must survive, words): every command
+#: that writes a file follows one rule (io.formats.owned_target)
+USER_FILE_CASES = [
+    ("import-urdf-txt", ["import-urdf", URDF, "--out", "{tmp}/notes.txt"], "notes.txt",
+     ["--out", ".yaml"]),
+    ("import-urdf-foreign-yaml", ["import-urdf", URDF, "--out", "{tmp}/notes.yaml"],
+     "notes.yaml", ["--out", "someone else's"]),
+    ("import-urdf-onto-the-urdf", ["import-urdf", "{tmp}/robot.urdf", "--out",
+                                   "{tmp}/robot.urdf"], "robot.urdf", ["--out", ".yaml"]),
+    ("import-urdf-into-a-run", ["import-urdf", URDF, "--out", "{tmp}/run/robot.yaml"],
+     "run/run.json", ["--out", "run.json"]),
+    ("export-txt", ["export", "{tmp}/run", "--out", "{tmp}/notes.txt"], "notes.txt",
+     ["--out", ".mcap"]),
+    ("export-foreign-mcap", ["export", "{tmp}/run", "--out", "{tmp}/notes.mcap"], "notes.mcap",
+     ["--out", "someone else's"]),
+    ("export-default-foreign", ["export", "{tmp}/run"], "run.mcap", ["--out", "someone else's"]),
+    ("export-parquet-foreign", ["export", "{tmp}/run", "--format", "parquet", "--out",
+                                "{tmp}/notes.parquet"], "notes.parquet", ["someone else's"]),
+    ("export-parquet-txt", ["export", "{tmp}/run", "--format", "parquet", "--out",
+                            "{tmp}/notes.txt"], "notes.txt", [".parquet"]),
+    ("export-into-the-run", ["export", "{tmp}/run", "--out", "{tmp}/run/run.mcap"],
+     "run/run.json", ["--out", "run.json"]),
+    ("derive-foreign-md", ["derive", "--out", "{tmp}/notes.md"], "notes.md",
+     ["--out", "someone else's"]),
+    ("derive-txt", ["derive", "--out", "{tmp}/notes.txt"], "notes.txt", ["--out", ".md"]),
+    ("report-foreign-html", ["report", "{tmp}/run", "--out", "{tmp}/notes.html"], "notes.html",
+     ["--out", "someone else's"]),
+]
+
+
+@pytest.fixture(scope="module")
+def user_files(tmp_path_factory):
+    """A run folder beside files of the user's that wmrsim did not write."""
+    tmp = tmp_path_factory.mktemp("user-files")
+    assert invoke("run", "push", "--out", tmp / "run", "--duration", "1", "--no-figures",
+                  "--no-animation", "-q").exit_code == 0
+    (tmp / "robot.urdf").write_text(Path(URDF).read_text())
+    for name in ("notes.txt", "notes.yaml", "notes.md", "notes.html", "notes.parquet",
+                 "run.mcap"):
+        (tmp / name).write_bytes(b"precious: my own notes\n")
+    (tmp / "notes.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))  # someone else's MCAP
+    return tmp
+
+
+@pytest.mark.parametrize(("arguments", "kept", "words"), [case[1:] for case in USER_FILE_CASES],
+                         ids=[c[0] for c in USER_FILE_CASES])
+def test_no_command_replaces_a_file_it_did_not_write(user_files, arguments, kept, words):
+    before = {p: p.read_bytes() for p in user_files.rglob("*") if p.is_file()}
+    result = invoke(*[a.replace("{tmp}", str(user_files)) for a in arguments])
+    assert_clean(result, 2, words)
+    assert (user_files / kept).read_bytes() == before[user_files / kept]
+    assert {p: p.read_bytes() for p in user_files.rglob("*") if p.is_file()} == before
+
+
+@pytest.mark.parametrize("arguments", [
+    ["import-urdf", URDF, "--out", "{tmp}/robot.yaml"],
+    ["export", "{tmp}/run", "--out", "{tmp}/run-export.mcap"],
+    ["export", "{tmp}/run", "--format", "parquet", "--out", "{tmp}/run-export.parquet"],
+    ["derive", "--out", "{tmp}/derivation.md"],
+], ids=["import-urdf", "mcap", "parquet", "derive"])
+def test_a_file_a_command_wrote_is_written_again(user_files, arguments):
+    arguments = [a.replace("{tmp}", str(user_files)) for a in arguments]
+    target = Path(arguments[arguments.index("--out") + 1])
+    assert invoke(*arguments).exit_code == 0
+    first = target.read_bytes()
+    again = invoke(*arguments)
+    assert again.exit_code == 0, again.output
+    assert target.read_bytes()[:8] == first[:8] and target.stat().st_size > 0

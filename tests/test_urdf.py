@@ -405,7 +405,7 @@ def test_the_command_writes_yaml_on_stdout_and_messages_on_stderr(tmp_path):
     assert refused.exit_code == 2 and "well-formed XML" in refused.stderr
     assert out.read_text() == result.stdout          # nothing written is lost
     same = invoke("import-urdf", str(path), "--out", str(path))
-    assert same.exit_code == 2 and "a file other than the URDF" in same.stderr
+    assert same.exit_code == 2 and "ending in .yaml" in same.stderr
     assert invoke("import-urdf", str(path), "--xacro-arg", "nonsense").exit_code == 2
 
 

@@ -610,19 +610,10 @@ def import_urdf(
                         xacro_args=arguments or None)
         text = imported.to_yaml()
         if out is not None:
-            from wmrsim.io.formats import atomic_write, path_kind
+            from wmrsim.io.urdf import write_scenario
 
-            if not out.strip():
-                raise ConfigError("--out", out, "a file name (it is empty); leave the option "
-                                  "out for standard output")
-            if path_kind(out, "--out", "a scenario file") == "file" and \
-                    Path(out).resolve() == Path(urdf).resolve():
-                raise ConfigError("--out", out, "a file other than the URDF being read")
             try:
-                with atomic_write(out) as stream:
-                    stream.write(text)
-            except ConfigError as error:
-                raise ConfigError("--out", error.value, error.expected) from None
+                write_scenario(out, text)
             except OSError as error:
                 raise _fail_write(OutputError(Path(out), error)) from None
     except ConfigError as error:

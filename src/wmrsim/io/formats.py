@@ -28,7 +28,7 @@ import os
 import re
 import time
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -104,6 +104,57 @@ def writable_target(path: str | Path, key: str = "path") -> Path:
                               "a folder")
     path.parent.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def has_mark(path: str | Path, mark: bytes, where: str = "head", size: int = 4096) -> bool:
+    """Whether ``mark`` stands in the first (``where="head"``) or last (``"tail"``) ``size``
+    bytes of the file at ``path``: how a command recognises a file it wrote before."""
+    try:
+        with open(path, "rb") as stream:
+            if where == "tail":
+                stream.seek(max(0, stream.seek(0, 2) - size))
+            return mark in stream.read(size)
+    except OSError:
+        return False
+
+
+def owned_target(path: str | Path, key: str, what: str, ours: Callable[[Path], bool],
+                 suffixes: Sequence[str] = (), inside: str | Path | None = None) -> Path:
+    """The one rule for a file a command writes at a path the user gives: ``path`` checked.
+
+    It must be a new path, or a file this command wrote before (``ours(path)``
+    recognises it by its content); never a folder, a device, a path under a
+    file, or a path inside a folder another wmrsim command wrote (a run, an
+    identification, ...) — except in ``inside``, the folder the command writes
+    into by design (a run's own ``report.html``). ``suffixes`` (lower case, with
+    the dot), when given, are the names it may end in. Anything else is a
+    :class:`~wmrsim.errors.ConfigError` naming ``key``: nothing of the user's is
+    ever replaced.
+    """
+    initial = what[:1]  # "an MCAP file", "an HTML report", "a Parquet file", "an empty ..."
+    article = "an" if initial in "aeiouAEFHILMNORSX" and initial else "a"
+    if not isinstance(path, str | os.PathLike) or not str(path).strip():
+        raise ConfigError(key, str(path), f"{article} {what} path (it is empty)")
+    target = Path(path)
+    kind = path_kind(target, key, f"{article} {what} path")
+    name = f"{article} {what} name" + (f" ending in {' or '.join(suffixes)}" if suffixes else "")
+    if kind == "folder":
+        raise ConfigError(key, str(path), f"{name}; this is a folder")
+    if kind == "other":
+        raise ConfigError(key, str(path), f"{name}; this is a device, a pipe or a socket "
+                          "(write to a file, or use the shell's redirection)")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise ConfigError(key, str(path), f"a file name ending in {' or '.join(suffixes)} "
+                          f"for the {what} (another file there could be someone else's)")
+    if kind == "file" and not ours(target):
+        raise ConfigError(key, str(path), f"a new file, or {article} {what} this command "
+                          "wrote: this file is someone else's, which writing would replace")
+    if inside is None or target.absolute().parent.resolve() != Path(inside).resolve():
+        try:
+            refuse_inside_outputs(target)
+        except ConfigError as error:
+            raise ConfigError(key, error.value, error.expected) from None
+    return target
 
 
 def path_kind(path: str | Path, key: str, expected: str) -> str:

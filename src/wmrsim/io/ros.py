@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from wmrsim.errors import ConfigError
-from wmrsim.io.formats import atomic_write, path_kind
+from wmrsim.io.formats import atomic_write, has_mark, owned_target, path_kind
 from wmrsim.physics.wheels import wheel_columns
 from wmrsim.sim.sensors import wheel_angles
 from wmrsim.sim.trajectory import Trajectory
@@ -145,16 +145,26 @@ def ros_messages(trajectory: Trajectory, reference: np.ndarray | None = None
                 effort=np.ascontiguousarray(torques[i]))
 
 
-def _target(path: str | Path, what: str) -> Path:
-    """``path`` as the file to write ``what`` to: not empty, not a folder or a device."""
-    article = "an" if what[0] in "AEIMOU" else "a"
-    if not str(path).strip():
-        raise ConfigError("out", str(path), f"{article} {what} path (it is empty)")
-    kind = path_kind(path, "out", f"{article} {what} path")
-    if kind in ("folder", "other"):
-        raise ConfigError("out", str(path), f"{article} {what} name; this is a "
-                          f"{'folder' if kind == 'folder' else 'device, pipe or socket'}")
-    return Path(path)
+#: The start of an MCAP file (the format's magic bytes).
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _is_our_mcap(path: Path) -> bool:
+    """Whether ``path`` is an MCAP file wmrsim wrote: its header record names the library."""
+    return has_mark(path, MCAP_MAGIC, size=len(MCAP_MAGIC)) and has_mark(path, b"wmrsim",
+                                                                         size=64)
+
+
+def _is_our_parquet(path: Path) -> bool:
+    """Whether ``path`` is a Parquet file :func:`write_parquet` wrote (its ``wmrsim.run`` key)."""
+    import pyarrow.parquet as pq
+
+    if not has_mark(path, b"PAR1", "tail", 4):
+        return False
+    try:
+        return b"wmrsim.run" in (pq.read_schema(path).metadata or {})
+    except Exception:  # noqa: BLE001 - any file pyarrow cannot read is not ours
+        return False
 
 
 def write_mcap(path: str | Path, trajectory: Trajectory, reference: np.ndarray | None = None,
@@ -168,7 +178,7 @@ def write_mcap(path: str | Path, trajectory: Trajectory, reference: np.ndarray |
     from mcap.writer import CompressionType, Writer
 
     store = typestore()
-    path = _target(path, "MCAP file")
+    path = owned_target(path, "out", "MCAP file", _is_our_mcap, suffixes=(".mcap",))
     with atomic_write(path, "wb") as stream:
         writer = Writer(stream, compression=CompressionType.ZSTD)
         writer.start(profile="ros2", library="wmrsim")
@@ -242,7 +252,8 @@ def write_parquet(path: str | Path, trajectory: Trajectory,
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    path = _target(path, "Parquet file")
+    path = owned_target(path, "out", "Parquet file", _is_our_parquet,
+                        suffixes=(".parquet", ".pq"))
     table = trajectory.table()
     columns = trajectory.columns
     arrays = [pa.array(np.ascontiguousarray(table[:, k])) for k in range(len(columns))]

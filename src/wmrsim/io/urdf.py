@@ -1258,6 +1258,25 @@ def _yaml_value(value: Any) -> str:
     return json.dumps(str(value), ensure_ascii=True)
 
 
+#: The words of an imported scenario's first line by which import-urdf knows its own files.
+IMPORT_MARK = b" import-urdf of "
+
+
+def write_scenario(path: str | Path, text: str) -> Path:
+    """Write an imported scenario's ``text`` (:func:`scenario_yaml`) to ``path``, atomically:
+    a new ``.yaml`` file or one import-urdf wrote before (its first line), never another
+    file, a URDF or a path inside a wmrsim output folder
+    (:func:`~wmrsim.io.formats.owned_target`)."""
+    from wmrsim.io.formats import atomic_write, has_mark, owned_target
+
+    target = owned_target(path, "--out", "scenario file",
+                          lambda found: has_mark(found, IMPORT_MARK, size=512),
+                          suffixes=(".yaml", ".yml"))
+    with atomic_write(target) as stream:
+        stream.write(text)
+    return target
+
+
 def scenario_yaml(imported: UrdfImport) -> str:
     """The imported scenario as YAML, with the provenance of each number as comments."""
     from wmrsim._version import version

@@ -582,24 +582,11 @@ SUFFIXES = {"markdown": (".md", ".markdown"), "latex": (".tex",)}
 def _check_target(path: str, format: str) -> None:
     """Refuse a path that is not a new file, or a document :func:`write_derivation` wrote,
     with the format's suffix: a derivation never replaces anything else."""
-    from pathlib import Path
+    from wmrsim.io.formats import has_mark, owned_target
 
-    from wmrsim.io.formats import path_kind
-
-    suffixes = SUFFIXES.get(format, ())
-    if not isinstance(path, str | Path) or Path(path).suffix.lower() not in suffixes:
-        raise ConfigError("path", str(path), f"a file name ending in {' or '.join(suffixes)} "
-                          f"for the {format} document")
-    if path_kind(path, "path", "a file path") == "file":
-        try:
-            with open(path, "rb") as stream:
-                stream.seek(max(0, stream.seek(0, 2) - 256))
-                ours = MARK.encode() in stream.read()
-        except OSError:
-            ours = False
-        if not ours:
-            raise ConfigError("path", str(path), "a new file, or a derivation wmrsim wrote: "
-                              "this file is someone else's, which writing would replace")
+    owned_target(path, "path", f"{format} derivation",
+                 lambda target: has_mark(target, MARK.encode(), "tail", 256),
+                 suffixes=SUFFIXES.get(format, ()))
 
 
 def write_derivation(path: str, method: str = "lagrange", frame: str = "body",

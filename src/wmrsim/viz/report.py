@@ -32,13 +32,13 @@ import numpy as np
 from wmrsim.control.tracking import TRACKING_COLUMNS
 from wmrsim.errors import ConfigError
 from wmrsim.io.formats import (
-    COMPARE_RECORD,
-    INVERSE_RECORD,
     RUN_RECORD,
     TRAJECTORY_CSV,
     RunRecord,
     atomic_write,
+    has_mark,
     output_path,
+    owned_target,
     path_kind,
     read_table,
     read_trajectory,
@@ -400,36 +400,18 @@ def report_path(run_dir: str | Path, path: str | Path | None = None) -> Path:
     """
     if path is None:  # the run folder's own page, listed in its run.json
         return Path(run_dir) / "report.html"
-    target = output_path(path, Path(run_dir) / "report.html")
-    if target.suffix.lower() not in (".html", ".htm"):
-        raise ConfigError("out", str(path), "a file name ending in .html (the report is a web "
-                          "page; another file there would be overwritten)")
-    kind = path_kind(target, "out", "a file path the system accepts")
-    if kind == "folder":
-        raise ConfigError("out", str(path), "a file name ending in .html; this is a folder")
-    if kind != "missing" and not _is_report(target):
-        raise ConfigError("out", str(path), "a new file, or a report wmrsim wrote: this page "
-                          "is someone else's, which writing would replace")
-    parent = target.absolute().parent
-    if parent.resolve() == Path(run_dir).resolve():
-        if target.name != "report.html":
-            raise ConfigError("out", str(path), "report.html, the one page of a run folder, or "
-                              "a path outside it")
-        return target
-    for record in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD):
-        if (parent / record).is_file():
-            raise ConfigError("out", str(path), f"a path outside other wmrsim folders: "
-                              f"{parent} holds another run ({record})")
+    target = owned_target(output_path(path, Path(run_dir) / "report.html"), "out",
+                          "HTML report", _is_report, suffixes=(".html", ".htm"), inside=run_dir)
+    if target.absolute().parent.resolve() == Path(run_dir).resolve() \
+            and target.name != "report.html":
+        raise ConfigError("out", str(path), "report.html, the one page of a run folder, or "
+                          "a path outside it")
     return target
 
 
 def _is_report(path: Path) -> bool:
     """Whether ``path`` is a page :func:`write_report` wrote (its generator tag)."""
-    try:
-        with path.open("rb") as stream:
-            return GENERATOR in stream.read(4096)
-    except OSError:
-        return False
+    return has_mark(path, GENERATOR)
 
 
 #: The tag by which a report page is recognised.
