@@ -121,7 +121,12 @@ CHECK_CASES = [
      [], 2, ["deeper than"]),
     ("json-duplicate", None, ["json:dup"], 2, ["robot.mass", "twice"]),
     ("json-valid", None, ["json:ok"], 0, ["ok: j"]),
-    ("json-invalid", None, ["json:bad"], 2, ["valid YAML or JSON"]),
+    ("json-invalid", None, ["json:bad"], 2, ["valid JSON", "line 1, column 11"]),
+    ("json-trailing-comma", None, ["json:comma"], 2, ["valid JSON", "line 1, column 38",
+                                                      "remove the comma"]),
+    ("json-nan", None, ["json:nan"], 2, ["valid JSON", "NaN"]),
+    ("json-comment", None, ["json:comment"], 2, ["valid JSON", "line 1, column 1"]),
+    ("json-tab-indented", None, ["json:tabs"], 0, ["ok: tabs"]),
     ("json-deep", None, ["json:deep"], 2, ["s.json"]),
     # numbers
     ("exponent-without-dot", scenario(robot={"mass": "1e1"}).replace("'1e1'", "1e1"), [], 0,
@@ -418,7 +423,11 @@ def write_case(tmp_path, text, extras):
             path = tmp_path / "s.json"
             path.write_text({"dup": '{"robot": {"mass": 1, "mass": 2}}',
                              "ok": '{"name": "j", "robot": {"mass": 1e-3}}',
-                             "bad": '{"robot": ', "deep": "[" * 5000 + "]" * 5000}[which])
+                             "bad": '{"robot": ', "deep": "[" * 5000 + "]" * 5000,
+                             "comma": '{"name": "j", "robot": {"mass": 1e-3,},}',
+                             "nan": '{"robot": {"mass": NaN}}', "comment": "// mine\n{}",
+                             "tabs": '{\n\t"name": "tabs",\n\t"robot": {"mass": 12}\n}\n',
+                             }[which])
         elif kind == "table":
             table = tmp_path / "t.csv"
             contents = {"binary": bytes(range(256)), "ragged": b"t,Fx,Fy,Mz\n0,0,0,0\n1,0,0\n",
@@ -554,6 +563,15 @@ CLI_CASES = [
     ("fps-tiny", ["run", "push", "--fps", "0.001"], 2, ["--fps", "at least 0.1"]),
     ("fps-negative-without-animation", ["run", "push", "--fps", "-1", "--no-animation"], 2,
      ["--fps"]),
+    *[(f"excite-{option[2:]}-{value}", ["excite", "--layout", "differential", "--half-track",
+                                          "0.2", "--wheel-radius", "0.05", "--limits", "1",
+                                          "--out", "{tmp}/excite", option, value], 2,
+       [option, *words]) for option, value, words in [
+        ("--duration", "1e308", ["100000"]), ("--rate", "1e308", ["10000"]),
+        ("--speed-limit", "1e-300", ["0.001"]), ("--seed", "-1", ["whole number"]),
+        ("--friction", "foo", ["viscous+coulomb"]), ("--limits", "1e308", ["1e+06"]),
+        ("--base-frequency", "1e-300", ["Hz"]), ("--duration", "nan", ["0.5 to 100000"]),
+        ("--evaluations", "10", ["20"]), ("--harmonics", "1000", ["50"])]],
     ("wrench-beyond-any-picture", ["run", "{tmp}/enormous.yaml", "--out", "{tmp}/enormous",
                                    "--no-animation"], 3, ["not drawn", "diverged"]),
 ]

@@ -479,7 +479,8 @@ def excite(
              "without wheels F_x,F_y,M_z (N, N, N m).",
     )] = None,
     speed_limit: Annotated[float | None, typer.Option(
-        "--speed-limit", help="The wheels' largest spin rate, rad/s (a free body: m/s).",
+        "--speed-limit", help="The wheels' largest spin rate, rad/s (a free body: m/s; "
+                              "default: the rims, or the body, at 2 m/s).",
     )] = None,
     duration: Annotated[float, typer.Option(help="s, one period of the base frequency.")] = 20.0,
     harmonics: Annotated[int, typer.Option(help="Harmonics per channel.")] = 5,
@@ -525,10 +526,11 @@ def excite(
     except OutputError as error:
         raise _fail_write(error) from None
     record = outcome.record
-    speed = record["peak_speed"]
+    unit = "rad/s" if record["columns"][0].startswith("tau_w") else "m/s"
     console.print(f"cond(Y) {record['condition']:.3g} (best random start "
                   f"{record['start_condition']:.3g}) after {record['evaluations']} "
-                  f"simulations; peak speed {speed:.3g}; outputs in "
+                  f"simulations; peak speed {record['peak_speed']:.3g} {unit} (limit "
+                  f"{record['speed_limit']:.3g} {unit}); outputs in "
                   f"{escape(str(outcome.folder))}/: {', '.join(record['outputs'])}",
                   highlight=False, soft_wrap=True)
 

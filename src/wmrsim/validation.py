@@ -58,6 +58,27 @@ def nonnegative_number(path: str, value: Any, unit: str) -> float:
     return number
 
 
+def number_in(path: str, value: Any, low: float, high: float, unit: str) -> float:
+    """Return ``value`` as a float within ``[low, high]`` (in ``unit``), else raise saying the
+    range: the bound every numeric option and key gets before it is used, so that no value
+    at the edge of floating point (1e308, 1e-300) reaches a computation that overflows."""
+    expected = f"a number from {low:g} to {high:g} ({unit})"
+    number = finite_number(path, value, expected)
+    if not low <= number <= high:
+        raise ConfigError(path, value, expected)
+    return number
+
+
+def whole_number(path: str, value: Any, low: int, high: int, what: str = "") -> int:
+    """Return ``value`` as an int within ``[low, high]`` (a count of ``what``, if given), else
+    raise (a boolean and a float such as 2.5 included)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer) \
+            or not low <= value <= high:
+        of = f" of {what}" if what else ""
+        raise ConfigError(path, value, f"a whole number{of} from {low:,} to {high:,}")
+    return int(value)
+
+
 def _first_bad(path: str, array: np.ndarray, good: np.ndarray) -> tuple[str, float] | None:
     """The key path and value of the first element where ``good`` is False, else None."""
     if good.all():

@@ -104,10 +104,13 @@ def excite(scenario: str | None = None, *, out: str | Path | None = None,
     name = meta["name"] if meta["name"].endswith("-excitation") else f"{meta['name']}-excitation"
     folder = output_path(out, Path("wmrsim-out") / name)
     check_output_folder(folder, EXCITE_FILES, EXCITE_RECORD)
-    design = design_excitation(robot, wheels, limits=limits, speed_limit=speed_limit,
-                               duration=duration, harmonics=harmonics,
-                               base_frequency=base_frequency, rate=rate, friction=friction,
-                               evaluations=evaluations, seed=seed)
+    try:
+        design = design_excitation(robot, wheels, limits=limits, speed_limit=speed_limit,
+                                   duration=duration, harmonics=harmonics,
+                                   base_frequency=base_frequency, rate=rate,
+                                   friction=friction, evaluations=evaluations, seed=seed)
+    except ConfigError as error:  # the library's keys are this command's options
+        raise ConfigError(flag(error.path), error.value, error.expected) from None
     key = "wheel_torques" if wheels is not None else "wrench"
     scenario_text = {"name": name, "description": "an excitation designed by wmrsim excite: "
                      "drive it, log it, then wmrsim identify the log",

@@ -323,7 +323,8 @@ def _check_document(root: yaml.Node, path: Path) -> None:
 
 def read_document(path: str | Path, what: str = "YAML or JSON document",
                   max_bytes: int = MAX_DOCUMENT_BYTES) -> Any:
-    """Read a YAML or JSON file (JSON read as the YAML it is) into Python values.
+    """Read a YAML or JSON file into Python values: a ``.json`` file by a JSON parser (its
+    errors with line and column), anything else as YAML (of which JSON is a part).
 
     Refused with a :class:`~wmrsim.errors.ConfigError` naming the file: over
     ``max_bytes``, not UTF-8, not valid YAML/JSON, a key written twice (with
@@ -333,6 +334,8 @@ def read_document(path: str | Path, what: str = "YAML or JSON document",
     """
     path = Path(path)
     text = read_text(path, what, max_bytes)
+    if path.suffix.lower() == ".json":
+        return _read_json_document(path, text, what)
     loader = _Loader(text)
     try:
         node = loader.get_single_node()
@@ -356,6 +359,60 @@ def read_document(path: str | Path, what: str = "YAML or JSON document",
                           f"{MAX_DOCUMENT_DEPTH} levels") from None
     finally:
         loader.dispose()
+
+
+class _Repeated(dict):  # type: ignore[type-arg]
+    """A JSON object that wrote ``key`` twice (found after parsing, where its path is known)."""
+
+    key: str
+
+
+def _object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    names = [name for name, _ in pairs]
+    if len(set(names)) == len(names):
+        return dict(pairs)
+    repeated = _Repeated(pairs)
+    repeated.key = next(name for k, name in enumerate(names) if name in names[:k])
+    return repeated
+
+
+def _refuse_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a JSON number (write a finite number)")
+
+
+def _read_json_document(path: Path, text: str, what: str) -> Any:
+    """A ``.json`` document by :mod:`json`: strict JSON (no trailing comma, comment, NaN or
+    Infinity), each key once, nested at most :data:`MAX_DOCUMENT_DEPTH` deep."""
+    if not text.strip():
+        return None
+    try:
+        value = json.loads(text, object_pairs_hook=_object, parse_constant=_refuse_constant)
+    except json.JSONDecodeError as error:
+        before = error.doc[:error.pos].rstrip()[-1:]
+        hint = "; remove the comma before it" if before == "," and error.doc[
+            error.pos:error.pos + 1] in "}]" else ""
+        raise ConfigError("file", str(path), f"valid JSON ({what}): {error.msg} (line "
+                          f"{error.lineno}, column {error.colno}){hint}") from None
+    except ValueError as error:
+        raise ConfigError("file", str(path), f"valid JSON ({what}): {error}") from None
+    except RecursionError:
+        raise ConfigError("file", str(path), f"a flatter document: nesting deeper than "
+                          f"{MAX_DOCUMENT_DEPTH} levels") from None
+    stack: list[tuple[Any, str, int]] = [(value, "", 0)]
+    while stack:
+        item, where, depth = stack.pop()
+        if depth > MAX_DOCUMENT_DEPTH:
+            raise ConfigError("file", str(path), f"a flatter document: nesting deeper than "
+                              f"{MAX_DOCUMENT_DEPTH} levels (at {where or 'the top'})")
+        if isinstance(item, _Repeated):
+            raise ConfigError(f"{where}.{item.key}".lstrip("."), Text(
+                f"the key {item.key!r} twice in {path}"), "each key once (the second would "
+                "silently replace the first)")
+        if isinstance(item, dict):
+            stack.extend((child, f"{where}.{name}", depth + 1) for name, child in item.items())
+        elif isinstance(item, list):
+            stack.extend((child, f"{where}[{k}]", depth + 1) for k, child in enumerate(item))
+    return value
 
 
 def _mark(error: yaml.YAMLError) -> str:

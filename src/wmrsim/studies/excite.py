@@ -33,6 +33,10 @@ from wmrsim.physics.wheels import WheelLayout, wheel_columns
 SPEED_PENALTY = 50.0
 #: Random starts before the local refinement.
 STARTS = 16
+#: Longest excitation (s), highest table rate (Hz), most samples and largest limit (N, N m).
+MAX_DURATION, MAX_RATE, MAX_SAMPLES, MAX_LIMIT = 1e5, 1e4, 1_000_000, 1e6
+#: The speed the default speed limit allows, m/s: of the wheels' rims, or of the body.
+DEFAULT_SPEED = 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,7 +123,9 @@ def design_excitation(robot: Robot, layout: WheelLayout | None = None, *,
     limits : float or list of float
         Each channel's peak: wheel torque (N m), or ``F_x, F_y, M_z`` (N, N, N m).
     speed_limit : float, optional
-        The wheels' largest spin rate (rad/s), or the body's largest speed (m/s).
+        The wheels' largest spin rate (rad/s), or the body's largest speed (m/s); by
+        default the rate at which the largest wheel's rim moves at ``DEFAULT_SPEED``
+        (2 m/s), or 2 m/s for a body.
     duration : float
         s; one period of the base frequency unless ``base_frequency`` (Hz) is given.
     harmonics : int
@@ -135,37 +141,38 @@ def design_excitation(robot: Robot, layout: WheelLayout | None = None, *,
     """
     from scipy.optimize import minimize
 
-    from wmrsim.studies.identify import equations, log_from_columns, scaled_condition
-    from wmrsim.validation import positive_number
+    from wmrsim.studies.identify import FRICTIONS, equations, log_from_columns, scaled_condition
+    from wmrsim.validation import number_in, whole_number
 
-    duration = positive_number("duration", duration, "s")
-    rate = positive_number("rate", rate, "Hz")
-    if isinstance(harmonics, bool) or not isinstance(harmonics, int) or not 1 <= harmonics \
-            <= 50:
-        raise ConfigError("harmonics", harmonics, "a whole number of harmonics from 1 to 50")
-    if isinstance(evaluations, bool) or not isinstance(evaluations, int) or not 20 <= \
-            evaluations <= 100_000:
-        raise ConfigError("evaluations", evaluations, "a number of simulations from 20 to "
-                          "100000")
-    base = 1.0 / duration if base_frequency is None else positive_number(
-        "base_frequency", base_frequency, "Hz")
+    if friction not in FRICTIONS:
+        raise ConfigError("friction", friction, f"one of {', '.join(FRICTIONS)}")
+    duration = number_in("duration", duration, 0.5, MAX_DURATION, "s")
+    rate = number_in("rate", rate, 1.0, MAX_RATE, "Hz")
+    harmonics = whole_number("harmonics", harmonics, 1, 50, "harmonics")
+    evaluations = whole_number("evaluations", evaluations, 20, 100_000, "simulations")
+    seed = whole_number("seed", seed, 0, 2**63 - 1)
+    base = 1.0 / duration if base_frequency is None else number_in(
+        "base_frequency", base_frequency, 1e-6, MAX_RATE, "Hz")
     if base * harmonics >= 0.25 * rate:
         raise ConfigError("base_frequency", base, f"harmonics below a quarter of the rate "
                           f"{rate:g} Hz (the highest is {base * harmonics:g} Hz)")
+    if not 50 <= duration * rate <= MAX_SAMPLES:
+        raise ConfigError("duration", duration, f"a duration of 50 to {MAX_SAMPLES:,} samples "
+                          f"at {rate:g} Hz (this is {duration * rate:,.0f})")
     samples = int(round(duration * rate)) + 1
-    if not 50 <= samples <= 1_000_000:
-        raise ConfigError("duration", duration, f"a duration of 50 to 1000000 samples at "
-                          f"{rate:g} Hz")
     count = 3 if layout is None else len(layout)
     values = np.atleast_1d(np.asarray(limits, dtype=float))
     if values.size == 1:
         values = np.full(count, float(values[0]))
-    if values.shape != (count,) or not np.all(np.isfinite(values)) or np.any(values <= 0):
-        raise ConfigError("limits", np.asarray(limits).tolist(), f"one positive limit, or "
-                          f"{count} (one per {'wheel' if layout else 'wrench component'})")
-    if speed_limit is not None:
-        speed_limit = positive_number("speed_limit", speed_limit,
-                                      "rad/s" if layout else "m/s")
+    if values.shape != (count,) or not np.all(np.isfinite(values)) or np.any(values <= 0) \
+            or np.any(values > MAX_LIMIT):
+        raise ConfigError("limits", np.asarray(limits).tolist(), f"one positive limit up to "
+                          f"{MAX_LIMIT:g}, or {count} (one per "
+                          f"{'wheel' if layout else 'wrench component'})")
+    if speed_limit is None:  # a robot's usual pace: the wheels' rims (or the body) at 2 m/s
+        speed_limit = DEFAULT_SPEED if layout is None else DEFAULT_SPEED / float(
+            np.max(layout.radii))
+    speed_limit = number_in("speed_limit", speed_limit, 1e-3, 1e4, "rad/s" if layout else "m/s")
     t = np.linspace(0.0, duration, samples)
     columns = tuple(wheel_columns("tau_w", count)) if layout is not None else ("Fx", "Fy", "Mz")
     engine = "python" if robot.has_coulomb else "compiled"
@@ -195,7 +202,7 @@ def design_excitation(robot: Robot, layout: WheelLayout | None = None, *,
             condition = scaled_condition(equations(log, friction=friction))
         except ConfigError:
             condition = math.inf
-        excess = 0.0 if speed_limit is None else max(0.0, speed / speed_limit - 1.0)
+        excess = 0.0 if speed_limit is None else min(max(0.0, speed / speed_limit - 1.0), 1e3)
         score = math.log10(condition) + SPEED_PENALTY * excess**2 if math.isfinite(
             condition) else 1e6
         return score, condition, speed, inputs
