@@ -605,3 +605,44 @@ def test_the_task_kernels_cache_is_stamped_with_what_they_inline():
                  for alias in node.names}
     imported.discard("wmrsim.sim")
     assert imported <= set(task_kernel.INLINED_MODULES), imported
+
+
+@pytest.mark.parametrize("task", ["reach", "track"])
+def test_a_rendered_frame_draws_the_robot_where_the_state_puts_it(task):
+    from wmrsim.viz.drawing import BODY_COLOUR
+
+    env = WheeledRobotEnv(task=task, render_mode="rgb_array")
+    env.reset(seed=3)
+    for _ in range(60):
+        env.step(np.array([0.6, 0.9]))
+    frame = env.render()
+    assert frame.shape == (400, 400, 3) and frame.dtype == np.uint8
+    ax = env._drawer.ax
+    x, y, psi = env.fleet.state[:3, 0]
+    # a point inside the footprint, a quarter of its length ahead of B (clear of the axes
+    # and the centre-of-mass dot): the lecture's yellow, in the canvas's pixel rows
+    ahead = np.array([x, y]) + 0.15 * np.array([np.cos(psi), np.sin(psi)]) \
+        + 0.1 * np.array([-np.sin(psi), np.cos(psi)])
+    column, row = ax.transData.transform(ahead)
+    pixel = frame[int(round(400 - row)), int(round(column))]
+    yellow = np.array([int(BODY_COLOUR[k:k + 2], 16) for k in (1, 3, 5)])
+    assert np.abs(pixel.astype(int) - yellow).max() <= 2, pixel
+    assert env.metadata["render_fps"] == pytest.approx(100.0)
+
+
+def test_render_modes_are_named_and_render_without_one_draws_nothing():
+    with pytest.raises(ConfigError, match="render_mode.*'rgb_array'"):
+        WheeledRobotEnv(render_mode="human-ish")
+    env = WheeledRobotEnv()
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode='rgb_array'"):
+        assert env.render() is None
+    with pytest.raises(ConfigError, match="reset"):
+        WheeledRobotEnv(render_mode="rgb_array").render()
+
+
+def test_a_lost_distance_within_the_start_error_and_a_goal_distance_by_name_are_refused():
+    with pytest.raises(ConfigError, match=r"^lost_distance.*0\.2828 m"):
+        WheeledRobotEnv(task="track", lost_distance=0.2)
+    with pytest.raises(ConfigError, match=r"^goal_distance: got 'far'"):
+        gymnasium.make(wmrsim.gym.ENV_ID, goal_distance="far")

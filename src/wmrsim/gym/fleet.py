@@ -139,8 +139,9 @@ def fleet_parameters(kind: str, mass: np.ndarray, inertia: np.ndarray, com: np.n
     return parameter_rows(mass, com, viscous, inverse)
 
 
-def _range(key: str, value: Any, unit: str) -> tuple[float, float]:
-    path = f"randomize.{key}"
+def _range(path: str, value: Any, unit: str) -> tuple[float, float]:
+    """``value`` as ``(low, high)``: two finite numbers (``unit``), low <= high; errors name
+    ``path``."""
     expected = f"[low, high]: two finite numbers, low <= high ({unit})"
     if isinstance(value, str | bytes | Mapping) or ndim(value) != 1 or len(value) != 2:
         raise ConfigError(path, value, expected)
@@ -261,6 +262,12 @@ class FleetConfig:
         if self.tolerance[0] <= 0:
             raise ConfigError("tolerance", list(self.tolerance), "a distance > 0 (m) and an "
                               "angle >= 0 (rad)")
+        farthest = math.hypot(self.start_error[0], self.start_error[0])
+        if self.task == "track" and self.lost_distance <= farthest:
+            raise ConfigError("lost_distance", self.lost_distance, f"more than the farthest "
+                              f"start, {farthest:.4g} m from the reference (start_error "
+                              f"{self.start_error[0]:g} m along each axis): an episode could "
+                              "start lost; raise lost_distance or lower start_error")
         if self.friction is not None and not isinstance(self.friction, SkidFriction):
             raise ConfigError("friction", type(self.friction).__name__,
                               "a wmrsim.physics.skid_steer.SkidFriction or None")
@@ -272,7 +279,7 @@ class FleetConfig:
             if key not in RANDOMIZE:
                 raise ConfigError(f"randomize.{key}", value,
                                   f"keys among {', '.join(RANDOMIZE)}")
-            ranges[key] = _range(key, value, RANDOMIZE[key])
+            ranges[key] = _range(f"randomize.{key}", value, RANDOMIZE[key])
         for key in ("mass", "inertia"):
             if key in ranges and ranges[key][0] <= 0:
                 raise ConfigError(f"randomize.{key}", list(ranges[key]),
