@@ -360,7 +360,9 @@ CHECK_CASES = [
      "{type: profile, start: 0, end: 1, duration: -1}}\n" + CTRL, [], 2,
      ["reference.heading.duration"]),
     ("preset-wheel-radius", "wheels: {layout: differential, wheel_radius: -1}\n"
-     "input: {wheel_torques: [1, 1]}\n", [], 2, ["wheels.wheel_radius", "positive"]),
+     "input: {wheel_torques: [1, 1]}\n", [], 2, ["wheels.wheel_radius", "0.0001 to 1000"]),
+    ("preset-wheel-radius-huge", "wheels: {layout: differential, wheel_radius: 1.0e308}\n"
+     "input: {wheel_torques: [1, 1]}\n", [], 2, ["wheels.wheel_radius", "0.0001 to 1000"]),
     ("wheels-thousands", "wheels:\n  layout: custom\n  wheels:\n"
      + "    - {position: [0.1, 0.1], kind: omni}\n" * 6000, [], 2,
      ["wheels.wheels", "from 2 to 32 wheels, not 6000"]),
@@ -572,6 +574,9 @@ CLI_CASES = [
         ("--friction", "foo", ["viscous+coulomb"]), ("--limits", "1e308", ["1e+06"]),
         ("--base-frequency", "1e-300", ["Hz"]), ("--duration", "nan", ["0.5 to 100000"]),
         ("--evaluations", "10", ["20"]), ("--harmonics", "1000", ["50"])]],
+    ("import-urdf-wheel-radius-huge", ["import-urdf", str(EXAMPLES / "robots" / "diffbot.urdf"),
+                                       "--wheel-radius", "1e308"], 2,
+     ["--wheel-radius", "1e+308", "0.0001 to 1000"]),
     ("wrench-beyond-any-picture", ["run", "{tmp}/enormous.yaml", "--out", "{tmp}/enormous",
                                    "--no-animation"], 3, ["not drawn", "diverged"]),
 ]
@@ -830,7 +835,9 @@ API_CASES = [
     ("skid-friction-smoothing-tiny", lambda: SkidFriction(smoothing=1e-300), ["smoothing"]),
     ("skid-friction-mu-huge", lambda: SkidFriction(mu=1e6), ["mu", "up to 10"]),
     ("with-drive-train-overflow", lambda: with_drive_train(
-        Robot(), differential(wheel_radius=1e-200, wheel_inertia=1e-3)), ["wheel_inertia"]),
+        Robot(), differential(wheel_radius=1e-4, wheel_inertia=1e5)), ["wheel_inertia"]),
+    ("wheel-radius-tiny", lambda: differential(wheel_radius=1e-200), ["wheel_radius",
+                                                                       "0.0001"]),
 ]
 
 

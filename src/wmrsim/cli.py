@@ -607,9 +607,16 @@ def import_urdf(
             arguments[name] = value
         joints = None if wheel_joints is None else [
             name.strip() for name in wheel_joints.split(",") if name.strip()]
-        imported = load(urdf, base_link=base_link, reference=reference, layout=layout,
-                        wheel_radius=wheel_radius, wheel_joints=joints,
-                        xacro_args=arguments or None)
+        try:
+            imported = load(urdf, base_link=base_link, reference=reference, layout=layout,
+                            wheel_radius=wheel_radius, wheel_joints=joints,
+                            xacro_args=arguments or None)
+        except ConfigError as error:  # the library's keywords are this command's options
+            if error.path in ("base_link", "reference", "layout", "wheel_radius",
+                              "wheel_joints"):
+                raise ConfigError(f"--{error.path.replace('_', '-')}", error.value,
+                                  error.expected) from None
+            raise
         text = imported.to_yaml()
         if out is not None:
             from wmrsim.io.urdf import write_scenario

@@ -1061,9 +1061,9 @@ def load(path: str | Path, *, base_link: str | None = None, reference: str = "ax
     if layout is not None and layout not in PRESETS:
         raise ConfigError("layout", layout, f"one of {', '.join(PRESETS)}")
     if wheel_radius is not None:
-        from wmrsim.validation import positive_number
+        from wmrsim.physics.wheels import layout_length
 
-        wheel_radius = positive_number("wheel_radius", wheel_radius, "m")
+        wheel_radius = layout_length("wheel_radius", wheel_radius)
     if wheel_joints is not None:
         if isinstance(wheel_joints, str) or not all(isinstance(j, str) for j in wheel_joints):
             raise ConfigError("wheel_joints", wheel_joints, "a list of joint names")

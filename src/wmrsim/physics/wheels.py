@@ -48,6 +48,7 @@ from wmrsim.validation import (
     finite_vector,
     floats,
     nonnegative_number,
+    number_in,
     positive_number,
     three_vectors,
 )
@@ -98,23 +99,29 @@ class Wheel:
     inertia: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position",
-                           tuple(finite_vector("position", self.position, 2, "(x, y) in m")))
+        position = finite_vector("position", self.position, 2, "(x, y) in m")
+        if np.any(np.abs(position) > MAX_LENGTH):
+            raise ConfigError("position", position.tolist(), f"(x, y) in m, each within "
+                              f"{MAX_LENGTH:g} m of B")
+        object.__setattr__(self, "position", tuple(position))
         object.__setattr__(self, "beta", finite_number("beta", self.beta, "an angle in rad"))
         gamma = finite_number("gamma", self.gamma, "an angle in rad")
         if abs(math.cos(gamma)) < 1e-9:
             raise ConfigError("gamma", gamma, "a roller angle other than +-90 deg "
                               "(such a wheel transmits no force along its drive direction)")
         object.__setattr__(self, "gamma", gamma)
-        object.__setattr__(self, "radius", positive_number("radius", self.radius, "m"))
+        object.__setattr__(self, "radius", layout_length("radius", self.radius))
         if self.kind not in KINDS:
             raise ConfigError("kind", self.kind, f"one of {', '.join(KINDS)}")
         if self.kind != "mecanum" and gamma != 0.0:
             raise ConfigError("gamma", gamma, f"0 for a {self.kind} wheel (rollers only on "
                               "mecanum wheels)")
         if self.torque_limit is not None:
-            object.__setattr__(self, "torque_limit",
-                               positive_number("torque_limit", self.torque_limit, "N m"))
+            limit = positive_number("torque_limit", self.torque_limit, "N m")
+            if limit > MAX_TORQUE:
+                raise ConfigError("torque_limit", limit, f"a torque limit up to {MAX_TORQUE:g} "
+                                  "N m")
+            object.__setattr__(self, "torque_limit", limit)
         inertia = nonnegative_number("inertia", self.inertia, "kg m^2")
         if inertia > MAX_WHEEL_INERTIA:
             raise ConfigError("inertia", inertia, f"at most {MAX_WHEEL_INERTIA:g} kg m^2 (a "
@@ -159,6 +166,16 @@ class Allocation:
 
 #: Largest spin inertia of one wheel, kg m^2 (a mining truck's tyre is about 1e4).
 MAX_WHEEL_INERTIA = 1e6
+#: The range of a layout's lengths (m): wheel radii, half-tracks, wheel positions' offsets.
+MIN_LENGTH, MAX_LENGTH = 1e-4, 1e3
+#: Largest torque limit of a wheel, N m.
+MAX_TORQUE = 1e9
+
+
+def layout_length(path: str, value: Any) -> float:
+    """A wheel radius, half-track, half-wheelbase or wheel distance (m), from
+    :data:`MIN_LENGTH` to :data:`MAX_LENGTH`: a 1e-300 m wheel would spin at 1e300 rad/s."""
+    return number_in(path, value, MIN_LENGTH, MAX_LENGTH, "m")
 #: Most wheels of one layout (real robots have 2 to 8; the maps and drawings scale with n).
 MAX_WHEELS = 32
 
@@ -363,7 +380,7 @@ def _preset_layout(name: str, kind: str, places: list[tuple[tuple[float, float],
     """A preset: wheels of one ``kind``, radius (m) and torque limit (N m) at ``places``,
     each ``(position, beta, gamma)``, with spin inertias ``wheel_inertia`` (kg m^2, one for
     every wheel or one per wheel); bad values are named by the preset's keywords."""
-    radius = positive_number("wheel_radius", wheel_radius, "m")
+    radius = layout_length("wheel_radius", wheel_radius)
     inertias = wheel_inertias(wheel_inertia, len(places))
     return WheelLayout(tuple(Wheel(position, beta, gamma, radius, kind, torque_limit, inertia)
                              for (position, beta, gamma), inertia in
@@ -395,14 +412,14 @@ def differential(half_track: float = 0.2, wheel_radius: float = 0.1,
                  torque_limit: float | None = None,
                  wheel_inertia: float | Sequence[float] = 0.0) -> WheelLayout:
     """Two standard wheels on an axle through B: 1 = left (y = +b), 2 = right (y = -b)."""
-    b = positive_number("half_track", half_track, "m")
+    b = layout_length("half_track", half_track)
     return _preset_layout("differential", "standard", [((0.0, y), 0.0, 0.0) for y in (b, -b)],
                           wheel_radius, torque_limit, wheel_inertia)
 
 
 def _corners(half_wheelbase: float, half_track: float) -> list[tuple[float, float]]:
-    l = positive_number("half_wheelbase", half_wheelbase, "m")  # noqa: E741
-    w = positive_number("half_track", half_track, "m")
+    l = layout_length("half_wheelbase", half_wheelbase)  # noqa: E741
+    w = layout_length("half_track", half_track)
     return [(l, w), (l, -w), (-l, -w), (-l, w)]  # FL, FR, RR, RL
 
 
@@ -431,7 +448,7 @@ def omni_3(radius: float = 0.2, wheel_radius: float = 0.05,
            torque_limit: float | None = None,
            wheel_inertia: float | Sequence[float] = 0.0) -> WheelLayout:
     """Three omni wheels at ``radius`` from B, 120 deg apart, wheel 1 on +x, driving CCW."""
-    d = positive_number("radius", radius, "m")
+    d = layout_length("radius", radius)
     alphas = [2 * math.pi * k / 3 for k in range(3)]
     return _preset_layout("omni-3", "omni",
                           [((d * math.cos(a), d * math.sin(a)), a + math.pi / 2, 0.0)
