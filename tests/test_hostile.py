@@ -53,6 +53,7 @@ from wmrsim import (
     with_drive_train,
 )
 from wmrsim.control.inverse import skid_steer_inverse
+from wmrsim.control.references import Path as PathOfB
 from wmrsim.control.references import waypoints
 from wmrsim.io.builtin import BUILTIN
 from wmrsim.physics.wheels import differential, mecanum_4, omni_3, skid_steer_4
@@ -76,6 +77,22 @@ def scenario(**sections):
         else:
             data[key] = value
     return yaml.safe_dump(data)
+
+
+class _WrongPath(PathOfB):
+    """A user's path whose derivatives come back in the wrong shapes."""
+
+    def derivatives(self, t):
+        return np.zeros((len(t), 3)), np.zeros(len(t))
+
+
+class _RaisingPath(PathOfB):
+    def derivatives(self, t):
+        return t[99]
+
+
+class _BarePath(PathOfB):
+    """A user's path that forgot derivatives()."""
 
 
 def nested(depth: int) -> str:
@@ -836,6 +853,12 @@ API_CASES = [
     ("skid-friction-mu-huge", lambda: SkidFriction(mu=1e6), ["mu", "up to 10"]),
     ("with-drive-train-overflow", lambda: with_drive_train(
         Robot(), differential(wheel_radius=1e-4, wheel_inertia=1e5)), ["wheel_inertia"]),
+    ("path-wrong-shapes", lambda: Reference(_WrongPath()).sample([0.0, 1.0]),
+     ["reference", "_WrongPath", "[(2, 3), (2,)]", "shape (N, 2)"]),
+    ("path-that-raises", lambda: Reference(_RaisingPath()).sample([0.0, 1.0]),
+     ["reference", "_RaisingPath", "IndexError", "shape (N, 2)"]),
+    ("path-without-derivatives", lambda: Reference(_BarePath()).sample([0.0]),
+     ["reference", "NotImplementedError"]),
     ("wheel-radius-tiny", lambda: differential(wheel_radius=1e-200), ["wheel_radius",
                                                                        "0.0001"]),
 ]

@@ -22,11 +22,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wmrsim.errors import ConfigError, Text
+from wmrsim.errors import ConfigError, Text, quote
 from wmrsim.physics.kinematics import inertial_to_body
 from wmrsim.validation import (
     finite_number,
@@ -360,6 +361,11 @@ def tangent_heading(
     return psi, rate, accel
 
 
+#: What a path's (4) and a heading profile's (3) ``derivatives(t)`` return, with units.
+DERIVATIVE_UNITS = {4: "position, velocity, acceleration, jerk in m, m/s, m/s^2, m/s^3",
+                    3: "heading, rate, acceleration in rad, rad/s, rad/s^2"}
+
+
 @dataclass(frozen=True)
 class Reference:
     """A desired trajectory: a :class:`Path` and a heading rule.
@@ -391,12 +397,42 @@ class Reference:
         """Length of the path's motion, s (``inf`` for an endless path)."""
         return self.path.duration
 
+    def _derivatives(self, source: Any, t: np.ndarray, count: int, shape: tuple[int, ...]
+                     ) -> list[np.ndarray]:
+        """``source.derivatives(t)`` (the path's or the heading profile's, perhaps a user's
+        class) checked: ``count`` float arrays of ``shape``; else an error naming the class."""
+        what = type(source).__name__
+        units = DERIVATIVE_UNITS[count]
+        expected = (f"a derivatives(t) that returns {count} arrays of shape "
+                    f"({', '.join('N' if n < 0 else str(n) for n in shape)}) for N times "
+                    f"({units})")
+        try:
+            raw = source.derivatives(t)
+        except ConfigError:
+            raise
+        except Exception as error:  # noqa: BLE001 - the user's code, named with its error
+            said = f": {quote(str(error))}" if str(error) else ""
+            raise ConfigError("reference", Text(f"a {what} whose derivatives(t) raised "
+                                                f"{type(error).__name__}{said}"),
+                              expected) from error
+        want = tuple(t.size if n < 0 else n for n in shape)
+        try:
+            arrays = [np.asarray(item, dtype=float) for item in raw]
+        except (TypeError, ValueError):
+            arrays = []
+        if len(arrays) != count or any(array.shape != want for array in arrays):
+            got = [np.shape(item) for item in raw] if isinstance(raw, tuple | list) else \
+                type(raw).__name__
+            raise ConfigError("reference", Text(f"a {what} whose derivatives(t) returned "
+                                                f"{got} for {t.size} times"), expected)
+        return arrays
+
     def sample(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``eta_d, eta_dot_d, eta_ddot_d`` at times ``t``, each shape ``(N, 3)``."""
         t = _times(t)
-        position, velocity, acceleration, jerk = self.path.derivatives(t)
+        position, velocity, acceleration, jerk = self._derivatives(self.path, t, 4, (-1, 2))
         if isinstance(self.heading, HeadingProfile):
-            psi, rate, accel = self.heading.derivatives(t)
+            psi, rate, accel = self._derivatives(self.heading, t, 3, (-1,))
         elif self.heading == "tangent":
             psi, rate, accel = tangent_heading(velocity, acceleration, jerk)
             resting = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) <= REST_SPEED)
@@ -415,14 +451,14 @@ class Reference:
         end = min(t, self.path.duration)
         if end > 0.0:
             earlier = end - np.geomspace(1e-9 * max(1.0, end), end, REST_SEARCH)
-            _, velocity, _, _ = self.path.derivatives(earlier)
+            _, velocity, _, _ = self._derivatives(self.path, earlier, 4, (-1, 2))
             moving = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) > REST_SPEED)
             if moving.size:
                 vx, vy = velocity[moving[0]]
                 return float(np.arctan2(vy, vx))
         span = self.path.duration if np.isfinite(self.path.duration) else 1.0
         later = max(t, 0.0) + np.geomspace(1e-9 * max(1.0, span), span, REST_SEARCH)
-        _, velocity, _, _ = self.path.derivatives(later)
+        _, velocity, _, _ = self._derivatives(self.path, later, 4, (-1, 2))
         moving = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) > REST_SPEED)
         if moving.size == 0:
             return ahead
