@@ -362,3 +362,110 @@ def test_what_a_hostile_log_found_is_refused_or_handled(tmp_path, differential_l
     assert invoke("identify", path, "--out", tmp_path / "x", "--gear-ratio",
                   "5").exit_code == 2
     assert names  # (the log had its columns)
+
+
+def test_poses_with_a_millimetre_of_noise_give_the_mass_not_a_gram():
+    """1 mm (1 mrad) of noise on poses alone: once differentiated by a 7-sample filter it
+    gave 0.0015 kg for 12 kg. The window from the poses' spectrum and the errors-in-variables
+    correction give it to 2 %; ten times the noise is refused, saying what to log instead."""
+    columns = wrench_log(poses=True)
+    rng = np.random.default_rng(3)
+    noisy = dict(columns)
+    for key in ("x", "y", "psi"):
+        noisy[key] = columns[key] + rng.normal(0.0, 1e-3, len(columns["t"]))
+    found = identify(log_from_columns(noisy), bootstrap=0)
+    assert found.estimates["mass"]["value"] == pytest.approx(12.0, rel=0.02)
+    assert found.estimates["inertia"]["value"] == pytest.approx(0.35, rel=0.05)
+    assert found.checks["motion_noise"]["x"]["sigma"] == pytest.approx(1e-3, rel=0.1)
+    short = {key: value[:1001] for key, value in columns.items()}   # 5 s
+    for key in ("x", "y", "psi"):
+        short[key] = short[key] + rng.normal(0.0, 1e-2, 1001)
+    with pytest.raises(ConfigError, match="signal-to-noise ratio") as refused:
+        log_from_columns(short)
+    assert "u, v, r" in str(refused.value) and "odometry" in str(refused.value)
+
+
+def test_a_diverged_resimulation_is_a_warning_after_the_outputs(tmp_path, monkeypatch):
+    import wmrsim.commands.identify as command
+
+    path = tmp_path / "log.csv"
+    columns = wrench_log(duration=2.0)
+    names = list(columns)
+    path.write_text(",".join(names) + "\n" + "\n".join(
+        ",".join(repr(float(columns[n][k])) for n in names) for k in range(len(columns["t"]))))
+    monkeypatch.setattr(command, "resimulate", lambda identification: (
+        None, {"failed": "the state diverged at t = 0.3 s", "time": 0.3}))
+    result = invoke("identify", path, "--out", tmp_path / "out", "--bootstrap", "0")
+    assert result.exit_code == 0, result.output
+    assert "re-simulation failed: the state diverged" in result.output
+    assert "could not be re-simulated" in result.stderr
+    record = json.loads((tmp_path / "out" / "identification.json").read_text())
+    assert record["resimulation_rms"]["failed"].startswith("the state diverged")
+    # the table's units are the coefficients' own
+    assert "N s/m" in result.output and "N m s/rad" in result.output
+
+
+def test_the_bootstrap_is_bounded_and_reports_its_progress(tmp_path):
+    path = tmp_path / "log.csv"
+    columns = wrench_log(duration=2.0)
+    names = list(columns)
+    path.write_text(",".join(names) + "\n" + "\n".join(
+        ",".join(repr(float(columns[n][k])) for n in names) for k in range(len(columns["t"]))))
+    for count in ("100000", "10001", "-1"):
+        result = invoke("identify", path, "--out", tmp_path / "out", "--bootstrap", count)
+        assert result.exit_code == 2, result.output
+        assert f"--bootstrap: got {count}" in result.stderr
+        assert "from 0 to 10000" in result.stderr
+    from wmrsim.commands.identify import identify_log
+
+    seen = []
+    outcome = identify_log(path, out=tmp_path / "progress", bootstrap=600,
+                           progress=lambda done, total: seen.append((done, total)))
+    assert seen[-1] == (600, 600) and len(seen) >= 3
+    assert [done for done, _ in seen] == sorted(done for done, _ in seen)
+    assert len(outcome.identification.fit.bootstrap) == 600
+
+
+def test_parquet_columns_of_the_wrong_type_are_named(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns = wrench_log(duration=1.0)
+    n = len(columns["t"])
+    cases = [
+        ("Fx", pa.array([f"{v:.3f}" for v in columns["Fx"]]), "column 'Fx' exists but has type "
+         "string"),
+        ("t", pa.array(np.datetime64("2026-01-01") + (columns["t"] * 1e6).astype(
+            "timedelta64[us]")), "column 't' exists but has type timestamp"),
+        ("u", pa.array(columns["u"] > 0), "column 'u' exists but has type bool"),
+    ]
+    for name, values, expected in cases:
+        table = {key: pa.array(value) for key, value in columns.items()}
+        table[name] = values
+        path = tmp_path / f"{name}.parquet"
+        pq.write_table(pa.table(table), path)
+        result = invoke("identify", path, "--out", tmp_path / "out")
+        assert result.exit_code == 2, result.output
+        assert expected in result.stderr and "expected numbers" in result.stderr, result.stderr
+    # a flag column that is not one of the log's is ignored, as text is
+    table = {key: pa.array(value) for key, value in columns.items()}
+    table["moving"] = pa.array(np.ones(n, dtype=bool))
+    pq.write_table(pa.table(table), tmp_path / "flag.parquet")
+    assert invoke("identify", tmp_path / "flag.parquet", "--out", tmp_path / "flag",
+                  "--bootstrap", "0").exit_code == 0
+
+
+def test_a_topic_of_the_wrong_message_type_is_named_with_both_types(tmp_path):
+    from wmrsim.io.ros import write_mcap
+
+    run = wmrsim.simulate(ROBOT, wrench=EXCITATION, duration=1.0, dt=1e-3, method="rk4",
+                          output_dt=5e-3)
+    path = write_mcap(tmp_path / "run.mcap", run)
+    result = invoke("identify", path, "--out", tmp_path / "out", "--wrench-topic", "/odom")
+    assert result.exit_code == 2, result.output
+    assert "--wrench-topic" in result.stderr and "/odom" in result.stderr
+    assert "nav_msgs/msg/Odometry" in result.stderr
+    assert "geometry_msgs/msg/WrenchStamped" in result.stderr
+    assert "AttributeError" not in result.stderr
+    wrong = invoke("identify", path, "--out", tmp_path / "out", "--odom-topic", "/wrench")
+    assert wrong.exit_code == 2 and "a topic of nav_msgs/msg/Odometry messages" in wrong.stderr

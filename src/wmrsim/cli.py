@@ -382,20 +382,28 @@ def identify(
     )] = False,
 ) -> None:
     """Identify mass, inertia, centre of mass and friction, with intervals, from a log."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
     from wmrsim.commands.identify import identify_log
 
+    bar = Progress(TextColumn("bootstrap"), BarColumn(), TextColumn("{task.completed}/"
+                   "{task.total}"), TimeRemainingColumn(), console=errors, transient=True,
+                   disable=bootstrap < 500)  # a short bootstrap takes well under a second
+    task = bar.add_task("bootstrap", total=max(bootstrap, 1))
     try:
-        outcome = identify_log(log, out=out, layout=layout, half_track=half_track,
-                               half_wheelbase=half_wheelbase, radius=radius,
-                               wheel_radius=wheel_radius, wheel_inertia=wheel_inertia,
-                               wrench=wrench, torque_constant=torque_constant,
-                               gear_ratio=gear_ratio, efficiency=efficiency, friction=friction,
-                               method=method, cutoff=cutoff, window=window,
-                               smoothing=smoothing, bootstrap=bootstrap, mu=mu,
-                               topics={key: value for key, value in (
-                                   ("odom", odom_topic), ("joints", joints_topic),
-                                   ("wrench", wrench_topic)) if value is not None} or None,
-                               measured=measured)
+        with bar:
+            outcome = identify_log(
+                log, out=out, layout=layout, half_track=half_track,
+                half_wheelbase=half_wheelbase, radius=radius, wheel_radius=wheel_radius,
+                wheel_inertia=wheel_inertia, wrench=wrench, torque_constant=torque_constant,
+                gear_ratio=gear_ratio, efficiency=efficiency, friction=friction,
+                method=method, cutoff=cutoff, window=window, smoothing=smoothing,
+                bootstrap=bootstrap, mu=mu,
+                topics={key: value for key, value in (
+                    ("odom", odom_topic), ("joints", joints_topic),
+                    ("wrench", wrench_topic)) if value is not None} or None,
+                measured=measured,
+                progress=lambda done, total: bar.update(task, completed=done, total=total))
     except ConfigError as error:
         raise _fail_config(error) from None
     except OutputError as error:
@@ -404,9 +412,10 @@ def identify(
     table = Table(title=f"identified from {escape(log)} ({record['derivatives']['method']})")
     for column in ("parameter", "value", "95 % interval", "unit"):
         table.add_column(column, justify="right" if column != "parameter" else "left")
-    rows = [("mass", "kg"), ("inertia", "kg m^2"), ("com", "m"), ("viscous", "SI"),
-            ("coulomb", "N, N, N m"), ("wheel_inertia", "kg m^2")]
-    for key, unit in rows:
+    rows = [("mass", ("kg",)), ("inertia", ("kg m^2",)), ("com", ("m", "m")),
+            ("viscous", ("N s/m", "N s/m", "N m s/rad")), ("coulomb", ("N", "N", "N m")),
+            ("wheel_inertia", ("kg m^2",))]
+    for key, units in rows:
         entry = record.get(key)
         if entry is None:
             continue
@@ -414,14 +423,19 @@ def identify(
         bounds = entry["ci95"] if isinstance(entry["value"], list) else [entry["ci95"]]
         for j, (value, bound) in enumerate(zip(values, bounds, strict=True)):
             name = key if len(values) == 1 else f"{key}[{j}]"
+            unit = units[min(j, len(units) - 1)]
             if value is None:
                 table.add_row(name, "not identifiable", "", unit)
             else:
                 table.add_row(name, f"{value:.6g}", f"[{bound[0]:.4g}, {bound[1]:.4g}]", unit)
     console.print(table)
-    console.print(f"cond(Y) (scaled) = {record['cond_Y']:.3g}; re-simulation RMS u "
-                  f"{record['resimulation_rms']['u']:.3g} m/s, r "
-                  f"{record['resimulation_rms']['r']:.3g} rad/s", highlight=False)
+    rms = record["resimulation_rms"]
+    if "failed" in rms:  # the identified model diverged on the log's own inputs
+        resimulation = f"re-simulation failed: {escape(str(rms['failed']))}"
+    else:
+        resimulation = f"re-simulation RMS u {rms['u']:.3g} m/s, r {rms['r']:.3g} rad/s"
+    console.print(f"cond(Y) (scaled) = {record['cond_Y']:.3g}; {resimulation}",
+                  highlight=False)
     for name, why in record["unidentifiable"].items():
         errors.print(f"[yellow]not identifiable:[/] {escape(name)}: {escape(why)}",
                      highlight=False, soft_wrap=True)

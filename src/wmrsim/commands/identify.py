@@ -9,6 +9,7 @@ re-simulation's RMS) and ``resimulation.png``. See docs/identification.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ from wmrsim.physics.robot import COULOMB_SMOOTHING
 from wmrsim.physics.wheels import WheelLayout
 from wmrsim.studies.identify import (
     BOOTSTRAP,
+    MAX_BOOTSTRAP,
     Identification,
     consistency_problems,
     identification_record,
@@ -102,7 +104,8 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
                  cutoff: float | None = None, window: int | None = None,
                  smoothing: float = COULOMB_SMOOTHING, bootstrap: int = BOOTSTRAP,
                  seed: int = 0, mu: float | None = None,
-                 topics: dict[str, str] | None = None, measured: bool = False
+                 topics: dict[str, str] | None = None, measured: bool = False,
+                 progress: Callable[[int, int], None] | None = None
                  ) -> IdentifyOutcome:
     """Identify the parameters of the robot that made the log at ``log_path``.
 
@@ -115,7 +118,9 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     ``measured`` fits the sensor columns of a run with a ``sensors:`` block instead of the
     true ones (:func:`~wmrsim.studies.identify.measured_columns`).
     The folder ``out`` (default ``wmrsim-out/STEM-identified``, STEM the log's name or its
-    run folder's) is replaced as a whole.
+    run folder's) is replaced as a whole. ``bootstrap`` resamples (0 to
+    :data:`~wmrsim.studies.identify.MAX_BOOTSTRAP`) report ``progress(done, total)`` as they
+    go.
 
     Raises
     ------
@@ -126,6 +131,10 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     """
     from wmrsim.validation import nonnegative_number, positive_number
 
+    if isinstance(bootstrap, bool) or not isinstance(bootstrap, int) \
+            or not 0 <= bootstrap <= MAX_BOOTSTRAP:
+        raise ConfigError("--bootstrap", bootstrap, f"a whole number of resamples from 0 to "
+                          f"{MAX_BOOTSTRAP} (200 give the 95 % percentiles to about 1 %)")
     if wheel_inertia is not None:
         wheel_inertia = nonnegative_number("--wheel-inertia", wheel_inertia, "kg m^2")
         if wheel_inertia > 1e6:
@@ -189,7 +198,7 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         log = replace(log, notes=(*notes, *log.notes))
     identification = identify(log, method=method, friction=friction, smoothing=smoothing,
                               cutoff=cutoff, window=window, bootstrap=bootstrap, seed=seed,
-                              mu=mu)
+                              mu=mu, progress=progress)
     trajectory, rms = resimulate(identification)
     result = identification_record(identification, rms)
     result.update(wmrsim_version=version(), log=str(log_path), outputs=list(OUTPUTS))

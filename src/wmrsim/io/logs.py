@@ -10,6 +10,7 @@ log; its ``run.json`` beside it says how the run was driven.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,13 @@ from wmrsim.io.formats import MAX_OUTPUT_BYTES, RUN_RECORD, existing_file, read_
 LOG_SUFFIXES = (".csv", ".parquet", ".pq")
 #: Most rows a log may hold.
 MAX_LOG_ROWS = 1_000_000
+#: The columns the identification reads (docs/identification.md), with a sensor run's
+#: measured and odometry variants: a Parquet column of one of these names must be numbers.
+LOG_COLUMN = re.compile(r"(t|Fx|Fy|Mz|u|v|r|x|y|psi|tau_w_\d+|current_\d+)"
+                        r"(_measured|_odom|_imu)?")
+#: The ROS 2 message type each topic role must carry.
+TOPIC_TYPES = {"odom": "nav_msgs/msg/Odometry", "joints": "sensor_msgs/msg/JointState",
+               "wrench": "geometry_msgs/msg/WrenchStamped"}
 
 
 def read_log_columns(path: str | Path) -> dict[str, np.ndarray]:
@@ -71,9 +79,14 @@ def _parquet_columns(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
     for name in names:
         column = table.column(name)
         kind = column.type
-        if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)
-                or pa.types.is_boolean(kind)):
-            continue  # text and other columns are not the log's numbers
+        if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
+            if LOG_COLUMN.fullmatch(name):  # a column the identification reads, not numbers
+                times = "; times in s from the start" if name == "t" else ""
+                raise ConfigError("file", Text(f"{path}: column {name!r} exists but has type "
+                                               f"{kind}"),
+                                  f"numbers (floats or integers) in column {name!r} (write it "
+                                  f"as float64{times})")
+            continue  # text, flags and other columns are not the log's numbers
         values = column.combine_chunks()
         if values.null_count:
             raise ConfigError("file", f"{path}, column {name!r}", "a value in every row "
@@ -96,9 +109,11 @@ def read_log(path: str | Path, topics: dict[str, str] | None = None
         if not (Path(path) / "metadata.yaml").is_file():
             raise ConfigError("file", str(path), "a log file, or a rosbag2 folder (with its "
                               "metadata.yaml)")
+        check_topics(path, topics)
         return bag_columns(path, topics)
     if Path(path).suffix.lower() == ".mcap":
         existing_file(path, "MCAP log")
+        check_topics(path, topics)
         return bag_columns(path, topics)
     if topics:
         raise ConfigError("topics", dict(topics), "no topics: they apply to MCAP files and "
@@ -129,3 +144,59 @@ def run_record_beside(path: str | Path) -> dict[str, Any] | None:
     if Path(path).name != "trajectory.csv" or not record.is_file():
         return None
     return read_json(record, "run record")
+
+
+def topic_types(path: str | Path) -> dict[str, str]:
+    """The message type of each topic of an MCAP file or a rosbag2 folder
+    (``nav_msgs/msg/Odometry`` ...); empty when the file does not say."""
+    path = Path(path)
+    try:
+        if path.is_dir():
+            import yaml
+
+            info = yaml.safe_load((path / "metadata.yaml").read_text()) or {}
+            bag = info.get("rosbag2_bagfile_information", {})
+            return {entry["topic_metadata"]["name"]: entry["topic_metadata"]["type"]
+                    for entry in bag.get("topics_with_message_count", [])}
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+        if summary is None:
+            return {}
+        return {channel.topic: summary.schemas[channel.schema_id].name
+                for channel in summary.channels.values()
+                if channel.schema_id in summary.schemas}
+    except Exception:  # noqa: BLE001 - a damaged file: the reader says so later
+        return {}
+
+
+def _of_type(types: dict[str, str], expected: str) -> str:
+    return ", ".join(t for t, k in types.items() if _same_type(k, expected)) or "none"
+
+
+def _same_type(found: str, expected: str) -> bool:
+    return found.replace("/msg/", "/") == expected.replace("/msg/", "/")
+
+
+def check_topics(path: str | Path, topics: dict[str, str] | None) -> None:
+    """Refuse a topic given for a role (``--odom-topic``, ``--joints-topic``,
+    ``--wrench-topic``) whose messages are of another type, or one topic for two roles,
+    naming the topic, its type and the type expected."""
+    from wmrsim.io.ros import READ_TOPICS
+
+    chosen = {**READ_TOPICS, **(topics or {})}
+    types = topic_types(path)
+    for role, topic in chosen.items():
+        found = types.get(topic)
+        if found is not None and not _same_type(found, TOPIC_TYPES[role]):
+            raise ConfigError(f"--{role}-topic", Text(f"{topic}, a topic of {found} messages"),
+                              f"a topic of {TOPIC_TYPES[role]} messages (the topics of "
+                              f"that type here: {_of_type(types, TOPIC_TYPES[role])})")
+    given = set(topics or {})
+    roles: dict[str, str] = {}
+    for role, topic in chosen.items():
+        if topic in roles and (role in given or roles[topic] in given):
+            raise ConfigError(f"--{role}-topic", topic, f"a topic of its own: {topic} is "
+                              f"the {roles[topic]} topic too")
+        roles[topic] = role

@@ -21,7 +21,11 @@ motion:
    parameters the log cannot separate are named from the null space of the
    scaled regressor. The covariance ``s^2 (Y_w^T Y_w)^-1`` gives standard errors
    and 95 % intervals (the delta method for the centre of mass and the yaw
-   inertia about it), and a moving-block bootstrap gives a second interval.
+   inertia about it), and a block bootstrap gives a second interval. Residuals that
+   fail a Ljung–Box test (unmodelled dynamics, filtered noise) get a Newey–West
+   covariance and bootstrap blocks as long as its bandwidth, and a warning; noise in
+   the logged motion (white, or ``q^2 / 12`` of a quantised column) is taken off the
+   normal equations (errors in the variables).
 
 Structurally unidentifiable parameters are reported as such, not as numbers:
 for a differential drive ``v = 0``, so ``b_v`` and ``c_v`` never act, and the
@@ -33,6 +37,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -56,8 +61,9 @@ SAVGOL_ORDER = 5
 #: A scaled regressor whose smallest singular value is below this fraction of its largest
 #: is rank-deficient: the log cannot separate the parameters of its null space.
 RANK_TOLERANCE = 1e-9
-#: Bootstrap resamples.
+#: Bootstrap resamples, and the most a run may ask for.
 BOOTSTRAP = 200
+MAX_BOOTSTRAP = 10_000
 #: Largest magnitude of a logged value (SI units): beyond it products overflow.
 MAX_LOG_VALUE = 1e9
 #: Relative jitter of the sampling interval up to which a log counts as uniformly sampled.
@@ -100,6 +106,9 @@ class Log:
     spin: np.ndarray | None = None
     source: str = ""
     notes: tuple[str, ...] = ()
+    #: The Savitzky–Golay window (samples) the velocities were taken from the poses with;
+    #: None when the velocities were logged.
+    pose_window: int | None = None
 
     @property
     def differential(self) -> bool:
@@ -152,14 +161,30 @@ def log_from_columns(columns: dict[str, np.ndarray], *, layout: WheelLayout | No
                               f"a robot's numbers in SI units, within {MAX_LOG_VALUE:g}")
     notes: list[str] = []
     eta = None
+    pose_window = None
     if all(name in columns for name in ("x", "y", "psi")):
         eta = np.column_stack([columns["x"], columns["y"], columns["psi"]])
     if all(name in columns for name in ("u", "v", "r")):
         zeta = np.column_stack([columns["u"], columns["v"], columns["r"]])
         motion = "body velocities u, v, r"
     elif eta is not None:
-        zeta, how = _pose_rates(t, eta)
+        zeta, how, pose_info = _pose_rates(t, eta)
+        pose_window = pose_info.get("pose_window_samples")
         motion = f"poses x, y, psi (zeta = J^T eta_dot, {how})"
+        snr = pose_info.get("snr", math.inf)
+        if snr < MIN_POSE_SNR:
+            noise = ", ".join(f"{1e3 * s:.2g}" for s in pose_info["pose_noise"])
+            raise ConfigError("log", Text(f"poses alone (x, y, psi) with noise of about "
+                                          f"{noise} mm, mm, mrad: their accelerations' "
+                                          f"signal-to-noise ratio is {snr:.3g}, below "
+                                          f"{MIN_POSE_SNR:g}"),
+                              "the body velocities u, v, r beside the poses (wheel odometry "
+                              "u_odom, r_odom, an IMU's r_imu, a twist in nav_msgs/Odometry) "
+                              "— poses differentiated twice give accelerations too noisy to "
+                              "fit; or a longer, faster excitation, or less noisy poses")
+        notes.append(f"velocities from the poses: {how} (cut-off "
+                     f"{pose_info.get('pose_cutoff_hz', math.nan):.3g} Hz), accelerations' "
+                     f"signal-to-noise ratio {snr:.3g}")
     else:
         raise ConfigError("log", Text(f"neither u, v, r nor x, y, psi (columns: "
                                       f"{', '.join(list(columns)[:12])})"),
@@ -212,24 +237,86 @@ def log_from_columns(columns: dict[str, np.ndarray], *, layout: WheelLayout | No
     if spin is not None and layout is not None:
         spins = np.broadcast_to(np.asarray(spin, dtype=float), (len(layout),)).copy()
     return Log(np.asarray(t, dtype=float), zeta, eta, tau, channels, layout, torques, spins,
-               f"{what}; {motion}", tuple(notes))
+               f"{what}; {motion}", tuple(notes), pose_window)
 
 
-def _pose_rates(t: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, str]:
-    """``zeta = J^T(psi) eta_dot`` of logged poses (the heading unwrapped): ``eta_dot`` by the
-    shortest Savitzky–Golay derivative filter (7 samples, order 5) on a uniform log, by
-    second-order central differences otherwise."""
+def noise_level(x: np.ndarray) -> np.ndarray:
+    """Each column's white-noise standard deviation (its units), from its fourth differences.
+
+    A smooth signal sampled well above its band has fourth differences near zero, and those
+    of white noise of variance ``s^2`` have variance ``70 s^2`` (``C(8, 4)``); the median
+    absolute deviation (times 1.4826) keeps steps and outliers from inflating it.
+    """
+    x = np.asarray(x, dtype=float).reshape(len(x), -1)
+    if len(x) < 8:
+        return np.zeros(x.shape[1])
+    d4 = np.diff(x, 4, axis=0)
+    mad = np.median(np.abs(d4 - np.median(d4, axis=0)), axis=0)
+    return 1.4826 * mad / math.sqrt(70.0)
+
+
+def quantisation_step(x: np.ndarray) -> float | None:
+    """The step ``q`` of a column whose values lie on a lattice ``x0 + k q`` (an encoder's
+    counts, a rate of differenced counts), or None; a quantised column carries noise of
+    variance ``q^2 / 12`` (uniform over one step)."""
+    x = np.asarray(x, dtype=float)
+    steps = np.abs(np.diff(x))
+    scale = float(np.max(np.abs(x))) if len(x) else 0.0
+    steps = steps[steps > 1e-9 * max(scale, 1e-300)]
+    if len(steps) < 10:
+        return None
+    q = float(np.min(steps))
+    multiples = steps / q
+    if np.max(multiples) > 1e4 or np.max(np.abs(multiples - np.round(multiples))) > 1e-4:
+        return None  # a continuous column: its steps are no whole multiples of the least
+    return q
+
+
+#: Pose-only logs: the smallest ratio of the accelerations' RMS to their noise (from the
+#: poses' noise through the derivative filter) that the fit accepts.
+MIN_POSE_SNR = 20.0
+
+
+def _pose_rates(t: np.ndarray, eta: np.ndarray, window: int | None = None
+                ) -> tuple[np.ndarray, str, dict[str, Any]]:
+    """``zeta = J^T(psi) eta_dot`` of logged poses (the heading unwrapped), and what was done.
+
+    On a uniform log ``eta_dot`` is a Savitzky–Golay derivative (order 5) whose window comes
+    from the poses' spectrum (:func:`chosen_cutoff`: three times the band above their noise
+    floor; ``window`` when given) — 7 samples for noise-free poses; on a log whose sampling
+    interval varies, second-order central differences.
+    The poses' noise (:func:`noise_level`) through that filter's second derivative, against
+    the accelerations' RMS, is the log's signal-to-noise ratio (``info["snr"]``).
+    """
+    from scipy.signal import savgol_coeffs, savgol_filter
+
     pose = np.column_stack([eta[:, 0], eta[:, 1], np.unwrap(eta[:, 2])])
     dt, uniform = _uniform(t)
-    if uniform:
-        from scipy.signal import savgol_filter
-
-        eta_dot = savgol_filter(pose, 7, SAVGOL_ORDER, deriv=1, delta=dt, axis=0, mode="interp")
-        how = "a 7-sample Savitzky-Golay derivative"
-    else:
+    sigma = noise_level(pose)
+    info: dict[str, Any] = {"pose_noise": [float(s) for s in sigma]}
+    if not uniform:
         eta_dot = np.gradient(pose, t, axis=0, edge_order=2)
-        how = "central differences (the sampling interval varies)"
-    return inertial_to_body(pose[:, 2], eta_dot), how
+        return inertial_to_body(pose[:, 2], eta_dot), \
+            "central differences (the sampling interval varies)", info
+    cutoff, why = chosen_cutoff(t, pose)
+    if window is None:
+        window = 7 if cutoff >= 0.4 / dt else _savgol_window(cutoff, 1.0 / dt, len(t))
+        window = max(7, min(window, len(t) - (1 - len(t) % 2)))
+    eta_dot = savgol_filter(pose, window, SAVGOL_ORDER, deriv=1, delta=dt, axis=0,
+                            mode="interp")
+    accel = savgol_filter(pose, window, SAVGOL_ORDER, deriv=2, delta=dt, axis=0,
+                          mode="interp")
+    gain = float(np.linalg.norm(savgol_coeffs(window, SAVGOL_ORDER, deriv=2, delta=dt)))
+    heading = np.array([1.0, 1.0, 0.0])  # x and y (m): the position's acceleration
+    size = float(np.sqrt(np.mean(np.sum((accel[:, :2] - accel[:, :2].mean(axis=0)) ** 2,
+                                        axis=1))))
+    noise = float(np.sqrt(np.sum((heading * sigma) ** 2))) * gain
+    turn = float(np.std(accel[:, 2]))
+    snr = min(size / max(noise, 1e-300), turn / max(sigma[2] * gain, 1e-300))
+    info.update(pose_cutoff_hz=cutoff, pose_cutoff_reason=why, pose_window_samples=window,
+                snr=snr)
+    how = f"a {window}-sample Savitzky-Golay derivative"
+    return inertial_to_body(pose[:, 2], eta_dot), how, info
 
 
 #: Where ``measured`` columns come from, in order of preference (docs/identification.md).
@@ -317,14 +404,16 @@ def chosen_cutoff(t: np.ndarray, zeta: np.ndarray) -> tuple[float, str]:
     power = spectrum / np.maximum(spectrum.sum(axis=0), 1e-300)
     freqs = np.fft.rfftfreq(n, dt)
     top = freqs >= 0.6 * freqs[-1]
-    floor = np.median(power[top], axis=0) if np.any(top) else np.zeros(3)
+    floor = np.median(power[top], axis=0) if np.any(top) else np.zeros(power.shape[1])
     cutoffs = []
-    for j in range(3):
+    floorless = False
+    for j in range(power.shape[1]):
         if power[:, j].sum() == 0.0:
             continue
         above = np.maximum(power[:, j] - floor[j], 0.0)
         if floor[j] * len(freqs) < 1e-8:  # no noise floor worth the name
             cutoffs.append(0.4 * fs)
+            floorless = True
             continue
         cumulative = np.cumsum(above) / max(above.sum(), 1e-300)
         cutoffs.append(3.0 * float(freqs[np.searchsorted(cumulative, 0.999)]))
@@ -333,9 +422,13 @@ def chosen_cutoff(t: np.ndarray, zeta: np.ndarray) -> tuple[float, str]:
     cutoff = float(np.clip(min(cutoffs) if all(c >= 0.4 * fs for c in cutoffs)
                            else max(c for c in cutoffs if c < 0.4 * fs), 4.0 * fs / n,
                            0.4 * fs))
-    why = ("no noise floor in the velocities' spectrum: the shortest filter"
-           if cutoff >= 0.4 * fs else "three times the band holding 99.9 % of the velocities' "
-           "power above their noise floor")
+    if cutoff < 0.4 * fs:
+        why = "three times the band holding 99.9 % of the power above the noise floor"
+    elif floorless:
+        why = "no noise floor in the spectrum (a noise-free log): the shortest filter"
+    else:  # a floor, but power above it up to 0.4 fs: the noise is not white, or the log coarse
+        why = ("the power above the noise floor reaches 0.4 of the sampling rate (noise that "
+               "is not white, or motion too fast for the rate): the shortest filter")
     return cutoff, why
 
 
@@ -491,6 +584,17 @@ class Fit:
     residual_rms: dict[int, float]
     rows: int
     bootstrap: np.ndarray | None = None
+    #: Per channel: the residuals' lag-one autocorrelation, Ljung–Box statistic and p-value.
+    whiteness: dict[int, dict[str, float]] = field(default_factory=dict)
+    #: The Newey–West bandwidth (samples) of the covariance; 0: the residuals are white.
+    bandwidth: int = 0
+    #: The bootstrap's block length (samples).
+    block: int = 1
+    #: Whether the normal equations were corrected for the motion's noise.
+    corrected: bool = False
+    #: The motion's noise's largest share of the scaled normal equations' smallest
+    #: direction (0: noise-free; near 1: the regressor is mostly noise).
+    attenuation: float = 0.0
 
 
 def _scaled_svd(Yw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -522,10 +626,18 @@ def scaled_condition(eqs: Equations) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
 
 
-def fit(eqs: Equations, bootstrap: int = BOOTSTRAP, seed: int = 0) -> Fit:
+def fit(eqs: Equations, bootstrap: int = BOOTSTRAP, seed: int = 0,
+        progress: Callable[[int, int], None] | None = None,
+        noise: dict[int, tuple[np.ndarray, np.ndarray]] | None = None) -> Fit:
     """Weighted least squares on :class:`Equations`, each channel weighted by its
     first-pass residual's standard deviation; refused, naming the parameters, when the
-    scaled regressor is rank-deficient."""
+    scaled regressor is rank-deficient.
+
+    ``noise`` (per channel ``E[dY^T dY], E[dY^T dy]``, :func:`_noise_moments`) corrects the
+    normal equations for noise in the regressor (errors in the variables, which otherwise
+    attenuate the estimates): ``(Y_w^T Y_w - W^2 M) pi = Y_w^T y_w - W^2 c``. Residuals
+    that are not white (:func:`whiteness_test`) give a Newey–West covariance and bootstrap
+    blocks as long as its bandwidth."""
     Y, y, channel = eqs.Y, eqs.y, eqs.channel
     names = eqs.names
     if len(y) < 2 * Y.shape[1]:
@@ -563,15 +675,102 @@ def fit(eqs: Equations, bootstrap: int = BOOTSTRAP, seed: int = 0) -> Fit:
     Yw = Y * weights[:, None]
     residual = y - Y @ values
     _, s, vt, col = _scaled_svd(Yw)
+    inverse = (vt.T / s**2) @ vt
+    corrected: tuple[np.ndarray, np.ndarray] | None = None
+    attenuation = 0.0
+    if noise:
+        gram = Yw.T @ Yw - sum(moment[0] / sigma[k] ** 2 for k, moment in noise.items())
+        rhs = Yw.T @ (weights * y) - sum(moment[1] / sigma[k] ** 2 for k, moment in
+                                         noise.items())
+        scaled = gram / np.outer(col, col)
+        low = float(np.min(np.linalg.eigvalsh(scaled)))
+        attenuation = float(np.clip(1.0 - low / float(s[-1]) ** 2, 0.0, 1.0))
+        if low > 0.1 * float(s[-1]) ** 2:  # the noise a small share of every direction
+            inverse = np.linalg.inv(scaled)
+            values = inverse @ (rhs / col) / col
+            residual = y - Y @ values
+            corrected = (Yw.T @ Yw - gram, Yw.T @ (weights * y) - rhs)
     dof = max(len(y) - p, 1)
     s2 = float(np.sum((weights * residual) ** 2) / dof)
-    inverse = (vt.T / s**2) @ vt
     covariance = s2 * inverse / np.outer(col, col)
-    rms = {k: float(np.sqrt(np.mean(residual[channel == k] ** 2))) for k in channels}
+    whiteness = {k: whiteness_test(residual[channel == k]) for k in channels}
+    size = {k: float(np.sqrt(np.mean(y[channel == k] ** 2))) or 1.0 for k in channels}
+    correlated = [k for k in channels if _correlated(whiteness[k], rms_of(residual, channel, k)
+                                                     / size[k])]
+    bandwidth = 0
+    if correlated:  # Newey–West: the scores' autocovariances, Bartlett-weighted
+        count = int(eqs.sample.max()) + 1
+        bandwidth = min(max(int(whiteness[k]["bandwidth"]) for k in correlated),
+                        max(count // 4, 1))
+        scores = np.zeros((count, p))
+        np.add.at(scores, eqs.sample, Yw * (weights * residual)[:, None])
+        scores /= col
+        # the corrected normal equations leave the scores a mean (the noise's share): the
+        # corrected score of each sample is its score less that mean
+        scores -= scores.mean(axis=0)
+        meat = _newey_west(scores, bandwidth)
+        hac = inverse @ meat @ inverse / np.outer(col, col) * (len(y) / dof)
+        covariance = hac
+    rms = {k: rms_of(residual, channel, k) for k in channels}
     samples = None
+    block = max(int(eqs.block), bandwidth, 1)
     if bootstrap:
-        samples = _bootstrap(Y, y, weights, eqs.sample, eqs.block, bootstrap, seed)
-    return Fit(names, values, covariance, sigma, float(s[0] / s[-1]), rms, len(y), samples)
+        samples = _bootstrap(Y, y, weights, eqs.sample, block, bootstrap, seed, progress,
+                             corrected)
+    return Fit(names, values, covariance, sigma, float(s[0] / s[-1]), rms, len(y), samples,
+               whiteness, bandwidth, block, corrected is not None, attenuation)
+
+
+def rms_of(residual: np.ndarray, channel: np.ndarray, k: int) -> float:
+    return float(np.sqrt(np.mean(residual[channel == k] ** 2)))
+
+
+#: Lags of the Ljung–Box test of the residuals' whiteness.
+WHITENESS_LAGS = 10
+#: Residuals are taken as correlated (unmodelled dynamics, filtered noise) when the
+#: Ljung–Box test rejects whiteness at this level and the lag-one autocorrelation passes
+#: :data:`CORRELATED` ...
+WHITENESS_LEVEL = 1e-3
+#: ... in size.
+CORRELATED = 0.1
+
+
+def whiteness_test(residual: np.ndarray, lags: int = WHITENESS_LAGS) -> dict[str, float]:
+    """The residuals' lag-one autocorrelation ``rho_1``, the Ljung–Box statistic
+    ``Q = n (n + 2) sum_k rho_k^2 / (n - k)`` over ``lags`` lags with its chi-squared
+    p-value, and Andrews' (1991) AR(1) bandwidth for a Bartlett kernel,
+    ``1.1447 (4 rho^2 / ((1 - rho)^2 (1 + rho)^2) n)^(1/3)`` samples."""
+    from scipy.stats import chi2
+
+    x = np.asarray(residual, dtype=float) - float(np.mean(residual))
+    n = len(x)
+    spread = float(np.sum(x * x))
+    lags = int(min(lags, max(n - 2, 1)))
+    if spread <= 0 or n < 4:
+        return {"rho_1": 0.0, "ljung_box": 0.0, "p_value": 1.0, "bandwidth": 0.0}
+    rho = np.array([float(np.sum(x[k:] * x[:-k])) / spread for k in range(1, lags + 1)])
+    q = float(n * (n + 2) * np.sum(rho**2 / (n - np.arange(1, lags + 1))))
+    r1 = float(np.clip(rho[0], -0.999, 0.999))
+    alpha = 4 * r1**2 / ((1 - r1) ** 2 * (1 + r1) ** 2)
+    return {"rho_1": float(rho[0]), "ljung_box": q, "p_value": float(chi2.sf(q, lags)),
+            "bandwidth": float(math.ceil(1.1447 * (alpha * n) ** (1 / 3)))}
+
+
+def _correlated(test: dict[str, float], share: float) -> bool:
+    """Residuals that are not white, and more than round-off (a noise-free log's residuals
+    of 1e-10 are correlated but tell nothing)."""
+    return test["p_value"] < WHITENESS_LEVEL and abs(test["rho_1"]) > CORRELATED \
+        and share > 1e-6
+
+
+def _newey_west(scores: np.ndarray, bandwidth: int) -> np.ndarray:
+    """``sum_l w_l (G_l + G_l^T)`` of the scores' (n, p) autocovariances ``G_l``, Bartlett
+    weights ``w_l = 1 - l / (L + 1)`` (``w_0 = 1/2``): positive semi-definite."""
+    meat = scores.T @ scores
+    for lag in range(1, bandwidth + 1):
+        gamma = scores[lag:].T @ scores[:-lag]
+        meat += (1.0 - lag / (bandwidth + 1.0)) * (gamma + gamma.T)
+    return meat
 
 
 def _solve(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, names: tuple[str, ...]
@@ -590,11 +789,19 @@ def _solve(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, names: tuple[str, 
 
 
 def _bootstrap(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, sample: np.ndarray,
-               block: int, count: int, seed: int) -> np.ndarray:
-    """Block bootstrap: the samples cut into consecutive blocks of ``block`` (their rows
-    share a filter window, so their residuals are correlated), blocks resampled with
-    replacement, the normal equations solved again. The normal equations are summed per
-    block first, so memory grows with the number of blocks, not of rows."""
+               block: int, count: int, seed: int,
+               progress: Callable[[int, int], None] | None = None,
+               correction: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Block bootstrap: the samples cut into consecutive blocks of ``block`` (rows that share
+    a filter window, or residuals correlated over ``block`` samples), blocks resampled with
+    replacement, the normal equations solved again (count, p).
+
+    The normal equations are summed per block first, so memory grows with the number of
+    blocks, not of rows; a batch of resamples is one product of their block counts with
+    the blocks' sums. ``progress(done, count)`` is called after each batch.
+    ``correction`` (the noise's share of ``Y_w^T Y_w`` and ``Y_w^T y_w``) is taken off each
+    resample's normal equations, as off the fit's.
+    """
     Yw, yw = Y * weights[:, None], y * weights
     p = Y.shape[1]
     n = int(sample.max()) + 1
@@ -609,15 +816,33 @@ def _bootstrap(Y: np.ndarray, y: np.ndarray, weights: np.ndarray, sample: np.nda
         np.add.at(moment, which[part], Yw[part] * yw[part, None])
     rng = np.random.default_rng(seed)
     scale = np.sqrt(np.maximum(np.einsum("ii->i", gram.sum(axis=0)), 1e-300))
+    gram = (gram / np.outer(scale, scale)).reshape(blocks, p * p)
+    moment = moment / scale
+    if correction is None:
+        correction = (np.zeros((p, p)), np.zeros(p))
+    minus_gram = (correction[0] / np.outer(scale, scale)).reshape(p * p)
+    minus_moment = correction[1] / scale
     out = np.empty((count, p))
-    for b in range(count):
-        pick = rng.integers(0, blocks, blocks)
-        g = gram[pick].sum(axis=0) / np.outer(scale, scale)
-        m = moment[pick].sum(axis=0) / scale
+    batch = int(max(1, min(256, 2_000_000 // max(blocks, 1))))
+    done = 0
+    while done < count:
+        size = min(batch, count - done)
+        counts = np.zeros((size, blocks))
+        picks = rng.integers(0, blocks, (size, blocks))
+        np.add.at(counts, (np.repeat(np.arange(size), blocks), picks.ravel()), 1.0)
+        g = (counts @ gram - minus_gram).reshape(size, p, p)
+        m = counts @ moment - minus_moment
         try:
-            out[b] = np.linalg.solve(g, m) / scale
-        except np.linalg.LinAlgError:
-            out[b] = np.nan
+            out[done:done + size] = np.linalg.solve(g, m[:, :, None])[:, :, 0] / scale
+        except np.linalg.LinAlgError:  # one singular resample: solve them one by one
+            for b in range(size):
+                try:
+                    out[done + b] = np.linalg.solve(g[b], m[b]) / scale
+                except np.linalg.LinAlgError:
+                    out[done + b] = np.nan
+        done += size
+        if progress is not None:
+            progress(done, count)
     return out
 
 
@@ -731,10 +956,71 @@ def _estimates(fit: Fit) -> dict[str, Any]:
     return out
 
 
+#: Draws of the motion's noise whose regressors give the errors-in-variables correction.
+NOISE_DRAWS = 6
+
+
+def motion_noise(log: Log) -> dict[str, Any]:
+    """The logged motion's noise: per column (u, v, r for logged velocities, x, y, psi for
+    poses) the white-noise standard deviation of its fourth differences
+    (:func:`noise_level`), the step of a quantised column (:func:`quantisation_step`) and the
+    noise model's standard deviation ``sqrt(s^2 + q^2 / 12)`` (SI units)."""
+    poses = log.pose_window is not None
+    values = np.column_stack([log.eta[:, 0], log.eta[:, 1], np.unwrap(log.eta[:, 2])]) \
+        if poses else log.zeta
+    names = ("x", "y", "psi") if poses else ("u", "v", "r")
+    white = noise_level(values)
+    out: dict[str, Any] = {"columns": "poses" if poses else "velocities"}
+    for j, name in enumerate(names):
+        step = quantisation_step(values[:, j])
+        sigma = math.sqrt(float(white[j]) ** 2 + (step or 0.0) ** 2 / 12.0)
+        out[name] = {"white": float(white[j]), "quantisation_step": step, "sigma": sigma}
+    return out
+
+
+def _noise_moments(log: Log, eqs: Equations, noise: dict[str, Any], method: str,
+                   friction: str, smoothing: float, seed: int
+                   ) -> dict[int, tuple[np.ndarray, np.ndarray]] | None:
+    """The noise's share of the normal equations, per channel: ``E[dY^T dY]`` and
+    ``E[dY^T dy]`` over :data:`NOISE_DRAWS` draws of the motion's noise model (white
+    Gaussian, or uniform over a quantisation step: variance ``q^2 / 12``) added to the log
+    and taken through the same filters; None for a noise-free motion."""
+    poses = log.pose_window is not None
+    names = ("x", "y", "psi") if poses else ("u", "v", "r")
+    sigma = np.array([noise[name]["sigma"] for name in names])
+    base = log.eta if poses else log.zeta
+    size = np.sqrt(np.mean((base - base.mean(axis=0)) ** 2, axis=0)) + 1e-300
+    if np.all(sigma <= 1e-9 * size):
+        return None
+    rng = np.random.default_rng(seed + 7919)
+    steps = [noise[name]["quantisation_step"] for name in names]
+    fixed = {"cutoff": eqs.info.get("cutoff_hz")} if method != "integral" else {
+        "window": eqs.info["window_intervals"]}
+    p = eqs.Y.shape[1]
+    moments = {k: (np.zeros((p, p)), np.zeros(p)) for k in set(eqs.channel.tolist())}
+    for _ in range(NOISE_DRAWS):
+        draw = np.column_stack([rng.uniform(-0.5, 0.5, len(log.t)) * q if q else
+                                rng.normal(0.0, s, len(log.t))
+                                for q, s in zip(steps, sigma, strict=True)])
+        if poses:
+            zeta = _pose_rates(log.t, log.eta + draw, log.pose_window)[0]
+        else:
+            zeta = log.zeta + draw
+        other = equations(replace(log, zeta=zeta), method=method, friction=friction,
+                          smoothing=smoothing, **fixed)
+        dY, dy = other.Y - eqs.Y, other.y - eqs.y
+        for k, (gram, moment) in moments.items():
+            rows = eqs.channel == k
+            gram += dY[rows].T @ dY[rows] / NOISE_DRAWS
+            moment += dY[rows].T @ dy[rows] / NOISE_DRAWS
+    return moments
+
+
 def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
              smoothing: float = COULOMB_SMOOTHING, cutoff: float | None = None,
              window: int | None = None, bootstrap: int = BOOTSTRAP, seed: int = 0,
-             mu: float | None = None) -> Identification:
+             mu: float | None = None,
+             progress: Callable[[int, int], None] | None = None) -> Identification:
     """Identify the parameters of the robot that produced ``log``.
 
     Parameters
@@ -751,7 +1037,9 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
     window : int, optional
         The integral form's window, in sampling intervals (even).
     bootstrap : int
-        Bootstrap resamples for the second interval (0: none).
+        Bootstrap resamples for the second interval (0 to :data:`MAX_BOOTSTRAP`; 0: none).
+    progress : callable, optional
+        ``progress(done, total)`` after each batch of bootstrap resamples.
     mu : float, optional
         The ground's friction coefficient, for a differential drive's no-slip check.
 
@@ -765,11 +1053,14 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
 
     smoothing = positive_number("smoothing", smoothing, "m/s (rad/s for r)")
     if isinstance(bootstrap, bool) or not isinstance(bootstrap, int) or not 0 <= bootstrap \
-            <= 100_000:
-        raise ConfigError("bootstrap", bootstrap, "a number of resamples from 0 to 100000")
+            <= MAX_BOOTSTRAP:
+        raise ConfigError("bootstrap", bootstrap, f"a whole number of resamples from 0 to "
+                          f"{MAX_BOOTSTRAP} (200 give 95 % intervals to about 1 %)")
     eqs = equations(log, method=method, friction=friction, smoothing=smoothing, cutoff=cutoff,
                     window=window)
-    result = fit(eqs, bootstrap, seed)
+    noise = motion_noise(log)
+    moments = _noise_moments(log, eqs, noise, method, friction, smoothing, seed)
+    result = fit(eqs, bootstrap, seed, progress, moments)
     unidentifiable = dict(eqs.unidentifiable)
     estimates = _estimates(result)
     derived = _derived(result.values, result.names)
@@ -791,17 +1082,36 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
                                                                         (0.0, 0.0, 0.0))),
                   smoothing=smoothing)
     checks = _checks(derived, estimates, log, robot, mu)
-    residual = eqs.y - eqs.Y @ result.values
     checks["unexplained"], checks["residual_autocorrelation"] = {}, {}
+    checks["residual_whiteness"] = {}
     for k in result.residual_rms:
-        rows = residual[eqs.channel == k]
         name = ("F_x", "F_y", "M_z")[k]
-        checks["unexplained"][name] = float(result.residual_rms[k] / max(
+        share = float(result.residual_rms[k] / max(
             float(np.sqrt(np.mean(eqs.y[eqs.channel == k] ** 2))), 1e-300))
-        spread = float(np.std(rows))
-        checks["residual_autocorrelation"][name] = float(
-            np.mean((rows[1:] - rows.mean()) * (rows[:-1] - rows.mean())) / spread**2) \
-            if spread > 0 and len(rows) > 2 else 0.0
+        test = result.whiteness[k]
+        checks["unexplained"][name] = share
+        checks["residual_autocorrelation"][name] = test["rho_1"]
+        checks["residual_whiteness"][name] = {
+            "rho_1": test["rho_1"], "ljung_box": test["ljung_box"], "lags": WHITENESS_LAGS,
+            "p_value": test["p_value"], "white": not _correlated(test, share)}
+    checks["covariance"] = ("Newey-West (residuals correlated), bandwidth "
+                            f"{result.bandwidth} samples" if result.bandwidth
+                            else "s^2 (Y_w^T Y_w)^-1 (residuals white)")
+    checks["bootstrap_block"] = result.block
+    checks["motion_noise"] = noise
+    if result.corrected:
+        notes.append("the logged motion is noisy: the estimates are corrected for errors in "
+                     "the variables (noise model: white noise from fourth differences, "
+                     "q^2 / 12 for a quantised column) and the intervals are Newey-West; they "
+                     "are conservative (over 100 test logs each 95 % interval covered the "
+                     "truth 92-100 % of the time, docs/identification.md)")
+        if log.pose_window is not None:
+            notes.append("the mass's interval from poses alone is too narrow: over 100 test "
+                         "logs with 1 mm of pose noise its 95 % interval covered the truth "
+                         "63 % of the time (the correction leaves a bias of about 0.4 %); "
+                         "log the velocities for an honest one")
+    checks["errors_in_variables"] = {"corrected": result.corrected,
+                                     "attenuation": result.attenuation}
     return Identification(result, log, eqs.info, unidentifiable, friction, smoothing, robot,
                           estimates, checks, tuple(notes))
 
@@ -846,6 +1156,9 @@ def _checks(derived: dict[str, Any], estimates: dict[str, Any], log: Log, robot:
 
 #: A channel whose residual RMS passes this fraction of its input's RMS is worth a warning.
 MISFIT = 0.15
+#: Noise in the logged motion past this share of the regressor's weakest direction is
+#: worth a warning: the errors-in-variables correction is then a first-order one.
+ATTENUATION = 0.2
 
 
 def consistency_problems(identification: Identification) -> list[str]:
@@ -861,6 +1174,28 @@ def consistency_problems(identification: Identification) -> list[str]:
                        "effects the model lacks (tyre forces, motor dynamics between samples, "
                        "other friction, a coarse sampling) — then the intervals understate "
                        "the error")
+    coloured = {channel: test for channel, test in checks.get("residual_whiteness", {}).items()
+                if not test["white"]}
+    if coloured:
+        which = ", ".join(f"{channel} (lag-one autocorrelation {test['rho_1']:.2g}, "
+                          f"Ljung-Box p = {test['p_value']:.2g})"
+                          for channel, test in coloured.items())
+        hint = ("try --friction viscous+coulomb (Coulomb friction is the usual one), and "
+                if identification.friction == "viscous" else "")
+        out.append(f"the residuals of {which} are not white: unmodelled dynamics (dry "
+                   f"friction, tyre forces, motor dynamics, delays) or filtered noise — "
+                   f"{hint}treat the estimates with care: a missing effect biases them, "
+                   f"which wider intervals do not cure (the covariance is Newey-West and the "
+                   f"bootstrap's blocks {checks.get('bootstrap_block', 1)} samples long, to "
+                   f"widen the intervals for the correlation)")
+    eiv = checks.get("errors_in_variables", {})
+    if eiv.get("attenuation", 0.0) > ATTENUATION:
+        done = ("corrected for it" if eiv.get("corrected") else
+                "too noisy to correct for it")
+        out.append(f"the logged motion is noisy (its noise is {100 * eiv['attenuation']:.2g} % "
+                   f"of the regressor's weakest direction; the estimates are {done}): the "
+                   "95 % intervals may not hold — log velocities with less noise, a finer "
+                   "encoder, or a stronger excitation")
     if not checks["mass_positive"]:
         out.append("the identified mass is not positive")
     if not checks["inertia_positive"]:
