@@ -321,3 +321,26 @@ def test_custom_mass_matrices_that_misbehave_are_refused_by_name():
         wmrsim.CustomModel(np.eye(3), zero, {"a": 10 ** 400})
     assert wmrsim.CustomModel(np.eye(3), zero, {"a": np.int64(3)}).parameters == {"a": 3.0}
 
+
+
+@pytest.mark.parametrize("method", ["lagrange", "newton-euler"])
+def test_the_document_reads_in_words_and_reports_its_stages(method):
+    from wmrsim.teach.symbolic import _HEADINGS, derive, document
+
+    stages = []
+    derivation = derive(method, "inertial", point_masses=1, viscous=True, wheels="differential",
+                        progress=stages.append)
+    text = document(derivation)
+    headings = [line.split(".**")[0][2:] for line in text.splitlines() if line.startswith("**")]
+    assert len(headings) == len(derivation.steps) + 4
+    for key in derivation.steps:  # every step is named in words, not by its key
+        assert key in _HEADINGS or key[:2] in ("r_", "v_", "a_")
+    internal = ("lagrange_equations", "SPEC", "_dot", "_ddot", "zeta", "eta_dot", "D_eta J")
+    assert not [word for word in internal for heading in headings if word in heading], headings
+    assert "SPEC" not in text
+    expected = {"lagrange": ["the kinetic energy", "Lagrange's equations",
+                             "the mass matrix and the bias", "the body frame (q_dot = S zeta)",
+                             "the inertial frame (D_eta, n_eta)"],
+                "newton-euler": ["the force and moment balances",
+                                 "the inertial frame (D_eta, n_eta)"]}[method]
+    assert stages == expected

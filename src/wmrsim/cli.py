@@ -452,7 +452,8 @@ def derive(
     format: Annotated[str, typer.Option("--format", help="markdown or latex.")] = "markdown",
     out: Annotated[str, typer.Option("--out", "-o", help="The document.")] = "derivation.md",
     point_masses: Annotated[int, typer.Option(
-        "--point-masses", help="Point masses m_k at body positions (x_k, y_k) to add (0-8).",
+        "--point-masses", help="Point masses m_k at body positions (x_k, y_k) to add (0-4; "
+                               "Lagrange's with 4 takes about a minute).",
     )] = 0,
     viscous: Annotated[bool, typer.Option(help="Add the viscous friction B zeta.")] = False,
     wheels: Annotated[str | None, typer.Option(
@@ -466,9 +467,15 @@ def derive(
     try:
         if not out.strip():
             raise ConfigError("--out", out, "a file name (it is empty)")
+        from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
         try:
-            write_derivation(out, method, frame, format, point_masses=point_masses,
-                             viscous=viscous, wheels=wheels)
+            with Progress(SpinnerColumn(), TextColumn("deriving {task.description}"),
+                          TimeElapsedColumn(), console=errors, transient=True) as bar:
+                task = bar.add_task("", total=None)
+                write_derivation(out, method, frame, format, point_masses=point_masses,
+                                 viscous=viscous, wheels=wheels, progress=lambda stage:
+                                 bar.update(task, description=stage))
         except ConfigError as error:
             flag = {"path": "--out", "layout": "--wheels", "wheels": "--wheels",
                     "point_masses": "--point-masses", "format": "--format",

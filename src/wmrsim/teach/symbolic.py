@@ -27,6 +27,7 @@ hold them equal symbolically and numerically.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -154,7 +155,8 @@ def _parts(s: dict[str, Any]) -> list[Part]:
     return parts
 
 
-def _lagrange(s: dict[str, Any], rows: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+def _lagrange(s: dict[str, Any], rows: Any, stage: Callable[[str], None]
+              ) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
     """``D``, ``n``, ``D_eta``, ``n_eta`` and the steps of Lagrange's equations.
 
     The generalised coordinates are ``eta`` and, with wheels, each wheel's angle
@@ -165,6 +167,7 @@ def _lagrange(s: dict[str, Any], rows: Any) -> tuple[Any, Any, Any, Any, dict[st
     """
     import sympy as sp
 
+    stage("the kinetic energy")
     t = sp.Symbol("t", real=True)
     names = ["x", "y", "psi", *(f"phi_{i + 1}" for i in range(rows.rows))]
     q = [sp.Function(name, real=True)(t) for name in names]
@@ -179,6 +182,7 @@ def _lagrange(s: dict[str, Any], rows: Any) -> tuple[Any, Any, Any, Any, dict[st
     for i, phi in enumerate(q[3:]):
         kinetic += sp.Rational(1, 2) * s[f"J_{i + 1}"] * phi.diff(t) ** 2
     q_dot = [qi.diff(t) for qi in q]
+    stage("Lagrange's equations")
     equations = [sp.diff(kinetic.diff(qd), t) - kinetic.diff(qi) for qi, qd in zip(q, q_dot,
                                                                                strict=True)]
     if "b_u" in s:  # Rayleigh's dissipation function in the body velocity
@@ -196,6 +200,7 @@ def _lagrange(s: dict[str, Any], rows: Any) -> tuple[Any, Any, Any, Any, dict[st
     plain.update({qi: s.setdefault(name, sp.Symbol(name, real=True))
                   for qi, name in zip(q, names, strict=True)})
     lhs = sp.Matrix([sp.expand(e.subs(plain)) for e in equations])
+    stage("the mass matrix and the bias")
     m_q = _tidy(lhs.jacobian(accelerations))
     c_q = _tidy(lhs - m_q @ sp.Matrix(accelerations))
     steps: dict[str, Any] = {}
@@ -208,6 +213,7 @@ def _lagrange(s: dict[str, Any], rows: Any) -> tuple[Any, Any, Any, Any, dict[st
     select = sp.Matrix.vstack(j, rows)  # q_dot = S zeta
     select_dot = sp.Matrix.vstack(j.diff(s["psi"]) * s["r"], sp.zeros(rows.rows, 3))
     allowed = dict(zip(rates, select @ zeta, strict=True))
+    stage("the body frame (q_dot = S zeta)")
     d = _tidy(select.T @ m_q @ select)
     n = _tidy(select.T @ (m_q @ select_dot @ zeta + c_q.subs(allowed)))
     if rows.rows:
@@ -219,11 +225,13 @@ def _lagrange(s: dict[str, Any], rows: Any) -> tuple[Any, Any, Any, Any, dict[st
     return d, n, m_q, c_q, steps
 
 
-def _newton_euler(s: dict[str, Any], rows: Any) -> tuple[Any, Any, dict[str, Any]]:
+def _newton_euler(s: dict[str, Any], rows: Any, stage: Callable[[str], None]
+                  ) -> tuple[Any, Any, dict[str, Any]]:
     """``D``, ``n`` and the steps of the force and moment balances in body axes; with wheels,
     their axle equations ``J_i phi_ddot_i = tau_w,i - r_i f_i`` eliminated."""
     import sympy as sp
 
+    stage("the force and moment balances")
     u, v, r, u_dot, v_dot, r_dot = (s[k] for k in ("u", "v", "r", "u_dot", "v_dot", "r_dot"))
     force, moment_b, steps = sp.zeros(2, 1), 0, {}
     for k, (mass, inertia, px, py) in enumerate(_parts(s)):
@@ -312,7 +320,8 @@ def symbols_for(point_masses: int = 0, viscous: bool = False, wheels: int = 0
 
 
 def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int = 0,
-           viscous: bool = False, wheels: Any = None) -> Derivation:
+           viscous: bool = False, wheels: Any = None,
+           progress: Callable[[str], None] | None = None) -> Derivation:
     """Derive ``D`` and ``n(zeta)`` (and for ``frame="inertial"`` also ``D_eta``,
     ``n_eta``) by Lagrange's equations or by the Newton–Euler balances.
 
@@ -335,6 +344,9 @@ def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int =
         by projecting onto ``q_dot = S zeta``; Newton–Euler eliminates the wheels' axle
         equations. Both add ``H^T diag(J) H`` to ``D`` and leave ``n`` the body's (SPEC,
         "Drive train"): substituting the constraint into the Lagrangian would not.
+    progress : callable, optional
+        Called with the name of each stage as it starts (the largest derivations take a
+        minute): a progress display's hook.
 
     Examples
     --------
@@ -362,12 +374,14 @@ def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int =
     j = rotation(s["psi"])
     zeta = sp.Matrix([s["u"], s["v"], s["r"]])
     j_dot = j.diff(s["psi"]) * s["r"]
+    stage = progress or (lambda name: None)
     if method == "lagrange":
-        d, n, d_eta, n_eta, steps = _lagrange(s, rows)
+        d, n, d_eta, n_eta, steps = _lagrange(s, rows, stage)
     else:
-        d, n, steps = _newton_euler(s, rows)
+        d, n, steps = _newton_euler(s, rows, stage)
         d_eta = n_eta = None
     if frame == "inertial" and d_eta is None:
+        stage("the inertial frame (D_eta, n_eta)")
         eta_dot = sp.Matrix([s["x_dot"], s["y_dot"], s["psi_dot"]])
         body = j.T @ eta_dot
         velocity = {s["u"]: body[0], s["v"]: body[1], s["r"]: body[2]}
@@ -492,6 +506,41 @@ _WORDS = {
 }
 
 
+#: Each step's heading in a document, in the lecture's notation (not the step's key).
+_HEADINGS = {
+    "r_C": "Position of the centre of mass", "v_C": "Velocity of the centre of mass",
+    "a_C": "Acceleration of the centre of mass", "T": "Kinetic energy",
+    "lagrange_equations": "Lagrange's equations",
+    "D = J^T D_eta J": "Mass matrix in the body frame, D = Jᵀ D_η J",
+    "n = J^T (D_eta J_dot zeta + n_eta)": "Bias in the body frame, n = Jᵀ (D_η J̇ ζ + n_η)",
+    "F = m a_C": "Newton's law, F = m a_C", "M_C = I_cz r_dot": "Euler's law, M_C = I_cz ṙ",
+    "M_z = M_C + r_BC x F": "Moment about B, M_z = M_C + r_BC × F",
+    "D_eta = J D J^T": "Mass matrix in the inertial frame, D_η = J D Jᵀ",
+    "n_eta = J (n - D J^T J_dot zeta)": "Bias in the inertial frame, n_η = J (n − D Jᵀ J̇ ζ)",
+    "F = sum m_k a_k": "Force at B, F = Σ m_k a_k", "+ B zeta": "Viscous friction, B ζ",
+    "constraints: phi_dot = H J^T eta_dot": "Rolling constraints, φ̇ = H Jᵀ η̇",
+    "q_dot = S zeta": "Allowed velocities, q̇ = S ζ",
+    "D = S^T M S": "Mass matrix with the wheels, D = Sᵀ M S",
+    "n = S^T (M S_dot zeta + c)": "Bias with the wheels, n = Sᵀ (M Ṡ ζ + c)",
+    "axle equations: r f = tau_w - diag(J) H zeta_dot":
+        "Axle equations, r f = τ_w − diag(J) H ζ̇",
+    "D": "The simulator's mass matrix D", "n": "The simulator's bias n(ζ)",
+    "D_eta": "The simulator's inertial mass matrix D_η", "n_eta": "The simulator's inertial "
+                                                                "bias n_η",
+}
+
+
+def _heading(name: str) -> str:
+    """The heading of step ``name`` (a point mass's: "Velocity of point mass 2")."""
+    if name in _HEADINGS:
+        return _HEADINGS[name]
+    key, _, part = name.partition("_")
+    if part.startswith("P") and key in ("r", "v", "a"):
+        what = {"r": "Position", "v": "Velocity", "a": "Acceleration"}[key]
+        return f"{what} of point mass {part[1:]}"
+    return name
+
+
 #: The left-hand side of each step's equation, in LaTeX.
 _LABELS = {"T": "T", "lagrange_equations": r"\tau_\eta", "F = m a_C": "F",
            "M_C = I_cz r_dot": "M_C", "M_z = M_C + r_BC x F": "M_z", "D": "D",
@@ -557,9 +606,9 @@ def document(derivation: Derivation, format: str = "markdown") -> str:
         lines = [f"# {title}", "",
                  "Symbols: mass m (kg), yaw inertia I_cz about the centre of mass C (kg m²), "
                  "C at (x_bc, y_bc) in body axes (m), pose η = (x, y, ψ), body velocity "
-                 "ζ = (u, v, r), wrench τ = (F_x, F_y, M_z) at B (SPEC, docs/model.md).", ""]
+                 "ζ = (u, v, r), wrench τ = (F_x, F_y, M_z) at B (docs/model.md).", ""]
         for name, words, value in blocks:
-            lines += [f"**{name}.** {words}", "", "$$", f"{names.get(name, name)} = "
+            lines += [f"**{_heading(name)}.** {words}", "", "$$", f"{names.get(name, name)} = "
                       f"{_latex(value, derivation)}", "$$", ""]
         return "\n".join([*lines, f"<!-- {MARK} -->", ""])
     lines = [r"\documentclass{article}", r"\usepackage{amsmath}", r"\begin{document}",
@@ -592,7 +641,7 @@ def _check_target(path: str, format: str) -> None:
 def write_derivation(path: str, method: str = "lagrange", frame: str = "body",
                      format: str = "markdown", **extensions: Any) -> str:
     """Derive (with :func:`derive`'s ``extensions``: ``point_masses``, ``viscous``,
-    ``wheels``) and write the document of :func:`document` to ``path`` (atomically).
+    ``wheels``, ``progress``) and write the document of :func:`document` to ``path`` (atomically).
 
     ``path`` ends in ``.md`` (markdown) or ``.tex`` (latex) and is a new file or a
     derivation written before: anything else is refused, never replaced.
@@ -602,7 +651,10 @@ def write_derivation(path: str, method: str = "lagrange", frame: str = "body",
     if format not in FORMATS:
         raise ConfigError("format", format, f"one of {', '.join(FORMATS)}")
     _check_target(path, format)
-    text = document(derive(method, frame, **extensions), format)
+    stage = extensions.get("progress") or (lambda name: None)
+    derivation = derive(method, frame, **extensions)
+    stage(f"the {format} document")
+    text = document(derivation, format)
     with atomic_write(path) as stream:
         stream.write(text)
     return path
