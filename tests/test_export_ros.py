@@ -242,3 +242,32 @@ def test_export_stays_outside_output_folders_and_refuses_broken_runs(wheel_run, 
     (broken / "trajectory.csv").write_text("\n".join(text) + "\n")
     refused = invoke("export", broken, "--out", tmp_path / "b.mcap")
     assert refused.exit_code == 2 and "data row 5" in refused.stderr
+
+
+def test_every_column_a_run_can_carry_has_a_unit(tmp_path):
+    """Motors with a speed loop and every sensor: the Parquet export's units name each one."""
+    import yaml
+
+    import wmrsim
+    from wmrsim.io.ros import write_parquet
+    from wmrsim.sim.trajectory import column_unit
+
+    scenario = yaml.safe_load(open("examples/differential-motors.yaml"))
+    scenario["wheels"]["speed_loop"] = {"kp": 2.0, "ki": 20.0}
+    scenario["input"] = {"wheel_speeds": [20.0, 25.0]}
+    scenario["simulation"] = {"duration": 0.5, "dt": 1e-3, "method": "rk4", "output_dt": 0.01}
+    scenario["sensors"] = {"seed": 1, "encoder": {"resolution": 4096},
+                           "imu": {"yaw_rate_noise": 0.01}, "torque_noise": 0.01,
+                           "wrench_noise": [0.1, 0.1, 0.01], "current_noise": 0.01,
+                           "velocity_noise": [0.01, 0.01, 0.01], "pose_noise": [0.01] * 3}
+    run = wmrsim.simulate_scenario(scenario)
+    assert {"energy_magnetic", "e_phidot_1", "angle_1_measured", "u_odom", "ax_imu",
+            "current_2_measured"} <= set(run.columns)
+    path = write_parquet(tmp_path / "all.parquet", run)
+    import pyarrow.parquet as pq
+
+    units = json.loads(pq.read_schema(path).metadata[b"wmrsim.units"])
+    assert [name for name, unit in units.items() if not unit] == []
+    assert units["energy_magnetic"] == "J" and units["e_phidot_1"] == "rad"
+    assert units["u_odom"] == "m/s" and units["ax_imu"] == "m/s^2"
+    assert column_unit("not_a_column") == ""

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -40,7 +39,7 @@ from wmrsim.errors import ConfigError
 from wmrsim.io.formats import atomic_write, has_mark, owned_target, path_kind
 from wmrsim.physics.wheels import wheel_columns
 from wmrsim.sim.sensors import wheel_angles
-from wmrsim.sim.trajectory import Trajectory
+from wmrsim.sim.trajectory import Trajectory, column_unit
 
 #: The frames of REP 105.
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
@@ -263,21 +262,6 @@ def write_parquet(path: str | Path, trajectory: Trajectory,
     with atomic_write(path, "wb") as stream:
         pq.write_table(pa.Table.from_arrays(arrays, schema=schema), stream)
     return path
-
-
-#: Units of the trajectory's columns; per-wheel and motor columns by their prefix.
-COLUMN_UNITS = {"t": "s", "x": "m", "y": "m", "psi": "rad", "u": "m/s", "v": "m/s",
-                "r": "rad/s", "u_dot": "m/s^2", "v_dot": "m/s^2", "r_dot": "rad/s^2",
-                "Fx": "N", "Fy": "N", "Mz": "N m", "F_lat": "N", "phidot": "rad/s",
-                "tau_w": "N m", "voltage": "V", "current": "A", "power": "W"}
-
-
-def column_unit(name: str) -> str:
-    """The unit of a trajectory column (``tau_w_2`` -> ``N m``; "" when unknown)."""
-    if name in COLUMN_UNITS:
-        return COLUMN_UNITS[name]
-    stem = re.sub(r"_\d+$", "", name)
-    return COLUMN_UNITS.get(stem, COLUMN_UNITS.get(name.split("_")[0], ""))
 
 
 # ---------------------------------------------------------------- reading

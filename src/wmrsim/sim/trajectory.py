@@ -7,6 +7,7 @@ are conveniences that call it.
 
 from __future__ import annotations
 
+import re
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,25 @@ MECHANICAL_WORKS = ("W_input", "W_viscous", "W_tyres")
 CSV_UNITS = (
     "s", "m", "m", "rad", "m/s", "m/s", "rad/s", "m/s^2", "m/s^2", "rad/s^2", "N", "N", "N m"
 )
+#: Units of the other columns a run may carry, by name or by the name before a wheel's
+#: number (``tau_w_2``: ``tau_w``) or a sensor's suffix (``u_measured``, ``x_odom``).
+EXTRA_UNITS = {"phidot": "rad/s", "phidot_d": "rad/s", "e_phidot": "rad", "angle": "rad",
+               "tau_w": "N m", "F_lat": "N", "F_long": "N", "voltage": "V", "current": "A",
+               "duty": "1", "setpoint": "rad/s", "power": "W", "energy": "J",
+               "energy_magnetic": "J", "drift": "m/s", "slip": "1", "ax": "m/s^2",
+               "ay": "m/s^2"}
+_SENSOR_SUFFIX = re.compile(r"_(measured|odom|imu)$")
+
+
+def column_unit(name: str) -> str:
+    """The SI unit of a trajectory column (``tau_w_2`` -> ``N m``, ``power_copper`` -> ``W``,
+    ``u_measured`` -> ``m/s``); "" for a name wmrsim does not write."""
+    units = dict(zip(CSV_COLUMNS, CSV_UNITS, strict=True)) | EXTRA_UNITS
+    stem = _SENSOR_SUFFIX.sub("", name)
+    for key in (stem, re.sub(r"_\d+$", "", stem), stem.split("_")[0]):
+        if key in units:
+            return units[key]
+    return ""
 
 
 @dataclass(frozen=True, eq=False, repr=False)

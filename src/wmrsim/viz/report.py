@@ -43,7 +43,7 @@ from wmrsim.io.formats import (
     read_table,
     read_trajectory,
 )
-from wmrsim.sim.trajectory import Trajectory
+from wmrsim.sim.trajectory import Trajectory, column_unit
 from wmrsim.validation import strictly_increasing_times
 from wmrsim.viz import drawing
 
@@ -51,10 +51,6 @@ from wmrsim.viz import drawing
 MAX_SAMPLES = 2000
 #: Decimals kept of the embedded numbers (m, s, SI): 10 um, and a smaller page.
 DECIMALS = 6
-#: The wheel signals' units, by the name before the wheel's number (``tau_w_1``: ``tau_w``).
-SIGNAL_UNITS = {"tau_w": "N m", "phidot": "rad/s", "F_lat": "N", "F_long": "N",
-                "voltage": "V", "current": "A", "duty": "1", "setpoint": "rad/s",
-                "power": "W", "energy": "J", "drift": "m/s", "slip": "1"}
 #: Most wheel-signal panels drawn (in the order the run carries them).
 MAX_SIGNAL_PANELS = 8
 #: Each time panel's height, px.
@@ -123,8 +119,7 @@ def signal_panels(trajectory: Trajectory) -> list[tuple[str, str, list[str]]]:
     for key in trajectory.extra:
         group = re.sub(r"_\d+$", "", key)
         groups.setdefault(group, []).append(key)
-    return [(group, SIGNAL_UNITS.get(group.split("_")[0] if group not in SIGNAL_UNITS
-                                     else group, ""), keys)
+    return [(group, column_unit(keys[0]), keys)
             for group, keys in list(groups.items())[:MAX_SIGNAL_PANELS]]
 
 
@@ -173,7 +168,8 @@ def _parameters(record: RunRecord) -> list[list[str]]:
         ["mass", f"{robot.get('mass')} kg"],
         ["yaw inertia about C", f"{robot.get('inertia')} kg m^2"],
         ["centre of mass (x_bc, y_bc)", f"{robot.get('com')} m"],
-        ["viscous friction", f"{scenario.get('friction', {}).get('viscous')} N s/m"],
+        ["viscous friction", f"{scenario.get('friction', {}).get('viscous')} N s/m "
+                             "(N m s/rad for r)"],
         ["wheels", str((scenario.get("wheels") or {}).get("layout", "none"))],
         ["method", str(record.method)],
         ["dt", f"{simulation.get('dt')} s"],
