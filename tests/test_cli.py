@@ -115,8 +115,14 @@ def test_a_run_that_blows_up_exits_3_and_keeps_the_partial_trajectory(tmp_path):
 def test_scenarios_lists_and_exports_the_built_ins():
     result = invoke("scenarios")
     assert result.exit_code == 0
-    for name in BUILTIN:
-        assert name in result.stdout  # never truncated
+    lines = result.stdout.splitlines()
+    assert max(map(len, lines)) <= 80  # readable in an 80-column terminal
+    words = " ".join(result.stdout.split())
+    for name, data in BUILTIN.items():  # never truncated: each row whole, in words
+        wrench = ", ".join(f"{value:g}" for value in data["input"]["wrench"])
+        assert (f"{name} {wrench} {data['friction']['viscous']:g} "
+                f"{data['simulation']['duration']:g} {' '.join(data['description'].split())}"
+                in words), name
     exported = invoke("scenarios", "--export", "circle")
     assert yaml.safe_load(exported.stdout) == BUILTIN["circle"]
     assert invoke("scenarios", "--export", "nope").exit_code == 2

@@ -64,3 +64,28 @@ def test_bad_comparisons_are_clear(tmp_path):
     with pytest.raises(ConfigError, match="at least two"):
         compare([one])
     assert invoke("compare", str(tmp_path / "missing")).exit_code == 2
+
+
+def test_many_runs_get_each_channels_spread_and_the_outputs_are_named(tmp_path):
+    runs = []
+    for k, dt in enumerate([0.1, 0.05, 0.02, 0.1, 0.05, 0.02, 0.01, 0.1]):
+        folder = tmp_path / f"run{k}"
+        assert invoke("run", "circle", "--out", folder, "--duration", "3", "--dt", str(dt),
+                      "--no-figures", "--no-animation", "-q").exit_code == 0
+        runs.append(str(folder))
+    out = tmp_path / "cmp"
+    result = invoke("compare", *runs, "--out", out)
+    assert result.exit_code == 0, result.output
+    assert f"outputs in {out}/: compare.png, compare.json" in result.stdout
+    words = " ".join(result.stdout.split())
+    assert "over 7 runs" in words and "run with the largest" in words
+    record = json.loads((out / "compare.json").read_text())
+    differences = np.array(record["max_difference"])
+    x = record["channels"].index("x")
+    worst = int(np.argmax(differences[:, x]))
+    row = next(line for line in result.stdout.splitlines() if line.startswith("│ x "))
+    cells = [cell.strip() for cell in row.strip("│").split("│")]
+    assert float(cells[1]) == pytest.approx(np.median(differences[:, x]), rel=1e-3)
+    assert float(cells[2]) == pytest.approx(differences[worst, x], rel=1e-3)
+    assert cells[3] == f"run{worst + 1}"
+    assert max(len(line) for line in result.stdout.splitlines() if line[:1] in "┏┃┡│└") <= 80

@@ -217,6 +217,10 @@ def inverse(
                       f"{', '.join(outcome.record['outputs'])}", highlight=False)
 
 
+#: Most runs compared in a table with a column each; more get a table of each channel's spread.
+WIDE_COMPARE = 6
+
+
 @app.command("compare")
 def compare_runs(
     runs: Annotated[list[str], typer.Argument(
@@ -235,17 +239,36 @@ def compare_runs(
         raise _fail_config(error) from None
     except OutputError as error:
         raise _fail_write(error) from None
+    import numpy as np
+
     result = outcome.result
-    table = Table(title=f"largest differences from {escape(result.names[0])} "
-                        f"over t = {result.t[0]:.4g} ... {result.t[-1]:.4g} s")
-    table.add_column("channel")
-    for name in result.names[1:]:
-        table.add_column(escape(name), justify="right")
-    for j, channel in enumerate(result.channels):
-        table.add_row(channel, *(f"{row[j]:.4g}" for row in result.max_difference))
+    title = (f"largest differences from {escape(result.names[0])} over t = "
+             f"{result.t[0]:.4g} ... {result.t[-1]:.4g} s")
+    others = result.names[1:]
+    if len(others) <= WIDE_COMPARE:  # a column per run
+        table = Table(title=title)
+        table.add_column("channel")
+        for name in others:
+            table.add_column(escape(name), justify="right")
+        for j, channel in enumerate(result.channels):
+            table.add_row(channel, *(f"{row[j]:.4g}" for row in result.max_difference))
+    else:  # too many runs for a column each: each channel's spread over the runs
+        table = Table(title=f"{title}, over {len(others)} runs (each run's: compare.json)")
+        for column in ("channel", "median", "largest", "run with the largest"):
+            table.add_column(column, justify="left" if column in ("channel", "run with the "
+                                                                  "largest") else "right")
+        differences = np.asarray(result.max_difference)
+        for j, channel in enumerate(result.channels):
+            worst = int(np.nanargmax(differences[:, j])) if np.any(
+                np.isfinite(differences[:, j])) else 0
+            table.add_row(channel, f"{np.nanmedian(differences[:, j]):.4g}",
+                          f"{differences[worst, j]:.4g}", escape(others[worst]))
     console.print(table)
     for note in outcome.record["notes"]:
         errors.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
+    console.print(f"outputs in {escape(str(outcome.folder))}/: "
+                  f"{escape(', '.join(outcome.record['outputs']))}", highlight=False,
+                  soft_wrap=True)
 
 
 @app.command()
@@ -682,13 +705,19 @@ def scenarios(
             raise _fail_config(error) from None
         console.print(escape(text), end="", highlight=False)
         return
-    table = Table(title="built-in scenarios")
-    table.add_column("name", no_wrap=True, min_width=max(len(name) for name in BUILTIN))
-    for column in ("wrench (N, N, N m)", "viscous b", "duration (s)", "description"):
-        table.add_column(column, overflow="fold")
+    from rich import box
+
+    # narrow columns of short numbers, so that the description keeps most of 80 columns
+    table = Table(title="built-in scenarios", box=box.SIMPLE_HEAD, pad_edge=False)
+    table.add_column("name", no_wrap=True)
+    table.add_column("wrench\nN, N, N m", no_wrap=True)
+    table.add_column("b\nN s/m", no_wrap=True, justify="right")
+    table.add_column("time\ns", no_wrap=True, justify="right")
+    table.add_column("description", ratio=1, overflow="fold")
     for name, data in BUILTIN.items():
-        table.add_row(name, str(data["input"]["wrench"]), str(data["friction"]["viscous"]),
-                      str(data["simulation"]["duration"]), data["description"])
+        table.add_row(name, ", ".join(f"{value:g}" for value in data["input"]["wrench"]),
+                      f"{data['friction']['viscous']:g}",
+                      f"{data['simulation']['duration']:g}", data["description"])
     console.print(table)
     console.print(f"default: {DEFAULT_SCENARIO}", highlight=False)
 
