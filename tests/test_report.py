@@ -121,6 +121,22 @@ def test_a_wheeled_run_shows_its_wheels_and_wheel_signals(tmp_path):
     dom = loaded(folder / "report.html", tmp_path, "w")
     for title in ("F_lat (N)", "phidot (rad/s)", "tau_w (N m)", "wheels"):
         assert title in dom, title
+    # each panel of several lines has a legend of its own, in its top right corner
+    layout, traces = data["time"]["layout"], data["time"]["data"]
+    titles = [note["text"] for note in layout["annotations"]]
+    for panel, names in (("force at B (N)", ["F_x", "F_y"]),
+                         ("phidot (rad/s)", ["phidot_1", "phidot_2"])):
+        k = titles.index(panel)
+        axis = "" if k == 0 else str(k + 1)
+        lines = [trace for trace in traces if trace.get("xaxis", "x") == f"x{axis}"
+                 and trace.get("mode") == "lines"]
+        assert [trace["name"] for trace in lines] == names
+        legend = layout[lines[0].get("legend", "legend")]
+        assert all(trace["showlegend"] for trace in lines)
+        assert legend["x"] == layout[f"xaxis{axis}"]["domain"][1]
+        assert legend["y"] == layout[f"yaxis{axis}"]["domain"][1]
+    single = [trace for trace in traces if trace.get("name") == "u"]
+    assert single and not single[0]["showlegend"]
 
 
 def test_report_needs_a_run_folder(tmp_path):

@@ -262,12 +262,23 @@ def _time_figure(trajectory: Trajectory, errors: tuple[np.ndarray, np.ndarray] |
     rows = (len(panels) + 1) // 2
     figure = make_subplots(rows=rows, cols=2, shared_xaxes="all", vertical_spacing=0.25 / rows,
                            horizontal_spacing=0.12, subplot_titles=[p[0] for p in panels])
+    legends: dict[str, Any] = {}
     for k, (title, lines) in enumerate(panels):
         row, col = k // 2 + 1, k % 2 + 1
         unit = title[title.rfind("(") + 1:-1] if title.endswith(")") else ""
+        legend = None
+        if len(lines) > 1:  # a legend of its own in the panel's top right corner
+            legend = "legend" if not legends else f"legend{len(legends) + 1}"
+            axis = "" if k == 0 else str(k + 1)
+            legends[legend] = {
+                "x": figure.layout[f"xaxis{axis}"].domain[1],
+                "y": figure.layout[f"yaxis{axis}"].domain[1], "xanchor": "right",
+                "yanchor": "top", "orientation": "h", "font": {"size": 10},
+                "bgcolor": "rgba(255, 255, 255, 0.7)"}
         for j, (name, times, values) in enumerate(lines):
             figure.add_trace({"type": "scatter", "x": _numbers(times), "y": _numbers(values),
-                              "mode": "lines", "name": name, "showlegend": False,
+                              "mode": "lines", "name": name, "showlegend": legend is not None,
+                              **({"legend": legend} if legend else {}),
                               "line": {"color": LINE_COLOURS[j % len(LINE_COLOURS)],
                                        "width": 1.4},
                               "hovertemplate": f"{name} = %{{y:.5g}} {unit}<extra></extra>"},
@@ -279,7 +290,8 @@ def _time_figure(trajectory: Trajectory, errors: tuple[np.ndarray, np.ndarray] |
         figure.update_xaxes(title_text="t (s)", row=last, col=col)
     figure.update_xaxes(hoverformat=".3f")  # the read-out's time, s
     figure.update_layout(height=PANEL_HEIGHT * rows + 80, hovermode="x unified",
-                         margin={"l": 50, "r": 20, "t": 40, "b": 40}, template="plotly_white")
+                         margin={"l": 50, "r": 20, "t": 40, "b": 40}, template="plotly_white",
+                         autosize=True, **legends)
     return json.loads(figure.to_json())
 
 
@@ -289,10 +301,11 @@ _PAGE = """<!DOCTYPE html>
 <style>
 body { font-family: sans-serif; margin: 1.2em; color: #222; }
 h1 { font-size: 1.3em; } .row { display: flex; flex-wrap: wrap; gap: 1.5em; }
-.controls { margin: 0.6em 0; } .controls input[type=range] { width: 460px; }
+.controls { margin: 0.6em 0; } .controls input[type=range] { width: min(460px, 70%); }
 table { border-collapse: collapse; margin-top: 0.5em; }
 td { border-bottom: 1px solid #eee; padding: 2px 8px; }
-#path { width: 560px; } #time { width: 760px; }
+.row > div:first-child { flex: 0 1 560px; min-width: 320px; }
+#path { width: 100%; } #time { flex: 1 1 640px; min-width: 400px; }
 </style>
 <script>__PLOTLY__</script>
 </head>
