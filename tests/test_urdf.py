@@ -516,3 +516,67 @@ def test_out_never_replaces_a_device_or_pipe(tmp_path):
     assert result.exit_code == 2 and "a device, a pipe or a socket" in result.stderr
     assert fifo.is_fifo()
     assert invoke("import-urdf", str(differential_bot(tmp_path)), "--out", "").exit_code == 2
+
+
+def test_the_nearest_valid_inertia_is_the_projection_onto_physical_moments():
+    from wmrsim.io.urdf import nearest_inertia
+
+    turn = np.array([[0.6, -0.8, 0.0], [0.8, 0.6, 0.0], [0.0, 0.0, 1.0]])
+    # moments (1, 1, 3) break the triangle inequality: the nearest valid moments lie on the
+    # face lambda_3 = lambda_1 + lambda_2, the point (1, 1, 3) - (-1/3) (1, 1, -1)
+    fixed = nearest_inertia(turn @ np.diag([1.0, 1.0, 3.0]) @ turn.T)
+    assert fixed == pytest.approx(turn @ np.diag([4 / 3, 4 / 3, 8 / 3]) @ turn.T, abs=1e-12)
+    # a negative moment: the nearest valid moments clip it to zero, (0, 1, 1)
+    assert nearest_inertia(np.diag([-0.1, 1.0, 1.0])) == pytest.approx(
+        np.diag([0.0, 1.0, 1.0]), abs=1e-12)
+    valid = np.diag([0.002, 0.003, 0.004])
+    assert nearest_inertia(valid) == pytest.approx(valid, abs=1e-15)  # a valid one unchanged
+
+
+def test_repair_inertia_imports_a_robot_whose_tiny_link_is_off_by_round_off(tmp_path):
+    antenna = (link("antenna", inertial(0.001, (-1e-11, 1e-8, 1e-8)))
+               + joint("antenna_joint", "fixed", "base_link", "antenna", "0 0 0.3"))
+    path = urdf(tmp_path, link("base_footprint"),
+                joint("footprint_joint", "fixed", "base_footprint", "base_link", "0 0 0.05"),
+                CHASSIS, BATTERY, wheel("left_wheel", "-0.05 0.17 0"),
+                wheel("right_wheel", "-0.05 -0.17 0"), CASTER, antenna)
+    refused = invoke("import-urdf", str(path))
+    assert refused.exit_code == 2 and "--repair-inertia" in refused.stderr
+    assert "'antenna'" in refused.stderr
+    with pytest.warns(WmrsimWarning, match="antenna"):
+        result = invoke("import-urdf", str(path), "--repair-inertia")
+    assert result.exit_code == 0, result.output
+    assert "link 'antenna'" in result.stderr and "changed by 1e-11 kg m^2" in result.stderr
+    with pytest.warns(WmrsimWarning, match="antenna"):
+        repaired = load(path, repair_inertia=True)
+    plain = load(differential_bot(tmp_path))  # the same robot without the antenna
+    assert repaired.robot.mass == pytest.approx(plain.robot.mass + 0.001, rel=1e-12)
+    # the antenna's own yaw moment, repaired to 1e-8, and its offset from the centre of mass
+    assert repaired.robot.inertia == pytest.approx(plain.robot.inertia, rel=1e-3)
+
+
+def test_the_placeholder_input_turns_a_skid_steer_both_ways(tmp_path):
+    """Its turning part beats the tyres' resistance to skidding, mu sum N_i |x_i|."""
+    from wmrsim.io.urdf import TURN_MARGIN, turn_torques
+    from wmrsim.physics.skid_steer import SkidFriction, wheel_loads
+
+    skid = urdf(tmp_path, link("base_link", inertial(30.0, (0.5, 0.8, 1.2))),
+                *(wheel(n, xyz, radius=0.1, mass=1.0) for n, xyz in (
+                    ("fl", "0.25 0.2 0"), ("fr", "0.25 -0.2 0"), ("rr", "-0.25 -0.2 0"),
+                    ("rl", "-0.25 0.2 0"))), name="skid.urdf")
+    imported = load(skid)
+    turn = turn_torques(imported.robot, imported.layout)
+    # the moment those torques make, H^T tau_w, against the closed form of the resistance
+    resisted = SkidFriction().mu * np.sum(wheel_loads(imported.robot, imported.layout) * 0.25)
+    assert (imported.layout.spin_matrix.T @ turn)[2] == pytest.approx(TURN_MARGIN * resisted,
+                                                                     rel=1e-12)
+    _, run = prepare_run(imported.scenario)
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("ignore")
+        trajectory = run.model.simulate(run.eta0, run.zeta0, run.options)
+    psi, r = trajectory.eta[:, 2], trajectory.zeta[:, 2]
+    assert np.ptp(psi) > 1.0                                   # it turns (it was 0.01 rad)
+    assert r.max() > 0.05 and r.min() < -0.05                  # both ways
+    from wmrsim.physics.wheels import differential
+
+    assert turn_torques(imported.robot, differential()).tolist() == [0.0, 0.0]  # rolls round

@@ -633,6 +633,11 @@ def import_urdf(
     xacro_arg: Annotated[list[str] | None, typer.Option(
         "--xacro-arg", help="NAME:=VALUE for a xacro file (repeat for several).",
     )] = None,
+    repair_inertia: Annotated[bool, typer.Option(
+        "--repair-inertia", help="Replace each inertia tensor no body can have (a negative "
+                                 "moment, the triangle inequality broken) by the nearest "
+                                 "valid one, saying by how much.",
+    )] = False,
     out: Annotated[str | None, typer.Option(
         "--out", "-o", help="Write the scenario here (default: standard output).",
     )] = None,
@@ -654,7 +659,7 @@ def import_urdf(
         try:
             imported = load(urdf, base_link=base_link, reference=reference, layout=layout,
                             wheel_radius=wheel_radius, wheel_joints=joints,
-                            xacro_args=arguments or None)
+                            xacro_args=arguments or None, repair_inertia=repair_inertia)
         except ConfigError as error:  # the library's keywords are this command's options
             if error.path in ("base_link", "reference", "layout", "wheel_radius",
                               "wheel_joints"):

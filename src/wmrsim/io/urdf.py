@@ -637,12 +637,43 @@ def _axis(joint: Any) -> np.ndarray:
 # ---------------------------------------------------------------- mass properties
 
 
-def link_part(link: Any, pose: np.ndarray, warn: list[str]) -> _Part | None:
+def nearest_inertia(tensor: np.ndarray) -> np.ndarray:
+    """The physically valid inertia tensor nearest to ``tensor`` (3 x 3, kg m^2) in the
+    Frobenius norm, with the same principal axes.
+
+    A body's principal moments are ``(b + c, a + c, a + b)`` with ``a, b, c >= 0`` its
+    second moments of mass along the axes (``a = integral x^2 dm``), which is exactly
+    the moments being non-negative and obeying the triangle inequality. So the nearest
+    valid moments are ``M s`` for the non-negative least-squares ``s`` of
+    ``M s = lambda``, ``M = [[0, 1, 1], [1, 0, 1], [1, 1, 0]]``; a rotation keeps the
+    norm, so this is the nearest tensor too.
+    """
+    from scipy.optimize import nnls
+
+    symmetric = 0.5 * (tensor + tensor.T)
+    moments, axes = np.linalg.eigh(symmetric)
+    sums = np.ones((3, 3)) - np.eye(3)
+    seconds, _ = nnls(sums, moments)
+    return (axes * (sums @ seconds)) @ axes.T
+
+
+def _valid_inertia(tensor: np.ndarray) -> bool:
+    """Whether ``tensor``'s principal moments are >= 0 and obey the triangle inequality
+    (to round-off)."""
+    moments = np.linalg.eigvalsh(0.5 * (tensor + tensor.T))
+    scale = max(float(np.max(np.abs(moments))), 1e-300)
+    return bool(moments[0] >= -1e-9 * scale and moments[0] + moments[1] >= moments[2] * (1 - 1e-6))
+
+
+def link_part(link: Any, pose: np.ndarray, warn: list[str], repair: bool = False
+              ) -> _Part | None:
     """A link's mass, centre of mass and inertia tensor in base axes; None without mass.
 
     ``pose`` is the link frame in the base frame (4 x 4). The URDF tensor is
     about the centre of mass in the ``<inertial><origin>`` frame, so in base
-    axes it is ``R I R^T`` with ``R`` the inertial frame's rotation.
+    axes it is ``R I R^T`` with ``R`` the inertial frame's rotation. With
+    ``repair``, a tensor no body can have is replaced by :func:`nearest_inertia`
+    (a warning says by how much).
     """
     name = _safe(link.name)
     inertial = link.inertial
@@ -656,6 +687,16 @@ def link_part(link: Any, pose: np.ndarray, warn: list[str]) -> _Part | None:
     tensor = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, float)
     spherical = any(shape.geometry is not None and shape.geometry.sphere is not None
                     for shape in [*link.collisions, *link.visuals])
+    if repair and mass > 0 and np.all(np.isfinite(tensor)) and not _valid_inertia(tensor):
+        fixed = nearest_inertia(tensor)
+        change = float(np.linalg.norm(fixed - tensor))
+        size = max(float(np.linalg.norm(tensor)), 1e-300)
+        moments = np.linalg.eigvalsh(0.5 * (tensor + tensor.T))
+        warn.append(f"link {name!r}: its inertia tensor (principal moments "
+                    f"{', '.join(f'{m:.6g}' for m in moments)} kg m^2) is one no body has; "
+                    f"--repair-inertia replaced it by the nearest valid one, changed by "
+                    f"{change:.3g} kg m^2 ({change / size:.2g} of its size)")
+        tensor = fixed
     _check_inertia(name, mass, tensor, spherical, warn)
     rotation = frame[:3, :3]
     return _Part(link.name, mass, frame[:3, 3], rotation @ tensor @ rotation.T)
@@ -672,7 +713,8 @@ def _check_inertia(name: str, mass: float, tensor: np.ndarray, spherical: bool,
     if moments[0] < -1e-9 * scale:
         raise ConfigError(f"link {name!r} inertial/inertia", Text(
             f"principal moments {', '.join(f'{m:.6g}' for m in moments)}"),
-            "a positive semi-definite inertia tensor (kg m^2): no negative moment")
+            "a positive semi-definite inertia tensor (kg m^2): no negative moment (or import "
+            "with --repair-inertia, which uses the nearest valid tensor and says by how much)")
     diagonal = np.diag(tensor)
     if not np.any(tensor):
         warn.append(f"link {name!r}: zero inertia with mass {mass:g} kg, a placeholder (its "
@@ -683,7 +725,8 @@ def _check_inertia(name: str, mass: float, tensor: np.ndarray, spherical: bool,
                     "inertia (used as written; compute it from the part's shape and mass)")
     elif moments[0] + moments[1] < moments[2] * (1 - 1e-6):
         warn.append(f"link {name!r}: principal moments {', '.join(f'{m:.4g}' for m in moments)}"
-                    " kg m^2 break the triangle inequality (no body has them; used as written)")
+                    " kg m^2 break the triangle inequality (no body has them; used as written: "
+                    "--repair-inertia uses the nearest valid tensor)")
 
 
 def merge_parts(parts: Sequence[_Part]) -> tuple[float, np.ndarray, float]:
@@ -750,7 +793,7 @@ def _wheel_radius(links: Sequence[Any], tree: _Tree, axis: np.ndarray,
 
 
 def _found_wheels(urdf: Any, tree: _Tree, wheel_radius: float | None,
-                  warn: list[str]) -> list[FoundWheel]:
+                  warn: list[str], repair: bool = False) -> list[FoundWheel]:
     links = {link.name: link for link in urdf.robot.links}
     joints = {joint.name: joint for joint in urdf.robot.joints}
     found = []
@@ -771,8 +814,8 @@ def _found_wheels(urdf: Any, tree: _Tree, wheel_radius: float | None,
                         "wmrsim drives every wheel on its own (the mimic is ignored)")
         planar = np.array([axis[0], axis[1], 0.0])
         planar /= np.linalg.norm(planar)
-        parts = [part for part in (link_part(link, tree.pose[link.name], []) for link in members)
-                 if part is not None]
+        parts = [part for part in (link_part(link, tree.pose[link.name], [], repair)
+                                   for link in members) if part is not None]
         inertia = spin_inertia(parts, centre, planar)
         for part in parts:
             moments = np.linalg.eigvalsh(part.inertia)
@@ -1027,7 +1070,8 @@ def _default_base(urdf: Any, base_link: str | None) -> str:
 def load(path: str | Path, *, base_link: str | None = None, reference: str = "axle",
          layout: str | None = None, wheel_radius: float | None = None,
          wheel_joints: Sequence[str] | None = None,
-         xacro_args: Mapping[str, str] | None = None) -> UrdfImport:
+         xacro_args: Mapping[str, str] | None = None,
+         repair_inertia: bool = False) -> UrdfImport:
     """Import a URDF robot: the merged planar body, its wheel layout and a scenario.
 
     Parameters
@@ -1049,6 +1093,12 @@ def load(path: str | Path, *, base_link: str | None = None, reference: str = "ax
         base with a horizontal axis); the others are passive.
     xacro_args : mapping, optional
         ``name: value`` arguments of a xacro file.
+    repair_inertia : bool
+        Replace each inertia tensor no body can have (a negative principal moment, or
+        moments that break the triangle inequality: often round-off in a tiny link's
+        numbers) by the nearest valid one (:func:`nearest_inertia`), with a warning per
+        link saying by how much; without it such a tensor is refused (negative) or used as
+        written with a warning (the triangle inequality).
 
     Returns
     -------
@@ -1064,6 +1114,8 @@ def load(path: str | Path, *, base_link: str | None = None, reference: str = "ax
         from wmrsim.physics.wheels import layout_length
 
         wheel_radius = layout_length("wheel_radius", wheel_radius)
+    if not isinstance(repair_inertia, bool):
+        raise ConfigError("repair_inertia", repair_inertia, "True or False")
     if wheel_joints is not None:
         if isinstance(wheel_joints, str) or not all(isinstance(j, str) for j in wheel_joints):
             raise ConfigError("wheel_joints", wheel_joints, "a list of joint names")
@@ -1086,8 +1138,9 @@ def load(path: str | Path, *, base_link: str | None = None, reference: str = "ax
         warn.append(f"{len(apart)} links are not connected to {_safe(base)!r} and are left "
                     f"out: {', '.join(_safe(name) for name in apart[:10])}")
     parts = [part for name, kind in tree.role.items() if kind != "detached"
-             for part in [link_part(links[name], tree.pose[name], warn)] if part is not None]
-    found = _found_wheels(urdf, tree, wheel_radius, warn)
+             for part in [link_part(links[name], tree.pose[name], warn, repair_inertia)]
+             if part is not None]
+    found = _found_wheels(urdf, tree, wheel_radius, warn, repair_inertia)
     if wheel_joints is not None:
         missing = [j for j in wheel_joints if j not in {w.joint for w in found}]
         if missing:
@@ -1184,6 +1237,31 @@ def start_torques(robot: Robot, layout: WheelLayout) -> np.ndarray:
     return torques + rolling
 
 
+#: How far the placeholder's turning moment exceeds what a skid-steer's tyres resist.
+TURN_MARGIN = 1.5
+
+
+def turn_torques(robot: Robot, layout: WheelLayout) -> np.ndarray:
+    """Wheel torques (N m) of a yaw moment that turns the robot on the spot: for a
+    skid-steer :data:`TURN_MARGIN` times the moment its skidding tyres resist,
+    ``mu sum N_i |x_i|`` (each wheel's lateral friction ``mu N_i`` at its distance ``x_i``
+    ahead of or behind B, at the static loads), allocated as :func:`start_torques`
+    allocates; zero for other layouts, whose wheels roll sideways or whose yaw needs no
+    more than the start's swing."""
+    from wmrsim.physics.skid_steer import SkidFriction, check_skid_steer_layout, wheel_loads
+
+    try:
+        check_skid_steer_layout(layout)
+    except ConfigError:
+        return np.zeros(len(layout))
+    x = np.array([wheel.position[0] for wheel in layout.wheels])
+    moment = TURN_MARGIN * SkidFriction().mu * float(np.sum(wheel_loads(robot, layout)
+                                                            * np.abs(x)))
+    rows = [0, 2]
+    return np.linalg.lstsq(layout.spin_matrix.T[rows], np.array([0.0, moment]),
+                           rcond=None)[0]
+
+
 def _scenario_name(name: str, path: Path) -> str:
     """A scenario name (letters, digits, ``.``, ``_``, ``-``, starting with a letter or a
     digit) from the robot's name, else the file's, else ``urdf-robot``."""
@@ -1197,15 +1275,16 @@ def _scenario_name(name: str, path: Path) -> str:
 def _scenario(urdf: Any, robot: Robot, block: dict[str, Any], layout: WheelLayout,
               path: Path) -> dict[str, Any]:
     """A runnable scenario: the robot, its wheels, and wheel torques that excite it —
-    :func:`start_torques` on average, each wheel's swinging at its own frequency, so the
-    robot speeds up, slows down and turns both ways (a log of it identifies the robot).
+    :func:`start_torques` on average, each wheel's swinging at its own frequency (by twice
+    that, and a skid-steer's by :func:`turn_torques` more, enough to skid its tyres), so
+    the robot speeds up, slows down and turns both ways (a log of it identifies the robot).
     Checked as a scenario file is; its step halved while the model warns that it is too
     large for the tyres or the friction."""
     from dataclasses import replace as replaced
 
     from wmrsim.io.scenario import prepare_run
 
-    torques = start_torques(robot, layout)
+    torques, turning = start_torques(robot, layout), np.abs(turn_torques(robot, layout))
     count = len(torques)
     scenario = {
         "name": _scenario_name(urdf.robot.name, path),
@@ -1215,8 +1294,8 @@ def _scenario(urdf: Any, robot: Robot, block: dict[str, Any], layout: WheelLayou
         "wheels": block,
         "input": {"wheel_torques": {
             "type": "sine", "offset": [float(f"{t:.6g}") for t in torques],
-            "amplitude": [float(f"{max(2.0 * abs(t), 1e-3) * (1.0 - 0.3 * (k % 2)):.6g}")
-                          for k, t in enumerate(torques)],
+            "amplitude": [float(f"{(max(2.0 * abs(t), 1e-3) + turn) * (1.0 - 0.3 * (k % 2)):.6g}")
+                          for k, (t, turn) in enumerate(zip(torques, turning, strict=True))],
             "omega": [round(1.1 + 0.6 * k, 3) for k in range(count)],
             "phase": [float(k) for k in range(count)]}},
         "simulation": {"duration": 10.0, "dt": 0.005, "method": "rk4", "output_dt": 0.01},
