@@ -18,7 +18,13 @@ from wmrsim.physics import regressor as reg
 from wmrsim.physics.drivetrain import drive_inertia
 from wmrsim.physics.dynamics import inverse_dynamics
 from wmrsim.sim.inputs import SineWrench
-from wmrsim.studies.identify import Equations, fit, identify, log_from_columns
+from wmrsim.studies.identify import (
+    Equations,
+    consistency_problems,
+    fit,
+    identify,
+    log_from_columns,
+)
 
 ROBOT = wmrsim.Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.6, 0.9, 0.15))
 TRUE = {"mass": 12.0, "inertia": 0.35, "com": [0.08, -0.05], "viscous": [0.6, 0.9, 0.15]}
@@ -125,6 +131,50 @@ def test_noisy_torques_give_estimates_inside_their_intervals():
     # the weights are the noise: each channel's residual RMS is its standard deviation
     assert identification.fit.residual_rms[0] == pytest.approx(0.3, rel=0.05)
     assert identification.fit.residual_rms[2] == pytest.approx(0.05, rel=0.05)
+
+
+def test_unmodelled_coulomb_friction_in_a_noise_free_log_is_named_with_the_hint():
+    """0.3 N of Coulomb friction on the 12 kg body, fitted as viscous from a noise-free log:
+    no measurement noise explains the residuals' correlation (the draws of the noise the
+    log's fourth differences show give it no share of their variance), so the warning
+    names F_x as unmodelled dynamics and suggests the Coulomb model."""
+    robot = wmrsim.Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.6, 0.9, 0.15),
+                         coulomb=(0.3, 0.3, 0.0))
+    found = identify(log_from_columns(wrench_log(robot, duration=10.0, rate=100.0)),
+                     bootstrap=0)
+    test = found.checks["residual_whiteness"]["F_x"]
+    assert not test["white"] and not test["filtered_noise"]
+    assert test["noise_share"] < 1e-6            # the filtered noise: none of the variance
+    warning = [line for line in consistency_problems(found) if "not white" in line]
+    assert len(warning) == 1 and "F_x" in warning[0]
+    assert "--friction viscous+coulomb" in warning[0] and "unmodelled dynamics" in warning[0]
+    assert not any("coloured by the filtered measurement noise" in line
+                   for line in consistency_problems(found))
+
+
+def test_velocity_noise_through_the_filter_colours_the_residuals_without_the_coulomb_hint():
+    """A viscous robot's log with 1 cm/s (5 mrad/s) of white noise on its velocities: the
+    derivative filter correlates the noise (lag-one autocorrelation about 0.9), which the
+    Ljung–Box test rejects; the noise draws through the same filter correlate their residuals
+    as much (their own lag-one autocorrelation matches, their variance is the residuals' to
+    within its scatter), so the warning says the noise colours them and keeps the Coulomb
+    hint out; the covariance is still Newey-West."""
+    columns = wrench_log(duration=10.0, rate=100.0)
+    rng = np.random.default_rng(4)
+    for key, sigma in (("u", 0.01), ("v", 0.01), ("r", 0.005)):
+        columns[key] = columns[key] + rng.normal(0.0, sigma, len(columns["t"]))
+    found = identify(log_from_columns(columns), bootstrap=0)
+    whiteness = found.checks["residual_whiteness"]
+    for test in whiteness.values():
+        assert not test["white"] and test["filtered_noise"], test
+        assert test["noise_rho_1"] == pytest.approx(test["rho_1"], abs=0.1)
+        assert 0.3 < test["noise_share"] < 3.0
+    assert "Newey-West" in found.checks["covariance"]
+    problems = consistency_problems(found)
+    coloured = [line for line in problems if "coloured by the filtered measurement noise" in line]
+    assert len(coloured) == 1 and all(name in coloured[0] for name in ("F_x", "F_y", "M_z"))
+    assert "Newey-West" in coloured[0]
+    assert not any("viscous+coulomb" in line or "not white" in line for line in problems)
 
 
 @pytest.mark.slow
