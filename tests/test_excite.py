@@ -89,3 +89,17 @@ def test_the_written_excitation_drives_a_log_that_identifies_the_robot(tmp_path)
         refused = invoke("excite", *options, "--out", tmp_path / "x")
         assert refused.exit_code == 2, (options, refused.output)
         assert expected in refused.stderr, (options, refused.stderr)
+
+
+def test_the_search_reports_its_progress_up_to_its_budget():
+    from wmrsim import Robot
+    from wmrsim.physics.wheels import differential
+    from wmrsim.studies.excite import design_excitation
+
+    seen = []
+    design = design_excitation(Robot(mass=12.0, inertia=0.4), differential(0.2, 0.05),
+                               limits=0.3, duration=4.0, rate=50.0, evaluations=30,
+                               progress=lambda done, total: seen.append((done, total)))
+    assert seen[0] == (1, 30) and seen[-1][0] == min(design.evaluations, 30)
+    assert all(total == 30 for _, total in seen)
+    assert [done for done, _ in seen] == sorted(done for done, _ in seen)  # never backwards

@@ -560,11 +560,26 @@ def excite(
                 values = [float(item) for item in limits.split(",")]
             except ValueError:
                 raise ConfigError("--limits", limits, "numbers separated by commas") from None
-        outcome = design(scenario, out=out, layout=layout, half_track=half_track,
-                         half_wheelbase=half_wheelbase, radius=radius, wheel_radius=wheel_radius,
-                         mass=mass, inertia=inertia, limits=values, speed_limit=speed_limit,
-                         duration=duration, harmonics=harmonics, base_frequency=base_frequency,
-                         rate=rate, friction=friction, evaluations=evaluations, seed=seed)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
+
+        with Progress(TextColumn("excitation search"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("simulations"), TimeRemainingColumn(), console=errors,
+                      transient=True) as bar:
+            task = bar.add_task("search", total=None)
+            outcome = design(scenario, out=out, layout=layout, half_track=half_track,
+                             half_wheelbase=half_wheelbase, radius=radius,
+                             wheel_radius=wheel_radius, mass=mass, inertia=inertia,
+                             limits=values, speed_limit=speed_limit, duration=duration,
+                             harmonics=harmonics, base_frequency=base_frequency, rate=rate,
+                             friction=friction, evaluations=evaluations, seed=seed,
+                             progress=lambda done, total: bar.update(task, completed=done,
+                                                                     total=total))
     except ConfigError as error:
         raise _fail_config(error) from None
     except OutputError as error:

@@ -8,6 +8,7 @@ docs/identification.md, "Designing the excitation".
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -87,7 +88,8 @@ def excite(scenario: str | None = None, *, out: str | Path | None = None,
            inertia: float | None = None, limits: list[float] | None = None,
            speed_limit: float | None = None, duration: float = 20.0, harmonics: int = 5,
            base_frequency: float | None = None, rate: float = 100.0,
-           friction: str = "viscous", evaluations: int = 300, seed: int = 0) -> ExciteOutcome:
+           friction: str = "viscous", evaluations: int = 300, seed: int = 0,
+           progress: Callable[[int, int], None] | None = None) -> ExciteOutcome:
     """Design an excitation for a scenario's robot (or a layout's) and write it.
 
     ``limits`` are the peak wheel torques (N m; one for all or one per wheel) or, for a
@@ -108,7 +110,8 @@ def excite(scenario: str | None = None, *, out: str | Path | None = None,
         design = design_excitation(robot, wheels, limits=limits, speed_limit=speed_limit,
                                    duration=duration, harmonics=harmonics,
                                    base_frequency=base_frequency, rate=rate,
-                                   friction=friction, evaluations=evaluations, seed=seed)
+                                   friction=friction, evaluations=evaluations, seed=seed,
+                                   progress=progress)
     except ConfigError as error:  # the library's keys are this command's options
         raise ConfigError(flag(error.path), error.value, error.expected) from None
     key = "wheel_torques" if wheels is not None else "wrench"

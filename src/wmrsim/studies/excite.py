@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,7 +112,8 @@ def design_excitation(robot: Robot, layout: WheelLayout | None = None, *,
                       duration: float = 20.0, harmonics: int = 5,
                       base_frequency: float | None = None, rate: float = 100.0,
                       friction: str = "viscous", evaluations: int = 300,
-                      seed: int = 0) -> Excitation:
+                      seed: int = 0,
+                      progress: Callable[[int, int], None] | None = None) -> Excitation:
     """Design an excitation for the robot (see the module docstring).
 
     Parameters
@@ -138,6 +140,9 @@ def design_excitation(robot: Robot, layout: WheelLayout | None = None, *,
         Simulations the search may spend.
     seed : int
         Of the random starts.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each simulation of the search (a
+        progress display's hook; ``total`` is ``evaluations``).
     """
     from scipy.optimize import minimize
 
@@ -182,6 +187,8 @@ def design_excitation(robot: Robot, layout: WheelLayout | None = None, *,
                 ) -> tuple[float, float, float, np.ndarray]:
         nonlocal spent
         spent += 1
+        if progress is not None:
+            progress(min(spent, evaluations), evaluations)
         inputs = _series(coefficients, t, harmonics, base, peaks)
         try:
             run = _motion(robot, layout, t, inputs, engine)
