@@ -309,12 +309,18 @@ def test_bad_logs_exit_2_naming_the_problem(tmp_path, text, expected):
     assert not (tmp_path / "out").exists()
 
 
-def test_bad_options_exit_2_naming_them(tmp_path):
+def wrench_csv(tmp_path, duration):
+    """:func:`wrench_log` written as ``log.csv`` (full precision); its path."""
     path = tmp_path / "log.csv"
-    columns = wrench_log(duration=1.0)
+    columns = wrench_log(duration=duration)
     names = list(columns)
     path.write_text(",".join(names) + "\n" + "\n".join(
         ",".join(repr(float(columns[n][k])) for n in names) for k in range(len(columns["t"]))))
+    return path
+
+
+def test_bad_options_exit_2_naming_them(tmp_path):
+    path = wrench_csv(tmp_path, duration=1.0)
     for options, expected in [
         (["--layout", "differential"], "--half-track: missing"),
         (["--layout", "skid-steer-4"], "a skid-steer's tyre forces are not in the log"),
@@ -438,11 +444,7 @@ def test_poses_with_a_millimetre_of_noise_give_the_mass_not_a_gram():
 def test_a_diverged_resimulation_is_a_warning_after_the_outputs(tmp_path, monkeypatch):
     import wmrsim.commands.identify as command
 
-    path = tmp_path / "log.csv"
-    columns = wrench_log(duration=2.0)
-    names = list(columns)
-    path.write_text(",".join(names) + "\n" + "\n".join(
-        ",".join(repr(float(columns[n][k])) for n in names) for k in range(len(columns["t"]))))
+    path = wrench_csv(tmp_path, duration=2.0)
     monkeypatch.setattr(command, "resimulate", lambda identification: (
         None, {"failed": "the state diverged at t = 0.3 s", "time": 0.3}))
     result = invoke("identify", path, "--out", tmp_path / "out", "--bootstrap", "0")
@@ -456,11 +458,7 @@ def test_a_diverged_resimulation_is_a_warning_after_the_outputs(tmp_path, monkey
 
 
 def test_the_bootstrap_is_bounded_and_reports_its_progress(tmp_path):
-    path = tmp_path / "log.csv"
-    columns = wrench_log(duration=2.0)
-    names = list(columns)
-    path.write_text(",".join(names) + "\n" + "\n".join(
-        ",".join(repr(float(columns[n][k])) for n in names) for k in range(len(columns["t"]))))
+    path = wrench_csv(tmp_path, duration=2.0)
     for count in ("100000", "10001", "-1"):
         result = invoke("identify", path, "--out", tmp_path / "out", "--bootstrap", count)
         assert result.exit_code == 2, result.output

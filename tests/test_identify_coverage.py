@@ -43,26 +43,25 @@ def wrench_run(duration: float, rate: float) -> dict[str, np.ndarray]:
             "Fx": run.tau[:, 0], "Fy": run.tau[:, 1], "Mz": run.tau[:, 2]}
 
 
-def velocity_logs(duration=10.0, rate=100.0):
+def noisy_wrench_logs(noise, duration=10.0, rate=100.0):
+    """Logs of the wrench and the motion columns of ``noise`` (key: sigma), each draw with its
+    own white noise."""
     base = wrench_run(duration, rate)
 
     def make(rng):
         columns = {key: base[key] for key in ("t", "Fx", "Fy", "Mz")}
-        for key, sigma in VELOCITY_NOISE.items():
+        for key, sigma in noise.items():
             columns[key] = base[key] + rng.normal(0.0, sigma, len(base["t"]))
         return log_from_columns(columns)
     return make, TRUE
+
+
+def velocity_logs(duration=10.0, rate=100.0):
+    return noisy_wrench_logs(VELOCITY_NOISE, duration, rate)
 
 
 def pose_logs(duration=10.0, rate=100.0):
-    base = wrench_run(duration, rate)
-
-    def make(rng):
-        columns = {key: base[key] for key in ("t", "Fx", "Fy", "Mz")}
-        for key, sigma in POSE_NOISE.items():
-            columns[key] = base[key] + rng.normal(0.0, sigma, len(base["t"]))
-        return log_from_columns(columns)
-    return make, TRUE
+    return noisy_wrench_logs(POSE_NOISE, duration, rate)
 
 
 def encoder_logs(duration=6.0, resolution=RESOLUTION):
