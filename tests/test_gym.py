@@ -144,7 +144,8 @@ def sync_of(n, **settings):
 
 @pytest.mark.parametrize("settings", [
     {"layout": "differential", "task": "reach", "time_limit": 0.3, "randomize": RANDOM},
-    {"layout": "mecanum-4", "task": "track", "time_limit": 0.4, "lost_distance": 0.25},
+    {"layout": "mecanum-4", "task": "track", "time_limit": 0.4, "lost_distance": 0.25,
+     "start_error": (0.15, 0.3)},
 ])
 def test_the_native_vector_env_lives_the_episodes_of_syncvectorenv_of_the_single_env(settings):
     """130 robots (two blocks, one partial) against Gymnasium's SyncVectorEnv of 130

@@ -93,3 +93,72 @@ def test_the_guard_reads_a_real_cache_folder_and_stamps_it():
     folder = kernels.cache_folder()
     assert folder is not None and folder.is_dir()
     assert (folder / kernels.FINGERPRINT_FILE).read_text() == kernels.source_fingerprint()
+
+
+#: Before the script: every one of numba's cache locators finds its folder read-only, as with
+#: a read-only site-packages and home (root writes through chmod, so it is simulated here).
+READ_ONLY = """
+import errno
+from numba.core import caching
+
+def read_only(self):
+    raise OSError(errno.EROFS, "Read-only file system", self.get_cache_path())
+
+caching._CacheLocator.ensure_cache_path = read_only
+"""
+#: Only NUMBA_CACHE_DIR's locator, at a path no one can create (below a file).
+UNWRITABLE_DIR = {"NUMBA_CACHE_DIR": "/dev/null/numba-cache",
+                  "NUMBA_CACHE_LOCATOR_CLASSES": "UserProvidedCacheLocator"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["read-only locators", "unwritable NUMBA_CACHE_DIR"])
+def test_without_a_writable_cache_folder_the_kernels_run_uncached_with_one_note(how):
+    env = {key: value for key, value in os.environ.items() if not key.startswith("NUMBA_CACHE")}
+    script = SCRIPT
+    if how == "read-only locators":
+        script = READ_ONLY + SCRIPT
+    else:
+        from numba.core import config
+
+        if not hasattr(config, "CACHE_LOCATOR_CLASSES"):
+            pytest.skip("numba before 0.68 has no NUMBA_CACHE_LOCATOR_CLASSES")
+        env.update(UNWRITABLE_DIR)
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr
+    notes = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(notes) == 1 and "WmrsimWarning" in notes[0], notes
+    assert kernels.NO_CACHE_NOTE in notes[0]
+    ends = json.loads(done.stdout.strip().splitlines()[-1])
+    np.testing.assert_allclose(ends["compiled"], ends["python"], rtol=1e-12, atol=1e-14)
+
+
+def test_numbas_own_cache_folder_is_used_when_one_is_writable():
+    assert kernels.CACHE is True  # this checkout can be written: the standard behaviour
+    folder = kernels.cache_folder()
+    assert folder is not None and os.access(folder, os.W_OK)
+
+
+@pytest.mark.slow
+def test_the_command_line_says_in_one_note_that_the_kernels_were_not_cached(tmp_path):
+    from numba.core import config
+
+    from wmrsim import cli
+
+    assert kernels.NO_CACHE_NOTE.startswith(cli.NO_CACHE_START)
+    if not hasattr(config, "CACHE_LOCATOR_CLASSES"):
+        pytest.skip("numba before 0.68 has no NUMBA_CACHE_LOCATOR_CLASSES")
+    env = {key: value for key, value in os.environ.items() if not key.startswith("NUMBA_CACHE")}
+    env.update(UNWRITABLE_DIR)
+    done = subprocess.run([sys.executable, "-m", "wmrsim", "run", "circle", "--method", "rk4",
+                           "--dt", "0.001", "--out", str(tmp_path / "run"), "-q",
+                           "--no-animation", "--no-figures"], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("note: numba finds no writable"), lines
+    record = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert "(compiled)" in record["message"] and kernels.NO_CACHE_NOTE in record["notes"]

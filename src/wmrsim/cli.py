@@ -788,6 +788,17 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise Interrupted(128 + signum)
 
 
+#: The start of the kernels' note that their cache has no writable folder
+#: (wmrsim.sim.kernels.NO_CACHE_NOTE; a test holds the two together).
+NO_CACHE_START = "numba finds no writable folder"
+
+
+def _show_note(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
+               line: Any = None) -> None:
+    """A library warning the command line lets through, printed as one note line."""
+    errors.print(f"note: {escape(str(message))}", highlight=False, soft_wrap=True)
+
+
 #: The signals that end a command cleanly: Ctrl-C, kill (SIGTERM), a closed terminal (SIGHUP).
 STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 
@@ -805,6 +816,10 @@ def main() -> Any:
     import warnings
 
     warnings.simplefilter("ignore")
+    # but the one line on compiled kernels that cannot be cached on disk, as a note
+    warnings.filterwarnings("always", message=NO_CACHE_START)
+    shown = warnings.showwarning
+    warnings.showwarning = _show_note
     previous = {}
     for name in STOP_SIGNALS:
         number = getattr(signal, name, None)
@@ -820,5 +835,6 @@ def main() -> Any:
                      soft_wrap=True)
         sys.exit(EXIT_WRITE_FAILED)
     finally:
+        warnings.showwarning = shown
         for number, handler in previous.items():
             signal.signal(number, handler)

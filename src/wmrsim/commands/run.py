@@ -324,11 +324,20 @@ def run_scenario(source: str | Path | dict[str, Any], *, out: str | Path | None 
                 wall_time_s={"simulation": simulated - started,
                              "total": time.perf_counter() - started},
                 summary=summary, outputs=[*written, RUN_RECORD], wmrsim_version=version(),
-                notes=[*run.notes, *left_out])
+                notes=[*run.notes, *left_out, *uncached_note()])
             record.write(staging)
     except OSError as error:
         raise OutputError(folder, error) from None
     return RunOutcome(scenario, run, folder, trajectory, record, failure)
+
+
+def uncached_note() -> list[str]:
+    """The note that the compiled kernels have no writable cache folder, when this process
+    loaded them (:data:`wmrsim.sim.kernels.NO_CACHE_NOTE`); numba is never imported here."""
+    import sys
+
+    kernels = sys.modules.get("wmrsim.sim.kernels")
+    return [kernels.NO_CACHE_NOTE] if kernels is not None and not kernels.CACHE else []
 
 
 def default_folder(source: str | Path | dict[str, Any], name: str, suffix: str = "") -> Path:

@@ -641,8 +641,10 @@ class Fleet:
         for array in (self.reward, self.terminated, self.truncated, self.reached,
                       self.diverged):
             array[index] = 0
-        task_kernel.observe(self.blocks, index, self._task, self.steps, self.goal, self.table,
-                            self.offset, self._weights, self.obs, self.potential)
+        threads = kernels.thread_count(index.size * task_kernel.OBSERVE_SECONDS, index.size)
+        kernels.run_threaded(task_kernel.observe, task_kernel.observe_serial, threads,
+                             self.blocks, index, self._task, self.steps, self.goal, self.table,
+                             self.offset, self._weights, self.obs, self.potential)
 
     # ---- steps ----------------------------------------------------------------------------
 
@@ -653,16 +655,22 @@ class Fleet:
         actions = actions_of(actions, (self.n, self.n_actions),
                              f"numbers of shape {(self.n, self.n_actions)}: {self.n_actions} "
                              "per environment, each in [-1, 1]")
-        task_kernel.prepare(actions, self.allocation, self._wrench, self.effort)
+        n = self.n
+        kernels.run_threaded(task_kernel.prepare, task_kernel.prepare_serial,
+                             kernels.thread_count(n * task_kernel.PREPARE_SECONDS, n),
+                             actions, self.allocation, self._wrench, self.effort)
         final, fine = self._outside
         if self.per_robot:
             self._scalar()
-        task_kernel.step_blocks(
-            self.blocks, self.n, self._wrench, self.effort, self.config.substeps, self._h,
-            self.per_robot, final, fine, self._task, self._limits, self.steps, self.goal,
-            self.table, self.offset, self.potential, self._weights, self._tolerance,
-            self.config.max_steps, self.obs, self.reward, self.terminated, self.truncated,
-            self.reached, self.diverged)
+        # threads that follow the work (one: the serial copy, no thread pool for a single
+        # environment or a small fleet; kernels.run_threaded)
+        threads = task_kernel.threads_for(n, 0 if self.per_robot else self.config.substeps)
+        kernels.run_threaded(
+            task_kernel.step_blocks, task_kernel.step_blocks_serial, threads, self.blocks, n,
+            self._wrench, self.effort, self.config.substeps, self._h, self.per_robot, final,
+            fine, self._task, self._limits, self.steps, self.goal, self.table, self.offset,
+            self.potential, self._weights, self._tolerance, self.config.max_steps, self.obs,
+            self.reward, self.terminated, self.truncated, self.reached, self.diverged)
 
     def _scalar(self) -> None:
         """The per-robot batch kernel (with a skid-steer's tyres): ``_outside``'s states."""

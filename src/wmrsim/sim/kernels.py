@@ -40,6 +40,12 @@ across robots in cache-sized blocks. The batch kernels store every
 ``stride``-th step or only the final state and running reductions. The loops hand tuples of
 scalars to the inlined step, never arrays: numba counts references to every
 array passed to an inlined function, which cost half of an rk4 step.
+
+Threads follow the work: each parallel kernel has a serial copy, run for work too small
+to pay for a thread (:func:`thread_count`, :func:`run_threaded`), so a single robot or a
+small batch never starts numba's thread pool; where the user chose no threading layer the
+kernels ask for a fork-safe one (:func:`fork_safe_layer`). Without a writable cache
+folder they are compiled for the process only (:func:`disk_cache`).
 """
 
 from __future__ import annotations
@@ -136,6 +142,152 @@ def wide_vectors() -> bool:
 #: Whether the kernels were compiled for 512-bit vectors (:func:`wide_vectors`).
 WIDE_VECTORS = wide_vectors()
 
+
+def _cache_probe() -> None:
+    """Nothing: numba's cache locators are asked about this function (this file's folder)."""
+
+
+#: The note, once a process, when numba can keep no compiled kernel on disk (docs/development.md).
+NO_CACHE_NOTE = ("numba finds no writable folder for its cache of compiled kernels "
+                 "(NUMBA_CACHE_DIR, the package's __pycache__, the user cache folder): the "
+                 "kernels are compiled for this process only; set NUMBA_CACHE_DIR to a writable "
+                 "folder to keep them")
+_NOTED: list[bool] = []
+
+
+def disk_cache(probe: Any) -> bool:
+    """Whether numba can cache the compiled functions of ``probe``'s file on disk (a plain
+    function of that file); when it cannot, say so once a process (a :class:`WmrsimWarning`,
+    one line) and return False: the kernels are then compiled with ``cache=False``.
+
+    numba tries its cache locators in turn (``NUMBA_CACHE_DIR``; the ``__pycache__`` beside
+    the source; the user-wide cache folder, ``~/.cache/numba`` on Linux), each only when it
+    can write there; with none, decorating a kernel with ``cache=True`` would raise numba's
+    "no locator available" error at import. Asking for ``probe`` costs a directory check and
+    a temporary file in the folder found.
+    """
+    from numba.core.caching import FunctionCache
+
+    try:
+        FunctionCache(probe)
+    except RuntimeError as error:  # "cannot cache function ...: no locator available ..."
+        if "no locator available" not in str(error):
+            raise  # numba's own word on its configuration (NUMBA_CACHE_LOCATOR_CLASSES)
+        if not _NOTED:
+            import warnings
+
+            from wmrsim.errors import WmrsimWarning
+
+            _NOTED.append(True)
+            # explicit and source-less: one line, not the line of code beneath it
+            warnings.warn_explicit(NO_CACHE_NOTE, WmrsimWarning, __name__, 0, module=__name__)
+        return False
+    return True
+
+
+#: Whether the kernels are cached on disk (:func:`disk_cache`): numba's own folders, else none.
+CACHE = disk_cache(_cache_probe)
+
+#: The threading layer the kernels ask numba for when the user chose none: TBB where it is
+#: installed, else (on Linux) numba's ``workqueue`` -- not GNU OpenMP, numba's default there,
+#: which aborts a forked child ("fork() called from a process already using GNU OpenMP").
+FORK_SAFE_LAYER = "forksafe"
+#: The environment variables by which a user chooses numba's threading layer: then left alone.
+LAYER_VARIABLES = ("NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY")
+
+
+def layer_started() -> bool:
+    """Whether numba's threading layer (its thread pool) runs in this process already."""
+    from numba.np.ufunc import parallel
+
+    return bool(getattr(parallel, "_is_initialized", False))
+
+
+def fork_safe_layer() -> str:
+    """Ask numba for a fork-safe threading layer (:data:`FORK_SAFE_LAYER`) unless the user
+    chose one (:data:`LAYER_VARIABLES`, or ``numba.config.THREADING_LAYER`` set in code) or
+    the layer started already; return the request in force.
+
+    The layer is numba's, one per process, chosen when the first parallel kernel runs:
+    the request holds for other numba code of the process too. The kernels ask again before
+    each parallel run (numba's configuration is reread when a ``NUMBA_`` variable changes).
+    """
+    from numba.core import config
+
+    if not any(name in os.environ for name in LAYER_VARIABLES) and not layer_started() \
+            and str(config.THREADING_LAYER).lower() == "default":
+        config.THREADING_LAYER = FORK_SAFE_LAYER
+    return str(config.THREADING_LAYER)
+
+
+fork_safe_layer()
+
+#: Seconds of compiled work that pay for one more thread: waking a pooled thread costs 0.1 to
+#: 0.3 ms with the ``workqueue`` layer, on an idle machine or a loaded one
+#: (``benchmarks/bench_threads.py``), so a thread gets a millisecond or more of work.
+SECONDS_PER_THREAD = 1e-3
+#: Estimated seconds of one stage (an rk4 step has four) of one robot's step: the per-robot
+#: kernel's (tyres or motors double it), and a lane's of the SIMD block kernels.
+SCALAR_STAGE_SECONDS = 30e-9
+LANE_STAGE_SECONDS = 3e-9
+
+
+def thread_limit() -> int:
+    """The most threads a kernel run from this thread may use: numba's ``get_num_threads()``
+    (a user's ``numba.set_num_threads``) once its threading layer started, else
+    ``NUMBA_NUM_THREADS`` (the layer is not started to find out)."""
+    from numba.core import config
+
+    if layer_started():
+        import numba
+
+        return int(numba.get_num_threads())
+    return int(config.NUMBA_NUM_THREADS)
+
+
+def thread_count(seconds: float, items: int) -> int:
+    """Threads for ``seconds`` of estimated work over ``items`` parallel items (robots,
+    blocks): ``min(limit, items, ceil(seconds / SECONDS_PER_THREAD))``, at least 1, with the
+    limit :func:`thread_limit`. One thread means the serial copy of a kernel: no pool."""
+    if seconds <= SECONDS_PER_THREAD or items <= 1:
+        return 1
+    return max(1, min(thread_limit(), int(items), math.ceil(seconds / SECONDS_PER_THREAD)))
+
+
+_LAUNCH = [threading.Lock()]  # one parallel run at a time (run_threaded)
+
+
+def _new_launch_lock() -> None:
+    _LAUNCH[0] = threading.Lock()  # a fork while another thread held it would keep it held
+
+
+os.register_at_fork(after_in_child=_new_launch_lock)
+
+
+def run_threaded(parallel: Any, serial: Any, threads: int, *args: Any) -> Any:
+    """``serial(*args)`` for one thread, else ``parallel(*args)`` on ``threads`` threads.
+
+    The serial copy is the same code compiled without ``parallel``: it runs in the calling
+    thread and never touches numba's thread pool (a pool's start and wake-up cost more than
+    small work, its idle threads may spin, and a forked child inherits none). The parallel
+    copy runs with ``numba.set_num_threads(threads)`` in the calling thread (numba's count is
+    per thread), after :func:`fork_safe_layer`. Parallel runs from several threads take
+    turns: the ``workqueue`` layer aborts the process when two threads launch parallel work
+    at once, and under any layer each run has the cores it was counted for.
+    """
+    if threads <= 1:
+        return serial(*args)
+    import numba
+
+    fork_safe_layer()
+    with _LAUNCH[0]:  # the pool's start and its runs: one thread at a time
+        previous = numba.get_num_threads()  # starts the layer on the first parallel run
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            return parallel(*args)
+        finally:
+            numba.set_num_threads(previous)
+
 if TYPE_CHECKING:
     from wmrsim.sim.models import KernelSpec
 
@@ -152,7 +304,7 @@ CANCEL_MASK = 65535
 CANCELLED = -2
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=CACHE, inline="always", fastmath={"contract"})
 def _rotate(c, s, angle):
     """:func:`rotate_by` with its common case, the short series, inlined into the caller.
 
@@ -165,7 +317,7 @@ def _rotate(c, s, angle):
     return rotate_by(c, s, angle)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _values(p):
     """The parameter vector as a tuple: a kernel's loop then holds no array reference.
 
@@ -177,13 +329,13 @@ def _values(p):
             p[13], p[14])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _rows(a):
     """A 3 x 3 array as a tuple of rows (see :func:`_values`)."""
     return ((a[0, 0], a[0, 1], a[0, 2]), (a[1, 0], a[1, 1], a[1, 2]), (a[2, 0], a[2, 1], a[2, 2]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _stage_wrenches(scheme, kind, in_times, in_values, t, h):
     """The input at a step's start, middle and end (its left limit there: see integrators.RK4),
     four channels each (:func:`input_at`: a wrench, or motor commands).
@@ -199,7 +351,7 @@ def _stage_wrenches(scheme, kind, in_times, in_values, t, h):
     return f1, f2, input_at(kind, in_times, in_values, t_end)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _stage_inputs_from(scheme, kind, in_times, in_values, t, h, row):
     """:func:`_stage_wrenches` for a piecewise or table input, whose row at the step's
     start is at or after ``row`` (the step times only grow): the rows are found by
@@ -276,7 +428,7 @@ def _stage_input_for(motored, tracked=True):
     return stage
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=CACHE, inline="always", fastmath={"contract"})
 def _stage_powers(p, u, v, r, stage):
     """The powers of :data:`KERNEL_WORKS` at a stage (W): the stage input's (see
     :func:`_stage_input_for`) with the viscous friction's ``-(b_u u^2 + b_v v^2 + b_r r^2)``."""
@@ -291,7 +443,7 @@ def _stage_powers(p, u, v, r, stage):
 OWN_STATES = MOTOR_STATES + len(KERNEL_WORKS)
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=CACHE, inline="always", fastmath={"contract"})
 def _moved(x, a, d):
     """``x + a d`` for the carried states (tuples of :data:`OWN_STATES`)."""
     return (x[0] + a * d[0], x[1] + a * d[1], x[2] + a * d[2], x[3] + a * d[3],
@@ -300,20 +452,20 @@ def _moved(x, a, d):
             x[12] + a * d[12], x[13] + a * d[13])
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=CACHE, inline="always", fastmath={"contract"})
 def _rk4_moved(x, w, d1, d2, d3, d4):
     """``x + w (d1 + 2 d2 + 2 d3 + d4)``: rk4's update of the carried states."""
     return _moved(x, w, _moved(_moved(_moved(d1, 2.0, d2), 2.0, d3), 1.0, d4))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _current_decay(motors, k):
     """``R / L`` of motor slot ``k`` (1/s), the stiff part of its current; 0 when quasi-static."""
     o = MOTOR_FIELDS * k
     return motors[o + 5] / motors[o + 12] if motors[o + 12] > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=CACHE, inline="always", fastmath={"contract"})
 def _implicit_moved(motors, h, x, d):
     """The carried states after a linearly-implicit Euler step: each motor current's decay
     ``-R/L i`` taken at the new step, ``(i + h (di/dt + R/L i)) / (1 + h R/L)`` (the
@@ -434,7 +586,7 @@ _step_tracked = _stepper(NONE, _stage_tracked, True)
 
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _first_bad(x, y, psi, u, v, r):
     """Index of the first component beyond the limit or not finite, else -1."""
     if abs(x) + abs(y) + abs(psi) + abs(u) + abs(v) + abs(r) <= DIVERGENCE_LIMIT:  # the common case
@@ -446,7 +598,7 @@ def _first_bad(x, y, psi, u, v, r):
     return -1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _first_bad_drive(q):
     """Index of the first of the motors' states beyond the limit or not finite, else -1."""
     if (abs(q[0]) + abs(q[1]) + abs(q[2]) + abs(q[3]) + abs(q[4]) + abs(q[5]) + abs(q[6])
@@ -458,21 +610,21 @@ def _first_bad_drive(q):
     return -1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _store_drive(drive, row, q):
     """Keep the motors' states ``q`` in row ``row`` of ``drive`` (rows, MOTOR_STATES)."""
     for j in range(MOTOR_STATES):
         drive[row, j] = q[j]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _store_works(work, row, works):
     """Keep the works of :data:`KERNEL_WORKS` in row ``row`` of ``work`` (rows, 6)."""
     for j in range(len(KERNEL_WORKS)):
         work[row, j] = works[j]
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _store(states, taus, accels, row, p, f, x, y, psi, u, v, r):
     """Keep a state with the wrench ``f`` (unless ``taus`` has no rows: a constant input)
     and the ``zeta_dot`` evaluated at it (a plain call: only the last row and a blow-up's
@@ -498,7 +650,7 @@ def _body_integrator(kind, tyred, motored):
     """
     tracked = tyred or motored != NONE
 
-    @njit(cache=True, nogil=True, fastmath={"contract"})
+    @njit(cache=CACHE, nogil=True, fastmath={"contract"})
     def integrate(scheme, implicit, p_array, solve_array, solve_last_array, stiff_array,
                   in_times, in_values, tyres, motors, x0, dt, duration, n, snap_steps,
                   snap_times, stride, states, taus, accels, drive, work, cancel):
@@ -726,7 +878,7 @@ def last_step(grid: TimeGrid) -> float:
     return float(end - before)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _tyre_values(row):
     """A kernel's ``tyres`` tuple from a row of an array (see :func:`_values`)."""
     return (row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8], row[9],
@@ -737,18 +889,22 @@ def _tyre_values(row):
 _MOTOR_NUMBERS = MOTOR_FIELDS * MOTOR_SLOTS
 
 
-@njit(cache=True, inline="always")
+@njit(cache=CACHE, inline="always")
 def _motor_values(row):
     """A kernel's ``motors`` tuple from a row of an array (see :func:`_values`)."""
     return to_fixed_tuple(row, _MOTOR_NUMBERS)
 
 
-def _batch_integrator(tyred, motored):
+def _batch_integrator(tyred, motored, loop):
     """Compile :func:`integrate_batch` without or with tyre friction, with no, quasi-static or
-    stateful motors (constants of the copy); with tyres or motors it keeps the works."""
+    stateful motors (constants of the copy); with tyres or motors it keeps the works.
+
+    ``loop`` is ``prange`` (the parallel copy, robots shared among threads) or ``range``
+    (the serial copy: no thread pool). It is a closure cell, so the two copies have
+    different keys in numba's disk cache, which knows nothing of the ``parallel`` flag."""
     tracked = tyred or motored != NONE
 
-    @njit(cache=True, nogil=True, parallel=True)
+    @njit(cache=CACHE, nogil=True, parallel=loop is prange)
     def integrate(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
                   in_counts, in_values, tyre_rows, motor_rows, x0, dt, duration, n, snap_steps,
                   snap_times, stride, save_every, channels, states, drive, work, final, low,
@@ -756,7 +912,7 @@ def _batch_integrator(tyred, motored):
         """The loop of :func:`integrate_batch` for these options."""
         n_robots = x0.shape[0]
         n_channels = channels.shape[0]
-        for i in prange(n_robots):
+        for i in loop(n_robots):
             p = _values(params[i])
             tyres = _tyre_values(tyre_rows[i]) if tyred else NO_TYRES
             motors = _motor_values(motor_rows[i]) if motored != NONE else NO_MOTORS
@@ -856,9 +1012,12 @@ def _batch_integrator(tyred, motored):
     return integrate
 
 
-#: :func:`integrate_batch` compiled without and with tyre friction, for each ``motored``.
-_BATCH_INTEGRATORS = {(tyred, motored): _batch_integrator(tyred, motored)
-                      for tyred in (False, True) for motored in (NONE, QUASI_STATIC, STATEFUL)}
+#: :func:`integrate_batch` compiled without and with tyre friction, for each ``motored``, in
+#: parallel (True) and serially (False); each copy is compiled on its first use.
+_BATCH_INTEGRATORS = {(tyred, motored, parallel): _batch_integrator(tyred, motored,
+                                                                    prange if parallel else range)
+                      for tyred in (False, True) for motored in (NONE, QUASI_STATIC, STATEFUL)
+                      for parallel in (True, False)}
 
 
 def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, in_times,
@@ -885,9 +1044,18 @@ def integrate_batch(scheme, implicit, params, solve, solve_last, stiff, kinds, i
     stops there: ``bad_steps[i]`` is the step (else -1) and ``bad_indices[i]``
     the component (6 + j: the motors' ``q[j]``); its later rows are NaN. A robot stops early when
     ``cancel[0]`` is set (looked at every ``CANCEL_MASK + 1`` steps).
+
+    The robots are shared among :func:`thread_count` threads for the work estimated from
+    their number, steps and stages (:data:`SCALAR_STAGE_SECONDS`); one thread runs the
+    serial copy (:func:`run_threaded`).
     """
     count = len(x0)
-    return _BATCH_INTEGRATORS[tyre_rows is not None, motor_mode(motor_rows, stateful)](
+    key = tyre_rows is not None, motor_mode(motor_rows, stateful)
+    stages = 4 if scheme == RK4 else 1
+    weight = 1 if key == (False, NONE) else 2  # tyres or motors: about twice a plain stage
+    threads = thread_count(count * n * stages * weight * SCALAR_STAGE_SECONDS, count)
+    return run_threaded(
+        _BATCH_INTEGRATORS[(*key, True)], _BATCH_INTEGRATORS[(*key, False)], threads,
         scheme, implicit, params, solve, solve_last, stiff, kinds, in_times, in_counts,
         in_values, np.zeros((count, len(NO_TYRES))) if tyre_rows is None else tyre_rows,
         np.zeros((count, len(NO_MOTORS))) if motor_rows is None else motor_rows,
@@ -904,7 +1072,7 @@ _BASE = _PARAMS + N_PARAMETERS
 _ROWS = _BASE + 3
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=CACHE, inline="always", fastmath={"contract"})
 def _turned(wide, c, s, angle):
     """``c, s`` rotated by a stage's ``angle``: the short series, or with ``wide`` the
     polynomial that reaches 4 rad (a compile-time constant of each block stepper)."""
@@ -913,7 +1081,7 @@ def _turned(wide, c, s, angle):
     return rotate_by_series(c, s, angle)
 
 
-@njit(cache=True, inline="always", fastmath={"contract"})
+@njit(cache=CACHE, inline="always", fastmath={"contract"})
 def _vector_step(scheme, wide, p, c, s, x, y, psi, u, v, r, f1, f2, f4, h):
     """One step with ``cos psi, sin psi`` carried in ``c, s``; returns the state, c, s, ok.
 
@@ -979,7 +1147,7 @@ def _block_stepper(scheme, wide):
     constants of each compiled copy, so the loop has no branch.
     """
 
-    @njit(cache=True, fastmath={"contract"})
+    @njit(cache=CACHE, fastmath={"contract"})
     def advance(blk, g1, g2, g4, h):
         b = BLOCK
         for j in range(b):
@@ -1026,13 +1194,15 @@ BLOCK_ROWS, BLOCK_COS, BLOCK_SIN, BLOCK_OK, BLOCK_PARAMS, BLOCK_BASE = (_ROWS, _
 rk4_block_step, rk4_block_step_wide = _advance_rk4, _advance_rk4_wide
 
 
-def _batch_vector(wide):
+def _batch_vector(wide, loop):
     """Compile :func:`integrate_batch_vector` for one rotation (``wide``: see
     :func:`_vector_step`), a constant of each copy: numba prunes the other branch, so the
     common, narrow copy never compiles the wide steppers. (The steppers are module
-    globals, not closure cells: numba's disk cache keys a closure on its cells' pickles.)"""
+    globals, not closure cells: numba's disk cache keys a closure on its cells' pickles.)
+    ``loop`` is ``prange`` or ``range``: the parallel or the serial copy (see
+    :func:`_batch_integrator`)."""
 
-    @njit(cache=True, nogil=True, parallel=True)
+    @njit(cache=CACHE, nogil=True, parallel=loop is prange)
     def integrate(scheme, params, base, kind, in_times, in_values, x0, dt, duration, n,
                   snap_steps, snap_times, stride, save_every, channels, states, final, low, high,
                   ok, cancel):
@@ -1041,7 +1211,7 @@ def _batch_vector(wide):
         n_channels = channels.shape[0]
         n_blocks = (n_robots + BLOCK - 1) // BLOCK
         b = BLOCK
-        for block in prange(n_blocks):
+        for block in loop(n_blocks):
             lo = block * b
             m = min(b, n_robots - lo)
             blk = np.empty(_ROWS * b)
@@ -1111,7 +1281,9 @@ def _batch_vector(wide):
     return integrate
 
 
-_VECTOR_INTEGRATORS = {False: _batch_vector(False), True: _batch_vector(True)}
+#: :func:`integrate_batch_vector` for each rotation, in parallel (True) and serially (False).
+_VECTOR_INTEGRATORS = {(wide, parallel): _batch_vector(wide, prange if parallel else range)
+                       for wide in (False, True) for parallel in (True, False)}
 
 
 def integrate_batch_vector(scheme, wide, params, base, kind, in_times, in_values, x0, dt,
@@ -1124,11 +1296,16 @@ def integrate_batch_vector(scheme, wide, params, base, kind, in_times, in_values
     (N, N, N m), ``x0`` (6, N). Outputs as :func:`integrate_batch`, plus
     ``ok[i]`` False for a robot that must be redone: by this kernel with
     ``wide`` (rotations of up to 4 rad a stage) when it spun too fast for the
-    short series, else by the scalar kernel.
+    short series, else by the scalar kernel. The blocks are shared among
+    :func:`thread_count` threads for the work of their lanes (:data:`LANE_STAGE_SECONDS`).
     """
-    return _VECTOR_INTEGRATORS[wide](scheme, params, base, kind, in_times, in_values, x0, dt,
-                                     duration, n, snap_steps, snap_times, stride, save_every,
-                                     channels, states, final, low, high, ok, cancel)
+    blocks = (x0.shape[1] + BLOCK - 1) // BLOCK
+    stages = 4 if scheme == RK4 else 1
+    threads = thread_count(blocks * BLOCK * n * stages * LANE_STAGE_SECONDS, blocks)
+    return run_threaded(_VECTOR_INTEGRATORS[wide, True], _VECTOR_INTEGRATORS[wide, False],
+                        threads, scheme, params, base, kind, in_times, in_values, x0, dt,
+                        duration, n, snap_steps, snap_times, stride, save_every, channels,
+                        states, final, low, high, ok, cancel)
 
 
 def interruptible(kernel, *args):
@@ -1139,15 +1316,21 @@ def interruptible(kernel, *args):
     waits for it; on :class:`KeyboardInterrupt` (or whatever a signal handler
     raises) it sets the ``cancel`` flag the kernel looks at, waits for the
     kernel to stop and re-raises. From any other thread (where no signal
-    arrives) the kernel is called directly.
+    arrives) the kernel is called directly. The worker thread gets the caller's
+    ``numba.set_num_threads`` limit (:func:`thread_limit`).
     """
     cancel = np.zeros(1, dtype=np.int64)
     if threading.current_thread() is not threading.main_thread():
         return kernel(*args, cancel)
     outcome: list = []
+    limit = thread_limit() if layer_started() else None  # numba's count is per thread
 
     def work() -> None:
         try:
+            if limit is not None:
+                import numba
+
+                numba.set_num_threads(limit)
             outcome.append((True, kernel(*args, cancel)))
         except BaseException as error:  # noqa: BLE001 - re-raised in the calling thread
             outcome.append((False, error))
