@@ -559,3 +559,123 @@ def test_the_python_api_names_bad_arguments():
         load_sweep(CIRCLE).scenario([1.0])
     with pytest.raises(ConfigError, match="--workers"):
         sweep(CIRCLE, scheduler="serial", workers=2)
+
+
+def _server(reply: bytes | None):
+    """A TCP server on 127.0.0.1 that answers each connection with ``reply`` and closes it,
+    or (None) takes the connection and says nothing; its address and a stop function."""
+    import socket
+    import threading
+
+    listener = socket.create_server(("127.0.0.1", 0))
+    held, stop = [], threading.Event()
+
+    def serve():
+        listener.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                link, _ = listener.accept()
+            except OSError:
+                continue
+            if reply is None:
+                held.append(link)
+            else:
+                with link:
+                    link.sendall(reply)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+
+    def close():
+        stop.set()
+        thread.join(5)
+        for link in held:
+            link.close()
+        listener.close()
+
+    return f"tcp://127.0.0.1:{listener.getsockname()[1]}", close
+
+
+@pytest.mark.parametrize(("reply", "said"), [
+    (b"HTTP/1.1 400 Bad Request\r\n\r\n",
+     "not a Dask scheduler answered: b'HTTP/1.1 400 Bad Request\\r\\n\\r\\n'"),
+    (b"\xff" * 64, "not a Dask scheduler answered: b'\\xff\\xff"),
+    (b"", "closed it without a greeting"),
+    (None, "said nothing in 1 s"),
+])
+def test_a_scheduler_address_where_something_else_answers_exits_2_in_time(tmp_path, monkeypatch,
+                                                                         reply, said):
+    """Junk whose first 8 bytes Dask would read as a frame length of exabytes, a silent
+    server that Dask would wait on for ever: refused by the greeting check, in its time."""
+    import wmrsim.studies.run as run
+
+    monkeypatch.setattr(run, "CONNECT_TIMEOUT", 1.0)
+    address, close = _server(reply)
+    try:
+        clock = time.monotonic()
+        result = invoke("sweep", _circle_file(tmp_path), "--out", tmp_path / "out",
+                        "--scheduler", address, "-q")
+        elapsed = time.monotonic() - clock
+    finally:
+        close()
+    assert result.exit_code == 2, result.output
+    assert "--scheduler" in result.output and said in " ".join(result.output.split())
+    assert address in result.output and elapsed < 8
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_chunk_estimate_bounds_what_it_takes():
+    """The estimate of a chunk's memory against tracemalloc's peak of the same chunk: the
+    worker's columns and their pickle, the driver's unpickled columns and Arrow table."""
+    import pickle
+    import tracemalloc
+
+    import wmrsim.studies.run as run
+    from wmrsim.studies.run import chunk_memory, chunk_table
+
+    final = {**CIRCLE, "design": {"type": "random", "samples": 10000, "seed": 3},
+             "metrics": ["final.x", "final.u", "max.r"], "chunk": 10000}
+    every = {**CIRCLE, "design": {"type": "random", "samples": 2000, "seed": 3},
+             "chunk": 2000}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", WmrsimWarning)
+        for spec in (final, every):
+            study = load_sweep(spec)
+            count = study.spec.chunk
+            run_chunk(study, 0, count)  # the kernels loaded, the first call's caches filled
+            tracemalloc.start()
+            blob = pickle.dumps(run_chunk(study, 0, count))
+            worker = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            tracemalloc.start()
+            chunk_table(study, pickle.loads(blob), 0)
+            driver = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            del blob
+            estimate = chunk_memory(study, count)
+            assert worker <= estimate[0] - run._FIRST_CALL <= 1.6 * worker, (
+                spec["metrics"], worker, estimate)
+            assert driver <= estimate[1] <= 2.5 * driver, (spec["metrics"], driver, estimate)
+
+
+def test_a_chunk_too_large_for_memory_is_refused_with_one_that_fits(tmp_path, monkeypatch):
+    import re
+
+    import wmrsim.studies.run as run
+
+    monkeypatch.setattr(run, "available_memory", lambda: 2 * 2**30)
+    spec = {"base": "circle", "design": {"type": "random", "samples": 10**7, "seed": 1},
+            "parameters": {"robot.mass": {"uniform": [5.0, 15.0]}}, "metrics": ["final.r"],
+            "chunk": 10**7}
+    path = tmp_path / "big.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    result = invoke("sweep", path, "--out", tmp_path / "out", "--scheduler", "serial", "-q")
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert "chunk: got 10,000,000: a chunk of 10,000,000 samples" in text
+    assert "less than 1 GiB (half the memory available)" in text
+    largest = int(re.search(r"\(chunk: (\d+)\)", text).group(1))
+    study = load_sweep({**spec, "chunk": largest})
+    fits = sum(run.chunk_memory(study))  # serial: one process holds both
+    assert fits <= 2**30 < sum(run.chunk_memory(study, largest + 2))
+    assert not (tmp_path / "out").exists()

@@ -117,3 +117,20 @@ def test_bad_sweeps_are_refused_by_key(tmp_path):
     for spec, match in cases:
         with pytest.raises(ConfigError, match=match):
             load_sweep(spec)
+
+
+@pytest.mark.parametrize(("document", "said"), [
+    ({"base": "circle", "design": {"type": "random", "samples": 4},
+      "parameters": {"robot.mass": {"uniform": [5, 15]}}},
+     "a sweep file (base, design, parameters), not a scenario"),
+    ([1, 2], "which holds a list, not a scenario"),
+    ("circle", "which holds a string, not a scenario"),
+])
+def test_a_base_that_is_not_a_scenario_names_its_file(tmp_path, document, said):
+    (tmp_path / "other.yaml").write_text(yaml.safe_dump(document))
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(with_(base="other.yaml")))
+    with pytest.raises(ConfigError) as caught:
+        load_sweep(tmp_path / "s.yaml")
+    message = str(caught.value)
+    assert message.startswith(f"base: got {tmp_path / 'other.yaml'}, ") and said in message
+    assert "base.base" not in message

@@ -295,10 +295,18 @@ def sweep(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
-    """Run a parameter study on Dask: Parquet table, summary, sensitivity indices, plots."""
+    """Run a parameter study on Dask: Parquet table, summary, sensitivity indices, plots.
+
+    Exit codes: 0 done; 1 an output could not be written; 2 a bad sweep file, option or
+    --out folder, or a --scheduler where no Dask scheduler answers; 3 failed samples stop
+    the sensitivity analysis; 4 interrupted: the Dask cluster is gone (its scheduler, or
+    every worker for a minute), the chunks written are kept and the message gives the
+    --resume command; 128 + the signal after Ctrl-C or SIGTERM.
+    """
     import pyarrow
 
-    from wmrsim.commands.sweep import sweep_study
+    from wmrsim.commands.sweep import EXIT_INTERRUPTED, resume_command, sweep_study
+    from wmrsim.studies.run import SweepInterrupted
 
     # this process only writes and reads chunks: the system allocator hands their memory
     # back, where Arrow's default pool keeps it (tens of MB of a driver's 200 MB budget)
@@ -308,6 +316,13 @@ def sweep(
                               on_failure=on_failure, plots=not no_plots, progress=not quiet)
     except ConfigError as error:
         raise _fail_config(error) from None
+    except SweepInterrupted as error:
+        command = resume_command(spec, out, scheduler=scheduler, workers=workers,
+                                 on_failure=on_failure, plots=not no_plots, progress=not quiet)
+        errors.print(f"[bold red]sweep interrupted:[/] {escape(str(error))}. Once the cluster "
+                     f"is back, go on with: {escape(command)}", highlight=False,
+                     soft_wrap=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     except OSError as error:
         raise _fail_write(OutputError(Path(out), error)) from None
     for note in outcome.notes:

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import shlex
 import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 from wmrsim.errors import WmrsimWarning
+
+#: The exit code of a sweep stopped because its Dask cluster is gone (``--resume`` goes on).
+EXIT_INTERRUPTED = 4
 
 
 @dataclass(frozen=True)
@@ -66,3 +70,20 @@ def sweep_study(spec: str | Path, out: str | Path, *, scheduler: str = "local",
         files += [f"plots/{path.name}" for path in report.write_plots(folder, study, indices)]
     return SweepOutcome(folder, study.samples, manifest["status"], tuple(files),
                         time.perf_counter() - clock, tuple(dict.fromkeys(notes)), refused)
+
+
+def resume_command(spec: str | Path, out: str | Path, *, scheduler: str = "local",
+                   workers: int | None = None, on_failure: str = "refuse", plots: bool = True,
+                   progress: bool = True) -> str:
+    """The ``wmrsim sweep ... --resume`` command line that goes on with an interrupted sweep
+    run with these options, quoted for a POSIX shell."""
+    words = ["wmrsim", "sweep", str(spec), "--out", str(out)]
+    if scheduler != "local":
+        words += ["--scheduler", scheduler]
+    if workers is not None:
+        words += ["--workers", str(workers)]
+    if on_failure != "refuse":
+        words += ["--on-failure", on_failure]
+    words += [*([] if plots else ["--no-plots"]), *([] if progress else ["--quiet"]),
+              "--resume"]
+    return shlex.join(words)

@@ -169,6 +169,16 @@ def _plain(arrays: dict[tuple[str, str], np.ndarray]) -> np.ndarray:
     return ok
 
 
+def batch_save(metrics: tuple[str, ...], grid: Any) -> str:
+    """What the vectorised path keeps of each run: ``"final"`` (the end state and running
+    extremes) when the metrics are states taken at every step or at the end, else
+    ``"every"`` stored row (in parts of at most :data:`ROWS_BUDGET` bytes)."""
+    only_states = set(metrics) <= STATE_METRICS
+    every_step = grid.stride == 1
+    return "final" if only_states and (every_step or all(m.startswith("final.")
+                                                         for m in metrics)) else "every"
+
+
 def _vectorised(sweep: Any, metrics: tuple[str, ...], points: np.ndarray,
                 columns: dict[str, np.ndarray]) -> None:
     from wmrsim.sim.batch import RobotBatch, simulate_batch
@@ -187,10 +197,7 @@ def _vectorised(sweep: Any, metrics: tuple[str, ...], points: np.ndarray,
     rows = np.flatnonzero(good)
     options = sweep.base.simulation
     grid = TimeGrid.build(options.duration, options.dt, options.output_dt, ())
-    only_states = set(metrics) <= STATE_METRICS
-    every_step = grid.stride == 1
-    save = "final" if only_states and (every_step or all(m.startswith("final.")
-                                                        for m in metrics)) else "every"
+    save = batch_save(metrics, grid)
     reduce = [s for s in STATES if f"min.{s}" in metrics or f"max.{s}" in metrics]
     # robots per batch call: all, or as many as keep their stored states and wrenches (9
     # numbers a row) within ROWS_BUDGET

@@ -249,6 +249,26 @@ class Sweep:
         return parse_scenario(data)
 
 
+#: The YAML words for what a document that is not a mapping holds.
+_YAML_KINDS = {"list": "a list", "str": "a string", "int": "a number", "float": "a number",
+               "bool": "true or false"}
+
+
+def _check_base_file(path: Path, raw: Any) -> None:
+    """Refuse, naming ``base`` and the file, a base file that is not a scenario: a document
+    that is not a mapping (a YAML list, a string), or a sweep file (base, design,
+    parameters)."""
+    fix = ("a built-in scenario name (wmrsim scenarios) or a scenario file: a mapping of "
+           "scenario keys (robot, friction, input, simulation, ...; docs/scenario-files.md)")
+    if not isinstance(raw, dict):
+        kind = _YAML_KINDS.get(type(raw).__name__, type(raw).__name__)
+        raise ConfigError("base", Text(f"{path}, which holds {kind}, not a scenario"), fix)
+    sweep_keys = sorted({"base", "design", "parameters"} & set(raw))
+    if sweep_keys:
+        raise ConfigError("base", Text(f"{path}, a sweep file ({', '.join(sweep_keys)}), not "
+                                       "a scenario"), fix)
+
+
 def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
     """Read (a path) or take (a mapping) a sweep and validate it; every error names its key.
 
@@ -277,6 +297,7 @@ def load_sweep(source: str | Path | dict[str, Any]) -> Sweep:
                                   "file relative to the sweep file", "base")
         raw = read_document(base_path, "scenario file") or {}
         folder = base_path.resolve().parent
+        _check_base_file(base_path, raw)
     try:
         base = parse_scenario(raw, source="base")
         with warnings.catch_warnings():  # the base's own notes are not the sweep's errors
