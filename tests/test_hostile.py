@@ -160,6 +160,14 @@ CHECK_CASES = [
     ("mass-null", "robot:\n  mass: null\n", [], 2, ["robot.mass"]),
     ("mass-nan", "robot:\n  mass: .nan\n", [], 2, ["robot.mass", "finite number"]),
     ("mass-inf", "robot:\n  mass: .inf\n", [], 2, ["robot.mass", "finite number"]),
+    ("viscous-1e308", "friction: {viscous: 1.0e308}\n", [], 2,
+     ["friction.viscous", "0 to 1e+12"]),
+    ("coulomb-1e300", "friction: {coulomb: [0, 1.0e300, 0]}\n", [], 2,
+     ["friction.coulomb[1]", "0 to 1e+12"]),
+    ("sine-omega-1e308", "input: {wrench: {type: sine, omega: [1.0e308, 0, 0], "
+     "amplitude: [1, 0, 0]}}\n", [], 2, ["input.wrench.omega", "1e+09", "finite"]),
+    ("piecewise-far-time", "input: {wrench: {type: piecewise, times: [0, 1.0e308], "
+     "values: [[1, 0, 0], [0, 0, 0]]}}\n", [], 0, ["ok"]),
     ("mass-negative", "robot:\n  mass: -1\n", [], 2, ["robot.mass", "positive"]),
     ("mass-zero", "robot:\n  mass: 0\n", [], 2, ["robot.mass", "positive"]),
     ("mass-list", "robot:\n  mass: [1, 2]\n", [], 2, ["robot.mass"]),
@@ -482,20 +490,20 @@ def test_check_refuses_every_bad_file_by_name_and_accepts_every_good_one(tmp_pat
 
 #: (id, arguments with {tmp} for the folder, exit code, words)
 CLI_CASES = [
-    ("dt-negative", ["run", "push", "--dt", "-1"], 2, ["simulation.dt"]),
-    ("dt-zero", ["run", "push", "--dt", "0"], 2, ["simulation.dt"]),
-    ("dt-nan", ["run", "push", "--dt", "nan"], 2, ["simulation.dt"]),
-    ("dt-inf", ["run", "push", "--dt", "inf"], 2, ["simulation.dt"]),
+    ("dt-negative", ["run", "push", "--dt", "-1"], 2, ["--dt:"]),
+    ("dt-zero", ["run", "push", "--dt", "0"], 2, ["--dt:"]),
+    ("dt-nan", ["run", "push", "--dt", "nan"], 2, ["--dt:"]),
+    ("dt-inf", ["run", "push", "--dt", "inf"], 2, ["--dt:"]),
     ("dt-alone-fits-output-dt", ["run", "push", "--dt", "0.2", "--no-figures",
                                  "--no-animation", "-q"], 0, ["output_dt 0.1 s"]),
     ("output-dt-not-multiple", ["run", "push", "--output-dt", "0.15"], 2,
-     ["simulation.output_dt"]),
-    ("duration-zero", ["run", "push", "--duration", "0"], 2, ["simulation.duration"]),
+     ["--output-dt:"]),
+    ("duration-zero", ["run", "push", "--duration", "0"], 2, ["--duration:"]),
     ("duration-huge", ["run", "push", "--duration", "1e12", "--dt", "1e-3"], 2,
-     ["simulation.duration", "steps"]),
+     ["--duration:", "steps"]),
     ("storage-huge", ["run", "push", "--duration", "1e5", "--dt", "1e-4", "--output-dt", "1e-4"],
-     2, ["simulation.output_dt", "GiB"]),
-    ("method-unknown", ["run", "push", "--method", "rk5"], 2, ["simulation.method"]),
+     2, ["--output-dt:", "GiB"]),
+    ("method-unknown", ["run", "push", "--method", "rk5"], 2, ["--method:"]),
     ("fps-zero", ["run", "push", "--fps", "0"], 2, ["--fps"]),
     ("fps-huge", ["run", "push", "--fps", "1e9"], 2, ["--fps", "120"]),
     ("max-frames-zero", ["run", "push", "--max-frames", "0"], 2, ["--max-frames"]),
@@ -594,6 +602,25 @@ CLI_CASES = [
     ("import-urdf-wheel-radius-huge", ["import-urdf", str(EXAMPLES / "robots" / "diffbot.urdf"),
                                        "--wheel-radius", "1e308"], 2,
      ["--wheel-radius", "1e+308", "0.0001 to 1000"]),
+    ("run-piecewise-far-time", ["run", "{tmp}/far.yaml", "--out", "{tmp}/far", "-q",
+                                "--no-animation", "--no-figures"], 0, []),
+    ("run-dt-named-as-typed", ["run", "push", "--dt", "-0.1"], 2, ["--dt:", "positive"]),
+    ("scenarios-export-named", ["scenarios", "--export", "nope"], 2, ["--export:"]),
+    ("export-format-named", ["export", "{tmp}/good", "--format", "bag"], 2, ["--format:"]),
+    ("identify-measured-without-sensors", ["identify", "{tmp}/good/trajectory.csv",
+                                           "--measured", "--out", "{tmp}/id-measured"], 2,
+     ["--measured", "sensors: block"]),
+    ("identify-window-without-integral", ["identify", "{tmp}/good/trajectory.csv",
+                                          "--window", "4", "--out", "{tmp}/id-window"], 2,
+     ["--window", "--method integral"]),
+    ("identify-cutoff-named", ["identify", "{tmp}/good/trajectory.csv", "--cutoff", "1e9",
+                               "--out", "{tmp}/id-cutoff"], 2, ["--cutoff:"]),
+    ("identify-mu-unit", ["identify", "{tmp}/good/trajectory.csv", "--mu", "-1",
+                          "--out", "{tmp}/id-mu"], 2, ["--mu", "(a friction coefficient, -)"]),
+    ("identify-semicolons", ["identify", "{tmp}/semicolons.csv", "--out", "{tmp}/id-semi"], 2,
+     ["semicolons.csv", "separates them with ';'"]),
+    ("compare-beyond-divergence", ["compare", "{tmp}/good", "{tmp}/huge.csv"], 2,
+     ["runs: got huge", "beyond 1e+10"]),
     ("wrench-beyond-any-picture", ["run", "{tmp}/enormous.yaml", "--out", "{tmp}/enormous",
                                    "--no-animation"], 3, ["not drawn", "diverged"]),
 ]
@@ -657,6 +684,12 @@ def folders(tmp_path_factory):
     (tmp / "enormous.yaml").write_text("input: {wrench: [1.0e308, 0, 0]}\n"
                                        "simulation: {duration: 1.0}\n")
     (tmp / "file.txt").write_text("x")
+    (tmp / "far.yaml").write_text("input: {wrench: {type: piecewise, times: [0, 1.0e308], "
+                                  "values: [[1, 0, 0], [0, 0, 0]]}}\n")
+    (tmp / "semicolons.csv").write_text("t;Fx;Fy;Mz\n0;1;0;0\n1;1;0;0\n")
+    (tmp / "huge.csv").write_text(rows[0] + "\n" + "\n".join(
+        ",".join([str(t), *([str(x)] * 2), *(["0"] * 10)]) for t, x in
+        ((0, 0.0), (1, 1e308), (2, -1e308))) + "\n")
     (tmp / "mine").mkdir()
     (tmp / "mine" / "thesis.tex").write_text("precious")
     return tmp
@@ -859,6 +892,9 @@ API_CASES = [
      ["reference", "_RaisingPath", "IndexError", "shape (N, 2)"]),
     ("path-without-derivatives", lambda: Reference(_BarePath()).sample([0.0]),
      ["reference", "NotImplementedError"]),
+    ("viscous-1e308", lambda: Robot(viscous=1e308), ["viscous", "0 to 1e+12"]),
+    ("sine-omega-1e308", lambda: SineWrench([0, 0, 0], [1, 0, 0], [1e308, 0, 0], [0, 0, 0]),
+     ["omega", "1e+09"]),
     ("wheel-radius-tiny", lambda: differential(wheel_radius=1e-200), ["wheel_radius",
                                                                        "0.0001"]),
 ]
@@ -908,6 +944,12 @@ USER_FILE_CASES = [
     ("derive-txt", ["derive", "--out", "{tmp}/notes.txt"], "notes.txt", ["--out", ".md"]),
     ("report-foreign-html", ["report", "{tmp}/run", "--out", "{tmp}/notes.html"], "notes.html",
      ["--out", "someone else's"]),
+    ("export-into-a-bag", ["export", "{tmp}/run", "--out", "{tmp}/bag/x.mcap"],
+     "bag/metadata.yaml", ["--out", "metadata.yaml"]),
+    ("report-into-a-bag", ["report", "{tmp}/run", "--out", "{tmp}/bag/r.html"],
+     "bag/metadata.yaml", ["--out", "metadata.yaml"]),
+    ("run-into-a-bag", ["run", "push", "--out", "{tmp}/bag/sub", "--no-animation", "-q"],
+     "bag/metadata.yaml", ["--out", "metadata.yaml"]),
 ]
 
 
@@ -922,6 +964,8 @@ def user_files(tmp_path_factory):
                  "run.mcap"):
         (tmp / name).write_bytes(b"precious: my own notes\n")
     (tmp / "notes.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))  # someone else's MCAP
+    assert invoke("export", tmp / "run", "--format", "rosbag2", "--out", tmp / "bag"
+                  ).exit_code == 0
     return tmp
 
 

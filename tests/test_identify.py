@@ -309,14 +309,17 @@ def test_bad_logs_exit_2_naming_the_problem(tmp_path, text, expected):
     assert not (tmp_path / "out").exists()
 
 
-def wrench_csv(tmp_path, duration):
-    """:func:`wrench_log` written as ``log.csv`` (full precision); its path."""
-    path = tmp_path / "log.csv"
-    columns = wrench_log(duration=duration)
+def write_csv(path, columns):
+    """``columns`` (name: array) written as a CSV log at full precision; ``path``."""
     names = list(columns)
     path.write_text(",".join(names) + "\n" + "\n".join(
         ",".join(repr(float(columns[n][k])) for n in names) for k in range(len(columns["t"]))))
     return path
+
+
+def wrench_csv(tmp_path, duration):
+    """:func:`wrench_log` written as ``log.csv``; its path."""
+    return write_csv(tmp_path / "log.csv", wrench_log(duration=duration))
 
 
 def test_bad_options_exit_2_naming_them(tmp_path):
@@ -455,6 +458,23 @@ def test_a_diverged_resimulation_is_a_warning_after_the_outputs(tmp_path, monkey
     assert record["resimulation_rms"]["failed"].startswith("the state diverged")
     # the table's units are the coefficients' own
     assert "N s/m" in result.output and "N m s/rad" in result.output
+
+
+def test_a_body_that_is_none_fails_with_its_reasons_and_no_scenario(tmp_path):
+    """The wrench's sign flipped flips every parameter of tau = Y pi: the mass comes out as
+    -12 kg, and no scenario of such a body is written."""
+    columns = wrench_log(duration=2.0)
+    for key in ("Fx", "Fy", "Mz"):
+        columns[key] = -columns[key]
+    path = write_csv(tmp_path / "log.csv", columns)
+    result = invoke("identify", path, "--out", tmp_path / "out", "--bootstrap", "0")
+    assert result.exit_code == 3, result.output
+    assert "identification failed: the identified mass is -" in result.stderr
+    record = json.loads((tmp_path / "out" / "identification.json").read_text())
+    assert record["status"] == "failed" and record["mass"]["value"] < 0
+    assert record["mass"]["value"] == pytest.approx(-TRUE["mass"], rel=1e-6)  # m flipped
+    assert "identified.yaml" not in record["outputs"]
+    assert not (tmp_path / "out" / "identified.yaml").exists()
 
 
 def test_the_bootstrap_is_bounded_and_reports_its_progress(tmp_path):

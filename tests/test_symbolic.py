@@ -344,3 +344,14 @@ def test_the_document_reads_in_words_and_reports_its_stages(method):
                 "newton-euler": ["the force and moment balances",
                                  "the inertial frame (D_eta, n_eta)"]}[method]
     assert stages == expected
+
+
+def test_the_default_document_follows_the_format(tmp_path, monkeypatch):
+    from tests.conftest import invoke
+
+    monkeypatch.chdir(tmp_path)
+    result = invoke("derive", "--method", "newton-euler", "--format", "latex")
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "derivation.tex").read_text().startswith(r"\documentclass")
+    assert invoke("derive", "--method", "newton-euler").exit_code == 0
+    assert (tmp_path / "derivation.md").read_text().startswith("# The equations of motion")

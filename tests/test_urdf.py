@@ -580,3 +580,26 @@ def test_the_placeholder_input_turns_a_skid_steer_both_ways(tmp_path):
     from wmrsim.physics.wheels import differential
 
     assert turn_torques(imported.robot, differential()).tolist() == [0.0, 0.0]  # rolls round
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="address-space limits are POSIX")
+def test_a_xacro_file_expands_under_a_tighter_memory_limit_than_its_own(tmp_path):
+    """The expansion's child lowers its address space to XACRO_MEMORY, never above a limit
+    it inherited (raising a hard limit is refused, and the child would not start)."""
+    pytest.importorskip("xacro", reason="xacro (pip install xacro) expands .xacro files")
+    import resource
+    import subprocess
+
+    from wmrsim.io.urdf import XACRO_MEMORY
+
+    source = tmp_path / "bot.xacro"
+    source.write_text(differential_bot(tmp_path).read_text())
+    limit = XACRO_MEMORY - 2**28  # below the expansion's own
+
+    def tighter() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    done = subprocess.run([sys.executable, "-m", "wmrsim", "import-urdf", str(source)],
+                          capture_output=True, text=True, timeout=120, preexec_fn=tighter)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr and "test_bot: 7.1 kg" in done.stderr

@@ -45,15 +45,42 @@ console = Console(emoji=False, highlight=False)
 errors = Console(stderr=True, emoji=False, highlight=False)
 
 
-def _fail_config(error: ConfigError) -> typer.Exit:
+def _fail_config(error: ConfigError, typed: dict[str, str] | None = None) -> typer.Exit:
+    """Print ``error`` (each of several), naming the option the user typed where it set
+    the key (:data:`FLAGS`, and ``typed``: keys the command's options overrode)."""
+    flags = FLAGS | (typed or {})
     issues = error.errors if isinstance(error, ConfigErrors) else [error]
     for issue in issues[:MAX_LISTED]:
-        if issue.path in FLAGS:
-            issue = ConfigError(FLAGS[issue.path], issue.value, issue.expected)
+        if issue.path in flags:
+            issue = ConfigError(flags[issue.path], issue.value, issue.expected)
         errors.print(f"[bold red]error:[/] {escape(str(issue))}", highlight=False, soft_wrap=True)
     if len(issues) > MAX_LISTED:
         errors.print(f"... and {len(issues) - MAX_LISTED} more errors", highlight=False)
     return typer.Exit(EXIT_BAD_INPUT)
+
+
+def _progress(what: str, counted: str | None = None, show: bool = True) -> Any:
+    """A progress display on stderr for long work: ``what``, then a bar with the count of
+    ``counted`` things done of their total (``?`` while it is unknown) and the time left,
+    or, without ``counted``, a spinner, the stage (the task's description) and the time
+    spent. Only on a terminal (a log or a pipe gets no cursor tricks and no blank line),
+    and gone when the work ends."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = ((TextColumn(what), BarColumn(), MofNCompleteColumn(), TextColumn(counted),
+                TimeRemainingColumn()) if counted is not None else
+               (SpinnerColumn(), TextColumn(f"{what} {{task.description}}"),
+                TimeElapsedColumn()))
+    return Progress(*columns, console=errors, transient=True,
+                    disable=not (show and errors.is_terminal))
 
 
 def _fail_write(error: OutputError) -> typer.Exit:
@@ -154,17 +181,15 @@ def run(
         if no_animation or quiet:
             outcome = run_scenario(scenario, out=out, outputs=outputs, overrides=overrides)
         else:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            with Progress(TextColumn("animation"), BarColumn(),
-                          TextColumn("{task.completed}/{task.total} frames"),
-                          TimeRemainingColumn(), console=errors, transient=True) as bar:
+            with _progress("animation", "frames") as bar:
                 task = bar.add_task("frames", total=None)
                 outcome = run_scenario(
                     scenario, out=out, outputs=outputs, overrides=overrides,
                     progress=lambda done, total: bar.update(task, completed=done, total=total))
-    except ConfigError as error:
-        raise _fail_config(error) from None
+    except ConfigError as error:  # a key an option overrode is named by the option
+        raise _fail_config(error, {f"simulation.{key}": f"--{key.replace('_', '-')}"
+                                   for key, value in overrides.items()
+                                   if value is not None}) from None
     except OutputError as error:
         raise _fail_write(error) from None
     for note in outcome.record.notes:
@@ -420,13 +445,10 @@ def identify(
     )] = False,
 ) -> None:
     """Identify mass, inertia, centre of mass and friction, with intervals, from a log."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
     from wmrsim.commands.identify import identify_log
 
-    bar = Progress(TextColumn("bootstrap"), BarColumn(), TextColumn("{task.completed}/"
-                   "{task.total}"), TimeRemainingColumn(), console=errors, transient=True,
-                   disable=bootstrap < 500)  # a short bootstrap takes well under a second
+    # a short bootstrap takes well under a second
+    bar = _progress("bootstrap", "resamples", show=bootstrap >= 500)
     task = bar.add_task("bootstrap", total=max(bootstrap, 1))
     try:
         with bar:
@@ -481,6 +503,12 @@ def identify(
         errors.print(f"[yellow]warning:[/] {escape(note)}", highlight=False, soft_wrap=True)
     console.print(f"outputs in {escape(str(outcome.folder))}/: {', '.join(record['outputs'])}",
                   highlight=False, soft_wrap=True)
+    if outcome.failures:  # the outputs say why; no scenario of a body that is none
+        errors.print(f"[bold red]identification failed:[/] {escape('; '.join(outcome.failures))}"
+                     ": the log cannot tell the body's mass properties (log its velocities "
+                     "and a motion that accelerates and turns; wmrsim excite designs one); "
+                     "no identified.yaml written", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_SIMULATION_FAILED)
 
 
 @app.command()
@@ -488,10 +516,13 @@ def derive(
     method: Annotated[str, typer.Option(help="lagrange or newton-euler.")] = "lagrange",
     frame: Annotated[str, typer.Option(help="body, or inertial (adds D_eta, n_eta).")] = "body",
     format: Annotated[str, typer.Option("--format", help="markdown or latex.")] = "markdown",
-    out: Annotated[str, typer.Option("--out", "-o", help="The document.")] = "derivation.md",
+    out: Annotated[str | None, typer.Option(
+        "--out", "-o", help="The document (default: derivation.md, or derivation.tex with "
+                            "--format latex).",
+    )] = None,
     point_masses: Annotated[int, typer.Option(
         "--point-masses", help="Point masses m_k at body positions (x_k, y_k) to add (0-4; "
-                               "Lagrange's with 4 takes about a minute).",
+                               "Lagrange's with 4 and wheels takes up to a minute).",
     )] = 0,
     viscous: Annotated[bool, typer.Option(help="Add the viscous friction B zeta.")] = False,
     wheels: Annotated[str | None, typer.Option(
@@ -502,14 +533,13 @@ def derive(
     """Derive the equations of motion symbolically and write them as a document."""
     from wmrsim.teach.symbolic import write_derivation
 
+    if out is None:
+        out = "derivation.tex" if format == "latex" else "derivation.md"
     try:
         if not out.strip():
             raise ConfigError("--out", out, "a file name (it is empty)")
-        from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
         try:
-            with Progress(SpinnerColumn(), TextColumn("deriving {task.description}"),
-                          TimeElapsedColumn(), console=errors, transient=True) as bar:
+            with _progress("deriving") as bar:
                 task = bar.add_task("", total=None)
                 write_derivation(out, method, frame, format, point_masses=point_masses,
                                  viscous=viscous, wheels=wheels, progress=lambda stage:
@@ -575,17 +605,7 @@ def excite(
                 values = [float(item) for item in limits.split(",")]
             except ValueError:
                 raise ConfigError("--limits", limits, "numbers separated by commas") from None
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeRemainingColumn,
-        )
-
-        with Progress(TextColumn("excitation search"), BarColumn(), MofNCompleteColumn(),
-                      TextColumn("simulations"), TimeRemainingColumn(), console=errors,
-                      transient=True) as bar:
+        with _progress("excitation search", "simulations") as bar:
             task = bar.add_task("search", total=None)
             outcome = design(scenario, out=out, layout=layout, half_track=half_track,
                              half_wheelbase=half_wheelbase, radius=radius,
@@ -691,11 +711,10 @@ def import_urdf(
                             wheel_radius=wheel_radius, wheel_joints=joints,
                             xacro_args=arguments or None, repair_inertia=repair_inertia)
         except ConfigError as error:  # the library's keywords are this command's options
-            if error.path in ("base_link", "reference", "layout", "wheel_radius",
-                              "wheel_joints"):
-                raise ConfigError(f"--{error.path.replace('_', '-')}", error.value,
-                                  error.expected) from None
-            raise
+            from wmrsim.commands.options import as_option
+
+            raise as_option(error, ("base_link", "reference", "layout", "wheel_radius",
+                                    "wheel_joints")) from None
         text = imported.to_yaml()
         if out is not None:
             from wmrsim.io.urdf import write_scenario
@@ -737,7 +756,7 @@ def scenarios(
         try:
             text = export_builtin(export)
         except ConfigError as error:
-            raise _fail_config(error) from None
+            raise _fail_config(ConfigError("--export", error.value, error.expected)) from None
         console.print(escape(text), end="", highlight=False)
         return
     from rich import box

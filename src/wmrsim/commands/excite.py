@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from wmrsim._version import version
-from wmrsim.commands.options import flag, wheel_layout
+from wmrsim.commands.options import as_option, flag, wheel_layout
 from wmrsim.errors import ConfigError, OutputError
 from wmrsim.io.formats import (
     EXCITE_FILES,
@@ -113,7 +113,9 @@ def excite(scenario: str | None = None, *, out: str | Path | None = None,
                                    friction=friction, evaluations=evaluations, seed=seed,
                                    progress=progress)
     except ConfigError as error:  # the library's keys are this command's options
-        raise ConfigError(flag(error.path), error.value, error.expected) from None
+        raise as_option(error, ("limits", "speed_limit", "duration", "harmonics",
+                                "base_frequency", "rate", "friction", "evaluations",
+                                "seed")) from None
     key = "wheel_torques" if wheels is not None else "wrench"
     scenario_text = {"name": name, "description": "an excitation designed by wmrsim excite: "
                      "drive it, log it, then wmrsim identify the log",

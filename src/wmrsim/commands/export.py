@@ -65,11 +65,11 @@ def export_run(run: str | Path, format: str = "mcap", *, out: str | Path | None 
         When the file cannot be written (an earlier file at ``out`` is kept).
     """
     if format not in FORMATS:
-        raise ConfigError("format", format, f"one of {', '.join(FORMATS)}")
+        raise ConfigError("--format", format, f"one of {', '.join(FORMATS)}")
     if storage not in STORAGES:
-        raise ConfigError("storage", storage, f"one of {', '.join(STORAGES)} (rosbag2 only)")
+        raise ConfigError("--storage", storage, f"one of {', '.join(STORAGES)} (rosbag2 only)")
     if storage != "sqlite3" and format != "rosbag2":
-        raise ConfigError("storage", storage, "no --storage: it applies to --format rosbag2")
+        raise ConfigError("--storage", storage, "no --storage: it applies to --format rosbag2")
     if out is not None and not str(out).strip():
         raise ConfigError("out", str(out), f"a {'folder' if format == 'rosbag2' else 'file'} "
                           "path (it is empty); leave the option out for the default")

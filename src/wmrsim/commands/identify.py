@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from wmrsim._version import version
-from wmrsim.commands.options import flag, wheel_layout
+from wmrsim.commands.options import as_option, flag, wheel_layout
 from wmrsim.errors import MISSING, ConfigError, OutputError, Text
 from wmrsim.io.formats import (
     IDENTIFY_FILES,
@@ -55,6 +55,9 @@ class IdentifyOutcome:
     folder: Path
     record: dict[str, Any]
     problems: list[str]
+    #: Why the identified body is not a body (a mass or an inertia not positive): then no
+    #: ``identified.yaml`` is written and the command fails (exit 3).
+    failures: tuple[str, ...] = ()
 
 
 def _layout(layout: str | None, dimensions: dict[str, float | None], wrench: bool,
@@ -144,11 +147,14 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         raise ConfigError("--gear-ratio" if gear_ratio != 1.0 else "--efficiency",
                           gear_ratio if gear_ratio != 1.0 else efficiency,
                           "a --torque-constant: they turn motor currents into torques")
+    if window is not None and method != "integral":
+        raise ConfigError("--window", window, "--method integral: it is the integral form's "
+                          "window")
     if friction != "viscous+coulomb" and smoothing != COULOMB_SMOOTHING:
         raise ConfigError("--smoothing", smoothing, "--friction viscous+coulomb: it is the "
                           "Coulomb friction's smoothing")
     if mu is not None:
-        mu = positive_number("--mu", mu, "(a friction coefficient)")
+        mu = positive_number("--mu", mu, "a friction coefficient, -")
     source = Path(log_path)
     stem = source.parent.name if source.name == "trajectory.csv" and source.parent.name \
         else source.stem  # a run folder's trajectory: the run's name
@@ -178,8 +184,8 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
                               "drive wheels")
         motor = {"torque_constant": positive_number("--torque-constant", torque_constant,
                                                     "N m/A"),
-                 "gear_ratio": positive_number("--gear-ratio", gear_ratio, "(a ratio)"),
-                 "efficiency": positive_number("--efficiency", efficiency, "(a fraction)")}
+                 "gear_ratio": positive_number("--gear-ratio", gear_ratio, "a ratio, -"),
+                 "efficiency": positive_number("--efficiency", efficiency, "a fraction, -")}
         if motor["gear_ratio"] > 1e6 or motor["torque_constant"] > 1e6:
             raise ConfigError("--gear-ratio" if motor["gear_ratio"] > 1e6 else
                               "--torque-constant", max(motor["gear_ratio"],
@@ -196,12 +202,19 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     notes += measured_notes
     if notes:
         log = replace(log, notes=(*notes, *log.notes))
-    identification = identify(log, method=method, friction=friction, smoothing=smoothing,
-                              cutoff=cutoff, window=window, bootstrap=bootstrap, seed=seed,
-                              mu=mu, progress=progress)
+    try:
+        identification = identify(log, method=method, friction=friction,
+                                  smoothing=smoothing, cutoff=cutoff, window=window,
+                                  bootstrap=bootstrap, seed=seed, mu=mu, progress=progress)
+    except ConfigError as error:  # the library's keywords are this command's options
+        raise as_option(error, ("method", "friction", "smoothing", "cutoff", "window",
+                                "bootstrap", "mu")) from None
     trajectory, rms = resimulate(identification)
     result = identification_record(identification, rms)
-    result.update(wmrsim_version=version(), log=str(log_path), outputs=list(OUTPUTS))
+    failures = unphysical(identification)
+    outputs = [name for name in OUTPUTS if not (failures and name == "identified.yaml")]
+    result.update(wmrsim_version=version(), log=str(log_path), outputs=outputs,
+                  status="failed" if failures else "identified", failures=list(failures))
     problems = consistency_problems(identification)
     from wmrsim.viz.plots import plot_resimulation, save_figure
 
@@ -217,13 +230,26 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         shown = rms
     try:
         with staged_folder(folder, IDENTIFY_FILES, IDENTIFY_RECORD) as staging:
-            (staging / "identified.yaml").write_text(identified_yaml(identification, log_path))
+            if not failures:  # a scenario of a body that is none would run as a clamped one
+                (staging / "identified.yaml").write_text(identified_yaml(identification,
+                                                                         log_path))
             save_figure(plot_resimulation(times, log.zeta, simulated, shown,
                                           Path(log_path).name), staging / "resimulation.png")
             write_json(staging / IDENTIFY_RECORD, result)
     except OSError as error:
         raise OutputError(folder, error) from None
-    return IdentifyOutcome(identification, folder, result, problems)
+    return IdentifyOutcome(identification, folder, result, problems, failures)
+
+
+def unphysical(identification: Identification) -> tuple[str, ...]:
+    """What makes the identified body no body: a mass (kg) or yaw inertia (kg m^2) that is
+    not positive, from a log that cannot tell them (``checks``)."""
+    estimates, checks = identification.estimates, identification.checks
+    return tuple(f"the identified {name} is {estimates[name]['value']:.3g} {unit}, not "
+                 "positive"
+                 for name, unit, key in (("mass", "kg", "mass_positive"),
+                                         ("inertia", "kg m^2", "inertia_positive"))
+                 if not checks.get(key, True))
 
 
 def identified_yaml(identification: Identification, log_path: str | Path) -> str:

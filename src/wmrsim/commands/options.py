@@ -16,6 +16,14 @@ def flag(key: str) -> str:
     return f"--{key.replace('_', '-')}"
 
 
+def as_option(error: ConfigError, keys: tuple[str, ...]) -> ConfigError:
+    """``error`` naming the option a user typed (``--cutoff``) where it names one of the
+    library's ``keys`` (``cutoff``); any other error as it is."""
+    if error.path in keys:
+        return ConfigError(flag(error.path), error.value, error.expected)
+    return error
+
+
 def wheel_layout(layout: str, dimensions: dict[str, float | None]) -> WheelLayout:
     """The preset ``--layout`` with every dimension it needs given (no defaults: a default
     would describe another robot); errors name the option.

@@ -282,7 +282,8 @@ class Waypoints(Path):
                 or not np.all(np.isfinite(points)):
             raise ConfigError("points", plain(points), "K >= 2 finite waypoints [x, y] in m")
         if (self.times is None) == (self.speed is None):
-            raise ConfigError("times", self.times, "either times or a speed, not both or neither")
+            raise ConfigError("times", plain(self.times), "either times or a speed, not both "
+                              "or neither")
         if self.times is None:
             speed = positive_number("speed", self.speed, "m/s")
             chords = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -406,6 +407,8 @@ class Reference:
         expected = (f"a derivatives(t) that returns {count} arrays of shape "
                     f"({', '.join('N' if n < 0 else str(n) for n in shape)}) for N times "
                     f"({units})")
+        if type(source).__module__ == __name__:  # wmrsim's own: its errors are its numbers'
+            return list(source.derivatives(t))
         try:
             raw = source.derivatives(t)
         except ConfigError:

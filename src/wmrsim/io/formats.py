@@ -469,6 +469,12 @@ def read_table(path: str | Path, columns: Sequence[str] | None = None,
                           f"the header {','.join(columns)}")
     if not header or not all(header):
         raise ConfigError("file", str(path), f"a header line of column names ({what})")
+    separator = next((mark for mark in ";\t|" if len(header) == 1 and mark in header[0]),
+                     None)
+    if separator is not None:  # one "column" holding them all: another separator
+        raise ConfigError("file", f"{path} with header {header[0][:80]!r}", f"comma-separated "
+                          f"values ({what}); this file separates them with {separator!r} "
+                          "(save it as CSV with commas)")
     if header[: len(starts)] != tuple(starts):
         raise ConfigError("file", f"{path} with header {','.join(header)!r}",
                           f"a {what} whose header starts {','.join(starts)}")
@@ -753,6 +759,11 @@ def _listed_outputs(record: Path) -> set[str] | None:
     return set(outputs)
 
 
+#: The other folders wmrsim writes, by a file each holds and what that file says: a sweep's
+#: (its manifest) and a rosbag2 export (the run record in its metadata's custom data).
+FOREIGN_OUTPUTS = {"manifest.json": b'"chunks_total"', "metadata.yaml": b"wmrsim.run"}
+
+
 def refuse_inside_outputs(target: str | Path) -> None:
     """Refuse an output path inside a folder another wmrsim command wrote (a run, an
     identification, ...): a file there that its record does not list would make the next
@@ -762,6 +773,11 @@ def refuse_inside_outputs(target: str | Path) -> None:
         for other in (RUN_RECORD, INVERSE_RECORD, COMPARE_RECORD, IDENTIFY_RECORD,
                       EXCITE_RECORD):
             if _is_record(parent / other):
+                raise ConfigError("out", str(target), f"a path outside other wmrsim output "
+                                  f"folders: {parent} is one ({other}), which a file inside "
+                                  "would spoil")
+        for other, mark in FOREIGN_OUTPUTS.items():  # a sweep's folder, an exported bag
+            if has_mark(parent / other, mark, size=1_000_000):
                 raise ConfigError("out", str(target), f"a path outside other wmrsim output "
                                   f"folders: {parent} is one ({other}), which a file inside "
                                   "would spoil")

@@ -223,9 +223,14 @@ sys.stdout.buffer.write(document.toxml(encoding="utf-8"))
 
 
 def _limit_memory() -> None:  # pragma: no cover - runs in the child process
+    """Lower the child's address space to :data:`XACRO_MEMORY`, never above the limits it
+    inherited (raising a hard limit fails for a user, and the child would not start)."""
     import resource
 
-    resource.setrlimit(resource.RLIMIT_AS, (XACRO_MEMORY, XACRO_MEMORY))
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    ceiling = min([XACRO_MEMORY, *(limit for limit in (soft, hard)
+                                   if limit != resource.RLIM_INFINITY)])
+    resource.setrlimit(resource.RLIMIT_AS, (ceiling, hard))
 
 
 def _expand_xacro(path: Path, args: Mapping[str, str]) -> bytes:
@@ -249,6 +254,10 @@ def _expand_xacro(path: Path, args: Mapping[str, str]) -> bytes:
     except subprocess.TimeoutExpired:
         raise ConfigError("file", str(path), f"a xacro file that expands within "
                           f"{XACRO_SECONDS} s (its macros may nest without end)") from None
+    except (OSError, subprocess.SubprocessError) as error:  # the child could not start
+        raise ConfigError("file", str(path), f"a xacro file this machine can expand (its "
+                          f"expansion could not start: {error}; expand it with xacro "
+                          f"{path.name} > robot.urdf, then import the URDF)") from None
     if done.returncode == 0:
         return done.stdout
     lines = [line for line in done.stderr.decode("utf-8", "replace").splitlines()

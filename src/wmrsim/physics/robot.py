@@ -190,10 +190,20 @@ def _coulomb_triple(value: float | Sequence[float]) -> tuple[float, float, float
     return _friction_triple("coulomb", value, "[c_u, c_v, c_r]", COULOMB_UNIT)
 
 
+#: Largest friction coefficient or level (N s/m, N m s/rad; N, N m): beyond it the decay
+#: rates b / m leave what floating point can hold for any body the mass checks accept.
+MAX_FRICTION = 1e12
+
+
 def _friction_triple(name: str, value: float | Sequence[float], what: str,
                      unit: str) -> tuple[float, float, float]:
     if np.ndim(value) == 0:
-        b = nonnegative_number(name, value, unit)
-        return (b, b, b)
-    triple = finite_vector(name, value, 3, what)
-    return tuple(nonnegative_numbers(name, triple, unit).tolist())
+        triple = (nonnegative_number(name, value, unit),) * 3
+    else:
+        triple = tuple(nonnegative_numbers(name, finite_vector(name, value, 3, what),
+                                           unit).tolist())
+    for k, b in enumerate(triple):
+        if b > MAX_FRICTION:
+            path = name if np.ndim(value) == 0 else f"{name}[{k}]"
+            raise ConfigError(path, b, f"a number from 0 to {MAX_FRICTION:g} ({unit})")
+    return triple

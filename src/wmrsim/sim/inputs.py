@@ -148,6 +148,10 @@ def values_at(kind: int, times: np.ndarray, values: np.ndarray, t: float) -> np.
     return np.array([channel_at(kind, values, k, w, t, j) for j in range(values.shape[1])])
 
 
+#: Largest sine frequency (rad/s) and phase (rad): ``omega t`` stays finite for any run.
+MAX_SINE_ARGUMENT = 1e9
+
+
 def _readonly(array: np.ndarray) -> np.ndarray:
     array = np.array(array, dtype=float)
     array.setflags(write=False)
@@ -207,6 +211,11 @@ class Schedule:
         rows = [finite_vector(name, value, width, f"({unit})") for name, value, unit in (
             ("offset", offset, what), ("amplitude", amplitude, what),
             ("omega", omega, "rad/s"), ("phase", phase, "rad"))]
+        for name, row in zip(("omega", "phase"), rows[2:], strict=True):
+            if np.any(np.abs(row) > MAX_SINE_ARGUMENT):
+                raise ConfigError(name, plain(row), f"{width} numbers within "
+                                  f"{MAX_SINE_ARGUMENT:g} ({'rad/s' if name == 'omega' else 'rad'})"
+                                  f": omega t + phase must stay finite over the run")
         return cls(SINE, _NO_TIMES, np.stack(rows))
 
     @classmethod

@@ -163,7 +163,10 @@ class SimulationOptions:
 
 
 def _fastest_decay(stiff: np.ndarray) -> float:
-    """Largest decay rate (1/s) of the linear damping ``x_dot = A x``: ``max Re eig(-A)``."""
+    """Largest decay rate (1/s) of the linear damping ``x_dot = A x``: ``max Re eig(-A)``
+    (infinite for a damping beyond floating point)."""
+    if not np.all(np.isfinite(stiff)):
+        return math.inf
     return float(np.max(np.linalg.eigvals(-stiff).real))
 
 

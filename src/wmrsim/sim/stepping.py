@@ -129,6 +129,8 @@ class TimeGrid:
         """Steps (sorted, int64) moved onto a breakpoint, and the breakpoint times (s)."""
         steps, times = [], []
         for b in sorted(set(self.breakpoints)):
+            if not 0.0 < b < self.duration:  # (a time past the run, 1e308 s: no step to move)
+                continue
             k = round(b / self.dt)
             if 0 < k < self.n_steps and abs(k * self.dt - b) <= 1e-9 * self.dt \
                     and (not steps or steps[-1] != k):

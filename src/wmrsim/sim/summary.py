@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 from wmrsim.errors import ConfigError, Text
 from wmrsim.physics.dynamics import steady_state
 from wmrsim.physics.kinematics import wrap_angle
+from wmrsim.sim.stepping import DIVERGENCE_LIMIT
 from wmrsim.sim.trajectory import CSV_COLUMNS, Trajectory
 
 
@@ -139,6 +140,14 @@ def compare(runs: Sequence[Trajectory]) -> Comparison:
             raise ConfigError("runs", Text(f"{run.name} with a state that is not a number at "
                                            f"t = {at:g} s"),
                               "runs whose poses and velocities are finite numbers")
+        state = np.hstack([run.eta, run.zeta, run.tau])
+        within = np.all(np.abs(state) <= DIVERGENCE_LIMIT, axis=1)
+        if not within.all():  # no run wmrsim writes goes there; differences would overflow
+            at = float(run.t[int(np.argmin(within))])
+            raise ConfigError("runs", Text(f"{run.name} with a state or input beyond "
+                                           f"{DIVERGENCE_LIMIT:g} at t = {at:g} s"),
+                              f"runs within {DIVERGENCE_LIMIT:g} in SI units (a simulation "
+                              "stops as diverged there)")
     start = max(run.t[0] for run in runs)
     end = min(run.t[-1] for run in runs)
     t = runs[0].t[(runs[0].t >= start - 1e-12) & (runs[0].t <= end + 1e-12)]

@@ -225,8 +225,11 @@ def measured_columns(columns: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarr
             used.append(f"{key} <- {found}")
     if any(re.fullmatch(r"(tau_w|current)_\d+", key) for key in columns):
         missing = [key for key in missing if key not in ("Fx", "Fy", "Mz")]  # wheels drive it
-    notes = [f"measured columns: {', '.join(used)}" if used else
-             "measured columns: none in this log"]
+    if not used:
+        raise ConfigError("--measured", Text("a log without sensor columns"), "a log with "
+                          "u_measured, u_odom, r_imu, tau_w_k_measured, ... (a run of a "
+                          "scenario with a sensors: block), or leave --measured out")
+    notes = [f"measured columns: {', '.join(used)}"]
     if missing:
         notes.append(f"no measured column for {', '.join(missing)}: the true ones are used")
     return out, notes

@@ -366,7 +366,7 @@ def derive(method: str = "lagrange", frame: str = "body", *, point_masses: int =
             or not 0 <= point_masses <= MAX_POINT_MASSES:
         raise ConfigError("point_masses", point_masses, f"a whole number from 0 to "
                           f"{MAX_POINT_MASSES} (each one grows the derivation; Lagrange's "
-                          "takes about 17 s with 4)")
+                          "with 4 and wheels takes up to a minute)")
     if not isinstance(viscous, bool):
         raise ConfigError("viscous", viscous, "True or False")
     rows = spin_rows(wheels)
