@@ -607,9 +607,9 @@ def test_a_scheduler_address_where_something_else_answers_exits_2_in_time(tmp_pa
                                                                          reply, said):
     """Junk whose first 8 bytes Dask would read as a frame length of exabytes, a silent
     server that Dask would wait on for ever: refused by the greeting check, in its time."""
-    import wmrsim.studies.run as run
+    import wmrsim.studies.cluster as cluster
 
-    monkeypatch.setattr(run, "CONNECT_TIMEOUT", 1.0)
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 1.0)
     address, close = _server(reply)
     try:
         clock = time.monotonic()

@@ -19,7 +19,7 @@ import pytest
 from tests.conftest import invoke
 from tests.test_sweep import _slow_spec, _stop
 
-import wmrsim.studies.run as run
+import wmrsim.studies.cluster as cluster
 from wmrsim.studies.run import read_table
 
 
@@ -114,7 +114,7 @@ def test_a_local_cluster_whose_workers_are_all_killed_finishes_the_serial_table(
 @pytest.mark.slow
 def test_a_cluster_without_workers_stops_with_exit_4_and_the_resume_command(tmp_path,
                                                                            monkeypatch):
-    monkeypatch.setattr(run, "LOST_TIMEOUT", 3.0)
+    monkeypatch.setattr(cluster, "LOST_TIMEOUT", 3.0)
     spec = _slow_spec(tmp_path)
     out = tmp_path / "remote"
     scheduler, address = _scheduler(tmp_path)
@@ -148,7 +148,7 @@ def test_a_cluster_without_workers_stops_with_exit_4_and_the_resume_command(tmp_
 @pytest.mark.slow
 def test_a_killed_scheduler_stops_the_sweep_with_exit_4_and_the_resume_command(tmp_path,
                                                                               monkeypatch):
-    monkeypatch.setattr(run, "CONNECT_TIMEOUT", 2.0)
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 2.0)
     spec = _slow_spec(tmp_path)
     out = tmp_path / "remote"
     scheduler, address = _scheduler(tmp_path)
