@@ -3,7 +3,9 @@
 Each command calls one function of :mod:`wmrsim.commands` (or of the library
 for ``check``, ``report`` and ``scenarios``), prints what it returns and sets
 the exit code: 0 success, 1 outputs could not be written, 2 bad input, 3 the
-simulation failed (the partial trajectory is still written). The library is
+simulation failed (the partial trajectory is still written; for ``identify``, a fit that
+is no body), 4 a sweep interrupted by the loss of its cluster (the chunks written are
+kept, and the ``--resume`` command is printed), 128 + the signal when stopped by one. The library is
 imported inside each command, so ``wmrsim --help`` and ``wmrsim check`` never
 load SciPy, matplotlib or numba.
 """
