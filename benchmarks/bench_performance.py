@@ -217,8 +217,9 @@ def bench_cli() -> dict:
             subprocess.run([script, "run", "--quiet", "--out", folder, *extra], check=True)
             return time.perf_counter() - start
 
-        for stale in cache.glob("kernels.*.nb[ic]"):
-            stale.unlink()
+        for stem in ("kernels", "kernel_steps", "batch_kernel", "block_kernel"):  # every file
+            for stale in cache.glob(f"{stem}.*.nb[ic]"):                       # of kernels
+                stale.unlink()
         cold = run("--no-animation")
         warm = statistics.median(run("--no-animation") for _ in range(REPEATS))
         full = statistics.median(run() for _ in range(3))

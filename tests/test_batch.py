@@ -209,6 +209,45 @@ def test_spinners_take_the_wide_rotation_and_only_blow_ups_reach_the_scalar_kern
         assert_same(result.trajectory(i), single)
 
 
+@pytest.mark.parametrize("method", ["rk4", "semi-implicit-euler"])
+def test_a_small_batch_sharing_an_input_runs_robot_by_robot_with_the_simd_numbers(
+        monkeypatch, method):
+    """Fewer than SCALAR_BELOW robots sharing an input take the per-robot kernel; the same
+    robots inside a batch large enough for the SIMD block kernel (independent code) give
+    the same trajectories to 1e-12, and so does simulate()."""
+    from wmrsim.sim import batch as batch_module
+    from wmrsim.sim import kernels
+
+    calls = []
+
+    def spy(name):
+        kernel = getattr(kernels, name)
+
+        def called(*args):
+            calls.append(name)
+            return kernel(*args)
+        return called
+
+    for name in ("integrate_batch", "integrate_batch_vector"):
+        monkeypatch.setattr(kernels, name, spy(name))
+    small = batch_module.SCALAR_BELOW - 1
+    rng = np.random.default_rng(8)
+    n = batch_module.SCALAR_BELOW + 5  # the small batch's robots first, then others
+    batch = random_fleet(n, rng)
+    eta0, zeta0 = rng.uniform(-2, 2, (n, 3)), rng.uniform(-1, 1, (n, 3))
+    settings = {"duration": 2.0, "dt": 0.01, "method": method, "output_dt": 0.05}
+    few = simulate_batch(RobotBatch.from_robots([batch.robot(i) for i in range(small)]),
+                         eta0[:small], zeta0[:small], INPUTS["piecewise"], **settings)
+    assert calls == ["integrate_batch"]
+    many = simulate_batch(batch, eta0, zeta0, INPUTS["piecewise"], **settings)
+    assert calls == ["integrate_batch", "integrate_batch_vector"]
+    for i in range(small):
+        assert_same(few.trajectory(i), many.trajectory(i))
+        assert_same(few.trajectory(i), simulate(batch.robot(i), eta0[i], zeta0[i],
+                                                INPUTS["piecewise"], engine="python",
+                                                **settings))
+
+
 def test_a_fleet_of_differential_drives_sharing_a_schedule_runs_vectorised(monkeypatch):
     """300 reduced differential drives, each its own robot, one torque schedule: the SIMD
     kernel (the scalar one never called), each robot its reference run to 1e-12."""

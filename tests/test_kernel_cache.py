@@ -77,8 +77,20 @@ def test_an_edit_of_the_equations_drops_the_stale_compiled_kernels(tmp_path):
     assert stamps[0].read_text() != old_stamp
 
 
-def test_the_fingerprint_covers_every_module_the_kernels_import_from():
-    tree = ast.parse(Path(kernels.__file__).read_text())
+#: The files of compiled kernels: numba caches each on its own (every ``@njit(cache=...)``).
+KERNEL_FILES = sorted(path for path in (PACKAGE / "sim").glob("*.py")
+                      if "@njit(cache=" in path.read_text())
+
+
+def test_the_kernels_live_in_the_files_the_fingerprint_names():
+    names = {f"wmrsim.sim.{path.stem}" for path in KERNEL_FILES}
+    assert "wmrsim.sim.kernels" in names and len(names) > 1
+    assert names - {"wmrsim.sim.kernels"} <= set(kernels.INLINED_MODULES)  # gym.kernel's too
+
+
+@pytest.mark.parametrize("path", KERNEL_FILES, ids=lambda path: path.stem)
+def test_the_fingerprint_covers_every_module_the_kernels_import_from(path):
+    tree = ast.parse(path.read_text())
     typing_only = {id(node) for block in ast.walk(tree) if isinstance(block, ast.If)
                    and ast.unparse(block.test) == "TYPE_CHECKING" for node in ast.walk(block)}
     imported = {node.module for node in ast.walk(tree)
@@ -87,12 +99,17 @@ def test_the_fingerprint_covers_every_module_the_kernels_import_from():
     imported.discard("wmrsim._jit")  # the registry of jitable functions, no physics
     imported.discard("wmrsim.errors")  # the warning class of the vector-width choice
     assert imported <= set(kernels.INLINED_MODULES), imported - set(kernels.INLINED_MODULES)
+    last = tree.body[-1]  # the guard runs last, before any of the file's kernels is loaded
+    assert isinstance(last, ast.Expr) and ast.unparse(last).startswith("drop_stale_cache(")
 
 
-def test_the_guard_reads_a_real_cache_folder_and_stamps_it():
+@pytest.mark.parametrize("path", KERNEL_FILES, ids=lambda path: path.stem)
+def test_the_guard_reads_a_real_cache_folder_and_stamps_it(path):
     folder = kernels.cache_folder()
     assert folder is not None and folder.is_dir()
-    assert (folder / kernels.FINGERPRINT_FILE).read_text() == kernels.source_fingerprint()
+    stamp = folder / f"wmrsim-{path.stem}.fingerprint"
+    assert stamp.read_text() == kernels.source_fingerprint(path)
+    assert (folder / kernels.FINGERPRINT_FILE).is_file()
 
 
 #: Before the script: every one of numba's cache locators finds its folder read-only, as with

@@ -29,7 +29,7 @@ from gymnasium.vector import AsyncVectorEnv, SyncVectorEnv
 
 import wmrsim
 import wmrsim.gym
-from wmrsim.sim import kernels
+from wmrsim.sim import kernel_setup, kernels
 
 ROBOT = wmrsim.Robot(mass=12.0, inertia=0.35, com=(0.08, -0.05), viscous=(0.4, 0.9, 0.15))
 #: Enough robots for two blocks of the SIMD kernel (two parallel items).
@@ -55,7 +55,7 @@ def batch(shared: bool = True) -> wmrsim.BatchResult:
 def threads_for_everything(monkeypatch):
     """Every kernel with more than one parallel item runs on the pool (and so do forked
     children, which inherit the setting): the parallel copies and the pool get exercised."""
-    monkeypatch.setattr(kernels, "SECONDS_PER_THREAD", 1e-12)
+    monkeypatch.setattr(kernel_setup, "SECONDS_PER_THREAD", 1e-12)
 
 
 def pool_in_use() -> None:
@@ -156,8 +156,8 @@ import sys, threading
 import numpy as np
 sys.path.insert(0, {tests!r})
 import test_threads
-from wmrsim.sim import kernels
-kernels.SECONDS_PER_THREAD = 1e-12
+from wmrsim.sim import kernel_setup
+kernel_setup.SECONDS_PER_THREAD = 1e-12  # read by thread_count
 results = [None, None]
 
 def work(k):
@@ -193,9 +193,9 @@ def test_parallel_runs_from_two_threads_take_turns(tmp_path):
 
 @pytest.mark.parametrize("shared", [True, False], ids=["simd", "per-robot"])
 def test_the_parallel_copies_give_the_serial_copies_numbers(monkeypatch, shared):
-    monkeypatch.setattr(kernels, "SECONDS_PER_THREAD", float("inf"))
+    monkeypatch.setattr(kernel_setup, "SECONDS_PER_THREAD", float("inf"))
     serial = batch(shared).final
-    monkeypatch.setattr(kernels, "SECONDS_PER_THREAD", 1e-12)
+    monkeypatch.setattr(kernel_setup, "SECONDS_PER_THREAD", 1e-12)
     np.testing.assert_array_equal(batch(shared).final, serial)
 
 
@@ -211,9 +211,9 @@ def test_the_fleet_steps_alike_on_the_pool_and_serially(monkeypatch):
             fleet.step(action)
         return fleet.obs.copy(), fleet.reward.copy()
 
-    monkeypatch.setattr(kernels, "SECONDS_PER_THREAD", float("inf"))
+    monkeypatch.setattr(kernel_setup, "SECONDS_PER_THREAD", float("inf"))
     serial = run()
-    monkeypatch.setattr(kernels, "SECONDS_PER_THREAD", 1e-12)
+    monkeypatch.setattr(kernel_setup, "SECONDS_PER_THREAD", 1e-12)
     for pooled, alone in zip(run(), serial, strict=True):
         np.testing.assert_array_equal(pooled, alone)
 
@@ -231,14 +231,14 @@ def test_the_thread_count_follows_the_work():
 #: thread pool unstarted; then a large batch starts it, with the layer it prints.
 POOL_SCRIPT = """
 import json, numba, numpy as np, gymnasium, wmrsim, wmrsim.gym
-from wmrsim.sim import kernels
+from wmrsim.sim import kernel_setup, kernels
 env = gymnasium.make(wmrsim.gym.ENV_ID)
 env.reset(seed=0)
 for _ in range(20):
     env.step(env.action_space.sample())
 wmrsim.simulate_batch(wmrsim.Robot(), n=16, wrench=[1.0, 0.0, 0.1], duration=0.1, dt=0.01)
 small = kernels.layer_started()
-kernels.SECONDS_PER_THREAD = 1e-12
+kernel_setup.SECONDS_PER_THREAD = 1e-12  # read by thread_count
 wmrsim.simulate_batch(wmrsim.Robot(), n=300, wrench=[1.0, 0.0, 0.1], duration=0.1, dt=0.01)
 print(json.dumps({"small": small, "layer": numba.threading_layer(),
                   "threads": numba.config.NUMBA_NUM_THREADS}))

@@ -3,7 +3,9 @@
 Each robot has its own parameters, initial state and input; all share the
 time grid and the method. The robots run in parallel on all cores in the
 compiled kernel :func:`wmrsim.sim.kernels.integrate_batch`, and robot ``i`` gets
-the same numbers as :func:`wmrsim.simulate` of robot ``i``.
+the same numbers as :func:`wmrsim.simulate` of robot ``i``. Robots that share one
+input run in SIMD blocks (:func:`wmrsim.sim.kernels.integrate_batch_vector`) when
+there are :data:`SCALAR_BELOW` of them or more, with the same numbers to 1e-12.
 """
 
 from __future__ import annotations
@@ -39,6 +41,11 @@ CHANNELS = ("x", "y", "psi", "u", "v", "r")
 #: matrices, kernel rows and results), bytes.
 BYTES_PER_ROBOT = 64 * 8
 SAVE_MODES = ("every", "final")
+#: Batches of fewer robots that share one input run robot by robot on the per-robot kernel,
+#: not on the SIMD block kernel, which computes all of a block's 128 lanes whatever the
+#: batch's size: below 4 robots the lanes cost more than the robots' own steps (measured with
+#: rk4 and semi-implicit Euler, constant and piecewise inputs; docs/development.md).
+SCALAR_BELOW = 4
 
 
 def _per_robot(path: str, value: ArrayLike, n: int, width: int | None, what: str) -> np.ndarray:
@@ -542,7 +549,8 @@ def simulate_batch(
         schedule, inductance and speed loops included (all the models of a
         batch or none); a robot's trajectory then carries its
         model's wheel signals, and models that share one input (equal by
-        value) with neither tyres nor motors run on the vectorised kernel.
+        value) with neither tyres nor motors run on the vectorised kernel
+        (a batch of :data:`SCALAR_BELOW` robots or more).
     eta0, zeta0 : array (3,) or (N, 3)
         Initial poses (m, m, rad) and body velocities (m/s, m/s, rad/s),
         shared or per robot.
@@ -648,10 +656,12 @@ def simulate_batch(
     bad_indices = np.full(count, -1, dtype=np.int64)
     channel_codes = np.array(channels, dtype=np.int64)
     redo = np.ones(count, dtype=bool)
-    if inputs.shared is not None and not implicit_damping and tyres is None and motors is None:
+    if inputs.shared is not None and not implicit_damping and tyres is None and motors is None \
+            and count >= SCALAR_BELOW:  # fewer robots: cheaper one by one
         redo = _vector_passes(kernels, SCHEME_CODES[method], params, inputs, x0, grid,
                               save == "every", channel_codes, (states, final, low, high))
-    if redo.any():  # implicit damping, per-robot schedules, blow-ups, fast spins: scalar kernel
+    if redo.any():  # the scalar kernel: implicit damping, per-robot schedules, small batches,
+        # blow-ups, fast spins
         index = np.flatnonzero(redo)
         last = kernels.last_step(grid)
         # the friction blocks: only the scalar kernel takes them
