@@ -647,3 +647,9 @@ def test_a_lost_distance_within_the_start_error_and_a_goal_distance_by_name_are_
         WheeledRobotEnv(task="track", lost_distance=0.2)
     with pytest.raises(ConfigError, match=r"^goal_distance: got 'far'"):
         gymnasium.make(wmrsim.gym.ENV_ID, goal_distance="far")
+
+
+def test_the_vector_environment_refuses_a_render_mode_naming_the_single_one():
+    with pytest.raises(ConfigError, match=r"^render_mode: got 'rgb_array'.*gymnasium\.make"):
+        gymnasium.make_vec(wmrsim.gym.ENV_ID, num_envs=4,
+                           vectorization_mode="vector_entry_point", render_mode="rgb_array")

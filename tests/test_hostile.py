@@ -144,6 +144,8 @@ CHECK_CASES = [
     ("json-nan", None, ["json:nan"], 2, ["valid JSON", "NaN"]),
     ("json-comment", None, ["json:comment"], 2, ["valid JSON", "line 1, column 1"]),
     ("json-tab-indented", None, ["json:tabs"], 0, ["ok: tabs"]),
+    ("json-comment-line", None, ["json:comment2"], 2, ["valid JSON", "JSON has no comments"]),
+    ("json-beyond-float", None, ["json:huge"], 2, ["valid JSON", "1e999", "beyond"]),
     ("json-deep", None, ["json:deep"], 2, ["s.json"]),
     # numbers
     ("exponent-without-dot", scenario(robot={"mass": "1e1"}).replace("'1e1'", "1e1"), [], 0,
@@ -454,6 +456,8 @@ def write_case(tmp_path, text, extras):
                              "comma": '{"name": "j", "robot": {"mass": 1e-3,},}',
                              "nan": '{"robot": {"mass": NaN}}', "comment": "// mine\n{}",
                              "tabs": '{\n\t"name": "tabs",\n\t"robot": {"mass": 12}\n}\n',
+                             "comment2": '{\n// mine\n"name": "x"}',
+                             "huge": '{"robot": {"mass": 1e999}}',
                              }[which])
         elif kind == "table":
             table = tmp_path / "t.csv"

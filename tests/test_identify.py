@@ -477,6 +477,17 @@ def test_a_body_that_is_none_fails_with_its_reasons_and_no_scenario(tmp_path):
     assert not (tmp_path / "out" / "identified.yaml").exists()
 
 
+def test_a_log_whose_inputs_are_zero_is_refused_by_name(tmp_path):
+    columns = wrench_log(duration=2.0)
+    for key in ("Fx", "Fy", "Mz"):
+        columns[key] = np.zeros_like(columns[key])
+    result = invoke("identify", write_csv(tmp_path / "log.csv", columns), "--out",
+                    tmp_path / "out", "--bootstrap", "0")
+    assert result.exit_code == 2, result.output
+    assert "log: got a log whose inputs" in result.stderr and "zero throughout" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_the_bootstrap_is_bounded_and_reports_its_progress(tmp_path):
     path = wrench_csv(tmp_path, duration=2.0)
     for count in ("100000", "10001", "-1"):

@@ -516,12 +516,35 @@ def test_starts_the_batch_refuses_are_refused_rows_naming_their_key():
     assert (np.abs(refused["initial.velocity[0]"]) > 1e10).all()
 
 
-@pytest.mark.parametrize("address", ["tcp://", "http://x", "inproc://x", "tcp://127.0.0.1:9"])
+@pytest.mark.parametrize("address", ["tcp://", "http://x", "inproc://x", "tcp://127.0.0.1:9",
+                                     "tcp://127.0.0.1:99999"])
 def test_a_scheduler_that_cannot_be_reached_exits_2_and_makes_no_folder(tmp_path, address):
     result = invoke("sweep", _circle_file(tmp_path), "--out", tmp_path / "out", "--scheduler",
                     address, "-q")
     assert result.exit_code == 2 and "--scheduler" in result.output
+    assert address[-5:] != "99999" or "a port from 1 to 65535" in result.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_is_never_written_inside_another_wmrsim_folder(tmp_path):
+    assert invoke("run", "push", "--out", tmp_path / "run", "-q", "--no-animation",
+                  "--no-figures").exit_code == 0
+    before = sorted(p.name for p in (tmp_path / "run").iterdir())
+    result = invoke("sweep", _circle_file(tmp_path), "--out", tmp_path / "run" / "sweep",
+                    "--scheduler", "serial", "-q")
+    assert result.exit_code == 2 and "--out" in result.output and "run.json" in result.output
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == before
+
+
+def test_more_local_workers_than_memory_holds_are_refused(tmp_path, monkeypatch):
+    import wmrsim.studies.run as run
+
+    monkeypatch.setattr(run, "available_memory", lambda: 4e9)  # 2 GB for the sweep
+    assert run.fitting_workers() == 6                            # of 300 MB each
+    result = invoke("sweep", _circle_file(tmp_path), "--out", tmp_path / "out",
+                    "--workers", "7", "-q")
+    assert result.exit_code == 2 and "--workers: got 7" in result.output
+    assert "at most 6 workers" in result.output and not (tmp_path / "out").exists()
 
 
 def test_a_refused_analysis_leaves_no_earlier_indices(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -206,16 +207,22 @@ def test_common_inertia_mistakes_are_warned_about_not_fixed(tmp_path):
                 + joint("left_joint", "continuous", "base_link", "left", "0 0.2 0", axis="0 1 0"))
     impossible = link("mast", inertial(1.0, (0.01, 0.01, 0.05))) + joint(
         "mast_joint", "fixed", "base_link", "mast", "0 0 0.3")
+    parts = (chassis, bare, zero, unturned, impossible, wheel("right", "0 -0.2 0"))
+    with pytest.raises(ConfigError, match=r"link 'mast' inertial/inertia: got principal "
+                       r"moments 0\.01, 0\.01, 0\.05 kg m\^2; .*I_1 \+ I_2 >= I_3.*"
+                       r"--repair-inertia"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        load(urdf(tmp_path, *parts))
     with pytest.warns(WmrsimWarning) as caught:
-        imported = load(urdf(tmp_path, chassis, bare, zero, unturned, impossible,
-                             wheel("right", "0 -0.2 0")))
+        imported = load(urdf(tmp_path, *parts), repair_inertia=True)
     text = "\n".join(str(w.message) for w in caught)
     assert "link 'base_link': ixx = iyy = izz = 0.001 kg m^2, a placeholder" in text
     assert "link 'lidar' has geometry but no <inertial>: counted as massless" in text
     assert "link 'bumper': zero inertia with mass 0.3 kg" in text
     assert "link 'left': its moment about the wheel axis (0.0004 kg m^2) is not its largest" \
         in text
-    assert "link 'mast': principal moments 0.01, 0.01, 0.05 kg m^2 break the triangle" in text
+    assert "link 'mast': its inertia tensor (principal moments 0.01, 0.01, 0.05 kg m^2) is " \
+        "one no body has; --repair-inertia replaced it" in text
     assert imported.warnings == tuple(str(w.message) for w in caught)
     assert imported.layout.inertias[0] == pytest.approx(0.0004)  # used as written
     assert imported.robot.mass == pytest.approx(5 + 0.3 + 0.5 + 1.0 + 0.5)
@@ -603,3 +610,13 @@ def test_a_xacro_file_expands_under_a_tighter_memory_limit_than_its_own(tmp_path
                           capture_output=True, text=True, timeout=120, preexec_fn=tighter)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "Traceback" not in done.stderr and "test_bot: 7.1 kg" in done.stderr
+
+
+def test_unequal_tiny_moments_are_no_placeholder(tmp_path):
+    """Three moments of 1e-12, 1e-12 and 2e-12 kg m^2 are not 'ixx = iyy = izz' (an
+    absolute tolerance of allclose's default 1e-8 would call them equal)."""
+    tiny = link("tag", inertial(1e-6, (1e-12, 1e-12, 2e-12))) + joint(
+        "tag_joint", "fixed", "base_link", "tag", "0 0 0.3")
+    imported = load(urdf(tmp_path, CHASSIS, wheel("left", "0 0.2 0"), wheel("right",
+                                                                          "0 -0.2 0"), tiny))
+    assert not [w for w in imported.warnings if "'tag'" in w]

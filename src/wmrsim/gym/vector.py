@@ -38,12 +38,19 @@ class WheeledRobotVectorEnv(VectorEnv):
         ended environments yourself, ``reset(options={"reset_mask": mask})``).
     layout, task, robot, randomize, **settings
         As for the single environment.
+    render_mode : None
+        The vector environment does not render (any other value is refused, naming the
+        single environment's ``render_mode="rgb_array"``).
     """
 
     def __init__(self, num_envs: int = 1, *, autoreset_mode: AutoresetMode | str
                  = AutoresetMode.NEXT_STEP, layout: Any = "differential", task: Any = "reach",
                  robot: Robot | None = None, randomize: Mapping[str, Any] | None = None,
-                 **settings: Any) -> None:
+                 render_mode: str | None = None, **settings: Any) -> None:
+        if render_mode is not None:
+            raise ConfigError("render_mode", render_mode, "None: the vector environment "
+                              "does not draw its robots (make single environments with "
+                              "gymnasium.make(..., render_mode='rgb_array') to draw them)")
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import re
 import time
@@ -380,17 +381,27 @@ def _refuse_constant(name: str) -> None:
     raise ValueError(f"{name} is not a JSON number (write a finite number)")
 
 
+def _finite_float(text: str) -> float:
+    """A JSON number as a float; one beyond floating point (1e999) is refused as written."""
+    number = float(text)
+    if not math.isfinite(number):
+        raise ValueError(f"{text} is beyond floating point (write a number within 1.8e308)")
+    return number
+
+
 def _read_json_document(path: Path, text: str, what: str) -> Any:
     """A ``.json`` document by :mod:`json`: strict JSON (no trailing comma, comment, NaN or
     Infinity), each key once, nested at most :data:`MAX_DOCUMENT_DEPTH` deep."""
     if not text.strip():
         return None
     try:
-        value = json.loads(text, object_pairs_hook=_object, parse_constant=_refuse_constant)
+        value = json.loads(text, object_pairs_hook=_object, parse_constant=_refuse_constant,
+                           parse_float=_finite_float)
     except json.JSONDecodeError as error:
-        before = error.doc[:error.pos].rstrip()[-1:]
-        hint = "; remove the comma before it" if before == "," and error.doc[
-            error.pos:error.pos + 1] in "}]" else ""
+        before, at = error.doc[:error.pos].rstrip()[-1:], error.doc[error.pos:error.pos + 2]
+        hint = ("; remove the comma before it" if before == "," and at[:1] in "}]" else
+                "; JSON has no comments (remove it, or write the file as YAML)"
+                if at in ("//", "/*") or at[:1] == "#" else "")
         raise ConfigError("file", str(path), f"valid JSON ({what}): {error.msg} (line "
                           f"{error.lineno}, column {error.colno}){hint}") from None
     except ValueError as error:

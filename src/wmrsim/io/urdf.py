@@ -728,14 +728,16 @@ def _check_inertia(name: str, mass: float, tensor: np.ndarray, spherical: bool,
     if not np.any(tensor):
         warn.append(f"link {name!r}: zero inertia with mass {mass:g} kg, a placeholder (its "
                     "own yaw inertia counts as 0; give its real tensor)")
-    elif (not spherical and np.allclose(diagonal, diagonal[0], rtol=1e-9)
+    elif (not spherical and np.allclose(diagonal, diagonal[0], rtol=1e-9, atol=0.0)
           and not np.any(tensor - np.diag(diagonal)) and diagonal[0] <= PLACEHOLDER_INERTIA):
         warn.append(f"link {name!r}: ixx = iyy = izz = {diagonal[0]:g} kg m^2, a placeholder "
                     "inertia (used as written; compute it from the part's shape and mass)")
-    elif moments[0] + moments[1] < moments[2] * (1 - 1e-6):
-        warn.append(f"link {name!r}: principal moments {', '.join(f'{m:.4g}' for m in moments)}"
-                    " kg m^2 break the triangle inequality (no body has them; used as written: "
-                    "--repair-inertia uses the nearest valid tensor)")
+    if moments[0] + moments[1] < moments[2] * (1 - 1e-6):
+        raise ConfigError(f"link {name!r} inertial/inertia", Text(
+            f"principal moments {', '.join(f'{m:.6g}' for m in moments)} kg m^2"),
+            "moments that obey the triangle inequality, I_1 + I_2 >= I_3, as every body's do "
+            "(or import with --repair-inertia, which uses the nearest valid tensor and says "
+            "by how much)")
 
 
 def merge_parts(parts: Sequence[_Part]) -> tuple[float, np.ndarray, float]:

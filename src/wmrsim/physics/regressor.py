@@ -24,6 +24,8 @@ one more column, ``J`` times :func:`spin_column` ``= H^T H zeta_dot``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -106,8 +108,11 @@ def parameters_of(robot: Robot, coulomb: bool = False) -> np.ndarray:
 def body_of(inertial: ArrayLike) -> tuple[float, tuple[float, float], float]:
     """Mass (kg), centre of mass (m) and yaw inertia about it (kg m^2) of the inertial
     parameters ``(m, m x_bc, m y_bc, I_B)``: ``x_bc = (m x_bc) / m``,
-    ``I_cz = I_B - ((m x_bc)^2 + (m y_bc)^2) / m``."""
+    ``I_cz = I_B - ((m x_bc)^2 + (m y_bc)^2) / m``; a zero mass has no centre of mass
+    (NaN)."""
     m, mx, my, i_b = (float(value) for value in np.asarray(inertial, dtype=float)[:4])
+    if m == 0.0:
+        return m, (math.nan, math.nan), math.nan
     return m, (mx / m, my / m), i_b - (mx * mx + my * my) / m
 
 

@@ -155,6 +155,8 @@ def _greeting(address: str, timeout: float) -> None:
         host, port = parse_host_port(location)
     except (ValueError, TypeError):
         raise ConfigError("--scheduler", address, f"{expected}: a host and a port") from None
+    if not isinstance(port, int) or not 1 <= port <= 65535:
+        raise ConfigError("--scheduler", address, f"{expected}: a port from 1 to 65535")
     deadline, connected = time.monotonic() + timeout, False
     try:
         with socket.create_connection((host, port), timeout=timeout) as link:

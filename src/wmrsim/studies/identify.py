@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from wmrsim.errors import ConfigError
+from wmrsim.errors import ConfigError, Text
 from wmrsim.physics import regressor as reg
 from wmrsim.physics.robot import COULOMB_SMOOTHING, GRAVITY, Robot
 from wmrsim.physics.wheels import WheelLayout
@@ -262,6 +262,11 @@ def identify(log: Log, *, method: str = "savgol", friction: str = "viscous",
             <= MAX_BOOTSTRAP:
         raise ConfigError("bootstrap", bootstrap, f"a whole number of resamples from 0 to "
                           f"{MAX_BOOTSTRAP} (200 give 95 % intervals to about 1 %)")
+    if not np.any(log.tau):  # tau = Y pi with tau = 0: every parameter is zero, no body
+        raise ConfigError("log", Text("a log whose inputs (the wrench, or the wheel torques "
+                                      "or currents behind it) are zero throughout"),
+                          "a log in which the inputs drive the robot: what moves it must be "
+                          "logged (wmrsim excite designs such inputs)")
     eqs = equations(log, method=method, friction=friction, smoothing=smoothing, cutoff=cutoff,
                     window=window)
     noise = motion_noise(log)

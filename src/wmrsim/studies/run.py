@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from wmrsim.errors import ConfigError, Text, WmrsimWarning
-from wmrsim.io.formats import atomic_write
+from wmrsim.io.formats import atomic_write, refuse_inside_outputs
 from wmrsim.sim.stepping import available_memory
 from wmrsim.studies.cluster import SweepInterrupted, backend, chunk_results
 from wmrsim.studies.execute import (
@@ -206,6 +206,10 @@ def _check_out(out: Any, sweep: Sweep, resume: bool) -> Path:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", str(out), "a folder for the results (this is a file)")
+    try:  # never inside a run, an export, another sweep ... (io.formats' one rule)
+        refuse_inside_outputs(out)
+    except ConfigError as error:
+        raise ConfigError("--out", error.value, error.expected) from None
     manifest = out / MANIFEST
     if manifest.exists():
         try:
@@ -370,6 +374,10 @@ def sweep(spec: str | Path | dict[str, Any] | Sweep, out: str | Path | None = No
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or not 1 <= workers <= 4096):
         raise ConfigError("--workers", workers, "a whole number of workers from 1 to 4096")
+    if workers is not None and workers * WORKER_BYTES > available_memory() / 2:
+        raise ConfigError("--workers", workers, f"at most {fitting_workers()} workers: each "
+                          f"local worker process takes about {WORKER_BYTES / 1e6:.0f} MB, "
+                          "and half the available memory is all a sweep may take")
     if workers is not None and scheduler != "local":
         raise ConfigError("--workers", workers, "no --workers beside --scheduler "
                           f"{scheduler}: only a local cluster is started here")
@@ -477,12 +485,23 @@ def read_table(out: str | Path) -> Any:
     return frame.sort_values("sample", kind="stable").reset_index(drop=True)
 
 
+#: A local worker process's own memory (Python, NumPy, Dask, the kernels), bytes.
+WORKER_BYTES = 300e6
+
+
+def fitting_workers() -> int:
+    """The most local workers whose processes take at most half the available memory."""
+    return max(1, int(available_memory() / 2 // WORKER_BYTES))
+
+
 def _bar(state: Progress, show: bool) -> Callable[[int | None], None]:
-    """A rich progress bar on stderr (chunks, samples/s, time left, failures), or nothing:
-    call it with each chunk's rows as it is done, and None at the end."""
-    if not show:
-        return lambda rows: None
+    """A rich progress bar on stderr (chunks, samples/s, time left, failures), or nothing
+    (asked for none, or stderr is not a terminal: a log gets no bar): call it with each
+    chunk's rows as it is done, and None at the end."""
     from rich.console import Console
+
+    if not show or not Console(stderr=True).is_terminal:
+        return lambda rows: None
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
     from rich.progress import Progress as Bar
 
