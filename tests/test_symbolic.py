@@ -323,6 +323,7 @@ def test_custom_mass_matrices_that_misbehave_are_refused_by_name():
 
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["lagrange", "newton-euler"])
 def test_the_document_reads_in_words_and_reports_its_stages(method):
     from wmrsim.teach.symbolic import _HEADINGS, derive, document
