@@ -111,6 +111,20 @@ def test_a_local_cluster_whose_workers_are_all_killed_finishes_the_serial_table(
     assert read_table(out).equals(_serial_table(spec, tmp_path))
 
 
+def _interrupted(result, spec, out, address, what):
+    """Check the interrupted sweep's exit 4 and paragraph (``what`` happened, the chunks safe
+    on disk); return the resume command it printed."""
+    assert result.exit_code == 4, result.output
+    text = " ".join(result.output.split())
+    assert what in text and "Traceback" not in text
+    done = len(list((out / "results").glob("part-*.parquet")))
+    assert 2 <= done < 32 and f"{done} of 32 chunks are safe on disk" in text
+    command = shlex.join(["wmrsim", "sweep", str(spec), "--out", str(out), "--scheduler",
+                          address, "--no-plots", "--quiet", "--resume"])
+    assert text.endswith(f"go on with: {command}")
+    return command
+
+
 @pytest.mark.slow
 def test_a_cluster_without_workers_stops_with_exit_4_and_the_resume_command(tmp_path,
                                                                            monkeypatch):
@@ -127,14 +141,8 @@ def test_a_cluster_without_workers_stops_with_exit_4_and_the_resume_command(tmp_
         result = invoke("sweep", spec, "--out", out, "--scheduler", address, "-q",
                         "--no-plots")
         watcher.join(5)
-        assert result.exit_code == 4, result.output
-        text = " ".join(result.output.split())
-        assert f"the Dask cluster at {address} has had no workers for 3 s" in text
-        done = len(list((out / "results").glob("part-*.parquet")))
-        assert 2 <= done < 32 and f"{done} of 32 chunks are safe on disk" in text
-        command = shlex.join(["wmrsim", "sweep", str(spec), "--out", str(out), "--scheduler",
-                              address, "--no-plots", "--quiet", "--resume"])
-        assert text.endswith(f"go on with: {command}")
+        command = _interrupted(result, spec, out, address,
+                               f"the Dask cluster at {address} has had no workers for 3 s")
         assert json.loads((out / "manifest.json").read_text())["state"] == "interrupted"
         assert time.monotonic() - clock < 200
         processes += _workers(address)
@@ -159,14 +167,8 @@ def test_a_killed_scheduler_stops_the_sweep_with_exit_4_and_the_resume_command(t
         result = invoke("sweep", spec, "--out", out, "--scheduler", address, "-q",
                         "--no-plots")
         watcher.join(5)
-        assert result.exit_code == 4, result.output
-        text = " ".join(result.output.split())
-        assert f"the Dask scheduler at {address} is gone" in text and "Traceback" not in text
-        done = len(list((out / "results").glob("part-*.parquet")))
-        assert 2 <= done < 32 and f"{done} of 32 chunks are safe on disk" in text
-        command = shlex.join(["wmrsim", "sweep", str(spec), "--out", str(out), "--scheduler",
-                              address, "--no-plots", "--quiet", "--resume"])
-        assert text.endswith(f"go on with: {command}")
+        command = _interrupted(result, spec, out, address,
+                               f"the Dask scheduler at {address} is gone")
         _stop(processes[:0:-1])  # the old workers, then a new cluster at the same address
         port = int(address.rsplit(":", 1)[1])
         scheduler, again = _scheduler(tmp_path, port)
