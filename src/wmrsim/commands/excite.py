@@ -29,6 +29,7 @@ from wmrsim.io.formats import (
 )
 from wmrsim.physics.robot import Robot
 from wmrsim.studies.excite import Excitation, design_excitation
+from wmrsim.validation import number_in
 
 #: The outputs of an excitation folder, in the order they are listed.
 OUTPUTS = ("excitation.csv", "excitation.yaml", EXCITE_RECORD)
@@ -71,6 +72,10 @@ def _robot_and_wheels(scenario: str | None, layout: str | None,
         raise ConfigError("SCENARIO", layout, "a scenario file (the robot to excite), or "
                           "--layout with its dimensions")
     wheels = wheel_layout(layout, given)
+    for key, value, low, high, unit in (("mass", mass, 1e-3, 1e6, "kg"),
+                                        ("inertia", inertia, 1e-6, 1e6, "kg m^2")):
+        if value is not None:  # a nominal robot: of a robot's size, or no motion to design
+            number_in(flag(key), value, low, high, unit)
     try:
         robot = Robot(**{key: value for key, value in (("mass", mass), ("inertia", inertia))
                          if value is not None})

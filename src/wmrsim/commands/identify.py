@@ -132,7 +132,7 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
     OutputError
         When the outputs cannot be written.
     """
-    from wmrsim.validation import nonnegative_number, positive_number
+    from wmrsim.validation import nonnegative_number, number_in, positive_number
 
     if isinstance(bootstrap, bool) or not isinstance(bootstrap, int) \
             or not 0 <= bootstrap <= MAX_BOOTSTRAP:
@@ -154,7 +154,7 @@ def identify_log(log_path: str | Path, *, out: str | Path | None = None,
         raise ConfigError("--smoothing", smoothing, "--friction viscous+coulomb: it is the "
                           "Coulomb friction's smoothing")
     if mu is not None:
-        mu = positive_number("--mu", mu, "a friction coefficient, -")
+        mu = number_in("--mu", mu, 1e-6, 10.0, "a friction coefficient, -")
     source = Path(log_path)
     stem = source.parent.name if source.name == "trajectory.csv" and source.parent.name \
         else source.stem  # a run folder's trajectory: the run's name
