@@ -474,8 +474,10 @@ def identify(
     table = Table(title=f"identified from {escape(log)} ({record['derivatives']['method']})")
     for column in ("parameter", "value", "95 % interval", "unit"):
         table.add_column(column, justify="right" if column != "parameter" else "left")
+    from wmrsim.physics.regressor import COULOMB_UNITS, VISCOUS_UNITS
+
     rows = [("mass", ("kg",)), ("inertia", ("kg m^2",)), ("com", ("m", "m")),
-            ("viscous", ("N s/m", "N s/m", "N m s/rad")), ("coulomb", ("N", "N", "N m")),
+            ("viscous", VISCOUS_UNITS), ("coulomb", COULOMB_UNITS),
             ("wheel_inertia", ("kg m^2",))]
     for key, units in rows:
         entry = record.get(key)

@@ -190,7 +190,8 @@ def _new_launch_lock() -> None:
     _LAUNCH[0] = threading.Lock()  # a fork while another thread held it would keep it held
 
 
-os.register_at_fork(after_in_child=_new_launch_lock)
+if hasattr(os, "register_at_fork"):  # POSIX; Windows has no fork (nor the hook)
+    os.register_at_fork(after_in_child=_new_launch_lock)
 
 
 def run_threaded(parallel: Any, serial: Any, threads: int, *args: Any) -> Any:
